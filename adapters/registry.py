@@ -1,0 +1,58 @@
+"""Benchmarks by name, imported only when asked for.
+
+Each entry names a module and a factory; the simulator behind it is imported inside that module,
+so listing the registry (or starting the server) costs nothing until a benchmark is used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+from faea.adapters.base import Benchmark
+
+
+class UnknownBenchmarkError(KeyError):
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class BenchmarkUnavailableError(RuntimeError):
+    """The benchmark is registered but its simulator is not installed or cannot run here."""
+
+
+@dataclass(frozen=True)
+class BenchmarkEntry:
+    module: str
+    factory: str
+    requirement: str  # what to install when the import fails
+
+    def load(self) -> Benchmark:
+        try:
+            module = importlib.import_module(self.module)
+        except ImportError as exc:
+            raise BenchmarkUnavailableError(
+                f"{self.module} cannot be imported ({exc}); install {self.requirement}"
+            ) from exc
+        return getattr(module, self.factory)()
+
+
+REGISTRY: dict[str, BenchmarkEntry] = {
+    "metaworld": BenchmarkEntry("faea.adapters.metaworld", "MetaWorldBenchmark", "faea[metaworld]"),
+    "fake": BenchmarkEntry("faea.adapters.fake", "FakeBenchmark", "faea"),
+}
+
+
+def benchmark_names() -> list[str]:
+    return sorted(REGISTRY)
+
+
+def get_benchmark(name: str) -> Benchmark:
+    """The benchmark registered under `name`; an unknown name lists the valid ones."""
+    try:
+        entry = REGISTRY[name]
+    except KeyError:
+        raise UnknownBenchmarkError(
+            f"unknown benchmark {name!r}; valid benchmarks: {', '.join(benchmark_names())}"
+        ) from None
+    return entry.load()

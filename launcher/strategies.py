@@ -1,0 +1,115 @@
+"""Scripted strategies: from the state a tool returned to the next `step` call.
+
+A strategy sees only what the tools return (the `state` of reset/get_obs/step) and answers one
+`Move` at a time. It is the embedded default agent, and a check that the tools are sufficient
+and the action conversion faithful.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import warnings
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Move:
+    target: list[float]
+    gripper: float
+    max_steps: int
+    tolerance: float | None = None
+
+    def arguments(self) -> dict[str, Any]:
+        return {"target": self.target, "gripper": self.gripper, "max_steps": self.max_steps, "tolerance": self.tolerance}
+
+
+class Strategy(Protocol):
+    def next_move(self, state: dict[str, Any]) -> Move: ...
+
+
+class MetaWorldExpert:
+    """MetaWorld's own expert policy (`metaworld.policies`), translated to absolute targets.
+
+    Most experts compute a desired hand position and then a P-controlled delta toward it; we send
+    that desired position as the target and let the adapter's controller move there for a few
+    control steps before asking again. Experts that shape the delta directly (drawer-open, reach)
+    are translated step by step: target = hand + delta / gain reproduces their native action exactly.
+    """
+
+    def __init__(self, task: str, steps_per_call: int = 5) -> None:
+        from metaworld.policies import ENV_POLICY_MAP
+
+        from faea.adapters.metaworld import POSITION_GAIN
+
+        self.policy = ENV_POLICY_MAP[task]()
+        self.gain = POSITION_GAIN
+        self.steps_per_call = steps_per_call
+        self._desired = getattr(self.policy, "_desired_pos", None) or getattr(self.policy, "_desired_xyz", None)
+
+    @staticmethod
+    def observation(state: dict[str, Any]) -> np.ndarray:
+        """Rebuild MetaWorld's 39-number observation from our named state fields."""
+        current = np.concatenate(
+            [
+                state["hand_pos"],
+                [state["gripper_opening"]],
+                state["object_pos"],
+                state["object_quat"],
+                state.get("object2_pos", [0.0] * 3),
+                state.get("object2_quat", [0.0] * 4),
+            ]
+        )
+        return np.concatenate([current, current, state["goal_pos"]])
+
+    def next_move(self, state: dict[str, Any]) -> Move:
+        obs = self.observation(state)
+        with warnings.catch_warnings():  # the experts warn whenever their delta exceeds the clip
+            warnings.simplefilter("ignore", UserWarning)
+            native = self.policy.get_action(obs)
+        gripper = float(np.clip(native[3], -1.0, 1.0))
+        hand = obs[:3]
+        if self._desired is not None:
+            target = np.asarray(self._desired(self.policy._parse_obs(obs)), dtype=np.float64)
+            if target.shape == (3,):
+                return Move([round(float(v), 4) for v in target], gripper, self.steps_per_call)
+        target = hand + np.clip(native[:3], -1.0, 1.0) / self.gain
+        return Move([float(v) for v in target], gripper, 1)
+
+
+class FakePickPlace:
+    """Above the cube, down, grasp, lift, over the goal, down, release."""
+
+    def __init__(self, task: str) -> None:
+        self.task = task
+
+    def next_move(self, state: dict[str, Any]) -> Move:
+        hand, goal = np.asarray(state["hand_pos"]), np.asarray(state["goal_pos"])
+        if self.task == "reach" or "cube_pos" not in state:
+            return Move(goal.tolist(), -1.0, 50, 0.002)
+        cube = np.asarray(state["cube_pos"])
+        held = state["gripper_closed"] and np.linalg.norm(hand - cube) < 0.005
+        if not held:
+            if np.linalg.norm(hand[:2] - cube[:2]) > 0.005:
+                return Move([*cube[:2].tolist(), 0.1], -1.0, 50, 0.002)
+            if hand[2] - cube[2] > 0.005:
+                return Move(cube.tolist(), -1.0, 50, 0.002)
+            return Move(cube.tolist(), 1.0, 2)
+        return Move(goal.tolist(), 1.0, 50, 0.002)
+
+
+STRATEGIES: dict[str, Callable[[str], Strategy]] = {
+    "metaworld": MetaWorldExpert,
+    "fake": FakePickPlace,
+}
+
+
+def strategy_for(benchmark: str, task: str) -> Strategy:
+    try:
+        factory = STRATEGIES[benchmark]
+    except KeyError:
+        raise KeyError(f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(STRATEGIES))}") from None
+    return factory(task)
