@@ -1,0 +1,58 @@
+"""Shared fixtures: in-process MCP clients over the real server, and tool-call helpers."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcp.client import Client
+
+from faea.server.session import ServerConfig
+from faea.server.tools import build_server
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture
+def anyio_backend() -> str:
+    return "asyncio"
+
+
+@asynccontextmanager
+async def connect(out: Path, benchmark: str = "fake", task: str = "pick-place", **config: Any) -> AsyncIterator[Client]:
+    """The real MCP server, in process, behind the official client."""
+    app = build_server(ServerConfig(benchmark=benchmark, task=task, out_root=out, **config))
+    async with Client(app) as client:
+        yield client
+
+
+@pytest.fixture
+def client_factory(tmp_path: Path) -> Callable[..., Any]:
+    return lambda **kwargs: connect(tmp_path, **kwargs)
+
+
+async def call_ok(client: Client, tool: str, **arguments: Any) -> dict[str, Any]:
+    result = await client.call_tool(tool, arguments)
+    assert not result.is_error, result.content[0].text
+    return json.loads(result.content[0].text)
+
+
+async def call_error(client: Client, tool: str, **arguments: Any) -> str:
+    result = await client.call_tool(tool, arguments)
+    assert result.is_error, f"{tool}({arguments}) should have failed: {result.content[0].text}"
+    return result.content[0].text
+
+
+def session_dir(root: Path) -> Path:
+    (found,) = [p for p in root.iterdir() if p.is_dir()]
+    return found
+
+
+def faea_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "faea.server.cli", *args]

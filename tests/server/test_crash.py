@@ -1,0 +1,57 @@
+"""A simulator that segfaults, hangs or diverges costs the try, never the session."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import call_error, call_ok, session_dir
+
+pytestmark = pytest.mark.anyio
+
+
+async def _step_into_fault(client) -> str:
+    await call_ok(client, "reset")
+    await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=2)
+    return await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
+
+
+async def test_segfault_becomes_a_tool_error_and_reset_recovers(client_factory, tmp_path: Path):
+    async with client_factory(task="crash") as client:
+        message = await _step_into_fault(client)
+        assert "killed by SIGSEGV" in message and "Call reset" in message
+        assert "call reset" in await call_error(client, "get_obs")
+        opening = await call_ok(client, "reset")
+        assert opening["try"] == 2
+        assert (await call_ok(client, "step", target=[0, 0, 0.1], gripper=0))["steps"] == 1
+    meta = json.loads((session_dir(tmp_path) / "meta.json").read_text())
+    assert meta["simulator_crashes"] == 1 and meta["num_tries"] == 2
+
+
+async def test_hang_is_stopped_after_the_timeout(client_factory):
+    async with client_factory(task="hang", step_timeout=2.0) as client:
+        message = await _step_into_fault(client)
+        assert "did not answer within 2 s" in message
+        assert (await call_ok(client, "reset"))["try"] == 2
+
+
+async def test_diverged_physics_spoils_the_try_only(client_factory):
+    async with client_factory(task="unstable") as client:
+        message = await _step_into_fault(client)
+        assert "physics diverged" in message and "reset" in message
+        assert "cannot continue" in await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
+        assert (await call_ok(client, "reset"))["try"] == 2
+
+
+async def test_recording_survives_a_crash(client_factory):
+    from tests.server.video_probe import probe
+
+    async with client_factory(task="crash") as client:
+        await call_ok(client, "reset")
+        started = await call_ok(client, "record", action="start", width=32, height=32)
+        await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=2)
+        await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
+        assert "no recording is running" in await call_error(client, "record", action="stop")
+    assert probe(Path(started["path"]))["codec"] == "h264"

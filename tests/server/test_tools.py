@@ -1,0 +1,204 @@
+"""Every tool through a real MCP client session (in process, fake simulator in a real worker)."""
+
+from __future__ import annotations
+
+import base64
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import call_error, call_ok, session_dir
+
+pytestmark = pytest.mark.anyio
+
+
+async def test_tools_are_listed_with_schemas(client_factory):
+    async with client_factory() as client:
+        tools = {t.name: t for t in (await client.list_tools()).tools}
+    assert set(tools) == {"reset", "get_obs", "step", "check_success", "record"}
+    step = tools["step"].input_schema["properties"]
+    assert step["gripper"]["minimum"] == -1.0 and step["gripper"]["maximum"] == 1.0
+    assert step["max_steps"]["maximum"] == 500
+    assert "absolute target" in tools["step"].description
+    assert "absolute end-effector" in step["target"]["description"]
+
+
+async def test_reset_describes_task_action_space_and_state(client_factory):
+    async with client_factory() as client:
+        opening = await call_ok(client, "reset")
+        again = await call_ok(client, "reset")
+        other_seed = await call_ok(client, "reset", seed=7)
+    assert opening["try"] == 1 and again["try"] == 2 and other_seed["try"] == 3
+    assert opening["instruction"] == "pick up the cube and place it at the goal"
+    assert opening["action"]["gripper"].startswith("gripper in [-1, 1]: -1 fully open")
+    assert opening["action"]["max_episode_steps"] == 400
+    assert opening["state"] == again["state"], "a reset without seed repeats the same scene"
+    assert other_seed["state"]["cube_pos"] != opening["state"]["cube_pos"]
+
+
+async def test_pick_and_place_succeeds_and_writes_episode_and_meta(client_factory, tmp_path: Path):
+    async with client_factory() as client:
+        state = (await call_ok(client, "reset"))["state"]
+        cube, goal = state["cube_pos"], state["goal_pos"]
+        reached = await call_ok(client, "step", target=cube, gripper=-1, max_steps=100, tolerance=0.001)
+        assert reached["reached"] and reached["steps"] < 100 and not reached["success"]
+        await call_ok(client, "step", target=cube, gripper=1, max_steps=2)
+        placed = await call_ok(client, "step", target=goal, gripper=1, max_steps=100, tolerance=0.001)
+        verdict = await call_ok(client, "check_success")
+    assert placed["success"] and verdict["success"]
+    folder = session_dir(tmp_path)
+    meta = json.loads((folder / "meta.json").read_text())
+    episode = json.loads((folder / "episode.json").read_text())
+    assert meta["success"] and meta["num_tries"] == 1 and meta["steps"] == verdict["succeeded_at_step"]
+    assert episode["steps"] == sum(a["steps"] for a in episode["actions"]) == verdict["succeeded_at_step"]
+    assert (folder / "episodes" / "try-1.json").exists()
+
+
+async def test_one_raw_control_step(client_factory):
+    async with client_factory() as client:
+        hand = (await call_ok(client, "reset"))["state"]["hand_pos"]
+        result = await call_ok(client, "step", target=[hand[0] + 0.1, hand[1], hand[2]], gripper=-1)
+    assert result["steps"] == 1 and result["t"] == 1 and not result["reached"]
+    assert result["state"]["hand_pos"][0] == pytest.approx(hand[0] + 0.02)  # the fake's speed limit
+
+
+async def test_get_obs_state_and_image(client_factory):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        text_only = await client.call_tool("get_obs", {})
+        with_image = await client.call_tool("get_obs", {"camera": "top", "width": 64, "height": 32})
+    assert len(text_only.content) == 1 and json.loads(text_only.content[0].text)["t"] == 0
+    image = with_image.content[1]
+    assert image.type == "image" and image.mime_type == "image/png"
+    png = base64.b64decode(image.data)
+    assert png.startswith(b"\x89PNG") and int.from_bytes(png[16:20], "big") == 64
+    assert int.from_bytes(png[20:24], "big") == 32
+
+
+async def test_record_writes_h264_video(client_factory, tmp_path: Path):
+    from tests.server.video_probe import probe
+
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        started = await call_ok(client, "record", action="start", camera="top", width=64, height=64)
+        await call_ok(client, "step", target=[0.1, 0.1, 0.1], gripper=-1, max_steps=20)
+        stopped = await call_ok(client, "record", action="stop")
+    assert stopped["path"] == started["path"] and stopped["frames"] == 21
+    info = probe(Path(stopped["path"]))
+    assert info["codec"] == "h264" and info["pix_fmt"] == "yuv420p" and (info["width"], info["height"]) == (64, 64)
+    meta = json.loads((session_dir(tmp_path) / "meta.json").read_text())
+    assert meta["videos"] == [str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))]
+
+
+async def test_every_call_is_logged(client_factory, tmp_path: Path):
+    async with client_factory() as client:
+        await call_error(client, "get_obs")
+        await call_ok(client, "reset", seed=3)
+        await call_ok(client, "step", target=[0, 0, 0.1], gripper=0.5, max_steps=3)
+    lines = [json.loads(x) for x in (session_dir(tmp_path) / "tool_calls.jsonl").read_text().splitlines()]
+    assert [line["tool"] for line in lines] == ["get_obs", "reset", "step"]
+    assert lines[0]["error"].startswith("no try is running") and lines[0]["result"] is None
+    assert lines[1]["arguments"] == {"seed": 3, "task": None} and '"try":1' in lines[1]["result"]
+    assert lines[2]["arguments"]["target"] == [0, 0, 0.1] and lines[2]["duration_ms"] >= 0
+    assert all({"time", "session", "tool", "arguments", "result", "duration_ms", "error"} <= set(x) for x in lines)
+
+
+# --- bad input: a clear error, and the session keeps working ---------------------------------
+
+
+async def test_calls_before_reset_say_to_reset(client_factory):
+    async with client_factory() as client:
+        for tool, arguments in [("step", {"target": [0, 0, 0.1], "gripper": 0}), ("get_obs", {}),
+                                ("check_success", {}), ("record", {"action": "start"})]:
+            message = await call_error(client, tool, **arguments)
+            assert "call reset first" in message
+        assert (await call_ok(client, "reset"))["try"] == 1
+
+
+@pytest.mark.parametrize(
+    ("arguments", "expected"),
+    [
+        ({"target": [0.0, 0.1], "gripper": 0}, "takes exactly 3"),
+        ({"target": [0.0, 0.1, 0.1, 0.0], "gripper": 0}, "takes exactly 3"),
+        # JSON has no inf/NaN: the client sends null, which the schema refuses
+        ({"target": [0.0, float("inf"), 0.1], "gripper": 0}, "valid number"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 1.5}, "less than or equal to 1"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 501}, "less than or equal to 500"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 0}, "greater than or equal to 1"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "tolerance": -0.1}, "greater than 0"),
+        ({"target": "up", "gripper": 0}, "valid list"),
+    ],
+)
+async def test_bad_step_arguments(client_factory, arguments, expected):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        message = await call_error(client, "step", **arguments)
+        assert expected in message
+        still = await call_ok(client, "step", target=[0, 0, 0.1], gripper=0)
+    assert still["steps"] == 1
+
+
+async def test_target_outside_workspace_is_clipped_and_said(client_factory):
+    async with client_factory() as client:
+        opening = await call_ok(client, "reset")
+        result = await call_ok(client, "step", target=[5.0, 0.0, -1.0], gripper=0, max_steps=100, tolerance=0.001)
+    high, low = opening["action"]["position_high"], opening["action"]["position_low"]
+    assert result["clipped_target"] == [high[0], 0.0, low[2]]
+    assert "clipped" in result["note"] and result["reached"]
+
+
+async def test_unknown_camera_lists_valid_ones(client_factory):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        assert "valid cameras: top" in await call_error(client, "get_obs", camera="front")
+        assert "valid cameras: top" in await call_error(client, "record", action="start", camera="front")
+        assert (await call_ok(client, "get_obs"))["t"] == 0
+
+
+async def test_record_stop_without_start_and_double_start(client_factory):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        assert "no recording is running" in await call_error(client, "record", action="stop")
+        await call_ok(client, "record", action="start")
+        assert "already running" in await call_error(client, "record", action="start")
+        assert (await call_ok(client, "record", action="stop"))["frames"] == 1
+        assert "multiple of 2" in await call_error(client, "record", action="start", width=63)
+
+
+async def test_episode_step_limit_is_enforced(client_factory):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=399)
+        last = await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=10)
+        message = await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
+        assert (await call_ok(client, "reset"))["try"] == 2
+    assert last["steps"] == 1 and last["steps_left"] == 0 and "only 1 control steps were left" in last["note"]
+    assert "episode limit" in message and "reset" in message
+
+
+async def test_task_switch_is_refused_unless_allowed(client_factory):
+    async with client_factory() as client:
+        message = await call_error(client, "reset", task="reach")
+        assert "--allow-task-switch" in message
+        assert (await call_ok(client, "reset"))["task"] == "pick-place"
+    async with client_factory(allow_task_switch=True) as client:
+        switched = await call_ok(client, "reset", task="reach")
+        assert switched["task"] == "reach" and "cube_pos" not in switched["state"]
+        assert "unknown task 'nope'" in await call_error(client, "reset", task="nope")
+
+
+async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
+    """Non-finite values cannot cross JSON, but an in-process caller can pass them: still refused."""
+    from faea.server.session import ServerConfig, SessionError, SimSession
+
+    session = SimSession(ServerConfig("fake", "pick-place"), "local", tmp_path)
+    try:
+        await session.reset(None, None)
+        for target, gripper, tolerance in [([0, float("nan"), 0.1], 0.0, None), ([0, 0, 0.1], float("nan"), None),
+                                           ([0, 0, 0.1], 0.0, float("inf"))]:
+            with pytest.raises(SessionError, match="not finite"):
+                await session.step(target, gripper, 1, tolerance)
+        assert (await session.step([0, 0, 0.1], 0.0, 1, None))["steps"] == 1
+    finally:
+        await session.close()
