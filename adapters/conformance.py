@@ -10,7 +10,6 @@ import math
 from typing import Any
 
 import numpy as np
-
 from faea.adapters.base import Action, ActionSpec, Adapter
 from faea.adapters.registry import get_benchmark
 
@@ -47,7 +46,9 @@ def check_action_spec(spec: Any) -> list[str]:
     problems = []
     low, high = np.asarray(spec.position_low), np.asarray(spec.position_high)
     if low.shape != (3,) or high.shape != (3,) or not np.all(low < high):
-        problems.append(f"workspace bounds must be 3 numbers each with low < high: {spec.position_low} / {spec.position_high}")
+        problems.append(
+            f"workspace bounds must be 3 numbers each with low < high: {spec.position_low} / {spec.position_high}"
+        )
     if not spec.control_hz > 0:
         problems.append(f"control_hz must be positive: {spec.control_hz}")
     if not spec.max_episode_steps > 0:
@@ -57,7 +58,9 @@ def check_action_spec(spec: Any) -> list[str]:
     return problems
 
 
-def check_adapter(adapter: Adapter, seed: int = 0, steps: int = 10, image_size: tuple[int, int] = (64, 48)) -> list[str]:
+def check_adapter(
+    adapter: Adapter, seed: int = 0, steps: int = 10, image_size: tuple[int, int] = (64, 48)
+) -> list[str]:
     """Seeded determinism, finite named state, bounds honoured, render shape, boolean success."""
     problems = check_action_spec(adapter.action_spec)
     if problems:
@@ -106,7 +109,9 @@ def check_adapter(adapter: Adapter, seed: int = 0, steps: int = 10, image_size: 
         image = adapter.render(camera, width, height)
         if not isinstance(image, np.ndarray) or image.shape != (height, width, 3) or image.dtype != np.uint8:
             shape = getattr(image, "shape", None)
-            problems.append(f"render({camera!r}, {width}, {height}) must be uint8 of shape {(height, width, 3)}, got {shape}")
+            problems.append(
+                f"render({camera!r}, {width}, {height}) must be uint8 of shape {(height, width, 3)}, got {shape}"
+            )
     return problems
 
 

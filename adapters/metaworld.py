@@ -13,7 +13,6 @@ import os
 from typing import Any
 
 import numpy as np
-
 from faea.adapters.base import (
     Action,
     ActionSpec,
@@ -117,7 +116,9 @@ def _catalogue() -> list[TaskInfo]:
     metaworld = _import_metaworld()
 
     return [
-        TaskInfo(name, INSTRUCTIONS.get(name, name.removesuffix("-v3").replace("-", " ")), CATEGORY_OF.get(name, "other"))
+        TaskInfo(
+            name, INSTRUCTIONS.get(name, name.removesuffix("-v3").replace("-", " ")), CATEGORY_OF.get(name, "other")
+        )
         for name in metaworld.ALL_V3_ENVIRONMENTS
     ]
 

@@ -12,10 +12,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from faea.launcher.strategies import MetaWorldExpert, strategy_for
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
-
-from faea.launcher.strategies import MetaWorldExpert, strategy_for
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
@@ -33,7 +32,9 @@ async def call(client: Client, tool: str, arguments: dict[str, Any]) -> dict[str
     return json.loads(text)
 
 
-def serve_command(benchmark: str, task: str, seed: int, out: Path, extra: list[str] | None = None) -> StdioServerParameters:
+def serve_command(
+    benchmark: str, task: str, seed: int, out: Path, extra: list[str] | None = None
+) -> StdioServerParameters:
     args = ["-m", "faea.server.cli", "serve", "--benchmark", benchmark, "--task", task]
     args += ["--seed", str(seed), "--out", str(out), "--agent", "scripted", *(extra or [])]
     return StdioServerParameters(command=sys.executable, args=args)
@@ -69,12 +70,28 @@ async def solve(client: Client, benchmark: str, task: str, *, video: bool = True
             await call(client, "record", {"action": "stop"})
             tool_calls += 1
         if verdict["success"]:
-            return {"benchmark": benchmark, "task": task, "success": True, "tries": tries,
-                    "tool_calls": tool_calls, "steps": verdict["succeeded_at_step"], "output_dir": output_dir}
-    return {"benchmark": benchmark, "task": task, "success": False, "tries": tries,
-            "tool_calls": tool_calls, "steps": None, "output_dir": output_dir}
+            return {
+                "benchmark": benchmark,
+                "task": task,
+                "success": True,
+                "tries": tries,
+                "tool_calls": tool_calls,
+                "steps": verdict["succeeded_at_step"],
+                "output_dir": output_dir,
+            }
+    return {
+        "benchmark": benchmark,
+        "task": task,
+        "success": False,
+        "tries": tries,
+        "tool_calls": tool_calls,
+        "steps": None,
+        "output_dir": output_dir,
+    }
 
 
-async def solve_over_stdio(benchmark: str, task: str, *, seed: int = 0, out: Path = Path("runs"), video: bool = True) -> dict[str, Any]:
+async def solve_over_stdio(
+    benchmark: str, task: str, *, seed: int = 0, out: Path = Path("runs"), video: bool = True
+) -> dict[str, Any]:
     async with Client(serve_command(benchmark, task, seed, out)) as client:
         return await solve(client, benchmark, task, video=video)

@@ -7,11 +7,10 @@ and the action conversion faithful.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
-
-import warnings
 
 import numpy as np
 
@@ -24,7 +23,12 @@ class Move:
     tolerance: float | None = None
 
     def arguments(self) -> dict[str, Any]:
-        return {"target": self.target, "gripper": self.gripper, "max_steps": self.max_steps, "tolerance": self.tolerance}
+        return {
+            "target": self.target,
+            "gripper": self.gripper,
+            "max_steps": self.max_steps,
+            "tolerance": self.tolerance,
+        }
 
 
 class Strategy(Protocol):
@@ -41,9 +45,8 @@ class MetaWorldExpert:
     """
 
     def __init__(self, task: str, steps_per_call: int = 5) -> None:
-        from metaworld.policies import ENV_POLICY_MAP
-
         from faea.adapters.metaworld import POSITION_GAIN
+        from metaworld.policies import ENV_POLICY_MAP
 
         self.policy = ENV_POLICY_MAP[task]()
         self.gain = POSITION_GAIN
@@ -111,5 +114,7 @@ def strategy_for(benchmark: str, task: str) -> Strategy:
     try:
         factory = STRATEGIES[benchmark]
     except KeyError:
-        raise KeyError(f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(STRATEGIES))}") from None
+        raise KeyError(
+            f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(STRATEGIES))}"
+        ) from None
     return factory(task)

@@ -90,7 +90,6 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     import anyio
-
     from faea.launcher.scripted import solve_over_stdio
 
     report = anyio.run(

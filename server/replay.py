@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
 from faea.server.session import EPISODE_FORMAT
@@ -29,7 +28,9 @@ def load_episode(path: Path) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise EpisodeFormatError(f"{path}: not JSON ({exc})") from None
     if episode.get("format") != EPISODE_FORMAT:
-        raise EpisodeFormatError(f"{path}: not a faea episode (format {episode.get('format')!r}, expected {EPISODE_FORMAT!r})")
+        raise EpisodeFormatError(
+            f"{path}: not a faea episode (format {episode.get('format')!r}, expected {EPISODE_FORMAT!r})"
+        )
     return episode
 
 

@@ -22,9 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import anyio
-import anyio.to_thread
 import numpy as np
-
 from faea.adapters.base import ActionSpec, TaskInfo
 from faea.server.video import VideoWriter
 from faea.server.worker import StepReply, StepRequest, Worker, WorkerCrashed, WorkerError, WorkerHung
@@ -102,17 +100,12 @@ class SimSession:
 
     # --- worker lifecycle ----------------------------------------------------------------------
 
-    async def _run(self, fn: Any, *args: Any) -> Any:
-        return await anyio.to_thread.run_sync(fn, *args, abandon_on_cancel=False)
-
     async def start_worker(self) -> None:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
         if self._worker is not None and self._worker.alive:
             return
         try:
-            self._worker = await self._run(
-                lambda: Worker(self.config.benchmark, self.task_id, self.config.start_timeout)
-            )
+            self._worker = await Worker.start(self.config.benchmark, self.task_id, self.config.start_timeout)
         except WorkerError as exc:
             self._worker = None
             raise SessionError(str(exc)) from None
@@ -139,7 +132,7 @@ class SimSession:
         if worker is None:
             raise SessionError("no simulator is running: call reset to start one")
         try:
-            return await self._run(lambda: worker.call(op, *args, timeout=timeout or self.config.step_timeout))
+            return await worker.call(op, *args, timeout=timeout or self.config.step_timeout)
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
             self._worker = None
@@ -202,7 +195,9 @@ class SimSession:
         image = await self._call("render", camera, width, height) if camera is not None else None
         return observation, image
 
-    async def step(self, target: list[float], gripper: float, max_steps: int, tolerance: float | None) -> dict[str, Any]:
+    async def step(
+        self, target: list[float], gripper: float, max_steps: int, tolerance: float | None
+    ) -> dict[str, Any]:
         current = self._current_try()
         spec = self.action_spec
         if len(target) != 3:
@@ -293,7 +288,12 @@ class SimSession:
         writer = VideoWriter(path, width, height, fps=self.action_spec.control_hz / every)
         writer.add(await self._call("render", camera, width, height))
         self._recording = Recording(writer=writer, camera=camera, every=every)
-        return {"recording": True, "path": str(path), "camera": camera, "fps": round(self.action_spec.control_hz / every, 2)}
+        return {
+            "recording": True,
+            "path": str(path),
+            "camera": camera,
+            "fps": round(self.action_spec.control_hz / every, 2),
+        }
 
     def _stop_recording(self) -> tuple[Path | None, int]:
         recording, self._recording = self._recording, None
@@ -358,7 +358,7 @@ class SimSession:
     async def _close_worker(self) -> None:
         worker, self._worker = self._worker, None
         if worker is not None:
-            await self._run(worker.close)
+            await worker.close()
 
     async def close(self) -> None:
         self._stop_recording()

@@ -9,6 +9,7 @@ working after any of them.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
@@ -16,14 +17,13 @@ from contextlib import asynccontextmanager
 from typing import Annotated, Any, Literal
 
 import anyio
+from faea.server.images import encode_png
+from faea.server.registry import SessionRegistry, log_call, session_key
+from faea.server.session import ServerConfig, SessionError, SimSession
 from mcp.server.mcpserver import Context, MCPServer
 from mcp.server.mcpserver.exceptions import ToolError
 from mcp_types import ImageContent, TextContent
 from pydantic import Field
-
-from faea.server.images import encode_png
-from faea.server.registry import SessionRegistry, log_call, session_key
-from faea.server.session import ServerConfig, SessionError, SimSession
 
 MAX_STEPS_PER_CALL = 500
 INSTRUCTIONS = """\
@@ -66,11 +66,10 @@ def build_server(
 
     async def _prewarm(registry: SessionRegistry) -> None:
         session = await registry.get(session_key(None))
+        # A failure here is reported to the model by its first reset, which tries again.
         async with session.lock:
-            try:
+            with contextlib.suppress(SessionError):
                 await session.start_worker()
-            except SessionError:
-                pass  # reported to the model by its first reset
 
     app: MCPServer[SessionRegistry] = MCPServer(
         "faea", instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"
@@ -105,8 +104,11 @@ def build_server(
         ctx: Context,
         seed: Annotated[
             int | None,
-            Field(ge=0, description="episode seed (a random seed or the benchmark's init-state index); "
-                  "omit to reuse the server's seed, so every try starts from the same scene"),
+            Field(
+                ge=0,
+                description="episode seed (a random seed or the benchmark's init-state index); "
+                "omit to reuse the server's seed, so every try starts from the same scene",
+            ),
         ] = None,
         task: Annotated[
             str | None, Field(description="switch to another task id; only if the server allows task switching")

@@ -8,6 +8,7 @@ so a 20-step segment costs one round trip, not twenty.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import socket
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from typing import Any
 
+import anyio
 import numpy as np
 
 
@@ -167,14 +169,16 @@ def _describe_exit(code: int | None) -> str:
 
 
 class Worker:
-    """A handle on one simulator process. Blocking: call it from a thread.
+    """A handle on one simulator process, awaited from the server's event loop.
 
     The child is a fresh interpreter (``python -m faea.server.worker``), not a fork of a server
     that runs threads, and it never re-imports the caller's main module. Its stdout goes to our
     stderr: on stdio, our stdout is the MCP channel, which a printing simulator would corrupt.
+    Replies are awaited with `anyio.wait_readable` on the socket, so a call costs no thread hop
+    and a hang is just a timeout.
     """
 
-    def __init__(self, benchmark: str, task: str, start_timeout: float) -> None:
+    def __init__(self, benchmark: str, task: str) -> None:
         self.benchmark = benchmark
         self.task = task
         ours, theirs = socket.socketpair()
@@ -185,8 +189,15 @@ class Worker:
             pass_fds=[theirs.fileno()],
         )
         theirs.close()
-        self._conn = Connection(ours.detach())
-        self.info: dict[str, Any] = self._receive(start_timeout, "starting the simulator")
+        self._socket = ours
+        self._conn = Connection(os.dup(ours.fileno()))
+        self.info: dict[str, Any] = {}
+
+    @classmethod
+    async def start(cls, benchmark: str, task: str, timeout: float) -> Worker:
+        worker = cls(benchmark, task)
+        worker.info = await worker._receive(timeout, "starting the simulator")
+        return worker
 
     @property
     def alive(self) -> bool:
@@ -196,25 +207,23 @@ class Worker:
     def pid(self) -> int:
         return self._process.pid
 
-    def call(self, op: str, *args: Any, timeout: float) -> Any:
+    async def call(self, op: str, *args: Any, timeout: float) -> Any:
         try:
             self._conn.send((op, args))
-        except (BrokenPipeError, ConnectionResetError, OSError):
-            raise self._crashed(f"during {op}") from None
-        return self._receive(timeout, op)
+        except OSError:
+            raise await self._crashed(f"during {op}") from None
+        return await self._receive(timeout, op)
 
-    def _receive(self, timeout: float, what: str) -> Any:
-        try:
-            ready = self._conn.poll(timeout)
-        except (EOFError, OSError):
-            ready = True
-        if not ready:
+    async def _receive(self, timeout: float, what: str) -> Any:
+        with anyio.move_on_after(timeout) as waited:
+            await anyio.wait_readable(self._socket)
+        if waited.cancelled_caught:
             self.kill()
             raise WorkerHung(f"the simulator did not answer within {timeout:g} s during {what} and was stopped")
         try:
             status, *payload = self._conn.recv()
         except (EOFError, OSError):
-            raise self._crashed(f"during {what}") from None
+            raise await self._crashed(f"during {what}") from None
         if status == "ok":
             return payload[0]
         kind, message = payload
@@ -225,12 +234,12 @@ class Worker:
             raise WorkerCrashed(f"the simulator failed to start: {message}")
         raise WorkerError(f"the simulator raised {message}")
 
-    def _crashed(self, when: str) -> WorkerCrashed:
-        try:
-            code: int | None = self._process.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            code = None
+    async def _crashed(self, when: str) -> WorkerCrashed:
+        code = None
+        with anyio.move_on_after(5):
+            while (code := self._process.poll()) is None:
+                await anyio.sleep(0.02)
+        self.kill()
         return WorkerCrashed(f"the simulator process {_describe_exit(code)} {when}")
 
     def kill(self) -> None:
@@ -238,14 +247,15 @@ class Worker:
             self._process.kill()
         self._process.wait()
         self._conn.close()
+        self._socket.close()
 
-    def close(self, timeout: float = 5.0) -> None:
+    async def close(self, timeout: float = 5.0) -> None:
         if self._process.poll() is None:
-            try:
+            with contextlib.suppress(OSError):
                 self._conn.send(("close", ()))
-                self._process.wait(timeout)
-            except (OSError, subprocess.TimeoutExpired):
-                pass
+            with anyio.move_on_after(timeout):
+                while self._process.poll() is None:
+                    await anyio.sleep(0.02)
         self.kill()
 
 

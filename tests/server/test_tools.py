@@ -109,8 +109,12 @@ async def test_every_call_is_logged(client_factory, tmp_path: Path):
 
 async def test_calls_before_reset_say_to_reset(client_factory):
     async with client_factory() as client:
-        for tool, arguments in [("step", {"target": [0, 0, 0.1], "gripper": 0}), ("get_obs", {}),
-                                ("check_success", {}), ("record", {"action": "start"})]:
+        for tool, arguments in [
+            ("step", {"target": [0, 0, 0.1], "gripper": 0}),
+            ("get_obs", {}),
+            ("check_success", {}),
+            ("record", {"action": "start"}),
+        ]:
             message = await call_error(client, tool, **arguments)
             assert "call reset first" in message
         assert (await call_ok(client, "reset"))["try"] == 1
@@ -195,8 +199,11 @@ async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
     session = SimSession(ServerConfig("fake", "pick-place"), "local", tmp_path)
     try:
         await session.reset(None, None)
-        for target, gripper, tolerance in [([0, float("nan"), 0.1], 0.0, None), ([0, 0, 0.1], float("nan"), None),
-                                           ([0, 0, 0.1], 0.0, float("inf"))]:
+        for target, gripper, tolerance in [
+            ([0, float("nan"), 0.1], 0.0, None),
+            ([0, 0, 0.1], float("nan"), None),
+            ([0, 0, 0.1], 0.0, float("inf")),
+        ]:
             with pytest.raises(SessionError, match="not finite"):
                 await session.step(target, gripper, 1, tolerance)
         assert (await session.step([0, 0, 0.1], 0.0, 1, None))["steps"] == 1

@@ -1,0 +1,14 @@
+"""Run every benchmark in turn; each prints its own ratios and writes bench/results/<name>.json."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).parent
+BENCHMARKS = ["stdio_overhead.py", "metaworld_scripted.py"]
+
+if __name__ == "__main__":
+    failed = [name for name in BENCHMARKS if subprocess.run([sys.executable, str(HERE / name)]).returncode]
+    sys.exit(1 if failed else 0)
