@@ -10,6 +10,7 @@ import math
 from typing import Any
 
 import numpy as np
+
 from faea.adapters.base import Action, ActionSpec, Adapter
 from faea.adapters.registry import get_benchmark
 

@@ -14,6 +14,7 @@ import signal
 import time
 
 import numpy as np
+
 from faea.adapters.base import (
     Action,
     ActionSpec,

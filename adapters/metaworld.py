@@ -13,6 +13,7 @@ import os
 from typing import Any
 
 import numpy as np
+
 from faea.adapters.base import (
     Action,
     ActionSpec,

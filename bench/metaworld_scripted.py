@@ -16,6 +16,7 @@ import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import save
+
 from faea.adapters.registry import get_benchmark
 from faea.launcher.scripted import solve_over_stdio
 

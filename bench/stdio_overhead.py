@@ -19,6 +19,7 @@ from mcp.client import Client
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import median_ms, save, timed
+
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
 from faea.launcher.scripted import serve_command

@@ -12,9 +12,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.strategies import MetaWorldExpert, strategy_for
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
+
+from faea.launcher.strategies import MetaWorldExpert, strategy_for
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)

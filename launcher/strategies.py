@@ -45,8 +45,9 @@ class MetaWorldExpert:
     """
 
     def __init__(self, task: str, steps_per_call: int = 5) -> None:
-        from faea.adapters.metaworld import POSITION_GAIN
         from metaworld.policies import ENV_POLICY_MAP
+
+        from faea.adapters.metaworld import POSITION_GAIN
 
         self.policy = ENV_POLICY_MAP[task]()
         self.gain = POSITION_GAIN

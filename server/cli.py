@@ -38,7 +38,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         agent=args.agent,
     )
     if args.transport == "stdio":
-        build_server(config, max_sessions=1, prewarm=True).run("stdio")
+        build_server(config, max_sessions=1, prewarm=True, exit_on_signal=True).run("stdio")
     else:
         app = build_server(config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout)
         print(f"faea: serving {args.benchmark}/{args.task} on http://{args.host}:{args.port}/mcp", file=sys.stderr)
@@ -90,6 +90,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     import anyio
+
     from faea.launcher.scripted import solve_over_stdio
 
     report = anyio.run(

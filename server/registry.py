@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import anyio
+
 from faea.server.session import ServerConfig, SessionError, SimSession
 
 LOCAL_SESSION = "local"

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
 from faea.server.session import EPISODE_FORMAT

@@ -23,6 +23,7 @@ from typing import Any
 
 import anyio
 import numpy as np
+
 from faea.adapters.base import ActionSpec, TaskInfo
 from faea.server.video import VideoWriter
 from faea.server.worker import StepReply, StepRequest, Worker, WorkerCrashed, WorkerError, WorkerHung
@@ -97,6 +98,7 @@ class SimSession:
         self._recording: Recording | None = None
         self._videos: list[str] = []
         self._started_at = _now()
+        self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
 
@@ -288,6 +290,8 @@ class SimSession:
         writer = VideoWriter(path, width, height, fps=self.action_spec.control_hz / every)
         writer.add(await self._call("render", camera, width, height))
         self._recording = Recording(writer=writer, camera=camera, every=every)
+        self._videos.append(str(path))  # listed from the start: even a killed server leaves it findable
+        self.write_meta()
         return {
             "recording": True,
             "path": str(path),
@@ -300,7 +304,6 @@ class SimSession:
         if recording is None:
             return None, 0
         path = recording.writer.close()
-        self._videos.append(str(path))
         self.write_meta()
         return path, recording.writer.frames
 

@@ -11,19 +11,22 @@ from __future__ import annotations
 import base64
 import contextlib
 import json
+import os
+import signal
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from typing import Annotated, Any, Literal
 
 import anyio
-from faea.server.images import encode_png
-from faea.server.registry import SessionRegistry, log_call, session_key
-from faea.server.session import ServerConfig, SessionError, SimSession
 from mcp.server.mcpserver import Context, MCPServer
 from mcp.server.mcpserver.exceptions import ToolError
 from mcp_types import ImageContent, TextContent
 from pydantic import Field
+
+from faea.server.images import encode_png
+from faea.server.registry import SessionRegistry, log_call, session_key
+from faea.server.session import ServerConfig, SessionError, SimSession
 
 MAX_STEPS_PER_CALL = 500
 INSTRUCTIONS = """\
@@ -47,8 +50,15 @@ def build_server(
     max_sessions: int = 1,
     idle_timeout: float | None = None,
     prewarm: bool = False,
+    exit_on_signal: bool = False,
 ) -> MCPServer[SessionRegistry]:
-    """An MCP server for one benchmark task; `prewarm` starts the stdio session's simulator at once."""
+    """An MCP server for one benchmark task.
+
+    `prewarm` starts the stdio session's simulator at once. `exit_on_signal` (stdio) makes SIGINT
+    and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
+    exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
+    would kill the process mid-recording.
+    """
 
     @asynccontextmanager
     async def lifespan(_: MCPServer[SessionRegistry]) -> AsyncIterator[SessionRegistry]:
@@ -56,6 +66,8 @@ def build_server(
         async with anyio.create_task_group() as tasks:
             if prewarm:
                 tasks.start_soon(_prewarm, registry)
+            if exit_on_signal:
+                tasks.start_soon(_exit_on_signal, registry)
             if idle_timeout is not None:
                 tasks.start_soon(registry.reap_forever, min(idle_timeout / 4, 30.0))
             try:
@@ -70,6 +82,12 @@ def build_server(
         async with session.lock:
             with contextlib.suppress(SessionError):
                 await session.start_worker()
+
+    async def _exit_on_signal(registry: SessionRegistry) -> None:
+        with anyio.open_signal_receiver(signal.SIGINT, signal.SIGTERM) as signals:
+            async for received in signals:
+                await registry.close_all()
+                os._exit(128 + received)
 
     app: MCPServer[SessionRegistry] = MCPServer(
         "faea", instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"

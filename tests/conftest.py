@@ -11,9 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from mcp.client import Client
+
 from faea.server.session import ServerConfig
 from faea.server.tools import build_server
-from mcp.client import Client
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

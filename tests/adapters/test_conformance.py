@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from faea.adapters.base import Action
 from faea.adapters.conformance import check_adapter, check_benchmark
 from faea.adapters.fake import FakeAdapter, FakeBenchmark

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import pytest
+
 from faea.adapters.base import UnknownTaskError
 from faea.adapters.registry import UnknownBenchmarkError, get_benchmark
 

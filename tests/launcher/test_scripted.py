@@ -6,9 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
+
 from faea.launcher.scripted import solve, solve_over_stdio
 from faea.server.replay import load_episode, replay
-
 from tests.conftest import session_dir
 from tests.server.video_probe import probe
 

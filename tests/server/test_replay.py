@@ -7,8 +7,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from faea.server.replay import EpisodeFormatError, load_episode, replay
 
+from faea.server.replay import EpisodeFormatError, load_episode, replay
 from tests.conftest import call_ok, faea_command, session_dir
 
 pytestmark = pytest.mark.anyio

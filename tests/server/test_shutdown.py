@@ -1,0 +1,82 @@
+"""Nothing a session made is lost when the server is stopped, and nothing is left running."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcp.client import Client
+from mcp.client.stdio import StdioServerParameters
+
+from faea.server.registry import SessionRegistry
+from faea.server.session import ServerConfig
+from tests.conftest import call_ok, session_dir
+from tests.server.video_probe import probe
+
+pytestmark = pytest.mark.anyio
+
+
+def _processes_mentioning(text: str) -> list[int]:
+    found = subprocess.run(["pgrep", "-f", "--", text], capture_output=True, text=True).stdout.split()
+    return [int(pid) for pid in found if int(pid) != os.getpid()]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+async def test_signal_mid_recording_saves_video_and_meta(tmp_path: Path, signum: int):
+    out = tmp_path / "out"
+    params = StdioServerParameters(
+        command=sys.executable,
+        args=["-m", "faea.server.cli", "serve", "--benchmark", "fake", "--task", "pick-place", "--out", str(out)],
+    )
+    async with Client(params) as client:
+        await call_ok(client, "reset")
+        await call_ok(client, "record", action="start", width=32, height=32)
+        await call_ok(client, "step", target=[0.1, 0.1, 0.1], gripper=0, max_steps=10)
+        (server,) = _processes_mentioning(f"--out {out}")
+        workers = [
+            int(p)
+            for p in subprocess.run(
+                ["pgrep", "-P", str(server), "-f", "faea.server.worker"], capture_output=True, text=True
+            ).stdout.split()
+        ]
+        assert len(workers) == 1
+        os.kill(server, signum)
+        deadline = time.monotonic() + 20
+        while _processes_mentioning(f"--out {out}") and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _processes_mentioning(f"--out {out}"), "the server should have exited"
+        assert not Path(f"/proc/{workers[0]}").exists(), "the simulator worker should be gone too"
+        with pytest.raises(Exception):  # noqa: B017 - the transport is gone; any client error will do
+            await client.call_tool("get_obs", {})
+    folder = session_dir(out)
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["tool_calls"] == 3 and len(meta["videos"]) == 1
+    video = probe(folder / meta["videos"][0])
+    assert video["codec"] == "h264"
+
+
+async def test_idle_sessions_are_closed(tmp_path: Path):
+    registry = SessionRegistry(ServerConfig("fake", "reach", out_root=tmp_path), max_sessions=2, idle_timeout=0.2)
+    first = await registry.get("a")
+    await first.reset(None, None)
+    await registry.get("b")
+    assert "server already runs 2" in str(await _error(registry.get("c")))
+    time.sleep(0.3)
+    assert sorted(await registry.reap_idle()) == ["a", "b"]
+    assert len(registry) == 0
+    assert (await registry.get("c")).id == "c", "room again once idle sessions are gone"
+    await registry.close_all()
+
+
+async def _error(awaitable) -> BaseException:
+    try:
+        await awaitable
+    except BaseException as exc:
+        return exc
+    raise AssertionError("expected an error")
