@@ -15,7 +15,8 @@ from typing import Any
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from faea.launcher.strategies import MetaWorldExpert, strategy_for
+from faea.launcher.strategies import strategy_for
+from faea.launcher.strategies.metaworld import MetaWorldExpert
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)

@@ -1,38 +1,13 @@
-"""Scripted strategies: from the state a tool returned to the next `step` call.
-
-A strategy sees only what the tools return (the `state` of reset/get_obs/step) and answers one
-`Move` at a time. It is the embedded default agent, and a check that the tools are sufficient
-and the action conversion faithful.
-"""
+"""MetaWorld's own expert policies, translated to absolute-target `step` calls."""
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Move:
-    target: list[float]
-    gripper: float
-    max_steps: int
-    tolerance: float | None = None
-
-    def arguments(self) -> dict[str, Any]:
-        return {
-            "target": self.target,
-            "gripper": self.gripper,
-            "max_steps": self.max_steps,
-            "tolerance": self.tolerance,
-        }
-
-
-class Strategy(Protocol):
-    def next_move(self, state: dict[str, Any]) -> Move: ...
+from faea.launcher.strategies import Move
 
 
 class MetaWorldExpert:
@@ -82,40 +57,3 @@ class MetaWorldExpert:
                 return Move([round(float(v), 4) for v in target], gripper, self.steps_per_call)
         target = hand + np.clip(native[:3], -1.0, 1.0) / self.gain
         return Move([float(v) for v in target], gripper, 1)
-
-
-class FakePickPlace:
-    """Above the cube, down, grasp, lift, over the goal, down, release."""
-
-    def __init__(self, task: str) -> None:
-        self.task = task
-
-    def next_move(self, state: dict[str, Any]) -> Move:
-        hand, goal = np.asarray(state["hand_pos"]), np.asarray(state["goal_pos"])
-        if self.task == "reach" or "cube_pos" not in state:
-            return Move(goal.tolist(), -1.0, 50, 0.002)
-        cube = np.asarray(state["cube_pos"])
-        held = state["gripper_closed"] and np.linalg.norm(hand - cube) < 0.005
-        if not held:
-            if np.linalg.norm(hand[:2] - cube[:2]) > 0.005:
-                return Move([*cube[:2].tolist(), 0.1], -1.0, 50, 0.002)
-            if hand[2] - cube[2] > 0.005:
-                return Move(cube.tolist(), -1.0, 50, 0.002)
-            return Move(cube.tolist(), 1.0, 2)
-        return Move(goal.tolist(), 1.0, 50, 0.002)
-
-
-STRATEGIES: dict[str, Callable[[str], Strategy]] = {
-    "metaworld": MetaWorldExpert,
-    "fake": FakePickPlace,
-}
-
-
-def strategy_for(benchmark: str, task: str) -> Strategy:
-    try:
-        factory = STRATEGIES[benchmark]
-    except KeyError:
-        raise KeyError(
-            f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(STRATEGIES))}"
-        ) from None
-    return factory(task)

@@ -1,0 +1,30 @@
+"""The fake benchmark's pick-and-place, from tool state alone."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from faea.launcher.strategies import Move
+
+
+class FakePickPlace:
+    """Above the cube, down, grasp, lift, over the goal, down, release."""
+
+    def __init__(self, task: str) -> None:
+        self.task = task
+
+    def next_move(self, state: dict[str, Any]) -> Move:
+        hand, goal = np.asarray(state["hand_pos"]), np.asarray(state["goal_pos"])
+        if self.task == "reach" or "cube_pos" not in state:
+            return Move(goal.tolist(), -1.0, 50, 0.002)
+        cube = np.asarray(state["cube_pos"])
+        held = state["gripper_closed"] and np.linalg.norm(hand - cube) < 0.005
+        if not held:
+            if np.linalg.norm(hand[:2] - cube[:2]) > 0.005:
+                return Move([*cube[:2].tolist(), 0.1], -1.0, 50, 0.002)
+            if hand[2] - cube[2] > 0.005:
+                return Move(cube.tolist(), -1.0, 50, 0.002)
+            return Move(cube.tolist(), 1.0, 2)
+        return Move(goal.tolist(), 1.0, 50, 0.002)
