@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[metaworld,dev]"
+	$(BIN)/pip install --quiet -e ".[metaworld,agent,dev]"
 	@touch $@
 
 system-deps:

@@ -104,7 +104,7 @@ INSTRUCTIONS = {
 }
 
 
-def _import_metaworld() -> Any:
+def import_metaworld() -> Any:
     # MuJoCo picks its GL backend at import: EGL renders offscreen on Mesa's CPU driver, with no
     # display. A user's explicit MUJOCO_GL wins.
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -114,7 +114,7 @@ def _import_metaworld() -> Any:
 
 
 def _catalogue() -> list[TaskInfo]:
-    metaworld = _import_metaworld()
+    metaworld = import_metaworld()
 
     return [
         TaskInfo(
@@ -126,7 +126,7 @@ def _catalogue() -> list[TaskInfo]:
 
 class MetaWorldAdapter:
     def __init__(self, task: TaskInfo) -> None:
-        metaworld = _import_metaworld()
+        metaworld = import_metaworld()
         import mujoco
 
         self._mujoco = mujoco

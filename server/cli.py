@@ -28,6 +28,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from faea.server.tools import build_server
 
     _check_task(args.benchmark, args.task)
+    session_dir = Path(args.session_dir) if args.session_dir else None
+    if session_dir is not None:
+        if args.transport != "stdio":
+            return _fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
+        if (session_dir / "meta.json").exists():
+            return _fail(f"{session_dir} already holds a session (meta.json); choose an empty folder")
     config = ServerConfig(
         benchmark=args.benchmark,
         task=args.task,
@@ -36,6 +42,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         allow_task_switch=args.allow_task_switch,
         step_timeout=args.step_timeout,
         agent=args.agent,
+        max_tries=args.max_tries,
+        session_dir=session_dir,
     )
     if args.transport == "stdio":
         build_server(config, max_sessions=1, prewarm=True, exit_on_signal=True).run("stdio")
@@ -70,7 +78,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         episode = load_episode(Path(args.episode))
     except EpisodeFormatError as exc:
         return _fail(str(exc))
-    report = replay(episode)
+    report = replay(episode, video=Path(args.video) if args.video else None, camera=args.camera)
     print(json.dumps(report))
     return 0 if report["success"] else 1
 
@@ -120,6 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     serve.add_argument("--step-timeout", type=float, default=120.0, help="seconds before a simulator call is a hang")
     serve.add_argument("--agent", default="unknown", help="who drives this session (written to meta.json)")
+    serve.add_argument("--max-tries", type=int, help="refuse resets after this many tries (default: no limit)")
+    serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
     serve.set_defaults(func=cmd_serve)
 
     tasks = sub.add_parser("tasks", help="list a benchmark's tasks")
@@ -129,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser("replay", help="re-run an episode.json in a fresh simulator; exit 0 if success reproduces")
     rep.add_argument("episode")
+    rep.add_argument("--video", help="also film the replay into this mp4")
+    rep.add_argument("--camera", help="camera for --video (default: the first the adapter offers)")
     rep.set_defaults(func=cmd_replay)
 
     check = sub.add_parser("check", help="run the adapter conformance check")

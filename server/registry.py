@@ -48,6 +48,8 @@ class SessionRegistry:
         self._lock = anyio.Lock()
 
     def _out_dir(self) -> Path:
+        if self.config.session_dir is not None:
+            return self.config.session_dir
         stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
         slug = self.config.task.replace("/", "_")
         return self.config.out_root / f"{self.config.benchmark}-{slug}-{stamp}-{secrets.token_hex(3)}"

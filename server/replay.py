@@ -14,7 +14,10 @@ import numpy as np
 
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
-from faea.server.session import EPISODE_FORMAT
+from faea.server.session import EPISODE_FORMAT, RECORD_FPS_TARGET
+from faea.server.video import VideoWriter
+
+VIDEO_SIZE = (224, 224)
 
 
 class EpisodeFormatError(ValueError):
@@ -35,11 +38,20 @@ def load_episode(path: Path) -> dict[str, Any]:
     return episode
 
 
-def replay(episode: dict[str, Any]) -> dict[str, Any]:
-    """Run the episode's actions control step by control step; report where success first held."""
+def replay(episode: dict[str, Any], video: Path | None = None, camera: str | None = None) -> dict[str, Any]:
+    """Run the episode's actions control step by control step; report where success first held.
+
+    With `video`, the replay is filmed (H.264) from `camera` (default: the adapter's first).
+    """
     adapter = get_benchmark(episode["benchmark"]).make(episode["task"])
+    writer = None
     try:
         adapter.reset(int(episode["seed"]))
+        if video is not None:
+            camera = camera or adapter.cameras[0]
+            every = max(1, round(adapter.action_spec.control_hz / RECORD_FPS_TARGET))
+            writer = VideoWriter(video, *VIDEO_SIZE, fps=adapter.action_spec.control_hz / every)
+            writer.add(adapter.render(camera, *VIDEO_SIZE))
         steps = 0
         success_step = None
         for entry in episode["actions"]:
@@ -50,6 +62,8 @@ def replay(episode: dict[str, Any]) -> dict[str, Any]:
                 steps += 1
                 if info.success and success_step is None:
                     success_step = steps
+                if writer is not None and steps % every == 0:
+                    writer.add(adapter.render(camera, *VIDEO_SIZE))
         return {
             "benchmark": episode["benchmark"],
             "task": episode["task"],
@@ -61,6 +75,8 @@ def replay(episode: dict[str, Any]) -> dict[str, Any]:
             "final_success": bool(adapter.success()),
         }
     finally:
+        if writer is not None:
+            writer.close()
         adapter.close()
 
 

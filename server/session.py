@@ -48,6 +48,8 @@ class ServerConfig:
     step_timeout: float = 120.0
     start_timeout: float = 300.0
     agent: str = "unknown"
+    max_tries: int | None = None
+    session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
 
 
 @dataclass
@@ -159,6 +161,12 @@ class SimSession:
                 )
             await self._close_worker()
             self.task_id = task
+        limit = self.config.max_tries
+        if limit is not None and self._tries >= limit:
+            raise SessionError(
+                f"the try limit of this run ({limit} tries) is reached; no more resets. "
+                "Stop here and report the outcome of your tries."
+            )
         self._stop_recording()
         await self.start_worker()
         seed = self.config.seed if seed is None else seed
@@ -174,6 +182,7 @@ class SimSession:
             "seed": seed,
             "action": self.action_spec.describe(),
             "cameras": list(self.cameras),
+            "tries_left": None if limit is None else limit - self._tries,
             "state": state,
         }
 

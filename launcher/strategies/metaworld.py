@@ -20,9 +20,10 @@ class MetaWorldExpert:
     """
 
     def __init__(self, task: str, steps_per_call: int = 5) -> None:
-        from metaworld.policies import ENV_POLICY_MAP
+        from faea.adapters.metaworld import POSITION_GAIN, import_metaworld
 
-        from faea.adapters.metaworld import POSITION_GAIN
+        import_metaworld()  # sets MuJoCo's GL backend before metaworld pulls mujoco in
+        from metaworld.policies import ENV_POLICY_MAP
 
         self.policy = ENV_POLICY_MAP[task]()
         self.gain = POSITION_GAIN

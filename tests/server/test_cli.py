@@ -30,3 +30,10 @@ def test_tasks_lists_the_catalogue():
     tasks = json.loads(done.stdout)
     assert len(tasks) == 50 and {"id", "instruction", "suite"} == set(tasks[0])
     assert {t["suite"] for t in tasks} == {"easy", "medium", "hard", "very_hard"}
+
+
+def test_session_dir_refuses_to_overwrite_a_session(tmp_path):
+    (tmp_path / "meta.json").write_text("{}")
+    done = run("serve", "--benchmark", "fake", "--task", "reach", "--session-dir", str(tmp_path))
+    assert done.returncode == 2 and "already holds a session" in done.stderr
+    assert (tmp_path / "meta.json").read_text() == "{}"

@@ -209,3 +209,11 @@ async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
         assert (await session.step([0, 0, 0.1], 0.0, 1, None))["steps"] == 1
     finally:
         await session.close()
+
+
+async def test_try_limit_refuses_further_resets(client_factory):
+    async with client_factory(max_tries=2) as client:
+        assert (await call_ok(client, "reset"))["tries_left"] == 1
+        assert (await call_ok(client, "reset"))["tries_left"] == 0
+        assert "try limit of this run (2 tries)" in await call_error(client, "reset")
+        assert (await call_ok(client, "get_obs"))["try"] == 2, "the last try keeps working"

@@ -1,0 +1,95 @@
+"""Everything that attaches the faea server to an agent, in one place.
+
+* `serve_args`: the `faea serve` command line for a task (the one source of it);
+* `mcp_config`: the JSON Claude Code takes with ``claude --mcp-config`` (and `faea mcp-config` writes);
+* `AgentSettings` + `sdk_options`: the Claude Agent SDK options the launcher runs with.
+
+By default the agent gets only the simulator's tools: no shell, no file reads or writes, so it
+cannot read simulator internals or other tasks' results. ``coding_tools=True`` opts into the
+coding tools (as in the paper, whose agent wrote scripts).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+SERVER_NAME = "sim"
+SIM_TOOLS = ("reset", "get_obs", "step", "check_success", "record")
+CODING_TOOLS = ("Bash", "Read", "Write", "Edit", "Glob", "Grep")
+DEFAULT_MODEL = "claude-sonnet-4-5"
+
+
+def serve_args(
+    benchmark: str,
+    task: str,
+    *,
+    seed: int = 0,
+    session_dir: Path | None = None,
+    max_tries: int | None = None,
+    agent: str = "claude",
+    python: str = sys.executable,
+) -> list[str]:
+    """The command (argv) that starts `faea serve` over stdio for one task."""
+    args = [python, "-m", "faea.server.cli", "serve", "--benchmark", benchmark, "--task", task, "--seed", str(seed)]
+    args += ["--agent", agent]
+    if session_dir is not None:
+        args += ["--session-dir", str(session_dir)]
+    if max_tries is not None:
+        args += ["--max-tries", str(max_tries)]
+    return args
+
+
+def mcp_config(benchmark: str, task: str, **kwargs: Any) -> dict[str, Any]:
+    """An MCP config for ``claude --mcp-config FILE`` that serves one task over stdio."""
+    command, *args = serve_args(benchmark, task, **kwargs)
+    return {"mcpServers": {SERVER_NAME: {"type": "stdio", "command": command, "args": args}}}
+
+
+def allowed_tool_names(coding_tools: bool = False) -> list[str]:
+    names = [f"mcp__{SERVER_NAME}__{tool}" for tool in SIM_TOOLS]
+    return names + list(CODING_TOOLS) if coding_tools else names
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    """The knobs of one agent run; limits of None mean no limit."""
+
+    model: str = DEFAULT_MODEL
+    max_turns: int | None = 200
+    max_tries: int | None = None
+    time_limit_s: float | None = 1800.0
+    max_budget_usd: float | None = 10.0
+    coding_tools: bool = False
+    env: dict[str, str] = field(default_factory=dict)
+
+
+def sdk_options(
+    settings: AgentSettings,
+    server_argv: list[str],
+    *,
+    cwd: Path,
+    hooks: dict[str, Any] | None = None,
+    stderr: Any = None,
+) -> Any:
+    """`ClaudeAgentOptions` for one task: our server attached over stdio, nothing else."""
+    from claude_agent_sdk import ClaudeAgentOptions
+
+    command, *args = server_argv
+    return ClaudeAgentOptions(
+        mcp_servers={SERVER_NAME: {"type": "stdio", "command": command, "args": args}},
+        strict_mcp_config=True,  # ignore any MCP servers configured on the machine
+        allowed_tools=allowed_tool_names(settings.coding_tools),
+        tools=list(CODING_TOOLS) if settings.coding_tools else [],  # built-in tools offered at all
+        permission_mode="default",  # `bypassPermissions` is refused as root; allowed_tools suffices
+        setting_sources=[],  # no user/project settings leak into a benchmark run
+        model=settings.model,
+        max_turns=settings.max_turns,
+        max_budget_usd=settings.max_budget_usd,
+        cwd=str(cwd),
+        env=dict(settings.env),
+        hooks=hooks,
+        stderr=stderr,
+    )

@@ -1,0 +1,37 @@
+"""Task prompt templates: the FAEA paper's template, adapted to direct tool use.
+
+* ``baseline``: the core template;
+* ``coaching``: baseline plus the paper's coaching tips;
+* ``pilot``: baseline with the pilot study's cap of 10 tries.
+
+Placeholders are written ``{{NAME}}``; `render` fills them and refuses to leave one unfilled.
+"""
+
+from __future__ import annotations
+
+import re
+from importlib import resources
+
+VARIANTS = ("baseline", "coaching", "pilot")
+PILOT_MAX_TRIES = 10
+_PLACEHOLDER = re.compile(r"\{\{([A-Z_]+)\}\}")
+
+
+class UnknownPromptError(KeyError):
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def template(variant: str) -> str:
+    if variant not in VARIANTS:
+        raise UnknownPromptError(f"unknown prompt variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
+    return resources.files(__name__).joinpath(f"{variant}.md").read_text()
+
+
+def render(variant: str, **values: object) -> str:
+    """Fill a template; every placeholder must be given (names are upper-case in the template)."""
+    text = template(variant)
+    missing = sorted({name for name in _PLACEHOLDER.findall(text) if name.lower() not in values})
+    if missing:
+        raise ValueError(f"prompt {variant!r} needs values for: {', '.join(missing)}")
+    return _PLACEHOLDER.sub(lambda m: str(values[m.group(1).lower()]), text)

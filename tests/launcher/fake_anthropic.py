@@ -1,0 +1,202 @@
+"""A local stand-in for the Anthropic Messages API whose "model" is a scripted policy.
+
+The real Claude Code CLI talks to it (``ANTHROPIC_BASE_URL=http://127.0.0.1:PORT``) and calls our
+MCP tools for real; the policy reads the tool results the CLI sends back and answers with the
+next tool call, using faea's scripted strategies. Also a recording proxy, to prove that nothing
+tries to leave the machine. Both are stdlib HTTP servers on 127.0.0.1.
+
+Scenarios: ``solve`` (reset, steps until success, check_success, done), ``bad_step_first`` (the
+first step has a 2-number target, so a tool error must reach the model), ``wander`` (never
+stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+from faea.launcher.strategies import strategy_for
+
+TOOL_PREFIX = "mcp__sim__"
+
+
+class ScriptedModel:
+    def __init__(self, benchmark: str, task: str, scenario: str = "solve") -> None:
+        self.strategy = strategy_for(benchmark, task)
+        self.scenario = scenario
+        self.requests: list[dict[str, Any]] = []
+        self.tool_uses: list[dict[str, Any]] = []
+        self.errors_seen: list[str] = []
+        self._lock = threading.Lock()
+
+    def reply(self, body: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
+        """The content blocks and stop reason answering one request."""
+        with self._lock:
+            self.requests.append(body)
+            if self.scenario == "slow":
+                time.sleep(1.0)
+            tool, result, is_error = self._last_tool_result(body["messages"])
+            if is_error:
+                self.errors_seen.append(result)
+            if tool is None:
+                return self._use("reset", {})
+            if tool == "check_success" and json.loads(result).get("success"):
+                return [{"type": "text", "text": "The task is solved."}], "end_turn"
+            if tool in ("reset", "step") and not is_error:
+                payload = json.loads(result)
+                if payload.get("success") and self.scenario != "wander":
+                    return self._use("check_success", {})
+                self._state = payload["state"]
+            if tool == "reset" and self.scenario == "bad_step_first":
+                return self._use("step", {"target": [0.0, 0.6], "gripper": -1})
+            if self.scenario == "wander":
+                return self._use("step", {"target": self._state["hand_pos"], "gripper": -1, "max_steps": 1})
+            move = self.strategy.next_move(self._state)
+            return self._use("step", move.arguments())
+
+    def _use(self, tool: str, arguments: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
+        block = {
+            "type": "tool_use",
+            "id": f"toolu_{len(self.tool_uses):04d}",
+            "name": TOOL_PREFIX + tool,
+            "input": arguments,
+        }
+        self.tool_uses.append(block)
+        return [block], "tool_use"
+
+    @staticmethod
+    def _last_tool_result(messages: list[dict[str, Any]]) -> tuple[str | None, str, bool]:
+        names: dict[str, str] = {}
+        last: tuple[str | None, str, bool] = (None, "", False)
+        for message in messages:
+            content = message["content"]
+            if isinstance(content, str):
+                continue
+            for block in content:
+                if block.get("type") == "tool_use":
+                    names[block["id"]] = block["name"].removeprefix(TOOL_PREFIX)
+                elif block.get("type") == "tool_result":
+                    parts = block.get("content")
+                    text = parts if isinstance(parts, str) else "".join(p.get("text", "") for p in parts or [])
+                    last = (names.get(block["tool_use_id"]), text, bool(block.get("is_error")))
+        return last
+
+
+def _sse(event: str, data: dict[str, Any]) -> bytes:
+    return f"event: {event}\ndata: {json.dumps(data)}\n\n".encode()
+
+
+class FakeMessagesAPI:
+    """Serve `model` on 127.0.0.1; use as a context manager."""
+
+    def __init__(self, model: ScriptedModel) -> None:
+        self.model = model
+        self.paths: list[str] = []
+        api = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args: Any) -> None:
+                pass
+
+            def do_HEAD(self) -> None:
+                api.paths.append(f"HEAD {self.path}")
+                self.send_response(200)
+                self.end_headers()
+
+            def do_POST(self) -> None:
+                api.paths.append(f"POST {self.path}")
+                body = json.loads(self.rfile.read(int(self.headers["content-length"])))
+                blocks, stop_reason = api.model.reply(body)
+                self.send_response(200)
+                self.send_header("content-type", "text/event-stream")
+                self.end_headers()
+                self.wfile.write(api._stream(body.get("model", "fake"), blocks, stop_reason))
+
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
+
+    @staticmethod
+    def _stream(model: str, blocks: list[dict[str, Any]], stop_reason: str) -> bytes:
+        usage = {"input_tokens": 100, "output_tokens": 20}
+        out = _sse(
+            "message_start",
+            {
+                "type": "message_start",
+                "message": {
+                    "id": f"msg_{time.monotonic_ns()}",
+                    "type": "message",
+                    "role": "assistant",
+                    "model": model,
+                    "content": [],
+                    "stop_reason": None,
+                    "stop_sequence": None,
+                    "usage": {**usage, "output_tokens": 1},
+                },
+            },
+        )
+        out += _sse("ping", {"type": "ping"})
+        for index, block in enumerate(blocks):
+            if block["type"] == "text":
+                out += _sse(
+                    "content_block_start",
+                    {"type": "content_block_start", "index": index, "content_block": {"type": "text", "text": ""}},
+                )
+                delta = {"type": "text_delta", "text": block["text"]}
+            else:
+                out += _sse(
+                    "content_block_start",
+                    {
+                        "type": "content_block_start",
+                        "index": index,
+                        "content_block": {"type": "tool_use", "id": block["id"], "name": block["name"], "input": {}},
+                    },
+                )
+                delta = {"type": "input_json_delta", "partial_json": json.dumps(block["input"])}
+            out += _sse("content_block_delta", {"type": "content_block_delta", "index": index, "delta": delta})
+            out += _sse("content_block_stop", {"type": "content_block_stop", "index": index})
+        out += _sse(
+            "message_delta",
+            {"type": "message_delta", "delta": {"stop_reason": stop_reason, "stop_sequence": None}, "usage": usage},
+        )
+        return out + _sse("message_stop", {"type": "message_stop"})
+
+    def __enter__(self) -> FakeMessagesAPI:
+        threading.Thread(target=self._server.serve_forever, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._server.shutdown()
+        self._server.server_close()
+
+
+class RecordingProxy:
+    """An HTTP(S) proxy that forwards nothing and records every attempt to go through it."""
+
+    def __init__(self) -> None:
+        self.attempts: list[str] = []
+        proxy = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args: Any) -> None:
+                pass
+
+            def _refuse(self) -> None:
+                proxy.attempts.append(f"{self.command} {self.path}")
+                self.send_response(403)
+                self.end_headers()
+
+            do_CONNECT = do_GET = do_POST = do_HEAD = _refuse
+
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
+
+    def __enter__(self) -> RecordingProxy:
+        threading.Thread(target=self._server.serve_forever, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._server.shutdown()
+        self._server.server_close()

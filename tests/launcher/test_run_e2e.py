@@ -1,0 +1,113 @@
+"""End to end, offline: the real Claude Code CLI (bundled with claude-agent-sdk) runs through `faea
+run`'s code path with our server attached, against a local fake Messages API whose "model" is a
+scripted policy. The only mock is the model itself, which cannot run here."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from faea.agent_config import AgentSettings
+from faea.launcher.run import RunRequest, run_task
+from faea.server.replay import load_episode, replay
+from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel
+
+pytestmark = pytest.mark.anyio
+TASK = "pick-place-v3"
+
+
+def offline_env(home: Path, api: FakeMessagesAPI, proxy: RecordingProxy) -> dict[str, str]:
+    """Environment for the CLI: our fake API, isolated folders, and a proxy that records escapes."""
+    for sub in ("config", "cache", "tmp"):
+        (home / sub).mkdir(parents=True, exist_ok=True)
+    return {
+        "ANTHROPIC_BASE_URL": api.url,
+        "ANTHROPIC_API_KEY": "offline-test-key",
+        "CLAUDE_CODE_DISABLE_NONESSENTIAL_TRAFFIC": "1",
+        "ENABLE_TOOL_SEARCH": "false",
+        "CLAUDE_CODE_MAX_RETRIES": "0",
+        "CLAUDE_CONFIG_DIR": str(home / "config"),
+        "HOME": str(home),
+        "XDG_CACHE_HOME": str(home / "cache"),
+        "TMPDIR": str(home / "tmp"),
+        "CLAUDE_CODE_TMPDIR": str(home / "tmp"),
+        "HTTPS_PROXY": proxy.url,
+        "HTTP_PROXY": proxy.url,
+        "NO_PROXY": "127.0.0.1,localhost",
+    }
+
+
+async def run_offline(
+    tmp_path: Path, scenario: str, **settings
+) -> tuple[dict, ScriptedModel, FakeMessagesAPI, RecordingProxy, Path]:
+    model = ScriptedModel("metaworld", TASK, scenario)
+    folder = tmp_path / "task"
+    with FakeMessagesAPI(model) as api, RecordingProxy() as proxy:
+        env = offline_env(tmp_path / "home", api, proxy)
+        request = RunRequest(
+            "metaworld", TASK, agent="claude", settings=AgentSettings(model="scripted-fake", env=env, **settings)
+        )
+        meta = await run_task(request, folder, on_notice=lambda _: None)
+    return meta, model, api, proxy, folder
+
+
+def leftover_processes(folder: Path) -> list[str]:
+    done = subprocess.run(["pgrep", "-af", "--", str(folder)], capture_output=True, text=True)
+    return [line for line in done.stdout.splitlines() if "pgrep" not in line]
+
+
+def tool_calls(folder: Path) -> list[dict]:
+    return [json.loads(line) for line in (folder / "tool_calls.jsonl").read_text().splitlines()]
+
+
+async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
+    meta, model, api, proxy, folder = await run_offline(tmp_path, "solve")
+    assert meta["success"] and meta["server_success"] and meta["replay_success"]
+    assert meta["agent"] == "claude" and meta["stop_reason"] == "finished" and meta["finished"]
+    assert meta["num_tries"] == 1 and meta["turns"] == len(model.tool_uses) + 1
+    assert meta["input_tokens"] > 0 and meta["output_tokens"] > 0 and meta["cost_usd"] > 0
+    on_disk = json.loads((folder / "meta.json").read_text())
+    assert on_disk == meta
+    assert replay(load_episode(folder / "episode.json"))["success"], "an independent replay confirms it"
+    assert (folder / "video.mp4").stat().st_size > 0 and (folder / "prompt.md").read_text().count(
+        "pick up the puck"
+    ) == 1
+    # every tool call is in both logs: the SDK hooks' and the server's
+    calls = [c for c in tool_calls(folder) if c["event"] == "call"]
+    results = [c for c in tool_calls(folder) if c["event"] == "result"]
+    assert (
+        [c["tool_use_id"] for c in calls] == [u["id"] for u in model.tool_uses] == [r["tool_use_id"] for r in results]
+    )
+    server_log = (folder / "server" / "tool_calls.jsonl").read_text().splitlines()
+    assert len(server_log) == len(model.tool_uses) == meta["tool_calls"] == meta["server_tool_calls"]
+    transcript = [json.loads(x)["message"]["type"] for x in (folder / "transcript.jsonl").read_text().splitlines()]
+    assert "ResultMessage" in transcript and transcript.count("AssistantMessage") >= len(model.tool_uses)
+    # nothing left the machine, and nothing is left running
+    assert set(api.paths) == {"POST /v1/messages?beta=true"}
+    assert proxy.attempts == []
+    assert leftover_processes(folder) == []
+
+
+async def test_a_tool_error_reaches_the_model_and_the_run_continues(tmp_path: Path):
+    meta, model, _, _, folder = await run_offline(tmp_path, "bad_step_first")
+    assert len(model.errors_seen) == 1 and "takes exactly 3" in model.errors_seen[0]
+    assert meta["tool_errors"] == 1 and meta["success"]
+    assert [c["event"] for c in tool_calls(folder)].count("error") == 1
+
+
+async def test_the_turn_limit_stops_the_run_cleanly(tmp_path: Path):
+    meta, model, _, _, folder = await run_offline(tmp_path, "wander", max_turns=4)
+    assert meta["stop_reason"] == "turn_limit" and meta["finished"] and not meta["success"]
+    assert len(model.tool_uses) <= 4
+    assert json.loads((folder / "meta.json").read_text())["stop_reason"] == "turn_limit"
+    assert leftover_processes(folder) == []
+
+
+async def test_the_time_limit_stops_the_run_cleanly(tmp_path: Path):
+    meta, _, _, _, folder = await run_offline(tmp_path, "slow", time_limit_s=3.0)
+    assert meta["stop_reason"] == "time_limit" and meta["finished"] and not meta["success"]
+    assert json.loads((folder / "meta.json").read_text())["stop_reason"] == "time_limit"
+    assert leftover_processes(folder) == []
