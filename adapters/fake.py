@@ -1,10 +1,10 @@
 """A fast fake simulator with no physics, for server and client tests.
 
 A point hand moves toward its target at a bounded speed; closing the gripper near the cube
-grasps it; the task succeeds when the cube rests within 3 cm of the goal. Three fault tasks make
-the worker misbehave on purpose on their third control step, so crash handling is tested for
-real: ``crash`` kills the process with SIGSEGV, ``hang`` never returns, ``unstable`` reports
-diverged physics.
+grasps it; the task succeeds when the cube rests within 3 cm of the goal. Fault tasks make the
+worker misbehave on purpose, so crash handling is tested for real: on their third control step
+``crash`` kills the process with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged
+physics; ``fail-start`` cannot be built at all.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ TASKS = [
     TaskInfo("crash", "fault injection: the simulator segfaults on its third control step", "faults"),
     TaskInfo("hang", "fault injection: the third control step never returns", "faults"),
     TaskInfo("unstable", "fault injection: the third control step reports diverged physics", "faults"),
+    TaskInfo("fail-start", "fault injection: the simulator cannot be built", "faults"),
 ]
 
 
@@ -46,6 +47,8 @@ class FakeAdapter:
     cameras = ("top",)
 
     def __init__(self, task: TaskInfo) -> None:
+        if task.id == "fail-start":
+            raise SimulatorError("the fake 'fail-start' task cannot build its scene (fault injection)")
         self.task = task
         self.action_spec = ActionSpec(
             frame="world frame of the fake table, z up, table surface at z=0",

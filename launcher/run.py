@@ -179,6 +179,13 @@ async def _run_claude(request: RunRequest, folder: Path, prompt: str, server_arg
     }
 
 
+def describe_error(exc: BaseException) -> str:
+    """The innermost message of an exception (task groups wrap the one that matters)."""
+    while getattr(exc, "exceptions", None):  # an exception group (the builtin is 3.11+)
+        exc = exc.exceptions[0]  # type: ignore[attr-defined]
+    return f"{type(exc).__name__}: {exc}"
+
+
 def _stop_reason(subtype: str) -> str:
     return {"error_max_turns": "turn_limit", "error_max_budget_usd": "budget_limit"}.get(subtype, subtype)
 
@@ -257,7 +264,7 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
         meta.update(
             stop_reason="interrupted"
             if isinstance(exc, KeyboardInterrupt | anyio.get_cancelled_exc_class())
-            else f"error: {type(exc).__name__}: {exc}",
+            else f"error: {describe_error(exc)}",
             wall_s=round(time.perf_counter() - wall, 2),
         )
         with anyio.CancelScope(shield=True):

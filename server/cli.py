@@ -1,4 +1,4 @@
-"""The `faea` command: serve a task over MCP, list tasks, replay episodes, check adapters, solve."""
+"""The `faea` command: serve a task over MCP, list tasks, replay, check adapters; run agents (launcher)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from pathlib import Path
 
 from faea.adapters.base import UnknownTaskError
 from faea.adapters.registry import BenchmarkUnavailableError, UnknownBenchmarkError, benchmark_names, get_benchmark
+from faea.launcher.batch import SelectionError
+from faea.prompts import UnknownPromptError
 
 
 def _fail(message: str, code: int = 2) -> int:
@@ -152,6 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_task_args(solve)
     solve.add_argument("--no-video", action="store_true")
     solve.set_defaults(func=cmd_solve)
+
+    from faea.launcher.commands import add_commands
+
+    add_commands(sub, ", ".join(benchmark_names()))
     return parser
 
 
@@ -159,7 +165,13 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (UnknownBenchmarkError, UnknownTaskError, BenchmarkUnavailableError) as exc:
+    except (
+        UnknownBenchmarkError,
+        UnknownTaskError,
+        BenchmarkUnavailableError,
+        UnknownPromptError,
+        SelectionError,
+    ) as exc:
         return _fail(str(exc))
     except KeyboardInterrupt:
         return 130

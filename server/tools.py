@@ -109,6 +109,7 @@ def build_server(
                 result = await body(session)
             except SessionError as exc:
                 log_call(session, tool, arguments, None, time.perf_counter() - started, str(exc))
+                session.write_meta()  # errors are rare: keep meta.json's call count current then too
                 raise ToolError(str(exc)) from None
             except Exception as exc:
                 log_call(session, tool, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")

@@ -5,6 +5,7 @@ scripted policy. The only mock is the model itself, which cannot run here."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -111,3 +112,50 @@ async def test_the_time_limit_stops_the_run_cleanly(tmp_path: Path):
     assert meta["stop_reason"] == "time_limit" and meta["finished"] and not meta["success"]
     assert json.loads((folder / "meta.json").read_text())["stop_reason"] == "time_limit"
     assert leftover_processes(folder) == []
+
+
+def test_claude_code_cli_with_the_written_mcp_config(tmp_path: Path):
+    """The config `faea mcp-config` writes, given to the real `claude` CLI as a user would."""
+    import claude_agent_sdk
+
+    from faea.agent_config import allowed_tool_names, mcp_config
+
+    cli = Path(claude_agent_sdk.__file__).parent / "_bundled" / "claude"
+    config = mcp_config("fake", "pick-place", session_dir=tmp_path / "session")
+    (tmp_path / "cfg.json").write_text(json.dumps(config))
+    model = ScriptedModel("fake", "pick-place")
+    with FakeMessagesAPI(model) as api, RecordingProxy() as proxy:
+        env = {
+            **{k: v for k, v in os.environ.items() if not k.startswith("ANTHROPIC")},
+            **offline_env(tmp_path / "home", api, proxy),
+        }
+        done = subprocess.run(
+            [
+                str(cli),
+                "-p",
+                "Solve the task with the sim tools.",
+                "--mcp-config",
+                str(tmp_path / "cfg.json"),
+                "--strict-mcp-config",
+                "--allowedTools",
+                ",".join(allowed_tool_names()),
+                "--tools",
+                "",
+                "--setting-sources",
+                "",
+                "--output-format",
+                "stream-json",
+                "--verbose",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            cwd=tmp_path,
+        )
+    assert done.returncode == 0, done.stderr[-2000:]
+    final = json.loads(done.stdout.strip().splitlines()[-1])
+    assert final["type"] == "result" and final["result"] == "The task is solved."
+    assert json.loads((tmp_path / "session" / "meta.json").read_text())["success"]
+    assert proxy.attempts == [] and set(api.paths) == {"POST /v1/messages?beta=true"}

@@ -1,0 +1,183 @@
+"""The launcher's commands as a user runs them: `faea run`, `faea batch`, `faea mcp-config`, `faea debug`."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from faea.launcher.debug import parse
+from faea.launcher.run import API_KEY_VARIABLES
+from tests.conftest import faea_command
+from tests.server.video_probe import probe
+
+
+def faea(*args: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    return subprocess.run(
+        faea_command(*args),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        **kwargs,
+    )
+
+
+def test_run_without_an_api_key_falls_back_to_the_scripted_agent(tmp_path: Path):
+    done = faea("run", "--benchmark", "fake", "--task", "pick-place", "--out", str(tmp_path / "new" / "root"))
+    assert done.returncode == 0, done.stderr
+    assert "no API key configured" in done.stderr and "running the scripted agent" in done.stderr
+    folder = tmp_path / "new" / "root" / "fake" / "pick-place" / "seed-0"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["agent"] == "scripted" and meta["success"] and meta["replay_success"] and meta["finished"]
+    assert probe(folder / "video.mp4")["codec"] == "h264"
+    assert (folder / "prompt.md").exists() and (folder / "server" / "tool_calls.jsonl").exists()
+    again = faea("run", "--benchmark", "fake", "--task", "pick-place", "--out", str(tmp_path / "new" / "root"))
+    assert again.returncode == 0 and (folder.parent / "seed-0-2" / "meta.json").exists()
+    assert json.loads((folder / "meta.json").read_text()) == meta, "an earlier run is never overwritten"
+
+
+def test_run_rejects_bad_input_clearly(tmp_path: Path):
+    unknown = faea("run", "--benchmark", "fake", "--task", "stack", "--out", str(tmp_path))
+    assert unknown.returncode == 2 and "valid tasks: pick-place, reach" in unknown.stderr
+    prompt = faea("run", "--benchmark", "fake", "--task", "reach", "--prompt", "fancy")
+    assert prompt.returncode == 2 and "choose from 'baseline', 'coaching', 'pilot'" in prompt.stderr
+    (tmp_path / "file").write_text("x")
+    out = faea("run", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path / "file"))
+    assert out.returncode != 0 and "is a file, not a folder" in out.stderr
+
+
+def test_a_task_whose_simulator_cannot_start_fails_clearly(tmp_path: Path):
+    done = faea("run", "--benchmark", "fake", "--task", "fail-start", "--out", str(tmp_path))
+    assert done.returncode == 1 and "the simulator failed to start" in done.stderr
+    meta = json.loads((tmp_path / "fake" / "fail-start" / "seed-0" / "meta.json").read_text())
+    assert not meta["success"] and not meta["finished"] and "cannot build its scene" in meta["stop_reason"]
+
+
+def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
+    args = [
+        "batch",
+        "--benchmark",
+        "fake",
+        "--tasks",
+        "pick-*",
+        "reach",
+        "--seeds",
+        "0",
+        "1",
+        "--parallel",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
+    first = faea(*args)
+    assert first.returncode == 0, first.stderr
+    assert first.stderr.count(" ok ") == 4 and "4/4" in first.stderr
+    rows = (tmp_path / "summary-fake.csv").read_text().splitlines()
+    assert rows[0].startswith("category,tasks,success_rate,cost_per_task_usd,tokens_per_task")
+    assert rows[1].startswith("fake,4,1.0,0.0") and rows[-1].startswith("all,4,1.0")
+    assert "| category | tasks | success_rate |" in (tmp_path / "summary-fake.md").read_text()
+    stamp = (tmp_path / "fake" / "reach" / "seed-1" / "meta.json").stat().st_mtime
+    second = faea(*args)
+    assert second.returncode == 0 and second.stderr.count(" skip ") == 4
+    assert (tmp_path / "fake" / "reach" / "seed-1" / "meta.json").stat().st_mtime == stamp
+
+
+def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
+    args = [
+        "batch",
+        "--benchmark",
+        "fake",
+        "--tasks",
+        "pick-place",
+        "--seeds",
+        "0",
+        "1",
+        "2",
+        "3",
+        "--parallel",
+        "1",
+        "--out",
+        str(tmp_path),
+    ]
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    process = subprocess.Popen(
+        faea_command(*args),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
+    first = tmp_path / "fake" / "pick-place" / "seed-0" / "meta.json"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (first.exists() and json.loads(first.read_text())["finished"]):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Run the same command again to resume" in stderr
+    kept = json.loads(first.read_text())
+    assert kept["finished"] and kept["success"]
+    resumed = faea(*args)
+    assert resumed.returncode == 0, resumed.stderr
+    assert " skip pick-place seed 0" in resumed.stderr
+    assert json.loads(first.read_text()) == kept
+    assert all(
+        json.loads((tmp_path / "fake" / "pick-place" / f"seed-{s}" / "meta.json").read_text())["finished"]
+        for s in range(4)
+    )
+
+
+def test_batch_selection_errors_list_the_choices(tmp_path: Path):
+    done = faea("batch", "--benchmark", "metaworld", "--tasks", "impossible", "--out", str(tmp_path))
+    assert done.returncode == 2 and "easy, hard, medium, very_hard" in done.stderr
+
+
+def test_mcp_config_starts_a_working_server(tmp_path: Path):
+    done = faea("mcp-config", "--benchmark", "fake", "--task", "reach", "-o", str(tmp_path / "cfg.json"))
+    assert done.returncode == 0 and "claude --mcp-config" in done.stderr
+    server = json.loads((tmp_path / "cfg.json").read_text())["mcpServers"]["sim"]
+    assert server["type"] == "stdio" and server["args"][-6:] == ["--task", "reach", "--seed", "0", "--agent", "claude"]
+    assert Path(server["command"]).exists()
+
+
+@pytest.mark.parametrize(
+    ("line", "expected"),
+    [
+        ("reset 3", ("reset", {"seed": 3})),
+        ("obs top", ("get_obs", {"camera": "top"})),
+        (
+            "step 0 0.1 0.2 1 20 0.005",
+            ("step", {"target": [0.0, 0.1, 0.2], "gripper": 1.0, "max_steps": 20, "tolerance": 0.005}),
+        ),
+        ("success", ("check_success", {})),
+        ("record start top", ("record", {"action": "start", "camera": "top"})),
+        ("", None),
+    ],
+)
+def test_debug_repl_parses_commands(line, expected):
+    assert parse(line) == expected
+
+
+def test_debug_repl_drives_the_tools(tmp_path: Path):
+    script = "reset\nstep 0.1 0.1 0.1 -1 5\nstep 1 2\nsuccess\nquit\n"
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    done = subprocess.run(
+        faea_command("debug", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path)),
+        input=script,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert done.returncode == 0, done.stderr
+    assert '"instruction": "move the hand to the goal"' in done.stdout
+    assert '"steps": 5' in done.stdout and "usage: step X Y Z GRIPPER" in done.stdout
+    assert '"success": false' in done.stdout
