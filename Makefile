@@ -27,7 +27,7 @@ system-deps:
 	fi
 
 demo: install
-	$(BIN)/faea solve --benchmark metaworld --task pick-place-v3 --out runs
+	$(BIN)/faea run --benchmark metaworld --task pick-place-v3 --out runs
 
 test: install
 	$(BIN)/pytest

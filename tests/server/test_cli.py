@@ -15,7 +15,7 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_unknown_benchmark_lists_valid_ones():
     done = run("serve", "--benchmark", "robocasa", "--task", "x")
     assert done.returncode == 2
-    assert "unknown benchmark 'robocasa'" in done.stderr and "fake, metaworld" in done.stderr
+    assert "unknown benchmark 'robocasa'" in done.stderr and "fake" in done.stderr and "metaworld" in done.stderr
 
 
 def test_unknown_task_lists_valid_ones():

@@ -1,0 +1,26 @@
+from __future__ import annotations
+
+import pytest
+
+from faea.prompts import VARIANTS, UnknownPromptError, render, template
+
+VALUES = {"task_description": "pick up the puck", "benchmark": "metaworld", "task_id": "pick-place-v3", "max_tries": 10}
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_variant_renders_with_no_placeholder_left(variant):
+    text = render(variant, **VALUES)
+    assert "{{" not in text and "with task: pick up the puck" in text and "`pick-place-v3`" in text
+
+
+def test_variants_differ_as_the_paper_describes():
+    baseline, coaching, pilot = (render(v, **VALUES) for v in VARIANTS)
+    assert "Coaching Tips" in coaching and "Keep a high z height" in coaching and "Coaching" not in baseline
+    assert "at most 10 tries" in pilot and "at most" not in baseline and "at most" not in coaching
+
+
+def test_unknown_variant_and_missing_values_are_refused():
+    with pytest.raises(UnknownPromptError, match="valid variants: baseline, coaching, pilot"):
+        template("fancy")
+    with pytest.raises(ValueError, match="needs values for: TASK_DESCRIPTION"):
+        render("baseline", benchmark="x", task_id="y")
