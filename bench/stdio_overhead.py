@@ -57,6 +57,9 @@ async def measure(task: str, repeats: int) -> dict:
             obs_text = (await client.call_tool("get_obs", {})).content[0].text
             obs_samples = await timed(lambda: client.call_tool("get_obs", {}), repeats)
             ping_samples = await timed(client.list_tools, repeats)
+        (log,) = Path(out).glob("*/tool_calls.jsonl")
+        calls = [json.loads(line) for line in log.read_text().splitlines()]
+        server_steps = [c["duration_ms"] / 1000 for c in calls if c["tool"] == "step"]
     adapter.close()
     return {
         "direct": direct,
@@ -64,6 +67,7 @@ async def measure(task: str, repeats: int) -> dict:
         "obs_samples": obs_samples,
         "obs_text": obs_text,
         "ping_samples": ping_samples,
+        "server_steps": server_steps,
     }
 
 
@@ -77,6 +81,8 @@ async def main(task: str, repeats: int) -> dict:
         "direct_20_steps_median_ms": median_ms(direct),
         "mcp_step20_median_ms": median_ms(mcp["segments"]),
         "step20_ratio": round(ratio, 3),
+        "server_side_step20_median_ms": median_ms(mcp["server_steps"]),
+        "server_side_ratio": round(median_ms(mcp["server_steps"]) / median_ms(direct), 3),
         "get_obs_median_ms": median_ms(mcp["obs_samples"]),
         "mcp_list_tools_median_ms": median_ms(mcp["ping_samples"]),
         "get_obs_chars": len(mcp["obs_text"]),
@@ -86,7 +92,8 @@ async def main(task: str, repeats: int) -> dict:
     print(
         f"step(max_steps={SEGMENT}) over MCP stdio: {summary['mcp_step20_median_ms']} ms median vs "
         f"{summary['direct_20_steps_median_ms']} ms for {SEGMENT} direct adapter steps -> ratio {summary['step20_ratio']} "
-        f"(goal <= 1.10)\nget_obs round trip: {summary['get_obs_median_ms']} ms median (goal <= 3 ms); "
+        f"(goal <= 1.10)\n  of which inside the server (tool call, worker IPC, 20 steps): {summary['server_side_step20_median_ms']} ms "
+        f"-> ratio {summary['server_side_ratio']}; the rest is the MCP SDK's stdio transport\nget_obs round trip: {summary['get_obs_median_ms']} ms median (goal <= 3 ms); "
         f"{summary['get_obs_chars']} chars = {summary['get_obs_tokens_est']} tokens (goal <= 120)\n"
         f"floor: tools/list (SDK only, no simulator) on the same stdio session takes {summary['mcp_list_tools_median_ms']} ms"
     )

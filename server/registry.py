@@ -116,5 +116,5 @@ def log_call(
         "duration_ms": round(duration_s * 1000, 2),
         "error": error,
     }
-    with open(session.out_dir / "tool_calls.jsonl", "a") as log:
-        log.write(json.dumps(line) + "\n")
+    session.call_log.write(json.dumps(line) + "\n")
+    session.call_log.flush()  # one line per call reaches the disk at once: a crash loses nothing

@@ -100,6 +100,7 @@ class SimSession:
         self._recording: Recording | None = None
         self._videos: list[str] = []
         self._started_at = _now()
+        self.call_log = open(out_dir / "tool_calls.jsonl", "a")  # noqa: SIM115 - closed in close()
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
@@ -376,3 +377,4 @@ class SimSession:
         self._stop_recording()
         await self._close_worker()
         self.write_meta()
+        self.call_log.close()

@@ -122,7 +122,7 @@ def _handlers(adapter: Any) -> dict[str, Any]:
         frames: list[np.ndarray] = []
         success_at = None
         steps = 0
-        distance = float(np.linalg.norm(adapter.hand_position() - target))
+        tolerance = request.tolerance
         while steps < request.max_steps:
             info = adapter.apply(action)
             steps += 1
@@ -130,9 +130,9 @@ def _handlers(adapter: Any) -> dict[str, Any]:
                 success_at = steps
             if request.record is not None and (request.steps_before + steps) % request.record[3] == 0:
                 frames.append(adapter.render(*request.record[:3]))
-            distance = float(np.linalg.norm(adapter.hand_position() - target))
-            if request.tolerance is not None and distance <= request.tolerance:
+            if tolerance is not None and float(np.linalg.norm(adapter.hand_position() - target)) <= tolerance:
                 break
+        distance = float(np.linalg.norm(adapter.hand_position() - target))
         if not np.isfinite(distance):
             raise SimulatorError("the simulation diverged: the end-effector position is not finite")
         return StepReply(
