@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 import anyio
 
-from faea.agent_config import AgentSettings, sdk_options, serve_args
+from faea.agent_config import SERVER_NAME, AgentSettings, sdk_options, serve_args
 from faea.prompts import PILOT_MAX_TRIES, render
 from faea.server.session import write_json
 
@@ -93,7 +93,7 @@ def _summary(response: Any) -> str:
 
 
 async def _run_claude(request: RunRequest, folder: Path, prompt: str, server_argv: list[str]) -> dict[str, Any]:
-    from claude_agent_sdk import HookMatcher, ResultError, ResultMessage, query
+    from claude_agent_sdk import ClaudeSDKClient, HookMatcher, ResultError, ResultMessage, SystemMessage
 
     calls = JsonLines(folder / "tool_calls.jsonl")
     transcript = JsonLines(folder / "transcript.jsonl")
@@ -145,10 +145,18 @@ async def _run_claude(request: RunRequest, folder: Path, prompt: str, server_arg
     try:
         with anyio.move_on_after(limit if limit is not None else float("inf")) as deadline:
             try:
-                async for message in query(prompt=prompt, options=options):
-                    transcript.write({"time": _now(), "message": message})
-                    if isinstance(message, ResultMessage):
-                        result = message
+                # The client, not `query()`: leaving its context always stops the CLI, also on break.
+                async with ClaudeSDKClient(options) as client:
+                    await client.query(prompt)
+                    async for message in client.receive_response():
+                        transcript.write({"time": _now(), "message": message})
+                        if isinstance(message, ResultMessage):
+                            result = message
+                        elif isinstance(message, SystemMessage) and message.subtype == "init":
+                            status = _server_status(message.data)
+                            if status != "connected":  # an agent without its tools would only flail
+                                stop_reason = f"server_failed_to_start ({status}; see server/ and cli_stderr.log)"
+                                break
             except ResultError as exc:  # the CLI exits non-zero after an error result (turn or budget limit)
                 if result is None:
                     stop_reason = _stop_reason(exc.subtype or "error")
@@ -177,6 +185,13 @@ async def _run_claude(request: RunRequest, folder: Path, prompt: str, server_arg
         "cost_usd": result.total_cost_usd if result is not None else None,
         "agent_result": result.result if result is not None else None,
     }
+
+
+def _server_status(init: dict[str, Any]) -> str:
+    for server in init.get("mcp_servers", []):
+        if server.get("name") == SERVER_NAME:
+            return str(server.get("status"))
+    return "missing"
 
 
 def describe_error(exc: BaseException) -> str:
@@ -294,6 +309,14 @@ def _verify(folder: Path, server_dir: Path) -> dict[str, Any]:
             "note": "the server wrote no meta.json (did it start?); see cli_stderr.log",
         }
     server_meta = json.loads(server_meta_path.read_text())
+    if "num_tries" not in server_meta:
+        return {
+            "success": False,
+            "server_success": None,
+            "replay_success": None,
+            "num_tries": 0,
+            "note": f"{server_meta_path} was not written by this run's server",
+        }
     verified: dict[str, Any] = {
         "server_success": server_meta["success"],
         "num_tries": server_meta["num_tries"],

@@ -42,6 +42,8 @@ class ScriptedModel:
             if is_error:
                 self.errors_seen.append(result)
             if tool is None:
+                if not any(t["name"].startswith(TOOL_PREFIX) for t in body.get("tools", [])):
+                    return [{"type": "text", "text": "I have no simulator tools."}], "end_turn"
                 return self._use("reset", {})
             if tool == "check_success" and json.loads(result).get("success"):
                 return [{"type": "text", "text": "The task is solved."}], "end_turn"

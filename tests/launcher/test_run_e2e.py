@@ -159,3 +159,22 @@ def test_claude_code_cli_with_the_written_mcp_config(tmp_path: Path):
     assert final["type"] == "result" and final["result"] == "The task is solved."
     assert json.loads((tmp_path / "session" / "meta.json").read_text())["success"]
     assert proxy.attempts == [] and set(api.paths) == {"POST /v1/messages?beta=true"}
+
+
+async def test_a_server_that_fails_to_start_stops_the_run_clearly(tmp_path: Path):
+    folder = tmp_path / "task"
+    (folder / "server").mkdir(parents=True)
+    (folder / "server" / "meta.json").write_text('{"earlier": true}')  # `faea serve` refuses to overwrite it
+    model = ScriptedModel("metaworld", TASK)
+    with FakeMessagesAPI(model) as api, RecordingProxy() as proxy:
+        request = RunRequest(
+            "metaworld",
+            TASK,
+            agent="claude",
+            settings=AgentSettings(model="scripted-fake", env=offline_env(tmp_path / "home", api, proxy)),
+        )
+        meta = await run_task(request, folder, on_notice=lambda _: None)
+    assert meta["stop_reason"].startswith("server_failed_to_start (failed") and not meta["success"]
+    assert model.tool_uses == [], "the model was never asked to act without its tools"
+    assert (folder / "server" / "meta.json").read_text() == '{"earlier": true}'
+    assert leftover_processes(folder) == []
