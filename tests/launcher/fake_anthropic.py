@@ -18,6 +18,8 @@ import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
+from typing_extensions import Self
+
 from faea.launcher.strategies import strategy_for
 
 TOOL_PREFIX = "mcp__sim__"
@@ -91,7 +93,23 @@ def _sse(event: str, data: dict[str, Any]) -> bytes:
     return f"event: {event}\ndata: {json.dumps(data)}\n\n".encode()
 
 
-class FakeMessagesAPI:
+class _LocalServer:
+    """A threaded HTTP server on a free 127.0.0.1 port, running while used as a context manager."""
+
+    def _serve(self, handler: type[BaseHTTPRequestHandler]) -> None:
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), handler)
+        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
+
+    def __enter__(self) -> Self:
+        threading.Thread(target=self._server.serve_forever, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._server.shutdown()
+        self._server.server_close()
+
+
+class FakeMessagesAPI(_LocalServer):
     """Serve `model` on 127.0.0.1; use as a context manager."""
 
     def __init__(self, model: ScriptedModel) -> None:
@@ -117,8 +135,7 @@ class FakeMessagesAPI:
                 self.end_headers()
                 self.wfile.write(api._stream(body.get("model", "fake"), blocks, stop_reason))
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
+        self._serve(Handler)
 
     @staticmethod
     def _stream(model: str, blocks: list[dict[str, Any]], stop_reason: str) -> bytes:
@@ -165,16 +182,8 @@ class FakeMessagesAPI:
         )
         return out + _sse("message_stop", {"type": "message_stop"})
 
-    def __enter__(self) -> FakeMessagesAPI:
-        threading.Thread(target=self._server.serve_forever, daemon=True).start()
-        return self
 
-    def __exit__(self, *exc: Any) -> None:
-        self._server.shutdown()
-        self._server.server_close()
-
-
-class RecordingProxy:
+class RecordingProxy(_LocalServer):
     """An HTTP(S) proxy that forwards nothing and records every attempt to go through it."""
 
     def __init__(self) -> None:
@@ -192,13 +201,4 @@ class RecordingProxy:
 
             do_CONNECT = do_GET = do_POST = do_HEAD = _refuse
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.url = f"http://127.0.0.1:{self._server.server_address[1]}"
-
-    def __enter__(self) -> RecordingProxy:
-        threading.Thread(target=self._server.serve_forever, daemon=True).start()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self._server.shutdown()
-        self._server.server_close()
+        self._serve(Handler)
