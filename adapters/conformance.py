@@ -12,7 +12,10 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import Action, ActionSpec, Adapter
-from faea.adapters.registry import get_benchmark
+from faea.adapters.registry import BenchmarkUnavailableError, get_benchmark
+
+# A task whose simulator or assets are missing here is reported with this prefix, not as broken.
+UNAVAILABLE = "unavailable here: "
 
 _FINITE_TYPES = (int, float)
 
@@ -122,7 +125,11 @@ def check_benchmark(name: str, tasks: list[str] | None = None) -> dict[str, list
     ids = tasks or [t.id for t in benchmark.tasks() if t.suite != "faults"]
     report = {}
     for task_id in ids:
-        adapter = benchmark.make(task_id)
+        try:
+            adapter = benchmark.make(task_id)
+        except BenchmarkUnavailableError as exc:  # e.g. an asset pack that is not installed
+            report[task_id] = [f"{UNAVAILABLE}{exc}"]
+            continue
         try:
             report[task_id] = check_adapter(adapter)
         finally:

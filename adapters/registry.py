@@ -40,6 +40,9 @@ class BenchmarkEntry:
 REGISTRY: dict[str, BenchmarkEntry] = {
     "metaworld": BenchmarkEntry("faea.adapters.metaworld", "MetaWorldBenchmark", "faea[metaworld]"),
     "fake": BenchmarkEntry("faea.adapters.fake", "FakeBenchmark", "faea"),
+    "libero": BenchmarkEntry("faea.adapters.libero", "LiberoBenchmark", "faea[libero]"),
+    "robosuite": BenchmarkEntry("faea.adapters.robosuite_suite", "RobosuiteBenchmark", "faea[libero]"),
+    "maniskill": BenchmarkEntry("faea.adapters.maniskill", "ManiSkillBenchmark", "faea[maniskill]"),
 }
 
 

@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).parent
-BENCHMARKS = ["stdio_overhead.py", "metaworld_scripted.py"]
+BENCHMARKS = [
+    "stdio_overhead.py",
+    "metaworld_scripted.py",
+    "libero_speed.py",
+    "libero_scripted.py",
+    "maniskill_speed.py",
+    "maniskill_scripted.py",
+]
 
 if __name__ == "__main__":
     failed = [name for name in BENCHMARKS if subprocess.run([sys.executable, str(HERE / name)]).returncode]

@@ -86,15 +86,22 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from faea.adapters.conformance import check_benchmark
+    from faea.adapters.conformance import UNAVAILABLE, check_benchmark
 
     names = [args.benchmark] if args.benchmark else benchmark_names()
     failed = 0
     for name in names:
-        for task, problems in check_benchmark(name, tasks=args.task or None).items():
-            status = "ok" if not problems else "FAIL: " + "; ".join(problems)
+        try:
+            report = check_benchmark(name, tasks=args.task or None)
+        except BenchmarkUnavailableError as exc:  # the whole simulator is not installed: say so, go on
+            print(f"{name}: skipped, {exc}")
+            continue
+        for task, problems in report.items():
+            if problems and all(p.startswith(UNAVAILABLE) for p in problems):
+                print(f"{name}/{task}: skipped, {problems[0]}")
+                continue
             failed += bool(problems)
-            print(f"{name}/{task}: {status}")
+            print(f"{name}/{task}: " + ("ok" if not problems else "FAIL: " + "; ".join(problems)))
     return 1 if failed else 0
 
 

@@ -56,3 +56,18 @@ def session_dir(root: Path) -> Path:
 
 def faea_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "faea.server.cli", *args]
+
+
+def skip_unless_installed(reason: str) -> None:
+    """Skip on a developer's machine that lacks an optional simulator; in CI, where `make install`
+    provides every simulator, the same condition is a failure, never a silent skip."""
+    if os.environ.get("CI"):
+        pytest.fail(f"CI must have this installed: {reason}")
+    pytest.skip(reason, allow_module_level=True)
+
+
+def import_or_skip(module: str, reason: str) -> None:
+    try:
+        __import__(module)
+    except ImportError:
+        skip_unless_installed(reason)

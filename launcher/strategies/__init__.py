@@ -36,6 +36,9 @@ class Strategy(Protocol):
 STRATEGIES: dict[str, str] = {
     "metaworld": "faea.launcher.strategies.metaworld:MetaWorldExpert",
     "fake": "faea.launcher.strategies.fake:FakePickPlace",
+    "maniskill": "faea.launcher.strategies.maniskill:ManiSkillScripted",
+    "libero": "faea.launcher.strategies.libero:LiberoPickPlace",
+    "robosuite": "faea.launcher.strategies.libero:RobosuitePickPlace",
 }
 
 

@@ -7,7 +7,7 @@ from faea.adapters.registry import UnknownBenchmarkError, get_benchmark
 
 
 def test_unknown_benchmark_lists_valid_names():
-    with pytest.raises(UnknownBenchmarkError, match="valid benchmarks: .*fake.*metaworld"):
+    with pytest.raises(UnknownBenchmarkError, match=r"valid benchmarks: .*fake.*metaworld"):
         get_benchmark("nope")
 
 

@@ -1,0 +1,84 @@
+"""The scripted pick-and-place agent on the 10 libero_object tasks and robosuite Lift and Stack.
+
+Each task runs through `faea serve` over stdio (a real MCP session with its own simulator
+worker), seed 0 unless --seeds says more. Prints tasks solved and tool calls per solved task.
+Goal (issue #3): >= 8/10 libero_object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import anyio
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import save
+
+from faea.launcher.scripted import solve_over_stdio
+
+TASKS = [("libero", f"libero_object/{i}") for i in range(10)] + [("robosuite", "Lift"), ("robosuite", "Stack")]
+
+
+def _summary(rows: list[dict]) -> dict:
+    solved = [r for r in rows if r["success"]]
+    return {
+        "tasks": len(rows),
+        "solved": len(solved),
+        "solved_first_try": sum(r["tries"] == 1 for r in solved),
+        "tool_calls_per_solved_task_mean": round(statistics.mean(r["tool_calls"] for r in solved), 1)
+        if solved
+        else None,
+        "tool_calls_per_solved_task_median": statistics.median(r["tool_calls"] for r in solved) if solved else None,
+        "control_steps_per_solved_task_median": statistics.median(r["steps"] for r in solved) if solved else None,
+        "failed": [f"{r['task']} (seed {r['seed']})" for r in rows if not r["success"]],
+    }
+
+
+async def main(seeds: list[int]) -> dict:
+    rows = []
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        for seed in seeds:
+            for benchmark, task in TASKS:
+                t0 = time.perf_counter()
+                report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False)
+                rows.append({**report, "seed": seed, "seconds": round(time.perf_counter() - t0, 2)})
+                mark = "ok " if report["success"] else "FAIL"
+                print(
+                    f"{mark} {benchmark}/{task:<18} seed={seed} tries={report['tries']} calls={report['tool_calls']} "
+                    f"steps={report['steps']} {rows[-1]['seconds']} s",
+                    flush=True,
+                )
+    summary = {
+        "seeds": seeds,
+        "libero_object": _summary([r for r in rows if r["benchmark"] == "libero"]),
+        "robosuite": {task: _summary([r for r in rows if r["task"] == task]) for task in ("Lift", "Stack")},
+        "wall_seconds": round(time.perf_counter() - started, 1),
+        "rows": rows,
+    }
+    lo = summary["libero_object"]
+    print(
+        f"\nlibero_object: solved {lo['solved']}/{lo['tasks']} ({lo['solved_first_try']} on the first try); "
+        f"tool calls per solved task: mean {lo['tool_calls_per_solved_task_mean']}, "
+        f"median {lo['tool_calls_per_solved_task_median']}; failed: {lo['failed'] or 'none'}"
+    )
+    for task, s in summary["robosuite"].items():
+        print(
+            f"robosuite {task}: solved {s['solved']}/{s['tasks']}; tool calls per solved task: median "
+            f"{s['tool_calls_per_solved_task_median']}"
+        )
+    print(f"{summary['wall_seconds']} s")
+    save("libero_scripted", summary)
+    return summary
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    args = parser.parse_args()
+    anyio.run(main, args.seeds)

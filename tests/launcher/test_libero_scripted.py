@@ -1,0 +1,48 @@
+"""LIBERO and robosuite through a real MCP session: reset, step, success, replay, video."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from faea.launcher.scripted import solve
+from faea.launcher.strategies.libero import best_field, parse_instruction
+from faea.server.replay import load_episode, replay
+from tests.conftest import call_ok, session_dir
+from tests.server.video_probe import probe
+
+pytestmark = pytest.mark.anyio
+
+
+async def test_libero_object_pick_place_through_mcp(client_factory, tmp_path: Path):
+    async with client_factory(benchmark="libero", task="libero_object/0") as client:
+        opening = await call_ok(client, "reset")
+        assert opening["action"]["max_episode_steps"] == 280
+        assert "alphabet_soup_1_pos" in opening["state"] and "basket_1_contain_region_pos" in opening["state"]
+        first = await call_ok(client, "step", target=opening["state"]["hand_pos"], gripper=-1, max_steps=3)
+        assert first["steps"] == 3 and not first["success"]
+        report = await solve(client, "libero", "libero_object/0", video=True)
+        assert report["success"], report
+        assert (await call_ok(client, "check_success"))["success"]
+    folder = session_dir(tmp_path)
+    video = next((folder / "videos").glob("*.mp4"))
+    assert probe(video)["codec"] == "h264"
+    episode = load_episode(folder / "episode.json")
+    assert episode["benchmark"] == "libero" and replay(episode)["success"]
+
+
+@pytest.mark.parametrize("task", ["Lift", "Stack"])
+async def test_robosuite_scripted(client_factory, tmp_path: Path, task: str):
+    async with client_factory(benchmark="robosuite", task=task) as client:
+        report = await solve(client, "robosuite", task, video=False)
+    assert report["success"] and report["tries"] == 1, report
+    assert replay(load_episode(session_dir(tmp_path) / "episode.json"))["success"]
+
+
+def test_instruction_parsing_finds_state_fields():
+    fields = ["hand_pos", "akita_black_bowl_1_pos", "plate_1_pos", "basket_1_contain_region_pos", "basket_1_pos"]
+    obj, goal = parse_instruction("pick up the black bowl on the left and put it in the basket")
+    assert best_field(obj, fields, "_pos") == "akita_black_bowl_1_pos"
+    assert best_field(goal, fields, "_pos").startswith("basket_1")
+    assert parse_instruction("grab alphabet soup and put it into basket") == ("alphabet soup", "basket")
