@@ -24,6 +24,7 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
+from faea.adapters.mujoco_render import FrameRenderer
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
@@ -127,9 +128,6 @@ def _catalogue() -> list[TaskInfo]:
 class MetaWorldAdapter:
     def __init__(self, task: TaskInfo) -> None:
         metaworld = import_metaworld()
-        import mujoco
-
-        self._mujoco = mujoco
         self.task = task
         env = metaworld.ALL_V3_ENVIRONMENTS[task.id]()
         # Privileged, seeded variant: the goal is observable and every reset draws object and goal
@@ -150,7 +148,7 @@ class MetaWorldAdapter:
             max_episode_steps=int(env.max_path_length),
             notes="the hand moves at most 1 cm per axis per control step; quaternions are [w, x, y, z]",
         )
-        self._renderers: dict[tuple[int, int], Any] = {}
+        self._frames = FrameRenderer(model)
         self._obs = np.zeros(39)
         self._success = False
         self.reset(0)
@@ -193,25 +191,11 @@ class MetaWorldAdapter:
         return self._success
 
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        mujoco = self._mujoco
-        renderer = self._renderers.get((width, height))
-        if renderer is None:
-            model = self._env.model
-            model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-            model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-            model.vis.quality.offsamples = 0  # no MSAA: ~10x cheaper on a CPU renderer
-            renderer = mujoco.Renderer(model, height=height, width=width)
-            self._renderers[(width, height)] = renderer
-        renderer.update_scene(self._env.data, camera=camera)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        image = renderer.render()
-        return np.ascontiguousarray(image[::-1, ::-1] if camera in _INVERTED_CAMERAS else image)
+        image = self._frames.render(self._env.data, camera, width, height)
+        return np.ascontiguousarray(image[::-1, ::-1]) if camera in _INVERTED_CAMERAS else image
 
     def close(self) -> None:
-        for renderer in self._renderers.values():
-            renderer.close()
-        self._renderers.clear()
+        self._frames.close()
         self._env.close()
 
 

@@ -31,6 +31,7 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
+from faea.adapters.mujoco_render import FrameRenderer
 
 # robosuite's Panda gripper moves its finger command by 0.01 per physics substep (0.25 per control
 # step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:
@@ -87,7 +88,7 @@ class OscArm:
         ]
         self._hold = np.eye(3)
         self._last_hand: np.ndarray | None = None
-        self._renderers: dict[tuple[int, int], Any] = {}
+        self._frames = FrameRenderer(model)
 
     @property
     def model(self) -> Any:
@@ -144,20 +145,7 @@ class OscArm:
         return np.asarray(native, dtype=np.float64)
 
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        """MuJoCo's own renderer on the env's model: right side up, no shadows, no MSAA (fast on CPU)."""
-        mujoco = self._mujoco
-        renderer = self._renderers.get((width, height))
-        if renderer is None:
-            model = self.model
-            model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-            model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-            model.vis.quality.offsamples = 0
-            renderer = mujoco.Renderer(model, height=height, width=width)
-            self._renderers[(width, height)] = renderer
-        renderer.update_scene(self.data, camera=camera)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        return np.ascontiguousarray(renderer.render())
+        return self._frames.render(self.data, camera, width, height)
 
     def cameras(self, first: tuple[str, ...] = ("agentview",)) -> tuple[str, ...]:
         model = self.model
@@ -165,9 +153,7 @@ class OscArm:
         return tuple([n for n in first if n in names] + [n for n in names if n not in first])
 
     def close(self) -> None:
-        for renderer in self._renderers.values():
-            renderer.close()
-        self._renderers.clear()
+        self._frames.close()
 
 
 def check_finite(env: Any) -> None:

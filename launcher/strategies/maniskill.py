@@ -93,7 +93,8 @@ class PushCube:
         behind = np.array([*(cube[:2] - d * (CUBE_HALF + 0.025)), low])
         # How far the hand is along the push line, relative to the cube's back face.
         along = float(np.dot(hand[:2] - cube[:2], d))
-        across = float(abs(np.cross(d, hand[:2] - cube[:2])))
+        rel = hand[:2] - cube[:2]
+        across = float(abs(d[0] * rel[1] - d[1] * rel[0]))  # distance from the push line (2-D cross product)
         in_line = across < 0.012 and along < -CUBE_HALF and hand[2] < 3 * CUBE_HALF
         if not in_line:
             if np.linalg.norm(hand[:2] - behind[:2]) > 0.01:
