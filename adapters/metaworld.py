@@ -139,7 +139,9 @@ class MetaWorldAdapter:
         env.__dict__.pop("sawyer_observation_space", None)  # cached with the goal hidden
         self._env = env
         model = env.model
-        self.cameras = tuple(model.camera(i).name for i in range(model.ncam))
+        names = [model.camera(i).name for i in range(model.ncam)]
+        # "corner" (the view MetaWorld's own videos use) first: record and replay film the first camera.
+        self.cameras = tuple(sorted(names, key=lambda name: name != "corner"))
         self.action_spec = ActionSpec(
             frame="MetaWorld world frame (metres): x to the robot's right, y away from the robot base, z up",
             position_low=tuple(float(v) for v in env.mocap_low),

@@ -275,6 +275,8 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
             outcome = await _run_claude(request, folder, prompt, server_argv)
         else:
             outcome = await _run_scripted(request, server_argv)
+            # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
+            shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")
     except BaseException as exc:  # interrupted or failed: say so, keep what exists
         meta.update(
             stop_reason="interrupted"
