@@ -30,3 +30,21 @@ async def timed(fn: Callable[[], Awaitable[Any]], repeats: int) -> list[float]:
 
 def median_ms(samples: list[float]) -> float:
     return round(statistics.median(samples) * 1000, 3)
+
+
+def solved_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Counts over scripted-agent reports (`faea.launcher.scripted.solve`): solved, calls, steps."""
+    solved = [r for r in rows if r["success"]]
+
+    def stat(fn: Callable[[list[float]], float], key: str) -> float | None:
+        return round(fn([r[key] for r in solved]), 1) if solved else None
+
+    return {
+        "runs": len(rows),
+        "solved": len(solved),
+        "solved_first_try": sum(r["tries"] == 1 for r in solved),
+        "tool_calls_per_solved_mean": stat(statistics.mean, "tool_calls"),
+        "tool_calls_per_solved_median": stat(statistics.median, "tool_calls"),
+        "control_steps_per_solved_median": stat(statistics.median, "steps"),
+        "failed": [f"{r['task']} (seed {r.get('seed', 0)})" for r in rows if not r["success"]],
+    }

@@ -8,7 +8,6 @@ Goal (issue #3): >= 8/10 libero_object.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time
@@ -17,26 +16,11 @@ from pathlib import Path
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import save
+from common import save, solved_summary
 
 from faea.launcher.scripted import solve_over_stdio
 
 TASKS = [("libero", f"libero_object/{i}") for i in range(10)] + [("robosuite", "Lift"), ("robosuite", "Stack")]
-
-
-def _summary(rows: list[dict]) -> dict:
-    solved = [r for r in rows if r["success"]]
-    return {
-        "tasks": len(rows),
-        "solved": len(solved),
-        "solved_first_try": sum(r["tries"] == 1 for r in solved),
-        "tool_calls_per_solved_task_mean": round(statistics.mean(r["tool_calls"] for r in solved), 1)
-        if solved
-        else None,
-        "tool_calls_per_solved_task_median": statistics.median(r["tool_calls"] for r in solved) if solved else None,
-        "control_steps_per_solved_task_median": statistics.median(r["steps"] for r in solved) if solved else None,
-        "failed": [f"{r['task']} (seed {r['seed']})" for r in rows if not r["success"]],
-    }
 
 
 async def main(seeds: list[int]) -> dict:
@@ -56,21 +40,21 @@ async def main(seeds: list[int]) -> dict:
                 )
     summary = {
         "seeds": seeds,
-        "libero_object": _summary([r for r in rows if r["benchmark"] == "libero"]),
-        "robosuite": {task: _summary([r for r in rows if r["task"] == task]) for task in ("Lift", "Stack")},
+        "libero_object": solved_summary([r for r in rows if r["benchmark"] == "libero"]),
+        "robosuite": {task: solved_summary([r for r in rows if r["task"] == task]) for task in ("Lift", "Stack")},
         "wall_seconds": round(time.perf_counter() - started, 1),
         "rows": rows,
     }
     lo = summary["libero_object"]
     print(
-        f"\nlibero_object: solved {lo['solved']}/{lo['tasks']} ({lo['solved_first_try']} on the first try); "
-        f"tool calls per solved task: mean {lo['tool_calls_per_solved_task_mean']}, "
-        f"median {lo['tool_calls_per_solved_task_median']}; failed: {lo['failed'] or 'none'}"
+        f"\nlibero_object: solved {lo['solved']}/{lo['runs']} ({lo['solved_first_try']} on the first try); "
+        f"tool calls per solved task: mean {lo['tool_calls_per_solved_mean']}, "
+        f"median {lo['tool_calls_per_solved_median']}; failed: {lo['failed'] or 'none'}"
     )
     for task, s in summary["robosuite"].items():
         print(
-            f"robosuite {task}: solved {s['solved']}/{s['tasks']}; tool calls per solved task: median "
-            f"{s['tool_calls_per_solved_task_median']}"
+            f"robosuite {task}: solved {s['solved']}/{s['runs']}; tool calls per solved task: median "
+            f"{s['tool_calls_per_solved_median']}"
         )
     print(f"{summary['wall_seconds']} s")
     save("libero_scripted", summary)

@@ -6,7 +6,6 @@ Prints tasks solved and tool calls per solved task. Goal: >= 45/50.
 from __future__ import annotations
 
 import argparse
-import statistics
 import sys
 import tempfile
 import time
@@ -15,7 +14,7 @@ from pathlib import Path
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import save
+from common import save, solved_summary
 
 from faea.adapters.registry import get_benchmark
 from faea.launcher.scripted import solve_over_stdio
@@ -32,24 +31,16 @@ async def main(seed: int, limit: int | None) -> dict:
             rows.append({**report, "category": task.suite, "seconds": round(time.perf_counter() - t0, 2)})
             mark = "ok " if report["success"] else "FAIL"
             print(f"{mark} {task.id:<28} tries={report['tries']} calls={report['tool_calls']}", flush=True)
-    solved = [r for r in rows if r["success"]]
     summary = {
         "seed": seed,
-        "tasks": len(rows),
-        "solved": len(solved),
-        "solved_first_try": sum(r["tries"] == 1 for r in solved),
-        "tool_calls_per_solved_task_mean": round(statistics.mean(r["tool_calls"] for r in solved), 1)
-        if solved
-        else None,
-        "tool_calls_per_solved_task_median": statistics.median(r["tool_calls"] for r in solved) if solved else None,
-        "failed": [r["task"] for r in rows if not r["success"]],
+        **solved_summary(rows),
         "wall_seconds": round(time.perf_counter() - started, 1),
         "rows": rows,
     }
     print(
-        f"\nMetaWorld scripted agent, seed {seed}: solved {summary['solved']}/{summary['tasks']} "
+        f"\nMetaWorld scripted agent, seed {seed}: solved {summary['solved']}/{summary['runs']} "
         f"({summary['solved_first_try']} on the first try); tool calls per solved task: "
-        f"mean {summary['tool_calls_per_solved_task_mean']}, median {summary['tool_calls_per_solved_task_median']}; "
+        f"mean {summary['tool_calls_per_solved_mean']}, median {summary['tool_calls_per_solved_median']}; "
         f"failed: {summary['failed'] or 'none'}; {summary['wall_seconds']} s"
     )
     save("metaworld_scripted", summary)
