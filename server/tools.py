@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import inspect
 import json
 import os
 import signal
@@ -93,6 +94,14 @@ def build_server(
         "faea", instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"
     )
 
+    def tool(fn: Callable[..., Any]) -> Callable[..., Any]:
+        """Register a plain-text tool; its docstring, dedented, is what the model reads.
+
+        Plain text, not structured output: Claude Code would otherwise forward the structured
+        copy (`{"result": "..."}`) instead of our compact JSON.
+        """
+        return app.tool(description=inspect.cleandoc(fn.__doc__ or ""), structured_output=False)(fn)
+
     async def run(
         ctx: Context, tool: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
     ) -> Any:
@@ -118,7 +127,7 @@ def build_server(
             log_call(session, tool, arguments, _summary(text), time.perf_counter() - started, None)
             return result
 
-    @app.tool(structured_output=False)
+    @tool
     async def reset(
         ctx: Context,
         seed: Annotated[
@@ -142,7 +151,7 @@ def build_server(
         arguments = {"seed": seed, "task": task}
         return await run(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
 
-    @app.tool(structured_output=False)
+    @tool
     async def get_obs(
         ctx: Context,
         camera: Annotated[
@@ -167,7 +176,7 @@ def build_server(
 
         return await run(ctx, "get_obs", {"camera": camera, "width": width, "height": height}, body)
 
-    @app.tool(structured_output=False)
+    @tool
     async def step(
         ctx: Context,
         target: Annotated[
@@ -195,7 +204,7 @@ def build_server(
         arguments = {"target": target, "gripper": gripper, "max_steps": max_steps, "tolerance": tolerance}
         return await run(ctx, "step", arguments, lambda s: _json(s.step(target, gripper, max_steps, tolerance)))
 
-    @app.tool(structured_output=False)
+    @tool
     async def check_success(ctx: Context) -> str:
         """Ask the benchmark itself whether the current try has succeeded.
 
@@ -204,7 +213,7 @@ def build_server(
         """
         return await run(ctx, "check_success", {}, lambda s: _json(s.check_success()))
 
-    @app.tool(structured_output=False)
+    @tool
     async def record(
         ctx: Context,
         action: Annotated[Literal["start", "stop"], Field(description="start or stop a video of the current try")],

@@ -217,3 +217,11 @@ async def test_try_limit_refuses_further_resets(client_factory):
         assert (await call_ok(client, "reset"))["tries_left"] == 0
         assert "try limit of this run (2 tries)" in await call_error(client, "reset")
         assert (await call_ok(client, "get_obs"))["try"] == 2, "the last try keeps working"
+
+
+async def test_tool_descriptions_are_dedented_prose(client_factory):
+    async with client_factory() as client:
+        tools = (await client.list_tools()).tools
+    for tool in tools:
+        assert tool.description and not any(line.startswith(" ") for line in tool.description.splitlines()), tool.name
+        assert tool.output_schema is None, "plain-text tools: Claude Code then forwards our JSON text as is"
