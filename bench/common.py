@@ -48,3 +48,25 @@ def solved_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "control_steps_per_solved_median": stat(statistics.median, "steps"),
         "failed": [f"{r['task']} (seed {r.get('seed', 0)})" for r in rows if not r["success"]],
     }
+
+
+async def run_scripted(jobs: list[tuple[str, str, int]], **extra: Any) -> list[dict[str, Any]]:
+    """The scripted agent on each (benchmark, task, seed), each through its own `faea serve`
+    over stdio; prints one line per run and returns the reports with seed and seconds added."""
+    import tempfile
+
+    from faea.launcher.scripted import solve_over_stdio
+
+    rows = []
+    with tempfile.TemporaryDirectory() as out:
+        for benchmark, task, seed in jobs:
+            started = time.perf_counter()
+            report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False)
+            rows.append({**report, **extra, "seed": seed, "seconds": round(time.perf_counter() - started, 2)})
+            mark = "ok  " if report["success"] else "FAIL"
+            print(
+                f"{mark} {benchmark}/{task:<28} seed={seed} tries={report['tries']} calls={report['tool_calls']} "
+                f"steps={report['steps']} {rows[-1]['seconds']} s",
+                flush=True,
+            )
+    return rows

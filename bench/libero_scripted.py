@@ -9,35 +9,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import save, solved_summary
-
-from faea.launcher.scripted import solve_over_stdio
+from common import run_scripted, save, solved_summary
 
 TASKS = [("libero", f"libero_object/{i}") for i in range(10)] + [("robosuite", "Lift"), ("robosuite", "Stack")]
 
 
 async def main(seeds: list[int]) -> dict:
-    rows = []
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as out:
-        for seed in seeds:
-            for benchmark, task in TASKS:
-                t0 = time.perf_counter()
-                report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False)
-                rows.append({**report, "seed": seed, "seconds": round(time.perf_counter() - t0, 2)})
-                mark = "ok " if report["success"] else "FAIL"
-                print(
-                    f"{mark} {benchmark}/{task:<18} seed={seed} tries={report['tries']} calls={report['tool_calls']} "
-                    f"steps={report['steps']} {rows[-1]['seconds']} s",
-                    flush=True,
-                )
+    rows = await run_scripted([(benchmark, task, seed) for seed in seeds for benchmark, task in TASKS])
     summary = {
         "seeds": seeds,
         "libero_object": solved_summary([r for r in rows if r["benchmark"] == "libero"]),

@@ -9,35 +9,20 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import save
-
-from faea.launcher.scripted import solve_over_stdio
+from common import run_scripted, save, solved_summary
 
 TASKS = ["PickCube-v1", "PushCube-v1", "StackCube-v1"]
 
 
 async def main(seeds: list[int]) -> dict:
-    rows = []
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as out:
-        for task in TASKS:
-            for seed in seeds:
-                t0 = time.perf_counter()
-                report = await solve_over_stdio("maniskill", task, seed=seed, out=Path(out), video=False)
-                rows.append({**report, "seed": seed, "seconds": round(time.perf_counter() - t0, 2)})
-                mark = "ok  " if report["success"] else "FAIL"
-                print(
-                    f"{mark} {task:<14} seed={seed} tries={report['tries']} calls={report['tool_calls']} "
-                    f"steps={report['steps']}",
-                    flush=True,
-                )
+    rows = await run_scripted([("maniskill", task, seed) for task in TASKS for seed in seeds])
     solved = [r for r in rows if r["success"]]
     per_task = {
         task: {
@@ -51,23 +36,15 @@ async def main(seeds: list[int]) -> dict:
     }
     summary = {
         "seeds": seeds,
-        "episodes": len(rows),
-        "solved": len(solved),
-        "solved_first_try": sum(r["tries"] == 1 for r in solved),
-        "tool_calls_per_solved_episode_mean": round(statistics.mean(r["tool_calls"] for r in solved), 1)
-        if solved
-        else None,
-        "tool_calls_per_solved_episode_median": statistics.median(r["tool_calls"] for r in solved) if solved else None,
-        "control_steps_to_success_mean": round(statistics.mean(r["steps"] for r in solved), 1) if solved else None,
+        **solved_summary(rows),
         "per_task": per_task,
-        "failed": [f"{r['task']}/seed{r['seed']}" for r in rows if not r["success"]],
         "wall_seconds": round(time.perf_counter() - started, 1),
         "rows": rows,
     }
     print(
-        f"\nManiSkill scripted agent, seeds {seeds}: solved {summary['solved']}/{summary['episodes']} "
+        f"\nManiSkill scripted agent, seeds {seeds}: solved {summary['solved']}/{summary['runs']} "
         f"({summary['solved_first_try']} on the first try); tool calls per solved episode: mean "
-        f"{summary['tool_calls_per_solved_episode_mean']}, median {summary['tool_calls_per_solved_episode_median']} "
+        f"{summary['tool_calls_per_solved_mean']}, median {summary['tool_calls_per_solved_median']} "
         f"(video off); per task: "
         + ", ".join(f"{t} {v['solved']}/{v['episodes']} ({v['tool_calls_mean']} calls)" for t, v in per_task.items())
         + f"; failed: {summary['failed'] or 'none'}; {summary['wall_seconds']} s"

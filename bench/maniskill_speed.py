@@ -20,19 +20,13 @@ from common import save
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
 
-OFFLINE_TASKS = [
-    "PickCube-v1",
-    "PushCube-v1",
-    "PullCube-v1",
-    "LiftPegUpright-v1",
-    "StackCube-v1",
-    "PokeCube-v1",
-    "RollBall-v1",
-    "PlaceSphere-v1",
-    "StackPyramid-v1",
-    "PegInsertionSide-v1",
-    "PlugCharger-v1",
-]
+
+def offline_tasks() -> list[str]:
+    """The paper's tasks whose assets are installed here (the 11 that need no download, by default)."""
+    from faea.adapters.maniskill import missing_asset_packs
+
+    paper = [t.id for t in get_benchmark("maniskill").tasks() if t.suite == "paper"]
+    return [task for task in paper if not missing_asset_packs(task)]
 
 
 def steps_per_second(adapter, steps: int) -> dict[str, float]:
@@ -78,7 +72,7 @@ def main(task: str, steps: int, frames: int, size: int) -> dict:
         }
     rates = {task: steps_per_second(adapter, steps)}
     adapter.close()
-    for other in OFFLINE_TASKS:
+    for other in offline_tasks():
         if other != task:
             extra = benchmark.make(other)
             rates[other] = steps_per_second(extra, steps)

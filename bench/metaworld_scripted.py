@@ -7,30 +7,23 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import save, solved_summary
+from common import run_scripted, save, solved_summary
 
 from faea.adapters.registry import get_benchmark
-from faea.launcher.scripted import solve_over_stdio
 
 
 async def main(seed: int, limit: int | None) -> dict:
     tasks = [t for t in get_benchmark("metaworld").tasks()][:limit]
-    rows = []
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as out:
-        for task in tasks:
-            t0 = time.perf_counter()
-            report = await solve_over_stdio("metaworld", task.id, seed=seed, out=Path(out), video=False)
-            rows.append({**report, "category": task.suite, "seconds": round(time.perf_counter() - t0, 2)})
-            mark = "ok " if report["success"] else "FAIL"
-            print(f"{mark} {task.id:<28} tries={report['tries']} calls={report['tool_calls']}", flush=True)
+    rows = await run_scripted([("metaworld", t.id, seed) for t in tasks])
+    for row, task in zip(rows, tasks, strict=True):
+        row["category"] = task.suite
     summary = {
         "seed": seed,
         **solved_summary(rows),
