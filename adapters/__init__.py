@@ -1,7 +1,14 @@
 """Simulator adapters behind one contract; see `faea.adapters.base`."""
 
-from faea.adapters.base import Action, ActionSpec, Adapter, Benchmark, SimulatorError, StepInfo, TaskInfo
-from faea.adapters.registry import BenchmarkUnavailableError, UnknownBenchmarkError, benchmark_names, get_benchmark
+from faea.adapters.base import Action, ActionSpec, Adapter, Benchmark, StepInfo, TaskInfo
+from faea.adapters.errors import FaeaError, SimulatorError, UnavailableError, UnknownNameError
+from faea.adapters.registry import (
+    BenchmarkUnavailableError,
+    UnknownBenchmarkError,
+    benchmark_names,
+    check_task,
+    get_benchmark,
+)
 
 __all__ = [
     "Action",
@@ -9,10 +16,14 @@ __all__ = [
     "Adapter",
     "Benchmark",
     "BenchmarkUnavailableError",
+    "FaeaError",
     "SimulatorError",
     "StepInfo",
     "TaskInfo",
+    "UnavailableError",
     "UnknownBenchmarkError",
+    "UnknownNameError",
     "benchmark_names",
+    "check_task",
     "get_benchmark",
 ]

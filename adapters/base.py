@@ -5,18 +5,40 @@ Every simulator (MetaWorld, LIBERO, robosuite, ManiSkill, the fake) is reached o
 worker process and speaks the shared action abstraction:
 
 * an absolute end-effector target ``[x, y, z]`` in metres, in the frame the adapter's
-  `ActionSpec` states, and
+  `ActionSpec` states;
+* optionally an absolute hand orientation ``[roll, pitch, yaw]`` in degrees, world frame,
+  extrinsic XYZ (`faea.adapters.rotations`), where the arm allows it; omitted, the hand holds the
+  orientation it was last commanded (initially its orientation after reset);
 * ``gripper`` in [-1, 1]: -1 fully open, +1 fully closed, for every simulator.
 
-The adapter converts that to its native controller (MetaWorld: mocap deltas).
+The adapter converts that to its native controller (MetaWorld: mocap deltas; robosuite and
+LIBERO: OSC_POSE deltas; ManiSkill: ``pd_ee_pose``). Rotations in the state are ``*_rpy`` fields
+in the same convention, never quaternions.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from faea.adapters.errors import SimulatorError, UnknownNameError
+from faea.adapters.rotations import CONVENTION
+
+__all__ = [
+    "GRIPPER_CONVENTION",
+    "Action",
+    "ActionSpec",
+    "Adapter",
+    "Benchmark",
+    "SimulatorError",
+    "StepInfo",
+    "TaskInfo",
+    "UnknownTaskError",
+    "find_task",
+    "rounded",
+]
 
 GRIPPER_CONVENTION = "gripper in [-1, 1]: -1 fully open, +1 fully closed"
 
@@ -25,18 +47,8 @@ GRIPPER_CONVENTION = "gripper in [-1, 1]: -1 fully open, +1 fully closed"
 STATE_DECIMALS = 4
 
 
-class SimulatorError(RuntimeError):
-    """The simulator could not carry out a request (unstable physics, a bad internal state).
-
-    The worker reports it to the server as a tool error; the try must be reset afterwards.
-    """
-
-
-class UnknownTaskError(KeyError):
+class UnknownTaskError(UnknownNameError):
     """A task id that the benchmark does not have; the message lists the valid ones."""
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return str(self.args[0])
 
 
 @dataclass(frozen=True)
@@ -46,20 +58,31 @@ class TaskInfo:
     id: str
     instruction: str
     suite: str
+    needs: str = ""  # what must be installed or downloaded first (e.g. a ManiSkill asset pack); "" = nothing
 
 
 @dataclass(frozen=True)
 class ActionSpec:
-    """What the shared action means for this simulator; shown to the model on `reset`."""
+    """What the shared action means for this simulator; shown to the model on `reset`.
+
+    The workspace is the box `position_low`..`position_high`, cut by the arm's reach: with
+    `reach_radius` set, also within that distance of `reach_center`. It is the region the hand
+    actually reaches at its held orientation: the conformance check drives to the box's corners
+    and face centres (pulled into the reach) and expects each within 1 cm. Targets outside it are
+    clipped to it, and the step result says so.
+    """
 
     frame: str
     position_low: tuple[float, float, float]
     position_high: tuple[float, float, float]
     control_hz: float
     max_episode_steps: int
-    out_of_bounds: str = "clipped to the workspace bounds; the step result says so"
+    reach_center: tuple[float, float, float] | None = None
+    reach_radius: float | None = None
+    out_of_bounds: str = "clipped to the workspace; the step result says so"
     gripper: str = GRIPPER_CONVENTION
-    orientation: str | None = None
+    orientation_control: bool = False
+    orientation: str = "not controllable: the hand keeps its orientation"  # convention and limits
     notes: str = ""
 
     def describe(self) -> dict[str, Any]:
@@ -70,32 +93,58 @@ class ActionSpec:
         }
         described["position_low"] = list(self.position_low)
         described["position_high"] = list(self.position_high)
+        if self.reach_center is not None:
+            described["reach_center"] = list(self.reach_center)
+            described["workspace"] = (
+                f"the box position_low..position_high, within {self.reach_radius} m of reach_center (the arm's reach)"
+            )
         return described
 
     def clip(self, position: np.ndarray) -> np.ndarray:
-        return np.clip(position, self.position_low, self.position_high)
+        """The nearest point of the workspace (the box, then the reach sphere, alternately)."""
+        point = np.clip(np.asarray(position, dtype=np.float64), self.position_low, self.position_high)
+        if self.reach_center is None or self.reach_radius is None:
+            return point
+        center = np.asarray(self.reach_center, dtype=np.float64)
+        for _ in range(4):  # the two convex sets meet: alternating projections settle in a few rounds
+            offset = point - center
+            distance = float(np.linalg.norm(offset))
+            if distance <= self.reach_radius + 1e-9:
+                break
+            point = np.clip(center + offset * (self.reach_radius / distance), self.position_low, self.position_high)
+        return point
+
+
+def orientation_description(limits: str) -> str:
+    """The `ActionSpec.orientation` text of an adapter whose hand orientation is controllable."""
+    return f"controllable: step(orientation=...) takes {CONVENTION}; {limits}"
 
 
 @dataclass(frozen=True)
 class Action:
-    """One shared action: absolute end-effector target plus gripper command."""
+    """One shared action: absolute end-effector target, optional orientation, gripper command."""
 
     position: tuple[float, float, float]
     gripper: float
-    orientation: tuple[float, ...] | None = None
+    orientation: tuple[float, float, float] | None = None  # [roll, pitch, yaw] degrees; None: hold
 
 
-@dataclass
+@dataclass(frozen=True)
 class StepInfo:
     """What one control step reports back besides the state."""
 
     success: bool
-    extra: dict[str, Any] = field(default_factory=dict)
+    native: tuple[float, ...] = ()  # the action the adapter actually sent the simulator
+    reward: float | None = None  # the benchmark's own reward, where it has one
 
 
 @runtime_checkable
 class Adapter(Protocol):
-    """One live simulator instance for one task."""
+    """One live simulator instance for one task.
+
+    Units: metres, seconds, degrees (rotations), radians or metres for joint positions as the
+    simulator defines them. Positions are in the frame `action_spec.frame` states.
+    """
 
     task: TaskInfo
     action_spec: ActionSpec
@@ -108,10 +157,29 @@ class Adapter(Protocol):
         """Run exactly one control step toward `action` (already clipped to the workspace)."""
 
     def state(self) -> dict[str, Any]:
-        """Privileged state as named, finite, rounded fields (lists of floats or floats)."""
+        """Privileged state as named, finite, rounded fields (numbers, booleans, flat lists of numbers).
+
+        Positions are ``<name>_pos``, rotations ``<name>_rpy`` (`rotations.rpy`), the hand is ``hand``.
+        """
+
+    def scene(self) -> dict[str, Any]:
+        """What does not change within a try, given once at reset: geometry and the goal.
+
+        ``objects``: ``{name: {"size": half-extents [x, y, z] in the object's own frame, "center":
+        the box centre relative to the object's origin, in its frame}}``; ``joints``: articulations
+        (``of``, ``type``, ``range``, which end is open/closed or on/off, ``handle_pos``); ``regions``:
+        goal regions with their half-extents; ``goal``: the benchmark's structured goal. Keys the
+        simulator cannot fill are left out.
+        """
+
+    def object_speeds(self) -> dict[str, float]:
+        """Linear speed (m/s) of each object the state reports, by the name the state uses."""
 
     def hand_position(self) -> np.ndarray:
         """The end-effector position in the action frame, unrounded (for target tolerance)."""
+
+    def hand_rotation(self) -> np.ndarray:
+        """The end-effector rotation matrix (3x3) in the world frame."""
 
     def success(self) -> bool:
         """The benchmark's own success signal for the current episode."""
@@ -132,8 +200,11 @@ class Benchmark(Protocol):
     def tasks(self) -> list[TaskInfo]:
         """The task catalogue, in a stable order."""
 
-    def make(self, task_id: str) -> Adapter:
-        """Build a live adapter; raises `UnknownTaskError` for a task id not in `tasks()`."""
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
+        """Build a live adapter; raises `UnknownTaskError` for a task id not in `tasks()`.
+
+        `max_episode_steps` replaces the benchmark's own per-try limit (None keeps it).
+        """
 
 
 def rounded(values: Any, decimals: int = STATE_DECIMALS) -> Any:
@@ -149,4 +220,6 @@ def find_task(tasks: list[TaskInfo], task_id: str, benchmark: str) -> TaskInfo:
             return task
     shown = ", ".join(t.id for t in tasks[:60])
     more = f" (and {len(tasks) - 60} more; see `faea tasks --benchmark {benchmark}`)" if len(tasks) > 60 else ""
-    raise UnknownTaskError(f"unknown task {task_id!r} for benchmark {benchmark!r}; valid tasks: {shown}{more}")
+    raise UnknownTaskError(
+        f"unknown task {str(task_id)[:200]!r} for benchmark {benchmark!r}; valid tasks: {shown}{more}"
+    )

@@ -1,10 +1,12 @@
 """A fast fake simulator with no physics, for server and client tests.
 
-A point hand moves toward its target at a bounded speed; closing the gripper near the cube
-grasps it; the task succeeds when the cube rests within 3 cm of the goal. Fault tasks make the
-worker misbehave on purpose, so crash handling is tested for real: on their third control step
-``crash`` kills the process with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged
-physics; ``fail-start`` cannot be built at all.
+A point hand moves toward its target at a bounded speed and turns toward its commanded
+orientation at a bounded rate; closing the gripper near the cube grasps it; the task succeeds
+when the cube rests within 3 cm of the goal. A fixed post stands in the workspace: the hand
+cannot enter it (a target inside it stalls). Fault tasks make the worker misbehave on purpose,
+so crash handling is tested for real: on their third control step ``crash`` kills the process
+with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics; ``fail-start``
+cannot be built at all.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import os
 import signal
 import time
+from typing import Any
 
 import numpy as np
 
@@ -19,19 +22,27 @@ from faea.adapters.base import (
     Action,
     ActionSpec,
     Adapter,
-    SimulatorError,
     StepInfo,
     TaskInfo,
     find_task,
+    orientation_description,
     rounded,
 )
+from faea.adapters.errors import SimulatorError
+from faea.adapters.rotations import rpy, rpy_to_matrix, step_toward
 
 _LOW = (-0.3, -0.3, 0.0)
 _HIGH = (0.3, 0.3, 0.4)
 _MAX_SPEED = 0.02  # metres per control step
+_MAX_TURN = 15.0  # degrees per control step
 _GRASP_RADIUS = 0.02
 _GOAL_RADIUS = 0.03
+_CUBE_HALF = 0.02
 _FAULT_STEP = 3
+_CONTROL_HZ = 20.0
+_POST_CENTRE = np.array([-0.2, 0.1, 0.2])  # off every straight path from the start to a corner
+_POST_HALF = np.array([0.03, 0.03, 0.2])
+_HAND_DOWN = (180.0, 0.0, 0.0)
 
 TASKS = [
     TaskInfo("pick-place", "pick up the cube and place it at the goal", "fake"),
@@ -43,10 +54,14 @@ TASKS = [
 ]
 
 
+def _inside_post(point: np.ndarray) -> bool:
+    return bool(np.all(np.abs(point - _POST_CENTRE) < _POST_HALF))
+
+
 class FakeAdapter:
     cameras = ("top",)
 
-    def __init__(self, task: TaskInfo) -> None:
+    def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         if task.id == "fail-start":
             raise SimulatorError("the fake 'fail-start' task cannot build its scene (fault injection)")
         self.task = task
@@ -54,20 +69,25 @@ class FakeAdapter:
             frame="world frame of the fake table, z up, table surface at z=0",
             position_low=_LOW,
             position_high=_HIGH,
-            control_hz=20.0,
-            max_episode_steps=400,
-            notes=f"the hand moves at most {_MAX_SPEED} m per control step",
+            control_hz=_CONTROL_HZ,
+            max_episode_steps=max_episode_steps or 400,
+            orientation_control=True,
+            orientation=orientation_description(f"any orientation; the hand turns at most {_MAX_TURN:g}° per step"),
+            notes=f"the hand moves at most {_MAX_SPEED} m per control step; a post stands in the workspace",
         )
         self.reset(0)
 
     def reset(self, seed: int) -> None:
         rng = np.random.default_rng(seed)
         self._hand = np.array([0.0, 0.0, 0.2])
-        self._cube = np.array([*rng.uniform(-0.15, 0.15, 2), 0.02])
-        self._goal = np.array([*rng.uniform(-0.15, 0.15, 2), 0.02 if self.task.id != "reach" else 0.15])
+        self._rotation = rpy_to_matrix(_HAND_DOWN)
+        self._hold = self._rotation.copy()
+        self._cube = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF])
+        self._goal = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF if self.task.id != "reach" else 0.15])
         self._gripper = -1.0
         self._held = False
         self._steps = 0
+        self._cube_speed = 0.0
 
     def apply(self, action: Action) -> StepInfo:
         self._steps += 1
@@ -77,17 +97,23 @@ class FakeAdapter:
         distance = float(np.linalg.norm(delta))
         if distance > _MAX_SPEED:
             delta *= _MAX_SPEED / distance
-        self._hand = self._hand + delta
+        if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
+            self._hand = self._hand + delta
+        if action.orientation is not None:
+            self._hold = rpy_to_matrix(action.orientation)
+        self._rotation = step_toward(self._rotation, self._hold, _MAX_TURN)
         self._gripper = float(action.gripper)
         if self._gripper > 0.5 and np.linalg.norm(self._hand - self._cube) < _GRASP_RADIUS:
             self._held = True
         elif self._gripper <= 0.5:
             self._held = False
+        before = self._cube.copy()
         if self._held:
             self._cube = self._hand.copy()
         else:
-            self._cube[2] = 0.02  # an unheld cube falls back onto the table
-        return StepInfo(success=self.success())
+            self._cube[2] = _CUBE_HALF  # an unheld cube falls back onto the table
+        self._cube_speed = float(np.linalg.norm(self._cube - before)) * _CONTROL_HZ
+        return StepInfo(success=self.success(), native=(*(float(v) for v in delta), self._gripper))
 
     def _inject_fault(self) -> None:
         if self.task.id == "crash":
@@ -98,9 +124,10 @@ class FakeAdapter:
         elif self.task.id == "unstable":
             raise SimulatorError("physics diverged (simulated instability in the fake 'unstable' task)")
 
-    def state(self) -> dict[str, object]:
-        state: dict[str, object] = {
+    def state(self) -> dict[str, Any]:
+        state: dict[str, Any] = {
             "hand_pos": rounded(self._hand),
+            "hand_rpy": rpy(self._rotation),
             "gripper_closed": self._held or self._gripper > 0.5,
         }
         if self.task.id != "reach":
@@ -108,24 +135,48 @@ class FakeAdapter:
         state["goal_pos"] = rounded(self._goal)
         return state
 
+    def scene(self) -> dict[str, Any]:
+        objects: dict[str, Any] = {
+            "post": {"size": rounded(_POST_HALF), "center": [0.0, 0.0, 0.0], "pos": rounded(_POST_CENTRE)}
+        }
+        if self.task.id != "reach":
+            objects["cube"] = {"size": [_CUBE_HALF] * 3, "center": [0.0, 0.0, 0.0]}
+        thing = "the hand" if self.task.id == "reach" else "the cube"
+        return {
+            "geometry": {"objects": objects},
+            "goal": {"success": f"{thing} within {_GOAL_RADIUS} m of goal_pos"},
+        }
+
+    def object_speeds(self) -> dict[str, float]:
+        return {} if self.task.id == "reach" else {"cube": self._cube_speed}
+
     def hand_position(self) -> np.ndarray:
         return self._hand.copy()
+
+    def hand_rotation(self) -> np.ndarray:
+        return self._rotation.copy()
 
     def success(self) -> bool:
         tracked = self._hand if self.task.id == "reach" else self._cube
         return bool(np.linalg.norm(tracked - self._goal) < _GOAL_RADIUS)
 
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        """A top-down sketch: goal green, cube red, hand blue (brighter when closed)."""
+        """A top-down sketch: goal green, cube red, post grey, hand blue (brighter when closed)."""
         image = np.full((height, width, 3), 235, dtype=np.uint8)
         ys, xs = np.mgrid[0:height, 0:width]
 
-        def disc(position: np.ndarray, radius_px: float, colour: tuple[int, int, int]) -> None:
+        def pixel(position: np.ndarray) -> tuple[float, float]:
             u = (position[0] - _LOW[0]) / (_HIGH[0] - _LOW[0]) * (width - 1)
             v = (1 - (position[1] - _LOW[1]) / (_HIGH[1] - _LOW[1])) * (height - 1)
+            return u, v
+
+        def disc(position: np.ndarray, radius_px: float, colour: tuple[int, int, int]) -> None:
+            u, v = pixel(position)
             image[(xs - u) ** 2 + (ys - v) ** 2 <= radius_px**2] = colour
 
         scale = min(width, height) / 40
+        low, high = pixel(_POST_CENTRE - _POST_HALF), pixel(_POST_CENTRE + _POST_HALF)
+        image[(xs >= low[0]) & (xs <= high[0]) & (ys >= high[1]) & (ys <= low[1])] = (140, 140, 140)
         disc(self._goal, 2 * scale, (60, 170, 60))
         if self.task.id != "reach":
             disc(self._cube, 1.2 * scale, (200, 50, 50))
@@ -142,5 +193,5 @@ class FakeBenchmark:
     def tasks(self) -> list[TaskInfo]:
         return list(TASKS)
 
-    def make(self, task_id: str) -> Adapter:
-        return FakeAdapter(find_task(TASKS, task_id, self.name))
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
+        return FakeAdapter(find_task(TASKS, task_id, self.name), max_episode_steps)

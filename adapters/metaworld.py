@@ -5,10 +5,18 @@ MetaWorld's native action is a 4-vector in [-1, 1]: a mocap displacement (scaled
 close the loop on the measured hand position, exactly as MetaWorld's own expert policies do
 (``metaworld.policies.move``): native = clip(gain * (target - hand), -1, 1). The mocap then
 integrates the error, so the hand settles on the target with no steady-state offset.
+
+The Sawyer hand is a position-only mocap: its orientation cannot be commanded. Object rotations
+are reported as ``*_rpy``; MetaWorld's observation holds them as quaternions in two orders
+(`_quaternion_order`), converted here.
+
+The catalogue is static (`INSTRUCTIONS`), so listing tasks imports nothing; a test checks it
+against ``metaworld.ALL_V3_ENVIRONMENTS``.
 """
 
 from __future__ import annotations
 
+import inspect
 import os
 from typing import Any
 
@@ -18,16 +26,25 @@ from faea.adapters.base import (
     Action,
     ActionSpec,
     Adapter,
-    SimulatorError,
     StepInfo,
     TaskInfo,
     find_task,
     rounded,
 )
+from faea.adapters.errors import SimulatorError
+from faea.adapters.mujoco_geometry import body_box
 from faea.adapters.mujoco_render import FrameRenderer
+from faea.adapters.rotations import quat_to_matrix, rpy
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
+
+# The Sawyer reaches every corner and face centre of the task's mocap box, pulled to within
+# _REACH_RADIUS of _REACH_CENTER, to within 4 mm (measured by driving there; the box's far corners,
+# e.g. (±0.5, 0.8, 0.05), are out of reach). Beyond y = 0.9 nothing is needed or reachable low down.
+_REACH_CENTER = (0.0, -0.2, 0.25)
+_REACH_RADIUS = 1.05
+_REACH_Y = 0.9
 
 # Proportional gain from hand error (m) to native action, as in most MetaWorld expert policies.
 POSITION_GAIN = 10.0
@@ -115,21 +132,26 @@ def import_metaworld() -> Any:
 
 
 def _catalogue() -> list[TaskInfo]:
-    metaworld = import_metaworld()
+    return [TaskInfo(name, instruction, CATEGORY_OF[name]) for name, instruction in sorted(INSTRUCTIONS.items())]
 
-    return [
-        TaskInfo(
-            name, INSTRUCTIONS.get(name, name.removesuffix("-v3").replace("-", " ")), CATEGORY_OF.get(name, "other")
-        )
-        for name in metaworld.ALL_V3_ENVIRONMENTS
-    ]
+
+def _quaternion_order(env: Any) -> str:
+    """The order of the object quaternions in this task's observation.
+
+    Tasks whose ``_get_quat_objects`` goes through scipy's ``Rotation.as_quat()`` report
+    ``[x, y, z, w]`` (22 of the 50 in MetaWorld 3.1.1); the others MuJoCo's ``xquat``, ``[w, x, y, z]``.
+    """
+    source = inspect.getsource(type(env)._get_quat_objects)
+    return "xyzw" if "as_quat" in source else "wxyz"
 
 
 class MetaWorldAdapter:
-    def __init__(self, task: TaskInfo) -> None:
+    def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         metaworld = import_metaworld()
         self.task = task
         env = metaworld.ALL_V3_ENVIRONMENTS[task.id]()
+        if max_episode_steps is not None:  # MetaWorld raises past its own max_path_length
+            env.max_path_length = max_episode_steps
         # Privileged, seeded variant: the goal is observable and every reset draws object and goal
         # positions from the env's own generator, which `reset(seed)` re-seeds.
         env._partially_observable = False
@@ -138,6 +160,7 @@ class MetaWorldAdapter:
         env._set_task_called = True
         env.__dict__.pop("sawyer_observation_space", None)  # cached with the goal hidden
         self._env = env
+        self._quat_order = _quaternion_order(env)
         model = env.model
         names = [model.camera(i).name for i in range(model.ncam)]
         # "corner" (the view MetaWorld's own videos use) first: record and replay film the first camera.
@@ -145,32 +168,50 @@ class MetaWorldAdapter:
         self.action_spec = ActionSpec(
             frame="MetaWorld world frame (metres): x to the robot's right, y away from the robot base, z up",
             position_low=tuple(float(v) for v in env.mocap_low),
-            position_high=tuple(float(v) for v in env.mocap_high),
+            position_high=(float(env.mocap_high[0]), min(float(env.mocap_high[1]), _REACH_Y), float(env.mocap_high[2])),
+            reach_center=_REACH_CENTER,
+            reach_radius=_REACH_RADIUS,
             control_hz=round(1.0 / (model.opt.timestep * env.frame_skip), 3),
             max_episode_steps=int(env.max_path_length),
-            notes="the hand moves at most 1 cm per axis per control step; quaternions are [w, x, y, z]",
+            orientation="not controllable: MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
+            notes=(
+                "the hand moves at most 1 cm per axis per control step; object_rpy is the object's rotation "
+                "([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's finger-distance reading (1 open, 0 closed)"
+            ),
         )
         self._frames = FrameRenderer(model)
         self._obs = np.zeros(39)
+        self._speeds = {"object": 0.0}
         self._success = False
+        self._control_hz = self.action_spec.control_hz
         self.reset(0)
 
     def reset(self, seed: int) -> None:
         self._env.seed(seed)
         obs, _ = self._env.reset()
         self._obs = np.asarray(obs, dtype=np.float64)
+        self._speeds = dict.fromkeys(self._speeds, 0.0)  # MetaWorld places its objects at rest
         self._success = False
 
     def apply(self, action: Action) -> StepInfo:
         hand = self._obs[:3]
         delta = np.clip(POSITION_GAIN * (np.asarray(action.position) - hand), -1.0, 1.0)
         native = np.array([*delta, np.clip(action.gripper, -1.0, 1.0)], dtype=np.float32)
-        obs, _reward, _terminated, _truncated, info = self._env.step(native)
+        obs, reward, _terminated, _truncated, info = self._env.step(native)
         if self._env._did_see_sim_exception:
             raise SimulatorError("MuJoCo reported unstable physics (the simulation diverged)")
-        self._obs = np.asarray(obs, dtype=np.float64)
+        previous, self._obs = self._obs, np.asarray(obs, dtype=np.float64)
+        self._speeds = {"object": float(np.linalg.norm(self._obs[4:7] - previous[4:7])) * self._control_hz}
+        if self._has_second_object():
+            self._speeds["object2"] = float(np.linalg.norm(self._obs[11:14] - previous[11:14])) * self._control_hz
         self._success = bool(info["success"])
-        return StepInfo(success=self._success, extra={"near_object": float(info.get("near_object", 0.0))})
+        return StepInfo(success=self._success, native=tuple(float(v) for v in native), reward=float(reward))
+
+    def _has_second_object(self) -> bool:
+        return bool(np.any(self._obs[11:18] != 0.0))  # MetaWorld pads a missing second object with zeros
+
+    def _rpy(self, quat: np.ndarray) -> list[float]:
+        return rpy(quat_to_matrix(quat, self._quat_order))
 
     def state(self) -> dict[str, Any]:
         obs = self._obs
@@ -178,16 +219,31 @@ class MetaWorldAdapter:
             "hand_pos": rounded(obs[0:3]),
             "gripper_opening": rounded(obs[3], 3),
             "object_pos": rounded(obs[4:7]),
-            "object_quat": rounded(obs[7:11]),
+            "object_rpy": self._rpy(obs[7:11]),
         }
-        if np.any(obs[11:18] != 0.0):  # MetaWorld pads a missing second object with zeros
+        if self._has_second_object():
             state["object2_pos"] = rounded(obs[11:14])
-            state["object2_quat"] = rounded(obs[14:18])
+            state["object2_rpy"] = self._rpy(obs[14:18])
         state["goal_pos"] = rounded(self._env._target_pos)
         return state
 
+    def scene(self) -> dict[str, Any]:
+        return {"geometry": {"objects": {"object": body_box(self._env.model, self._object_body(), self._env.data)}}}
+
+    def _object_body(self) -> int:
+        """The body whose position the observation reports as the object (the nearest body origin)."""
+        data = self._env.data
+        offsets = np.linalg.norm(data.xpos - self._obs[4:7], axis=1)
+        return int(np.argmin(offsets))
+
+    def object_speeds(self) -> dict[str, float]:
+        return dict(self._speeds)
+
     def hand_position(self) -> np.ndarray:
         return self._obs[:3].copy()
+
+    def hand_rotation(self) -> np.ndarray:
+        return self._env.data.body("hand").xmat.reshape(3, 3).copy()
 
     def success(self) -> bool:
         return self._success
@@ -210,5 +266,5 @@ class MetaWorldBenchmark:
     def tasks(self) -> list[TaskInfo]:
         return list(self._tasks)
 
-    def make(self, task_id: str) -> Adapter:
-        return MetaWorldAdapter(find_task(self._tasks, task_id, self.name))
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
+        return MetaWorldAdapter(find_task(self._tasks, task_id, self.name), max_episode_steps)

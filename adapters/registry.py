@@ -9,15 +9,15 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
-from faea.adapters.base import Benchmark
+from faea.adapters.base import Benchmark, TaskInfo, find_task
+from faea.adapters.errors import UnavailableError, UnknownNameError
 
 
-class UnknownBenchmarkError(KeyError):
-    def __str__(self) -> str:
-        return str(self.args[0])
+class UnknownBenchmarkError(UnknownNameError):
+    """A benchmark name that is not registered; the message lists the registered ones."""
 
 
-class BenchmarkUnavailableError(RuntimeError):
+class BenchmarkUnavailableError(UnavailableError):
     """The benchmark is registered but its simulator is not installed or cannot run here."""
 
 
@@ -56,6 +56,11 @@ def get_benchmark(name: str) -> Benchmark:
         entry = REGISTRY[name]
     except KeyError:
         raise UnknownBenchmarkError(
-            f"unknown benchmark {name!r}; valid benchmarks: {', '.join(benchmark_names())}"
+            f"unknown benchmark {str(name)[:200]!r}; valid benchmarks: {', '.join(benchmark_names())}"
         ) from None
     return entry.load()
+
+
+def check_task(benchmark: str, task: str) -> TaskInfo:
+    """The task `task` of `benchmark`, or an error listing the valid choices (benchmark or task)."""
+    return find_task(get_benchmark(benchmark).tasks(), task, benchmark)

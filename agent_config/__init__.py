@@ -1,6 +1,7 @@
 """Everything that attaches the faea server to an agent, in one place.
 
-* `serve_args`: the `faea serve` command line for a task (the one source of it);
+* `serve_args`: the `faea serve` command line for a task (the launcher, the scripted agent,
+  `faea debug` and `faea mcp-config` all build it here);
 * `mcp_config`: the JSON Claude Code takes with ``claude --mcp-config`` (and `faea mcp-config` writes);
 * `AgentSettings` + `sdk_options`: the Claude Agent SDK options the launcher runs with.
 
@@ -28,17 +29,29 @@ def serve_args(
     *,
     seed: int = 0,
     session_dir: Path | None = None,
+    out: Path | None = None,
     max_tries: int | None = None,
+    max_episode_steps: int | None = None,
+    step_timeout: float | None = None,
+    allow_task_switch: bool = False,
     agent: str = "claude",
     python: str = sys.executable,
 ) -> list[str]:
     """The command (argv) that starts `faea serve` over stdio for one task."""
-    args = [python, "-m", "faea.server.cli", "serve", "--benchmark", benchmark, "--task", task, "--seed", str(seed)]
+    args = [python, "-m", "faea.cli", "serve", "--benchmark", benchmark, "--task", task, "--seed", str(seed)]
     args += ["--agent", agent]
-    if session_dir is not None:
-        args += ["--session-dir", str(session_dir)]
-    if max_tries is not None:
-        args += ["--max-tries", str(max_tries)]
+    options: dict[str, object | None] = {
+        "--session-dir": session_dir,
+        "--out": out,
+        "--max-tries": max_tries,
+        "--max-episode-steps": max_episode_steps,
+        "--step-timeout": step_timeout,
+    }
+    for flag, value in options.items():
+        if value is not None:
+            args += [flag, str(value)]
+    if allow_task_switch:
+        args.append("--allow-task-switch")
     return args
 
 
@@ -63,6 +76,7 @@ class AgentSettings:
     time_limit_s: float | None = 1800.0
     max_budget_usd: float | None = 10.0
     coding_tools: bool = False
+    max_episode_steps: int | None = None
     env: dict[str, str] = field(default_factory=dict)
 
 

@@ -25,12 +25,13 @@ from typing import Any
 import anyio
 
 from faea.adapters.base import TaskInfo
+from faea.adapters.errors import FaeaError
 from faea.adapters.registry import get_benchmark
 from faea.launcher.run import RunRequest, describe_error, run_task, task_folder
 
 
-class SelectionError(ValueError):
-    pass
+class SelectionError(FaeaError):
+    """A task selector that matches nothing; the message lists what would."""
 
 
 def default_parallel() -> int:

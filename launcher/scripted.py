@@ -2,98 +2,130 @@
 
 It connects exactly as an agent would (the official `mcp` client, over stdio to `faea serve`),
 and plays the FAEA loop with a scripted strategy: reset, observe, step, check success, and on
-failure try again with finer control (fewer control steps between re-plans).
+failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`.
 """
 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from faea.launcher.strategies import strategy_for
-from faea.launcher.strategies.metaworld import MetaWorldExpert
+from faea.agent_config import serve_args
+from faea.launcher.strategies import Strategy, TryReport, strategy_for
 
-# Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
-STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
+MAX_TRIES = 3
 
 
 class ToolCallFailed(RuntimeError):
     pass
 
 
-async def call(client: Client, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
-    result = await client.call_tool(tool, arguments)
-    text = result.content[0].text if result.content else ""
-    if result.is_error:
-        raise ToolCallFailed(f"{tool} failed: {text}")
-    return json.loads(text)
+class ScriptedClient:
+    """The tool calls of one scripted run, counted (calls and errors) as a model's would be."""
+
+    def __init__(self, client: Client) -> None:
+        self.client = client
+        self.calls = 0
+        self.errors = 0
+
+    async def call(self, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
+        self.calls += 1
+        result = await self.client.call_tool(tool, arguments)
+        text = result.content[0].text if result.content else ""
+        if result.is_error:
+            self.errors += 1
+            raise ToolCallFailed(f"{tool} failed: {text}")
+        return json.loads(text)
 
 
-def serve_command(
-    benchmark: str, task: str, seed: int, out: Path, extra: list[str] | None = None
-) -> StdioServerParameters:
-    args = ["-m", "faea.server.cli", "serve", "--benchmark", benchmark, "--task", task]
-    args += ["--seed", str(seed), "--out", str(out), "--agent", "scripted", *(extra or [])]
-    return StdioServerParameters(command=sys.executable, args=args)
+async def play_try(
+    tools: ScriptedClient, strategy: Strategy, attempt: int, previous: TryReport | None, film: bool = False
+) -> tuple[TryReport, str | None]:
+    """One try: reset, then the strategy's moves until success, the episode limit, or it stops.
 
-
-async def solve(client: Client, benchmark: str, task: str, *, video: bool = True) -> dict[str, Any]:
-    """Play tries until one succeeds or the schedule is exhausted; returns a short report."""
-    tool_calls = 0
-    tries = 0
+    Returns how it went and, when filmed, the session folder the video went to.
+    """
+    opening = await tools.call("reset", {})
     output_dir = None
-    for steps_per_call in STEPS_PER_CALL_SCHEDULE:
-        strategy = strategy_for(benchmark, task)
-        if isinstance(strategy, MetaWorldExpert):
-            strategy.steps_per_call = steps_per_call
-        opening = await call(client, "reset", {})
-        tries += 1
-        tool_calls += 1
-        if video:
-            recording = await call(client, "record", {"action": "start"})
-            output_dir = str(Path(recording["path"]).parent.parent)
-            tool_calls += 1
-        state = opening["state"]
-        steps_left = opening["action"]["max_episode_steps"]
-        success = False
-        while steps_left > 0 and not success:
-            move = strategy.next_move(state)
-            result = await call(client, "step", move.arguments())
-            tool_calls += 1
-            state, steps_left, success = result["state"], result["steps_left"], result["success"]
-        verdict = await call(client, "check_success", {})
-        tool_calls += 1
-        if video:
-            await call(client, "record", {"action": "stop"})
-            tool_calls += 1
-        if verdict["success"]:
-            return {
-                "benchmark": benchmark,
-                "task": task,
-                "success": True,
-                "tries": tries,
-                "tool_calls": tool_calls,
-                "steps": verdict["succeeded_at_step"],
-                "output_dir": output_dir,
-            }
+    if film:
+        started = await tools.call("record", {"action": "start"})
+        output_dir = str(Path(started["path"]).parent.parent)
+    strategy.start(opening, attempt, previous)
+    state, steps_left, success, steps = opening["state"], opening["action"]["max_episode_steps"], False, 0
+    reason = "episode limit reached"
+    while steps_left > 0 and not success:
+        move = strategy.next_move(state)
+        if move is None:
+            reason = "the strategy gave up"
+            break
+        try:
+            result = await tools.call("step", move.arguments())
+        except ToolCallFailed as exc:
+            reason = str(exc)
+            break
+        state, steps_left, success, steps = result["state"], result["steps_left"], result["success"], result["t"]
+    verdict = await tools.call("check_success", {})
+    if film:
+        await tools.call("record", {"action": "stop"})
+    success = bool(verdict["success"])
+    report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"])
+    return report, output_dir
+
+
+async def solve(
+    client: Client, benchmark: str, task: str, *, video: bool = True, max_tries: int = MAX_TRIES
+) -> dict[str, Any]:
+    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome."""
+    tools = ScriptedClient(client)
+    strategy = strategy_for(benchmark, task)
+    report: TryReport | None = None
+    output_dir = None
+    for attempt in range(1, max_tries + 1):
+        try:
+            report, filmed_in = await play_try(tools, strategy, attempt, report, film=video)
+        except ToolCallFailed as exc:
+            return _outcome(benchmark, task, False, attempt, tools, f"error: {exc}", None, output_dir)
+        output_dir = output_dir or filmed_in
+        if report.success:
+            return _outcome(benchmark, task, True, attempt, tools, "solved", report.success_step, output_dir)
+    return _outcome(benchmark, task, False, max_tries, tools, "tries_exhausted", None, output_dir)
+
+
+def _outcome(
+    benchmark: str,
+    task: str,
+    success: bool,
+    tries: int,
+    tools: ScriptedClient,
+    stop_reason: str,
+    steps: int | None,
+    output_dir: str | None,
+) -> dict[str, Any]:
     return {
         "benchmark": benchmark,
         "task": task,
-        "success": False,
+        "success": success,
         "tries": tries,
-        "tool_calls": tool_calls,
-        "steps": None,
+        "tool_calls": tools.calls,
+        "tool_errors": tools.errors,
+        "stop_reason": stop_reason,
+        "steps": steps,
         "output_dir": output_dir,
     }
 
 
+def server_parameters(argv: list[str]) -> StdioServerParameters:
+    command, *args = argv
+    return StdioServerParameters(command=command, args=args)
+
+
 async def solve_over_stdio(
-    benchmark: str, task: str, *, seed: int = 0, out: Path = Path("runs"), video: bool = True
+    benchmark: str, task: str, *, seed: int = 0, out: Path = Path("runs"), video: bool = True, **serve: Any
 ) -> dict[str, Any]:
-    async with Client(serve_command(benchmark, task, seed, out)) as client:
+    argv = serve_args(benchmark, task, seed=seed, out=out, agent="scripted", **serve)
+    async with Client(server_parameters(argv)) as client:
         return await solve(client, benchmark, task, video=video)

@@ -12,14 +12,15 @@ from __future__ import annotations
 import re
 from importlib import resources
 
+from faea.adapters.errors import UnknownNameError
+
 VARIANTS = ("baseline", "coaching", "pilot")
 PILOT_MAX_TRIES = 10
 _PLACEHOLDER = re.compile(r"\{\{([A-Z_]+)\}\}")
 
 
-class UnknownPromptError(KeyError):
-    def __str__(self) -> str:
-        return str(self.args[0])
+class UnknownPromptError(UnknownNameError):
+    """A prompt variant that does not exist; the message lists the variants."""
 
 
 def template(variant: str) -> str:

@@ -1,7 +1,9 @@
 """Re-run a saved episode in a fresh simulator and say whether success reproduces.
 
 This is the independent check of any success claim: it uses only episode.json and the
-benchmark, none of the session that produced it.
+benchmark, none of the session that produced it. The simulator runs in its own worker process,
+as in a session, through the same reset-and-settle and segment code; the run is bounded by the
+episode's own limit (`faea.server.episode` refuses a file that exceeds it).
 """
 
 from __future__ import annotations
@@ -10,76 +12,95 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from faea.adapters.driver import Segment
+from faea.server import protocol
+from faea.server.episode import actions_digest
+from faea.server.session import RECORD_FPS_TARGET
+from faea.server.worker import Worker
 
-from faea.adapters.base import Action
-from faea.adapters.registry import get_benchmark
-from faea.server.session import EPISODE_FORMAT, RECORD_FPS_TARGET
-from faea.server.video import VideoWriter
-
-VIDEO_SIZE = (224, 224)
-
-
-class EpisodeFormatError(ValueError):
-    pass
+VIDEO_SIZE = (480, 480)
+START_TIMEOUT_S = 300.0
+# A replay is one worker call; this much per control step, on top of a minute, is generous on any
+# simulator here (LIBERO with a filmed 480x480 camera costs about 0.05 s a step).
+SECONDS_PER_STEP = 0.5
 
 
-def load_episode(path: Path) -> dict[str, Any]:
-    try:
-        episode = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise EpisodeFormatError(f"{path}: no such file") from None
-    except json.JSONDecodeError as exc:
-        raise EpisodeFormatError(f"{path}: not JSON ({exc})") from None
-    if episode.get("format") != EPISODE_FORMAT:
-        raise EpisodeFormatError(
-            f"{path}: not a faea episode (format {episode.get('format')!r}, expected {EPISODE_FORMAT!r})"
+def segments(episode: dict[str, Any]) -> tuple[Segment, ...]:
+    """The episode's actions as segments that run exactly their recorded number of steps."""
+    return tuple(
+        Segment(
+            target=tuple(float(v) for v in action["target"]),  # type: ignore[arg-type]
+            gripper=float(action["gripper"]),
+            max_steps=int(action["steps"]),
+            orientation=tuple(float(v) for v in action["orientation"]) if "orientation" in action else None,  # type: ignore[arg-type]
         )
-    return episode
+        for action in episode["actions"]
+        if int(action["steps"]) > 0
+    )
 
 
-def replay(episode: dict[str, Any], video: Path | None = None, camera: str | None = None) -> dict[str, Any]:
+async def replay(
+    episode: dict[str, Any],
+    video: Path | None = None,
+    camera: str | None = None,
+    size: tuple[int, int] = VIDEO_SIZE,
+    claimed_digest: str | None = None,
+) -> dict[str, Any]:
     """Run the episode's actions control step by control step; report where success first held.
 
     With `video`, the replay is filmed (H.264) from `camera` (default: the adapter's first).
+    `claimed_digest` (meta.json's ``episode_digest``) is compared with the episode's actions.
     """
-    adapter = get_benchmark(episode["benchmark"]).make(episode["task"])
-    writer = None
+    run = segments(episode)
+    total = sum(s.max_steps for s in run)
+    start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
+    worker = await Worker.start(start, START_TIMEOUT_S)
     try:
-        adapter.reset(int(episode["seed"]))
+        reset: protocol.ResetReply = await worker.call(protocol.Reset(int(episode["seed"])), timeout=START_TIMEOUT_S)
+        filmed = None
         if video is not None:
-            camera = camera or adapter.cameras[0]
-            every = max(1, round(adapter.action_spec.control_hz / RECORD_FPS_TARGET))
-            writer = VideoWriter(video, *VIDEO_SIZE, fps=adapter.action_spec.control_hz / every)
-            writer.add(adapter.render(camera, *VIDEO_SIZE))
-        steps = 0
-        success_step = None
-        for entry in episode["actions"]:
-            target = np.clip(np.asarray(entry["target"], dtype=np.float64), *_bounds(adapter))
-            action = Action(position=tuple(float(v) for v in target[:3]), gripper=float(entry["gripper"]))
-            for _ in range(int(entry["steps"])):
-                info = adapter.apply(action)
-                steps += 1
-                if info.success and success_step is None:
-                    success_step = steps
-                if writer is not None and steps % every == 0:
-                    writer.add(adapter.render(camera, *VIDEO_SIZE))
-        return {
-            "benchmark": episode["benchmark"],
-            "task": episode["task"],
-            "seed": episode["seed"],
-            "steps": steps,
-            "success": success_step is not None,
-            "success_step": success_step,
-            "recorded_success_step": episode.get("steps"),
-            "final_success": bool(adapter.success()),
-        }
+            assert worker.info is not None
+            camera = camera or worker.info.cameras[0]
+            spec = worker.info.action_spec
+            every = max(1, round(spec.control_hz / RECORD_FPS_TARGET))
+            request = protocol.StartRecording(
+                str(video), camera, *size, every=every, fps=spec.control_hz / every, max_frames=10**6
+            )
+            await worker.call(request, timeout=START_TIMEOUT_S)
+            filmed = camera
+        result: protocol.ReplayReply = await worker.call(protocol.Replay(run), timeout=60.0 + SECONDS_PER_STEP * total)
+        if video is not None:
+            await worker.call(protocol.StopRecording(), timeout=START_TIMEOUT_S)
     finally:
-        if writer is not None:
-            writer.close()
-        adapter.close()
+        await worker.close()
+    digest = actions_digest(episode["actions"])
+    report: dict[str, Any] = {
+        "benchmark": episode["benchmark"],
+        "task": episode["task"],
+        "seed": episode["seed"],
+        "steps": result.steps,
+        "success": result.success_step is not None,
+        "success_step": result.success_step,
+        "recorded_success_step": episode.get("steps"),
+        "final_success": result.final_success,
+        "settle_steps": reset.settle_steps,
+        "actions_digest": digest,
+    }
+    if "settle_steps" in episode:
+        report["settle_steps_match"] = reset.settle_steps == episode["settle_steps"]
+    if claimed_digest is not None:
+        report["matches_claim"] = claimed_digest == digest
+    if filmed is not None:
+        report["video"] = str(video)
+        report["camera"] = filmed
+    return report
 
 
-def _bounds(adapter: Any) -> tuple[np.ndarray, np.ndarray]:
-    spec = adapter.action_spec
-    return np.asarray(spec.position_low), np.asarray(spec.position_high)
+def claimed_digest_near(episode_path: Path) -> str | None:
+    """The ``episode_digest`` in the meta.json beside an episode, if there is one."""
+    meta = Path(episode_path).parent / "meta.json"
+    try:
+        value = json.loads(meta.read_text()).get("episode_digest")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None

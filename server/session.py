@@ -4,37 +4,38 @@ The MCP layer (`faea.server.tools`) is a thin shell over this class: it validate
 types, turns `SessionError` into a `ToolError` the model can read, and logs the call.
 Everything a session produces lands in its own folder, written as it happens:
 
-* ``meta.json``: the running summary (success, tries, steps), rewritten after every change;
+* ``meta.json``: the running summary (success, tries, steps, tool calls), rewritten after every call;
 * ``episode.json``: the actions of the latest successful try (``episodes/try-N.json`` keeps each);
-* ``videos/try-N-K.mp4``: recordings;
-* ``tool_calls.jsonl``: one line per tool call (written by the tools layer).
+* ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
+* ``tool_calls.jsonl``: one line per tool call (`faea.server.calllog.CallLog`);
+* ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
-import os
 import time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 import anyio
 import numpy as np
 
-from faea.adapters.base import ActionSpec, TaskInfo
-from faea.server.video import VideoWriter
-from faea.server.worker import StepReply, StepRequest, Worker, WorkerCrashed, WorkerError, WorkerHung
+from faea.adapters.driver import REACH_RADIUS, Segment, SegmentResult
+from faea.adapters.errors import FaeaError
+from faea.server import protocol
+from faea.server.calllog import CallLog
+from faea.server.episode import episode_record
+from faea.server.files import capped, now, write_json
+from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
 
-# Without a tolerance, `reached` means within this distance of the target.
-REACH_RADIUS = 0.01
 RECORD_FPS_TARGET = 30.0
-EPISODE_FORMAT = "faea.episode/1"
+MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
 
 
-class SessionError(Exception):
+class SessionError(FaeaError):
     """A request the session cannot carry out; the message says what to do next."""
 
 
@@ -49,36 +50,31 @@ class ServerConfig:
     start_timeout: float = 300.0
     agent: str = "unknown"
     max_tries: int | None = None
+    max_episode_steps: int | None = None  # None: the benchmark's own per-try limit
     session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
+
+
+@dataclass(frozen=True)
+class SegmentRequest:
+    """One segment as a tool call asks for it (validated by `SimSession.step`)."""
+
+    target: list[float]
+    gripper: float
+    max_steps: int = 1
+    tolerance: float | None = None
+    orientation: list[float] | None = None
+    angle_tolerance: float | None = None
 
 
 @dataclass
 class Try:
     index: int
     seed: int
+    settle_steps: int = 0
     steps: int = 0
     actions: list[dict[str, Any]] = field(default_factory=list)
     success_step: int | None = None
     spoiled: str | None = None  # why the try cannot continue
-
-
-@dataclass
-class Recording:
-    writer: VideoWriter
-    camera: str
-    every: int
-
-
-def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
-
-
-def write_json(path: Path, payload: dict[str, Any]) -> None:
-    """Write atomically: a reader (or a crash) never sees half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2) + "\n")
-    os.replace(tmp, path)
 
 
 class SimSession:
@@ -90,64 +86,61 @@ class SimSession:
         self.task_id = config.task
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
-        self.tool_calls = 0
+        self.calls = CallLog(out_dir / "tool_calls.jsonl", session_id)
+        self._worker_log = open(out_dir / "worker.log", "ab")  # noqa: SIM115 - closed in close()
         self._worker: Worker | None = None
-        self._info: dict[str, Any] | None = None
+        self._info: protocol.WorkerInfo | None = None
         self._try: Try | None = None
         self._tries = 0
         self._crashes = 0
         self._first_success: dict[str, Any] | None = None
-        self._recording: Recording | None = None
+        self._recording: protocol.RecordingStarted | None = None
         self._videos: list[str] = []
-        self._started_at = _now()
-        self.call_log = open(out_dir / "tool_calls.jsonl", "a")  # noqa: SIM115 - closed in close()
+        self._started_at = now()
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
 
+    @property
+    def has_simulator(self) -> bool:
+        return self._worker is not None and self._worker.alive
+
     async def start_worker(self) -> None:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
-        if self._worker is not None and self._worker.alive:
+        if self.has_simulator:
             return
+        start = protocol.Start(self.config.benchmark, self.task_id, self.config.max_episode_steps)
         try:
-            self._worker = await Worker.start(self.config.benchmark, self.task_id, self.config.start_timeout)
+            self._worker = await Worker.start(start, self.config.start_timeout, log=self._worker_log)
         except WorkerError as exc:
             self._worker = None
-            raise SessionError(str(exc)) from None
+            raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
         self._info = self._worker.info
 
     @property
-    def action_spec(self) -> ActionSpec:
-        assert self._info is not None
-        return self._info["action_spec"]
+    def info(self) -> protocol.WorkerInfo:
+        assert self._info is not None, "no simulator has started"
+        return self._info
 
-    @property
-    def cameras(self) -> tuple[str, ...]:
-        assert self._info is not None
-        return self._info["cameras"]
-
-    @property
-    def task(self) -> TaskInfo:
-        assert self._info is not None
-        return self._info["task"]
-
-    async def _call(self, op: str, *args: Any, timeout: float | None = None) -> Any:
+    async def _call(self, request: protocol.Request) -> Any:
         """Call the worker; a crash or hang loses the simulator (and the try), never the session."""
         worker = self._worker
         if worker is None:
             raise SessionError("no simulator is running: call reset to start one")
         try:
-            return await worker.call(op, *args, timeout=timeout or self.config.step_timeout)
+            return await worker.call(request, timeout=self.config.step_timeout)
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
             self._worker = None
             if self._try is not None:
                 self._try.spoiled = str(exc)
-            self._stop_recording()
+            if self._recording is not None:  # ffmpeg finishes the file once its feeder is gone
+                await wait_for_exit(self._recording.encoder_pid)
+                self._recording = None
             self.write_meta()
             raise SessionError(f"{exc}; this try is lost. Call reset to start a fresh simulator.") from None
         except WorkerError as exc:
-            if self._try is not None and op in ("step", "reset"):
+            if self._try is not None and isinstance(request, protocol.Step | protocol.Reset):
                 self._try.spoiled = str(exc)
             raise SessionError(f"{exc}; call reset to start a new try.") from None
 
@@ -155,37 +148,49 @@ class SimSession:
 
     async def reset(self, seed: int | None, task: str | None) -> dict[str, Any]:
         if task is not None and task != self.task_id:
-            if not self.config.allow_task_switch:
-                raise SessionError(
-                    f"this server is fixed to task {self.task_id!r}; it was not started with "
-                    f"--allow-task-switch. Call reset without `task`."
-                )
-            await self._close_worker()
-            self.task_id = task
+            await self._switch_task(task)
         limit = self.config.max_tries
         if limit is not None and self._tries >= limit:
             raise SessionError(
                 f"the try limit of this run ({limit} tries) is reached; no more resets. "
                 "Stop here and report the outcome of your tries."
             )
-        self._stop_recording()
+        await self._stop_recording()
         await self.start_worker()
         seed = self.config.seed if seed is None else seed
         self._try = None
-        state = await self._call("reset", seed)
+        reply: protocol.ResetReply = await self._call(protocol.Reset(seed))
         self._tries += 1
-        self._try = Try(index=self._tries, seed=seed)
-        self.write_meta()
-        return {
+        self._try = Try(index=self._tries, seed=seed, settle_steps=reply.settle_steps)
+        spec = self.info.action_spec
+        opening = {
             "try": self._tries,
             "task": self.task_id,
-            "instruction": self.task.instruction,
+            "instruction": self.info.task.instruction,
             "seed": seed,
-            "action": self.action_spec.describe(),
-            "cameras": list(self.cameras),
+            "action": spec.describe(),
+            "cameras": list(self.info.cameras),
             "tries_left": None if limit is None else limit - self._tries,
-            "state": state,
+            **reply.scene,
+            "state": reply.state,
         }
+        if reply.settle_steps:
+            opening["settled_after_steps"] = reply.settle_steps
+        return opening
+
+    async def _switch_task(self, task: str) -> None:
+        if not self.config.allow_task_switch:
+            raise SessionError(
+                f"this server is fixed to task {self.task_id!r}; it was not started with "
+                f"--allow-task-switch. Call reset without `task`."
+            )
+        from faea.adapters.registry import check_task
+
+        check_task(self.config.benchmark, task)  # a bad name is refused here and never sticks
+        await self._stop_recording()
+        await self._close_worker()
+        self.task_id = task
+        self._try = None
 
     def _current_try(self) -> Try:
         if self._try is None:
@@ -195,84 +200,118 @@ class SimSession:
         return self._try
 
     def _check_camera(self, camera: str) -> None:
-        if camera not in self.cameras:
-            raise SessionError(f"unknown camera {camera!r}; valid cameras: {', '.join(self.cameras)}")
+        if camera not in self.info.cameras:
+            raise SessionError(f"unknown camera {capped(camera)!r}; valid cameras: {', '.join(self.info.cameras)}")
 
-    async def get_obs(self, camera: str | None, width: int, height: int) -> tuple[dict[str, Any], np.ndarray | None]:
+    async def get_obs(
+        self, camera: str | None, width: int, height: int
+    ) -> tuple[dict[str, Any], protocol.PngImage | None]:
         current = self._current_try()
         if camera is not None:
             self._check_camera(camera)
-        state = await self._call("state")
+        state = await self._call(protocol.Observe())
         observation = {"try": current.index, "t": current.steps, **state}
-        image = await self._call("render", camera, width, height) if camera is not None else None
+        image = await self._call(protocol.Render(camera, width, height)) if camera is not None else None
         return observation, image
 
-    async def step(
-        self, target: list[float], gripper: float, max_steps: int, tolerance: float | None
-    ) -> dict[str, Any]:
-        current = self._current_try()
-        spec = self.action_spec
-        if len(target) != 3:
+    def _segment(self, request: SegmentRequest, index: int, total: int) -> tuple[Segment, list[float] | None]:
+        """A validated, clipped segment, and the clipped target when clipping changed it."""
+        where = f"segment {index + 1} of {total}: " if total > 1 else ""
+        spec = self.info.action_spec
+        if len(request.target) != 3:
             raise SessionError(
-                f"target has {len(target)} numbers; this simulator takes exactly 3, an absolute "
-                f"end-effector position [x, y, z] in metres (orientation is not controllable here)"
+                f"{where}target has {len(request.target)} numbers; give exactly 3, an absolute "
+                f"end-effector position [x, y, z] in metres (orientation goes in `orientation`)"
             )
-        if not all(math.isfinite(v) for v in target):
-            raise SessionError(f"target {target} is not finite; give three real numbers in metres")
-        if not math.isfinite(gripper):
-            raise SessionError("gripper is not finite; give a number in [-1, 1] (-1 open, +1 closed)")
-        if tolerance is not None and not math.isfinite(tolerance):
-            raise SessionError("tolerance is not finite; give a distance in metres or leave it out")
-        requested = np.asarray(target, dtype=np.float64)
+        if not all(math.isfinite(v) for v in request.target):
+            raise SessionError(f"{where}target {request.target} is not finite; give three real numbers in metres")
+        if not math.isfinite(request.gripper):
+            raise SessionError(f"{where}gripper is not finite; give a number in [-1, 1] (-1 open, +1 closed)")
+        if request.tolerance is not None and not math.isfinite(request.tolerance):
+            raise SessionError(f"{where}tolerance is not finite; give a distance in metres or leave it out")
+        orientation = None
+        if request.orientation is not None:
+            if not spec.orientation_control:
+                raise SessionError(
+                    f"{where}orientation is not controllable on {self.config.benchmark}: {spec.orientation}. "
+                    "Call step again without `orientation`."
+                )
+            if len(request.orientation) != 3 or not all(math.isfinite(v) for v in request.orientation):
+                raise SessionError(
+                    f"{where}orientation must be 3 finite numbers [roll, pitch, yaw] in degrees, "
+                    f"got {request.orientation}"
+                )
+            orientation = tuple(float(v) for v in request.orientation)
+        requested = np.asarray(request.target, dtype=np.float64)
         clipped = spec.clip(requested)
-        remaining = spec.max_episode_steps - current.steps
+        segment = Segment(
+            target=(float(clipped[0]), float(clipped[1]), float(clipped[2])),
+            gripper=float(request.gripper),
+            max_steps=int(request.max_steps),
+            tolerance=request.tolerance,
+            orientation=orientation,  # type: ignore[arg-type]
+            angle_tolerance=request.angle_tolerance,
+        )
+        changed = None if np.array_equal(clipped, requested) else [round(float(v), 4) for v in clipped]
+        return segment, changed
+
+    async def step(self, requests: list[SegmentRequest]) -> dict[str, Any]:
+        current = self._current_try()
+        built = [self._segment(r, i, len(requests)) for i, r in enumerate(requests)]
+        limit = self.info.action_spec.max_episode_steps
+        remaining = limit - current.steps
         if remaining <= 0:
             raise SessionError(
-                f"this try has used all {spec.max_episode_steps} control steps of the episode limit; "
+                f"this try has used all {limit} control steps of the episode limit; "
                 f"call check_success to confirm the outcome, then reset for a new try"
             )
-        steps_allowed = min(max_steps, remaining)
-        recording = self._recording
-        request = StepRequest(
-            target=tuple(float(v) for v in clipped),
-            gripper=float(gripper),
-            max_steps=steps_allowed,
-            tolerance=tolerance,
-            reach_radius=REACH_RADIUS if tolerance is None else tolerance,
-            record=None
-            if recording is None
-            else (recording.camera, recording.writer.size[0], recording.writer.size[1], recording.every),
-            steps_before=current.steps,
+        reply: protocol.StepReply = await self._call(
+            protocol.Step(tuple(s for s, _ in built), reach_radius=REACH_RADIUS, steps_left=remaining)
         )
-        reply: StepReply = await self._call("step", request)
         steps_before = current.steps
-        current.steps += reply.steps
-        current.actions.append({"target": request.target, "gripper": request.gripper, "steps": reply.steps})
-        if recording is not None:
-            for frame in reply.frames:
-                recording.writer.add(frame)
-        if reply.success_at is not None and current.success_step is None:
-            current.success_step = steps_before + reply.success_at
+        for (segment, _), ran in zip(built, reply.segments, strict=False):
+            current.actions.append(_action_record(segment, ran.steps))
+            if ran.success_at is not None and current.success_step is None:
+                current.success_step = current.steps + ran.success_at
+            current.steps += ran.steps
+        if current.success_step is not None and current.success_step > steps_before:
             self._write_episode(current)
-        result: dict[str, Any] = {
-            "steps": reply.steps,
-            "reached": reply.reached,
-            "distance": round(reply.distance, 4),
-            "success": reply.success,
-            "t": current.steps,
-            "steps_left": spec.max_episode_steps - current.steps,
-            "state": reply.state,
-        }
-        if not np.array_equal(clipped, requested):
-            result["clipped_target"] = [round(float(v), 4) for v in clipped]
-            result["note"] = "the target was outside the workspace and was clipped to its bounds"
-        if steps_allowed < max_steps:
-            result["note"] = f"only {steps_allowed} control steps were left in this try's episode limit"
+        return self._step_result(current, built, reply, remaining)
+
+    def _step_result(
+        self,
+        current: Try,
+        built: list[tuple[Segment, list[float] | None]],
+        reply: protocol.StepReply,
+        remaining: int,
+    ) -> dict[str, Any]:
+        limit = self.info.action_spec.max_episode_steps
+        ran_steps = sum(ran.steps for ran in reply.segments)
+        result: dict[str, Any] = {**_segment_summary(reply.segments[-1]), "steps": ran_steps}
+        notes: list[str] = []
+        if len(built) > 1:
+            result["segments"] = [
+                {**_segment_summary(ran), **({"clipped_target": c} if c else {})}
+                for ran, (_, c) in zip(reply.segments, built, strict=False)
+            ]
+            if len(reply.segments) < len(built):
+                notes.append(_why_chain_stopped(reply.segments, len(built)))
+        elif built[0][1] is not None:
+            result["clipped_target"] = built[0][1]
+        if any(c for _, c in built):
+            notes.append("a target was outside the workspace and was clipped to its bounds")
+        if sum(s.max_steps for s, _ in built) > remaining and ran_steps == remaining:
+            notes.append(f"only {remaining} control steps were left in this try's episode limit")
+        result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=reply.state)
+        if reply.recorded_frames:
+            result["recorded_frames"] = reply.recorded_frames
+        if notes:
+            result["notes"] = notes
         return result
 
     async def check_success(self) -> dict[str, Any]:
         current = self._current_try()
-        success = await self._call("success")
+        success = await self._call(protocol.CheckSuccess())
         return {
             "success": success,
             "try": current.index,
@@ -284,68 +323,81 @@ class SimSession:
         if action == "stop":
             if self._recording is None:
                 raise SessionError("no recording is running; call record with action='start' first")
-            path, frames = self._stop_recording()
-            return {"recording": False, "path": str(path), "frames": frames}
+            stopped = await self._stop_recording()
+            assert stopped is not None
+            result: dict[str, Any] = {"recording": False, "path": stopped.path, "frames": stopped.frames}
+            if stopped.truncated:
+                result["note"] = (
+                    f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
+                )
+            return result
         current = self._current_try()
         if self._recording is not None:
             raise SessionError(
-                f"a recording is already running ({self._recording.writer.path}); call record with action='stop' first"
+                f"a recording is already running ({self._recording.path}); call record with action='stop' first"
             )
-        camera = camera or self.cameras[0]
+        camera = camera or self.info.cameras[0]
         self._check_camera(camera)
         if width % 2 or height % 2:
             raise SessionError("width and height must be even numbers (H.264 yuv420p)")
-        every = max(1, round(self.action_spec.control_hz / RECORD_FPS_TARGET))
-        path = self.out_dir / "videos" / f"try-{current.index}-t{current.steps}.mp4"
-        writer = VideoWriter(path, width, height, fps=self.action_spec.control_hz / every)
-        writer.add(await self._call("render", camera, width, height))
-        self._recording = Recording(writer=writer, camera=camera, every=every)
+        spec = self.info.action_spec
+        every = max(1, round(spec.control_hz / RECORD_FPS_TARGET))
+        path = self._video_path(current)
+        fps = spec.control_hz / every
+        request = protocol.StartRecording(str(path), camera, width, height, every, fps, MAX_RECORDED_FRAMES)
+        self._recording = await self._call(request)
         self._videos.append(str(path))  # listed from the start: even a killed server leaves it findable
-        self.write_meta()
-        return {
-            "recording": True,
-            "path": str(path),
-            "camera": camera,
-            "fps": round(self.action_spec.control_hz / every, 2),
-        }
+        return {"recording": True, "path": str(path), "camera": camera, "fps": round(fps, 2)}
 
-    def _stop_recording(self) -> tuple[Path | None, int]:
-        recording, self._recording = self._recording, None
-        if recording is None:
-            return None, 0
-        path = recording.writer.close()
-        self.write_meta()
-        return path, recording.writer.frames
+    def _video_path(self, current: Try) -> Path:
+        folder = self.out_dir / "videos"
+        path, n = folder / f"try-{current.index}-t{current.steps}.mp4", 1
+        while path.exists() or str(path) in self._videos:
+            n += 1
+            path = folder / f"try-{current.index}-t{current.steps}-{n}.mp4"
+        return path
+
+    async def _stop_recording(self) -> protocol.RecordingStopped | None:
+        if self._recording is None:
+            return None
+        self._recording = None
+        if not self.has_simulator:
+            return None
+        return await self._call(protocol.StopRecording())
 
     # --- results on disk -----------------------------------------------------------------------
 
+    def record_call(
+        self, tool: str, arguments: dict[str, Any], result: str | None, duration_s: float, error: str | None
+    ) -> None:
+        """Log one tool call and bring meta.json's count up to date (after every call, errors too)."""
+        self.calls.write(tool, arguments, result, duration_s, error)
+        self.write_meta()
+
     def _write_episode(self, current: Try) -> None:
-        actions: list[dict[str, Any]] = []
-        remaining = current.success_step or current.steps
-        for action in current.actions:  # keep only what ran up to the first successful step
-            if remaining <= 0:
-                break
-            actions.append({**action, "steps": min(action["steps"], remaining)})
-            remaining -= action["steps"]
-        episode = {
-            "format": EPISODE_FORMAT,
-            "benchmark": self.config.benchmark,
-            "task": self.task_id,
-            "seed": current.seed,
-            "try": current.index,
-            "steps": current.success_step,
-            "control_hz": self.action_spec.control_hz,
-            "actions": actions,
-            "written_at": _now(),
-        }
+        episode = episode_record(
+            benchmark=self.config.benchmark,
+            task=self.task_id,
+            seed=current.seed,
+            try_index=current.index,
+            success_step=current.success_step,
+            spec=self.info.action_spec,
+            settle_steps=current.settle_steps,
+            actions=current.actions,
+        )
         write_json(self.out_dir / "episodes" / f"try-{current.index}.json", episode)
         write_json(self.out_dir / "episode.json", episode)
         if self._first_success is None:
-            self._first_success = {"try": current.index, "seed": current.seed, "steps": current.success_step}
-        self.write_meta()
+            self._first_success = {
+                "try": current.index,
+                "seed": current.seed,
+                "steps": current.success_step,
+                "episode_digest": episode["actions_digest"],
+            }
 
     def write_meta(self) -> None:
         first = self._first_success
+        limit = self._info.action_spec.max_episode_steps if self._info else self.config.max_episode_steps
         write_json(
             self.out_dir / "meta.json",
             {
@@ -357,12 +409,14 @@ class SimSession:
                 "tries_to_success": first["try"] if first else None,
                 "steps": first["steps"] if first else None,
                 "seed": first["seed"] if first else (self._try.seed if self._try else self.config.seed),
+                "max_episode_steps": limit,
                 "episode": "episode.json" if first else None,
-                "videos": [os.path.relpath(v, self.out_dir) for v in self._videos],
-                "tool_calls": self.tool_calls,
+                "episode_digest": first["episode_digest"] if first else None,
+                "videos": [str(Path(v).relative_to(self.out_dir)) for v in self._videos],
+                "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,
                 "started_at": self._started_at,
-                "updated_at": _now(),
+                "updated_at": now(),
             },
         )
 
@@ -374,7 +428,36 @@ class SimSession:
             await worker.close()
 
     async def close(self) -> None:
-        self._stop_recording()
+        with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
+            await self._stop_recording()
         await self._close_worker()
         self.write_meta()
-        self.call_log.close()
+        self.calls.close()
+        self._worker_log.close()
+
+
+def _action_record(segment: Segment, steps: int) -> dict[str, Any]:
+    record: dict[str, Any] = {"target": list(segment.target), "gripper": segment.gripper}
+    if segment.orientation is not None:
+        record["orientation"] = list(segment.orientation)
+    record["steps"] = steps
+    return record
+
+
+def _segment_summary(ran: SegmentResult) -> dict[str, Any]:
+    summary: dict[str, Any] = {"steps": ran.steps, "reached": ran.reached, "distance": round(ran.distance, 4)}
+    if ran.angle_error is not None:
+        summary["angle_error"] = round(ran.angle_error, 1)
+    if ran.stalled:
+        summary["stalled"] = True
+    return summary
+
+
+def _why_chain_stopped(ran: list[SegmentResult], total: int) -> str:
+    last = ran[-1]
+    where = f"segment {len(ran)} of {total}"
+    if last.success_at is not None:
+        return f"success held at step {last.success_at} of {where}: the later segments were not run"
+    if last.stalled:
+        return f"{where} stalled (the hand stopped getting closer): the later segments were not run"
+    return f"{where} did not reach its target: the later segments were not run"

@@ -1,12 +1,14 @@
 """H.264 mp4 recording through the ffmpeg binary that imageio-ffmpeg ships.
 
 OpenCV's wheels only encode mp4v, which browsers do not play; libx264 + yuv420p + faststart
-plays everywhere. Frames go straight into ffmpeg's stdin, so a recording cut short by a crash
-is still a valid file once `close()` runs.
+plays everywhere. Frames go straight into ffmpeg's stdin, one at a time (nothing is held in
+memory), so a recording cut short by a crash is still a valid file: ffmpeg finishes it when its
+input closes, also when the process that fed it died.
 """
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -18,28 +20,29 @@ class VideoWriter:
 
         if width % 2 or height % 2:
             raise ValueError("yuv420p needs even frame sizes")
-        self.path = path
+        self.path = Path(path)
         self.size = (width, height)
         self.frames = 0
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = imageio_ffmpeg.write_frames(
-            str(path),
-            self.size,
-            fps=fps,
-            codec="libx264",
-            pix_fmt_out="yuv420p",
-            macro_block_size=2,
-            output_params=["-movflags", "+faststart", "-preset", "veryfast", "-crf", "23"],
-            ffmpeg_log_level="error",
-        )
-        self._writer.send(None)  # start the generator (spawns ffmpeg)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        command = [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            *("-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"),
+            *("-s", f"{width}x{height}", "-r", f"{fps:.6g}", "-i", "-", "-an"),
+            *("-c:v", "libx264", "-pix_fmt", "yuv420p", "-preset", "veryfast", "-crf", "23"),
+            *("-movflags", "+faststart", str(self.path)),
+        ]
+        self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
+        self.pid = self._process.pid
 
     def add(self, frame: np.ndarray) -> None:
         if frame.shape != (self.size[1], self.size[0], 3):
             raise ValueError(f"frame of shape {frame.shape}, expected {(self.size[1], self.size[0], 3)}")
-        self._writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
+        assert self._process.stdin is not None
+        self._process.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
         self.frames += 1
 
     def close(self) -> Path:
-        self._writer.close()
+        if self._process.stdin is not None and not self._process.stdin.closed:
+            self._process.stdin.close()
+        self._process.wait()
         return self.path

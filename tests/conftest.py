@@ -55,7 +55,7 @@ def session_dir(root: Path) -> Path:
 
 
 def faea_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "faea.server.cli", *args]
+    return [sys.executable, "-m", "faea.cli", *args]
 
 
 def skip_unless_installed(reason: str) -> None:

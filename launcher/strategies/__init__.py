@@ -1,35 +1,68 @@
-"""Scripted strategies: from the state a tool returned to the next `step` call.
+"""Scripted strategies: from what the tools returned to the next `step` call.
 
-A strategy sees only what the tools return (the `state` of reset/get_obs/step) and answers one
-`Move` at a time. It is the embedded default agent, and a check that the tools are sufficient
-and the action conversion faithful. One module per benchmark, imported when first asked for.
+A strategy sees only what the tools return: the reset result (instruction, action space, scene
+geometry, goal, state) and then each state `step` returns. It answers one `Move` at a time. It is
+the embedded default agent, and a check that the tools are sufficient and the action conversion
+faithful. One module per benchmark, imported when first asked for.
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
+
+from faea.adapters.errors import UnknownNameError
+
+
+class NoSkillError(UnknownNameError):
+    """The scripted agent has no skill for this task's goal; the message names the goal."""
 
 
 @dataclass(frozen=True)
 class Move:
+    """One `step` call: a segment, optionally followed by waypoints (further segments)."""
+
     target: list[float]
     gripper: float
     max_steps: int
     tolerance: float | None = None
+    orientation: list[float] | None = None
+    waypoints: list[Move] = field(default_factory=list)
+
+    def segment(self) -> dict[str, Any]:
+        arguments: dict[str, Any] = {"target": self.target, "gripper": self.gripper, "max_steps": self.max_steps}
+        if self.tolerance is not None:
+            arguments["tolerance"] = self.tolerance
+        if self.orientation is not None:
+            arguments["orientation"] = self.orientation
+        return arguments
 
     def arguments(self) -> dict[str, Any]:
-        return {
-            "target": self.target,
-            "gripper": self.gripper,
-            "max_steps": self.max_steps,
-            "tolerance": self.tolerance,
-        }
+        arguments = self.segment()
+        if self.waypoints:
+            arguments["waypoints"] = [w.segment() for w in self.waypoints]
+        return arguments
+
+
+@dataclass(frozen=True)
+class TryReport:
+    """How a try went, as the agent saw it (for reflection before the next try)."""
+
+    attempt: int
+    success: bool
+    steps: int
+    last_state: dict[str, Any]
+    reason: str = ""  # why it failed, as far as the agent can tell
+    success_step: int | None = None
 
 
 class Strategy(Protocol):
-    def next_move(self, state: dict[str, Any]) -> Move: ...
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        """A new try has begun (`opening` is reset's result); `previous` is the try before, if any."""
+
+    def next_move(self, state: dict[str, Any]) -> Move | None:
+        """The next step call, or None when this try has nothing more to do."""
 
 
 # benchmark -> "module:factory"; a factory takes the task id and returns a Strategy.
@@ -37,16 +70,37 @@ STRATEGIES: dict[str, str] = {
     "metaworld": "faea.launcher.strategies.metaworld:MetaWorldExpert",
     "fake": "faea.launcher.strategies.fake:FakePickPlace",
     "maniskill": "faea.launcher.strategies.maniskill:ManiSkillScripted",
-    "libero": "faea.launcher.strategies.libero:LiberoPickPlace",
-    "robosuite": "faea.launcher.strategies.libero:RobosuitePickPlace",
+    "libero": "faea.launcher.strategies.pick_place:LiberoPickPlace",
+    "robosuite": "faea.launcher.strategies.pick_place:RobosuitePickPlace",
+}
+# benchmark -> "module:function"; the function tells whether a task id is covered.
+COVERAGE: dict[str, str] = {
+    "metaworld": "faea.launcher.strategies.metaworld:covers",
+    "fake": "faea.launcher.strategies.fake:covers",
+    "maniskill": "faea.launcher.strategies.maniskill:covers",
+    "libero": "faea.launcher.strategies.pick_place:covers_libero",
+    "robosuite": "faea.launcher.strategies.pick_place:covers_robosuite",
 }
 
 
-def strategy_for(benchmark: str, task: str) -> Strategy:
+def _load(table: dict[str, str], benchmark: str) -> Any:
     try:
-        module, factory = STRATEGIES[benchmark].split(":")
+        module, name = table[benchmark].split(":")
     except KeyError:
-        raise KeyError(
-            f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(STRATEGIES))}"
+        raise NoSkillError(
+            f"no scripted strategy for benchmark {benchmark!r}; have: {', '.join(sorted(table))}"
         ) from None
-    return getattr(importlib.import_module(module), factory)(task)
+    return getattr(importlib.import_module(module), name)
+
+
+def strategy_for(benchmark: str, task: str) -> Strategy:
+    """The scripted strategy for a task; `NoSkillError` when there is none."""
+    return _load(STRATEGIES, benchmark)(task)
+
+
+def covers(benchmark: str, task: str) -> bool:
+    """Whether the scripted agent has a strategy for this task (as far as its id tells)."""
+    try:
+        return bool(_load(COVERAGE, benchmark)(task))
+    except NoSkillError:
+        return False

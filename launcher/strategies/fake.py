@@ -6,7 +6,11 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move
+from faea.launcher.strategies import Move, TryReport
+
+
+def covers(task: str) -> bool:
+    return True  # every fake task has a cube (or a goal) to move to; the fault tasks fail on their own
 
 
 class FakePickPlace:
@@ -14,6 +18,9 @@ class FakePickPlace:
 
     def __init__(self, task: str) -> None:
         self.task = task
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        pass
 
     def next_move(self, state: dict[str, Any]) -> Move:
         hand, goal = np.asarray(state["hand_pos"]), np.asarray(state["goal_pos"])

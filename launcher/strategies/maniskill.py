@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move
+from faea.launcher.strategies import Move, NoSkillError, TryReport
 
 CUBE_HALF = 0.02
 HOVER = 0.06  # above an object's centre before going down onto it
@@ -105,10 +105,29 @@ class PushCube:
         return Move([*finish.tolist(), low], CLOSED, 10, 0.004)
 
 
+class _Fresh:
+    """A strategy rebuilt at every try: its phase is re-derived from the state anyway."""
+
+    def __init__(self, factory: Any) -> None:
+        self._factory = factory
+        self._current = factory()
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        self._current = self._factory()
+
+    def next_move(self, state: dict[str, Any]) -> Move:
+        return self._current.next_move(state)
+
+
+_STRATEGIES = {"PickCube-v1": PickCube, "PushCube-v1": PushCube, "StackCube-v1": StackCube}
+
+
+def covers(task: str) -> bool:
+    return task in _STRATEGIES
+
+
 def ManiSkillScripted(task: str) -> Any:
     """The strategy for a ManiSkill task id (e.g. "PickCube-v1")."""
-    strategies = {"PickCube-v1": PickCube, "PushCube-v1": PushCube, "StackCube-v1": StackCube}
-    try:
-        return strategies[task]()
-    except KeyError:
-        raise KeyError(f"no scripted ManiSkill strategy for {task!r}; have: {', '.join(sorted(strategies))}") from None
+    if task not in _STRATEGIES:
+        raise NoSkillError(f"no scripted skill for ManiSkill {task!r}; have: {', '.join(sorted(_STRATEGIES))}")
+    return _Fresh(_STRATEGIES[task])

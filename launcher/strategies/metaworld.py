@@ -7,7 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move
+from faea.adapters.rotations import matrix_to_quat, rpy_to_matrix
+from faea.launcher.strategies import Move, TryReport
+
+# Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
+STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
+
+
+def covers(task: str) -> bool:
+    return task.endswith("-v3")
 
 
 class MetaWorldExpert:
@@ -30,17 +38,25 @@ class MetaWorldExpert:
         self.steps_per_call = steps_per_call
         self._desired = getattr(self.policy, "_desired_pos", None) or getattr(self.policy, "_desired_xyz", None)
 
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        """Re-plan more often on each retry: the expert's targets are then closer to its own loop."""
+        self.steps_per_call = STEPS_PER_CALL_SCHEDULE[min(attempt, len(STEPS_PER_CALL_SCHEDULE)) - 1]
+
     @staticmethod
     def observation(state: dict[str, Any]) -> np.ndarray:
         """Rebuild MetaWorld's 39-number observation from our named state fields."""
+
+        def quat(name: str) -> np.ndarray:
+            return matrix_to_quat(rpy_to_matrix(state[name])) if name in state else np.zeros(4)
+
         current = np.concatenate(
             [
                 state["hand_pos"],
                 [state["gripper_opening"]],
                 state["object_pos"],
-                state["object_quat"],
+                quat("object_rpy"),
                 state.get("object2_pos", [0.0] * 3),
-                state.get("object2_quat", [0.0] * 4),
+                quat("object2_rpy"),
             ]
         )
         return np.concatenate([current, current, state["goal_pos"]])

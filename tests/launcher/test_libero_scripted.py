@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 
 from faea.launcher.scripted import solve
-from faea.launcher.strategies.libero import best_field, parse_instruction
-from faea.server.replay import load_episode, replay
+from faea.launcher.strategies.pick_place import best_field, parse_instruction
+from faea.server.episode import load_episode
+from faea.server.replay import replay
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe
 
@@ -29,7 +30,7 @@ async def test_libero_object_pick_place_through_mcp(client_factory, tmp_path: Pa
     video = next((folder / "videos").glob("*.mp4"))
     assert probe(video)["codec"] == "h264"
     episode = load_episode(folder / "episode.json")
-    assert episode["benchmark"] == "libero" and replay(episode)["success"]
+    assert episode["benchmark"] == "libero" and (await replay(episode))["success"]
 
 
 @pytest.mark.parametrize("task", ["Lift", "Stack"])
@@ -37,7 +38,7 @@ async def test_robosuite_scripted(client_factory, tmp_path: Path, task: str):
     async with client_factory(benchmark="robosuite", task=task) as client:
         report = await solve(client, "robosuite", task, video=False)
     assert report["success"] and report["tries"] == 1, report
-    assert replay(load_episode(session_dir(tmp_path) / "episode.json"))["success"]
+    assert (await replay(load_episode(session_dir(tmp_path) / "episode.json")))["success"]
 
 
 def test_instruction_parsing_finds_state_fields():

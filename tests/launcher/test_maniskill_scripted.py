@@ -10,7 +10,8 @@ import pytest
 from faea.adapters.registry import BenchmarkUnavailableError
 from faea.launcher.scripted import solve
 from faea.launcher.strategies import strategy_for
-from faea.server.replay import load_episode, replay
+from faea.server.episode import load_episode
+from faea.server.replay import replay
 from tests.conftest import import_or_skip, session_dir, skip_unless_installed
 from tests.server.video_probe import probe
 
@@ -38,7 +39,7 @@ async def test_scripted_agent_solves_pick_cube_through_the_tools(client_factory,
     meta = json.loads((folder / "meta.json").read_text())
     assert meta["success"] and meta["steps"] == report["steps"] <= 50  # ManiSkill's episode limit
     assert probe(folder / meta["videos"][0])["codec"] == "h264"
-    assert replay(load_episode(folder / "episode.json"))["success"]
+    assert (await replay(load_episode(folder / "episode.json")))["success"]
 
 
 @pytest.mark.parametrize("task", ["PushCube-v1", "StackCube-v1"])

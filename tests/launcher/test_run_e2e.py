@@ -13,7 +13,8 @@ import pytest
 
 from faea.agent_config import AgentSettings
 from faea.launcher.run import RunRequest, run_task
-from faea.server.replay import load_episode, replay
+from faea.server.episode import load_episode
+from faea.server.replay import replay
 from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel
 
 pytestmark = pytest.mark.anyio
@@ -72,7 +73,7 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     assert meta["input_tokens"] > 0 and meta["output_tokens"] > 0 and meta["cost_usd"] > 0
     on_disk = json.loads((folder / "meta.json").read_text())
     assert on_disk == meta
-    assert replay(load_episode(folder / "episode.json"))["success"], "an independent replay confirms it"
+    assert (await replay(load_episode(folder / "episode.json")))["success"], "an independent replay confirms it"
     assert (folder / "video.mp4").stat().st_size > 0 and (folder / "prompt.md").read_text().count(
         "pick up the puck"
     ) == 1

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from faea.launcher.scripted import solve, solve_over_stdio
-from faea.server.replay import load_episode, replay
+from faea.server.episode import load_episode
+from faea.server.replay import replay
 from tests.conftest import session_dir
 from tests.server.video_probe import probe
 
@@ -24,7 +25,7 @@ async def test_demo_path_solves_pick_place_over_stdio(tmp_path: Path):
     calls = (folder / "tool_calls.jsonl").read_text().splitlines()
     assert len(calls) == report["tool_calls"] == meta["tool_calls"]
     assert probe(folder / meta["videos"][0])["codec"] == "h264"
-    assert replay(load_episode(folder / "episode.json"))["success"]
+    assert (await replay(load_episode(folder / "episode.json")))["success"]
 
 
 @pytest.mark.parametrize("task", ["drawer-open-v3", "door-open-v3", "basketball-v3"])
@@ -32,7 +33,7 @@ async def test_metaworld_expert_translation(client_factory, tmp_path: Path, task
     async with client_factory(benchmark="metaworld", task=task) as client:
         report = await solve(client, "metaworld", task, video=False)
     assert report["success"], report
-    assert replay(load_episode(session_dir(tmp_path) / "episode.json"))["success"]
+    assert (await replay(load_episode(session_dir(tmp_path) / "episode.json")))["success"]
 
 
 async def test_fake_pick_place(client_factory):

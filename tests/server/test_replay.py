@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from faea.server.replay import EpisodeFormatError, load_episode, replay
+from faea.server.episode import EpisodeFormatError, load_episode
+from faea.server.replay import replay
 from tests.conftest import call_ok, faea_command, session_dir
 
 pytestmark = pytest.mark.anyio
@@ -27,7 +28,7 @@ async def test_replay_reproduces_success(client_factory, tmp_path: Path):
         await _solve_fake(client)
     path = session_dir(tmp_path) / "episode.json"
     episode = load_episode(path)
-    report = replay(episode)
+    report = await replay(episode)
     assert report["success"] and report["success_step"] == episode["steps"] and episode["seed"] == 4
     done = subprocess.run(faea_command("replay", str(path)), capture_output=True, text=True)
     assert done.returncode == 0 and json.loads(done.stdout)["success"]
@@ -47,7 +48,7 @@ async def test_replay_catches_a_tampered_episode(client_factory, tmp_path: Path)
 
 def test_replay_refuses_what_is_not_an_episode(tmp_path: Path):
     (tmp_path / "x.json").write_text('{"hello": 1}')
-    with pytest.raises(EpisodeFormatError, match="not a faea episode"):
+    with pytest.raises(EpisodeFormatError, match="not a valid faea episode"):
         load_episode(tmp_path / "x.json")
     done = subprocess.run(faea_command("replay", str(tmp_path / "missing.json")), capture_output=True, text=True)
     assert done.returncode == 2 and "no such file" in done.stderr

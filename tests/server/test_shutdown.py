@@ -14,7 +14,7 @@ import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from faea.server.registry import SessionRegistry
+from faea.server.sessions import SessionRegistry
 from faea.server.session import ServerConfig
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe
@@ -32,7 +32,7 @@ async def test_signal_mid_recording_saves_video_and_meta(tmp_path: Path, signum:
     out = tmp_path / "out"
     params = StdioServerParameters(
         command=sys.executable,
-        args=["-m", "faea.server.cli", "serve", "--benchmark", "fake", "--task", "pick-place", "--out", str(out)],
+        args=["-m", "faea.cli", "serve", "--benchmark", "fake", "--task", "pick-place", "--out", str(out)],
     )
     async with Client(params) as client:
         await call_ok(client, "reset")

@@ -17,11 +17,26 @@ async def test_tools_are_listed_with_schemas(client_factory):
     async with client_factory() as client:
         tools = {t.name: t for t in (await client.list_tools()).tools}
     assert set(tools) == {"reset", "get_obs", "step", "check_success", "record"}
-    step = tools["step"].input_schema["properties"]
+    schema = tools["step"].input_schema
+    step = schema["properties"]
     assert step["gripper"]["minimum"] == -1.0 and step["gripper"]["maximum"] == 1.0
     assert step["max_steps"]["maximum"] == 500
+    assert step["target"]["minItems"] == step["target"]["maxItems"] == 3
     assert "absolute target" in tools["step"].description
     assert "absolute end-effector" in step["target"]["description"]
+    assert {"orientation", "angle_tolerance", "waypoints"} <= set(step)
+    assert schema["additionalProperties"] is False
+    assert all(d["additionalProperties"] is False for d in schema["$defs"].values()), "waypoints are closed too"
+    read_only = {name for name, tool in tools.items() if tool.annotations and tool.annotations.read_only_hint}
+    assert read_only == {"get_obs", "check_success"}
+
+
+async def test_the_server_reports_its_version(client_factory):
+    from importlib.metadata import version
+
+    async with client_factory() as client:
+        info = client.server_info
+    assert info.name == "faea" and info.version == version("faea")
 
 
 async def test_reset_describes_task_action_space_and_state(client_factory):
@@ -102,6 +117,21 @@ async def test_every_call_is_logged(client_factory, tmp_path: Path):
     assert lines[1]["arguments"] == {"seed": 3, "task": None} and '"try":1' in lines[1]["result"]
     assert lines[2]["arguments"]["target"] == [0, 0, 0.1] and lines[2]["duration_ms"] >= 0
     assert all({"time", "session", "tool", "arguments", "result", "duration_ms", "error"} <= set(x) for x in lines)
+    assert json.loads(lines[2]["result"])["state"] == json.loads(lines[1]["result"])["state"] | {
+        "hand_pos": json.loads(lines[2]["result"])["state"]["hand_pos"]
+    }, "results are logged whole, not cut"
+    assert lines[0]["session"] != "local", "the session id is logged as a digest"
+
+
+async def test_meta_counts_every_call_as_it_happens(client_factory, tmp_path: Path):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        for n in range(2, 6):
+            await call_ok(client, "get_obs")
+            meta = json.loads((session_dir(tmp_path) / "meta.json").read_text())
+            assert meta["tool_calls"] == n
+        await call_error(client, "step", target=[0, 0], gripper=0)
+        assert json.loads((session_dir(tmp_path) / "meta.json").read_text())["tool_calls"] == 6
 
 
 # --- bad input: a clear error, and the session keeps working ---------------------------------
@@ -123,15 +153,21 @@ async def test_calls_before_reset_say_to_reset(client_factory):
 @pytest.mark.parametrize(
     ("arguments", "expected"),
     [
-        ({"target": [0.0, 0.1], "gripper": 0}, "takes exactly 3"),
-        ({"target": [0.0, 0.1, 0.1, 0.0], "gripper": 0}, "takes exactly 3"),
+        ({"target": [0.0, 0.1], "gripper": 0}, "`target` = [0.0, 0.1]: List should have at least 3 items"),
+        ({"target": [0.0, 0.1, 0.1, 0.0], "gripper": 0}, "a list of exactly 3 numbers"),
         # JSON has no inf/NaN: the client sends null, which the schema refuses
         ({"target": [0.0, float("inf"), 0.1], "gripper": 0}, "valid number"),
-        ({"target": [0.0, 0.0, 0.1], "gripper": 1.5}, "less than or equal to 1"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 1.5}, "less than or equal to 1 (valid: a number in [-1.0, 1.0]"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 501}, "less than or equal to 500"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 0}, "greater than or equal to 1"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 0, "tolerance": -0.1}, "greater than 0"),
         ({"target": "up", "gripper": 0}, "valid list"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "speed": 2}, "step has no argument 'speed'; its arguments are:"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "orientation": [0, 0]}, "`orientation`"),
+        (
+            {"target": [0.0, 0.0, 0.1], "gripper": 0, "waypoints": [{"target": [0, 0, 0.1], "grip": 1}]},
+            "`waypoints.0.gripper`",
+        ),
     ],
 )
 async def test_bad_step_arguments(client_factory, arguments, expected):
@@ -139,8 +175,17 @@ async def test_bad_step_arguments(client_factory, arguments, expected):
         await call_ok(client, "reset")
         message = await call_error(client, "step", **arguments)
         assert expected in message
+        assert "errors.pydantic.dev" not in message and "Call step again" in message
         still = await call_ok(client, "step", target=[0, 0, 0.1], gripper=0)
     assert still["steps"] == 1
+
+
+async def test_unknown_arguments_are_refused_on_every_tool(client_factory):
+    async with client_factory() as client:
+        assert "reset has no argument 'sed'" in await call_error(client, "reset", sed=3)
+        await call_ok(client, "reset")
+        message = await call_error(client, "get_obs", camera="top", scale=2)
+        assert "'scale'" in message and "camera, width, height" in message
 
 
 async def test_target_outside_workspace_is_clipped_and_said(client_factory):
@@ -149,7 +194,7 @@ async def test_target_outside_workspace_is_clipped_and_said(client_factory):
         result = await call_ok(client, "step", target=[5.0, 0.0, -1.0], gripper=0, max_steps=100, tolerance=0.001)
     high, low = opening["action"]["position_high"], opening["action"]["position_low"]
     assert result["clipped_target"] == [high[0], 0.0, low[2]]
-    assert "clipped" in result["note"] and result["reached"]
+    assert any("clipped" in note for note in result["notes"]) and result["reached"]
 
 
 async def test_unknown_camera_lists_valid_ones(client_factory):
@@ -177,8 +222,18 @@ async def test_episode_step_limit_is_enforced(client_factory):
         last = await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=10)
         message = await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
         assert (await call_ok(client, "reset"))["try"] == 2
-    assert last["steps"] == 1 and last["steps_left"] == 0 and "only 1 control steps were left" in last["note"]
+    assert last["steps"] == 1 and last["steps_left"] == 0
+    assert any("only 1 control steps were left" in note for note in last["notes"])
     assert "episode limit" in message and "reset" in message
+
+
+async def test_clipping_and_the_episode_limit_are_both_said(client_factory):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=395)
+        last = await call_ok(client, "step", target=[9.0, 0, 0.1], gripper=0, max_steps=10)
+    notes = " | ".join(last["notes"])
+    assert "clipped" in notes and "only 5 control steps were left" in notes
 
 
 async def test_task_switch_is_refused_unless_allowed(client_factory):
@@ -190,11 +245,14 @@ async def test_task_switch_is_refused_unless_allowed(client_factory):
         switched = await call_ok(client, "reset", task="reach")
         assert switched["task"] == "reach" and "cube_pos" not in switched["state"]
         assert "unknown task 'nope'" in await call_error(client, "reset", task="nope")
+        assert (await call_ok(client, "reset"))["task"] == "reach", "a bad task name does not stick"
+        assert "unknown task '--help'" in await call_error(client, "reset", task="--help")
+        assert (await call_ok(client, "get_obs"))["try"] == 2
 
 
 async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
     """Non-finite values cannot cross JSON, but an in-process caller can pass them: still refused."""
-    from faea.server.session import ServerConfig, SessionError, SimSession
+    from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
 
     session = SimSession(ServerConfig("fake", "pick-place"), "local", tmp_path)
     try:
@@ -205,8 +263,8 @@ async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
             ([0, 0, 0.1], 0.0, float("inf")),
         ]:
             with pytest.raises(SessionError, match="not finite"):
-                await session.step(target, gripper, 1, tolerance)
-        assert (await session.step([0, 0, 0.1], 0.0, 1, None))["steps"] == 1
+                await session.step([SegmentRequest(target, gripper, 1, tolerance)])
+        assert (await session.step([SegmentRequest([0, 0, 0.1], 0.0)]))["steps"] == 1
     finally:
         await session.close()
 

@@ -25,7 +25,7 @@ async def test_stdio_subprocess_with_the_official_client(tmp_path: Path):
         command=sys.executable,
         args=[
             "-m",
-            "faea.server.cli",
+            "faea.cli",
             "serve",
             "--benchmark",
             "metaworld",
@@ -42,8 +42,9 @@ async def test_stdio_subprocess_with_the_official_client(tmp_path: Path):
         result = json.loads(step.content[0].text)
         verdict = json.loads((await client.call_tool("check_success", {})).content[0].text)
     assert opening["action"]["control_hz"] == 80.0 and opening["instruction"].startswith("reach")
-    assert result["success"] and verdict["success"] and result["steps"] == 200
-    assert not result["reached"] and result["distance"] > 0.01  # the arm cannot get lower there
+    assert result["success"] and verdict["success"]
+    # The arm cannot get lower there: the segment ends early as stalled instead of spending 200 steps.
+    assert not result["reached"] and result["distance"] > 0.01 and result["stalled"] and result["steps"] < 200
     (folder,) = tmp_path.iterdir()
     assert json.loads((folder / "meta.json").read_text())["success"]
 
@@ -134,7 +135,7 @@ async def test_http_session_header_names_a_session(http_server: str):
 
 
 def test_http_binds_to_loopback_by_default():
-    from faea.server.cli import build_parser
+    from faea.cli.main import build_parser
 
     args = build_parser().parse_args(["serve", "--benchmark", "fake", "--task", "reach", "--transport", "http"])
     assert args.host == "127.0.0.1"

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move
+from faea.launcher.strategies import Move, NoSkillError, TryReport
 
 CLEARANCE = 0.2  # metres above the higher of object and goal for transit (a held bottle hangs low)
 GRASP_DEPTH = 0.0  # hand height relative to the object's body origin when closing
@@ -66,22 +66,28 @@ class PickPlace:
     def __init__(
         self,
         task: str,
-        instruction: str | None = None,
         object_field: str | None = None,
         goal_field: str | None = None,
         grasp_depth: float = GRASP_DEPTH,
         release_height: float = RELEASE_HEIGHT,
     ) -> None:
         self.task = task
-        self.instruction = instruction
+        self.instruction: str | None = None
         self.object_field = object_field
         self.goal_field = goal_field
+        self._fixed_fields = object_field is not None
+        self.grasp_depth = grasp_depth
+        self.release_height = release_height
+        self.start({}, 1, None)
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        self.instruction = opening.get("instruction", self.instruction)
+        if not self._fixed_fields:
+            self.object_field = self.goal_field = None
         self.phase = "above"
         self.grasp_z = 0.0
         self.safe = 0.0
         self._last_z: float | None = None
-        self.grasp_depth = grasp_depth
-        self.release_height = release_height
 
     def _fields(self, state: dict[str, Any]) -> None:
         if self.object_field is not None:
@@ -143,23 +149,24 @@ class PickPlace:
         return Move([*hand[:2].tolist(), max(hand[2], safe)], -1.0, 20, 0.01)
 
 
-def _libero_instruction(task: str) -> str:
-    from faea.adapters.registry import get_benchmark
-
-    benchmark = get_benchmark("libero")
-    return next(t.instruction for t in benchmark.tasks() if t.id == task)
-
-
 def LiberoPickPlace(task: str) -> PickPlace:
-    """The scripted strategy for a LIBERO pick-and-place task (the instruction names both things)."""
-    return PickPlace(task, instruction=_libero_instruction(task))
+    """The scripted strategy for a LIBERO pick-and-place task (reset's instruction names both things)."""
+    return PickPlace(task)
 
 
 def RobosuitePickPlace(task: str) -> PickPlace:
     """Lift (raise the cube) and Stack (cubeA onto cubeB) from robosuite's own state fields."""
     if task not in _ROBOSUITE:
-        raise KeyError(f"no scripted strategy for robosuite {task!r}; have: {', '.join(_ROBOSUITE)}")
+        raise NoSkillError(f"no scripted skill for robosuite {task!r}; have: {', '.join(_ROBOSUITE)}")
     obj, goal, release = _ROBOSUITE[task]
     return PickPlace(
         task, object_field=f"{obj}_pos", goal_field=f"{goal}_pos" if goal else None, release_height=release
     )
+
+
+def covers_libero(task: str) -> bool:
+    return True  # whether the instruction parses is known only at reset
+
+
+def covers_robosuite(task: str) -> bool:
+    return task in _ROBOSUITE

@@ -1,17 +1,23 @@
-"""Which `SimSession` a tool call belongs to, and when sessions end.
+"""Which `SimSession` a tool call belongs to, when sessions end, and the server's lifespan.
 
 stdio serves exactly one session per process. Streamable HTTP serves one simulator per MCP
 session, told apart by the ``mcp-session-id`` header of the handshake protocol; clients on the
 stateless protocol can name their session with ``x-faea-session`` instead. Sessions idle longer
 than the timeout are closed, and at most `max_sessions` live at once (each is a simulator
-process, so this is a memory cap).
+process, so this is a memory cap). This registry is the only cap and the only idle timer: the
+SDK's session manager is left unlimited.
 """
 
 from __future__ import annotations
 
-import json
+import contextlib
+import os
 import secrets
+import signal
 import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -69,7 +75,7 @@ class SessionRegistry:
             return session
 
     async def reap_idle(self) -> list[str]:
-        """Close sessions idle past the timeout; returns their keys."""
+        """Close sessions idle past the timeout (never one that is running a call); returns their keys."""
         if self.idle_timeout is None:
             return []
         now = time.monotonic()
@@ -98,23 +104,49 @@ class SessionRegistry:
         return len(self._sessions)
 
 
-def log_call(
-    session: SimSession,
-    tool: str,
-    arguments: dict[str, Any],
-    summary: str | None,
-    duration_s: float,
-    error: str | None,
-) -> None:
-    """Append one tool call to the session's log (one JSON object per line)."""
-    line = {
-        "time": datetime.now(timezone.utc).isoformat(timespec="milliseconds"),
-        "session": session.id,
-        "tool": tool,
-        "arguments": arguments,
-        "result": summary,
-        "duration_ms": round(duration_s * 1000, 2),
-        "error": error,
-    }
-    session.call_log.write(json.dumps(line) + "\n")
-    session.call_log.flush()  # one line per call reaches the disk at once: a crash loses nothing
+@dataclass(frozen=True)
+class Lifespan:
+    """What runs beside the tools for the server's lifetime.
+
+    `prewarm` starts the stdio session's simulator at once. `exit_on_signal` (stdio) makes SIGINT
+    and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
+    exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
+    would kill the process mid-recording.
+    """
+
+    config: ServerConfig
+    max_sessions: int = 1
+    idle_timeout: float | None = None
+    prewarm: bool = False
+    exit_on_signal: bool = False
+
+    @asynccontextmanager
+    async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
+        registry = SessionRegistry(self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout)
+        async with anyio.create_task_group() as tasks:
+            if self.prewarm:
+                tasks.start_soon(_prewarm, registry)
+            if self.exit_on_signal:
+                tasks.start_soon(_exit_on_signal, registry)
+            if self.idle_timeout is not None:
+                tasks.start_soon(registry.reap_forever, min(self.idle_timeout / 4, 30.0))
+            try:
+                yield registry
+            finally:
+                tasks.cancel_scope.cancel()
+                await registry.close_all()
+
+
+async def _prewarm(registry: SessionRegistry) -> None:
+    session = await registry.get(LOCAL_SESSION)
+    # A failure here is reported to the model by its first reset, which tries again.
+    async with session.lock:
+        with contextlib.suppress(SessionError):
+            await session.start_worker()
+
+
+async def _exit_on_signal(registry: SessionRegistry) -> None:
+    with anyio.open_signal_receiver(signal.SIGINT, signal.SIGTERM) as signals:
+        async for received in signals:
+            await registry.close_all()
+            os._exit(128 + received)

@@ -28,12 +28,12 @@ def test_unknown_task_lists_valid_ones():
 def test_tasks_lists_the_catalogue():
     done = run("tasks", "--benchmark", "metaworld", "--json")
     tasks = json.loads(done.stdout)
-    assert len(tasks) == 50 and {"id", "instruction", "suite"} == set(tasks[0])
+    assert len(tasks) == 50 and {"id", "instruction", "suite", "needs", "scripted"} == set(tasks[0])
     assert {t["suite"] for t in tasks} == {"easy", "medium", "hard", "very_hard"}
 
 
 def test_session_dir_refuses_to_overwrite_a_session(tmp_path):
     (tmp_path / "meta.json").write_text("{}")
     done = run("serve", "--benchmark", "fake", "--task", "reach", "--session-dir", str(tmp_path))
-    assert done.returncode == 2 and "already holds a session" in done.stderr
+    assert done.returncode == 2 and "already holds" in done.stderr
     assert (tmp_path / "meta.json").read_text() == "{}"

@@ -59,7 +59,8 @@ def test_a_task_whose_simulator_cannot_start_fails_clearly(tmp_path: Path):
     done = faea("run", "--benchmark", "fake", "--task", "fail-start", "--out", str(tmp_path))
     assert done.returncode == 1 and "the simulator failed to start" in done.stderr
     meta = json.loads((tmp_path / "fake" / "fail-start" / "seed-0" / "meta.json").read_text())
-    assert not meta["success"] and not meta["finished"] and "cannot build its scene" in meta["stop_reason"]
+    assert not meta["success"] and meta["finished"] and "cannot build its scene" in meta["stop_reason"]
+    assert meta["tool_errors"] >= 1, "the scripted agent reports what really happened"
 
 
 def test_batch_runs_resumes_and_summarizes(tmp_path: Path):

@@ -1,4 +1,4 @@
-"""The launcher's subcommands of `faea`: run, batch, mcp-config, debug."""
+"""`faea run`, `batch`, `mcp-config`, `debug`: the agent side of the command line."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from pathlib import Path
 
 import anyio
 
+from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
+from faea.cli.arguments import episode_limit, non_negative_int, positive_float, positive_int
 from faea.prompts import VARIANTS
 
 
@@ -21,6 +23,7 @@ def _settings(args: argparse.Namespace) -> AgentSettings:
         time_limit_s=args.time_limit,
         max_budget_usd=args.max_budget,
         coding_tools=args.coding_tools,
+        max_episode_steps=args.max_episode_steps,
     )
 
 
@@ -39,7 +42,7 @@ def _check_out(out: str) -> Path:
 def cmd_run(args: argparse.Namespace) -> int:
     from faea.launcher.run import RunRequest, describe_error, fresh_folder, run_task, task_folder
 
-    _check_task(args.benchmark, args.task)
+    check_task(args.benchmark, args.task)
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, _settings(args), args.agent)
     folder = fresh_folder(task_folder(_check_out(args.out), request))
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
@@ -59,6 +62,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             }
         )
     )
+    if not meta["success"]:
+        print(f"faea: the task was not solved ({meta.get('stop_reason')})", file=sys.stderr)
     print(f"faea: results in {folder}", file=sys.stderr)
     return 0 if meta["success"] else 1
 
@@ -95,8 +100,17 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_mcp_config(args: argparse.Namespace) -> int:
-    _check_task(args.benchmark, args.task)
-    config = mcp_config(args.benchmark, args.task, seed=args.seed, max_tries=args.max_tries)
+    check_task(args.benchmark, args.task)
+    config = mcp_config(
+        args.benchmark,
+        args.task,
+        seed=args.seed,
+        max_tries=args.max_tries,
+        out=Path(args.out).resolve() if args.out else None,
+        step_timeout=args.step_timeout,
+        allow_task_switch=args.allow_task_switch,
+        max_episode_steps=args.max_episode_steps,
+    )
     text = json.dumps(config, indent=2) + "\n"
     if args.output:
         Path(args.output).write_text(text)
@@ -111,22 +125,18 @@ def cmd_debug(args: argparse.Namespace) -> int:
 
     from faea.launcher.debug import repl
 
-    _check_task(args.benchmark, args.task)
-    command, *rest = serve_args(args.benchmark, args.task, seed=args.seed, agent="human")
-    rest += ["--out", args.out]
+    check_task(args.benchmark, args.task)
+    command, *rest = serve_args(
+        args.benchmark, args.task, seed=args.seed, agent="human", out=Path(args.out), allow_task_switch=True
+    )
     anyio.run(repl, StdioServerParameters(command=command, args=rest))
     return 0
 
 
-def _check_task(benchmark: str, task: str) -> None:
-    from faea.adapters.base import find_task
-    from faea.adapters.registry import get_benchmark
-
-    find_task(get_benchmark(benchmark).tasks(), task, benchmark)
-
-
-def add_commands(sub: argparse._SubParsersAction, benchmarks: str) -> None:
+def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     from faea.launcher.batch import default_parallel
+
+    benchmarks = ", ".join(benchmark_names())
 
     def agent_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--prompt", choices=VARIANTS, default="baseline", help="prompt variant (default baseline)")
@@ -137,39 +147,48 @@ def add_commands(sub: argparse._SubParsersAction, benchmarks: str) -> None:
             default="auto",
             help="auto: Claude when an API key is configured, else the scripted agent",
         )
-        p.add_argument("--max-turns", type=int, default=200)
-        p.add_argument("--max-tries", type=int, help="resets allowed (the pilot prompt sets 10)")
-        p.add_argument("--time-limit", type=float, default=1800.0, help="seconds per task (default 1800)")
-        p.add_argument("--max-budget", type=float, default=10.0, help="USD per task (default 10)")
+        p.add_argument("--max-turns", type=positive_int, default=200)
+        p.add_argument("--max-tries", type=positive_int, help="resets allowed (the pilot prompt sets 10)")
+        p.add_argument(
+            "--max-episode-steps", type=episode_limit, help="control steps per try (default: the benchmark's)"
+        )
+        p.add_argument("--time-limit", type=positive_float, default=1800.0, help="seconds per task (default 1800)")
+        p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
         p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
         p.add_argument("--out", default="runs", help="output root (default runs/)")
 
     run = sub.add_parser("run", help="run one agent session on one task")
     run.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
     run.add_argument("--task", required=True)
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=non_negative_int, default=0)
     agent_args(run)
     run.set_defaults(func=cmd_run)
 
     batch = sub.add_parser("batch", help="run many tasks (suite, list or glob) x seeds, resumable")
     batch.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
     batch.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
-    batch.add_argument("--seeds", nargs="+", type=int, help="seeds per task (default: 0)")
-    batch.add_argument("--parallel", type=int, default=default_parallel(), help="runs at a time (default: cores/2)")
+    batch.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
+    batch.add_argument(
+        "--parallel", type=positive_int, default=default_parallel(), help="runs at a time (default: cores/2)"
+    )
     agent_args(batch)
     batch.set_defaults(func=cmd_batch)
 
     config = sub.add_parser("mcp-config", help="write an MCP config for `claude --mcp-config` for one task")
     config.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
     config.add_argument("--task", required=True)
-    config.add_argument("--seed", type=int, default=0)
-    config.add_argument("--max-tries", type=int)
+    config.add_argument("--seed", type=non_negative_int, default=0)
+    config.add_argument("--max-tries", type=positive_int)
+    config.add_argument("--max-episode-steps", type=episode_limit)
+    config.add_argument("--out", help="where the server writes its sessions (default: runs/ under the agent's cwd)")
+    config.add_argument("--step-timeout", type=positive_float, help="seconds before a simulator call is a hang")
+    config.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     config.add_argument("-o", "--output", help="file to write (default: stdout)")
     config.set_defaults(func=cmd_mcp_config)
 
     debug = sub.add_parser("debug", help="explore a task by hand through the same tools")
     debug.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
     debug.add_argument("--task", required=True)
-    debug.add_argument("--seed", type=int, default=0)
+    debug.add_argument("--seed", type=non_negative_int, default=0)
     debug.add_argument("--out", default="runs")
     debug.set_defaults(func=cmd_debug)

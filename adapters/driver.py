@@ -1,0 +1,200 @@
+"""Episodes on any adapter: a settled reset, motion segments, and the state the model reads.
+
+This is the one place that turns the shared action into control steps. The server's worker,
+`faea replay` and the dataset export all run episodes through it, so a replay reproduces exactly
+what a session did: the same settle steps after reset, the same step-by-step actions.
+
+A *segment* holds one target (position, optional orientation, gripper) for up to ``max_steps``
+control steps. It ends early when the hand is within ``tolerance`` (and the orientation within
+``angle_tolerance``), or when the hand has *stalled*: less than `STALL_PROGRESS` metres closer to
+the target over the last `STALL_WINDOW` steps while still farther than the reach radius.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.base import Action, Adapter, StepInfo
+from faea.adapters.errors import SimulatorError
+from faea.adapters.rotations import angle_between, rpy_to_matrix
+
+# A reset is settled once no object moves more than this per control step ...
+SETTLE_STEP = 0.001
+# ... or after this many no-op control steps (LIBERO's init states settle in well under this).
+SETTLE_CAP = 60
+# The state lists objects faster than this (m/s) as `moving`.
+MOVING_SPEED = 0.01
+# A segment has stalled when the hand got less than STALL_PROGRESS closer over STALL_WINDOW steps.
+STALL_WINDOW = 10
+STALL_PROGRESS = 0.001
+# Without a tolerance, `reached` means within this distance of the target.
+REACH_RADIUS = 0.01
+# Without an angle tolerance, `reached` means within this many degrees of a commanded orientation.
+ANGLE_TOLERANCE = 3.0
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One motion segment of the shared action (positions in metres, angles in degrees)."""
+
+    target: tuple[float, float, float]
+    gripper: float
+    max_steps: int
+    tolerance: float | None = None
+    orientation: tuple[float, float, float] | None = None
+    angle_tolerance: float | None = None
+
+    def action(self) -> Action:
+        return Action(position=self.target, gripper=self.gripper, orientation=self.orientation)
+
+
+@dataclass(frozen=True)
+class SegmentResult:
+    steps: int
+    distance: float
+    reached: bool
+    stalled: bool
+    angle_error: float | None  # degrees, when the segment commanded an orientation
+    success_at: int | None  # 1-based control step within the segment where success first held
+
+
+StepHook = Callable[[StepInfo], None]
+
+
+def settle(adapter: Adapter, on_step: StepHook | None = None) -> int:
+    """Run no-op control steps (hold the hand, gripper open) until every object is at rest.
+
+    Returns the number of steps run (0 when the reset state is already at rest). These steps
+    belong to the reset, not to the try: they are not counted against the episode limit.
+    """
+    limit = SETTLE_STEP * adapter.action_spec.control_hz  # 1 mm per control step, as a speed
+    hold = Action(position=tuple(float(v) for v in adapter.hand_position()), gripper=-1.0)
+    steps = 0
+    while steps < SETTLE_CAP and max(adapter.object_speeds().values(), default=0.0) > limit:
+        info = adapter.apply(hold)
+        steps += 1
+        if on_step is not None:
+            on_step(info)
+    return steps
+
+
+def reset_settled(adapter: Adapter, seed: int) -> int:
+    """Reset to `seed` and settle; returns the settle steps."""
+    adapter.reset(seed)
+    return settle(adapter)
+
+
+def moving(adapter: Adapter) -> list[str]:
+    """The objects faster than `MOVING_SPEED`, in state order."""
+    return [name for name, speed in adapter.object_speeds().items() if speed > MOVING_SPEED]
+
+
+def observed_state(adapter: Adapter) -> dict[str, Any]:
+    """The state the model reads: the adapter's fields (checked finite) plus ``moving`` when any move."""
+    state = adapter.state()
+    for name, value in state.items():
+        if not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+            raise SimulatorError(f"the simulation diverged: state field {name!r} is not finite")
+    still_moving = moving(adapter)
+    if still_moving:
+        state["moving"] = still_moving
+    return state
+
+
+def _angle_error(adapter: Adapter, orientation: Sequence[float] | None) -> float | None:
+    if orientation is None:
+        return None
+    return angle_between(rpy_to_matrix(orientation), adapter.hand_rotation())
+
+
+def run_segment(
+    adapter: Adapter,
+    segment: Segment,
+    *,
+    reach_radius: float = REACH_RADIUS,
+    detect_stall: bool = True,
+    stop_on_success: bool = False,
+    on_step: StepHook | None = None,
+) -> SegmentResult:
+    """Hold `segment` until it ends (see the module docstring); `on_step` sees every control step.
+
+    Replay runs recorded segments with ``detect_stall=False`` and no tolerance: exactly the
+    recorded number of steps.
+    """
+    target = np.asarray(segment.target, dtype=np.float64)
+    angle_limit = ANGLE_TOLERANCE if segment.angle_tolerance is None else segment.angle_tolerance
+    action = segment.action()
+    distances: list[float] = []
+    success_at = None
+    stalled = False
+    steps = 0
+    while steps < segment.max_steps:
+        info = adapter.apply(action)
+        steps += 1
+        if on_step is not None:
+            on_step(info)
+        if info.success and success_at is None:
+            success_at = steps
+            if stop_on_success:
+                break
+        distance = float(np.linalg.norm(adapter.hand_position() - target))
+        distances.append(distance)
+        if segment.tolerance is not None and distance <= segment.tolerance:
+            error = _angle_error(adapter, segment.orientation)
+            if error is None or error <= angle_limit:
+                break
+        progress = distances[-1 - STALL_WINDOW] - distance if len(distances) > STALL_WINDOW else math.inf
+        if detect_stall and distance > reach_radius and progress < STALL_PROGRESS:
+            stalled = True
+            break
+    distance = float(np.linalg.norm(adapter.hand_position() - target))
+    if not np.isfinite(distance):
+        raise SimulatorError("the simulation diverged: the end-effector position is not finite")
+    error = _angle_error(adapter, segment.orientation)
+    radius = reach_radius if segment.tolerance is None else segment.tolerance
+    reached = distance <= radius and (error is None or error <= angle_limit)
+    return SegmentResult(
+        steps=steps,
+        distance=distance,
+        reached=reached,
+        stalled=stalled and not reached,
+        angle_error=error,
+        success_at=success_at,
+    )
+
+
+def run_segments(
+    adapter: Adapter,
+    segments: Sequence[Segment],
+    *,
+    reach_radius: float = REACH_RADIUS,
+    on_step: StepHook | None = None,
+    steps_left: int | None = None,
+) -> list[SegmentResult]:
+    """Run segments in order; stop after the first that stalls or misses, or at the step success holds.
+
+    `steps_left` caps the control steps of all segments together (the episode limit): a segment
+    is shortened to what is left, and none runs once nothing is.
+    """
+    results: list[SegmentResult] = []
+    budget = steps_left
+    for segment in segments:
+        if budget is not None:
+            if budget <= 0:
+                break
+            if segment.max_steps > budget:
+                segment = Segment(**{**segment.__dict__, "max_steps": budget})
+        result = run_segment(
+            adapter, segment, reach_radius=reach_radius, stop_on_success=len(segments) > 1, on_step=on_step
+        )
+        results.append(result)
+        if budget is not None:
+            budget -= result.steps
+        if result.success_at is not None or result.stalled or not result.reached:
+            break
+    return results

@@ -1,0 +1,86 @@
+"""Geometry from a MuJoCo model, for the scene description `reset` returns (MetaWorld, robosuite, LIBERO).
+
+An object's size is the bounding box of its collision geoms (all of its body subtree, so a
+drawer's box includes its front), expressed in the object's own body frame: half-extents, and
+the box centre relative to the body origin (a LIBERO body origin often sits at the object's base,
+so the centre says where its middle is). Visual-only geoms are used only when an object has no
+collision geom at all.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.base import rounded
+
+_CORNERS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+
+
+def subtree_bodies(model: Any, root: int) -> list[int]:
+    """`root` and every body below it."""
+    bodies = [root]
+    for body in range(root + 1, model.nbody):
+        parent = int(model.body_parentid[body])
+        if parent in bodies and body not in bodies:
+            bodies.append(body)
+    return bodies
+
+
+def _geoms(model: Any, bodies: list[int]) -> list[int]:
+    inside = set(bodies)
+    geoms = [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in inside]
+    colliding = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+    return colliding or geoms
+
+
+def body_box(model: Any, root: int, data: Any = None) -> dict[str, Any]:
+    """``{"size": half-extents, "center": box centre}`` of a body's subtree, in the body's frame (metres).
+
+    Uses the current pose (`data`) when given, so articulated parts count where they are; without
+    `data` only the root body's own geoms are measured (their frames are fixed to it).
+    """
+    if data is None:
+        geoms = _geoms(model, [root])
+        points = [_geom_corners_local(model, g) for g in geoms]
+    else:
+        geoms = _geoms(model, subtree_bodies(model, root))
+        origin, rotation = data.xpos[root], data.xmat[root].reshape(3, 3)
+        points = [(_geom_corners_world(model, data, g) - origin) @ rotation for g in geoms]
+    if not points:
+        return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
+    corners = np.concatenate(points)
+    low, high = corners.min(axis=0), corners.max(axis=0)
+    return {"size": rounded((high - low) / 2), "center": rounded((high + low) / 2)}
+
+
+def _geom_box(model: Any, geom: int) -> tuple[np.ndarray, np.ndarray]:
+    aabb = np.asarray(model.geom_aabb[geom], dtype=np.float64)
+    return aabb[:3], aabb[3:]
+
+
+def _geom_corners_world(model: Any, data: Any, geom: int) -> np.ndarray:
+    center, half = _geom_box(model, geom)
+    local = center + _CORNERS * half
+    return local @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
+
+
+def _geom_corners_local(model: Any, geom: int) -> np.ndarray:
+    import mujoco
+
+    center, half = _geom_box(model, geom)
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, model.geom_quat[geom])
+    local = center + _CORNERS * half
+    return local @ rotation.reshape(3, 3).T + model.geom_pos[geom]
+
+
+def body_speed(model: Any, data: Any, body: int) -> float:
+    """The linear speed (m/s) of a body's origin, in the world frame."""
+    import mujoco
+
+    velocity = np.zeros(6)
+    mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
+    return float(np.linalg.norm(velocity[3:]))

@@ -1,0 +1,5 @@
+import sys
+
+from faea.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,175 @@
+"""`faea serve`, `tasks`, `replay`, `check`, `solve`: the simulator side of the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
+from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from faea.server.session import ServerConfig
+    from faea.server.transport import serve_http, serve_stdio
+
+    check_task(args.benchmark, args.task)
+    session_dir = Path(args.session_dir) if args.session_dir else None
+    if session_dir is not None:
+        if args.transport != "stdio":
+            return fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
+        if session_dir.exists() and any(session_dir.iterdir()):
+            return fail(f"{session_dir} already holds files (a session?); choose an empty or new folder")
+    config = ServerConfig(
+        benchmark=args.benchmark,
+        task=args.task,
+        seed=args.seed,
+        out_root=Path(args.out),
+        allow_task_switch=args.allow_task_switch,
+        step_timeout=args.step_timeout,
+        agent=args.agent,
+        max_tries=args.max_tries,
+        max_episode_steps=args.max_episode_steps,
+        session_dir=session_dir,
+    )
+    if args.transport == "stdio":
+        serve_stdio(config)
+    else:
+        serve_http(config, args)
+    return 0
+
+
+def cmd_tasks(args: argparse.Namespace) -> int:
+    from faea.launcher.strategies import covers
+
+    tasks = get_benchmark(args.benchmark).tasks()
+    if args.json:
+        rows = [{**task.__dict__, "scripted": covers(args.benchmark, task.id)} for task in tasks]
+        print(json.dumps(rows, indent=2))
+        return 0
+    width = max(len("task"), *(len(t.id) for t in tasks))
+    suite_width = max(len("suite"), *(len(t.suite) for t in tasks))
+    print(f"{'task':<{width}}  {'suite':<{suite_width}}  scripted  instruction")
+    for task in tasks:
+        scripted = "yes" if covers(args.benchmark, task.id) else "-"
+        needs = f"  [needs {task.needs}]" if task.needs else ""
+        print(f"{task.id:<{width}}  {task.suite:<{suite_width}}  {scripted:<8}  {task.instruction}{needs}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    import anyio
+
+    from faea.server.episode import load_episode
+    from faea.server.replay import claimed_digest_near, replay
+
+    path = Path(args.episode)
+    episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
+    episode_path = path / "episode.json" if path.is_dir() else path
+    claimed = claimed_digest_near(episode_path)
+    video = Path(args.video) if args.video else None
+    report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    print(json.dumps(report))
+    if report.get("matches_claim") is False:
+        print("faea: this episode's actions differ from the ones meta.json claims success for", file=sys.stderr)
+        return 1
+    return 0 if report["success"] else 1
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from faea.adapters.conformance import UNAVAILABLE, check_benchmark
+
+    names = [args.benchmark] if args.benchmark else benchmark_names()
+    counts = {"ok": 0, "failed": 0, "skipped": 0}
+    for name in names:
+        try:
+            report = check_benchmark(name, tasks=args.task or None, progress=not args.quiet)
+        except BenchmarkUnavailableError as exc:  # the whole simulator is not installed: say so, go on
+            print(f"{name}: skipped, {exc}")
+            counts["skipped"] += 1
+            continue
+        for task, problems in report.items():
+            if problems and all(p.startswith(UNAVAILABLE) for p in problems):
+                print(f"{name}/{task}: skipped, {problems[0]}")
+                counts["skipped"] += 1
+                continue
+            counts["failed" if problems else "ok"] += 1
+            print(f"{name}/{task}: " + ("ok" if not problems else "FAIL: " + "; ".join(problems)))
+    print(f"{counts['ok']} ok, {counts['failed']} failed, {counts['skipped']} skipped")
+    return 1 if counts["failed"] else 0
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    import anyio
+
+    from faea.launcher.scripted import solve_over_stdio
+
+    check_task(args.benchmark, args.task)
+    report = anyio.run(
+        lambda: solve_over_stdio(args.benchmark, args.task, seed=args.seed, out=Path(args.out), video=not args.no_video)
+    )
+    print(json.dumps(report))
+    return 0 if report["success"] else 1
+
+
+def add_server_commands(sub: argparse._SubParsersAction) -> None:
+    serve = sub.add_parser("serve", help="serve one task's simulator over MCP")
+    add_task_args(serve)
+    serve.add_argument("--transport", choices=["stdio", "http"], default="stdio")
+    serve.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default loopback only)")
+    serve.add_argument("--port", type=port, default=8000, help="HTTP port (0: any free port, printed)")
+    serve.add_argument(
+        "--max-sessions", type=positive_int, default=4, help="HTTP: simulators alive at once (default 4)"
+    )
+    serve.add_argument(
+        "--idle-timeout",
+        type=positive_float,
+        default=600.0,
+        help="HTTP: close sessions idle this long (s, default 600)",
+    )
+    serve.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
+    serve.add_argument(
+        "--step-timeout", type=positive_float, default=120.0, help="seconds before a simulator call is a hang"
+    )
+    serve.add_argument("--agent", default="unknown", help="who drives this session (written to meta.json)")
+    serve.add_argument("--max-tries", type=positive_int, help="refuse resets after this many tries (default: no limit)")
+    serve.add_argument(
+        "--max-episode-steps",
+        type=episode_limit,
+        help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
+    )
+    serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
+    serve.add_argument("--auth-token-file", help="HTTP: a file holding the bearer token clients must send")
+    serve.add_argument(
+        "--allowed-host", action="append", default=[], help="HTTP: also accept this Host header (repeatable)"
+    )
+    serve.add_argument(
+        "--allowed-origin", action="append", default=[], help="HTTP: also accept this Origin (repeatable)"
+    )
+    serve.set_defaults(func=cmd_serve)
+
+    tasks = sub.add_parser("tasks", help="list a benchmark's tasks")
+    tasks.add_argument("--benchmark", required=True, help=f"one of: {', '.join(benchmark_names())}")
+    tasks.add_argument("--json", action="store_true")
+    tasks.set_defaults(func=cmd_tasks)
+
+    rep = sub.add_parser(
+        "replay", help="re-run an episode in a fresh simulator; exit 0 if success reproduces, 1 if not, 2 if invalid"
+    )
+    rep.add_argument("episode", help="an episode.json, or a run or session folder holding one")
+    rep.add_argument("--video", help="also film the replay into this mp4")
+    rep.add_argument("--camera", help="camera for --video (default: the first the adapter offers)")
+    rep.set_defaults(func=cmd_replay)
+
+    check = sub.add_parser("check", help="run the adapter conformance check")
+    check.add_argument("--benchmark", help="only this benchmark (default: every installed one)")
+    check.add_argument("--task", action="append", help="only these tasks (repeatable)")
+    check.add_argument("--quiet", action="store_true", help="no progress bar")
+    check.set_defaults(func=cmd_check)
+
+    solve = sub.add_parser("solve", help="run the scripted agent on one task through `faea serve` over stdio")
+    add_task_args(solve)
+    solve.add_argument("--no-video", action="store_true")
+    solve.set_defaults(func=cmd_solve)
