@@ -42,9 +42,10 @@ __all__ = [
 
 GRIPPER_CONVENTION = "gripper in [-1, 1]: -1 fully open, +1 fully closed"
 
-# Privileged state is rounded for the reader (a model reading JSON): 0.1 mm is far below what any
-# of these tasks needs, and it keeps a MetaWorld observation near 100 tokens.
-STATE_DECIMALS = 4
+# Privileged state is rounded for the reader (a model reading JSON): 1 mm is below what these
+# tasks need (the tightest, ManiSkill's peg insertion, has 3 mm of clearance; `distance` in step
+# results keeps 0.1 mm), and it keeps a 7-object LIBERO scene near 150 tokens.
+STATE_DECIMALS = 3
 
 
 class UnknownTaskError(UnknownNameError):
@@ -66,10 +67,10 @@ class ActionSpec:
     """What the shared action means for this simulator; shown to the model on `reset`.
 
     The workspace is the box `position_low`..`position_high`, cut by the arm's reach: with
-    `reach_radius` set, also within that distance of `reach_center`. It is the region the hand
-    actually reaches at its held orientation: the conformance check drives to the box's corners
-    and face centres (pulled into the reach) and expects each within 1 cm. Targets outside it are
-    clipped to it, and the step result says so.
+    `reach_radii` set, also inside the ellipsoid with those semi-axes (x, y, z) around
+    `reach_center`. It is the region the hand actually reaches at its held orientation: the
+    conformance check drives to the box's corners and face centres (pulled into the reach) and
+    expects each within 1 cm. Targets outside it are clipped to it, and the step result says so.
     """
 
     frame: str
@@ -78,7 +79,7 @@ class ActionSpec:
     control_hz: float
     max_episode_steps: int
     reach_center: tuple[float, float, float] | None = None
-    reach_radius: float | None = None
+    reach_radii: tuple[float, float, float] | None = None
     out_of_bounds: str = "clipped to the workspace; the step result says so"
     gripper: str = GRIPPER_CONVENTION
     orientation_control: bool = False
@@ -93,18 +94,27 @@ class ActionSpec:
         }
         described["position_low"] = list(self.position_low)
         described["position_high"] = list(self.position_high)
-        if self.reach_center is not None:
+        if self.reach_center is not None and self.reach_radii is not None:
             described["reach_center"] = list(self.reach_center)
+            described["reach_radii"] = list(self.reach_radii)
             described["workspace"] = (
-                f"the box position_low..position_high, within {self.reach_radius} m of reach_center (the arm's reach)"
+                "the box position_low..position_high, inside the arm's reach: the ellipsoid with semi-axes "
+                "reach_radii around reach_center; a target beyond the reach is pulled toward reach_center"
             )
         return described
 
     def clip(self, position: np.ndarray) -> np.ndarray:
-        """The nearest point of the workspace (the box, then the reach sphere, alternately)."""
+        """A point of the workspace: `position` in the box, pulled toward the reach centre if beyond it."""
         point = np.clip(np.asarray(position, dtype=np.float64), self.position_low, self.position_high)
-        if self.reach_center is None or self.reach_radius is None:
+        if self.reach_center is None or self.reach_radii is None:
             return point
+        center, radii = np.asarray(self.reach_center), np.asarray(self.reach_radii)
+        for _ in range(4):  # pulling in may leave the box, clipping may leave the ellipsoid: alternate
+            scale = float(np.linalg.norm((point - center) / radii))
+            if scale <= 1.0 + 1e-9:
+                break
+            point = np.clip(center + (point - center) / scale, self.position_low, self.position_high)
+        return point
         center = np.asarray(self.reach_center, dtype=np.float64)
         for _ in range(4):  # the two convex sets meet: alternating projections settle in a few rounds
             offset = point - center
@@ -149,6 +159,9 @@ class Adapter(Protocol):
     task: TaskInfo
     action_spec: ActionSpec
     cameras: tuple[str, ...]
+    # True where a reset can leave objects in mid-air or unsettled (placed above their rest height,
+    # at zero velocity): then at least one no-op step runs before the try (`driver.settle`).
+    settles: bool
 
     def reset(self, seed: int) -> None:
         """Start an episode; `seed` is a random seed or the benchmark's init-state index."""
@@ -174,6 +187,9 @@ class Adapter(Protocol):
 
     def object_speeds(self) -> dict[str, float]:
         """Linear speed (m/s) of each object the state reports, by the name the state uses."""
+
+    def contacts(self) -> dict[str, float]:
+        """What touches the robot now: each object or fixture, with its normal force in newtons."""
 
     def hand_position(self) -> np.ndarray:
         """The end-effector position in the action frame, unrounded (for target tolerance)."""

@@ -7,7 +7,8 @@ what a session did: the same settle steps after reset, the same step-by-step act
 A *segment* holds one target (position, optional orientation, gripper) for up to ``max_steps``
 control steps. It ends early when the hand is within ``tolerance`` (and the orientation within
 ``angle_tolerance``), or when the hand has *stalled*: less than `STALL_PROGRESS` metres closer to
-the target over the last `STALL_WINDOW` steps while still farther than the reach radius.
+the target over the last `STALL_WINDOW` steps while still farther than the reach radius (checked
+every `STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from faea.adapters.base import Action, Adapter, StepInfo
 from faea.adapters.errors import SimulatorError
 from faea.adapters.rotations import angle_between, rpy_to_matrix
 
-# A reset is settled once no object moves more than this per control step ...
+# A reset is settled once no object moves more than this per control step and none is faster
+# than MOVING_SPEED (so that a settled state lists nothing as moving) ...
 SETTLE_STEP = 0.001
 # ... or after this many no-op control steps (LIBERO's init states settle in well under this).
 SETTLE_CAP = 60
@@ -69,13 +71,17 @@ StepHook = Callable[[StepInfo], None]
 def settle(adapter: Adapter, on_step: StepHook | None = None) -> int:
     """Run no-op control steps (hold the hand, gripper open) until every object is at rest.
 
-    Returns the number of steps run (0 when the reset state is already at rest). These steps
-    belong to the reset, not to the try: they are not counted against the episode limit.
+    Only for adapters whose resets leave objects unsettled (`Adapter.settles`). Returns the number
+    of steps run. These steps belong to the reset, not to the try: they are not counted against
+    the episode limit.
     """
-    limit = SETTLE_STEP * adapter.action_spec.control_hz  # 1 mm per control step, as a speed
+    if not adapter.settles:
+        return 0
+    limit = min(SETTLE_STEP * adapter.action_spec.control_hz, MOVING_SPEED)  # 1 mm per step, as a speed
     hold = Action(position=tuple(float(v) for v in adapter.hand_position()), gripper=-1.0)
     steps = 0
-    while steps < SETTLE_CAP and max(adapter.object_speeds().values(), default=0.0) > limit:
+    # The first step always runs: an object placed above its rest height starts at zero speed.
+    while steps < SETTLE_CAP and (steps == 0 or max(adapter.object_speeds().values(), default=0.0) > limit):
         info = adapter.apply(hold)
         steps += 1
         if on_step is not None:
@@ -129,7 +135,7 @@ def run_segment(
     target = np.asarray(segment.target, dtype=np.float64)
     angle_limit = ANGLE_TOLERANCE if segment.angle_tolerance is None else segment.angle_tolerance
     action = segment.action()
-    distances: list[float] = []
+    checkpoint = math.inf  # the distance STALL_WINDOW steps ago
     success_at = None
     stalled = False
     steps = 0
@@ -142,16 +148,19 @@ def run_segment(
             success_at = steps
             if stop_on_success:
                 break
+        # The distance costs a few microseconds: only when a tolerance or a stall check needs it.
+        if segment.tolerance is None and not (detect_stall and steps % STALL_WINDOW == 0):
+            continue
         distance = float(np.linalg.norm(adapter.hand_position() - target))
-        distances.append(distance)
         if segment.tolerance is not None and distance <= segment.tolerance:
             error = _angle_error(adapter, segment.orientation)
             if error is None or error <= angle_limit:
                 break
-        progress = distances[-1 - STALL_WINDOW] - distance if len(distances) > STALL_WINDOW else math.inf
-        if detect_stall and distance > reach_radius and progress < STALL_PROGRESS:
-            stalled = True
-            break
+        if detect_stall and steps % STALL_WINDOW == 0:
+            if distance > reach_radius and checkpoint - distance < STALL_PROGRESS:
+                stalled = True
+                break
+            checkpoint = distance
     distance = float(np.linalg.norm(adapter.hand_position() - target))
     if not np.isfinite(distance):
         raise SimulatorError("the simulation diverged: the end-effector position is not finite")

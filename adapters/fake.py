@@ -60,6 +60,7 @@ def _inside_post(point: np.ndarray) -> bool:
 
 class FakeAdapter:
     cameras = ("top",)
+    settles = False
 
     def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         if task.id == "fail-start":
@@ -149,6 +150,11 @@ class FakeAdapter:
 
     def object_speeds(self) -> dict[str, float]:
         return {} if self.task.id == "reach" else {"cube": self._cube_speed}
+
+    def contacts(self) -> dict[str, float]:
+        """The post, when the hand presses against it (the fake has no forces: 1 N means touching)."""
+        near = np.all(np.abs(self._hand - _POST_CENTRE) < _POST_HALF + _MAX_SPEED)
+        return {"post": 1.0} if near else {}
 
     def hand_position(self) -> np.ndarray:
         return self._hand.copy()

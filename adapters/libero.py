@@ -9,8 +9,11 @@ Speed: the env is built once per adapter, without cameras or an offscreen render
 ``hard_reset=False``; `reset(seed)` loads init state ``seed`` into the live simulator (as
 LIBERO's evaluation does) instead of rebuilding it from XML. Images are rendered on demand.
 
-The action is converted to robosuite's OSC_POSE by `robosuite_suite.OscArm`; the state is read
-straight from MuJoCo (LIBERO's observation dict repeats every object three ways).
+The action is converted to robosuite's OSC_POSE by `osc_arm.OscArm`; the state is read straight
+from MuJoCo (LIBERO's observation dict repeats every object three ways). Movable objects are in
+the state (position and ``*_rpy``); fixtures (tables, cabinets, stoves) never move, so their pose
+is given once, with every size, joint range and goal region, in `scene` at reset. Init states are
+not at rest: objects can start in mid-air, so every reset settles first (`driver.settle`).
 """
 
 from __future__ import annotations
@@ -26,8 +29,21 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.base import Action, ActionSpec, Adapter, SimulatorError, StepInfo, TaskInfo, find_task, rounded
-from faea.adapters.robosuite_suite import QUAT_DECIMALS, OscArm, check_finite, import_robosuite
+from faea.adapters.base import (
+    Action,
+    ActionSpec,
+    Adapter,
+    StepInfo,
+    TaskInfo,
+    find_task,
+    orientation_description,
+    rounded,
+)
+from faea.adapters.errors import SimulatorError
+from faea.adapters.mujoco_geometry import body_box, body_speed
+from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
+from faea.adapters.robosuite_suite import ORIENTATION_LIMITS
+from faea.adapters.rotations import rpy
 
 # The paper's 120 tasks are the first three suites plus libero_90; libero_10 completes LIBERO-130.
 CORE_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_90", "libero_10")
@@ -102,6 +118,38 @@ def _terms(expression: Any) -> list[str]:
     return [name for part in expression for name in _terms(part)]
 
 
+# LIBERO's predicate names as its BDDL files write them (parsed goals are lower-case).
+_PREDICATES = {"on": "On", "in": "In", "open": "Open", "close": "Close", "turnon": "TurnOn", "turnoff": "TurnOff"}
+
+
+def goal_predicates(goal_state: Any) -> list[list[str]]:
+    """LIBERO's parsed BDDL goal as a list of predicates, e.g. ``[["On", "akita_black_bowl_1", "plate_1"]]``."""
+    if isinstance(goal_state, list) and goal_state and isinstance(goal_state[0], str):
+        goal_state = [goal_state]  # a single predicate
+    predicates = []
+    for predicate in goal_state:
+        if not predicate:
+            continue
+        head, *args = predicate
+        if head == "and":
+            predicates += goal_predicates(args)
+        else:
+            predicates.append([_PREDICATES.get(str(head).lower(), str(head)), *(str(a) for a in _terms(args))])
+    return predicates
+
+
+# What each predicate means in LIBERO's own check (libero/envs/predicates, object_states).
+PREDICATE_MEANING = {
+    "On": "On(a, b): a touches b, a's origin is no lower than b's, and within 0.03 m of b's origin horizontally "
+    "(for a region b: a's origin inside the region's box, up to 0.1 m above it)",
+    "In": "In(a, r): a touches r's object and a's origin is inside region r's box",
+    "Open": "Open(x): a joint of x in its open range",
+    "Close": "Close(x): every joint of x in its closed range",
+    "TurnOn": "TurnOn(x): a joint of x in its on range",
+    "TurnOff": "TurnOff(x): every joint of x in its off range",
+}
+
+
 def _init_states(files: _TaskFiles) -> np.ndarray:
     from libero.libero import benchmark
 
@@ -110,8 +158,31 @@ def _init_states(files: _TaskFiles) -> np.ndarray:
         return np.asarray(suite.get_task_init_states(files.index), dtype=np.float64)
 
 
+def _handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarray | None:
+    """Where to take hold of the part a joint moves: its geoms named like a handle; else the collision
+    geom of the moving part that sticks out furthest along a slide's axis (a drawer front) or from a
+    hinge's axis (a door's free edge, a knob's rim)."""
+    from faea.adapters.mujoco_geometry import subtree_bodies
+
+    body = int(model.jnt_bodyid[joint])
+    bodies = set(subtree_bodies(model, body))
+    geoms = [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in bodies]
+    named = [g for g in geoms if "handle" in (model.geom(g).name or "").lower()]
+    if named:
+        return np.mean([data.geom_xpos[g] for g in named], axis=0)
+    colliding = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+    if not colliding:
+        return None
+    axis, anchor = np.asarray(data.xaxis[joint]), np.asarray(data.xanchor[joint])
+    offsets = [np.asarray(data.geom_xpos[g]) - (data.xpos[body] if slide else anchor) for g in colliding]
+    reach = [abs(float(np.dot(o, axis))) if slide else float(np.linalg.norm(np.cross(axis, o))) for o in offsets]
+    return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
+
+
 class LiberoAdapter:
-    def __init__(self, task: TaskInfo, files: _TaskFiles) -> None:
+    settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
+
+    def __init__(self, task: TaskInfo, files: _TaskFiles, max_episode_steps: int | None = None) -> None:
         import_robosuite()
         import mujoco
         from libero.libero.envs.env_wrapper import ControlEnv
@@ -141,14 +212,15 @@ class LiberoAdapter:
         self._arm = OscArm(env)
         self.cameras = self._arm.cameras(("agentview", "robot0_eye_in_hand"))
         model = self._arm.model
-        self._bodies = {
-            name: env.obj_body_id[name] for name in [*env.objects_dict, *env.fixtures_dict] if name in env.obj_body_id
-        }
+        self._objects = {name: env.obj_body_id[name] for name in env.objects_dict if name in env.obj_body_id}
+        self._fixtures = {name: env.obj_body_id[name] for name in env.fixtures_dict if name in env.obj_body_id}
+        self._bodies = {**self._objects, **self._fixtures}
         self._joints = self._articulations(model)
+        self._goal = goal_predicates(env.parsed_problem["goal_state"])
         goal_names = set(_terms(env.parsed_problem["goal_state"]))
         self._goal_sites = sorted(name for name in goal_names if name in env.object_sites_dict)
         self._success = False
-        self.action_spec = self._spec(files.suite)
+        self.action_spec = self._spec(files.suite, max_episode_steps)
         self.reset(0)
 
     def _articulations(self, model: Any) -> dict[str, int]:
@@ -165,7 +237,7 @@ class LiberoAdapter:
                 joints[name] = int(model.jnt_qposadr[j])
         return joints
 
-    def _spec(self, suite: str) -> ActionSpec:
+    def _spec(self, suite: str, max_episode_steps: int | None) -> ActionSpec:
         env = self._env
         points = []
         for state in self._states:  # every init state, so the bounds hold whichever seed is used
@@ -188,14 +260,16 @@ class LiberoAdapter:
             position_low=tuple(round(float(v), 3) for v in low),
             position_high=tuple(round(float(v), 3) for v in high),
             control_hz=float(env.control_freq),
-            max_episode_steps=_max_steps(suite),
-            orientation="held fixed at the orientation after reset (gripper pointing down)",
+            max_episode_steps=max_episode_steps or _max_steps(suite),
+            orientation_control=True,
+            orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
-                f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}); robosuite OSC_POSE: "
-                "the hand moves at most 5 cm per control step; <object>_pos/_quat are body origins, quaternions "
-                "[w, x, y, z]; gripper_opening is the finger gap in metres (about 0.08 open), the fingers take "
-                "about 8 control steps from open to closed; <region>_pos are goal regions the task names; "
-                f"articulated joints (<joint>_qpos: metres for drawers, radians for hinges): {articulated}"
+                f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}) and lets it settle; "
+                "robosuite OSC_POSE: the hand moves at most 5 cm per control step; <object>_pos/_rpy are body origins "
+                "(geometry.objects gives each object's box relative to its origin); gripper_opening is the finger gap "
+                "in metres (about 0.08 open), the fingers take about 8 control steps from open to closed; "
+                "<region>_pos are goal regions the task names; articulated joints "
+                f"(<joint>_qpos: metres for drawers, radians for hinges): {articulated}"
             ),
         )
 
@@ -225,30 +299,113 @@ class LiberoAdapter:
 
     def apply(self, action: Action) -> StepInfo:
         # LIBERO's step reports its own check_success() as `done`.
-        _obs, _reward, done, _info = self._control.step(self._arm.native(action))
+        native = self._arm.native(action)
+        _obs, reward, done, _info = self._control.step(native)
         check_finite(self._env)
         self._success = bool(done)
-        return StepInfo(success=self._success)
+        return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
 
     def state(self) -> dict[str, Any]:
         data = self._arm.data
         state: dict[str, Any] = {
             "hand_pos": rounded(self._arm.hand_position()),
-            "hand_quat": rounded(self._arm.hand_quat(), QUAT_DECIMALS),
+            "hand_rpy": rpy(self._arm.hand_rotation()),
             "gripper_opening": rounded(self._arm.gripper_opening()),
         }
-        for name, body in self._bodies.items():
+        for name, body in self._objects.items():
             state[f"{name}_pos"] = rounded(data.xpos[body])
-            quat = data.xquat[body]
-            state[f"{name}_quat"] = rounded(quat if quat[0] >= 0 else -quat, QUAT_DECIMALS)
+            state[f"{name}_rpy"] = rpy(data.xmat[body].reshape(3, 3))
         for name, address in self._joints.items():
             state[f"{name}_qpos"] = rounded(data.qpos[address])
         for site in self._goal_sites:
             state[f"{site}_pos"] = rounded(self._env.sim.data.get_site_xpos(site))
         return state
 
+    def scene(self) -> dict[str, Any]:
+        model, data = self._arm.model, self._arm.data
+        objects: dict[str, Any] = {}
+        for name, body in self._bodies.items():
+            objects[name] = body_box(model, body, data)
+            if name in self._fixtures:  # fixtures never move: their pose is given here only
+                objects[name].update(pos=rounded(data.xpos[body]), rpy=rpy(data.xmat[body].reshape(3, 3)))
+        geometry: dict[str, Any] = {"objects": objects}
+        if self._joints:
+            geometry["joints"] = {name: self._joint(name) for name in self._joints}
+        if self._goal_sites:
+            geometry["regions"] = {site: self._region(site) for site in self._goal_sites}
+        used = sorted({p[0] for p in self._goal})
+        return {
+            "geometry": geometry,
+            "goal": {
+                "predicates": self._goal,
+                "meaning": [PREDICATE_MEANING[p] for p in used if p in PREDICATE_MEANING],
+            },
+        }
+
+    def _joint(self, name: str) -> dict[str, Any]:
+        """A joint's kind, range, the ranges LIBERO calls open/closed or on/off, its axis and handle."""
+        import mujoco
+
+        model, data = self._arm.model, self._arm.data
+        joint = model.joint(name)
+        owner = next((o for o in sorted(self._bodies, key=len, reverse=True) if name.startswith(o)), "")
+        slide = model.jnt_type[joint.id] == mujoco.mjtJoint.mjJNT_SLIDE
+        entry: dict[str, Any] = {"of": owner, "type": "slide" if slide else "hinge", "unit": "m" if slide else "rad"}
+        if model.jnt_limited[joint.id]:
+            entry["range"] = rounded(model.jnt_range[joint.id])
+        properties = getattr(self._env.get_object(owner), "object_properties", {}).get("articulation", {})
+        ranges = {}
+        for key, label in (
+            ("default_open_ranges", "open"),
+            ("default_close_ranges", "closed"),
+            ("default_turnon_ranges", "on"),
+            ("default_turnoff_ranges", "off"),
+        ):
+            if properties.get(key):
+                ranges[label] = sorted(float(v) for v in properties[key])
+                entry[label] = rounded(ranges[label])
+        axis, anchor = np.asarray(data.xaxis[joint.id]), np.asarray(data.xanchor[joint.id])
+        entry["axis"] = rounded(axis)  # slide: +qpos moves along it; hinge: +qpos turns about it (right hand)
+        if not slide:
+            entry["anchor"] = rounded(anchor)
+        handle = _handle_position(model, data, joint.id, slide)
+        if handle is not None:
+            entry["handle_pos"] = rounded(handle)
+            active, rest = ("open", "closed") if "open" in ranges else ("on", "off")
+            if active in ranges and rest in ranges:
+                sign = 1.0 if np.mean(ranges[active]) > np.mean(ranges[rest]) else -1.0
+                direction = axis if slide else np.cross(axis, handle - anchor)
+                norm = float(np.linalg.norm(direction))
+                if norm > 1e-9:  # where the handle goes when the joint moves toward `active`
+                    entry[f"{active}_direction"] = rounded(sign * direction / norm)
+        return entry
+
+    def _region(self, site: str) -> dict[str, Any]:
+        """A goal region's half-extents in the world frame, as LIBERO's containment check uses them."""
+        region = self._env.object_sites_dict[site]
+        rotation = self._env.sim.data.get_site_xmat(site)
+        size = getattr(region, "size", None)
+        if size is None:
+            return {}
+        entry: dict[str, Any] = {"size": rounded(np.abs(rotation @ np.asarray(size, dtype=np.float64)))}
+        if getattr(region, "parent_name", None):
+            entry["of"] = region.parent_name
+        if getattr(region, "joints", None):
+            entry["joints"] = list(region.joints)  # Open/Close on a region test these joints
+        return entry
+
+    def object_speeds(self) -> dict[str, float]:
+        model, data = self._arm.model, self._arm.data
+        return {name: body_speed(model, data, body) for name, body in self._objects.items()}
+
+    def contacts(self) -> dict[str, float]:
+        return self._arm.contacts()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
+
+    def hand_rotation(self) -> np.ndarray:
+        return self._arm.hand_rotation()
 
     def success(self) -> bool:
         return self._success
@@ -271,6 +428,6 @@ class LiberoBenchmark:
     def tasks(self) -> list[TaskInfo]:
         return [info for info, _ in self._entries.values()]
 
-    def make(self, task_id: str) -> Adapter:
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
         info = find_task(self.tasks(), task_id, self.name)
-        return LiberoAdapter(info, self._entries[info.id][1])
+        return LiberoAdapter(info, self._entries[info.id][1], max_episode_steps)

@@ -1,11 +1,13 @@
 """ManiSkill3 tabletop tasks (SAPIEN) behind the adapter contract.
 
-The native controller is ``pd_ee_pose``: an absolute TCP pose ``[x, y, z, rx, ry, rz]`` (Euler XYZ)
-in the robot *base* frame. We expose absolute positions in the ManiSkill *world* frame instead (the
-frame every object pose is reported in), convert them to the base frame here, and hold the
-gripper's orientation at its pose from reset (pointing down). The commanded point moves toward the
-target at most `MAX_STEP` metres per control step, so the TCP follows a straight line instead of a
-joint-space jump that sweeps objects off the table.
+The native controller is ``pd_ee_pose``: an absolute TCP pose ``[x, y, z, rx, ry, rz]`` in the
+robot *base* frame, its rotation as ManiSkill's intrinsic Euler XYZ. We expose absolute positions
+and orientations in the ManiSkill *world* frame instead (the frame every object pose is reported
+in; orientations as extrinsic XYZ degrees, `faea.adapters.rotations`) and convert them here. The
+commanded point moves toward the target at most `MAX_STEP` metres per control step and the
+commanded rotation at most `MAX_TURN_DEG`, so the TCP follows a straight line instead of a
+joint-space jump that sweeps objects off the table. Without a commanded orientation the TCP holds
+the last one (from reset: pointing down).
 
 SAPIEN needs a Vulkan device even for state-only simulation; on a CPU-only machine that is Mesa's
 lavapipe from Mesa 25 (`tools/install-vulkan.sh`). Both the device and the task's asset packs are
@@ -24,22 +26,35 @@ from faea.adapters.base import (
     Action,
     ActionSpec,
     Adapter,
-    SimulatorError,
     StepInfo,
     TaskInfo,
     find_task,
+    orientation_description,
     rounded,
 )
+from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import BenchmarkUnavailableError
+from faea.adapters.rotations import quat_to_matrix, rpy, rpy_to_matrix, step_toward
 
 # The commanded TCP point moves at most this far per control step (1 m/s at 20 Hz): fast enough
 # for ManiSkill's 50-step episodes, slow enough that the IK stays local and the path straight.
 MAX_STEP = 0.05
+# ... and the commanded rotation at most this many degrees: a 45° yaw is within 3° after 8 control
+# steps with the TCP drifting 0.5 mm (a sudden 45° command: 6 steps, but joint jumps of 0.3 rad).
+MAX_TURN_DEG = 10.0
+ORIENTATION_LIMITS = (
+    "pointing down, yaw from about -130° to +230° of the reset yaw (the wrist joint's range); "
+    "tilts beyond about 45° have no IK solution and stall"
+)
 
-# The workspace in the robot base frame (forward, left, up), in metres; the ManiSkill tabletop
-# tasks put their objects around 0.615 m in front of the base, on a table at the base's height.
-# Pointing down, the Panda reaches about 0.8 m forward at table height: the far corners are out.
-_BASE_WORKSPACE = ((0.30, -0.35, 0.0), (0.80, 0.35, 0.50))
+# The workspace in the robot base frame (forward, left, up), in metres: this box, cut by a sphere
+# of radius _REACH_RADIUS around base + _REACH_CENTER. Pointing straight down, every corner, face
+# and edge centre of it, and 40 random boundary points, are reached within 0.1 mm (PickCube,
+# StackCube, and RollBall's turned base; seeds 0-4). The TCP cannot go lower than 1 cm: the
+# fingertips are 9.5 mm below it.
+_BASE_WORKSPACE = ((0.30, -0.45, 0.01), (0.85, 0.45, 0.60))
+_REACH_CENTER = (-0.04, 0.0, 0.08)
+_REACH_RADIUS = 0.83
 
 # (task id, what to do, suite). "paper": the FAEA paper's 14 ManiSkill3 tasks.
 _TASKS = (
@@ -164,53 +179,48 @@ def _render_backend() -> str:
     return "gpu" if torch.cuda.is_available() else "cpu"
 
 
-def _quat_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion [w, x, y, z]."""
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 def _numpy(value: Any) -> np.ndarray:
     return np.asarray(value.cpu().numpy() if hasattr(value, "cpu") else value, dtype=np.float64)
 
 
 class ManiSkillAdapter:
+    settles = True  # some scenes start with objects resting on others (StackPyramid) or rolling
+
     def __init__(self, task: TaskInfo, env: Any, max_episode_steps: int) -> None:
         self.task = task
         self._env = env
-        self._u = env.unwrapped
+        self._sim = env.unwrapped
         self._object_name = _OBJECT_NAMES.get(task.id, "object")
-        scene = self._u.scene
+        scene = self._sim.scene
         self.cameras = (*scene.human_render_cameras, *scene.sensors)
         self._base_p = np.zeros(3)
         self._base_r = np.eye(3)
-        self._hold_euler = np.zeros(3)
+        self._rotation = np.eye(3)  # the commanded TCP rotation (world), slewing toward _goal_rotation
+        self._goal_rotation = np.eye(3)
         self._command = np.zeros(3)
         self._obs: dict[str, Any] = {}
+        self._positions: dict[str, np.ndarray] = {}
+        self._speeds: dict[str, float] = {}
         self._success = False
         self.reset(0)
         low, high = self._workspace()
         self.action_spec = ActionSpec(
             frame=(
                 "ManiSkill world frame (metres), z up, table top at z=0; the robot base stands at "
-                f"{rounded(self._base_p, 3)} facing {rounded(self._base_r[:, 0], 3)}"
+                f"{rounded(self._base_p)} facing {rounded(self._base_r[:, 0])}"
             ),
             position_low=low,
             position_high=high,
-            control_hz=float(self._u.control_freq),
+            reach_center=self._reach_center(),
+            reach_radii=(_REACH_RADIUS,) * 3,
+            control_hz=float(self._sim.control_freq),
             max_episode_steps=max_episode_steps,
-            orientation="fixed: the gripper keeps its orientation from reset (pointing straight down)",
+            orientation_control=True,
+            orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
-                "the gripper orientation is fixed top-down (held from reset); "
-                f"the commanded point moves at most {MAX_STEP} m per control step, in a straight line; "
-                "targets the arm cannot reach stop it short (reached: false); gripper_opening is the finger gap "
-                "in metres (0.08 fully open); quaternions are [w, x, y, z]; success is ManiSkill's evaluate()"
+                f"the commanded point moves at most {MAX_STEP} m and {MAX_TURN_DEG:g}° per control step, in a "
+                "straight line; targets the arm cannot reach stop it short (stalled); gripper_opening is the finger "
+                "gap in metres (0.08 fully open); success is ManiSkill's evaluate()"
             ),
         )
 
@@ -222,20 +232,32 @@ class ManiSkillAdapter:
         lo, hi = np.round(world.min(axis=0), 3), np.round(world.max(axis=0), 3)
         return (float(lo[0]), float(lo[1]), float(lo[2])), (float(hi[0]), float(hi[1]), float(hi[2]))
 
-    def reset(self, seed: int) -> None:
-        from mani_skill.utils.geometry.rotation_conversions import matrix_to_euler_angles, quaternion_to_matrix
+    def _reach_center(self) -> tuple[float, float, float]:
+        center = self._base_r @ np.asarray(_REACH_CENTER) + self._base_p
+        return (round(float(center[0]), 3), round(float(center[1]), 3), round(float(center[2]), 3))
 
+    def reset(self, seed: int) -> None:
         obs, _ = self._env.reset(seed=seed)
         self._obs = obs
-        base = _numpy(self._u.agent.robot.pose.raw_pose)[0]
-        self._base_p, self._base_r = base[:3], _quat_matrix(base[3:])
-        # pd_ee_pose takes Euler XYZ in the base frame; convert the TCP's reset orientation with
-        # ManiSkill's own conversions so that holding it is exact.
-        arm = self._u.agent.controller.controllers["arm"]
-        quat = arm.ee_pose_at_base.q
-        self._hold_euler = _numpy(matrix_to_euler_angles(quaternion_to_matrix(quat), "XYZ"))[0]
+        base = _numpy(self._sim.agent.robot.pose.raw_pose)[0]
+        self._base_p, self._base_r = base[:3], quat_to_matrix(base[3:])
+        # Hold exactly pointing down at the reset yaw: the reset pose is tilted up to 3° by joint
+        # noise, and with that tilt the IK fails near the edge of the workspace (10 cm short).
+        yaw = float(np.degrees(np.arctan2(*self.hand_rotation()[[1, 0], 0])))
+        self._rotation = rpy_to_matrix([180.0, 0.0, yaw])
+        self._goal_rotation = self._rotation.copy()
         self._command = self.hand_position()
-        self._success = bool(self._u.evaluate()["success"][0])
+        self._positions = self._object_positions()
+        self._speeds = dict.fromkeys(self._positions, 0.0)
+        self._success = bool(self._sim.evaluate()["success"][0])
+
+    def _euler_at_base(self, rotation: np.ndarray) -> np.ndarray:
+        """A world-frame TCP rotation as pd_ee_pose's base-frame Euler angles (ManiSkill's own conversion)."""
+        import torch
+        from mani_skill.utils.geometry.rotation_conversions import matrix_to_euler_angles
+
+        at_base = torch.as_tensor(self._base_r.T @ rotation, dtype=torch.float64)
+        return _numpy(matrix_to_euler_angles(at_base, "XYZ"))
 
     def apply(self, action: Action) -> StepInfo:
         offset = np.asarray(action.position, dtype=np.float64) - self._command
@@ -243,57 +265,117 @@ class ManiSkillAdapter:
         if distance > MAX_STEP:
             offset *= MAX_STEP / distance
         previous, self._command = self._command, self._command + offset
+        if action.orientation is not None:
+            self._goal_rotation = rpy_to_matrix(action.orientation)
+        turned, self._rotation = self._rotation, step_toward(self._rotation, self._goal_rotation, MAX_TURN_DEG)
         at_base = self._base_r.T @ (self._command - self._base_p)
         # ManiSkill's gripper is +1 open, -1 closed: the opposite of the shared convention.
-        native = np.concatenate([at_base, self._hold_euler, [-float(np.clip(action.gripper, -1.0, 1.0))]])
-        obs, _reward, _terminated, _truncated, info = self._env.step(native[None].astype(np.float32))
+        gripper = -float(np.clip(action.gripper, -1.0, 1.0))
+        native = np.concatenate([at_base, self._euler_at_base(self._rotation), [gripper]])
+        obs, reward, _terminated, _truncated, info = self._env.step(native[None].astype(np.float32))
         self._obs = obs
-        arm = self._u.agent.controller.controllers["arm"]
+        arm = self._sim.agent.controller.controllers["arm"]
         if arm._target_qpos is arm._start_qpos:
             # ManiSkill found no IK solution and holds the arm: keep the command at the last
-            # reachable point, so that the next target starts from where the hand is.
-            self._command = previous
+            # reachable pose, so that the next target starts from where the hand is.
+            self._command, self._rotation = previous, turned
         if not np.all(np.isfinite(_numpy(obs["agent"]["qpos"]))):
             raise SimulatorError("SAPIEN reported a non-finite robot state (the simulation diverged)")
+        positions = self._object_positions()
+        hz = float(self._sim.control_freq)
+        self._speeds = {
+            name: float(np.linalg.norm(p - self._positions.get(name, p))) * hz for name, p in positions.items()
+        }
+        self._positions = positions
         self._success = bool(info["success"][0])
-        return StepInfo(success=self._success)
+        return StepInfo(
+            success=self._success, native=tuple(native.tolist()), reward=float(_numpy(reward).reshape(-1)[0])
+        )
+
+    def _poses(self) -> dict[str, np.ndarray]:
+        """The poses (7: position, quaternion wxyz) the observation reports, by the state's names."""
+        poses = {}
+        for key, value in self._obs.get("extra", {}).items():
+            if "_to_" in key or key == "tcp_pose" or not key.endswith("_pose"):
+                continue
+            array = _numpy(value)[0]
+            if array.shape == (7,):
+                name = key.replace("obj_", f"{self._object_name}_", 1) if key.startswith("obj_") else key
+                poses[name.removesuffix("_pose")] = array
+        return poses
+
+    def _object_positions(self) -> dict[str, np.ndarray]:
+        return {name: pose[:3] for name, pose in self._poses().items() if name != "goal"}
 
     def state(self) -> dict[str, Any]:
         qpos = _numpy(self._obs["agent"]["qpos"])[0]
-        state: dict[str, Any] = {"hand_pos": rounded(self.hand_position()), "gripper_opening": rounded(qpos[-2:].sum())}
+        state: dict[str, Any] = {
+            "hand_pos": rounded(self.hand_position()),
+            "hand_rpy": rpy(self.hand_rotation()),
+            "gripper_opening": rounded(qpos[-2:].sum()),
+        }
+        poses = self._poses()
         for key, value in self._obs.get("extra", {}).items():
             # Relative vectors repeat what the poses say; the TCP pose is hand_pos.
             if "_to_" in key or key == "tcp_pose":
                 continue
             name = key.replace("obj_", f"{self._object_name}_", 1) if key.startswith("obj_") else key
             array = _numpy(value)[0]
-            if str(getattr(value, "dtype", "")) in ("torch.bool", "bool"):
+            if name.removesuffix("_pose") in poses and name.endswith("_pose"):
+                pose = poses[name.removesuffix("_pose")]
+                state[name.removesuffix("_pose") + "_pos"] = rounded(pose[:3])
+                state[name.removesuffix("_pose") + "_rpy"] = rpy(quat_to_matrix(pose[3:]))
+            elif str(getattr(value, "dtype", "")) in ("torch.bool", "bool"):
                 state[name] = bool(array.reshape(-1)[0])
-            elif name.endswith("_pose") and array.shape == (7,):
-                state[name.removesuffix("_pose") + "_pos"] = rounded(array[:3])
-                state[name.removesuffix("_pose") + "_quat"] = rounded(array[3:])
             else:
                 state[name] = rounded(array.reshape(-1)) if array.size > 1 else rounded(array.reshape(-1)[0])
+        if self.task.id == "PokeCube-v1":  # its own goal_pos observation holds the peg's position
+            state["goal_pos"] = rounded(_numpy(self._sim.goal_region.pose.p)[0])
         return state
 
+    def scene(self) -> dict[str, Any]:
+        from faea.adapters.maniskill_tasks import task_scene
+
+        return task_scene(self.task.id, self._sim, self._object_name)
+
+    def object_speeds(self) -> dict[str, float]:
+        return dict(self._speeds)
+
+    def contacts(self) -> dict[str, float]:
+        """Actors touching the robot's links, with the normal force (N: contact impulse / time step)."""
+        robot = {link.name for link in self._sim.agent.robot.get_links()}
+        dt = float(self._sim.scene.timestep)
+        forces: dict[str, float] = {}
+        for contact in self._sim.scene.get_contacts():
+            names = [body.entity.name for body in contact.bodies]
+            if (names[0] in robot) == (names[1] in robot):
+                continue
+            other = names[1] if names[0] in robot else names[0]
+            impulse = sum(float(np.linalg.norm(point.impulse)) for point in contact.points)
+            forces[other] = forces.get(other, 0.0) + impulse / dt
+        return forces
+
     def hand_position(self) -> np.ndarray:
-        return _numpy(self._u.agent.tcp.pose.p)[0]
+        return _numpy(self._sim.agent.tcp.pose.p)[0]
+
+    def hand_rotation(self) -> np.ndarray:
+        return quat_to_matrix(_numpy(self._sim.agent.tcp.pose.q)[0])
 
     def success(self) -> bool:
         return self._success
 
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        u = self._u
-        if camera in u.scene.human_render_cameras:
+        sim = self._sim
+        if camera in sim.scene.human_render_cameras:
             # Goal markers are hidden from the agent's sensors but belong in a picture for a reader.
-            for obj in u._hidden_objects:
+            for obj in sim._hidden_objects:
                 obj.show_visual()
-            u.scene.update_render(update_sensors=False, update_human_render_cameras=True)
-            image = u.scene.get_human_render_camera_images(camera)[camera]
-            for obj in u._hidden_objects:
+            sim.scene.update_render(update_sensors=False, update_human_render_cameras=True)
+            image = sim.scene.get_human_render_camera_images(camera)[camera]
+            for obj in sim._hidden_objects:
                 obj.hide_visual()
-        elif camera in u.scene.sensors:
-            image = u.get_sensor_images()[camera]["rgb"]
+        elif camera in sim.scene.sensors:
+            image = sim.get_sensor_images()[camera]["rgb"]
         else:
             raise SimulatorError(f"unknown camera {camera!r}; valid cameras: {', '.join(self.cameras)}")
         frame = np.asarray(image.cpu().numpy() if hasattr(image, "cpu") else image)[0, ..., :3]
@@ -316,7 +398,7 @@ class ManiSkillBenchmark:
     def tasks(self) -> list[TaskInfo]:
         return list(self._tasks)
 
-    def make(self, task_id: str) -> Adapter:
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
         task = find_task(self._tasks, task_id, self.name)
         try:
             gym = _import_maniskill()
@@ -340,9 +422,11 @@ class ManiSkillBenchmark:
                 sim_backend=sim_backend,
                 render_backend=render_backend,
                 render_mode="rgb_array",
+                max_episode_steps=max_episode_steps,  # None: the registered limit (our own counts; see apply)
             )
         except RuntimeError as exc:
             if "vk" in str(exc).lower() or "device" in str(exc).lower():
                 raise ManiSkillUnavailableError(f"{_VULKAN_HELP} (SAPIEN: {exc})") from None
             raise
-        return ManiSkillAdapter(task, env, int(REGISTERED_ENVS[task_id].max_episode_steps))
+        limit = max_episode_steps or int(REGISTERED_ENVS[task_id].max_episode_steps)
+        return ManiSkillAdapter(task, env, limit)

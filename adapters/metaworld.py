@@ -2,9 +2,10 @@
 
 MetaWorld's native action is a 4-vector in [-1, 1]: a mocap displacement (scaled by the env's
 ``action_scale``, 1 cm) and a grab effort. We expose an absolute end-effector target instead and
-close the loop on the measured hand position, exactly as MetaWorld's own expert policies do
-(``metaworld.policies.move``): native = clip(gain * (target - hand), -1, 1). The mocap then
-integrates the error, so the hand settles on the target with no steady-state offset.
+close the loop on the measured hand position, as MetaWorld's own expert policies do
+(``metaworld.policies.move``), with damping: native = clip(25 (target - hand) - 50 (hand motion in
+the last step), -1, 1). The mocap then integrates the error, so the hand settles on the target
+with no steady-state offset.
 
 The Sawyer hand is a position-only mocap: its orientation cannot be commanded. Object rotations
 are reported as ``*_rpy``; MetaWorld's observation holds them as quaternions in two orders
@@ -32,22 +33,27 @@ from faea.adapters.base import (
     rounded,
 )
 from faea.adapters.errors import SimulatorError
-from faea.adapters.mujoco_geometry import body_box
+from faea.adapters.mujoco_geometry import body_box, robot_contacts, subtree_bodies
 from faea.adapters.mujoco_render import FrameRenderer
 from faea.adapters.rotations import quat_to_matrix, rpy
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
 
-# The Sawyer reaches every corner and face centre of the task's mocap box, pulled to within
-# _REACH_RADIUS of _REACH_CENTER, to within 4 mm (measured by driving there; the box's far corners,
-# e.g. (±0.5, 0.8, 0.05), are out of reach). Beyond y = 0.9 nothing is needed or reachable low down.
-_REACH_CENTER = (0.0, -0.2, 0.25)
-_REACH_RADIUS = 1.05
-_REACH_Y = 0.9
+# The Sawyer's reach with its hand pointing down is narrower sideways than forward: far from the
+# base it reaches (0.1, 0.9, 0.05) and (0, 0.98, 0.28) but not (0.3, 0.85, 0.05) or (0.5, 0.7, 0.05).
+# This ellipsoid separates the two (fitted to those measurements); every corner and face centre of
+# a task's mocap box, pulled into it, is reached (checked by `conformance.check_reach`).
+_REACH_CENTER = (0.0, 0.2, 0.25)
+_REACH_RADII = (0.72, 0.775, 0.45)
+_REACH_Y = 0.92
 
-# Proportional gain from hand error (m) to native action, as in most MetaWorld expert policies.
-POSITION_GAIN = 10.0
+# A PD loop from hand error (m) and the hand's motion in the last step (m) to the native action:
+# within 2 mm of a target after 21-45 steps, overshooting at most 2.4 mm. Measured with
+# MetaWorld's expert targets sent as absolute targets, seeds 0-4: 244/250 solved (the native
+# experts: 247/250; a plain gain of 10, as most experts use: 232/250, slow and laggy).
+POSITION_GAIN = 25.0
+VELOCITY_DAMPING = 50.0
 
 # Difficulty categories of Seo et al. (2022), which the FAEA paper reports MetaWorld by.
 _CATEGORIES = {
@@ -146,6 +152,8 @@ def _quaternion_order(env: Any) -> str:
 
 
 class MetaWorldAdapter:
+    settles = False  # MetaWorld places its objects at rest
+
     def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         metaworld = import_metaworld()
         self.task = task
@@ -170,7 +178,7 @@ class MetaWorldAdapter:
             position_low=tuple(float(v) for v in env.mocap_low),
             position_high=(float(env.mocap_high[0]), min(float(env.mocap_high[1]), _REACH_Y), float(env.mocap_high[2])),
             reach_center=_REACH_CENTER,
-            reach_radius=_REACH_RADIUS,
+            reach_radii=_REACH_RADII,
             control_hz=round(1.0 / (model.opt.timestep * env.frame_skip), 3),
             max_episode_steps=int(env.max_path_length),
             orientation="not controllable: MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
@@ -180,8 +188,9 @@ class MetaWorldAdapter:
             ),
         )
         self._frames = FrameRenderer(model)
+        self._robot = set(subtree_bodies(model, model.body("right_arm_base_link").id))
         self._obs = np.zeros(39)
-        self._speeds = {"object": 0.0}
+        self._previous = self._obs
         self._success = False
         self._control_hz = self.action_spec.control_hz
         self.reset(0)
@@ -190,22 +199,23 @@ class MetaWorldAdapter:
         self._env.seed(seed)
         obs, _ = self._env.reset()
         self._obs = np.asarray(obs, dtype=np.float64)
-        self._speeds = dict.fromkeys(self._speeds, 0.0)  # MetaWorld places its objects at rest
+        self._previous = self._obs  # at rest: no motion yet
+        self._last_hand = self._obs[:3].copy()
         self._success = False
 
     def apply(self, action: Action) -> StepInfo:
         hand = self._obs[:3]
-        delta = np.clip(POSITION_GAIN * (np.asarray(action.position) - hand), -1.0, 1.0)
+        moved = hand - self._last_hand
+        self._last_hand = hand.copy()
+        aim = POSITION_GAIN * (np.asarray(action.position) - hand) - VELOCITY_DAMPING * moved
+        delta = np.clip(aim, -1.0, 1.0)
         native = np.array([*delta, np.clip(action.gripper, -1.0, 1.0)], dtype=np.float32)
         obs, reward, _terminated, _truncated, info = self._env.step(native)
         if self._env._did_see_sim_exception:
             raise SimulatorError("MuJoCo reported unstable physics (the simulation diverged)")
-        previous, self._obs = self._obs, np.asarray(obs, dtype=np.float64)
-        self._speeds = {"object": float(np.linalg.norm(self._obs[4:7] - previous[4:7])) * self._control_hz}
-        if self._has_second_object():
-            self._speeds["object2"] = float(np.linalg.norm(self._obs[11:14] - previous[11:14])) * self._control_hz
+        self._previous, self._obs = self._obs, np.asarray(obs, dtype=np.float64)
         self._success = bool(info["success"])
-        return StepInfo(success=self._success, native=tuple(float(v) for v in native), reward=float(reward))
+        return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
 
     def _has_second_object(self) -> bool:
         return bool(np.any(self._obs[11:18] != 0.0))  # MetaWorld pads a missing second object with zeros
@@ -219,11 +229,13 @@ class MetaWorldAdapter:
             "hand_pos": rounded(obs[0:3]),
             "gripper_opening": rounded(obs[3], 3),
             "object_pos": rounded(obs[4:7]),
-            "object_rpy": self._rpy(obs[7:11]),
         }
+        if np.any(obs[7:11]):  # 7 tasks report no rotation (all zeros)
+            state["object_rpy"] = self._rpy(obs[7:11])
         if self._has_second_object():
             state["object2_pos"] = rounded(obs[11:14])
-            state["object2_rpy"] = self._rpy(obs[14:18])
+            if np.any(obs[14:18]):
+                state["object2_rpy"] = self._rpy(obs[14:18])
         state["goal_pos"] = rounded(self._env._target_pos)
         return state
 
@@ -237,7 +249,15 @@ class MetaWorldAdapter:
         return int(np.argmin(offsets))
 
     def object_speeds(self) -> dict[str, float]:
-        return dict(self._speeds)
+        """From the last control step's displacement (MetaWorld places its objects at rest)."""
+        moved = self._obs - self._previous
+        speeds = {"object": float(np.linalg.norm(moved[4:7])) * self._control_hz}
+        if self._has_second_object():
+            speeds["object2"] = float(np.linalg.norm(moved[11:14])) * self._control_hz
+        return speeds
+
+    def contacts(self) -> dict[str, float]:
+        return robot_contacts(self._env.model, self._env.data, self._robot)
 
     def hand_position(self) -> np.ndarray:
         return self._obs[:3].copy()

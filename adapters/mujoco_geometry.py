@@ -84,3 +84,26 @@ def body_speed(model: Any, data: Any, body: int) -> float:
     velocity = np.zeros(6)
     mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
     return float(np.linalg.norm(velocity[3:]))
+
+
+def robot_contacts(model: Any, data: Any, robot_bodies: set[int]) -> dict[str, float]:
+    """Bodies touching the robot, with the total normal force (N) they press on it.
+
+    `robot_bodies` are the robot's own bodies (arm, hand, fingers); contacts among them are left out.
+    Each other body is named by its root body below the world (an object or fixture), so a drawer's
+    handle counts as the cabinet.
+    """
+    import mujoco
+
+    forces: dict[str, float] = {}
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        first, second = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
+        if (first in robot_bodies) == (second in robot_bodies):
+            continue
+        other = second if first in robot_bodies else first
+        mujoco.mj_contactForce(model, data, i, wrench)
+        name = model.body(int(model.body_rootid[other])).name or model.body(other).name
+        forces[name] = forces.get(name, 0.0) + abs(float(wrench[0]))
+    return forces

@@ -1,12 +1,9 @@
-"""robosuite 1.4's own single-arm tasks with the Panda, and the OSC conversion LIBERO shares.
+"""robosuite 1.4's own single-arm tasks with the Panda (Lift, Stack, PickPlace*, NutAssembly*, Door, Wipe).
 
-robosuite (and LIBERO, which is built on it) drives the arm with its OSC_POSE controller: the
-native action is a *delta* pose in [-1, 1]^6, scaled to at most 5 cm and 0.5 rad per control step,
-plus one gripper command. `OscArm` turns the shared absolute target into that delta from the
-measured hand pose at every control step (native = (target - hand) / scale, shortened along the
-line when it exceeds one step), with an outer PD loop (see POSITION_GAIN), so the hand settles on
-the target without steady-state offset. The gripper's
-orientation is held at the pose it had after reset (pointing down).
+The shared action reaches robosuite's OSC_POSE controller through `faea.adapters.osc_arm.OscArm`
+(shared with LIBERO): absolute position, optional orientation (held when not commanded), gripper.
+Objects are reported by robosuite's own observable names (``cube_pos``), their rotations as
+``*_rpy``; `scene` gives their sizes (from their collision geoms) and the task's success condition.
 
 This module is named ``robosuite_suite`` so that it never shadows the ``robosuite`` package.
 """
@@ -14,154 +11,15 @@ This module is named ``robosuite_suite`` so that it never shadows the ``robosuit
 from __future__ import annotations
 
 import contextlib
-import logging
-import os
 import sys
 from typing import Any
 
 import numpy as np
 
-from faea.adapters.base import (
-    Action,
-    ActionSpec,
-    Adapter,
-    SimulatorError,
-    StepInfo,
-    TaskInfo,
-    find_task,
-    rounded,
-)
-from faea.adapters.mujoco_render import FrameRenderer
-
-# robosuite's Panda gripper moves its finger command by 0.01 per physics substep (0.25 per control
-# step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:
-# move while the level is more than half a control step's travel away from the command.
-_GRIPPER_DEADBAND = 0.125
-QUAT_DECIMALS = 3
-# Outer loop (per control step): aim = gain * (target - hand) - damping * (hand motion in the last
-# step). Measured on Lift and libero_object: within 3 mm of an unobstructed target 5-15 cm away in
-# 11-25 control steps, settling to 0.2 mm, with no overshoot beyond 3 mm.
-POSITION_GAIN = 2.0
-VELOCITY_DAMPING = 1.5  # 0.001 of a unit quaternion is about 0.1 degree
-
-
-def import_robosuite() -> Any:
-    """Import robosuite quietly: EGL for offscreen rendering, and no macro-file warnings."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    # robosuite logs (and LIBERO prints) set-up chatter; none of it may reach a stdio MCP channel.
-    with contextlib.redirect_stdout(sys.stderr):
-        import robosuite
-    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
-    return robosuite
-
-
-def quat_wxyz(matrix: np.ndarray) -> np.ndarray:
-    """The unit quaternion [w, x, y, z] of a rotation matrix, with w >= 0."""
-    import mujoco
-
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(matrix, dtype=np.float64).reshape(9))
-    return quat if quat[0] >= 0 else -quat
-
-
-class OscArm:
-    """The shared action abstraction on top of a robosuite single-arm env with OSC_POSE."""
-
-    def __init__(self, env: Any) -> None:
-        import mujoco
-
-        self._mujoco = mujoco
-        self.env = env
-        robot = env.robots[0]
-        controller = robot.controller
-        if not (getattr(controller, "use_delta", False) and getattr(controller, "use_ori", False)):
-            raise SimulatorError(f"expected robosuite's delta OSC_POSE controller, got {type(controller).__name__}")
-        self.robot = robot
-        scale = np.asarray(controller.output_max, dtype=np.float64) / np.asarray(controller.input_max, dtype=np.float64)
-        self.position_scale = scale[:3]  # metres per unit of native action
-        self.rotation_scale = scale[3:6]  # radians per unit of native action
-        self.has_gripper = robot.gripper.dof > 0
-        model = env.sim.model._model
-        self._site = robot.eef_site_id
-        self._finger_qpos = [
-            int(model.jnt_qposadr[model.joint(name).id]) for name in robot.gripper.joints if model.joint(name).id >= 0
-        ]
-        self._hold = np.eye(3)
-        self._last_hand: np.ndarray | None = None
-        self._frames = FrameRenderer(model)
-
-    @property
-    def model(self) -> Any:
-        return self.env.sim.model._model
-
-    @property
-    def data(self) -> Any:
-        return self.env.sim.data._data
-
-    def after_reset(self) -> None:
-        """Forget the gripper level of the previous try and hold the orientation the hand has now."""
-        if self.has_gripper:
-            self.robot.gripper.current_action = np.zeros(self.robot.gripper.dof)
-        # The solver's warm start is not part of the state an init state sets; left over from the
-        # previous try it perturbs the next one by 1e-13, enough to break bit-exact replays.
-        self.data.qacc_warmstart[:] = 0.0
-        self._hold = self.data.site_xmat[self._site].reshape(3, 3).copy()
-        self._last_hand = None
-
-    def hand_position(self) -> np.ndarray:
-        return self.data.site_xpos[self._site].copy()
-
-    def hand_quat(self) -> np.ndarray:
-        return quat_wxyz(self.data.site_xmat[self._site])
-
-    def gripper_opening(self) -> float:
-        """Distance between the fingers in metres (Panda: about 0.08 open, 0 closed)."""
-        qpos = self.data.qpos
-        return float(sum(abs(qpos[a]) for a in self._finger_qpos))
-
-    def native(self, action: Action) -> np.ndarray:
-        hand = self.hand_position()
-        moved = hand - (self._last_hand if self._last_hand is not None else hand)
-        self._last_hand = hand
-        # An outer PD loop on the measured hand: robosuite's OSC alone reaches a goal placed on
-        # the target but overshoots by up to a centimetre when it arrives at speed (measured).
-        aim = POSITION_GAIN * (np.asarray(action.position, dtype=np.float64) - hand) - VELOCITY_DAMPING * moved
-        delta = aim / self.position_scale
-        delta /= max(1.0, float(np.max(np.abs(delta))))  # keep the straight line when capped
-        error = np.zeros(4)
-        current = self.data.site_xmat[self._site].reshape(3, 3)
-        self._mujoco.mju_mat2Quat(error, (self._hold @ current.T).reshape(9))
-        rotvec = np.zeros(3)
-        self._mujoco.mju_quat2Vel(rotvec, error, 1.0)
-        turn = rotvec / self.rotation_scale
-        turn /= max(1.0, float(np.max(np.abs(turn))))
-        native = [*delta, *turn]
-        if self.has_gripper:
-            # The Panda gripper's own state is a finger command in [-1, 1] (-1 open, +1 closed, as
-            # ours); its action only says which way to move it. Move toward the commanded level.
-            level = float(np.asarray(self.robot.gripper.current_action).reshape(-1)[-1])
-            gap = float(np.clip(action.gripper, -1.0, 1.0)) - level
-            native.append(0.0 if abs(gap) <= _GRIPPER_DEADBAND else float(np.sign(gap)))
-        return np.asarray(native, dtype=np.float64)
-
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._frames.render(self.data, camera, width, height)
-
-    def cameras(self, first: tuple[str, ...] = ("agentview",)) -> tuple[str, ...]:
-        model = self.model
-        names = [model.camera(i).name for i in range(model.ncam)]
-        return tuple([n for n in first if n in names] + [n for n in names if n not in first])
-
-    def close(self) -> None:
-        self._frames.close()
-
-
-def check_finite(env: Any) -> None:
-    if not (np.all(np.isfinite(env.sim.data.qpos)) and np.all(np.isfinite(env.sim.data.qvel))):
-        raise SimulatorError("MuJoCo reported unstable physics (the simulation diverged)")
-
-
-# --- robosuite's own tasks -----------------------------------------------------------------------
+from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, orientation_description, rounded
+from faea.adapters.mujoco_geometry import body_box, body_speed
+from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
+from faea.adapters.rotations import quat_to_matrix, rpy
 
 # name: (instruction, per-try step limit)
 TASKS: dict[str, tuple[str, int]] = {
@@ -180,10 +38,50 @@ TASKS: dict[str, tuple[str, int]] = {
 }
 
 
+# The workspace per task family: a box, (x, y) from the robot base and z from the table top
+# (metres), cut by the Panda's reach pointing down: within PANDA_REACH_RADIUS of the base +
+# PANDA_REACH_CENTER (the same sphere as ManiSkill's Panda). Every corner and face centre, pulled
+# into the sphere, is reached within 1 cm or blocked only by the scene (conformance.check_reach).
+WORKSPACES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
+    "": ((0.29, 0.85), (-0.37, 0.37), (0.019, 0.31)),  # Lift, Stack: the table in front
+    "NutAssembly": ((0.30, 0.85), (-0.37, 0.37), (0.021, 0.28)),
+    "PickPlace": ((0.30, 0.85), (-0.25, 0.65), (0.03, 0.32)),  # both bins; the far one reached from above
+    "Door": ((0.309, 0.567), (-0.316, 0.06), (0.033, 0.33)),  # up to the door
+    "Wipe": ((0.29, 0.85), (-0.37, 0.37), (-0.012, 0.25)),  # the tool presses 1 cm into the table to wipe
+}
+PANDA_REACH_CENTER = (-0.04, 0.0, 0.08)
+PANDA_REACH_RADIUS = 0.815  # ManiSkill reaches 0.83 with its TCP; robosuite's grip site, 1.2 cm less low down
+
+# robosuite's `_check_success`, in words (robosuite 1.4.0).
+SUCCESS = {
+    "Lift": "the cube's centre more than 0.04 m above the table top",
+    "Stack": "cubeA lifted off the table, touching cubeB, and not held by the gripper",
+    "PickPlace": "every object inside its own bin compartment (see <object>_goal_pos), below the bin's rim",
+    "PickPlaceMilk": "the milk inside its bin compartment (Milk_goal_pos), below the bin's rim",
+    "PickPlaceBread": "the bread inside its bin compartment (Bread_goal_pos), below the bin's rim",
+    "PickPlaceCereal": "the cereal inside its bin compartment (Cereal_goal_pos), below the bin's rim",
+    "PickPlaceCan": "the can inside its bin compartment (Can_goal_pos), below the bin's rim",
+    "NutAssembly": "each nut within 0.03 m of its peg horizontally and resting low on it (below the peg's top)",
+    "NutAssemblySquare": "the square nut within 0.03 m of its peg horizontally and resting low on it",
+    "NutAssemblyRound": "the round nut within 0.03 m of its peg horizontally and resting low on it",
+    "Door": "the door's hinge opened more than 0.3 rad",
+    "Wipe": "every marking on the table wiped off",
+}
+
+# The Panda, pointing down, at the robosuite table: the wrist turns about ±160° about the
+# vertical from its reset yaw (joint 7's range), and tilts tens of degrees.
+ORIENTATION_LIMITS = "yaw within about ±150° of the reset yaw (the wrist joint's range); tilts of up to about 45°"
+
+
 class RobosuiteAdapter:
-    def __init__(self, task: TaskInfo) -> None:
+    settles = True  # the placement samplers drop objects from up to 6 cm (nuts)
+
+    def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         robosuite = import_robosuite()
         self.task = task
+        # Some tasks draw object sizes when built (Lift's cube), from NumPy's global generator:
+        # seeded here, every process builds the same scene, so an episode replays elsewhere.
+        np.random.seed(0)
         with contextlib.redirect_stdout(sys.stderr):
             self._env = robosuite.make(
                 task.id,
@@ -197,31 +95,63 @@ class RobosuiteAdapter:
                 horizon=10**6,
             )
         self._arm = OscArm(self._env)
-        self.cameras = self._arm.cameras()
+        # frontview shows the robot and the table; agentview looks over the robot's shoulder.
+        self.cameras = self._arm.cameras(("frontview", "agentview"))
         self._obs: dict[str, Any] = {}
         self.reset(0)
-        if task.id.startswith("PickPlace"):  # two bins side by side instead of a table
+        self._bodies = self._object_bodies()
+        self.action_spec = self._spec(max_episode_steps or TASKS[task.id][1])
+
+    def _spec(self, max_episode_steps: int) -> ActionSpec:
+        if self.task.id.startswith("PickPlace"):  # two bins side by side instead of a table
             table = (np.asarray(self._env.bin1_pos) + np.asarray(self._env.bin2_pos)) / 2
         else:
             table = np.asarray(self._env.table_offset, dtype=np.float64)
-        hand = self._arm.hand_position()
+        low, high = self._workspace(table)
         gripper = "" if self._arm.has_gripper else "; this task mounts a wiping tool: gripper is ignored"
-        self.action_spec = ActionSpec(
+        return ActionSpec(
             frame=(
                 "robosuite world frame (metres): x away from the robot base, y to the robot's left, z up; "
                 f"robot base at {rounded(self._arm.robot.base_pos, 3)}, table top centre at {rounded(table, 3)}"
             ),
-            position_low=(float(table[0] - 0.35), float(table[1] - 0.45), float(table[2] - 0.02)),
-            position_high=(float(table[0] + 0.35), float(table[1] + 0.45), float(max(hand[2], table[2]) + 0.35)),
+            position_low=low,
+            position_high=high,
+            reach_center=tuple(
+                round(float(v), 3) for v in np.asarray(self._arm.robot.base_pos) + np.asarray(PANDA_REACH_CENTER)
+            ),  # type: ignore[arg-type]
+            reach_radii=(PANDA_REACH_RADIUS,) * 3,
             control_hz=float(self._env.control_freq),
-            max_episode_steps=TASKS[task.id][1],
-            orientation="held fixed at the orientation after reset (gripper pointing down)",
+            max_episode_steps=max_episode_steps,
+            orientation_control=True,
+            orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
-                "robosuite OSC_POSE: the hand moves at most 5 cm per control step; quaternions are [w, x, y, z]; "
-                f"gripper_opening is the finger gap in metres (about 0.08 open); the fingers take about "
-                f"8 control steps from open to closed{gripper}"
+                "robosuite OSC_POSE: the hand moves at most 5 cm per control step; gripper_opening is the finger "
+                f"gap in metres (about 0.08 open); the fingers take about 8 control steps from open to closed{gripper}"
             ),
         )
+
+    def _workspace(self, table: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The box the hand reaches, pointing down (every corner and face centre within 1 cm, measured
+        with the scene cleared; bench/reach.py). Relative to the robot base (x, y) and the table top (z)."""
+        base = np.asarray(self._arm.robot.base_pos, dtype=np.float64)
+        kind = max((k for k in WORKSPACES if self.task.id.startswith(k)), key=len)
+        (x0, x1), (y0, y1), (z0, z1) = WORKSPACES[kind]
+        low = (base[0] + x0, base[1] + y0, table[2] + z0)
+        high = (base[0] + x1, base[1] + y1, table[2] + z1)
+        return tuple(round(float(v), 3) for v in low), tuple(round(float(v), 3) for v in high)  # type: ignore[return-value]
+
+    def _object_bodies(self) -> dict[str, int]:
+        """The MuJoCo body of each object the state reports (robosuite names them ``<object>_main``)."""
+        model = self._arm.model
+        names = {model.body(i).name.lower(): i for i in range(model.nbody)}
+        bodies = {}
+        for field in self.state():
+            if field.endswith("_pos") and not field.endswith("_goal_pos") and field != "hand_pos":
+                obj = field.removesuffix("_pos")
+                body = names.get(f"{obj.lower()}_main")
+                if body is not None:
+                    bodies[obj] = body
+        return bodies
 
     def reset(self, seed: int) -> None:
         # robosuite draws object placements and joint noise from NumPy's global generator; this
@@ -230,15 +160,16 @@ class RobosuiteAdapter:
         self._obs = self._env.reset()
         self._arm.after_reset()
 
-    def apply(self, action: Action) -> StepInfo:
-        self._obs, _reward, _done, _info = self._env.step(self._arm.native(action))
+    def apply(self, action: Any) -> StepInfo:
+        native = self._arm.native(action)
+        self._obs, reward, _done, _info = self._env.step(native)
         check_finite(self._env)
-        return StepInfo(success=self.success())
+        return StepInfo(success=self.success(), native=tuple(native.tolist()), reward=float(reward))
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = {
             "hand_pos": rounded(self._arm.hand_position()),
-            "hand_quat": rounded(self._arm.hand_quat(), QUAT_DECIMALS),
+            "hand_rpy": rpy(self._arm.hand_rotation()),
         }
         if self._arm.has_gripper:
             state["gripper_opening"] = rounded(self._arm.gripper_opening())
@@ -247,10 +178,8 @@ class RobosuiteAdapter:
             if name.startswith(("robot0_", "gripper_", "object-state")) or "_to_" in name:
                 continue
             value = np.asarray(value, dtype=np.float64).reshape(-1)
-            if name.endswith("quat") and value.size == 4:
-                value = value[[3, 0, 1, 2]]  # robosuite's [x, y, z, w] to our [w, x, y, z]
-                value = value if value[0] >= 0 else -value
-                state[name] = rounded(value, QUAT_DECIMALS)
+            if name.endswith("quat") and value.size == 4:  # robosuite's quaternions are [x, y, z, w]
+                state[name.removesuffix("quat").rstrip("_") + "_rpy"] = rpy(quat_to_matrix(value, "xyzw"))
             else:
                 state[name] = rounded(value) if value.size > 1 else rounded(value[0])
         state.update(self._goals())
@@ -270,8 +199,23 @@ class RobosuiteAdapter:
                     goals[f"{nut}_goal_pos"] = rounded(env.sim.data.body_xpos[env.sim.model.body_name2id(peg)])
         return goals
 
+    def scene(self) -> dict[str, Any]:
+        model, data = self._arm.model, self._arm.data
+        objects = {name: body_box(model, body, data) for name, body in self._bodies.items()}
+        return {"geometry": {"objects": objects}, "goal": {"success": SUCCESS.get(self.task.id, "")}}
+
+    def object_speeds(self) -> dict[str, float]:
+        model, data = self._arm.model, self._arm.data
+        return {name: body_speed(model, data, body) for name, body in self._bodies.items()}
+
+    def contacts(self) -> dict[str, float]:
+        return self._arm.contacts()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
+
+    def hand_rotation(self) -> np.ndarray:
+        return self._arm.hand_rotation()
 
     def success(self) -> bool:
         return bool(self._env._check_success())
@@ -293,5 +237,5 @@ class RobosuiteBenchmark:
     def tasks(self) -> list[TaskInfo]:
         return list(self._tasks)
 
-    def make(self, task_id: str) -> Adapter:
-        return RobosuiteAdapter(find_task(self._tasks, task_id, self.name))
+    def make(self, task_id: str, max_episode_steps: int | None = None) -> Adapter:
+        return RobosuiteAdapter(find_task(self._tasks, task_id, self.name), max_episode_steps)

@@ -22,7 +22,8 @@ from common import median_ms, save, timed
 
 from faea.adapters.base import Action
 from faea.adapters.registry import get_benchmark
-from faea.launcher.scripted import serve_command
+from faea.agent_config import serve_args
+from faea.launcher.scripted import server_parameters
 
 SEGMENT = 20
 
@@ -37,7 +38,7 @@ async def measure(task: str, repeats: int) -> dict:
     adapter = get_benchmark("metaworld").make(task)
     direct, segments = [], []
     with tempfile.TemporaryDirectory() as out:
-        async with Client(serve_command("metaworld", task, 0, Path(out))) as client:
+        async with Client(server_parameters(serve_args("metaworld", task, out=Path(out), agent="bench"))) as client:
             for i in range(repeats):
                 if i % 20 == 0:  # stay inside the 500-step episode on both sides
                     adapter.reset(0)

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
 from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
@@ -85,7 +86,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     counts = {"ok": 0, "failed": 0, "skipped": 0}
     for name in names:
         try:
-            report = check_benchmark(name, tasks=args.task or None, progress=not args.quiet)
+            report = check_benchmark(name, tasks=args.task or None, wrap=None if args.quiet else _bar(name))
         except BenchmarkUnavailableError as exc:  # the whole simulator is not installed: say so, go on
             print(f"{name}: skipped, {exc}")
             counts["skipped"] += 1
@@ -99,6 +100,12 @@ def cmd_check(args: argparse.Namespace) -> int:
             print(f"{name}/{task}: " + ("ok" if not problems else "FAIL: " + "; ".join(problems)))
     print(f"{counts['ok']} ok, {counts['failed']} failed, {counts['skipped']} skipped")
     return 1 if counts["failed"] else 0
+
+
+def _bar(name: str) -> Any:
+    from tqdm import tqdm
+
+    return lambda ids: tqdm(ids, desc=f"checking {name}", unit="task", leave=False)
 
 
 def cmd_solve(args: argparse.Namespace) -> int:

@@ -114,7 +114,7 @@ async def _converse(options: Any, prompt: str, transcript: JsonLines, time_limit
             async with ClaudeSDKClient(options) as client:
                 await client.query(prompt)
                 async for message in client.receive_response():
-                    transcript.write({"time": now(), "message": message})
+                    transcript.write({"time": now(), "type": type(message).__name__, "message": message})
                     if isinstance(message, ResultMessage):
                         result = message
                     elif isinstance(message, SystemMessage) and message.subtype == "init":

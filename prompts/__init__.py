@@ -5,6 +5,7 @@
 * ``pilot``: baseline with the pilot study's cap of 10 tries.
 
 Placeholders are written ``{{NAME}}``; `render` fills them and refuses to leave one unfilled.
+``{{> name}}`` includes the shared part ``name.md`` (the tools section every variant has).
 """
 
 from __future__ import annotations
@@ -17,16 +18,26 @@ from faea.adapters.errors import UnknownNameError
 VARIANTS = ("baseline", "coaching", "pilot")
 PILOT_MAX_TRIES = 10
 _PLACEHOLDER = re.compile(r"\{\{([A-Z_]+)\}\}")
+_INCLUDE = re.compile(r"\{\{> ([a-z_]+)\}\}")
 
 
 class UnknownPromptError(UnknownNameError):
     """A prompt variant that does not exist; the message lists the variants."""
 
 
+def _read(name: str) -> str:
+    return resources.files(__name__).joinpath(f"{name}.md").read_text()
+
+
 def template(variant: str) -> str:
+    """The variant's text with its shared parts included (placeholders left as they are)."""
     if variant not in VARIANTS:
         raise UnknownPromptError(f"unknown prompt variant {variant!r}; valid variants: {', '.join(VARIANTS)}")
-    return resources.files(__name__).joinpath(f"{variant}.md").read_text()
+    return _included(_read(variant))
+
+
+def _included(text: str) -> str:
+    return _INCLUDE.sub(lambda m: _included(_read(m.group(1)).rstrip("\n")), text)
 
 
 def render(variant: str, **values: object) -> str:

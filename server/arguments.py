@@ -19,7 +19,6 @@ from pydantic import ValidationError
 
 from faea.server.files import capped
 
-
 RefusalHook = Callable[[str, dict[str, Any], str, Any], Awaitable[None]]
 
 

@@ -26,11 +26,11 @@ def now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
 
-def write_json(path: Path, payload: Any) -> None:
+def write_json(path: Path, payload: Any, indent: int | None = 2) -> None:
     """Write atomically: a reader (or a crash) never sees half a file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(jsonable(payload), indent=2) + "\n")
+    tmp.write_text(json.dumps(jsonable(payload), indent=indent) + "\n")
     os.replace(tmp, path)
 
 

@@ -210,7 +210,7 @@ class SimSession:
         if camera is not None:
             self._check_camera(camera)
         state = await self._call(protocol.Observe())
-        observation = {"try": current.index, "t": current.steps, **state}
+        observation = {"t": current.steps, **state}
         image = await self._call(protocol.Render(camera, width, height)) if camera is not None else None
         return observation, image
 

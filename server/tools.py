@@ -88,7 +88,18 @@ def _server_version() -> str:
 
 
 def _compact(payload: Any) -> str:
-    return json.dumps(payload, separators=(",", ":"))
+    """Compact JSON for the model; whole-number floats are written as integers (90.0 as 90)."""
+    return json.dumps(_integral(payload), separators=(",", ":"))
+
+
+def _integral(value: Any) -> Any:
+    if isinstance(value, float):
+        return int(value) if value.is_integer() and abs(value) < 1e15 else value
+    if isinstance(value, dict):
+        return {k: _integral(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_integral(v) for v in value]
+    return value
 
 
 def build_server(

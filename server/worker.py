@@ -181,23 +181,23 @@ class Worker:
             raise WorkerCrashed(f"the simulator failed to start: {reply.message}")
         raise WorkerError(f"the simulator raised {reply.message}")
 
+    # Both try the socket first and wait only when it would block: a reply that is already there
+    # costs no extra turn of the event loop.
     async def _send(self, data: bytes) -> None:
         view = memoryview(data)
         while view:
-            await anyio.wait_writable(self._socket)
             try:
-                sent = self._socket.send(view)
+                view = view[self._socket.send(view) :]
             except BlockingIOError:
-                continue
-            view = view[sent:]
+                await anyio.wait_writable(self._socket)
 
     async def _receive_exactly(self, size: int) -> bytes:
         buffer = bytearray()
         while len(buffer) < size:
-            await anyio.wait_readable(self._socket)
             try:
                 chunk = self._socket.recv(min(_CHUNK, size - len(buffer)))
             except BlockingIOError:
+                await anyio.wait_readable(self._socket)
                 continue
             if not chunk:
                 raise EOFError

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import statistics
-import time
 from collections import Counter
 
 import numpy as np
@@ -64,9 +62,11 @@ def test_seed_selects_a_fixed_init_state_and_bad_seeds_are_refused(goal_adapter)
 def test_state_names_objects_fixtures_articulations_and_goal_regions(goal_adapter):
     goal_adapter.reset(0)
     state = goal_adapter.state()
-    for field in ("hand_pos", "hand_quat", "gripper_opening", "akita_black_bowl_1_pos", "plate_1_quat"):
+    for field in ("hand_pos", "hand_rpy", "gripper_opening", "akita_black_bowl_1_pos", "plate_1_rpy"):
         assert field in state
-    assert "wooden_cabinet_1_pos" in state  # a fixture
+    assert "wooden_cabinet_1_pos" not in state, "a fixture never moves: its pose is in the scene, once"
+    fixture = goal_adapter.scene()["geometry"]["objects"]["wooden_cabinet_1"]
+    assert {"pos", "rpy", "size", "center"} <= set(fixture)
     assert state["wooden_cabinet_1_middle_level_qpos"] == 0.0  # the drawer the task opens, closed
     assert "flat_stove_1_button_qpos" in state
     assert "wooden_cabinet_1_middle_region_pos" in state  # the region the goal names
@@ -104,16 +104,11 @@ def test_gripper_closes_and_opens(goal_adapter):
     assert closed < 0.005 and goal_adapter.state()["gripper_opening"] > 0.07
 
 
-def test_warm_reset_is_fast_and_reuses_the_simulator(goal_adapter):
+def test_reset_reuses_the_simulator(goal_adapter):
     sim = goal_adapter._env.sim
-    samples = []
-    for seed in range(10):
-        started = time.perf_counter()
+    for seed in range(3):
         goal_adapter.reset(seed)
-        samples.append(time.perf_counter() - started)
-    assert goal_adapter._env.sim is sim  # no rebuild from XML
-    # Goal 50 ms (measured 4-20 ms, bench/libero_speed.py); doubled for a loaded CI machine.
-    assert statistics.median(samples) < 0.1
+    assert goal_adapter._env.sim is sim, "no rebuild from XML (its speed is measured in bench/libero_speed.py)"
 
 
 def test_render_is_an_rgb_image(goal_adapter):

@@ -48,10 +48,10 @@ OFFLINE_TASKS = [t for t in PAPER_TASKS if t not in ASSET_PACKS]
 
 # What each task's privileged state must name, besides hand_pos and gripper_opening.
 EXPECTED_FIELDS = {
-    "PickCube-v1": {"cube_pos", "cube_quat", "goal_pos", "is_grasped"},
+    "PickCube-v1": {"cube_pos", "cube_rpy", "goal_pos", "is_grasped"},
     "PushCube-v1": {"cube_pos", "goal_pos"},
     "PullCube-v1": {"cube_pos", "goal_pos"},
-    "LiftPegUpright-v1": {"peg_pos", "peg_quat"},
+    "LiftPegUpright-v1": {"peg_pos", "peg_rpy"},
     "StackCube-v1": {"cubeA_pos", "cubeB_pos"},
     "PokeCube-v1": {"cube_pos", "peg_pos", "goal_pos"},
     "RollBall-v1": {"ball_pos", "goal_pos"},
@@ -60,8 +60,6 @@ EXPECTED_FIELDS = {
     "PegInsertionSide-v1": {"peg_pos", "peg_half_size", "box_hole_pos", "box_hole_radius"},
     "PlugCharger-v1": {"charger_pos", "receptacle_pos", "goal_pos"},
 }
-
-pytestmark = pytest.mark.slow
 
 
 def _vulkan_problem() -> str | None:
@@ -74,11 +72,17 @@ def _vulkan_problem() -> str | None:
     return None
 
 
-@pytest.fixture(scope="module")
-def benchmark():
+def require_maniskill() -> None:
+    """Skip (or, in CI, fail) where ManiSkill or its Vulkan device is missing."""
+    import_or_skip("mani_skill", "ManiSkill (faea[maniskill]) is not installed")
     problem = _vulkan_problem()
     if problem:
         skip_unless_installed(problem)
+
+
+@pytest.fixture(scope="module")
+def benchmark():
+    require_maniskill()
     return get_benchmark("maniskill")
 
 
@@ -160,7 +164,7 @@ def test_success_is_maniskills_own_signal(pick_cube):
             pick_cube.apply(Action(tuple(target), float(gripper)))
     assert pick_cube.state()["is_grasped"] is True
     assert pick_cube.success() is True
-    assert bool(pick_cube._u.evaluate()["success"][0]) is True
+    assert bool(pick_cube._sim.evaluate()["success"][0]) is True
 
 
 def test_render_is_a_real_picture(pick_cube):

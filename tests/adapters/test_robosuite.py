@@ -37,7 +37,7 @@ def test_state_holds_objects_and_where_they_go(robosuite):
     adapter = robosuite.make("PickPlaceCan")
     try:
         state = adapter.state()
-        assert {"hand_pos", "gripper_opening", "Can_pos", "Can_quat", "Can_goal_pos"} <= set(state)
+        assert {"hand_pos", "gripper_opening", "Can_pos", "Can_rpy", "Can_goal_pos"} <= set(state)
         assert not any("_to_" in k for k in state)
     finally:
         adapter.close()

@@ -16,6 +16,7 @@ import json
 import threading
 import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
 from typing import Any
 
 from typing_extensions import Self
@@ -202,3 +203,24 @@ class RecordingProxy(_LocalServer):
             do_CONNECT = do_GET = do_POST = do_HEAD = _refuse
 
         self._serve(Handler)
+
+
+def offline_env(home: Path, api: FakeMessagesAPI, proxy: RecordingProxy) -> dict[str, str]:
+    """Environment for the CLI: our fake API, isolated folders, and a proxy that records escapes."""
+    for sub in ("config", "cache", "tmp"):
+        (home / sub).mkdir(parents=True, exist_ok=True)
+    return {
+        "ANTHROPIC_BASE_URL": api.url,
+        "ANTHROPIC_API_KEY": "offline-test-key",
+        "CLAUDE_CODE_DISABLE_NONESSENTIAL_TRAFFIC": "1",
+        "ENABLE_TOOL_SEARCH": "false",
+        "CLAUDE_CODE_MAX_RETRIES": "0",
+        "CLAUDE_CONFIG_DIR": str(home / "config"),
+        "HOME": str(home),
+        "XDG_CACHE_HOME": str(home / "cache"),
+        "TMPDIR": str(home / "tmp"),
+        "CLAUDE_CODE_TMPDIR": str(home / "tmp"),
+        "HTTPS_PROXY": proxy.url,
+        "HTTP_PROXY": proxy.url,
+        "NO_PROXY": "127.0.0.1,localhost",
+    }

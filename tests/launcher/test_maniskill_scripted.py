@@ -17,7 +17,7 @@ from tests.server.video_probe import probe
 
 import_or_skip("mani_skill", "ManiSkill is an extra: pip install faea[maniskill]")
 
-pytestmark = [pytest.mark.anyio, pytest.mark.slow]
+pytestmark = pytest.mark.anyio
 
 
 @pytest.fixture(scope="module", autouse=True)

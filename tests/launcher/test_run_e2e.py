@@ -15,31 +15,10 @@ from faea.agent_config import AgentSettings
 from faea.launcher.run import RunRequest, run_task
 from faea.server.episode import load_episode
 from faea.server.replay import replay
-from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel
+from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 
 pytestmark = pytest.mark.anyio
 TASK = "pick-place-v3"
-
-
-def offline_env(home: Path, api: FakeMessagesAPI, proxy: RecordingProxy) -> dict[str, str]:
-    """Environment for the CLI: our fake API, isolated folders, and a proxy that records escapes."""
-    for sub in ("config", "cache", "tmp"):
-        (home / sub).mkdir(parents=True, exist_ok=True)
-    return {
-        "ANTHROPIC_BASE_URL": api.url,
-        "ANTHROPIC_API_KEY": "offline-test-key",
-        "CLAUDE_CODE_DISABLE_NONESSENTIAL_TRAFFIC": "1",
-        "ENABLE_TOOL_SEARCH": "false",
-        "CLAUDE_CODE_MAX_RETRIES": "0",
-        "CLAUDE_CONFIG_DIR": str(home / "config"),
-        "HOME": str(home),
-        "XDG_CACHE_HOME": str(home / "cache"),
-        "TMPDIR": str(home / "tmp"),
-        "CLAUDE_CODE_TMPDIR": str(home / "tmp"),
-        "HTTPS_PROXY": proxy.url,
-        "HTTP_PROXY": proxy.url,
-        "NO_PROXY": "127.0.0.1,localhost",
-    }
 
 
 async def run_offline(
@@ -85,7 +64,7 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     )
     server_log = (folder / "server" / "tool_calls.jsonl").read_text().splitlines()
     assert len(server_log) == len(model.tool_uses) == meta["tool_calls"] == meta["server_tool_calls"]
-    transcript = [json.loads(x)["message"]["type"] for x in (folder / "transcript.jsonl").read_text().splitlines()]
+    transcript = [json.loads(x)["type"] for x in (folder / "transcript.jsonl").read_text().splitlines()]
     assert "ResultMessage" in transcript and transcript.count("AssistantMessage") >= len(model.tool_uses)
     # nothing left the machine, and nothing is left running
     assert set(api.paths) == {"POST /v1/messages?beta=true"}
@@ -95,7 +74,7 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
 
 async def test_a_tool_error_reaches_the_model_and_the_run_continues(tmp_path: Path):
     meta, model, _, _, folder = await run_offline(tmp_path, "bad_step_first")
-    assert len(model.errors_seen) == 1 and "takes exactly 3" in model.errors_seen[0]
+    assert len(model.errors_seen) == 1 and "a list of exactly 3 numbers" in model.errors_seen[0]
     assert meta["tool_errors"] == 1 and meta["success"]
     assert [c["event"] for c in tool_calls(folder)].count("error") == 1
 

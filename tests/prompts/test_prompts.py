@@ -24,3 +24,10 @@ def test_unknown_variant_and_missing_values_are_refused():
         template("fancy")
     with pytest.raises(ValueError, match="needs values for: TASK_DESCRIPTION"):
         render("baseline", benchmark="x", task_id="y")
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_variant_explains_orientation_waypoints_and_the_scene(variant):
+    text = render(variant, **VALUES)
+    for needle in ("`orientation`", "hand_rpy", "`waypoints`", "stalled", "geometry", "goal", "moving"):
+        assert needle in text, needle

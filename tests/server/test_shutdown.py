@@ -14,8 +14,8 @@ import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from faea.server.sessions import SessionRegistry
 from faea.server.session import ServerConfig
+from faea.server.sessions import SessionRegistry
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe
 

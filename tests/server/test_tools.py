@@ -247,7 +247,7 @@ async def test_task_switch_is_refused_unless_allowed(client_factory):
         assert "unknown task 'nope'" in await call_error(client, "reset", task="nope")
         assert (await call_ok(client, "reset"))["task"] == "reach", "a bad task name does not stick"
         assert "unknown task '--help'" in await call_error(client, "reset", task="--help")
-        assert (await call_ok(client, "get_obs"))["try"] == 2
+        assert (await call_ok(client, "check_success"))["try"] == 2
 
 
 async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
@@ -274,7 +274,7 @@ async def test_try_limit_refuses_further_resets(client_factory):
         assert (await call_ok(client, "reset"))["tries_left"] == 1
         assert (await call_ok(client, "reset"))["tries_left"] == 0
         assert "try limit of this run (2 tries)" in await call_error(client, "reset")
-        assert (await call_ok(client, "get_obs"))["try"] == 2, "the last try keeps working"
+        assert (await call_ok(client, "check_success"))["try"] == 2, "the last try keeps working"
 
 
 async def test_tool_descriptions_are_dedented_prose(client_factory):
