@@ -42,7 +42,7 @@ from faea.adapters.base import (
 from faea.adapters.errors import SimulatorError
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
-from faea.adapters.robosuite_suite import ORIENTATION_LIMITS
+from faea.adapters.robosuite_suite import ORIENTATION_LIMITS, PANDA_REACH_CENTER, PANDA_REACH_RADIUS
 from faea.adapters.rotations import rpy
 
 # The paper's 120 tasks are the first three suites plus libero_90; libero_10 completes LIBERO-130.
@@ -54,11 +54,13 @@ EPISODE_STEPS = {"libero_spatial": 220, "libero_object": 280, "libero_goal": 300
 DEFAULT_EPISODE_STEPS = 400
 
 # Workspace: the box around everything the task names (objects, fixtures, goal regions) over all
-# of its init states, grown by this much sideways and upward, within the Panda's reach.
+# of its init states, grown by this much sideways and upward; from 2 cm above the surface the
+# objects stand on (the fingertips touch it at 0.9 cm); within the base-relative box the Panda
+# reaches pointing down, cut by its reach sphere (robosuite_suite.PANDA_REACH_*).
 _SIDE_MARGIN = 0.15
 _TOP_MARGIN = 0.30
-_BELOW_LOWEST = 0.03
-_REACH = 0.85  # the Panda reaches about 0.855 m from its base
+_ABOVE_SUPPORT = 0.02
+_BASE_BOX = ((0.29, 0.85), (-0.37, 0.37))
 
 _LANGUAGE = re.compile(r"\(:language\s+([^)]*)\)")
 
@@ -239,18 +241,22 @@ class LiberoAdapter:
 
     def _spec(self, suite: str, max_episode_steps: int | None) -> ActionSpec:
         env = self._env
-        points = []
+        points, bottoms = [], []
         for state in self._states:  # every init state, so the bounds hold whichever seed is used
             self._control.set_init_state(state)
             points += [env.sim.data.body_xpos[b].copy() for b in self._bodies.values()]
             points += [env.sim.data.get_site_xpos(s).copy() for s in self._goal_sites]
             points.append(self._arm.hand_position())
+            bottoms += [self._bottom(b) for b in self._objects.values()]
         points = np.asarray(points)
         base = np.asarray(self._arm.robot.base_pos, dtype=np.float64)
-        low = points.min(axis=0) - np.array([_SIDE_MARGIN, _SIDE_MARGIN, _BELOW_LOWEST])
+        support = min(bottoms) if bottoms else float(points[:, 2].min())  # the table top, or the floor
+        low = points.min(axis=0) - np.array([_SIDE_MARGIN, _SIDE_MARGIN, 0.0])
         high = points.max(axis=0) + np.array([_SIDE_MARGIN, _SIDE_MARGIN, _TOP_MARGIN])
-        low[:2] = np.maximum(low[:2], base[:2] + np.array([0.1, -_REACH]))
-        high[:2] = np.minimum(high[:2], base[:2] + _REACH)
+        (x0, x1), (y0, y1) = _BASE_BOX
+        low[:2] = np.maximum(low[:2], base[:2] + np.array([x0, y0]))
+        high[:2] = np.minimum(high[:2], base[:2] + np.array([x1, y1]))
+        low[2] = support + _ABOVE_SUPPORT
         articulated = ", ".join(self._joints) or "none"
         return ActionSpec(
             frame=(
@@ -259,6 +265,8 @@ class LiberoAdapter:
             ),
             position_low=tuple(round(float(v), 3) for v in low),
             position_high=tuple(round(float(v), 3) for v in high),
+            reach_center=tuple(round(float(v), 3) for v in base + np.asarray(PANDA_REACH_CENTER)),
+            reach_radii=(PANDA_REACH_RADIUS,) * 3,
             control_hz=float(env.control_freq),
             max_episode_steps=max_episode_steps or _max_steps(suite),
             orientation_control=True,
@@ -272,6 +280,16 @@ class LiberoAdapter:
                 f"(<joint>_qpos: metres for drawers, radians for hinges): {articulated}"
             ),
         )
+
+    def _bottom(self, body: int) -> float:
+        """The lowest point of an object's collision geoms (world z) in the current pose."""
+        from faea.adapters.mujoco_geometry import body_box
+
+        model, data = self._arm.model, self._arm.data
+        box = body_box(model, body, data)
+        rotation = data.xmat[body].reshape(3, 3)
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * box["size"]
+        return float(np.min((corners + box["center"]) @ rotation.T + data.xpos[body], axis=0)[2])
 
     def reset(self, seed: int) -> None:
         if not 0 <= seed < len(self._states):
