@@ -54,12 +54,12 @@ EPISODE_STEPS = {"libero_spatial": 220, "libero_object": 280, "libero_goal": 300
 DEFAULT_EPISODE_STEPS = 400
 
 # Workspace: the box around everything the task names (objects, fixtures, goal regions) over all
-# of its init states, grown by this much sideways and upward; from 2 cm above the surface the
+# of its init states, grown by this much sideways and upward; from 1 cm above the surface the
 # objects stand on (the fingertips touch it at 0.9 cm); within the base-relative box the Panda
 # reaches pointing down, cut by its reach sphere (robosuite_suite.PANDA_REACH_*).
 _SIDE_MARGIN = 0.15
 _TOP_MARGIN = 0.30
-_ABOVE_SUPPORT = 0.02
+_ABOVE_SUPPORT = 0.01
 _BASE_BOX = ((0.29, 0.85), (-0.37, 0.37))
 
 _LANGUAGE = re.compile(r"\(:language\s+([^)]*)\)")
@@ -143,8 +143,9 @@ def goal_predicates(goal_state: Any) -> list[list[str]]:
 # What each predicate means in LIBERO's own check (libero/envs/predicates, object_states).
 PREDICATE_MEANING = {
     "On": "On(a, b): a touches b, a's origin is no lower than b's, and within 0.03 m of b's origin horizontally "
-    "(for a region b: a's origin inside the region's box, up to 0.1 m above it)",
-    "In": "In(a, r): a touches r's object and a's origin is inside region r's box",
+    "(for a region b: a's origin within the region's half-extents horizontally and from its top face to 0.1 m "
+    "above it, and a touching the region's object)",
+    "In": "In(a, r): a's origin inside region r's box (its bottom lowered by 0.01 m)",
     "Open": "Open(x): a joint of x in its open range",
     "Close": "Close(x): every joint of x in its closed range",
     "TurnOn": "TurnOn(x): a joint of x in its on range",
@@ -193,6 +194,9 @@ class LiberoAdapter:
 
         self.task = task
         self._states = _init_states(files)
+        # LIBERO places fixtures from NumPy's global generator as it builds: seeded, every process
+        # builds the same scene (and the same workspace), so an episode replays anywhere.
+        np.random.seed(0)
         with _quiet():
             self._control = ControlEnv(
                 bddl_file_name=files.bddl,
@@ -247,10 +251,11 @@ class LiberoAdapter:
             points += [env.sim.data.body_xpos[b].copy() for b in self._bodies.values()]
             points += [env.sim.data.get_site_xpos(s).copy() for s in self._goal_sites]
             points.append(self._arm.hand_position())
-            bottoms += [self._bottom(b) for b in self._objects.values()]
+            bottoms += [self._surface_below(b) for b in self._objects.values()]
         points = np.asarray(points)
         base = np.asarray(self._arm.robot.base_pos, dtype=np.float64)
-        support = min(bottoms) if bottoms else float(points[:, 2].min())  # the table top, or the floor
+        finite = [b for b in bottoms if np.isfinite(b)]
+        support = min(finite) if finite else float(points[:, 2].min())  # the table top, or the floor
         low = points.min(axis=0) - np.array([_SIDE_MARGIN, _SIDE_MARGIN, 0.0])
         high = points.max(axis=0) + np.array([_SIDE_MARGIN, _SIDE_MARGIN, _TOP_MARGIN])
         (x0, x1), (y0, y1) = _BASE_BOX
@@ -281,15 +286,14 @@ class LiberoAdapter:
             ),
         )
 
-    def _bottom(self, body: int) -> float:
-        """The lowest point of an object's collision geoms (world z) in the current pose."""
-        from faea.adapters.mujoco_geometry import body_box
-
+    def _surface_below(self, body: int) -> float:
+        """The height of the first surface straight below an object's origin (the table or floor it
+        stands, or falls, on; another object for a stacked one): a ray cast that skips the object."""
         model, data = self._arm.model, self._arm.data
-        box = body_box(model, body, data)
-        rotation = data.xmat[body].reshape(3, 3)
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * box["size"]
-        return float(np.min((corners + box["center"]) @ rotation.T + data.xpos[body], axis=0)[2])
+        geom = np.zeros(1, dtype=np.int32)
+        origin = np.asarray(data.xpos[body], dtype=np.float64)
+        distance = self._mujoco.mj_ray(model, data, origin, np.array([0.0, 0.0, -1.0]), None, 1, body, geom)
+        return float(origin[2] - distance) if distance >= 0 else float("inf")
 
     def reset(self, seed: int) -> None:
         if not 0 <= seed < len(self._states):

@@ -121,15 +121,20 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
 
 
 def cmd_debug(args: argparse.Namespace) -> int:
+    import time
+
     from mcp.client.stdio import StdioServerParameters
 
     from faea.launcher.debug import repl
 
     check_task(args.benchmark, args.task)
+    slug = args.task.replace("/", "_")
+    session_dir = _check_out(args.out) / f"debug-{args.benchmark}-{slug}-{time.strftime('%Y%m%d-%H%M%S')}"
     command, *rest = serve_args(
-        args.benchmark, args.task, seed=args.seed, agent="human", out=Path(args.out), allow_task_switch=True
+        args.benchmark, args.task, seed=args.seed, agent="human", session_dir=session_dir, allow_task_switch=True
     )
-    anyio.run(repl, StdioServerParameters(command=command, args=rest))
+    print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
+    repl(StdioServerParameters(command=command, args=rest), session_dir)
     return 0
 
 
