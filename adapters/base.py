@@ -84,6 +84,9 @@ class ActionSpec:
     gripper: str = GRIPPER_CONVENTION
     orientation_control: bool = False
     orientation: str = "not controllable: the hand keeps its orientation"  # convention and limits
+    # The axis of the hand's frame along which the fingers close (hand_rpy gives the frame): a grasp
+    # across an object's narrow side turns the hand until this axis lies along that side.
+    closing_axis: tuple[float, float, float] | None = None
     notes: str = ""
 
     def describe(self) -> dict[str, Any]:
@@ -94,6 +97,11 @@ class ActionSpec:
         }
         described["position_low"] = list(self.position_low)
         described["position_high"] = list(self.position_high)
+        if self.closing_axis is not None:
+            described["closing_axis"] = (
+                f"the fingers close along the hand frame's {_axis_name(self.closing_axis)} axis "
+                "(the frame hand_rpy describes)"
+            )
         if self.reach_center is not None and self.reach_radii is not None:
             described["reach_center"] = list(self.reach_center)
             described["reach_radii"] = list(self.reach_radii)
@@ -123,6 +131,11 @@ class ActionSpec:
                 break
             point = np.clip(center + offset * (self.reach_radius / distance), self.position_low, self.position_high)
         return point
+
+
+def _axis_name(axis: tuple[float, float, float]) -> str:
+    names = {(1.0, 0.0, 0.0): "x", (0.0, 1.0, 0.0): "y", (0.0, 0.0, 1.0): "z"}
+    return names.get(tuple(float(v) for v in axis), str(list(axis)))  # type: ignore[arg-type]
 
 
 def orientation_description(limits: str) -> str:

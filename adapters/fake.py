@@ -73,6 +73,7 @@ class FakeAdapter:
             control_hz=_CONTROL_HZ,
             max_episode_steps=max_episode_steps or 400,
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(f"any orientation; the hand turns at most {_MAX_TURN:g}° per step"),
             notes=f"the hand moves at most {_MAX_SPEED} m per control step; a post stands in the workspace",
         )

@@ -182,6 +182,30 @@ def _handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarr
     return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
 
 
+def _grip(model: Any, data: Any, joint: int) -> dict[str, Any]:
+    """For a hinge's moving part: its highest point (``top``, world z) and, where its topmost parts
+    are elongated (a knob's bar), their horizontal direction (``bar``): what a hand grips to turn it."""
+    from faea.adapters.mujoco_geometry import subtree_bodies
+
+    bodies = set(subtree_bodies(model, int(model.jnt_bodyid[joint])))
+    geoms = [
+        g for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]  # fmt: skip
+    if not geoms:
+        return {}
+    tops = {g: float(data.geom_xpos[g][2] + model.geom_aabb[g][5]) for g in geoms}
+    top = max(tops.values())
+    points = np.array([data.geom_xpos[g][:2] for g in geoms if tops[g] > top - 0.008])
+    grip: dict[str, Any] = {"top": round(top, 3)}
+    if len(points) > 1:
+        spread = points - points.mean(axis=0)
+        _, values, axes = np.linalg.svd(spread, full_matrices=False)
+        if values[0] > 0.01:
+            grip["bar"] = rounded([*axes[0], 0.0])
+    return grip
+
+
 class LiberoAdapter:
     settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
 
@@ -275,6 +299,7 @@ class LiberoAdapter:
             control_hz=float(env.control_freq),
             max_episode_steps=max_episode_steps or _max_steps(suite),
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
                 f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}) and lets it settle; "
@@ -390,6 +415,8 @@ class LiberoAdapter:
         entry["axis"] = rounded(axis)  # slide: +qpos moves along it; hinge: +qpos turns about it (right hand)
         if not slide:
             entry["anchor"] = rounded(anchor)
+        if not slide:
+            entry.update(_grip(model, data, joint.id))
         handle = _handle_position(model, data, joint.id, slide)
         if handle is not None:
             entry["handle_pos"] = rounded(handle)

@@ -216,6 +216,7 @@ class ManiSkillAdapter:
             control_hz=float(self._sim.control_freq),
             max_episode_steps=max_episode_steps,
             orientation_control=True,
+            closing_axis=(0.0, 1.0, 0.0),
             orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
                 f"the commanded point moves at most {MAX_STEP} m and {MAX_TURN_DEG:g}° per control step, in a "

@@ -123,6 +123,7 @@ class RobosuiteAdapter:
             control_hz=float(self._env.control_freq),
             max_episode_steps=max_episode_steps,
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
                 "robosuite OSC_POSE: the hand moves at most 5 cm per control step; gripper_opening is the finger "

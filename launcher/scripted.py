@@ -60,7 +60,7 @@ async def play_try(
     while steps_left > 0 and not success:
         move = strategy.next_move(state)
         if move is None:
-            reason = "the strategy gave up"
+            reason = getattr(strategy, "failure", None) or "the plan ran to its end without success"
             break
         try:
             result = await tools.call("step", move.arguments())
@@ -92,7 +92,8 @@ async def solve(
         output_dir = output_dir or filmed_in
         if report.success:
             return _outcome(benchmark, task, True, attempt, tools, "solved", report.success_step, output_dir)
-    return _outcome(benchmark, task, False, max_tries, tools, "tries_exhausted", None, output_dir)
+    why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
+    return _outcome(benchmark, task, False, max_tries, tools, why, None, output_dir)
 
 
 def _outcome(

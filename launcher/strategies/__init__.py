@@ -29,6 +29,7 @@ class Move:
     tolerance: float | None = None
     orientation: list[float] | None = None
     waypoints: list[Move] = field(default_factory=list)
+    angle_tolerance: float | None = None
 
     def segment(self) -> dict[str, Any]:
         arguments: dict[str, Any] = {"target": self.target, "gripper": self.gripper, "max_steps": self.max_steps}
@@ -36,6 +37,8 @@ class Move:
             arguments["tolerance"] = self.tolerance
         if self.orientation is not None:
             arguments["orientation"] = self.orientation
+            if self.angle_tolerance is not None:
+                arguments["angle_tolerance"] = self.angle_tolerance
         return arguments
 
     def arguments(self) -> dict[str, Any]:
@@ -70,7 +73,7 @@ STRATEGIES: dict[str, str] = {
     "metaworld": "faea.launcher.strategies.metaworld:MetaWorldExpert",
     "fake": "faea.launcher.strategies.fake:FakePickPlace",
     "maniskill": "faea.launcher.strategies.maniskill:ManiSkillScripted",
-    "libero": "faea.launcher.strategies.pick_place:LiberoPickPlace",
+    "libero": "faea.launcher.strategies.goals:GoalStrategy",
     "robosuite": "faea.launcher.strategies.pick_place:RobosuitePickPlace",
 }
 # benchmark -> "module:function"; the function tells whether a task id is covered.
@@ -78,7 +81,7 @@ COVERAGE: dict[str, str] = {
     "metaworld": "faea.launcher.strategies.metaworld:covers",
     "fake": "faea.launcher.strategies.fake:covers",
     "maniskill": "faea.launcher.strategies.maniskill:covers",
-    "libero": "faea.launcher.strategies.pick_place:covers_libero",
+    "libero": "faea.launcher.strategies.goals:covers",
     "robosuite": "faea.launcher.strategies.pick_place:covers_robosuite",
 }
 

@@ -1,0 +1,255 @@
+"""Skills for articulated things (drawers, doors, knobs), from the joints `reset` describes.
+
+A joint's entry gives its type (slide or hinge), range, the ranges that count as open/closed or
+on/off, its world axis (and a hinge's anchor), its handle at reset and the direction the handle
+goes when opening. The handle's position now follows from the joint's position in the state:
+a slide moves it along the axis, a hinge turns it about the axis through the anchor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.rotations import axis_angle_matrix
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.skills import CLOSE_STEPS, CLOSED, OPEN
+from faea.launcher.strategies.world import World
+
+PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
+PUSH_BEHIND_KNOB = 0.02  # ... and this close behind a knob's
+
+
+def joint(world: World, name: str) -> dict[str, Any]:
+    return world.geometry.get("joints", {})[name]
+
+
+def joints_of(world: World, thing: str) -> list[str]:
+    """The joints a goal names: a region's own (`regions.<r>.joints`), or every joint of an object."""
+    region = world.geometry.get("regions", {}).get(thing, {})
+    if region.get("joints"):
+        return list(region["joints"])
+    return [j for j, entry in world.geometry.get("joints", {}).items() if entry.get("of") == thing]
+
+
+def qpos(world: World, name: str) -> float:
+    return float(world.state[f"{name}_qpos"])
+
+
+def handle_now(world: World, name: str) -> np.ndarray:
+    """Where the joint's handle is now, from its reset position and the joint's travel since."""
+    entry = joint(world, name)
+    travel = qpos(world, name) - float(world.opening["state"][f"{name}_qpos"])
+    handle = np.asarray(entry["handle_pos"], dtype=float)
+    axis = np.asarray(entry["axis"], dtype=float)
+    if entry["type"] == "slide":
+        return handle + travel * axis
+    anchor = np.asarray(entry["anchor"], dtype=float)
+    return anchor + axis_angle_matrix(axis * travel) @ (handle - anchor)
+
+
+def target_qpos(entry: dict[str, Any], state: str, current: float) -> float:
+    """Inside the range that counts as `state` ("open", "closed", "on", "off"): its middle when it is
+    narrow, else a fifth of the way in from its nearer end (a stove is on from 0.5 to 2.1 rad)."""
+    low, high = (float(v) for v in entry[state])
+    if high - low <= 0.1:
+        return (low + high) / 2.0
+    return low + 0.2 * (high - low) if abs(current - low) <= abs(current - high) else high - 0.2 * (high - low)
+
+
+def is_knob(world: World, name: str) -> bool:
+    """A hinge whose handle turns close about its axis (a knob, a switch): pushed, not pulled."""
+    entry = joint(world, name)
+    if entry["type"] != "hinge":
+        return False
+    arm = np.asarray(entry["handle_pos"], dtype=float) - np.asarray(entry["anchor"], dtype=float)
+    arm -= np.dot(arm, entry["axis"]) * np.asarray(entry["axis"], dtype=float)
+    return float(np.linalg.norm(arm)) < 0.1
+
+
+def direction_now(world: World, name: str, toward: str) -> np.ndarray:
+    """The (horizontal) direction the handle moves as the joint goes toward `toward`'s range."""
+    entry = joint(world, name)
+    now = qpos(world, name)
+    sign = 1.0 if target_qpos(entry, toward, now) > now else -1.0
+    axis = np.asarray(entry["axis"], dtype=float)
+    if entry["type"] == "slide":
+        direction = sign * axis
+    else:
+        direction = sign * np.cross(axis, handle_now(world, name) - np.asarray(entry["anchor"], dtype=float))
+    direction[2] = 0.0
+    norm = float(np.linalg.norm(direction))
+    return direction / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+def reached(world: World, name: str, toward: str) -> bool:
+    low, high = joint(world, name)[toward]
+    return float(low) <= qpos(world, name) <= float(high)
+
+
+def facing(world: World, approach: np.ndarray, closing: np.ndarray) -> list[float] | None:
+    """A hand orientation whose fingers point along `approach` and close along `closing`.
+
+    Of the two such orientations (the gripper is symmetric), the one nearer the hand's orientation
+    at reset: the wrist then stays inside its range.
+    """
+    if not world.rotates:
+        return None
+    from faea.adapters.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
+
+    z = approach / np.linalg.norm(approach)
+    c = closing - np.dot(closing, z) * z
+    c /= np.linalg.norm(c)
+    reset = rpy_to_matrix(world.opening["state"].get("hand_rpy", [180, 0, 0]))
+    options = []
+    for sign in (1.0, -1.0):
+        x, y = (sign * c, np.cross(z, sign * c)) if world.closing_offset == 0 else (np.cross(sign * c, z), sign * c)
+        rotation = np.stack([x, y, z], axis=1)
+        options.append((angle_between(rotation, reset), rotation))
+    best = min(options, key=lambda option: option[0])[1]
+    return [round(float(v), 2) for v in matrix_to_rpy(best)]
+
+
+@dataclass
+class Turn:
+    """Turn a knob into its `toward` range: grip it across its bar, at its axis, and turn the hand.
+
+    The hand turns about the vertical through the knob's axis in 15° pieces; a positive joint
+    motion is a turn about the joint's axis (counter-clockwise seen from above when it points up).
+    """
+
+    name: str
+    toward: str
+    failed: str | None = None
+    phase: str = "grip"
+    yaw: float = 0.0
+    pieces: int = 0
+    max_pieces: int = 10
+
+    def next_move(self, world: World) -> Move | None:
+        entry = joint(world, self.name)
+        if self.phase == "done":
+            return None
+        if self.phase == "turn" and reached(world, self.name, self.toward):
+            self.phase = "done"
+            up = world.clip(world.hand + np.array([0.0, 0.0, 0.08]))
+            return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
+        anchor = np.asarray(entry["anchor"], dtype=float)
+        top = float(entry.get("top", anchor[2]))
+        if self.phase == "grip":
+            bar = np.asarray(entry.get("bar", [1.0, 0.0, 0.0]), dtype=float)
+            self.yaw = world.closing_yaw(np.cross([0.0, 0.0, 1.0], bar))  # close across the bar
+            grip = np.array([anchor[0], anchor[1], top - 0.012])
+            orientation = world.down(self.yaw)
+            self.phase = "turn"
+            return Move(
+                world.clip(np.array([*world.hand[:2], max(top + 0.08, float(world.hand[2]))])), OPEN, 40, 0.02, orientation,
+                waypoints=[
+                    Move(world.clip(np.array([grip[0], grip[1], top + 0.06])), OPEN, 80, 0.01, orientation),
+                    Move(world.clip(grip), OPEN, 40, 0.004, orientation),
+                    Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation),
+                ],
+            )  # fmt: skip
+        if self.pieces >= self.max_pieces:
+            self.failed = f"{self.name} did not turn into its {self.toward} range (at {qpos(world, self.name):.3f})"
+            return None
+        self.pieces += 1
+        now = qpos(world, self.name)
+        sign = 1.0 if target_qpos(entry, self.toward, now) > now else -1.0
+        sign *= 1.0 if float(entry["axis"][2]) >= 0 else -1.0
+        self.yaw += 15.0 * sign
+        return Move(world.clip(world.hand), CLOSED, 15, None, world.down(self.yaw))
+
+
+@dataclass
+class MoveJoint:
+    """Bring a joint into its `toward` range: pull by the handle, or push it.
+
+    Pulling (opening a drawer or a door) takes hold of the handle from the front, the fingers
+    pointing into the handle and closing across its bar (a drawer's bar runs across its front, a
+    door's along its hinge), and pulls along the handle's path in 3 cm pieces, re-aimed each time
+    (a door's path is an arc). Pushing (closing, or turning a knob) sets the closed fingers just
+    behind the handle on its path and pushes it along, piece by piece.
+    """
+
+    name: str
+    toward: str  # "open" | "closed" | "on" | "off"
+    failed: str | None = None
+    phase: str = "approach"
+    pieces: int = 0
+    max_pieces: int = 14
+    last_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "done":
+            return None
+        if reached(world, self.name, self.toward) and self.phase != "approach":
+            self.phase = "done"  # let go and back off the way the hand came, then up
+            away = self.last_direction if self.toward in ("open", "on") else -self.last_direction
+            back = world.hand + away * 0.10
+            clear = back + np.array([0.0, 0.0, 0.12])
+            return Move(world.clip(world.hand), OPEN, 6, waypoints=[
+                Move(world.clip(back), OPEN, 30, 0.01),
+                Move(world.clip(clear), OPEN, 50, 0.02, world.down(), angle_tolerance=15.0),  # pointing down again
+            ])  # fmt: skip
+        if self.pieces >= self.max_pieces:
+            self.failed = f"{self.name} did not reach its {self.toward} range (at {qpos(world, self.name):.3f})"
+            return None
+        pull = self.toward in ("open", "on") and not is_knob(world, self.name)
+        direction = self.last_direction = direction_now(world, self.name, self.toward)
+        handle = handle_now(world, self.name)
+        if self.phase == "approach":
+            self.phase = "move"
+            return self._grasp(world, handle, direction) if pull else self._contact(world, handle, direction)
+        self.pieces += 1
+        if pull:
+            orientation = self._pull_orientation(world, direction)
+            return Move(world.clip(handle + direction * 0.05), CLOSED, 15, 0.005, orientation)
+        if joint(world, self.name)["type"] == "slide":  # straight on: 4 cm further along the slide
+            target = world.hand + direction * 0.04
+        else:  # round the arc: keep the fingers just behind the handle and push it on
+            target = handle - direction * PUSH_BEHIND_KNOB + direction * 0.04
+            target[2] = float(world.hand[2])
+        return Move(world.clip(target), CLOSED, 15, 0.004, self._push_orientation(world, direction))
+
+    def _push_orientation(self, world: World, direction: np.ndarray) -> list[float] | None:
+        """Fingers pointing along a slide's push (a drawer's handle stands off its front: a hand
+        pointing down would meet the cabinet's frame before the drawer is in); down for a knob."""
+        if joint(world, self.name)["type"] == "slide":
+            return facing(world, direction, np.array([0.0, 0.0, 1.0]))
+        return world.down(world.closing_yaw(direction))
+
+    def _pull_orientation(self, world: World, direction: np.ndarray) -> list[float] | None:
+        entry = joint(world, self.name)
+        bar = np.cross(direction, [0.0, 0.0, 1.0]) if entry["type"] == "slide" else np.asarray(entry["axis"], float)
+        closing = np.cross(-direction, bar)  # across the bar, square to the approach
+        return facing(world, -direction, closing)
+
+    def _grasp(self, world: World, handle: np.ndarray, direction: np.ndarray) -> Move:
+        orientation = self._pull_orientation(world, direction)
+        front = handle + direction * 0.10
+        hover = max(float(world.hand[2]), float(handle[2]) + 0.08)
+        return Move(
+            world.clip(np.array([front[0], front[1], hover])), OPEN, 80, 0.015, orientation, angle_tolerance=10.0,
+            waypoints=[
+                Move(world.clip(front), OPEN, 60, 0.008, orientation),
+                Move(world.clip(handle), OPEN, 60, 0.004, orientation),
+                Move(world.clip(handle), CLOSED, CLOSE_STEPS, None, orientation),
+            ],
+        )  # fmt: skip
+
+    def _contact(self, world: World, handle: np.ndarray, direction: np.ndarray) -> Move:
+        behind = PUSH_BEHIND_KNOB if is_knob(world, self.name) else PUSH_BEHIND
+        start = handle - direction * behind
+        start[2] = handle[2] + (0.01 if is_knob(world, self.name) else 0.0)
+        orientation = self._push_orientation(world, direction)
+        hover = max(float(world.hand[2]), float(handle[2]) + 0.08)
+        return Move(
+            world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02, orientation,
+            waypoints=[
+                Move(world.clip(np.array([start[0], start[1], hover])), CLOSED, 80, 0.01, orientation),
+                Move(world.clip(start), CLOSED, 60, 0.006, orientation),
+            ],
+        )  # fmt: skip

@@ -1,0 +1,116 @@
+"""From a structured goal to skills: LIBERO's BDDL predicates, as `reset` returns them.
+
+The plan reads only the tool results: the predicates (``["On", "akita_black_bowl_1", "plate_1"]``),
+the geometry (sizes, regions and the joints they test) and the state. Predicates are ordered so
+that a container is opened before something goes in and closed after, and switches come first.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from faea.launcher.strategies import Move, NoSkillError, TryReport
+from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
+from faea.launcher.strategies.skills import Pick, Place, Push, Sequence
+from faea.launcher.strategies.world import GRIP_WIDTH, World
+
+ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
+SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
+
+
+def regions(world: World) -> dict[str, Any]:
+    return world.geometry.get("regions", {})
+
+
+def region_box(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A region's centre (from the state, where it moves with its object) and world half-extents."""
+    center = np.asarray(world.state[f"{name}_pos"], dtype=float)
+    return center, np.asarray(regions(world)[name].get("size", [0.02, 0.02, 0.02]), dtype=float)
+
+
+def place_target(world: World, relation: str, target: str) -> tuple[np.ndarray, float]:
+    """Where the held object's origin goes (xy) and the height its bottom rests on."""
+    if target in regions(world):
+        center, half = region_box(world, target)
+        if relation == "In":  # LIBERO: the origin inside the region's box (its bottom lowered 1 cm)
+            return center, max(float(center[2] - half[2]), world.support_height())
+        return center, float(center[2] + half[2])  # On a region: just above its top face
+    box = world.box(target)
+    return world.pos(target), box.top  # On an object: LIBERO wants the origins within 3 cm
+
+
+def pushed(world: World, name: str) -> bool:
+    """Slide it rather than lift it: the instruction says push, or it is too wide to grip and too
+    flat to take by the rim (a plate)."""
+    if "push" in world.instruction.lower().split():
+        return True
+    box = world.box(name)
+    _, _, _, short_half = box.horizontal_extents()
+    return 2 * short_half > GRIP_WIDTH and box.top - box.bottom < 0.03
+
+
+def plan(world: World) -> Sequence:
+    predicates = sorted(world.goal.get("predicates", []), key=lambda p: ORDER.get(p[0], 9))
+    skills: list[Any] = []
+    opened: set[str] = set()
+    for predicate in predicates:
+        head, *args = predicate
+        if head in ("On", "In") and len(args) == 2:
+            obj, target = args
+            for name in joints_of(world, target) if target in regions(world) else []:
+                if "open" in joint(world, name) and not reached(world, name, "open") and name not in opened:
+                    skills.append(MoveJoint(name, "open"))  # a closed drawer or door: open it first
+                    opened.add(name)
+            where = lambda w, r=head, t=target: place_target(w, r, t)  # noqa: E731 - bound per predicate
+            skills += [Push(obj, where)] if pushed(world, obj) else [Pick(obj), Place(obj, where)]
+        elif head in SWITCHES and len(args) == 1:
+            toward = SWITCHES[head]
+            names = [n for n in joints_of(world, args[0]) if toward in joint(world, n)]
+            if not names:
+                raise NoSkillError(f"no joint of {args[0]} has a {toward!r} range for the goal {predicate}")
+            # Open/TurnOn: one joint suffices; Close/TurnOff: every joint must get there.
+            chosen = names if head in ("Close", "TurnOff") else names[:1]
+            skills += [
+                (Turn if is_knob(world, name) else MoveJoint)(name, toward)
+                for name in chosen
+                if name not in opened or toward != "open"
+            ]
+        else:
+            raise NoSkillError(f"no scripted skill for the goal {predicate}; set ANTHROPIC_API_KEY to run Claude on it")
+    return Sequence(skills)
+
+
+class GoalStrategy:
+    """Plays the plan for a benchmark's structured goal, re-planned at every try."""
+
+    def __init__(self, task: str) -> None:
+        self.task = task
+        self.world: World | None = None
+        self.sequence: Sequence | None = None
+        self.settle = 0
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        self.world = World(opening)
+        self.sequence = plan(self.world)
+        self.settle = 0
+
+    @property
+    def failure(self) -> str | None:
+        return self.sequence.failed if self.sequence is not None else None
+
+    def next_move(self, state: dict[str, Any]) -> Move | None:
+        assert self.world is not None and self.sequence is not None
+        self.world.update(state)
+        move = self.sequence.next_move(self.world)
+        if move is not None:
+            return move
+        if self.sequence.failed is None and self.settle < 2:  # let the scene come to rest for the check
+            self.settle += 1
+            return Move(self.world.clip(self.world.hand), -1.0, 10)
+        return None
+
+
+def covers(task: str) -> bool:
+    return True  # whether every predicate has a skill is known at reset, from the goal

@@ -1,0 +1,293 @@
+"""Manipulation skills the scripted agent composes, each a small phase machine over tool results.
+
+A skill answers `next_move(world)` with the next `step` call, or None once it is done; it sets
+`failed` when it gives up. Every value comes from the tool results (`World`) or from a geometric
+rule stated here: grasp across an object's narrow side when it fits between the fingers, else on
+its rim; carry at a height clear of the tallest thing around; release just above the support.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.world import GRIP_WIDTH, World
+
+OPEN, CLOSED = -1.0, 1.0
+CLOSE_STEPS = 12  # the Panda's fingers go from open to closed in about 8 control steps
+FINGER_DEPTH = 0.03  # how far below an object's top the finger pads reach without the palm touching it
+RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
+CLEARANCE = 0.08  # transit this far above the tallest thing around
+HELD_RISE = 0.02  # an object that rose this much with the hand is held
+RELEASE_GAP = 0.015  # a carried object's bottom this far above where it goes, when the fingers open
+TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
+
+
+def chain(segments: list[Move]) -> Move:
+    """One step call running `segments` in order (the first, with the rest as its waypoints)."""
+    first, *rest = segments
+    return Move(first.target, first.gripper, first.max_steps, first.tolerance, first.orientation, rest,
+                first.angle_tolerance)  # fmt: skip
+
+
+def _unit(vector: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(vector))
+    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+@dataclass
+class Grasp:
+    point: np.ndarray
+    yaw: float
+    rim: bool
+
+
+def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
+    """Where and how to grasp `name`: across its narrow side if it fits, else on its rim.
+
+    `attempt` varies the plan on a retry: a rim grasp moves a quarter turn around the rim, a
+    narrow-side grasp goes 1 cm lower.
+    """
+    box = world.box(name)
+    _, _, short_dir, short_half = box.horizontal_extents()
+    center = box.center.copy()
+    if 2 * short_half <= GRIP_WIDTH:
+        z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * attempt
+        z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
+        return Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), rim=False)
+    # The side facing the robot: reached without the arm crossing the object, at a natural yaw.
+    toward = _unit(np.array([*(world.base[:2] - center[:2]), 0.0]))
+    angle = math.radians(90.0 * attempt)
+    toward = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
+                       toward[0] * math.sin(angle) + toward[1] * math.cos(angle), 0.0])  # fmt: skip
+    radius = short_half - RIM_INSET
+    point = center + toward * radius
+    point[2] = max(box.top - 0.015, world.support_height() + 0.005)
+    return Grasp(point, world.closing_yaw(toward), rim=True)
+
+
+@dataclass
+class Pick:
+    """Grasp an object and lift it clear: approach from above, close, lift; retry with a new plan."""
+
+    name: str
+    attempts: int = 3
+    failed: str | None = None
+    phase: str = "plan"
+    attempt: int = 0
+    grasp: Grasp | None = None
+    start_z: float = 0.0
+    lift_z: float = 0.0
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "plan":
+            return self._approach(world)
+        assert self.grasp is not None
+        if self.phase == "approach":
+            if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > 0.015:
+                return self._retry(world, "the hand did not get over the grasp point")
+            self.phase = "lift"
+            # Close where the hand got to: at the grasp point, or higher where the palm met a tall object.
+            grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
+            lift = np.array([*world.hand[:2], self.lift_z])
+            orientation = world.down(self.grasp.yaw)
+            return Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation,
+                        waypoints=[Move(world.clip(lift), CLOSED, 60, 0.01, orientation)])  # fmt: skip
+        if self.phase == "lift":
+            if self.held(world):
+                self.phase = "done"
+                return None
+            return self._retry(world, "the object did not rise with the hand")
+        return None
+
+    def _approach(self, world: World) -> Move:
+        grasp = self.grasp = plan_grasp(world, self.name, self.attempt)
+        self.start_z = float(world.pos(self.name)[2])
+        self.lift_z = max(world.tallest_top() + CLEARANCE, float(grasp.point[2]) + 0.12)
+        top = world.box(self.name).top
+        above = np.array([*grasp.point[:2], max(top + 0.05, float(grasp.point[2]) + 0.08)])
+        travel_z = max(float(world.hand[2]), float(above[2]))
+        orientation = world.down(grasp.yaw)
+        self.phase = "approach"
+        segments = [
+            Move(
+                world.clip(np.array([*above[:2], travel_z])), OPEN, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE
+            ),
+            Move(world.clip(above), OPEN, 60, 0.01, orientation),
+            Move(world.clip(grasp.point), OPEN, 60, 0.005, orientation),
+        ]
+        if travel_z > float(world.hand[2]) + 0.02:  # rise first, then cross over
+            segments.insert(0, Move(world.clip(np.array([*world.hand[:2], travel_z])), OPEN, 40, 0.02))
+        return chain(segments)
+
+    def _retry(self, world: World, why: str) -> Move | None:
+        self.attempt += 1
+        if self.attempt >= self.attempts:
+            self.failed = f"could not grasp {self.name}: {why} ({self.attempt} attempts)"
+            return None
+        self.phase = "plan"
+        return Move(world.clip(np.array([*world.hand[:2], self.lift_z])), OPEN, 30, 0.01)
+
+    def held(self, world: World) -> bool:
+        risen = float(world.pos(self.name)[2]) - self.start_z > HELD_RISE
+        return risen and world.gripper_gap() > 0.002
+
+
+Where = Callable[[World], tuple[np.ndarray, float]]
+
+
+@dataclass
+class Place:
+    """Carry the held object so that its origin ends over a goal point, resting on a floor, then let go.
+
+    `where(world)` gives, when the carry starts, the point the object's origin goes to (xy) and the
+    height its bottom rests on (z): computed then, because a goal region moves with its drawer.
+    """
+
+    name: str
+    where: Where
+    failed: str | None = None
+    phase: str = "carry"
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "carry":
+            goal, floor = self.where(world)
+            self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
+            bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
+            hand_goal = goal[:2] - self.offset[:2]
+            release_z = floor + RELEASE_GAP + bottom_below_hand
+            carry_z = max(
+                float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
+            )
+            self.phase = "release"
+            return Move(
+                world.clip(np.array([*world.hand[:2], carry_z])), CLOSED, 40, 0.02,
+                waypoints=[
+                    Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008),
+                    Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006),
+                ],
+            )  # fmt: skip
+        if self.phase == "release":
+            self.phase = "done"
+            up = world.clip(world.hand + np.array([0, 0, 0.1]))
+            return Move(world.clip(world.hand), OPEN, CLOSE_STEPS, waypoints=[Move(up, OPEN, 40, 0.01)])
+        return None
+
+
+@dataclass
+class Sequence:
+    """Skills one after the other; fails with the first that fails."""
+
+    skills: list
+    failed: str | None = None
+    index: int = 0
+
+    def next_move(self, world: World) -> Move | None:
+        while self.index < len(self.skills):
+            skill = self.skills[self.index]
+            move = skill.next_move(world)
+            if move is not None:
+                return move
+            if skill.failed:
+                self.failed = skill.failed
+                return None
+            self.index += 1
+        return None
+
+
+def _reach_along(world: World, name: str, direction: np.ndarray) -> float:
+    """How far the object's footprint reaches from its centre along a horizontal direction."""
+    box = world.box(name)
+    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
+
+
+@dataclass
+class Push:
+    """Slide an object along the table until its centre is within `tolerance` of a goal point.
+
+    The closed fingers, side by side across the push, start just behind the object on the line
+    from it to the goal, low enough to meet its side; each push is re-aimed from where the object
+    got to.
+    """
+
+    name: str
+    where: Where
+    tolerance: float = 0.015
+    pushes: int = 5
+    failed: str | None = None
+    done: int = 0
+    legs: list[np.ndarray] | None = None
+
+    def _legs(self, world: World, goal: np.ndarray) -> list[np.ndarray]:
+        """Straight to the goal, or (where the hand could not get behind the object because a fixture
+        stands there) in two legs along the world axes, whichever order keeps the hand free."""
+        center = world.box(self.name).center
+        if not self._start_blocked(world, center, goal):
+            return [goal]
+        for corner in (np.array([goal[0], center[1], 0.0]), np.array([center[0], goal[1], 0.0])):
+            if not self._start_blocked(world, center, corner) and not self._start_blocked(world, corner, goal):
+                return [corner, goal]
+        return [goal]
+
+    def _start_blocked(self, world: World, center: np.ndarray, goal: np.ndarray) -> bool:
+        direction = _unit(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
+        start = center[:2] - direction[:2] * (_reach_along(world, self.name, direction) + 0.025)
+        return world.fixture_at(start)
+
+    def next_move(self, world: World) -> Move | None:
+        final, _ = self.where(world)
+        if self.legs is None:
+            self.legs = self._legs(world, final)
+        goal = self.legs[0]
+        center = world.box(self.name).center
+        offset = np.array([goal[0] - center[0], goal[1] - center[1], 0.0])
+        if float(np.linalg.norm(offset)) <= self.tolerance:
+            if len(self.legs) > 1:
+                self.legs.pop(0)
+                return self.next_move(world)
+            return None
+        if self.done >= self.pushes:
+            self.failed = (
+                f"{self.name} ended {np.linalg.norm(offset):.3f} m from where it should go after {self.done} pushes"
+            )
+            return None
+        self.done += 1
+        direction = _unit(offset)
+        if self._start_blocked(world, center, goal):
+            return self._drag(world, center, goal)
+        reach = _reach_along(world, self.name, direction)
+        box = world.box(self.name)
+        z = max(world.support_height(), box.bottom + min(0.02, (box.top - box.bottom) / 2))
+        start = np.array([*(center[:2] - direction[:2] * (reach + 0.025)), z])
+        end = np.array([*(goal[:2] - direction[:2] * (reach + 0.012)), z])
+        hover = max(float(world.hand[2]), box.top + 0.06)
+        orientation = world.down(world.closing_yaw(np.cross([0.0, 0.0, 1.0], direction)))
+        segments = [
+            Move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
+            Move(
+                world.clip(np.array([*start[:2], hover])), CLOSED, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE
+            ),
+            Move(world.clip(start), CLOSED, 60, 0.006, orientation),
+            Move(world.clip(end), CLOSED, 120, 0.005, orientation),
+            Move(world.clip(end + np.array([0.0, 0.0, 0.05])), CLOSED, 30, 0.01, orientation),
+        ]
+        return chain(segments)
+
+    def _drag(self, world: World, center: np.ndarray, goal: np.ndarray) -> Move:
+        """Where nothing can get behind it: press the closed fingers onto its top and drag it along."""
+        box = world.box(self.name)
+        press = np.array([center[0], center[1], box.top - 0.004])
+        hover = max(float(world.hand[2]), box.top + 0.06)
+        end = np.array([goal[0], goal[1], press[2]])
+        return chain([
+            Move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
+            Move(world.clip(np.array([*press[:2], hover])), CLOSED, 80, 0.01, world.down(), angle_tolerance=TRANSIT_ANGLE),
+            Move(world.clip(press), CLOSED, 40, None),
+            Move(world.clip(end), CLOSED, 150, 0.005),
+            Move(world.clip(end + np.array([0.0, 0.0, 0.06])), CLOSED, 30, 0.01),
+        ])  # fmt: skip

@@ -1,0 +1,170 @@
+"""What the scripted agent knows of the world: only what `reset` and `step` returned.
+
+`World` wraps the reset result (action space, geometry, goal) and the latest state, and answers
+geometric questions with documented rules: an object's box in the world (from its size, box
+centre and pose), its top and footprint, the hand yaw that closes the fingers across a given
+direction, a hand orientation pointing straight down.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.rotations import rpy_to_matrix
+
+# The Panda's fingers open to 8 cm: an object this wide or less, across its narrow side, fits.
+GRIP_WIDTH = 0.068
+
+
+@dataclass(frozen=True)
+class Box:
+    """An object's collision box in the world: centre, axes (columns) and half-extents."""
+
+    center: np.ndarray
+    axes: np.ndarray
+    half: np.ndarray
+
+    def corners(self) -> np.ndarray:
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        return self.center + (signs * self.half) @ self.axes.T
+
+    @property
+    def top(self) -> float:
+        return float(self.corners()[:, 2].max())
+
+    @property
+    def bottom(self) -> float:
+        return float(self.corners()[:, 2].min())
+
+    def horizontal_extents(self) -> tuple[np.ndarray, float, np.ndarray, float]:
+        """The footprint's (long direction, half-length, short direction, half-width), horizontal units."""
+        best: list[tuple[float, np.ndarray]] = []
+        for axis in range(3):
+            direction = self.axes[:, axis].copy()
+            direction[2] = 0.0
+            norm = float(np.linalg.norm(direction))
+            if norm > 0.5:  # this body axis lies (mostly) horizontal
+                best.append((float(self.half[axis]) * norm, direction / norm))
+        if len(best) < 2:  # a tilted object: fall back on the world box
+            corners = self.corners()
+            extent = (corners.max(axis=0) - corners.min(axis=0)) / 2
+            x, y = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+            return (x, extent[0], y, extent[1]) if extent[0] >= extent[1] else (y, extent[1], x, extent[0])
+        best.sort(key=lambda item: -item[0])
+        (long_half, long_dir), (short_half, short_dir) = best[0], best[-1]
+        return long_dir, long_half, short_dir, short_half
+
+
+def yaw_of(direction: np.ndarray) -> float:
+    return math.degrees(math.atan2(float(direction[1]), float(direction[0])))
+
+
+def wrap(angle: float) -> float:
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+class World:
+    """The reset result plus the latest state."""
+
+    def __init__(self, opening: dict[str, Any]) -> None:
+        self.opening = opening
+        self.action = opening.get("action", {})
+        self.geometry = opening.get("geometry", {})
+        self.goal = opening.get("goal", {})
+        self.instruction = opening.get("instruction", "")
+        self.state: dict[str, Any] = opening.get("state", {})
+        self.low = np.asarray(self.action.get("position_low", [-9, -9, -9]), dtype=float)
+        self.high = np.asarray(self.action.get("position_high", [9, 9, 9]), dtype=float)
+        self.reset_yaw = float(self.state.get("hand_rpy", [180, 0, 0])[2])
+        self.base = self._robot_base()
+        self.rotates = bool(self.action.get("orientation_control"))
+        # Which hand axis the fingers close along (the action description says; the Panda's OSC site: x).
+        axis = str(self.action.get("closing_axis", "x axis"))
+        self.closing_offset = 90.0 if "'s y axis" in axis or "frame's y" in axis else 0.0
+
+    def _robot_base(self) -> np.ndarray:
+        """The robot base, as the action frame states it ("robot base at [x, y, z]"), else the
+        workspace's near side (the arm reaches from there)."""
+        import re
+
+        found = re.search(r"base (?:at|stands at) \[([-\d., ]+)\]", str(self.action.get("frame", "")))
+        if found:
+            return np.array([float(v) for v in found[1].split(",")])
+        return np.array([self.low[0] - 0.3, (self.low[1] + self.high[1]) / 2, self.low[2]])
+
+    def update(self, state: dict[str, Any]) -> None:
+        self.state = state
+
+    # --- objects ---------------------------------------------------------------------------------
+
+    def objects(self) -> dict[str, Any]:
+        return self.geometry.get("objects", {})
+
+    def has(self, name: str) -> bool:
+        return f"{name}_pos" in self.state or "pos" in self.objects().get(name, {})
+
+    def pos(self, name: str) -> np.ndarray:
+        if f"{name}_pos" in self.state:
+            return np.asarray(self.state[f"{name}_pos"], dtype=float)
+        return np.asarray(self.objects()[name]["pos"], dtype=float)
+
+    def rotation(self, name: str) -> np.ndarray:
+        rpy = self.state.get(f"{name}_rpy", self.objects().get(name, {}).get("rpy", [0, 0, 0]))
+        return rpy_to_matrix(rpy)
+
+    def box(self, name: str) -> Box:
+        entry = self.objects().get(name, {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]})
+        rotation = self.rotation(name)
+        center = self.pos(name) + rotation @ np.asarray(entry.get("center", [0, 0, 0]), dtype=float)
+        return Box(center, rotation, np.asarray(entry["size"], dtype=float))
+
+    # --- the hand --------------------------------------------------------------------------------
+
+    @property
+    def hand(self) -> np.ndarray:
+        return np.asarray(self.state["hand_pos"], dtype=float)
+
+    def gripper_gap(self) -> float:
+        return float(self.state.get("gripper_opening", 0.0))
+
+    def closing_yaw(self, direction: np.ndarray) -> float:
+        """The hand yaw (pointing down) that closes the fingers along `direction`, nearest the reset yaw.
+
+        The gripper is symmetric, so a direction and its opposite give the same grasp: of the two
+        yaws, the one nearer the reset yaw keeps the wrist inside its joint range.
+        """
+        yaw = yaw_of(direction) - self.closing_offset
+        return min((wrap(yaw + k * 180.0) for k in (-1, 0, 1)), key=lambda y: abs(wrap(y - self.reset_yaw)))
+
+    def down(self, yaw: float | None = None) -> list[float] | None:
+        """A hand orientation pointing straight down at `yaw` (None where orientation is not controllable)."""
+        if not self.rotates:
+            return None
+        return [180.0, 0.0, round(self.reset_yaw if yaw is None else yaw, 2)]
+
+    def clip(self, point: np.ndarray) -> list[float]:
+        return [float(v) for v in np.clip(point, self.low, self.high)]
+
+    def support_height(self) -> float:
+        """The lowest the hand may go: the workspace floor (1 cm above the table where known)."""
+        return float(self.low[2])
+
+    def fixture_at(self, point: np.ndarray, margin: float = 0.03) -> bool:
+        """Whether a fixture (a cabinet, a stove: an object with a fixed pose) stands at this xy."""
+        for name, entry in self.objects().items():
+            if "pos" not in entry or f"{name}_pos" in self.state:
+                continue
+            box = self.box(name)
+            local = box.axes.T @ (np.array([point[0], point[1], box.center[2]]) - box.center)
+            if np.all(np.abs(local[:2]) <= box.half[:2] + margin):
+                return True
+        return False
+
+    def tallest_top(self, names: list[str] | None = None) -> float:
+        names = names if names is not None else list(self.objects())
+        tops = [self.box(n).top for n in names if self.has(n)]
+        return max(tops) if tops else float(self.hand[2])
