@@ -6,7 +6,8 @@ when the cube rests within 3 cm of the goal. A fixed post stands in the workspac
 cannot enter it (a target inside it stalls). Fault tasks make the worker misbehave on purpose,
 so crash handling is tested for real: on their third control step ``crash`` kills the process
 with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics; ``fail-start``
-cannot be built at all.
+cannot be built at all; ``flood`` answers with 8 MB replies once it has moved (every state then
+carries a ``payload``), so a worker can be stopped halfway through sending one.
 """
 
 from __future__ import annotations
@@ -51,7 +52,9 @@ TASKS = [
     TaskInfo("hang", "fault injection: the third control step never returns", "faults"),
     TaskInfo("unstable", "fault injection: the third control step reports diverged physics", "faults"),
     TaskInfo("fail-start", "fault injection: the simulator cannot be built", "faults"),
+    TaskInfo("flood", "fault injection: after the first control step every state carries 8 MB", "faults"),
 ]
+_FLOOD_BYTES = 8 << 20
 
 
 def _inside_post(point: np.ndarray) -> bool:
@@ -134,6 +137,8 @@ class FakeAdapter:
         if self.task.id != "reach":
             state["cube_pos"] = rounded(self._cube)
         state["goal_pos"] = rounded(self._goal)
+        if self.task.id == "flood" and self._steps:
+            state["payload"] = "x" * _FLOOD_BYTES
         return state
 
     def scene(self) -> dict[str, Any]:

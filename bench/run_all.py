@@ -9,6 +9,7 @@ from pathlib import Path
 HERE = Path(__file__).parent
 BENCHMARKS = [
     "stdio_overhead.py",
+    "recording_memory.py",
     "metaworld_scripted.py",
     "libero_speed.py",
     "libero_scripted.py",

@@ -8,15 +8,22 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from faea.adapters.errors import UnknownNameError
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
 from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    from faea.server.auth import http_security
     from faea.server.session import ServerConfig
     from faea.server.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
+    security = None
+    if args.transport == "http":  # refused here, before anything listens, when it would not be safe
+        security = http_security(args.host, args.auth_token_file, args.allowed_host, args.allowed_origin)
+    elif args.auth_token_file or args.allowed_host or args.allowed_origin:
+        return fail("--auth-token-file, --allowed-host and --allowed-origin are for --transport http")
     session_dir = Path(args.session_dir) if args.session_dir else None
     if session_dir is not None:
         if args.transport != "stdio":
@@ -35,10 +42,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
         max_episode_steps=args.max_episode_steps,
         session_dir=session_dir,
     )
-    if args.transport == "stdio":
+    if security is None:
         serve_stdio(config)
     else:
-        serve_http(config, args)
+        serve_http(config, args, security)
     return 0
 
 
@@ -63,15 +70,23 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
-    from faea.server.episode import load_episode
+    from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import claimed_digest_near, replay
+    from faea.server.worker import WorkerError
 
     path = Path(args.episode)
     episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
+    try:
+        check_task(episode["benchmark"], episode["task"])
+    except UnknownNameError as exc:  # not an episode of anything this installation has
+        raise EpisodeFormatError(f"{path}: {exc}") from None
     episode_path = path / "episode.json" if path.is_dir() else path
     claimed = claimed_digest_near(episode_path)
     video = Path(args.video) if args.video else None
-    report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    try:
+        report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    except WorkerError as exc:  # the simulator crashed or hung: the success was not reproduced
+        return fail(f"the replay did not finish: {exc}", code=1)
     print(json.dumps(report))
     if report.get("matches_claim") is False:
         print("faea: this episode's actions differ from the ones meta.json claims success for", file=sys.stderr)
@@ -125,7 +140,11 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     serve = sub.add_parser("serve", help="serve one task's simulator over MCP")
     add_task_args(serve)
     serve.add_argument("--transport", choices=["stdio", "http"], default="stdio")
-    serve.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default loopback only)")
+    serve.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="HTTP bind address (default loopback only; any other address needs a token, see docs/security.md)",
+    )
     serve.add_argument("--port", type=port, default=8000, help="HTTP port (0: any free port, printed)")
     serve.add_argument(
         "--max-sessions", type=positive_int, default=4, help="HTTP: simulators alive at once (default 4)"
@@ -133,8 +152,8 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--idle-timeout",
         type=positive_float,
-        default=600.0,
-        help="HTTP: close sessions idle this long (s, default 600)",
+        default=300.0,
+        help="HTTP: end sessions without a tool call for this long, freeing their simulator (s, default 300)",
     )
     serve.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     serve.add_argument(
@@ -148,7 +167,10 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
         help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
     )
     serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
-    serve.add_argument("--auth-token-file", help="HTTP: a file holding the bearer token clients must send")
+    serve.add_argument(
+        "--auth-token-file",
+        help="HTTP: a file of bearer tokens clients must send, one a line (or set FAEA_AUTH_TOKEN)",
+    )
     serve.add_argument(
         "--allowed-host", action="append", default=[], help="HTTP: also accept this Host header (repeatable)"
     )

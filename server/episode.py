@@ -26,6 +26,7 @@ EPISODE_FORMAT = "faea.episode/2"
 READABLE_FORMATS = (EPISODE_FORMAT, "faea.episode/1")
 # No benchmark here allows more; a limit past this is a malformed (or hostile) file.
 MAX_EPISODE_STEPS = 100_000
+MAX_EPISODE_BYTES = 64 << 20  # far more than MAX_EPISODE_STEPS one-step actions take as JSON
 
 
 class EpisodeFormatError(FaeaError):
@@ -82,6 +83,8 @@ def load_episode(path: Path) -> dict[str, Any]:
             raise EpisodeFormatError(f"{path}: the folder holds no episode.json (no try succeeded in it?)")
         path = found
     try:
+        if path.stat().st_size > MAX_EPISODE_BYTES:
+            raise EpisodeFormatError(f"{path}: {path.stat().st_size} bytes, more than an episode can be")
         text = path.read_text()
     except FileNotFoundError:
         raise EpisodeFormatError(f"{path}: no such file") from None
@@ -125,6 +128,8 @@ def validate_episode(episode: Any) -> list[str]:
     actions = episode.get("actions")
     if not isinstance(actions, list):
         return [*problems, "'actions' must be a list"]
+    if len(actions) > MAX_EPISODE_STEPS:
+        return [*problems, f"'actions' holds {len(actions)} entries, more than {MAX_EPISODE_STEPS}"]
     total = 0
     for i, action in enumerate(actions):
         where = f"actions[{i}]"

@@ -18,7 +18,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import anyio
 import numpy as np
@@ -37,6 +37,16 @@ MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to d
 
 class SessionError(FaeaError):
     """A request the session cannot carry out; the message says what to do next."""
+
+
+class Slots(Protocol):
+    """The server's simulator slots: one is held exactly while a session's simulator runs."""
+
+    async def acquire(self, session: SimSession) -> None:
+        """Take a slot, or raise `SessionError` saying what to do."""
+        ...
+
+    def release(self, session: SimSession) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -78,9 +88,13 @@ class Try:
 
 
 class SimSession:
-    def __init__(self, config: ServerConfig, session_id: str, out_dir: Path) -> None:
+    """`session_id` is secret (a digest of it is logged); `slots` caps running simulators (None: no cap)."""
+
+    def __init__(self, config: ServerConfig, session_id: str, out_dir: Path, slots: Slots | None = None) -> None:
         self.config = config
         self.id = session_id
+        self._slots = slots
+        self.closed = False
         self.out_dir = out_dir
         out_dir.mkdir(parents=True, exist_ok=True)
         self.task_id = config.task
@@ -109,13 +123,26 @@ class SimSession:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
         if self.has_simulator:
             return
+        if self.closed:
+            raise SessionError("this session has ended; open a new session")
+        if self._slots is not None:
+            await self._slots.acquire(self)  # a refusal says what to do; nothing is held then
         start = protocol.Start(self.config.benchmark, self.task_id, self.config.max_episode_steps)
         try:
             self._worker = await Worker.start(start, self.config.start_timeout, log=self._worker_log)
         except WorkerError as exc:
-            self._worker = None
+            self._simulator_gone()
             raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
+        except BaseException:
+            self._simulator_gone()
+            raise
         self._info = self._worker.info
+
+    def _simulator_gone(self) -> None:
+        """The simulator stopped (closed, crashed, never started): its slot is free."""
+        self._worker = None
+        if self._slots is not None:
+            self._slots.release(self)
 
     @property
     def info(self) -> protocol.WorkerInfo:
@@ -131,7 +158,7 @@ class SimSession:
             return await worker.call(request, timeout=self.config.step_timeout)
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
-            self._worker = None
+            self._simulator_gone()
             if self._try is not None:
                 self._try.spoiled = str(exc)
             if self._recording is not None:  # ffmpeg finishes the file once its feeder is gone
@@ -147,16 +174,23 @@ class SimSession:
     # --- tools ---------------------------------------------------------------------------------
 
     async def reset(self, seed: int | None, task: str | None) -> dict[str, Any]:
-        if task is not None and task != self.task_id:
-            await self._switch_task(task)
         limit = self.config.max_tries
         if limit is not None and self._tries >= limit:
             raise SessionError(
                 f"the try limit of this run ({limit} tries) is reached; no more resets. "
                 "Stop here and report the outcome of your tries."
             )
+        previous = self.task_id
+        if task is not None and task != self.task_id:
+            await self._switch_task(task)
         await self._stop_recording()
-        await self.start_worker()
+        try:
+            await self.start_worker()
+        except SessionError as exc:
+            if self.task_id == previous:
+                raise
+            self.task_id = previous  # a task that cannot start does not stick either
+            raise SessionError(f"{exc} The session stays on task {previous!r}.") from None
         seed = self.config.seed if seed is None else seed
         self._try = None
         reply: protocol.ResetReply = await self._call(protocol.Reset(seed))
@@ -371,6 +405,8 @@ class SimSession:
         self, tool: str, arguments: dict[str, Any], result: str | None, duration_s: float, error: str | None
     ) -> None:
         """Log one tool call and bring meta.json's count up to date (after every call, errors too)."""
+        if self.closed:  # a call that was cut off by the session's end: its files are closed
+            return
         self.calls.write(tool, arguments, result, duration_s, error)
         self.write_meta()
 
@@ -424,14 +460,22 @@ class SimSession:
 
     async def _close_worker(self) -> None:
         worker, self._worker = self._worker, None
-        if worker is not None:
+        if worker is None:
+            return
+        try:
             await worker.close()
+        finally:
+            self._simulator_gone()
 
     async def close(self) -> None:
+        """Save everything and stop the simulator; later calls are refused. Idempotent."""
+        if self.closed:
+            return
         with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
             await self._stop_recording()
         await self._close_worker()
         self.write_meta()
+        self.closed = True
         self.calls.close()
         self._worker_log.close()
 

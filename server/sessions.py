@@ -1,21 +1,35 @@
-"""Which `SimSession` a tool call belongs to, when sessions end, and the server's lifespan.
+"""Which `SimSession` a tool call belongs to, the simulator slots, and the server's lifespan.
 
-stdio serves exactly one session per process. Streamable HTTP serves one simulator per MCP
-session, told apart by the ``mcp-session-id`` header of the handshake protocol; clients on the
-stateless protocol can name their session with ``x-faea-session`` instead. Sessions idle longer
-than the timeout are closed, and at most `max_sessions` live at once (each is a simulator
-process, so this is a memory cap). This registry is the only cap and the only idle timer: the
-SDK's session manager is left unlimited.
+Identity. stdio serves exactly one session per process (`LOCAL_SESSION`). Over streamable HTTP a
+simulator is reachable only through a session the server minted, never through a name the
+client picks:
+
+* the 2025-11-25 handshake protocol: the SDK's own session (``mcp-session-id``, minted with 256
+  random bits by `faea.server.transport`, checked by the SDK on every request and bound to the
+  bearer token that opened it). A tool reads it from the SDK's connection object, not from a
+  header, so a request on another protocol path cannot borrow it;
+* the stateless protocol (2026-07-28), which has no session: the client asks for a session token
+  (``POST /mcp/sessions``, see docs/security.md) and sends it as ``x-faea-session`` with every
+  request. A token this server did not issue, or issued to another bearer token, is refused.
+
+Slots. A slot is a running simulator (a process each: ``--max-sessions`` is a memory cap). It is
+taken when a simulator starts and given back when it stops: on DELETE, when the transport
+session ends, when the session idles out, when the simulator dies. A call that starts no
+simulator holds nothing. A session whose client dropped its event stream and went quiet (a
+one-shot client that exits without DELETE) is *detached*: its slot goes to the next session that
+needs one, and it is closed after `DETACHED_GRACE_S` in any case.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 import signal
 import time
-from collections.abc import AsyncIterator
+from collections import OrderedDict
+from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -23,35 +37,70 @@ from pathlib import Path
 from typing import Any
 
 import anyio
+from anyio.abc import TaskGroup
 
+from faea.server.auth import client_of
 from faea.server.session import ServerConfig, SessionError, SimSession
 
 LOCAL_SESSION = "local"
-SESSION_HEADERS = ("mcp-session-id", "x-faea-session")
+SESSION_HEADER = "x-faea-session"
+SESSIONS_PATH = "/mcp/sessions"
+RECLAIM_AFTER_S = 2.0  # a dropped event stream may come back: clients reconnect after about 1 s
+DETACHED_GRACE_S = 60.0
+SLOT_WAIT_S = 1.0  # how long a call waits for a slot that is being freed before it is refused
+MAX_TOKENS = 1024  # issued stateless session tokens alive at once
+MAX_ENDED = 1024  # sessions remembered as ended, to tell their client why
+
+NO_SESSION = (
+    "this HTTP request belongs to no session, and the server keeps one simulator per session. Connect with "
+    "the session handshake (protocol 2025-11-25, what MCP clients do by default), or, on the stateless "
+    f"protocol, get a session token with POST {SESSIONS_PATH} and send it in an {SESSION_HEADER} header "
+    "with every request (docs/security.md)."
+)
+UNKNOWN_TOKEN = (
+    f"this {SESSION_HEADER} token is not a live session of this server (never issued, expired, ended, or "
+    f"issued to another bearer token); get a new one with POST {SESSIONS_PATH} (docs/security.md)."
+)
+RECLAIMED = (
+    "its client dropped its event stream without ending the session (no DELETE), and its simulator slot "
+    "was given to another session"
+)
+DETACHED = f"its client dropped its event stream without ending the session and was gone for {DETACHED_GRACE_S:g} s"
 
 
-def session_key(request: Any) -> str:
-    """The session a request belongs to; `request` is the HTTP request, or None off HTTP."""
-    if request is None:
-        return LOCAL_SESSION
-    for header in SESSION_HEADERS:
-        value = request.headers.get(header)
-        if value:
-            return value
-    raise SessionError(
-        "this HTTP request carries no session: the server keeps one simulator per MCP session. "
-        "Connect with the session handshake (protocol 2025-11-25) or send an x-faea-session header "
-        "naming your session."
-    )
+def mcp_key(session_id: str) -> str:
+    return f"mcp:{session_id}"
+
+
+def token_key(token: str) -> str:
+    return f"token:{token}"
+
+
+@dataclass
+class _Token:
+    owner: str | None  # the bearer client it was issued to
+    last_used: float
 
 
 class SessionRegistry:
+    """The live sessions, their simulator slots, and the stateless session tokens."""
+
     def __init__(self, config: ServerConfig, max_sessions: int, idle_timeout: float | None) -> None:
         self.config = config
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self._sessions: dict[str, SimSession] = {}
+        self._holders: set[SimSession] = set()  # sessions with a running simulator
+        self._tokens: dict[str, _Token] = {}
+        self._ended: OrderedDict[str, str] = OrderedDict()  # key -> why, for the client's next call
+        self._streams: dict[str, int] = {}  # open event streams per session
+        self._detached: dict[str, float] = {}  # key -> when its last event stream closed
         self._lock = anyio.Lock()
+        self._slot_lock = anyio.Lock()
+        self._tasks: TaskGroup | None = None
+        # Ends the SDK's own session of a handshake key (the HTTP transport sets it): a session
+        # ended here then answers 404, and an MCP client starts a new one, as the spec says.
+        self.close_transport: Callable[[str], Awaitable[None]] | None = None
 
     def _out_dir(self) -> Path:
         if self.config.session_dir is not None:
@@ -61,37 +110,196 @@ class SessionRegistry:
         return self.config.out_root / f"{self.config.benchmark}-{slug}-{stamp}-{secrets.token_hex(3)}"
 
     async def get(self, key: str) -> SimSession:
+        """The session for an authenticated key (made on its first call; it holds no slot yet)."""
         async with self._lock:
+            if key in self._ended:
+                raise SessionError(f"this session has ended: {self._ended[key]}. Open a new session.")
             session = self._sessions.get(key)
             if session is None:
-                if len(self._sessions) >= self.max_sessions:
-                    raise SessionError(
-                        f"the server already runs {self.max_sessions} simulator sessions (its --max-sessions); "
-                        "close another session or wait for an idle one to time out"
-                    )
-                session = SimSession(self.config, key, self._out_dir())
+                session = SimSession(self.config, key, self._out_dir(), slots=self)
                 self._sessions[key] = session
             session.last_active = time.monotonic()
             return session
 
-    async def reap_idle(self) -> list[str]:
-        """Close sessions idle past the timeout (never one that is running a call); returns their keys."""
-        if self.idle_timeout is None:
-            return []
+    # --- slots ---------------------------------------------------------------------------------
+
+    async def acquire(self, session: SimSession) -> None:
+        """Take a slot for `session`'s simulator; a detached session's slot is reclaimed if need be."""
+        # A session that has just ended (DELETE answered) may still be stopping its simulator:
+        # wait a moment for that before refusing, and for a detached session to become reclaimable.
+        give_up = time.monotonic() + SLOT_WAIT_S
+        while True:
+            async with self._slot_lock:
+                if session in self._holders:
+                    return
+                if len(self._holders) < self.max_sessions:
+                    self._holders.add(session)
+                    return
+                victim, ready_in = self._reclaimable()
+            if victim is not None and ready_in <= 0:
+                await self.end(victim.id, RECLAIMED)
+                continue
+            if victim is not None:
+                give_up = max(give_up, min(time.monotonic() + ready_in, time.monotonic() + RECLAIM_AFTER_S))
+            if time.monotonic() >= give_up:
+                raise SessionError(self._full_message())
+            await anyio.sleep(0.05)
+
+    def release(self, session: SimSession) -> None:
+        self._holders.discard(session)
+
+    @property
+    def slots_in_use(self) -> int:
+        return len(self._holders)
+
+    def _reclaimable(self) -> tuple[SimSession | None, float]:
+        """The longest-detached slot holder with no call since, and how soon it may be reclaimed."""
+        best: tuple[SimSession, float] | None = None
+        for session in self._holders:
+            since = self._detached.get(session.id)
+            if since is None or session.lock.locked() or session.last_active > since:
+                continue
+            if best is None or since < best[1]:
+                best = (session, since)
+        if best is None:
+            return None, math.inf
+        return best[0], best[1] + RECLAIM_AFTER_S - time.monotonic()
+
+    def _full_message(self) -> str:
+        n = self.max_sessions
+        message = (
+            f"all {n} simulator slot(s) of this server are in use (--max-sessions {n}); this call started no "
+            "simulator and holds no slot. End a session you no longer need (an MCP client's close sends DELETE; "
+            f"a stateless client sends DELETE {SESSIONS_PATH} with its {SESSION_HEADER} header)"
+        )
+        if self.idle_timeout is not None and self._holders:
+            now = time.monotonic()
+            soonest = min(self.idle_timeout - (now - s.last_active) for s in self._holders)
+            wait = math.ceil(max(soonest, 0.0) + _reap_interval(self.idle_timeout))
+            message += (
+                f", or call reset again in about {wait} s, when the longest-idle session times out "
+                f"(--idle-timeout {self.idle_timeout:g} s)"
+            )
+        return message + "."
+
+    # --- stateless session tokens --------------------------------------------------------------
+
+    def issue(self, owner: str | None) -> str:
+        """A new session token for a stateless client (256 random bits), bound to its bearer client."""
+        if len(self._tokens) >= MAX_TOKENS:
+            raise SessionError(
+                f"this server already has {MAX_TOKENS} session tokens out; end unused ones with DELETE "
+                f"{SESSIONS_PATH} or wait for them to expire (--idle-timeout)"
+            )
+        token = secrets.token_urlsafe(32)
+        self._tokens[token] = _Token(owner, time.monotonic())
+        return token
+
+    def resolve_token(self, token: str | None, owner: str | None) -> str:
+        """The session of a stateless request's token; refused unless this server issued it to `owner`."""
+        if not token:
+            raise SessionError(NO_SESSION)
+        entry = self._tokens.get(token)
+        if entry is None or entry.owner != owner:
+            ended = self._ended.get(token_key(token)) if entry is None else None
+            raise SessionError(f"this session has ended: {ended}. Open a new session." if ended else UNKNOWN_TOKEN)
+        entry.last_used = time.monotonic()
+        return token_key(token)
+
+    async def revoke(self, token: str | None, owner: str | None) -> bool:
+        """End a stateless session (DELETE /mcp/sessions); False if the token is not `owner`'s."""
+        entry = self._tokens.get(token or "")
+        if token is None or entry is None or entry.owner != owner:
+            return False
+        await self.end(token_key(token), "ended with DELETE", remember=False)
+        return True
+
+    # --- event streams (handshake sessions) ----------------------------------------------------
+
+    def stream_opened(self, session_id: str) -> None:
+        key = mcp_key(session_id)
+        self._streams[key] = self._streams.get(key, 0) + 1
+        self._detached.pop(key, None)
+
+    def stream_closed(self, session_id: str) -> None:
+        key = mcp_key(session_id)
+        left = self._streams.pop(key, 1) - 1
+        if left > 0:
+            self._streams[key] = left
+        else:  # bounded: one entry per SDK session that had a stream, until it ends or reconnects
+            self._detached[key] = time.monotonic()
+
+    # --- ending sessions -----------------------------------------------------------------------
+
+    async def end(self, key: str, why: str, remember: bool = True) -> None:
+        """End a session: its simulator stops, its files are saved, its slot is free.
+
+        `remember` keeps the reason, so that the session's client is told on its next call;
+        without it (the transport session itself is gone) any reason kept before is dropped.
+        """
+        async with self._lock:
+            session = self._sessions.pop(key, None)
+            self._detached.pop(key, None)
+            if key.startswith("token:"):
+                self._tokens.pop(key.removeprefix("token:"), None)
+            if remember and session is not None:
+                self._ended[key] = why
+                while len(self._ended) > MAX_ENDED:
+                    self._ended.popitem(last=False)
+            else:
+                self._ended.pop(key, None)
+        if session is not None:
+            await self._close(session)
+        if remember and key.startswith("mcp:") and self.close_transport is not None:
+            await self.close_transport(key.removeprefix("mcp:"))
+
+    def end_soon(self, key: str, why: str, remember: bool = True) -> None:
+        """`end`, from synchronous code (an SDK connection's teardown): it runs in the background."""
+        if self._tasks is not None:
+            self._tasks.start_soon(self.end, key, why, remember)
+
+    async def _close(self, session: SimSession) -> None:
+        """Close once the call in progress (if any) is over; a stuck one is cut off after its timeout."""
+        with anyio.CancelScope(shield=True):
+            acquired = False
+            with anyio.move_on_after(self.config.step_timeout + 5.0):
+                await session.lock.acquire()
+                acquired = True
+            try:
+                await session.close()
+            finally:
+                if acquired:
+                    session.lock.release()
+
+    async def reap(self) -> list[str]:
+        """End sessions idle past the timeout or detached past the grace (never one running a call)."""
         now = time.monotonic()
         async with self._lock:
+            quiet = {k: s for k, s in self._sessions.items() if not s.lock.locked()}
             idle = [
-                k for k, s in self._sessions.items() if now - s.last_active > self.idle_timeout and not s.lock.locked()
+                k for k, s in quiet.items() if self.idle_timeout is not None and now - s.last_active > self.idle_timeout
             ]
-            closing = [self._sessions.pop(k) for k in idle]
-        for session in closing:
-            await session.close()
-        return idle
+            gone = [
+                k
+                for k, since in self._detached.items()
+                if k not in idle
+                and (k in quiet or k not in self._sessions)
+                and now - max(since, quiet[k].last_active if k in quiet else since) > DETACHED_GRACE_S
+            ]
+            if self.idle_timeout is not None:  # tokens issued but never used
+                for token in [t for t, e in self._tokens.items() if now - e.last_used > self.idle_timeout]:
+                    if token_key(token) not in self._sessions:
+                        del self._tokens[token]
+        for key in idle:
+            await self.end(key, f"it was idle for more than {self.idle_timeout:g} s (--idle-timeout)")
+        for key in gone:
+            await self.end(key, DETACHED)
+        return idle + gone
 
     async def reap_forever(self, interval: float) -> None:
         while True:
             await anyio.sleep(interval)
-            await self.reap_idle()
+            await self.reap()
 
     async def close_all(self) -> None:
         async with self._lock:
@@ -100,8 +308,50 @@ class SessionRegistry:
             with anyio.CancelScope(shield=True):
                 await session.close()
 
+    @asynccontextmanager
+    async def running(self) -> AsyncIterator[SessionRegistry]:
+        """The registry's background work (the reaper, sessions ending) for the server's lifetime."""
+        async with anyio.create_task_group() as tasks:
+            self._tasks = tasks
+            if self.idle_timeout is not None:
+                tasks.start_soon(self.reap_forever, _reap_interval(self.idle_timeout))
+            try:
+                yield self
+            finally:
+                self._tasks = None
+                tasks.cancel_scope.cancel()
+                await self.close_all()
+
     def __len__(self) -> int:
         return len(self._sessions)
+
+
+def _reap_interval(idle_timeout: float) -> float:
+    return min(idle_timeout / 4, 30.0)
+
+
+async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:
+    """The session of the client that made this tool call.
+
+    Handshake sessions are identified by the SDK's connection object (its session id is the one
+    the SDK minted and checked for this very connection); the connection's teardown (DELETE, the
+    transport closing, the SDK's idle timeout) ends the session. mcp 2.3 has no public accessor
+    for the connection from a tool, hence ``_connection``; if it ever goes away, this falls
+    through to the token check and refuses, never trusts a header.
+    """
+    request = ctx.request_context.request
+    if request is None:  # stdio, or an in-process client
+        return await registry.get(LOCAL_SESSION)
+    connection = getattr(ctx.request_context.session, "_connection", None)
+    session_id = getattr(connection, "session_id", None)
+    if connection is not None and session_id:
+        key = mcp_key(session_id)
+        if not connection.state.get("faea.hooked"):
+            connection.state["faea.hooked"] = True
+            connection.exit_stack.callback(registry.end_soon, key, "its MCP session ended", False)
+        return await registry.get(key)
+    owner = client_of(request.scope.get("user"))
+    return await registry.get(registry.resolve_token(request.headers.get(SESSION_HEADER), owner))
 
 
 @dataclass(frozen=True)
@@ -111,7 +361,7 @@ class Lifespan:
     `prewarm` starts the stdio session's simulator at once. `exit_on_signal` (stdio) makes SIGINT
     and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
     exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
-    would kill the process mid-recording.
+    would kill the process mid-recording. `registry`: the HTTP transport's, shared with its routes.
     """
 
     config: ServerConfig
@@ -119,22 +369,22 @@ class Lifespan:
     idle_timeout: float | None = None
     prewarm: bool = False
     exit_on_signal: bool = False
+    registry: SessionRegistry | None = None
 
     @asynccontextmanager
     async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
-        registry = SessionRegistry(self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout)
-        async with anyio.create_task_group() as tasks:
+        registry = self.registry
+        if registry is None:
+            registry = SessionRegistry(self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout)
+        async with registry.running(), anyio.create_task_group() as tasks:
             if self.prewarm:
                 tasks.start_soon(_prewarm, registry)
             if self.exit_on_signal:
                 tasks.start_soon(_exit_on_signal, registry)
-            if self.idle_timeout is not None:
-                tasks.start_soon(registry.reap_forever, min(self.idle_timeout / 4, 30.0))
             try:
                 yield registry
             finally:
                 tasks.cancel_scope.cancel()
-                await registry.close_all()
 
 
 async def _prewarm(registry: SessionRegistry) -> None:

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from faea.adapters.errors import FaeaError
 from faea.server.arguments import StrictServer
 from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
-from faea.server.sessions import Lifespan, SessionRegistry, session_key
+from faea.server.sessions import Lifespan, SessionRegistry, session_for
 
 MAX_STEPS_PER_CALL = 500
 MAX_WAYPOINTS = 20
@@ -109,9 +109,10 @@ def build_server(
     idle_timeout: float | None = None,
     prewarm: bool = False,
     exit_on_signal: bool = False,
+    registry: SessionRegistry | None = None,
 ) -> StrictServer:
-    """An MCP server for one benchmark task (see `Lifespan` for `prewarm` and `exit_on_signal`)."""
-    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal)
+    """An MCP server for one benchmark task (see `Lifespan` for `prewarm`, `exit_on_signal`, `registry`)."""
+    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry)
     app = StrictServer(
         "faea", version=_server_version(), instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"
     )
@@ -136,10 +137,12 @@ def build_server(
         """Find the caller's session, run `body` under its lock, log the call, map errors."""
         registry: SessionRegistry = ctx.request_context.lifespan_context
         try:
-            session = await registry.get(session_key(ctx.request_context.request))
+            session = await session_for(ctx, registry)
         except SessionError as exc:
             raise ToolError(str(exc)) from None
         async with session.lock:
+            if session.closed:  # it ended while this call waited for the one before
+                raise ToolError("this session has ended; open a new session")
             started = time.perf_counter()
             try:
                 result = await body(session)
@@ -284,7 +287,7 @@ def build_server(
         """A call the schema refused still counts, and is logged, like any other."""
         registry: SessionRegistry = ctx.request_context.lifespan_context
         try:
-            session = await registry.get(session_key(ctx.request_context.request))
+            session = await session_for(ctx, registry)
         except SessionError:
             return
         session.record_call(name, arguments, None, 0.0, message)

@@ -1,35 +1,198 @@
 """How `faea serve` is reached: stdio for one local agent, streamable HTTP for remote ones.
 
-Over HTTP the listening socket is bound before the banner is printed, so ``--port 0`` prints the
-port the system chose.
+The HTTP app is the SDK's pieces put together with faea's rules (docs/security.md):
+
+* ``/mcp``: the SDK's streamable-HTTP session manager, with handshake session ids of 256 random
+  bits (`MintingSessionManager`; the SDK's own are uuid4, 122 bits), the Host/Origin allow-list on
+  every request, and, with tokens, the SDK's bearer auth (`BearerAuthBackend`,
+  `RequireAuthMiddleware`); `StreamWatch` tells the registry when a client's event stream closes;
+* ``/mcp/sessions``: ``POST`` issues a stateless client its session token, ``DELETE`` (with the
+  token in ``x-faea-session``) ends that session; same auth and allow-list.
+
+The socket is listening before the banner is printed, so ``--port 0`` prints the port the system
+chose, and a client that read the banner can connect at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import secrets
 import socket
 import sys
+from typing import Any
 
-from faea.server.session import ServerConfig
+from mcp.server.auth.middleware.auth_context import AuthContextMiddleware
+from mcp.server.auth.middleware.bearer_auth import BearerAuthBackend, RequireAuthMiddleware
+from mcp.server.streamable_http import StreamableHTTPServerTransport
+from mcp.server.streamable_http_manager import StreamableHTTPASGIApp, StreamableHTTPSessionManager
+from mcp.server.transport_security import TransportSecurityMiddleware
+from starlette.applications import Starlette
+from starlette.datastructures import Headers
+from starlette.middleware import Middleware
+from starlette.middleware.authentication import AuthenticationMiddleware
+from starlette.requests import Request
+from starlette.responses import JSONResponse, Response
+from starlette.routing import Mount, Route
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from faea.server.arguments import StrictServer
+from faea.server.auth import HttpSecurity, client_of, redact_logs
+from faea.server.session import ServerConfig, SessionError
+from faea.server.sessions import SESSION_HEADER, SESSIONS_PATH, SessionRegistry
 from faea.server.tools import build_server
+
+MCP_PATH = "/mcp"
+SESSION_ID_BYTES = 32  # 256 random bits per handshake session id
+HANDSHAKE_SESSIONS_PER_SLOT = 16  # SDK sessions without a simulator are cheap (and end when detached)
+
+
+def new_session_id() -> str:
+    return secrets.token_urlsafe(SESSION_ID_BYTES)
+
+
+class MintingSessionManager(StreamableHTTPSessionManager):
+    """The SDK's session manager, minting session ids from `secrets` (256 bits, not uuid4's 122).
+
+    `_admit_session` mirrors mcp 2.3's own, but for the id; everything else (checking the id on
+    every request, binding it to the bearer client, DELETE, the idle timeout) is the SDK's.
+    """
+
+    def _admit_session(self, requestor: Any) -> StreamableHTTPServerTransport | None:
+        if self.max_sessions is not None and len(self._server_instances) >= self.max_sessions:
+            return None
+        session_id = new_session_id()
+        transport = StreamableHTTPServerTransport(
+            mcp_session_id=session_id,
+            is_json_response_enabled=self.json_response,
+            event_store=self.event_store,
+            security_settings=self.security_settings,
+            retry_interval=self.retry_interval,
+            idle_timeout=self.session_idle_timeout,
+        )
+        if requestor is not None:
+            self._session_owners[session_id] = requestor
+        self._server_instances[session_id] = transport
+        return transport
+
+    async def close_session(self, session_id: str) -> None:
+        """End a session from the server's side (idle, detached): its id answers 404 from now on."""
+        transport = self._server_instances.get(session_id)
+        if transport is not None:
+            await self._discard_session(session_id, transport)
+
+
+def _check_sdk() -> None:
+    """Fail at start-up, not silently, if the SDK internals faea builds on have moved."""
+    if not callable(vars(StreamableHTTPSessionManager).get("_admit_session")):
+        raise RuntimeError("this mcp SDK has no StreamableHTTPSessionManager._admit_session; faea needs mcp 2.3")
+
+
+class StreamWatch:
+    """Tells the registry when a handshake session's event stream (its GET) opens and closes."""
+
+    def __init__(self, app: ASGIApp, registry: SessionRegistry) -> None:
+        self.app = app
+        self.registry = registry
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        session_id = Headers(scope=scope).get("mcp-session-id") if scope.get("method") == "GET" else None
+        if not session_id:
+            await self.app(scope, receive, send)
+            return
+        opened = False
+
+        async def watched(message: Any) -> None:
+            nonlocal opened
+            if message["type"] == "http.response.start" and message["status"] == 200:
+                opened = True  # only the SDK opens a stream, and only for a session it knows
+                self.registry.stream_opened(session_id)
+            await send(message)
+
+        try:
+            await self.app(scope, receive, watched)
+        finally:
+            if opened:
+                self.registry.stream_closed(session_id)
+
+
+class SessionsEndpoint:
+    """``/mcp/sessions``: POST issues a stateless session token, DELETE (token in the header) ends it."""
+
+    def __init__(self, registry: SessionRegistry, security: HttpSecurity) -> None:
+        self.registry = registry
+        self.checks = TransportSecurityMiddleware(security.transport)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        request = Request(scope, receive)
+        response = await self.checks.validate_request(request, is_post=False) or await self.answer(request)
+        await response(scope, receive, send)
+
+    async def answer(self, request: Request) -> Response:
+        owner = client_of(request.scope.get("user"))
+        if request.method == "POST":
+            try:
+                token = self.registry.issue(owner)
+            except SessionError as exc:
+                return JSONResponse({"error": str(exc)}, status_code=503)
+            body = {"session": token, "header": SESSION_HEADER, "idle_timeout_s": self.registry.idle_timeout}
+            return JSONResponse(body, status_code=201, headers={"cache-control": "no-store"})
+        if request.method == "DELETE":
+            ended = await self.registry.revoke(request.headers.get(SESSION_HEADER), owner)
+            return Response(status_code=204) if ended else JSONResponse({"error": "no such session"}, 404)
+        return Response(status_code=405, headers={"allow": "POST, DELETE"})
+
+
+def http_app(app: StrictServer, registry: SessionRegistry, security: HttpSecurity) -> Starlette:
+    """The Starlette app serving `app` over streamable HTTP under `security`'s rules."""
+    _check_sdk()
+    manager = MintingSessionManager(
+        app=app._lowlevel_server,  # what MCPServer.streamable_http_app hands the SDK's manager
+        security_settings=security.transport,
+        session_idle_timeout=registry.idle_timeout,
+        max_sessions=max(256, HANDSHAKE_SESSIONS_PER_SLOT * registry.max_sessions),
+    )
+    registry.close_transport = manager.close_session
+    mcp: ASGIApp = StreamWatch(StreamableHTTPASGIApp(manager), registry)
+    sessions: ASGIApp = SessionsEndpoint(registry, security)
+    middleware: list[Middleware] = []
+    verifier = security.verifier()
+    if verifier is not None:
+        middleware = [
+            Middleware(AuthenticationMiddleware, backend=BearerAuthBackend(verifier)),
+            Middleware(AuthContextMiddleware),
+        ]
+        mcp = RequireAuthMiddleware(mcp, required_scopes=[])
+        sessions = RequireAuthMiddleware(sessions, required_scopes=[])
+    elsewhere: ASGIApp = Response("Not Found", status_code=404)
+    if verifier is not None:
+        elsewhere = RequireAuthMiddleware(elsewhere, required_scopes=[])  # no path answers without the token
+    routes = [Route(MCP_PATH, endpoint=mcp), Route(SESSIONS_PATH, endpoint=sessions), Mount("/", app=elsewhere)]
+    return Starlette(routes=routes, middleware=middleware, lifespan=lambda _: manager.run())
 
 
 def serve_stdio(config: ServerConfig) -> None:
     build_server(config, max_sessions=1, prewarm=True, exit_on_signal=True).run("stdio")
 
 
-def serve_http(config: ServerConfig, args: argparse.Namespace) -> None:
+def serve_http(config: ServerConfig, args: argparse.Namespace, security: HttpSecurity) -> None:
     import anyio
     import uvicorn
 
-    app = build_server(config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout)
-    starlette_app = app.streamable_http_app(host=args.host)
+    registry = SessionRegistry(config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout)
+    app = build_server(config, registry=registry)
+    starlette_app = http_app(app, registry, security)
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET
     listener = socket.socket(family, socket.SOCK_STREAM)
     listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    listener.bind((args.host, args.port))
+    listener.bind((args.host.strip("[]"), args.port))
+    listener.listen(128)  # connections queue from here on: a client that read the banner can connect
     bound_port = listener.getsockname()[1]
-    shown = f"[{args.host}]" if family == socket.AF_INET6 else args.host
-    print(f"faea: serving {config.benchmark}/{config.task} on http://{shown}:{bound_port}/mcp", file=sys.stderr)
-    server = uvicorn.Server(uvicorn.Config(starlette_app, log_level="warning"))
+    shown = f"[{args.host.strip('[]')}]" if family == socket.AF_INET6 else args.host
+    where = f"http://{shown}:{bound_port}{MCP_PATH}"
+    auth = "bearer token required" if security.tokens else "no token (loopback only)"
+    print(f"faea: serving {config.benchmark}/{config.task} on {where} ({auth})", file=sys.stderr)
+    if security.exposed:
+        print(security.warning(f"{shown}:{bound_port}"), file=sys.stderr)
+    server = uvicorn.Server(uvicorn.Config(starlette_app, log_level="warning", server_header=False))
+    redact_logs("uvicorn", "uvicorn.error", "mcp")
     anyio.run(lambda: server.serve(sockets=[listener]))

@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 import subprocess
 
+import httpx2
+import pytest
+
 from tests.conftest import faea_command
 
 
@@ -37,3 +40,28 @@ def test_session_dir_refuses_to_overwrite_a_session(tmp_path):
     done = run("serve", "--benchmark", "fake", "--task", "reach", "--session-dir", str(tmp_path))
     assert done.returncode == 2 and "already holds" in done.stderr
     assert (tmp_path / "meta.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("--max-sessions", "0"),
+        ("--idle-timeout", "0"),
+        ("--idle-timeout", "nan"),
+        ("--step-timeout", "inf"),
+        ("--port", "70000"),
+        ("--max-tries", "-1"),
+    ],
+)
+def test_bad_numbers_are_refused_before_serving(option: str, value: str):
+    done = run("serve", "--benchmark", "fake", "--task", "reach", "--transport", "http", option, value)
+    assert done.returncode == 2 and option in done.stderr and "serving" not in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_port_0_prints_the_port_it_got(tmp_path):
+    from tests.server.http_server import serve_http
+
+    with serve_http(tmp_path) as served:
+        assert served.port > 0 and f":{served.port}/mcp" in served.stderr()
+        assert httpx2.get(served.url, timeout=10).status_code in (400, 405, 406)

@@ -52,3 +52,59 @@ def test_replay_refuses_what_is_not_an_episode(tmp_path: Path):
         load_episode(tmp_path / "x.json")
     done = subprocess.run(faea_command("replay", str(tmp_path / "missing.json")), capture_output=True, text=True)
     assert done.returncode == 2 and "no such file" in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        (lambda e: e.update(actions="many"), "'actions' must be a list"),
+        (lambda e: e.update(benchmark="nosuch"), "unknown benchmark 'nosuch'"),
+        (lambda e: e.update(task="--help"), "unknown task '--help'"),
+        (lambda e: e["actions"][0].update(gripper=7), "gripper must be a number in [-1, 1]"),
+        (lambda e: e["actions"][0].update(target=[0, 0]), "target must be 3 finite numbers"),
+        (lambda e: e.update(max_episode_steps=10**9), "'max_episode_steps' must be an integer"),
+        (lambda e: e["actions"][0].update(steps=401), "more than the episode limit of 400"),
+        (lambda e: e.update(actions=[{"target": [0, 0, 0.1], "gripper": 0, "steps": 0}] * 100_001), "more than 100000"),
+    ],
+    ids=["actions", "benchmark", "task", "gripper", "target", "limit", "over-limit", "too-many-actions"],
+)
+def test_malformed_and_oversized_episodes_exit_2_with_the_reason(tmp_path: Path, change, reason: str):
+    episode = {
+        "format": "faea.episode/2",
+        "benchmark": "fake",
+        "task": "pick-place",
+        "seed": 0,
+        "max_episode_steps": 400,
+        "actions": [{"target": [0, 0, 0.1], "gripper": 0, "steps": 5}],
+    }
+    change(episode)
+    path = tmp_path / "episode.json"
+    path.write_text(json.dumps(episode))
+    done = subprocess.run(faea_command("replay", str(path)), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and reason in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert done.stdout == ""
+
+
+def test_a_huge_file_is_refused_before_it_is_read(tmp_path: Path):
+    path = tmp_path / "episode.json"
+    with open(path, "wb") as f:
+        f.truncate((64 << 20) + 1)
+    done = subprocess.run(faea_command("replay", str(path)), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "more than an episode can be" in done.stderr
+
+
+async def test_replay_of_a_run_folder_checks_the_claimed_digest(client_factory, tmp_path: Path):
+    async with client_factory() as client:
+        await _solve_fake(client)
+    folder = session_dir(tmp_path)
+    done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
+    report = json.loads(done.stdout)
+    assert done.returncode == 0 and report["success"] and report["matches_claim"] is True
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["episode_digest"] == report["actions_digest"]
+    episode = json.loads((folder / "episode.json").read_text())
+    episode["actions"][-1]["steps"] += 1  # still succeeds, but it is not the episode meta.json vouches for
+    (folder / "episode.json").write_text(json.dumps(episode))
+    done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and json.loads(done.stdout)["matches_claim"] is False
+    assert "differ from the ones meta.json claims" in done.stderr

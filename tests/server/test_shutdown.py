@@ -61,17 +61,20 @@ async def test_signal_mid_recording_saves_video_and_meta(tmp_path: Path, signum:
     assert video["codec"] == "h264"
 
 
-async def test_idle_sessions_are_closed(tmp_path: Path):
+async def test_idle_sessions_are_closed_and_free_their_slots(tmp_path: Path):
     registry = SessionRegistry(ServerConfig("fake", "reach", out_root=tmp_path), max_sessions=2, idle_timeout=0.2)
-    first = await registry.get("a")
-    await first.reset(None, None)
-    await registry.get("b")
-    assert "server already runs 2" in str(await _error(registry.get("c")))
-    time.sleep(0.3)
-    assert sorted(await registry.reap_idle()) == ["a", "b"]
-    assert len(registry) == 0
-    assert (await registry.get("c")).id == "c", "room again once idle sessions are gone"
-    await registry.close_all()
+    async with registry.running():
+        first, second, third = [await registry.get(key) for key in ("a", "b", "c")]
+        await first.reset(None, None)
+        await second.reset(None, None)
+        assert registry.slots_in_use == 2
+        assert "all 2 simulator slot(s)" in str(await _error(third.reset(None, None)))
+        assert registry.slots_in_use == 2, "the refused call holds nothing"
+        time.sleep(0.3)
+        assert sorted(await registry.reap()) == ["a", "b", "c"]
+        assert len(registry) == 0 and registry.slots_in_use == 0
+        assert "idle for more than 0.2 s" in str(await _error(registry.get("a"))), "its client is told why"
+        assert (await (await registry.get("d")).reset(None, None))["try"] == 1, "room again once idle ones are gone"
 
 
 async def _error(awaitable) -> BaseException:

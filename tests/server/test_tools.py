@@ -106,6 +106,30 @@ async def test_record_writes_h264_video(client_factory, tmp_path: Path):
     assert meta["videos"] == [str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))]
 
 
+async def test_repeated_recordings_of_one_try_get_their_own_files(client_factory, tmp_path: Path):
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        paths = []
+        for _ in range(3):  # the same try, the same step count: t0 each time
+            paths.append((await call_ok(client, "record", action="start", width=32, height=32))["path"])
+            await call_ok(client, "record", action="stop")
+    folder = session_dir(tmp_path)
+    meta = json.loads((folder / "meta.json").read_text())
+    assert len(set(paths)) == 3 and all(Path(p).exists() for p in paths)
+    assert meta["videos"] == ["videos/try-1-t0.mp4", "videos/try-1-t0-2.mp4", "videos/try-1-t0-3.mp4"]
+
+
+async def test_huge_values_are_echoed_capped(client_factory, tmp_path: Path):
+    huge = "c" * (4 << 20)
+    async with client_factory() as client:
+        await call_ok(client, "reset")
+        message = await call_error(client, "get_obs", camera=huge)
+        unknown = await call_error(client, "step", target=[0, 0, 0.1], gripper=0, **{huge: 1})
+    assert len(message) < 1000 and len(unknown) < 1000 and "more characters" in message
+    log = (session_dir(tmp_path) / "tool_calls.jsonl").read_text()
+    assert len(log) < 20_000, "the log keeps a capped copy of what the client sent"
+
+
 async def test_every_call_is_logged(client_factory, tmp_path: Path):
     async with client_factory() as client:
         await call_error(client, "get_obs")
@@ -248,6 +272,8 @@ async def test_task_switch_is_refused_unless_allowed(client_factory):
         assert (await call_ok(client, "reset"))["task"] == "reach", "a bad task name does not stick"
         assert "unknown task '--help'" in await call_error(client, "reset", task="--help")
         assert (await call_ok(client, "check_success"))["try"] == 2
+        assert "stays on task 'reach'" in await call_error(client, "reset", task="fail-start")
+        assert (await call_ok(client, "reset"))["task"] == "reach", "a task that cannot start does not stick"
 
 
 async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):

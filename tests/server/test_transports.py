@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import json
-import socket
-import subprocess
 import sys
-import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import anyio
-import httpx2
 import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from tests.conftest import faea_command
+from tests.server.http_server import MODERN, call, connect, new_token_session, ok, serve_http
 
 pytestmark = pytest.mark.anyio
 
@@ -49,54 +46,18 @@ async def test_stdio_subprocess_with_the_official_client(tmp_path: Path):
     assert json.loads((folder / "meta.json").read_text())["success"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
-def http_server(tmp_path: Path):
-    port = _free_port()
-    process = subprocess.Popen(
-        faea_command(
-            "serve",
-            "--benchmark",
-            "fake",
-            "--task",
-            "pick-place",
-            "--transport",
-            "http",
-            "--port",
-            str(port),
-            "--out",
-            str(tmp_path),
-            "--max-sessions",
-            "2",
-        ),
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
-    url = f"http://127.0.0.1:{port}/mcp"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                break
-        assert process.poll() is None, process.stderr.read().decode()
-        time.sleep(0.1)
-    yield url
-    process.terminate()
-    process.wait(timeout=30)
+def http_server(tmp_path: Path) -> Iterator[str]:
+    with serve_http(tmp_path, "--max-sessions", "2") as served:
+        yield served.url
 
 
 async def _session(url: str, seed: int, moves: int) -> tuple[dict, dict]:
-    async with Client(url, mode="legacy") as client:  # the handshake protocol carries session ids
-        opening = json.loads((await client.call_tool("reset", {"seed": seed})).content[0].text)
+    async with connect(url) as client:  # the handshake protocol carries session ids
+        opening = await ok(client, "reset", seed=seed)
         for _ in range(moves):
-            await client.call_tool("step", {"target": [0.1, 0.1, 0.3], "gripper": 0})
-        obs = json.loads((await client.call_tool("get_obs", {})).content[0].text)
+            await ok(client, "step", target=[0.1, 0.1, 0.3], gripper=0)
+        obs = await ok(client, "get_obs")
         return opening, obs
 
 
@@ -117,21 +78,22 @@ async def test_two_concurrent_http_sessions_are_isolated(http_server: str, tmp_p
 
 
 async def test_http_request_without_a_session_is_told_how_to_connect(http_server: str):
-    async with Client(http_server) as client:  # the stateless protocol: no session id
-        result = await client.call_tool("reset", {})
-    assert result.is_error and "x-faea-session" in result.content[0].text
+    async with connect(http_server, mode=MODERN) as client:  # the stateless protocol: no session id
+        failed, text = await call(client, "reset")
+    assert failed and "POST /mcp/sessions" in text and "x-faea-session" in text
 
 
-async def test_http_session_header_names_a_session(http_server: str):
-    headers = {"x-faea-session": "alpha"}
-    async with httpx2.AsyncClient(headers=headers) as http:
-        from mcp.client.streamable_http import streamable_http_client
-
-        async with Client(streamable_http_client(http_server, http_client=http)) as client:
-            first = json.loads((await client.call_tool("reset", {})).content[0].text)
-        async with Client(streamable_http_client(http_server, http_client=http)) as client:
-            second = json.loads((await client.call_tool("reset", {})).content[0].text)
-    assert (first["try"], second["try"]) == (1, 2), "the same named session keeps its tries"
+async def test_a_server_issued_session_token_names_a_stateless_session(http_server: str):
+    token = await new_token_session(http_server.removesuffix("/mcp"))
+    headers = {"x-faea-session": token}
+    async with connect(http_server, mode=MODERN, headers=headers) as client:
+        first = await ok(client, "reset")
+    async with connect(http_server, mode=MODERN, headers=headers) as client:
+        second = await ok(client, "reset")
+    assert (first["try"], second["try"]) == (1, 2), "the same issued session keeps its tries"
+    async with connect(http_server, mode=MODERN, headers={"x-faea-session": "alpha"}) as client:
+        failed, text = await call(client, "reset")
+    assert failed and "not a live session of this server" in text, "a name the client picks is not a session"
 
 
 def test_http_binds_to_loopback_by_default():

@@ -1,0 +1,138 @@
+"""A real `faea serve --transport http` in a subprocess, and MCP clients for it (shared by the HTTP tests)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import time
+from collections.abc import AsyncIterator, Iterator
+from contextlib import asynccontextmanager, contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import httpx2
+from mcp.client import Client
+from mcp.client.streamable_http import streamable_http_client
+
+from tests.conftest import faea_command
+
+MODERN = "2026-07-28"  # the stateless protocol
+
+
+@dataclass
+class Served:
+    url: str  # http://127.0.0.1:PORT/mcp
+    port: int
+    process: subprocess.Popen[bytes]
+    log: Path
+
+    @property
+    def base(self) -> str:
+        return self.url.removesuffix("/mcp")
+
+    def stderr(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def workers(self) -> list[int]:
+        """The simulator worker processes this server runs now."""
+        found = subprocess.run(
+            ["pgrep", "-P", str(self.process.pid), "-f", "faea.server.worker"], capture_output=True, text=True
+        ).stdout.split()
+        return [int(pid) for pid in found]
+
+
+@contextmanager
+def serve_http(out: Path, *args: str, task: str = "pick-place", env: dict[str, str] | None = None) -> Iterator[Served]:
+    """Start the server on a free port (``--port 0``: the banner says which) and stop it afterwards."""
+    out.mkdir(parents=True, exist_ok=True)
+    log = out / f"server-{time.monotonic_ns()}.log"
+    command = faea_command(
+        "serve", "--benchmark", "fake", "--task", task, "--transport", "http", "--port", "0", "--out", str(out), *args
+    )
+    with open(log, "wb") as sink:
+        process = subprocess.Popen(
+            command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=sink, env={**os.environ, **(env or {})}
+        )
+    try:
+        deadline = time.monotonic() + 60
+        while not (match := re.search(r"on (http://\S+:(\d+)/mcp)", log.read_text(errors="replace"))):
+            assert process.poll() is None, f"the server exited: {log.read_text()}"
+            assert time.monotonic() < deadline, f"no banner: {log.read_text()}"
+            time.sleep(0.05)
+        url = match.group(1).replace("0.0.0.0", "127.0.0.1")
+        yield Served(url, int(match.group(2)), process, log)
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def bearer(token: str | None) -> dict[str, str]:
+    return {"authorization": f"Bearer {token}"} if token else {}
+
+
+@asynccontextmanager
+async def connect(
+    url: str,
+    *,
+    token: str | None = None,
+    headers: dict[str, str] | None = None,
+    mode: str = "legacy",
+    terminate_on_close: bool = True,
+    seen: dict[str, str] | None = None,
+    max_event_bytes: int = 1 << 20,
+) -> AsyncIterator[Client]:
+    """An MCP client on `url`: the handshake protocol by default (``mode="legacy"``), or `MODERN`.
+
+    `seen` collects the ``mcp-session-id`` the server gave (to play an attacker who learnt it).
+    """
+
+    async def remember(response: httpx2.Response) -> None:
+        if seen is not None and "mcp-session-id" in response.headers:
+            seen["id"] = response.headers["mcp-session-id"]
+
+    hooks = {"response": [remember]}
+    async with httpx2.AsyncClient(headers={**bearer(token), **(headers or {})}, event_hooks=hooks, timeout=60) as http:
+        transport = streamable_http_client(
+            url, http_client=http, terminate_on_close=terminate_on_close, max_sse_event_size=max_event_bytes
+        )
+        async with Client(transport, mode=mode) as client:  # type: ignore[arg-type]
+            yield client
+
+
+async def call(client: Client, tool: str, **arguments: Any) -> tuple[bool, str]:
+    """(is_error, text) of one tool call."""
+    result = await client.call_tool(tool, arguments)
+    return bool(result.is_error), result.content[0].text
+
+
+async def ok(client: Client, tool: str, **arguments: Any) -> dict[str, Any]:
+    failed, text = await call(client, tool, **arguments)
+    assert not failed, text
+    return json.loads(text)
+
+
+async def new_token_session(base: str, token: str | None = None) -> str:
+    """A stateless session token from ``POST /mcp/sessions``."""
+    async with httpx2.AsyncClient(headers=bearer(token)) as http:
+        response = await http.post(f"{base}/mcp/sessions")
+    assert response.status_code == 201, response.text
+    return response.json()["session"]
+
+
+def solve_fake(state: dict[str, Any]) -> list[dict[str, Any]]:
+    """The fake pick-and-place as step calls: to the cube, grasp, to the goal."""
+    cube, goal = state["cube_pos"], state["goal_pos"]
+    return [
+        {"target": cube, "gripper": -1, "max_steps": 100, "tolerance": 0.001},
+        {"target": cube, "gripper": 1, "max_steps": 2},
+        {"target": goal, "gripper": 1, "max_steps": 100, "tolerance": 0.001},
+    ]
