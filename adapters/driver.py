@@ -7,8 +7,9 @@ what a session did: the same settle steps after reset, the same step-by-step act
 A *segment* holds one target (position, optional orientation, gripper) for up to ``max_steps``
 control steps. It ends early when the hand is within ``tolerance`` (and the orientation within
 ``angle_tolerance``), or when the hand has *stalled*: less than `STALL_PROGRESS` metres closer to
-the target over the last `STALL_WINDOW` steps while still farther than the reach radius (checked
-every `STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest).
+the target over the last `STALL_WINDOW` steps while still farther than the reach radius, and
+turned less than `STALL_TURN` degrees closer to a commanded orientation (checked every
+`STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ MOVING_SPEED = 0.01
 # A segment has stalled when the hand got less than STALL_PROGRESS closer over STALL_WINDOW steps.
 STALL_WINDOW = 10
 STALL_PROGRESS = 0.001
+# ... unless it turned at least STALL_TURN degrees closer to a commanded orientation meanwhile.
+STALL_TURN = 0.5
 # Without a tolerance, `reached` means within this distance of the target.
 REACH_RADIUS = 0.01
 # Without an angle tolerance, `reached` means within this many degrees of a commanded orientation.
@@ -136,6 +139,7 @@ def run_segment(
     angle_limit = ANGLE_TOLERANCE if segment.angle_tolerance is None else segment.angle_tolerance
     action = segment.action()
     checkpoint = math.inf  # the distance STALL_WINDOW steps ago
+    angle_checkpoint = math.inf  # ... and the angle error
     success_at = None
     stalled = False
     steps = 0
@@ -157,10 +161,14 @@ def run_segment(
             if error is None or error <= angle_limit:
                 break
         if detect_stall and steps % STALL_WINDOW == 0:
-            if distance > reach_radius and checkpoint - distance < STALL_PROGRESS:
+            # A hand still turning toward its orientation is not stalled, however still it holds.
+            angle = _angle_error(adapter, segment.orientation)
+            turning = angle is not None and angle > angle_limit and angle_checkpoint - angle >= STALL_TURN
+            if distance > reach_radius and checkpoint - distance < STALL_PROGRESS and not turning:
                 stalled = True
                 break
             checkpoint = distance
+            angle_checkpoint = math.inf if angle is None else angle
     distance = float(np.linalg.norm(adapter.hand_position() - target))
     if not np.isfinite(distance):
         raise SimulatorError("the simulation diverged: the end-effector position is not finite")

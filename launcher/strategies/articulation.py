@@ -19,6 +19,7 @@ from faea.launcher.strategies.skills import CLOSE_STEPS, CLOSED, OPEN
 from faea.launcher.strategies.world import World
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
+PUSH_TILT = 1.0  # a slide's push points the fingers this much down per unit along the push (45°)
 PUSH_BEHIND_KNOB = 0.02  # ... and this close behind a knob's
 
 
@@ -89,11 +90,12 @@ def reached(world: World, name: str, toward: str) -> bool:
     return float(low) <= qpos(world, name) <= float(high)
 
 
-def facing(world: World, approach: np.ndarray, closing: np.ndarray) -> list[float] | None:
+def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool = False) -> list[float] | None:
     """A hand orientation whose fingers point along `approach` and close along `closing`.
 
     Of the two such orientations (the gripper is symmetric), the one nearer the hand's orientation
-    at reset: the wrist then stays inside its range.
+    at reset, where the wrist usually stays inside its range; `other` gives the second one (for a
+    retry, when the first could not be reached).
     """
     if not world.rotates:
         return None
@@ -108,7 +110,8 @@ def facing(world: World, approach: np.ndarray, closing: np.ndarray) -> list[floa
         x, y = (sign * c, np.cross(z, sign * c)) if world.closing_offset == 0 else (np.cross(sign * c, z), sign * c)
         rotation = np.stack([x, y, z], axis=1)
         options.append((angle_between(rotation, reset), rotation))
-    best = min(options, key=lambda option: option[0])[1]
+    options.sort(key=lambda option: option[0])
+    best = options[1 if other else 0][1]
     return [round(float(v), 2) for v in matrix_to_rpy(best)]
 
 
@@ -181,6 +184,14 @@ class MoveJoint:
     pieces: int = 0
     max_pieces: int = 14
     last_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    approaches: int = 0
+
+    @staticmethod
+    def _off_path(world: World, handle: np.ndarray, direction: np.ndarray) -> bool:
+        """Whether the hand is more than 3 cm off the line the handle travels along."""
+        offset = world.hand - handle
+        offset -= np.dot(offset, direction) * direction
+        return float(np.linalg.norm(offset)) > 0.03
 
     def next_move(self, world: World) -> Move | None:
         if self.phase == "done":
@@ -203,6 +214,12 @@ class MoveJoint:
         if self.phase == "approach":
             self.phase = "move"
             return self._grasp(world, handle, direction) if pull else self._contact(world, handle, direction)
+        if not pull and joint(world, self.name)["type"] == "slide" and self._off_path(world, handle, direction):
+            self.approaches += 1  # the hand never got behind the handle: push from nowhere does nothing
+            if self.approaches > 2:
+                self.failed = f"the hand could not get behind {self.name}'s handle to push it"
+                return None
+            return self._contact(world, handle, direction)
         self.pieces += 1
         if pull:
             orientation = self._pull_orientation(world, direction)
@@ -215,10 +232,13 @@ class MoveJoint:
         return Move(world.clip(target), CLOSED, 15, 0.004, self._push_orientation(world, direction))
 
     def _push_orientation(self, world: World, direction: np.ndarray) -> list[float] | None:
-        """Fingers pointing along a slide's push (a drawer's handle stands off its front: a hand
-        pointing down would meet the cabinet's frame before the drawer is in); down for a knob."""
+        """Fingers pointing along a slide's push and tilted down by `PUSH_TILT` (a drawer's handle
+        stands off its front: a hand pointing down would meet the drawer above before this one is
+        in), closing sideways so that the hand is at its flattest vertically (a bottom drawer's
+        handle is 4 cm off the table; the hand is 20 cm tall along its closing axis); down for a knob."""
         if joint(world, self.name)["type"] == "slide":
-            return facing(world, direction, np.array([0.0, 0.0, 1.0]))
+            approach = direction - np.array([0.0, 0.0, PUSH_TILT])
+            return facing(world, approach, np.cross(direction, [0.0, 0.0, 1.0]), other=self.approaches % 2 == 1)
         return world.down(world.closing_yaw(direction))
 
     def _pull_orientation(self, world: World, direction: np.ndarray) -> list[float] | None:
@@ -246,10 +266,13 @@ class MoveJoint:
         start[2] = handle[2] + (0.01 if is_knob(world, self.name) else 0.0)
         orientation = self._push_orientation(world, direction)
         hover = max(float(world.hand[2]), float(handle[2]) + 0.08)
+        # Rise as the hand is, and turn it only on the way to the start: turned over a cabinet,
+        # the hand would sweep into it.
         return Move(
-            world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02, orientation,
+            world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02,
             waypoints=[
-                Move(world.clip(np.array([start[0], start[1], hover])), CLOSED, 80, 0.01, orientation),
+                Move(world.clip(np.array([start[0], start[1], hover])), CLOSED, 80, 0.01, orientation,
+                     angle_tolerance=10.0),
                 Move(world.clip(start), CLOSED, 60, 0.006, orientation),
             ],
         )  # fmt: skip

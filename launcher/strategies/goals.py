@@ -13,10 +13,11 @@ import numpy as np
 
 from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
-from faea.launcher.strategies.skills import Pick, Place, Push, Sequence
+from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence
 from faea.launcher.strategies.world import GRIP_WIDTH, World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
+SPREAD = 0.65  # objects sharing a region go this fraction of its half-extent either side of its centre
 SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
 
 
@@ -30,15 +31,35 @@ def region_box(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
     return center, np.asarray(regions(world)[name].get("size", [0.02, 0.02, 0.02]), dtype=float)
 
 
-def place_target(world: World, relation: str, target: str) -> tuple[np.ndarray, float]:
-    """Where the held object's origin goes (xy) and the height its bottom rests on."""
+def place_target(
+    world: World, relation: str, target: str, obj: str = "", spot: tuple[int, int] = (0, 1)
+) -> tuple[np.ndarray, float]:
+    """Where the held object's origin goes (xy) and the height its bottom rests on.
+
+    `spot` is (index, count) when `count` objects share one region: they are spread evenly over
+    the middle `SPREAD` of the region, along the world axis across which the object is narrower.
+    """
     if target in regions(world):
         center, half = region_box(world, target)
+        index, count = spot
+        if count > 1:
+            _, _, short_dir, _ = world.box(obj).horizontal_extents()
+            axis = 0 if abs(short_dir[0]) >= abs(short_dir[1]) else 1
+            center = center.copy()
+            center[axis] += (index / (count - 1) - 0.5) * 2 * SPREAD * half[axis]
         if relation == "In":  # LIBERO: the origin inside the region's box (its bottom lowered 1 cm)
             return center, max(float(center[2] - half[2]), world.support_height())
         return center, float(center[2] + half[2])  # On a region: just above its top face
     box = world.box(target)
     return world.pos(target), box.top  # On an object: LIBERO wants the origins within 3 cm
+
+
+def region_long_side(world: World, name: str) -> np.ndarray | None:
+    """The world axis a region is long along, where it is (a slot of a caddy), else None."""
+    _, half = region_box(world, name)
+    if max(half[0], half[1]) < ELONGATED * min(half[0], half[1]):
+        return None
+    return np.array([1.0, 0.0, 0.0]) if half[0] > half[1] else np.array([0.0, 1.0, 0.0])
 
 
 def pushed(world: World, name: str) -> bool:
@@ -55,6 +76,10 @@ def plan(world: World) -> Sequence:
     predicates = sorted(world.goal.get("predicates", []), key=lambda p: ORDER.get(p[0], 9))
     skills: list[Any] = []
     opened: set[str] = set()
+    sharing: dict[str, list[str]] = {}  # a target region -> the objects that go on or in it, in order
+    for head, *args in predicates:
+        if head in ("On", "In") and len(args) == 2:
+            sharing.setdefault(args[1], []).append(args[0])
     for predicate in predicates:
         head, *args = predicate
         if head in ("On", "In") and len(args) == 2:
@@ -63,8 +88,10 @@ def plan(world: World) -> Sequence:
                 if "open" in joint(world, name) and not reached(world, name, "open") and name not in opened:
                     skills.append(MoveJoint(name, "open"))  # a closed drawer or door: open it first
                     opened.add(name)
-            where = lambda w, r=head, t=target: place_target(w, r, t)  # noqa: E731 - bound per predicate
-            skills += [Push(obj, where)] if pushed(world, obj) else [Pick(obj), Place(obj, where)]
+            spot = sharing[target].index(obj), len(sharing[target])
+            where = lambda w, r=head, t=target, o=obj, k=spot: place_target(w, r, t, o, k)  # noqa: E731 - bound per predicate
+            align = (lambda w, t=target: region_long_side(w, t)) if target in regions(world) else None
+            skills += [Push(obj, where)] if pushed(world, obj) else [Pick(obj), Place(obj, where, align)]
         elif head in SWITCHES and len(args) == 1:
             toward = SWITCHES[head]
             names = [n for n in joints_of(world, args[0]) if toward in joint(world, n)]

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.launcher.strategies import Move
-from faea.launcher.strategies.world import GRIP_WIDTH, World
+from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
 
 OPEN, CLOSED = -1.0, 1.0
 CLOSE_STEPS = 12  # the Panda's fingers go from open to closed in about 8 control steps
@@ -24,6 +24,11 @@ RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's
 CLEARANCE = 0.08  # transit this far above the tallest thing around
 HELD_RISE = 0.02  # an object that rose this much with the hand is held
 RELEASE_GAP = 0.015  # a carried object's bottom this far above where it goes, when the fingers open
+HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the origin holds a handle
+HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
+FINGER_REACH = 0.045  # open, each finger sits this far from the grasp point along the closing direction
+FINGER_MARGIN = 0.01  # a finger passes another object with this much room
+ELONGATED = 1.5  # a footprint this many times longer than wide has a long side to line up
 TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
 
 
@@ -44,30 +49,80 @@ class Grasp:
     point: np.ndarray
     yaw: float
     rim: bool
+    closing: np.ndarray  # the horizontal direction the fingers close along
 
 
 def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
-    """Where and how to grasp `name`: across its narrow side if it fits, else on its rim.
+    """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
 
-    `attempt` varies the plan on a retry: a rim grasp moves a quarter turn around the rim, a
-    narrow-side grasp goes 1 cm lower.
+    Candidates, best first: across the narrow side where it fits between the fingers (a retry
+    goes 1 cm lower); else on the handle, where the object has one, then on the rim, starting
+    from the side facing the robot and going a quarter turn at a time. A candidate whose open
+    fingers would come down on another object is passed over while a clear one remains.
     """
+    candidates = grasp_candidates(world, name, attempt)
+    clear = [grasp for grasp in candidates if fingers_clear(world, name, grasp)]
+    pool = clear or candidates
+    return pool[attempt % len(pool)] if len(pool) > 1 else pool[0]
+
+
+def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
     box = world.box(name)
-    _, _, short_dir, short_half = box.horizontal_extents()
+    long_dir, long_half, short_dir, short_half = box.horizontal_extents()
     center = box.center.copy()
     if 2 * short_half <= GRIP_WIDTH:
         z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * attempt
         z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
-        return Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), rim=False)
-    # The side facing the robot: reached without the arm crossing the object, at a natural yaw.
+        return [Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), False, short_dir)]
+    candidates: list[Grasp] = []
+    handle = _handle_grasp(world, name, long_dir, long_half)
+    if handle is not None:
+        candidates.append(handle)
+        center[:2] = world.pos(name)[:2]  # the body (and its rim) is centred on the origin
+    # The side facing the robot first: reached without the arm crossing the object, at a natural yaw.
     toward = _unit(np.array([*(world.base[:2] - center[:2]), 0.0]))
-    angle = math.radians(90.0 * attempt)
-    toward = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
-                       toward[0] * math.sin(angle) + toward[1] * math.cos(angle), 0.0])  # fmt: skip
-    radius = short_half - RIM_INSET
-    point = center + toward * radius
+    for quarter in range(4):
+        angle = math.radians(90.0 * quarter)
+        radial = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
+                           toward[0] * math.sin(angle) + toward[1] * math.cos(angle), 0.0])  # fmt: skip
+        point = center + radial * (short_half - RIM_INSET)
+        point[2] = max(box.top - 0.015, world.support_height() + 0.005)
+        candidates.append(Grasp(point, world.closing_yaw(radial), True, radial))
+    return candidates
+
+
+def _handle_grasp(world: World, name: str, long_dir: np.ndarray, long_half: float) -> Grasp | None:
+    """A grasp on the handle of an object too wide to hold (a frying pan, a moka pot), or None.
+
+    The rule: an object's origin sits at the centre of its body, so a collision box reaching
+    well past the origin along its long axis (by a fifth of its half-length or more) holds a
+    handle at that far end. The fingers close across the handle, `HANDLE_INSET` in from its tip,
+    just under the box top.
+    """
+    box = world.box(name)
+    reach = float(np.dot(box.center[:2] - world.pos(name)[:2], long_dir[:2]))
+    if abs(reach) < HANDLE_OFFSET * long_half:
+        return None
+    outward = long_dir * math.copysign(1.0, reach)
+    point = box.center + outward * (long_half - HANDLE_INSET)
     point[2] = max(box.top - 0.015, world.support_height() + 0.005)
-    return Grasp(point, world.closing_yaw(toward), rim=True)
+    across = np.array([-outward[1], outward[0], 0.0])
+    return Grasp(point, world.closing_yaw(across), False, across)
+
+
+def fingers_clear(world: World, name: str, grasp: Grasp) -> bool:
+    """Whether the open fingers, lowered onto the grasp point, stay out of every other object's box."""
+    for sign in (-1.0, 1.0):
+        finger = grasp.point + sign * grasp.closing * FINGER_REACH
+        for other in world.objects():
+            if other == name or not world.has(other):
+                continue
+            box = world.box(other)
+            for lift in (0.0, 0.03):
+                local = box.axes.T @ (finger + np.array([0.0, 0.0, lift]) - box.center)
+                if np.all(np.abs(local) <= box.half + FINGER_MARGIN):
+                    return False
+    return True
 
 
 @dataclass
@@ -150,16 +205,29 @@ class Place:
 
     name: str
     where: Where
+    align: Callable[[World], np.ndarray | None] | None = None  # a direction the object's long side goes along
     failed: str | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def _alignment(self, world: World) -> float | None:
+        """The hand turn (degrees, within ±90) that lays the object's long side along `align`."""
+        direction = self.align(world) if self.align is not None else None
+        if direction is None:
+            return None
+        long_dir, long_half, _, short_half = world.box(self.name).horizontal_extents()
+        if long_half < ELONGATED * short_half:
+            return None
+        return wrap(yaw_of(direction) - yaw_of(long_dir) + 90.0) % 180.0 - 90.0
 
     def next_move(self, world: World) -> Move | None:
         if self.phase == "carry":
             goal, floor = self.where(world)
             self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
             bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
-            hand_goal = goal[:2] - self.offset[:2]
+            turn, offset = carry_turn(world, goal, self.offset, self._alignment(world))
+            hand_goal = goal[:2] - offset[:2]
+            orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
             release_z = floor + RELEASE_GAP + bottom_below_hand
             carry_z = max(
                 float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
@@ -168,8 +236,8 @@ class Place:
             return Move(
                 world.clip(np.array([*world.hand[:2], carry_z])), CLOSED, 40, 0.02,
                 waypoints=[
-                    Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008),
-                    Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006),
+                    Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation),
+                    Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation),
                 ],
             )  # fmt: skip
         if self.phase == "release":
@@ -177,6 +245,37 @@ class Place:
             up = world.clip(world.hand + np.array([0, 0, 0.1]))
             return Move(world.clip(world.hand), OPEN, CLOSE_STEPS, waypoints=[Move(up, OPEN, 40, 0.01)])
         return None
+
+
+def carry_turn(
+    world: World, goal: np.ndarray, offset: np.ndarray, aligned: float | None = None
+) -> tuple[float, np.ndarray]:
+    """The hand yaw turn (degrees) for the carry, and the object's offset from the hand after it.
+
+    With `aligned` (a turn that lines the object up with its goal), that turn or the one a half
+    turn from it. Otherwise the smallest turn that brings the hand over a reachable point when
+    the held object's origin is at `goal`: an object held far from its origin (a pan by its
+    handle) can put the hand outside the workspace when the object goes near the edge, and
+    turning the hand swings the object around it. Without orientation control, no turn.
+    """
+    if not world.rotates:
+        return 0.0, offset
+    if aligned is not None:
+        turns: tuple[float, ...] = (aligned, wrap(aligned + 180.0))
+    elif float(np.linalg.norm(offset[:2])) < 0.05:
+        return 0.0, offset
+    else:
+        turns = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0)
+    for turn in turns:
+        c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+        turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
+        hand = goal[:2] - turned[:2]
+        if np.all(hand >= world.low[:2] + 0.01) and np.all(hand <= world.high[:2] - 0.01):
+            return turn, turned
+    if aligned is not None:
+        c, s = math.cos(math.radians(aligned)), math.sin(math.radians(aligned))
+        return aligned, np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
+    return 0.0, offset
 
 
 @dataclass

@@ -128,6 +128,9 @@ class World:
     def hand(self) -> np.ndarray:
         return np.asarray(self.state["hand_pos"], dtype=float)
 
+    def hand_yaw(self) -> float:
+        return float(self.state.get("hand_rpy", [180, 0, self.reset_yaw])[2])
+
     def gripper_gap(self) -> float:
         return float(self.state.get("gripper_opening", 0.0))
 
