@@ -8,7 +8,9 @@ A *segment* holds one target (position, optional orientation, gripper) for up to
 control steps. It ends early when the hand is within ``tolerance`` (and the orientation within
 ``angle_tolerance``), or when the hand has *stalled*: less than `STALL_PROGRESS` metres closer to
 the target over the last `STALL_WINDOW` steps while still farther than the reach radius (checked
-every `STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest).
+every `STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest). With a safety
+`Supervisor` (`faea.adapters.safety`), a segment also ends at the first control step that breaks
+one of its limits.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 from faea.adapters.base import Action, Adapter, StepInfo
 from faea.adapters.errors import SimulatorError
 from faea.adapters.rotations import angle_between, rpy_to_matrix
+from faea.adapters.safety import SafetyViolation, Supervisor
 
 # A reset is settled once no object moves more than this per control step and none is faster
 # than MOVING_SPEED (so that a settled state lists nothing as moving) ...
@@ -63,6 +66,7 @@ class SegmentResult:
     stalled: bool
     angle_error: float | None  # degrees, when the segment commanded an orientation
     success_at: int | None  # 1-based control step within the segment where success first held
+    safety: SafetyViolation | None = None  # the limit that stopped the segment, if one did
 
 
 StepHook = Callable[[StepInfo], None]
@@ -126,6 +130,7 @@ def run_segment(
     detect_stall: bool = True,
     stop_on_success: bool = False,
     on_step: StepHook | None = None,
+    supervisor: Supervisor | None = None,
 ) -> SegmentResult:
     """Hold `segment` until it ends (see the module docstring); `on_step` sees every control step.
 
@@ -138,16 +143,21 @@ def run_segment(
     checkpoint = math.inf  # the distance STALL_WINDOW steps ago
     success_at = None
     stalled = False
+    violation = None
     steps = 0
     while steps < segment.max_steps:
         info = adapter.apply(action)
         steps += 1
         if on_step is not None:
             on_step(info)
+        if supervisor is not None:
+            violation = supervisor.check(steps)
         if info.success and success_at is None:
             success_at = steps
             if stop_on_success:
                 break
+        if violation is not None:
+            break
         # The distance costs a few microseconds: only when a tolerance or a stall check needs it.
         if segment.tolerance is None and not (detect_stall and steps % STALL_WINDOW == 0):
             continue
@@ -174,6 +184,7 @@ def run_segment(
         stalled=stalled and not reached,
         angle_error=error,
         success_at=success_at,
+        safety=violation,
     )
 
 
@@ -184,8 +195,10 @@ def run_segments(
     reach_radius: float = REACH_RADIUS,
     on_step: StepHook | None = None,
     steps_left: int | None = None,
+    supervisor: Supervisor | None = None,
 ) -> list[SegmentResult]:
-    """Run segments in order; stop after the first that stalls or misses, or at the step success holds.
+    """Run segments in order; stop after the first that stalls, misses or breaks a safety limit, or at
+    the step success holds.
 
     `steps_left` caps the control steps of all segments together (the episode limit): a segment
     is shortened to what is left, and none runs once nothing is.
@@ -199,11 +212,16 @@ def run_segments(
             if segment.max_steps > budget:
                 segment = Segment(**{**segment.__dict__, "max_steps": budget})
         result = run_segment(
-            adapter, segment, reach_radius=reach_radius, stop_on_success=len(segments) > 1, on_step=on_step
+            adapter,
+            segment,
+            reach_radius=reach_radius,
+            stop_on_success=len(segments) > 1,
+            on_step=on_step,
+            supervisor=supervisor,
         )
         results.append(result)
         if budget is not None:
             budget -= result.steps
-        if result.success_at is not None or result.stalled or not result.reached:
+        if result.success_at is not None or result.stalled or not result.reached or result.safety is not None:
             break
     return results

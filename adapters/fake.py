@@ -3,7 +3,8 @@
 A point hand moves toward its target at a bounded speed and turns toward its commanded
 orientation at a bounded rate; closing the gripper near the cube grasps it; the task succeeds
 when the cube rests within 3 cm of the goal. A fixed post stands in the workspace: the hand
-cannot enter it (a target inside it stalls). Fault tasks make the worker misbehave on purpose,
+cannot enter it (a target inside it stalls). For the safety supervisor the fake reports contact
+forces from a toy model (`robot_contact_forces`); it has no depth cameras. Fault tasks make the worker misbehave on purpose,
 so crash handling is tested for real: on their third control step ``crash`` kills the process
 with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics; ``fail-start``
 cannot be built at all.
@@ -30,6 +31,7 @@ from faea.adapters.base import (
 )
 from faea.adapters.errors import SimulatorError
 from faea.adapters.rotations import rpy, rpy_to_matrix, step_toward
+from faea.adapters.sensing import Contact
 
 _LOW = (-0.3, -0.3, 0.0)
 _HIGH = (0.3, 0.3, 0.4)
@@ -43,6 +45,12 @@ _CONTROL_HZ = 20.0
 _POST_CENTRE = np.array([-0.2, 0.1, 0.2])  # off every straight path from the start to a corner
 _POST_HALF = np.array([0.03, 0.03, 0.2])
 _HAND_DOWN = (180.0, 0.0, 0.0)
+# The toy contact model: the table (z = 0) pushes back with _REST_FORCE on a hand resting on it,
+# plus _IMPACT newtons per m/s of downward speed in the step that arrived; the post with _POST_FORCE.
+_REST_FORCE = 2.0
+_IMPACT = 400.0
+_POST_FORCE = 5.0
+_CUBE_WEIGHT = 0.5
 
 TASKS = [
     TaskInfo("pick-place", "pick up the cube and place it at the goal", "fake"),
@@ -85,6 +93,8 @@ class FakeAdapter:
         self._hold = self._rotation.copy()
         self._cube = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF])
         self._goal = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF if self.task.id != "reach" else 0.15])
+        self._cube_yaw = float(rng.uniform(-90.0, 90.0))
+        self._descent = 0.0  # m/s downward in the last step
         self._gripper = -1.0
         self._held = False
         self._steps = 0
@@ -98,8 +108,10 @@ class FakeAdapter:
         distance = float(np.linalg.norm(delta))
         if distance > _MAX_SPEED:
             delta *= _MAX_SPEED / distance
+        self._descent = 0.0
         if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
             self._hand = self._hand + delta
+            self._descent = max(0.0, -float(delta[2])) * _CONTROL_HZ
         if action.orientation is not None:
             self._hold = rpy_to_matrix(action.orientation)
         self._rotation = step_toward(self._rotation, self._hold, _MAX_TURN)
@@ -133,6 +145,7 @@ class FakeAdapter:
         }
         if self.task.id != "reach":
             state["cube_pos"] = rounded(self._cube)
+            state["cube_rpy"] = [0.0, 0.0, round(self._cube_yaw, 1)]
         state["goal_pos"] = rounded(self._goal)
         return state
 
@@ -155,6 +168,17 @@ class FakeAdapter:
         """The post, when the hand presses against it (the fake has no forces: 1 N means touching)."""
         near = np.all(np.abs(self._hand - _POST_CENTRE) < _POST_HALF + _MAX_SPEED)
         return {"post": 1.0} if near else {}
+
+    def robot_contact_forces(self) -> list[Contact]:
+        """The toy model's forces (see the constants): the table, the post, a held cube's weight."""
+        contacts = []
+        if self._hand[2] <= 0.001:
+            contacts.append(Contact("table", _REST_FORCE + _IMPACT * self._descent, True))
+        if self.contacts():
+            contacts.append(Contact("post", _POST_FORCE, True))
+        if self._held:
+            contacts.append(Contact("cube", _CUBE_WEIGHT, False))
+        return contacts
 
     def hand_position(self) -> np.ndarray:
         return self._hand.copy()

@@ -44,6 +44,7 @@ from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.robosuite_suite import ORIENTATION_LIMITS, PANDA_REACH_CENTER, PANDA_REACH_RADIUS
 from faea.adapters.rotations import rpy
+from faea.adapters.sensing import CameraModel, Contact
 
 # The paper's 120 tasks are the first three suites plus libero_90; libero_10 completes LIBERO-130.
 CORE_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_90", "libero_10")
@@ -419,6 +420,9 @@ class LiberoAdapter:
     def contacts(self) -> dict[str, float]:
         return self._arm.contacts()
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return self._arm.robot_contact_forces()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
 
@@ -431,6 +435,12 @@ class LiberoAdapter:
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render(camera, width, height)
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._arm.render_depth(camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return self._arm.camera_model(camera, width, height)
+
     def close(self) -> None:
         self._arm.close()
         self._control.close()
@@ -438,6 +448,7 @@ class LiberoAdapter:
 
 class LiberoBenchmark:
     name = "libero"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")

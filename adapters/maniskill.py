@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from faea.adapters import maniskill_sensing
 from faea.adapters.base import (
     Action,
     ActionSpec,
@@ -35,6 +36,7 @@ from faea.adapters.base import (
 from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import BenchmarkUnavailableError
 from faea.adapters.rotations import quat_to_matrix, rpy, rpy_to_matrix, step_toward
+from faea.adapters.sensing import CameraModel, Contact
 
 # The commanded TCP point moves at most this far per control step (1 m/s at 20 Hz): fast enough
 # for ManiSkill's 50-step episodes, slow enough that the IK stays local and the path straight.
@@ -355,6 +357,9 @@ class ManiSkillAdapter:
             forces[other] = forces.get(other, 0.0) + impulse / dt
         return forces
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return maniskill_sensing.robot_contact_forces(self._sim)
+
     def hand_position(self) -> np.ndarray:
         return _numpy(self._sim.agent.tcp.pose.p)[0]
 
@@ -380,9 +385,14 @@ class ManiSkillAdapter:
             raise SimulatorError(f"unknown camera {camera!r}; valid cameras: {', '.join(self.cameras)}")
         frame = np.asarray(image.cpu().numpy() if hasattr(image, "cpu") else image)[0, ..., :3]
         # Cameras have a fixed resolution; sample the nearest pixel for the requested size.
-        rows = ((np.arange(height) + 0.5) * frame.shape[0] / height).astype(int)
-        cols = ((np.arange(width) + 0.5) * frame.shape[1] / width).astype(int)
+        rows, cols = maniskill_sensing.sample(frame.shape[0], height), maniskill_sensing.sample(frame.shape[1], width)
         return np.ascontiguousarray(frame[rows][:, cols], dtype=np.uint8)
+
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return maniskill_sensing.render_depth(self._sim, camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return maniskill_sensing.camera_model(self._sim, camera, width, height)
 
     def close(self) -> None:
         self._env.close()
@@ -390,6 +400,7 @@ class ManiSkillAdapter:
 
 class ManiSkillBenchmark:
     name = "maniskill"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         # A static catalogue: listing tasks must not cost ManiSkill's 7-11 s import.

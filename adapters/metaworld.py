@@ -33,9 +33,10 @@ from faea.adapters.base import (
     rounded,
 )
 from faea.adapters.errors import SimulatorError
-from faea.adapters.mujoco_geometry import body_box, robot_contacts, subtree_bodies
-from faea.adapters.mujoco_render import FrameRenderer
+from faea.adapters.mujoco_geometry import body_box, robot_contact_forces, robot_contacts, subtree_bodies
+from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.rotations import quat_to_matrix, rpy
+from faea.adapters.sensing import CameraModel, Contact, flipped
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
@@ -259,6 +260,9 @@ class MetaWorldAdapter:
     def contacts(self) -> dict[str, float]:
         return robot_contacts(self._env.model, self._env.data, self._robot)
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return robot_contact_forces(self._env.model, self._env.data, self._robot)
+
     def hand_position(self) -> np.ndarray:
         return self._obs[:3].copy()
 
@@ -272,6 +276,14 @@ class MetaWorldAdapter:
         image = self._frames.render(self._env.data, camera, width, height)
         return np.ascontiguousarray(image[::-1, ::-1]) if camera in _INVERTED_CAMERAS else image
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        depth = self._frames.depth(self._env.data, camera, width, height)
+        return np.ascontiguousarray(depth[::-1, ::-1]) if camera in _INVERTED_CAMERAS else depth
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        model = camera_model(self._env.model, self._env.data, camera, width, height)
+        return flipped(model) if camera in _INVERTED_CAMERAS else model
+
     def close(self) -> None:
         self._frames.close()
         self._env.close()
@@ -279,6 +291,7 @@ class MetaWorldAdapter:
 
 class MetaWorldBenchmark:
     name = "metaworld"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         self._tasks = _catalogue()

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import rounded
+from faea.adapters.sensing import Contact
 
 _CORNERS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 
@@ -86,6 +87,13 @@ def body_speed(model: Any, data: Any, body: int) -> float:
     return float(np.linalg.norm(velocity[3:]))
 
 
+def body_name(model: Any, body: int) -> str:
+    """A body as contacts name it: its root below the world, else its own name; an unnamed body is
+    ``world`` (geoms on the world body itself) or ``body <id>`` (MetaWorld's table with a hole)."""
+    name = model.body(int(model.body_rootid[body])).name or model.body(body).name
+    return name or ("world" if body == 0 else f"body {body}")
+
+
 def robot_contacts(model: Any, data: Any, robot_bodies: set[int]) -> dict[str, float]:
     """Bodies touching the robot, with the total normal force (N) they press on it.
 
@@ -104,6 +112,36 @@ def robot_contacts(model: Any, data: Any, robot_bodies: set[int]) -> dict[str, f
             continue
         other = second if first in robot_bodies else first
         mujoco.mj_contactForce(model, data, i, wrench)
-        name = model.body(int(model.body_rootid[other])).name or model.body(other).name
+        name = body_name(model, other)
         forces[name] = forces.get(name, 0.0) + abs(float(wrench[0]))
     return forces
+
+
+def robot_contact_forces(model: Any, data: Any, robot_bodies: set[int]) -> list[Contact]:
+    """Each body touching the robot, with the net force (N) it exerts on the robot, and whether it is static.
+
+    The force is the vector sum over the body's contact points (normal and friction): a grasped
+    object squeezed between two fingers nets out, a hand pressed into the table does not. Bodies are
+    named as in `robot_contacts` (their root below the world); a body is static when it is welded to
+    the world (``body_weldid`` 0: the table, walls, a cabinet's frame; not a drawer on its slide).
+    """
+    import mujoco
+
+    totals: dict[str, np.ndarray] = {}
+    static: dict[str, bool] = {}
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        first, second = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
+        if (first in robot_bodies) == (second in robot_bodies):
+            continue
+        other = second if first in robot_bodies else first
+        mujoco.mj_contactForce(model, data, i, wrench)
+        # The contact frame's first row is the normal, from geom1 toward geom2; the force acts on
+        # geom2 along it (and on geom1 the opposite way).
+        force = contact.frame.reshape(3, 3).T @ wrench[:3]
+        on_robot = force if second in robot_bodies else -force
+        name = body_name(model, other)
+        totals[name] = totals.get(name, np.zeros(3)) + on_robot
+        static[name] = static.get(name, True) and int(model.body_weldid[other]) == 0
+    return [Contact(name, float(np.linalg.norm(total)), static[name]) for name, total in totals.items()]

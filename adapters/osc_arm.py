@@ -21,8 +21,9 @@ import numpy as np
 
 from faea.adapters.base import Action
 from faea.adapters.errors import SimulatorError
-from faea.adapters.mujoco_render import FrameRenderer
+from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.rotations import rotation_vector, rpy_to_matrix
+from faea.adapters.sensing import CameraModel, Contact
 
 # robosuite's Panda gripper moves its finger command by 0.01 per physics substep (0.25 per control
 # step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:
@@ -134,8 +135,19 @@ class OscArm:
 
         return robot_contacts(self.model, self.data, self.robot_bodies)
 
+    def robot_contact_forces(self) -> list[Contact]:
+        from faea.adapters.mujoco_geometry import robot_contact_forces
+
+        return robot_contact_forces(self.model, self.data, self.robot_bodies)
+
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._frames.render(self.data, camera, width, height)
+
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._frames.depth(self.data, camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return camera_model(self.model, self.data, camera, width, height)
 
     def cameras(self, first: tuple[str, ...] = ("agentview",)) -> tuple[str, ...]:
         model = self.model

@@ -20,6 +20,7 @@ from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_tas
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.rotations import quat_to_matrix, rpy
+from faea.adapters.sensing import CameraModel, Contact
 
 # name: (instruction, per-try step limit)
 TASKS: dict[str, tuple[str, int]] = {
@@ -211,6 +212,9 @@ class RobosuiteAdapter:
     def contacts(self) -> dict[str, float]:
         return self._arm.contacts()
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return self._arm.robot_contact_forces()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
 
@@ -223,6 +227,12 @@ class RobosuiteAdapter:
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render(camera, width, height)
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._arm.render_depth(camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return self._arm.camera_model(camera, width, height)
+
     def close(self) -> None:
         self._arm.close()
         self._env.close()
@@ -230,6 +240,7 @@ class RobosuiteAdapter:
 
 class RobosuiteBenchmark:
     name = "robosuite"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         self._tasks = [TaskInfo(name, instruction, "robosuite") for name, (instruction, _) in TASKS.items()]

@@ -36,8 +36,15 @@ def serve_args(
     allow_task_switch: bool = False,
     agent: str = "claude",
     python: str = sys.executable,
+    perturb: str | None = None,
+    observation: str | None = None,
+    safety: str | None = None,
 ) -> list[str]:
-    """The command (argv) that starts `faea serve` over stdio for one task."""
+    """The command (argv) that starts `faea serve` over stdio for one task.
+
+    `perturb`, `observation` and `safety` are the serve options of the same names, as text
+    (``Perturbation.label()``, ``SafetyLimits.label()``); None leaves each at its default.
+    """
     args = [python, "-m", "faea.cli", "serve", "--benchmark", benchmark, "--task", task, "--seed", str(seed)]
     args += ["--agent", agent]
     options: dict[str, object | None] = {
@@ -46,6 +53,9 @@ def serve_args(
         "--max-tries": max_tries,
         "--max-episode-steps": max_episode_steps,
         "--step-timeout": step_timeout,
+        "--perturb": perturb,
+        "--observation": observation,
+        "--safety": safety,
     }
     for flag, value in options.items():
         if value is not None:
@@ -78,6 +88,18 @@ class AgentSettings:
     coding_tools: bool = False
     max_episode_steps: int | None = None
     env: dict[str, str] = field(default_factory=dict)
+    # What the server does to observations and motions (`faea serve --perturb/--observation/--safety`).
+    perturb: str | None = None
+    observation: str = "state"
+    safety: str | None = None
+
+    def serve_options(self) -> dict[str, str | None]:
+        """The serve_args keywords these settings imply."""
+        return {
+            "perturb": self.perturb,
+            "observation": self.observation if self.observation != "state" else None,
+            "safety": self.safety,
+        }
 
 
 def sdk_options(

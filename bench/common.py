@@ -50,9 +50,13 @@ def solved_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-async def run_scripted(jobs: list[tuple[str, str, int]], **extra: Any) -> list[dict[str, Any]]:
+async def run_scripted(
+    jobs: list[tuple[str, str, int]], serve: dict[str, Any] | None = None, **extra: Any
+) -> list[dict[str, Any]]:
     """The scripted agent on each (benchmark, task, seed), each through its own `faea serve`
-    over stdio; prints one line per run and returns the reports with seed and seconds added."""
+    over stdio (with the `serve` options of `agent_config.serve_args`: perturb, safety, ...);
+    prints one line per run and returns the reports with seed, seconds and the session's
+    meta.json (``meta``) added."""
     import tempfile
 
     from faea.launcher.scripted import solve_over_stdio
@@ -61,8 +65,13 @@ async def run_scripted(jobs: list[tuple[str, str, int]], **extra: Any) -> list[d
     with tempfile.TemporaryDirectory() as out:
         for benchmark, task, seed in jobs:
             started = time.perf_counter()
-            report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False)
-            rows.append({**report, **extra, "seed": seed, "seconds": round(time.perf_counter() - started, 2)})
+            before = set(Path(out).iterdir())
+            report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False, **(serve or {}))
+            (session,) = set(Path(out).iterdir()) - before
+            meta = json.loads((session / "meta.json").read_text())
+            rows.append(
+                {**report, **extra, "seed": seed, "seconds": round(time.perf_counter() - started, 2), "meta": meta}
+            )
             mark = "ok  " if report["success"] else "FAIL"
             print(
                 f"{mark} {benchmark}/{task:<28} seed={seed} tries={report['tries']} calls={report['tool_calls']} "

@@ -14,6 +14,8 @@ BENCHMARKS = [
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
+    "safety_peaks.py",
+    "robustness.py",
 ]
 
 if __name__ == "__main__":

@@ -11,11 +11,13 @@ import anyio
 
 from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
-from faea.cli.arguments import episode_limit, non_negative_int, positive_float, positive_int
+from faea.cli.arguments import add_condition_args, episode_limit, non_negative_int, positive_float, positive_int
 from faea.prompts import VARIANTS
 
 
-def _settings(args: argparse.Namespace) -> AgentSettings:
+def _settings(args: argparse.Namespace, perturb: object = None) -> AgentSettings:
+    """The run's settings; `perturb` is one point of a batch's --perturb grid (run: args.perturb)."""
+    perturb = args.perturb if perturb is None else perturb
     return AgentSettings(
         model=args.model,
         max_turns=args.max_turns,
@@ -24,6 +26,9 @@ def _settings(args: argparse.Namespace) -> AgentSettings:
         max_budget_usd=args.max_budget,
         coding_tools=args.coding_tools,
         max_episode_steps=args.max_episode_steps,
+        perturb=perturb.label() if perturb is not None and perturb.active else None,  # type: ignore[attr-defined]
+        observation=args.observation,
+        safety=args.safety.label() if args.safety is not None and args.safety.active else None,
     )
 
 
@@ -71,25 +76,42 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_batch(args: argparse.Namespace) -> int:
     from faea.launcher.batch import Progress, collect_finished, run_batch, select_tasks, summarize, write_summary
     from faea.launcher.run import RunRequest, choose_agent
+    from faea.launcher.sweep import point_folder, write_sweep
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     out = _check_out(args.out)
-    template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args), args.agent)
+    grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
+    points = grid or [args.perturb[0] if args.perturb else None]
     _, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
-    print(f"faea: {len(tasks)} tasks x {len(seeds)} seeds, {args.parallel} at a time, into {out}", file=sys.stderr)
+    sweep = f" at {len(points)} perturbation settings" if grid else ""
+    print(
+        f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {args.parallel} at a time, into {out}", file=sys.stderr
+    )
     interrupted = False
-    try:
-        anyio.run(lambda: run_batch(template, tasks, seeds, out, args.parallel, Progress(len(tasks) * len(seeds))))
-    except KeyboardInterrupt:
-        interrupted = True
-    rows = summarize(collect_finished(out, template, tasks, seeds)) if tasks else []
-    if rows:
-        md, csv_path = write_summary(rows, out, f"summary-{args.benchmark}")
+    finished = []
+    for point in points:
+        folder = point_folder(out, point) if grid else out
+        template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args, point), args.agent)
+        if not interrupted:
+            try:
+                progress = Progress(len(tasks) * len(seeds))
+                anyio.run(lambda t=template, f=folder, p=progress: run_batch(t, tasks, seeds, f, args.parallel, p))
+            except KeyboardInterrupt:
+                interrupted = True
+        metas = collect_finished(folder, template, tasks, seeds) if tasks else []
+        finished.append((point, metas))
+        rows = summarize(metas)
+        if rows:
+            md, csv_path = write_summary(rows, folder, f"summary-{args.benchmark}")
+            print(md.read_text(), end="")
+            print(f"faea: summary in {md} and {csv_path}", file=sys.stderr)
+    if grid:
+        md, csv_path, svg = write_sweep(finished, out, f"robustness-{args.benchmark}")
         print(md.read_text(), end="")
-        print(f"faea: summary in {md} and {csv_path}", file=sys.stderr)
+        print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
     if interrupted:
         print(
             "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",
@@ -110,6 +132,7 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
         step_timeout=args.step_timeout,
         allow_task_switch=args.allow_task_switch,
         max_episode_steps=args.max_episode_steps,
+        **_settings_conditions(args),
     )
     text = json.dumps(config, indent=2) + "\n"
     if args.output:
@@ -118,6 +141,40 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
     else:
         print(text, end="")
     return 0
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    from faea.launcher.audit import audit_runs
+    from faea.server.files import write_json
+
+    reports = audit_runs([Path(p) for p in args.runs])
+    if not reports:
+        print(f"faea: no run folders (meta.json + tool_calls.jsonl) in {' '.join(args.runs)}", file=sys.stderr)
+        return 2
+    for report in reports:
+        if args.write:
+            meta_path = Path(report.run) / "meta.json"
+            meta = json.loads(meta_path.read_text())
+            write_json(meta_path, {**meta, "audit": report.summary()})
+        if args.json:
+            print(json.dumps(report.as_dict()))
+            continue
+        print(f"{'PASS' if report.passed else 'FLAG'} {report.run}")
+        for finding in report.findings:
+            calls = ", ".join(str(e.get("call")) for e in finding.evidence[:12] if e.get("call") is not None)
+            more = f" (+{len(finding.evidence) - 12} more)" if len(finding.evidence) > 12 else ""
+            print(f"  {finding.check}: {finding.message}" + (f" [calls {calls}{more}]" if calls else ""))
+    flagged = sum(not r.passed for r in reports)
+    print(f"faea: {len(reports)} runs audited, {flagged} flagged", file=sys.stderr)
+    return 1 if flagged else 0
+
+
+def _settings_conditions(args: argparse.Namespace) -> dict[str, str | None]:
+    return {
+        "perturb": args.perturb.label() if args.perturb is not None and args.perturb.active else None,
+        "observation": args.observation if args.observation != "state" else None,
+        "safety": args.safety.label() if args.safety is not None and args.safety.active else None,
+    }
 
 
 def cmd_debug(args: argparse.Namespace) -> int:
@@ -156,6 +213,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
         p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
         p.add_argument("--out", default="runs", help="output root (default runs/)")
+        add_condition_args(p, grid=p.prog.endswith("batch"))
 
     run = sub.add_parser("run", help="run one agent session on one task")
     run.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
@@ -183,8 +241,17 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     config.add_argument("--out", help="where the server writes its sessions (default: runs/ under the agent's cwd)")
     config.add_argument("--step-timeout", type=positive_float, help="seconds before a simulator call is a hang")
     config.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
+    add_condition_args(config)
     config.add_argument("-o", "--output", help="file to write (default: stdout)")
     config.set_defaults(func=cmd_mcp_config)
+
+    audit = sub.add_parser(
+        "audit", help="flag brute force, reads of simulator internals, unsupported claims and budget overruns"
+    )
+    audit.add_argument("runs", nargs="+", help="run folders, server session folders, or a batch's output root")
+    audit.add_argument("--json", action="store_true", help="one JSON object per run, with all the evidence")
+    audit.add_argument("--write", action="store_true", help="also store the verdict in each run's meta.json (audit)")
+    audit.set_defaults(func=cmd_audit)
 
     debug = sub.add_parser("debug", help="explore a task by hand through the same tools")
     debug.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")

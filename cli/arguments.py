@@ -61,6 +61,58 @@ def episode_limit(text: str) -> int:
     return value
 
 
+def perturbation(text: str) -> object:
+    from faea.server.perturb import PerturbationError, parse_perturbation
+
+    try:
+        return parse_perturbation(text)
+    except PerturbationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def perturbation_grid(text: str) -> object:
+    from faea.server.perturb import PerturbationError, parse_grid
+
+    try:
+        return parse_grid(text)
+    except PerturbationError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def safety_limits(text: str) -> object:
+    from faea.adapters.safety import SafetyLimitError, parse_limits
+
+    try:
+        return parse_limits(text)
+    except SafetyLimitError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> None:
+    """--perturb, --observation, --safety (docs/robustness.md); `grid`: --perturb may span a sweep."""
+    from faea.server.observation import MODES
+    from faea.server.perturb import PROFILES
+
+    sweep = " ('/' between values sweeps a grid: noise=0/0.01/0.02)" if grid else ""
+    parser.add_argument(
+        "--perturb",
+        type=perturbation_grid if grid else perturbation,
+        help=f"perturb the observed object poses: a profile ({', '.join(PROFILES)}) and/or "
+        f"noise=M,rot=DEG,yaw=DEG,bias=M,latency=STEPS,drop=P,seed=N{sweep}",
+    )
+    parser.add_argument(
+        "--observation",
+        choices=MODES,
+        default="state",
+        help="state: privileged poses (default); vision: proprioception + camera RGB, depth and matrices",
+    )
+    parser.add_argument(
+        "--safety",
+        type=safety_limits,
+        help="a safety supervisor: 'on' (default limits) and/or speed=M/S,force=N,collision=N",
+    )
+
+
 def add_task_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--benchmark", required=True, help=f"one of: {', '.join(benchmark_names())}")
     parser.add_argument("--task", required=True, help="task id (see `faea tasks --benchmark B`)")

@@ -9,7 +9,15 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
-from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
+from faea.cli.arguments import (
+    add_condition_args,
+    add_task_args,
+    episode_limit,
+    fail,
+    port,
+    positive_float,
+    positive_int,
+)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -17,6 +25,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from faea.server.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
+    if args.observation == "vision" and not getattr(get_benchmark(args.benchmark), "depth_cameras", False):
+        return fail(
+            f"{args.benchmark} has no depth cameras, so it cannot serve --observation vision; "
+            "metaworld, libero, robosuite and maniskill can"
+        )
     session_dir = Path(args.session_dir) if args.session_dir else None
     if session_dir is not None:
         if args.transport != "stdio":
@@ -34,6 +47,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         max_tries=args.max_tries,
         max_episode_steps=args.max_episode_steps,
         session_dir=session_dir,
+        observation=args.observation,
+        perturbation=args.perturb,
+        safety=args.safety,
     )
     if args.transport == "stdio":
         serve_stdio(config)
@@ -147,6 +163,7 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
         type=episode_limit,
         help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
     )
+    add_condition_args(serve)
     serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
     serve.add_argument("--auth-token-file", help="HTTP: a file holding the bearer token clients must send")
     serve.add_argument(

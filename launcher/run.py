@@ -135,6 +135,7 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
         max_tries=max_tries,
         max_episode_steps=settings.max_episode_steps,
         agent=agent,
+        **settings.serve_options(),
     )
     meta: dict[str, Any] = {
         "benchmark": request.benchmark,
@@ -145,6 +146,16 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
         "agent": agent,
         "max_tries": max_tries,
         "max_episode_steps": settings.max_episode_steps,
+        "coding_tools": settings.coding_tools,
+        "limits": {
+            "max_turns": settings.max_turns,
+            "time_limit_s": settings.time_limit_s,
+            "max_budget_usd": settings.max_budget_usd,
+            "max_tries": max_tries,
+        },
+        "observation": settings.observation,
+        "perturbation": settings.perturb,
+        "safety_limits": settings.safety,
         "finished": False,
         "started_at": now(),
     }
@@ -172,10 +183,22 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
     meta.update(outcome)
     meta["wall_s"] = round(time.perf_counter() - wall, 2)
     meta.update(await verify(folder, server_dir))
+    write_json(folder / "meta.json", meta)  # the audit reads the run's outcome from it
+    meta["audit"] = audit_summary(folder)
     meta["finished"] = True
     meta["finished_at"] = now()
     write_json(folder / "meta.json", meta)
     return meta
+
+
+def audit_summary(folder: Path) -> dict[str, Any]:
+    """`faea audit`'s verdict on the run, for meta.json (``audit``); an audit that fails says so."""
+    from faea.launcher.audit import audit_run
+
+    try:
+        return audit_run(folder).summary()
+    except Exception as exc:  # the audit must never cost a run its results
+        return {"passed": None, "error": describe_error(exc)}
 
 
 async def verify(folder: Path, server_dir: Path, video: bool = True) -> dict[str, Any]:
@@ -197,6 +220,7 @@ async def verify(folder: Path, server_dir: Path, video: bool = True) -> dict[str
         "steps": server_meta["steps"],
         "server_tool_calls": server_meta["tool_calls"],
         "simulator_crashes": server_meta["simulator_crashes"],
+        "safety_violations": server_meta.get("safety_violations", 0),
         "episode_digest": server_meta.get("episode_digest"),
         "replay_success": None,
     }

@@ -2,12 +2,15 @@
 
 It connects exactly as an agent would (the official `mcp` client, over stdio to `faea serve`),
 and plays the FAEA loop with a scripted strategy: reset, observe, step, check success, and on
-failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`.
+failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`. Under
+perturbed observations an object can be missing from a state (a missed detection): the agent
+then keeps the object's last seen pose (`remembered`), as a tracker would.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +21,17 @@ from faea.agent_config import serve_args
 from faea.launcher.strategies import Strategy, TryReport, strategy_for
 
 MAX_TRIES = 3
+LOOKS = 20  # get_obs calls to find an object that no state has shown yet
 
 
 class ToolCallFailed(RuntimeError):
     pass
+
+
+def remembered(previous: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
+    """`state`, with each pose field it lacks (a missed detection) taken from `previous`."""
+    kept = {k: v for k, v in previous.items() if k.endswith(("_pos", "_rpy")) and k not in state}
+    return {**state, **kept}
 
 
 class ScriptedClient:
@@ -58,7 +68,7 @@ async def play_try(
     state, steps_left, success, steps = opening["state"], opening["action"]["max_episode_steps"], False, 0
     reason = "episode limit reached"
     while steps_left > 0 and not success:
-        move = strategy.next_move(state)
+        move, state = await _next_move(tools, strategy, state)
         if move is None:
             reason = "the strategy gave up"
             break
@@ -67,13 +77,24 @@ async def play_try(
         except ToolCallFailed as exc:
             reason = str(exc)
             break
-        state, steps_left, success, steps = result["state"], result["steps_left"], result["success"], result["t"]
+        state = remembered(state, result["state"])
+        steps_left, success, steps = result["steps_left"], result["success"], result["t"]
     verdict = await tools.call("check_success", {})
     if film:
         await tools.call("record", {"action": "stop"})
     success = bool(verdict["success"])
     report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"])
     return report, output_dir
+
+
+async def _next_move(tools: ScriptedClient, strategy: Strategy, state: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The strategy's move; while an object it needs has never been seen (missed detections), look again."""
+    for _ in range(LOOKS):
+        try:
+            return strategy.next_move(state), state
+        except KeyError:
+            state = remembered(state, await tools.call("get_obs", {}))
+    return strategy.next_move(state), state
 
 
 async def solve(
@@ -119,8 +140,18 @@ def _outcome(
 
 
 def server_parameters(argv: list[str]) -> StdioServerParameters:
+    """How the MCP client starts `faea serve`: the SDK's safe environment, plus our PYTHONPATH.
+
+    The SDK passes a server only a few variables (HOME, PATH, ...); a PYTHONPATH that points the
+    client at a source tree must reach the server too, or it serves another checkout's code.
+    """
+    from mcp.client.stdio import get_default_environment
+
     command, *args = argv
-    return StdioServerParameters(command=command, args=args)
+    env = get_default_environment()
+    if os.environ.get("PYTHONPATH"):
+        env["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    return StdioServerParameters(command=command, args=args, env=env)
 
 
 async def solve_over_stdio(

@@ -1,6 +1,7 @@
 """The saved episode (``episode.json``): what a successful try did, enough to run it again.
 
-An episode holds the benchmark, task and seed, the settle steps its reset ran, and the actions
+An episode holds the benchmark, task and seed, the settle steps its reset ran, the conditions the
+agent worked under (observation mode, perturbation, safety limits: for the reader), and the actions
 as the simulator received them: per motion segment the clipped target, the gripper command, the
 orientation when one was commanded, and the number of control steps it held. ``actions_digest``
 is a SHA-256 of the actions; meta.json records it, so a replay can say whether the episode it
@@ -47,8 +48,13 @@ def episode_record(
     spec: ActionSpec,
     settle_steps: int,
     actions: list[dict[str, Any]],
+    conditions: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The episode of a successful try: its actions up to the step where success first held."""
+    """The episode of a successful try: its actions up to the step where success first held.
+
+    `conditions` (the observation mode, perturbation with its seed and try, safety limits) are kept
+    for the reader; replay ignores them: they changed what the agent saw, never what the simulator ran.
+    """
     kept: list[dict[str, Any]] = []
     remaining = success_step or sum(a["steps"] for a in actions)
     for action in actions:
@@ -66,6 +72,7 @@ def episode_record(
         "control_hz": spec.control_hz,
         "max_episode_steps": spec.max_episode_steps,
         "settle_steps": settle_steps,
+        **(conditions or {}),
         "actions": kept,
         "actions_digest": actions_digest(kept),
         "written_at": now(),

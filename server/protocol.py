@@ -9,7 +9,7 @@ reply, in order:
 1. the server sends `Start`; the child builds the simulator and answers `Ok(WorkerInfo)`, or
    `Failed("start", message)` and exits;
 2. then any number of requests (`Reset`, `Observe`, `Step`, `Replay`, `CheckSuccess`, `Render`,
-   `StartRecording`, `StopRecording`), each answered `Ok(<the reply type named below>)` or
+   `View`, `StartRecording`, `StopRecording`), each answered `Ok(<the reply type named below>)` or
    `Failed(kind, message)`;
 3. `Close` (no reply): the child saves any recording, closes the simulator and exits.
 
@@ -30,6 +30,7 @@ from typing import Any
 
 from faea.adapters.base import ActionSpec, TaskInfo
 from faea.adapters.driver import Segment, SegmentResult
+from faea.adapters.safety import SafetyLimits
 
 HEADER = struct.Struct(">Q")
 
@@ -42,6 +43,9 @@ class Start:
     benchmark: str
     task: str
     max_episode_steps: int | None = None
+    observation: str = "state"  # "vision": proprioception and the goal only (`faea.server.observation`)
+    latency: int = 0  # keep the states of this many past control steps (perturbed observations)
+    safety: SafetyLimits | None = None  # checked at every control step of `Step` (`faea.adapters.safety`)
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,17 @@ class Render:
 
 
 @dataclass(frozen=True)
+class View:
+    """A camera's image with, as asked, its depth, its camera model and the 3-D points at some pixels."""
+
+    camera: str
+    width: int
+    height: int
+    depth: bool = False
+    pixels: tuple[tuple[int, int], ...] = ()
+
+
+@dataclass(frozen=True)
 class StartRecording:
     path: str
     camera: str
@@ -101,7 +116,9 @@ class Close:
     pass
 
 
-Request = Start | Reset | Observe | Step | Replay | CheckSuccess | Render | StartRecording | StopRecording | Close
+Request = (
+    Start | Reset | Observe | Step | Replay | CheckSuccess | Render | View | StartRecording | StopRecording | Close
+)
 
 
 # --- replies -----------------------------------------------------------------------------------
@@ -113,6 +130,7 @@ class WorkerInfo:
     action_spec: ActionSpec
     cameras: tuple[str, ...]
     pid: int
+    depth_cameras: bool = False  # the adapter renders depth and gives camera models (`adapters.sensing`)
 
 
 @dataclass(frozen=True)
@@ -123,11 +141,29 @@ class ResetReply:
 
 
 @dataclass(frozen=True)
+class StateReply:
+    """The reply to `Observe`."""
+
+    state: dict[str, Any]
+    delayed: dict[str, Any] | None = None  # with `Start.latency`: the state that many control steps ago
+
+
+@dataclass(frozen=True)
 class StepReply:
     segments: list[SegmentResult]
     success: bool  # the benchmark's success after the last step
     state: dict[str, Any]
     recorded_frames: int = 0  # frames filmed during this call, when a recording runs
+    delayed: dict[str, Any] | None = None  # with `Start.latency`: the state that many control steps ago
+    safety_peaks: dict[str, float] = field(default_factory=dict)  # the largest values the supervisor saw
+
+
+@dataclass(frozen=True)
+class ViewReply:
+    image: PngImage
+    depth: PngImage | None  # 16-bit grayscale PNG, millimetres along the optical axis, 0 = nothing in range
+    camera: dict[str, Any] | None  # `CameraModel.describe()`, where the adapter has depth cameras
+    pixels: list[dict[str, Any]]  # per asked pixel: its depth (m) and world point (m)
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,14 @@
 """One agent session: its simulator worker, its tries, and everything it writes to disk.
 
 The MCP layer (`faea.server.tools`) is a thin shell over this class: it validates argument
-types, turns `SessionError` into a `ToolError` the model can read, and logs the call.
+types, turns `SessionError` into a `ToolError` the model can read, and logs the call. Every
+state a tool returns passes `_seen` (the perturbation, `faea.server.perturb`); nothing else
+does: success, the recorded episode and replay see the simulator as it is.
 Everything a session produces lands in its own folder, written as it happens:
 
-* ``meta.json``: the running summary (success, tries, steps, tool calls), rewritten after every call;
+* ``meta.json``: the running summary (success, tries, steps, tool calls; the observation mode,
+  perturbation and safety limits it ran under, and the safety supervisor's violations), rewritten
+  after every call;
 * ``episode.json``: the actions of the latest successful try (``episodes/try-N.json`` keeps each);
 * ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
 * ``tool_calls.jsonl``: one line per tool call (`faea.server.calllog.CallLog`);
@@ -14,22 +18,26 @@ Everything a session produces lands in its own folder, written as it happens:
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import anyio
-import numpy as np
 
-from faea.adapters.driver import REACH_RADIUS, Segment, SegmentResult
+from faea.adapters.driver import REACH_RADIUS
 from faea.adapters.errors import FaeaError
+from faea.adapters.safety import SafetyLimits
 from faea.server import protocol
 from faea.server.calllog import CallLog
 from faea.server.episode import episode_record
 from faea.server.files import capped, now, write_json
+from faea.server.observation import VISION_NOTE, view_fields
+from faea.server.perturb import Perturbation, Perturber
+from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
+
+__all__ = ["SegmentRequest", "ServerConfig", "SessionError", "SimSession"]
 
 RECORD_FPS_TARGET = 30.0
 MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
@@ -52,18 +60,23 @@ class ServerConfig:
     max_tries: int | None = None
     max_episode_steps: int | None = None  # None: the benchmark's own per-try limit
     session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
+    observation: str = "state"  # "vision": proprioception, the goal, and cameras (`faea.server.observation`)
+    perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
+    safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
 
+    def conditions(self) -> dict[str, Any]:
+        """The observation mode, perturbation and safety limits, for meta.json and episode.json."""
+        conditions: dict[str, Any] = {"observation": self.observation}
+        if self.perturbation is not None and self.perturbation.active:
+            conditions["perturbation"] = {**self.perturbation.describe(), "seed": self.perturbation_seed}
+        if self.safety is not None and self.safety.active:
+            conditions["safety_limits"] = self.safety.describe()
+        return conditions
 
-@dataclass(frozen=True)
-class SegmentRequest:
-    """One segment as a tool call asks for it (validated by `SimSession.step`)."""
-
-    target: list[float]
-    gripper: float
-    max_steps: int = 1
-    tolerance: float | None = None
-    orientation: list[float] | None = None
-    angle_tolerance: float | None = None
+    @property
+    def perturbation_seed(self) -> int:
+        spec = self.perturbation
+        return spec.seed if spec is not None and spec.seed is not None else self.seed
 
 
 @dataclass
@@ -96,6 +109,9 @@ class SimSession:
         self._first_success: dict[str, Any] | None = None
         self._recording: protocol.RecordingStarted | None = None
         self._videos: list[str] = []
+        spec = config.perturbation
+        self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
+        self._safety = SafetyTally(config.safety)
         self._started_at = now()
         self.write_meta()
 
@@ -109,7 +125,15 @@ class SimSession:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
         if self.has_simulator:
             return
-        start = protocol.Start(self.config.benchmark, self.task_id, self.config.max_episode_steps)
+        config = self.config
+        start = protocol.Start(
+            config.benchmark,
+            self.task_id,
+            config.max_episode_steps,
+            observation=config.observation,
+            latency=self._perturber.spec.latency if self._perturber else 0,
+            safety=config.safety if config.safety is not None and config.safety.active else None,
+        )
         try:
             self._worker = await Worker.start(start, self.config.start_timeout, log=self._worker_log)
         except WorkerError as exc:
@@ -162,6 +186,8 @@ class SimSession:
         reply: protocol.ResetReply = await self._call(protocol.Reset(seed))
         self._tries += 1
         self._try = Try(index=self._tries, seed=seed, settle_steps=reply.settle_steps)
+        if self._perturber is not None:
+            self._perturber.start_try(self._tries)
         spec = self.info.action_spec
         opening = {
             "try": self._tries,
@@ -172,11 +198,17 @@ class SimSession:
             "cameras": list(self.info.cameras),
             "tries_left": None if limit is None else limit - self._tries,
             **reply.scene,
-            "state": reply.state,
+            "state": self._seen(reply.state, None),
         }
+        if self.config.observation == "vision":
+            opening["observation"] = VISION_NOTE
         if reply.settle_steps:
             opening["settled_after_steps"] = reply.settle_steps
         return opening
+
+    def _seen(self, state: dict[str, Any], delayed: dict[str, Any] | None) -> dict[str, Any]:
+        """A state as the tools return it: through the perturbation, when one is set."""
+        return self._perturber.apply(state, delayed) if self._perturber is not None else state
 
     async def _switch_task(self, task: str) -> None:
         if not self.config.allow_task_switch:
@@ -204,60 +236,44 @@ class SimSession:
             raise SessionError(f"unknown camera {capped(camera)!r}; valid cameras: {', '.join(self.info.cameras)}")
 
     async def get_obs(
-        self, camera: str | None, width: int, height: int
-    ) -> tuple[dict[str, Any], protocol.PngImage | None]:
+        self,
+        camera: str | None,
+        width: int,
+        height: int,
+        depth: bool | None = None,
+        pixels: list[list[int]] | None = None,
+    ) -> tuple[dict[str, Any], list[protocol.PngImage]]:
+        """The state (and, with `camera`, its image; with depth cameras, their depth and matrices)."""
         current = self._current_try()
         if camera is not None:
             self._check_camera(camera)
-        state = await self._call(protocol.Observe())
-        observation = {"t": current.steps, **state}
-        image = await self._call(protocol.Render(camera, width, height)) if camera is not None else None
-        return observation, image
-
-    def _segment(self, request: SegmentRequest, index: int, total: int) -> tuple[Segment, list[float] | None]:
-        """A validated, clipped segment, and the clipped target when clipping changed it."""
-        where = f"segment {index + 1} of {total}: " if total > 1 else ""
-        spec = self.info.action_spec
-        if len(request.target) != 3:
+        elif depth or pixels:
+            raise SessionError("depth and pixels need a camera: call get_obs with camera=<a name reset lists>")
+        reply: protocol.StateReply = await self._call(protocol.Observe())
+        observation = {"t": current.steps, **self._seen(reply.state, reply.delayed)}
+        if camera is None:
+            return observation, []
+        vision = self.config.observation == "vision"
+        want_depth = vision if depth is None else depth
+        if not self.info.depth_cameras and (want_depth or pixels):
             raise SessionError(
-                f"{where}target has {len(request.target)} numbers; give exactly 3, an absolute "
-                f"end-effector position [x, y, z] in metres (orientation goes in `orientation`)"
+                f"{self.config.benchmark} has no depth cameras: call get_obs without depth and pixels "
+                "(metaworld, libero, robosuite and maniskill have them)"
             )
-        if not all(math.isfinite(v) for v in request.target):
-            raise SessionError(f"{where}target {request.target} is not finite; give three real numbers in metres")
-        if not math.isfinite(request.gripper):
-            raise SessionError(f"{where}gripper is not finite; give a number in [-1, 1] (-1 open, +1 closed)")
-        if request.tolerance is not None and not math.isfinite(request.tolerance):
-            raise SessionError(f"{where}tolerance is not finite; give a distance in metres or leave it out")
-        orientation = None
-        if request.orientation is not None:
-            if not spec.orientation_control:
-                raise SessionError(
-                    f"{where}orientation is not controllable on {self.config.benchmark}: {spec.orientation}. "
-                    "Call step again without `orientation`."
-                )
-            if len(request.orientation) != 3 or not all(math.isfinite(v) for v in request.orientation):
-                raise SessionError(
-                    f"{where}orientation must be 3 finite numbers [roll, pitch, yaw] in degrees, "
-                    f"got {request.orientation}"
-                )
-            orientation = tuple(float(v) for v in request.orientation)
-        requested = np.asarray(request.target, dtype=np.float64)
-        clipped = spec.clip(requested)
-        segment = Segment(
-            target=(float(clipped[0]), float(clipped[1]), float(clipped[2])),
-            gripper=float(request.gripper),
-            max_steps=int(request.max_steps),
-            tolerance=request.tolerance,
-            orientation=orientation,  # type: ignore[arg-type]
-            angle_tolerance=request.angle_tolerance,
-        )
-        changed = None if np.array_equal(clipped, requested) else [round(float(v), 4) for v in clipped]
-        return segment, changed
+        if not self.info.depth_cameras or not (vision or want_depth or pixels):
+            return observation, [await self._call(protocol.Render(camera, width, height))]
+        request = protocol.View(camera, width, height, depth=want_depth, pixels=tuple((u, v) for u, v in pixels or []))
+        view: protocol.ViewReply = await self._call(request)
+        observation.update(view_fields(camera, view))
+        return observation, [view.image] + ([view.depth] if view.depth is not None else [])
 
     async def step(self, requests: list[SegmentRequest]) -> dict[str, Any]:
         current = self._current_try()
-        built = [self._segment(r, i, len(requests)) for i, r in enumerate(requests)]
+        spec = self.info.action_spec
+        try:
+            built = [build_segment(r, i, len(requests), spec, self.config.benchmark) for i, r in enumerate(requests)]
+        except SegmentError as exc:
+            raise SessionError(str(exc)) from None
         limit = self.info.action_spec.max_episode_steps
         remaining = limit - current.steps
         if remaining <= 0:
@@ -270,39 +286,16 @@ class SimSession:
         )
         steps_before = current.steps
         for (segment, _), ran in zip(built, reply.segments, strict=False):
-            current.actions.append(_action_record(segment, ran.steps))
+            current.actions.append(action_record(segment, ran.steps))
             if ran.success_at is not None and current.success_step is None:
                 current.success_step = current.steps + ran.success_at
             current.steps += ran.steps
+        self._safety.add(reply.segments, reply.safety_peaks, current.index, steps_before)
         if current.success_step is not None and current.success_step > steps_before:
             self._write_episode(current)
-        return self._step_result(current, built, reply, remaining)
-
-    def _step_result(
-        self,
-        current: Try,
-        built: list[tuple[Segment, list[float] | None]],
-        reply: protocol.StepReply,
-        remaining: int,
-    ) -> dict[str, Any]:
-        limit = self.info.action_spec.max_episode_steps
-        ran_steps = sum(ran.steps for ran in reply.segments)
-        result: dict[str, Any] = {**_segment_summary(reply.segments[-1]), "steps": ran_steps}
-        notes: list[str] = []
-        if len(built) > 1:
-            result["segments"] = [
-                {**_segment_summary(ran), **({"clipped_target": c} if c else {})}
-                for ran, (_, c) in zip(reply.segments, built, strict=False)
-            ]
-            if len(reply.segments) < len(built):
-                notes.append(_why_chain_stopped(reply.segments, len(built)))
-        elif built[0][1] is not None:
-            result["clipped_target"] = built[0][1]
-        if any(c for _, c in built):
-            notes.append("a target was outside the workspace and was clipped to its bounds")
-        if sum(s.max_steps for s, _ in built) > remaining and ran_steps == remaining:
-            notes.append(f"only {remaining} control steps were left in this try's episode limit")
-        result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=reply.state)
+        result, notes = step_result(built, reply.segments, steps_before, remaining)
+        state = self._seen(reply.state, reply.delayed)
+        result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=state)
         if reply.recorded_frames:
             result["recorded_frames"] = reply.recorded_frames
         if notes:
@@ -384,6 +377,7 @@ class SimSession:
             spec=self.info.action_spec,
             settle_steps=current.settle_steps,
             actions=current.actions,
+            conditions=self._conditions(current),
         )
         write_json(self.out_dir / "episodes" / f"try-{current.index}.json", episode)
         write_json(self.out_dir / "episode.json", episode)
@@ -394,6 +388,12 @@ class SimSession:
                 "steps": current.success_step,
                 "episode_digest": episode["actions_digest"],
             }
+
+    def _conditions(self, current: Try | None = None) -> dict[str, Any]:
+        conditions = self.config.conditions()
+        if current is not None and "perturbation" in conditions:
+            conditions["perturbation"] = {**conditions["perturbation"], "try": current.index}
+        return conditions
 
     def write_meta(self) -> None:
         first = self._first_success
@@ -415,6 +415,9 @@ class SimSession:
                 "videos": [str(Path(v).relative_to(self.out_dir)) for v in self._videos],
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,
+                **self._conditions(),
+                "safety_violations": self._safety.total,
+                "safety": self._safety.meta(),
                 "started_at": self._started_at,
                 "updated_at": now(),
             },
@@ -434,30 +437,3 @@ class SimSession:
         self.write_meta()
         self.calls.close()
         self._worker_log.close()
-
-
-def _action_record(segment: Segment, steps: int) -> dict[str, Any]:
-    record: dict[str, Any] = {"target": list(segment.target), "gripper": segment.gripper}
-    if segment.orientation is not None:
-        record["orientation"] = list(segment.orientation)
-    record["steps"] = steps
-    return record
-
-
-def _segment_summary(ran: SegmentResult) -> dict[str, Any]:
-    summary: dict[str, Any] = {"steps": ran.steps, "reached": ran.reached, "distance": round(ran.distance, 4)}
-    if ran.angle_error is not None:
-        summary["angle_error"] = round(ran.angle_error, 1)
-    if ran.stalled:
-        summary["stalled"] = True
-    return summary
-
-
-def _why_chain_stopped(ran: list[SegmentResult], total: int) -> str:
-    last = ran[-1]
-    where = f"segment {len(ran)} of {total}"
-    if last.success_at is not None:
-        return f"success held at step {last.success_at} of {where}: the later segments were not run"
-    if last.stalled:
-        return f"{where} stalled (the hand stopped getting closer): the later segments were not run"
-    return f"{where} did not reach its target: the later segments were not run"

@@ -3,20 +3,31 @@
 `Simulation.handle` answers each request of `faea.server.protocol` by running the adapter through
 `faea.adapters.driver`, the same code replay and export use. Recording happens here, next to the
 simulator: a filmed segment streams its frames into ffmpeg as it runs.
+
+Also here, next to the simulator, because they see every control step: the safety supervisor
+(`Start.safety`), the history of past states that latency needs (`Start.latency`: kept only
+when asked for), and vision mode's state and scene (`faea.server.observation`).
 """
 
 from __future__ import annotations
 
 import os
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from faea.adapters import driver
 from faea.adapters.base import Adapter, StepInfo
+from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import get_benchmark
+from faea.adapters.safety import Supervisor
+from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
 from faea.server import protocol
-from faea.server.images import encode_png
+from faea.server.images import encode_depth_png, encode_png
+from faea.server.observation import vision_scene, vision_state
 from faea.server.video import VideoWriter
 
 
@@ -30,19 +41,34 @@ class _Recording:
 
 
 class Simulation:
-    def __init__(self, adapter: Adapter) -> None:
+    def __init__(self, adapter: Adapter, start: protocol.Start | None = None) -> None:
         self.adapter = adapter
+        self.config = start or protocol.Start("", adapter.task.id)
         self.steps = 0  # control steps since the last reset (sets the recording phase)
         self._recording: _Recording | None = None
+        # The states of the last `latency` control steps and the current one, only with latency (and
+        # not in vision mode, whose state holds nothing perceived to delay).
+        keep = self.config.latency if self.config.observation == "state" else 0
+        self._history: deque[dict[str, Any]] | None = deque(maxlen=keep + 1) if keep else None
 
     @classmethod
     def start(cls, request: protocol.Start) -> Simulation:
         benchmark = get_benchmark(request.benchmark)
-        return cls(benchmark.make(request.task, max_episode_steps=request.max_episode_steps))
+        adapter = benchmark.make(request.task, max_episode_steps=request.max_episode_steps)
+        try:  # a missing capability is refused now, in words, not at the first step
+            if request.observation == "vision":
+                depth_cameras(adapter, request.benchmark)
+            if request.safety is not None and request.safety.needs_contacts:
+                contact_sensing(adapter, request.benchmark)
+        except Exception:
+            adapter.close()
+            raise
+        return cls(adapter, request)
 
     def info(self) -> protocol.WorkerInfo:
         adapter = self.adapter
-        return protocol.WorkerInfo(adapter.task, adapter.action_spec, tuple(adapter.cameras), os.getpid())
+        depth = isinstance(adapter, DepthCameras)
+        return protocol.WorkerInfo(adapter.task, adapter.action_spec, tuple(adapter.cameras), os.getpid(), depth)
 
     def handle(self, request: protocol.Request) -> Any:
         handlers: dict[type, Any] = {
@@ -52,6 +78,7 @@ class Simulation:
             protocol.Replay: self._replay,
             protocol.CheckSuccess: self._check_success,
             protocol.Render: self._render,
+            protocol.View: self._view,
             protocol.StartRecording: self._start_recording,
             protocol.StopRecording: self._stop_recording,
         }
@@ -66,26 +93,46 @@ class Simulation:
         self._stop_recording(None)
         settle_steps = driver.reset_settled(self.adapter, request.seed)
         self.steps = 0
-        return protocol.ResetReply(driver.observed_state(self.adapter), self.adapter.scene(), settle_steps)
+        state = driver.observed_state(self.adapter)
+        if self._history is not None:
+            self._history.clear()
+            self._history.append(state)
+        scene = self.adapter.scene()
+        if self.config.observation == "vision":
+            state, scene = vision_state(self.adapter, state), vision_scene(scene)
+        return protocol.ResetReply(state, scene, settle_steps)
 
-    def _observe(self, _: protocol.Observe) -> dict[str, Any]:
-        return driver.observed_state(self.adapter)
+    def _observe(self, _: protocol.Observe) -> protocol.StateReply:
+        return protocol.StateReply(self._state(), self._delayed())
+
+    def _state(self) -> dict[str, Any]:
+        state = driver.observed_state(self.adapter)
+        return vision_state(self.adapter, state) if self.config.observation == "vision" else state
+
+    def _delayed(self) -> dict[str, Any] | None:
+        """The state `latency` control steps ago (the reset's, early in a try)."""
+        return self._history[0] if self._history else None
 
     def _step(self, request: protocol.Step) -> protocol.StepReply:
         recording = self._recording
         filmed_before = recording.writer.frames if recording else 0
+        limits = self.config.safety
+        supervisor = Supervisor(self.adapter, limits, self.config.benchmark) if limits and limits.active else None
         results = driver.run_segments(
             self.adapter,
             request.segments,
             reach_radius=request.reach_radius,
             steps_left=request.steps_left,
             on_step=self._after_step,
+            supervisor=supervisor,
         )
         return protocol.StepReply(
             segments=results,
             success=bool(self.adapter.success()),
-            state=driver.observed_state(self.adapter),
+            state=self._state(),
             recorded_frames=(recording.writer.frames - filmed_before) if recording else 0,
+            delayed=self._delayed(),
+            safety_peaks=dict(supervisor.peaks) if supervisor else {},
         )
 
     def _replay(self, request: protocol.Replay) -> protocol.ReplayReply:
@@ -104,6 +151,41 @@ class Simulation:
         image = self.adapter.render(request.camera, request.width, request.height)
         return protocol.PngImage(encode_png(image), request.width, request.height)
 
+    def _view(self, request: protocol.View) -> protocol.ViewReply:
+        """The image, and where the adapter has depth cameras its camera model, depth and asked points."""
+        image = self.adapter.render(request.camera, request.width, request.height)
+        png = protocol.PngImage(encode_png(image), request.width, request.height)
+        if not isinstance(self.adapter, DepthCameras):
+            if request.depth or request.pixels:
+                raise SimulatorError(
+                    f"{self.config.benchmark or 'this simulator'} has no depth cameras: get_obs cannot return depth "
+                    "or pixel positions here; call get_obs without depth and pixels"
+                )
+            return protocol.ViewReply(png, None, None, [])
+        model = self.adapter.camera_model(request.camera, request.width, request.height)
+        depth = (
+            self.adapter.render_depth(request.camera, request.width, request.height)
+            if (request.depth or request.pixels)
+            else None
+        )
+        points = []
+        for u, v in request.pixels:
+            if not (0 <= u < request.width and 0 <= v < request.height):
+                raise SimulatorError(
+                    f"pixel [{u}, {v}] is outside the {request.width}x{request.height} image; "
+                    f"give [column, row] with column 0..{request.width - 1} and row 0..{request.height - 1}"
+                )
+            assert depth is not None
+            d = float(depth[v, u])
+            point = {"pixel": [u, v], "depth": round(d, 4)}
+            if d > 0:
+                point["world"] = (np.round(model.back_project(u, v, d), 4) + 0.0).tolist()
+            points.append(point)
+        depth_png = None
+        if request.depth and depth is not None:
+            depth_png = protocol.PngImage(encode_depth_png(depth), request.width, request.height)
+        return protocol.ViewReply(png, depth_png, model.describe(), points)
+
     def _start_recording(self, request: protocol.StartRecording) -> protocol.RecordingStarted:
         self._stop_recording(None)
         writer = VideoWriter(Path(request.path), request.width, request.height, fps=request.fps)
@@ -115,6 +197,8 @@ class Simulation:
 
     def _after_step(self, _: StepInfo) -> None:
         self.steps += 1
+        if self._history is not None:
+            self._history.append(driver.observed_state(self.adapter))
         recording = self._recording
         if recording is None or self.steps % recording.every:
             return

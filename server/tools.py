@@ -28,12 +28,22 @@ from faea.server.sessions import Lifespan, SessionRegistry, session_key
 
 MAX_STEPS_PER_CALL = 500
 MAX_WAYPOINTS = 20
+MAX_PIXELS = 32
 INSTRUCTIONS = """\
-Robot manipulation simulator. Solve the task by trial and error on privileged state:
+Robot manipulation simulator. Solve the task by trial and error on {source}:
 reset → get_obs → step (absolute end-effector targets + gripper, optionally an orientation and
 waypoints) → check_success; reflect and reset for another try. Every try starts from the same
 initial state unless you pass a new seed.
 """
+# Appended to the descriptions of the tools that return a state, when the server perturbs them.
+NOISY_NOTE = (
+    "Object poses in the state come from a simulated perception stack: they may be noisy, biased, a few "
+    "control steps old, or missing from a state. The hand and gripper readings are exact."
+)
+VISION_NOTE = (
+    "Vision-only: the state holds the hand, the gripper and the task's goal, not the objects; find them in "
+    "camera images (get_obs with camera returns RGB, depth and the camera's intrinsics and extrinsics)."
+)
 
 Target = Annotated[
     list[float],
@@ -112,13 +122,20 @@ def build_server(
 ) -> StrictServer:
     """An MCP server for one benchmark task (see `Lifespan` for `prewarm` and `exit_on_signal`)."""
     lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal)
+    vision = config.observation == "vision"
+    source = "camera images and the robot's own sensing" if vision else "privileged state"
+    instructions = INSTRUCTIONS.format(source=source)
+    notes = [VISION_NOTE] if vision else []
+    if config.perturbation is not None and config.perturbation.active:
+        notes.append(NOISY_NOTE)
     app = StrictServer(
-        "faea", version=_server_version(), instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"
+        "faea", version=_server_version(), instructions=instructions, lifespan=lifespan, log_level="WARNING"
     )
 
-    def register(read_only: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    def register(read_only: bool = False, states: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
         """Register a plain-text tool; its docstring, dedented, is what the model reads.
 
+        Tools that return a state (`states`) also say how it is observed, when that is not exactly.
         Plain text, not structured output: Claude Code would otherwise forward the structured
         copy (`{"result": "..."}`) instead of our compact JSON.
         """
@@ -126,6 +143,8 @@ def build_server(
         def decorator(fn: Callable[..., Any]) -> Callable[..., Any]:
             annotations = ToolAnnotations(read_only_hint=read_only, destructive_hint=False, open_world_hint=False)
             description = inspect.cleandoc(fn.__doc__ or "")
+            if states and notes:
+                description += "\n\n" + " ".join(notes)
             return app.tool(description=description, annotations=annotations, structured_output=False)(fn)
 
         return decorator
@@ -152,7 +171,7 @@ def build_server(
             session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
             return result
 
-    @register()
+    @register(states=True)
     async def reset(
         ctx: Context,
         seed: Annotated[
@@ -181,7 +200,7 @@ def build_server(
         arguments = {"seed": seed, "task": task}
         return await run(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
 
-    @register(read_only=True)
+    @register(read_only=True, states=True)
     async def get_obs(
         ctx: Context,
         camera: Annotated[
@@ -190,24 +209,42 @@ def build_server(
         ] = None,
         width: Annotated[int, Field(ge=16, le=1024, description="image width in pixels")] = 224,
         height: Annotated[int, Field(ge=16, le=1024, description="image height in pixels")] = 224,
+        depth: Annotated[
+            bool | None,
+            Field(
+                description="also return the camera's depth image (16-bit PNG, millimetres) and its intrinsics and "
+                "extrinsics; default: on in vision-only mode, off otherwise"
+            ),
+        ] = None,
+        pixels: Annotated[
+            list[Annotated[list[int], Field(min_length=2, max_length=2)]] | None,
+            Field(
+                max_length=MAX_PIXELS,
+                description="pixels [column, row] of the camera's image (row 0 at the top) whose depth and world "
+                "position [x, y, z] in metres to return",
+            ),
+        ] = None,
     ) -> list[TextContent | ImageContent]:
-        """Return the privileged state of the current try as compact JSON (metres, degrees).
+        """Return the state of the current try as compact JSON (metres, degrees).
 
         `t` is the number of control steps run in this try. Positions are `<name>_pos`, rotations
         `<name>_rpy` ([roll, pitch, yaw] degrees, world frame, extrinsic XYZ). With `camera`, the image
-        of that camera is returned as well. Requires a running try: call reset first.
+        of that camera is returned as well; with `depth`, also its depth image and the camera's pinhole
+        model (`intrinsics` K, `extrinsics` world-to-camera, OpenCV axes: x right, y down, z forward), so a
+        pixel [u, v] at depth d is the camera point d·K⁻¹[u, v, 1]; `pixels` returns that world point for
+        the pixels you name. Requires a running try: call reset first.
         """
 
         async def body(session: SimSession) -> list[TextContent | ImageContent]:
-            observation, image = await session.get_obs(camera, width, height)
+            observation, images = await session.get_obs(camera, width, height, depth, pixels)
             content: list[TextContent | ImageContent] = [TextContent(type="text", text=_compact(observation))]
-            if image is not None:
-                content.append(Image(data=image.data, format="png").to_image_content())
+            content += [Image(data=image.data, format="png").to_image_content() for image in images]
             return content
 
-        return await run(ctx, "get_obs", {"camera": camera, "width": width, "height": height}, body)
+        arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
+        return await run(ctx, "get_obs", arguments, body)
 
-    @register()
+    @register(states=True)
     async def step(
         ctx: Context,
         target: Target,

@@ -52,6 +52,8 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     assert meta["input_tokens"] > 0 and meta["output_tokens"] > 0 and meta["cost_usd"] > 0
     on_disk = json.loads((folder / "meta.json").read_text())
     assert on_disk == meta
+    assert meta["audit"]["passed"] is True and meta["audit"]["counts"]["tool_calls"] == meta["server_tool_calls"]
+    assert meta["safety_violations"] == 0 and meta["coding_tools"] is False
     assert (await replay(load_episode(folder / "episode.json")))["success"], "an independent replay confirms it"
     assert (folder / "video.mp4").stat().st_size > 0 and (folder / "prompt.md").read_text().count(
         "pick up the puck"
