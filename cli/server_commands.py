@@ -10,7 +10,15 @@ from typing import Any
 
 from faea.adapters.errors import UnknownNameError
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
-from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
+from faea.cli.arguments import (
+    add_condition_args,
+    add_task_args,
+    episode_limit,
+    fail,
+    port,
+    positive_float,
+    positive_int,
+)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -19,6 +27,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from faea.server.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
+    if args.observation == "vision" and not getattr(get_benchmark(args.benchmark), "depth_cameras", False):
+        return fail(
+            f"{args.benchmark} has no depth cameras, so it cannot serve --observation vision; "
+            "metaworld, libero, robosuite and maniskill can"
+        )
     security = None
     if args.transport == "http":  # refused here, before anything listens, when it would not be safe
         security = http_security(args.host, args.auth_token_file, args.allowed_host, args.allowed_origin)
@@ -41,6 +54,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
         max_tries=args.max_tries,
         max_episode_steps=args.max_episode_steps,
         session_dir=session_dir,
+        observation=args.observation,
+        perturbation=args.perturb,
+        safety=args.safety,
     )
     if security is None:
         serve_stdio(config)
@@ -166,6 +182,7 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
         type=episode_limit,
         help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
     )
+    add_condition_args(serve)
     serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
     serve.add_argument(
         "--auth-token-file",
