@@ -75,8 +75,11 @@ async def _run_scripted(request: RunRequest, server_argv: list[str]) -> dict[str
 
     from faea.launcher.scripted import server_parameters, solve
 
-    async with Client(server_parameters(server_argv)) as client:
-        report = await solve(client, request.benchmark, request.task, video=False)
+    try:
+        async with Client(server_parameters(server_argv)) as client:
+            report = await solve(client, request.benchmark, request.task, video=False)
+    except* NoSkillError as group:  # found at reset, from the goal: say which, without the task group around it
+        raise _first(group) from None
     return {
         "agent": "scripted",
         "stop_reason": report["stop_reason"],
@@ -87,6 +90,12 @@ async def _run_scripted(request: RunRequest, server_argv: list[str]) -> dict[str
         "output_tokens": 0,
         "cost_usd": 0.0,
     }
+
+
+def _first(error: BaseException) -> BaseException:
+    while isinstance(error, BaseExceptionGroup):
+        error = error.exceptions[0]
+    return error
 
 
 def choose_agent(choice: AgentChoice) -> tuple[str, str | None]:

@@ -98,23 +98,38 @@ async def _next_move(tools: ScriptedClient, strategy: Strategy, state: dict[str,
 
 
 async def solve(
-    client: Client, benchmark: str, task: str, *, video: bool = True, max_tries: int = MAX_TRIES
+    client: Client,
+    benchmark: str,
+    task: str,
+    *,
+    video: bool = True,
+    max_tries: int = MAX_TRIES,
+    strategy: Strategy | None = None,
 ) -> dict[str, Any]:
-    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome."""
+    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome,
+    with why each failed try failed (`failed_tries`) and what the strategy learnt (`lessons`)."""
     tools = ScriptedClient(client)
-    strategy = strategy_for(benchmark, task)
+    strategy = strategy or strategy_for(benchmark, task)
     report: TryReport | None = None
     output_dir = None
+    failed: list[str] = []
+
+    def outcome(success: bool, tries: int, stop_reason: str, steps: int | None) -> dict[str, Any]:
+        lessons = getattr(getattr(strategy, "lessons", None), "notes", [])
+        return {**_outcome(benchmark, task, success, tries, tools, stop_reason, steps, output_dir),
+                "failed_tries": failed, "lessons": list(lessons)}  # fmt: skip
+
     for attempt in range(1, max_tries + 1):
         try:
             report, filmed_in = await play_try(tools, strategy, attempt, report, film=video)
         except ToolCallFailed as exc:
-            return _outcome(benchmark, task, False, attempt, tools, f"error: {exc}", None, output_dir)
+            return outcome(False, attempt, f"error: {exc}", None)
         output_dir = output_dir or filmed_in
         if report.success:
-            return _outcome(benchmark, task, True, attempt, tools, "solved", report.success_step, output_dir)
+            return outcome(True, attempt, "solved", report.success_step)
+        failed.append(report.reason)
     why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
-    return _outcome(benchmark, task, False, max_tries, tools, why, None, output_dir)
+    return outcome(False, max_tries, why, None)
 
 
 def _outcome(

@@ -184,7 +184,8 @@ class MoveJoint:
     pieces: int = 0
     max_pieces: int = 14
     last_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
-    approaches: int = 0
+    approaches: int = 0  # approaches made (a lesson from an earlier try starts it higher): odd ones turn the hand
+    reapproached: int = 0
 
     @staticmethod
     def _off_path(world: World, handle: np.ndarray, direction: np.ndarray) -> bool:
@@ -216,7 +217,8 @@ class MoveJoint:
             return self._grasp(world, handle, direction) if pull else self._contact(world, handle, direction)
         if not pull and joint(world, self.name)["type"] == "slide" and self._off_path(world, handle, direction):
             self.approaches += 1  # the hand never got behind the handle: push from nowhere does nothing
-            if self.approaches > 2:
+            self.reapproached += 1
+            if self.reapproached > 2:
                 self.failed = f"the hand could not get behind {self.name}'s handle to push it"
                 return None
             return self._contact(world, handle, direction)
@@ -245,7 +247,7 @@ class MoveJoint:
         entry = joint(world, self.name)
         bar = np.cross(direction, [0.0, 0.0, 1.0]) if entry["type"] == "slide" else np.asarray(entry["axis"], float)
         closing = np.cross(-direction, bar)  # across the bar, square to the approach
-        return facing(world, -direction, closing)
+        return facing(world, -direction, closing, other=self.approaches % 2 == 1)
 
     def _grasp(self, world: World, handle: np.ndarray, direction: np.ndarray) -> Move:
         orientation = self._pull_orientation(world, direction)

@@ -13,7 +13,8 @@ import numpy as np
 
 from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
-from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence
+from faea.launcher.strategies.reflection import Lessons
+from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence, Where
 from faea.launcher.strategies.world import GRIP_WIDTH, World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
@@ -72,11 +73,15 @@ def pushed(world: World, name: str) -> bool:
     return 2 * short_half > GRIP_WIDTH and box.top - box.bottom < 0.03
 
 
-def plan(world: World) -> Sequence:
+def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) -> Sequence:
+    """The skills that bring the goal's predicates about, in order, with the lessons of earlier tries
+    (`grasp_attempts`: grasps a Pick tries within one try before the try gives up)."""
+    lessons = lessons or Lessons()
     predicates = sorted(world.goal.get("predicates", []), key=lambda p: ORDER.get(p[0], 9))
     skills: list[Any] = []
     opened: set[str] = set()
     sharing: dict[str, list[str]] = {}  # a target region -> the objects that go on or in it, in order
+    placements: list[tuple[str, Where]] = []  # each object placed, and where it goes
     for head, *args in predicates:
         if head in ("On", "In") and len(args) == 2:
             sharing.setdefault(args[1], []).append(args[0])
@@ -86,12 +91,19 @@ def plan(world: World) -> Sequence:
             obj, target = args
             for name in joints_of(world, target) if target in regions(world) else []:
                 if "open" in joint(world, name) and not reached(world, name, "open") and name not in opened:
-                    skills.append(MoveJoint(name, "open"))  # a closed drawer or door: open it first
+                    skills.append(_move_joint(name, "open", lessons))  # a closed drawer or door: open it first
                     opened.add(name)
             spot = sharing[target].index(obj), len(sharing[target])
             where = lambda w, r=head, t=target, o=obj, k=spot: place_target(w, r, t, o, k)  # noqa: E731 - bound per predicate
             align = (lambda w, t=target: region_long_side(w, t)) if target in regions(world) else None
-            skills += [Push(obj, where)] if pushed(world, obj) else [Pick(obj), Place(obj, where, align)]
+            shift = lessons.place_shift.get(obj)
+            if pushed(world, obj):
+                skills.append(Push(obj, _shifted(where, shift)))
+            else:
+                start = lessons.grasp_start.get(obj, 0)
+                grasp = Pick(obj, grasp_attempts, attempt=start, offset=lessons.grasp_offset.get(obj))
+                skills += [grasp, Place(obj, where, align, shift)]
+            placements.append((obj, where))
         elif head in SWITCHES and len(args) == 1:
             toward = SWITCHES[head]
             names = [n for n in joints_of(world, args[0]) if toward in joint(world, n)]
@@ -100,27 +112,56 @@ def plan(world: World) -> Sequence:
             # Open/TurnOn: one joint suffices; Close/TurnOff: every joint must get there.
             chosen = names if head in ("Close", "TurnOff") else names[:1]
             skills += [
-                (Turn if is_knob(world, name) else MoveJoint)(name, toward)
+                Turn(name, toward) if is_knob(world, name) else _move_joint(name, toward, lessons)
                 for name in chosen
                 if name not in opened or toward != "open"
             ]
         else:
             raise NoSkillError(f"no scripted skill for the goal {predicate}; set ANTHROPIC_API_KEY to run Claude on it")
-    return Sequence(skills)
+    sequence = Sequence(skills)
+    sequence.placements = placements
+    return sequence
+
+
+def _move_joint(name: str, toward: str, lessons: Lessons) -> MoveJoint:
+    return MoveJoint(name, toward, approaches=lessons.joint_approach.get(name, 0))
+
+
+def _shifted(where: Where, shift: np.ndarray | None) -> Where:
+    if shift is None:
+        return where
+
+    def moved(world: World) -> tuple[np.ndarray, float]:
+        goal, floor = where(world)
+        goal = goal.copy()
+        goal[:2] += shift[:2]
+        return goal, floor
+
+    return moved
 
 
 class GoalStrategy:
     """Plays the plan for a benchmark's structured goal, re-planned at every try."""
 
-    def __init__(self, task: str) -> None:
+    def __init__(self, task: str, lessons: Lessons | None = None, grasp_attempts: int = 3) -> None:
         self.task = task
+        self.lessons = lessons or Lessons()
+        self.grasp_attempts = grasp_attempts
         self.world: World | None = None
         self.sequence: Sequence | None = None
         self.settle = 0
 
     def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        if previous is not None and not previous.success and self.world is not None and self.sequence is not None:
+            last, placed = self.world, self.sequence.placements
+
+            def placements(state: dict[str, Any]) -> list[tuple[str, np.ndarray, np.ndarray]]:
+                last.update(state)
+                return [(name, last.pos(name), where(last)[0]) for name, where in placed if last.has(name)]
+
+            self.lessons.learn(previous, self.grasp_attempts, placements)
         self.world = World(opening)
-        self.sequence = plan(self.world)
+        self.sequence = plan(self.world, self.lessons, self.grasp_attempts)
         self.settle = 0
 
     @property

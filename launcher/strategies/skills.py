@@ -71,7 +71,7 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
     long_dir, long_half, short_dir, short_half = box.horizontal_extents()
     center = box.center.copy()
     if 2 * short_half <= GRIP_WIDTH:
-        z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * attempt
+        z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * (attempt % 3)
         z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
         return [Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), False, short_dir)]
     candidates: list[Grasp] = []
@@ -131,12 +131,14 @@ class Pick:
 
     name: str
     attempts: int = 3
+    attempt: int = 0  # the grasp candidate to start from (a lesson from an earlier try can raise it)
+    offset: np.ndarray | None = None  # a horizontal correction to every grasp point (a lesson)
     failed: str | None = None
     phase: str = "plan"
-    attempt: int = 0
     grasp: Grasp | None = None
     start_z: float = 0.0
     lift_z: float = 0.0
+    tried: int = 0
 
     def next_move(self, world: World) -> Move | None:
         if self.phase == "plan":
@@ -161,6 +163,8 @@ class Pick:
 
     def _approach(self, world: World) -> Move:
         grasp = self.grasp = plan_grasp(world, self.name, self.attempt)
+        if self.offset is not None:
+            grasp.point[:2] += self.offset[:2]
         self.start_z = float(world.pos(self.name)[2])
         self.lift_z = max(world.tallest_top() + CLEARANCE, float(grasp.point[2]) + 0.12)
         top = world.box(self.name).top
@@ -181,8 +185,10 @@ class Pick:
 
     def _retry(self, world: World, why: str) -> Move | None:
         self.attempt += 1
-        if self.attempt >= self.attempts:
-            self.failed = f"could not grasp {self.name}: {why} ({self.attempt} attempts)"
+        self.tried += 1
+        if self.tried >= self.attempts:
+            closed = " (the fingers closed fully)" if world.gripper_gap() <= 0.002 else ""
+            self.failed = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
             return None
         self.phase = "plan"
         return Move(world.clip(np.array([*world.hand[:2], self.lift_z])), OPEN, 30, 0.01)
@@ -206,6 +212,7 @@ class Place:
     name: str
     where: Where
     align: Callable[[World], np.ndarray | None] | None = None  # a direction the object's long side goes along
+    shift: np.ndarray | None = None  # a horizontal correction to the goal point (a lesson from an earlier try)
     failed: str | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -223,6 +230,9 @@ class Place:
     def next_move(self, world: World) -> Move | None:
         if self.phase == "carry":
             goal, floor = self.where(world)
+            if self.shift is not None:
+                goal = goal.copy()
+                goal[:2] += self.shift[:2]
             self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
             bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
             turn, offset = carry_turn(world, goal, self.offset, self._alignment(world))
@@ -285,6 +295,7 @@ class Sequence:
     skills: list
     failed: str | None = None
     index: int = 0
+    placements: list = field(default_factory=list)  # (object, where) for each object the plan places
 
     def next_move(self, world: World) -> Move | None:
         while self.index < len(self.skills):

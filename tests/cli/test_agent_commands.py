@@ -93,6 +93,7 @@ def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
 
 
 def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
+    seeds = 10
     args = [
         "batch",
         "--benchmark",
@@ -100,10 +101,7 @@ def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
         "--tasks",
         "pick-place",
         "--seeds",
-        "0",
-        "1",
-        "2",
-        "3",
+        *[str(seed) for seed in range(seeds)],  # enough that a loaded machine cannot finish before the signal
         "--parallel",
         "1",
         "--out",
@@ -133,7 +131,7 @@ def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
     assert json.loads(first.read_text()) == kept
     assert all(
         json.loads((tmp_path / "fake" / "pick-place" / f"seed-{s}" / "meta.json").read_text())["finished"]
-        for s in range(4)
+        for s in range(seeds)
     )
 
 
