@@ -32,6 +32,7 @@ __all__ = [
     "ActionSpec",
     "Adapter",
     "Benchmark",
+    "Restorable",
     "SimulatorError",
     "StepInfo",
     "TaskInfo",
@@ -205,6 +206,35 @@ class Adapter(Protocol):
 
     def close(self) -> None:
         """Release the simulator."""
+
+
+@runtime_checkable
+class Restorable(Protocol):
+    """An optional capability: the simulator's full state, read and restored, and native actions.
+
+    The dataset export checks for it (``isinstance(adapter, Restorable)``); adapters without it
+    export to LeRobot only. `sim_state` is the state in the simulator's own form: MuJoCo
+    simulators a flat float64 array (robosuite and LIBERO: ``sim.get_state().flatten()``, i.e.
+    ``[time, qpos, qvel]``; MetaWorld: ``[qpos, qvel, mocap_pos, mocap_quat]``), ManiSkill its
+    ``get_state_dict()`` (nested dict of arrays). After ``reset(seed)`` and
+    ``set_sim_state(s)``, `apply_native` with the recorded native actions reproduces the
+    recorded steps exactly. Controller internals the state does not hold (robosuite's gripper
+    command level, MuJoCo's solver warm start) are reset to their values after a reset.
+    """
+
+    def sim_state(self) -> Any:
+        """The simulator's full physical state now."""
+
+    def set_sim_state(self, state: Any) -> None:
+        """Restore a state `sim_state` returned (in a simulator reset to the same seed)."""
+
+    def apply_native(self, native: Any) -> StepInfo:
+        """Run one control step with a native action as `StepInfo.native` reports it."""
+
+    def env_description(self) -> dict[str, Any]:
+        """How to rebuild this simulator outside faea: ``env_name``, ``env_type`` (robomimic's:
+        1 robosuite, 2 gym, 3 ManiSkill), ``env_kwargs``, ``robot``, and where they exist
+        ``model_file`` (the MuJoCo XML of the current scene), ``bddl`` and ``problem_info`` (LIBERO)."""
 
 
 @runtime_checkable

@@ -91,19 +91,25 @@ class FakeAdapter:
         self._cube_speed = 0.0
 
     def apply(self, action: Action) -> StepInfo:
-        self._steps += 1
-        if self._steps == _FAULT_STEP:
-            self._inject_fault()
         delta = np.asarray(action.position, dtype=np.float64) - self._hand
         distance = float(np.linalg.norm(delta))
         if distance > _MAX_SPEED:
             delta *= _MAX_SPEED / distance
-        if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
-            self._hand = self._hand + delta
         if action.orientation is not None:
             self._hold = rpy_to_matrix(action.orientation)
+        return self.apply_native((*delta, float(action.gripper)))
+
+    def apply_native(self, native: Any) -> StepInfo:
+        """One step of the fake's native action: a hand displacement (metres) and the gripper."""
+        self._steps += 1
+        if self._steps == _FAULT_STEP:
+            self._inject_fault()
+        *moved, gripper = (float(v) for v in native)
+        delta = np.asarray(moved, dtype=np.float64)
+        if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
+            self._hand = self._hand + delta
         self._rotation = step_toward(self._rotation, self._hold, _MAX_TURN)
-        self._gripper = float(action.gripper)
+        self._gripper = gripper
         if self._gripper > 0.5 and np.linalg.norm(self._hand - self._cube) < _GRASP_RADIUS:
             self._held = True
         elif self._gripper <= 0.5:
@@ -115,6 +121,24 @@ class FakeAdapter:
             self._cube[2] = _CUBE_HALF  # an unheld cube falls back onto the table
         self._cube_speed = float(np.linalg.norm(self._cube - before)) * _CONTROL_HZ
         return StepInfo(success=self.success(), native=(*(float(v) for v in delta), self._gripper))
+
+    def sim_state(self) -> np.ndarray:
+        """Hand, its rotation and held rotation, cube, goal, gripper, grasp, step count."""
+        extra = [self._gripper, float(self._held), float(self._steps), self._cube_speed]
+        return np.concatenate([self._hand, self._rotation.ravel(), self._hold.ravel(), self._cube, self._goal, extra])
+
+    def set_sim_state(self, state: Any) -> None:
+        values = np.asarray(state, dtype=np.float64)
+        if values.size != 31:
+            raise SimulatorError(f"a fake state has 31 numbers, got {values.size}")
+        self._hand = values[0:3].copy()
+        self._rotation, self._hold = values[3:12].reshape(3, 3).copy(), values[12:21].reshape(3, 3).copy()
+        self._cube, self._goal = values[21:24].copy(), values[24:27].copy()
+        self._gripper, self._held, self._steps = float(values[27]), bool(values[28]), int(values[29])
+        self._cube_speed = float(values[30])
+
+    def env_description(self) -> dict[str, Any]:
+        return {"env_name": self.task.id, "env_type": 2, "env_kwargs": {"benchmark": "fake"}, "robot": "point"}
 
     def _inject_fault(self) -> None:
         if self.task.id == "crash":

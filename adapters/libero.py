@@ -192,6 +192,8 @@ class LiberoAdapter:
         self._mujoco = mujoco
 
         self.task = task
+        self._files = files
+        self._seed = 0
         self._states = _init_states(files)
         with _quiet():
             self._control = ControlEnv(
@@ -300,6 +302,7 @@ class LiberoAdapter:
         # LIBERO's reset re-samples the fixtures' placement (cabinets, stoves: model body positions
         # that init states do not hold) from NumPy's global generator: seed it, so a seed is one scene.
         np.random.seed(seed)
+        self._seed = seed
         # Warm: hard_reset=False resets the live simulator (and builds a fresh controller). Contacts
         # are off meanwhile: until the init state is loaded every object sits at the origin, and
         # MuJoCo's forward passes over that pile cost up to 45 ms (the placement sampler is geometric).
@@ -322,6 +325,54 @@ class LiberoAdapter:
         check_finite(self._env)
         self._success = bool(done)
         return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
+
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        return self._arm.sim_state()
+
+    def set_sim_state(self, state: Any) -> None:
+        with _quiet():
+            self._control.set_init_state(self._arm.check_state_size(state))  # LIBERO's own way in
+        self._arm.restored()
+        self._success = bool(self._control.check_success())
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float64).reshape(-1)
+        self._arm.before_native()
+        _obs, reward, done, _info = self._control.step(action)
+        check_finite(self._env)
+        self._success = bool(done)
+        return StepInfo(success=self._success, native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        problem = self._env.parsed_problem
+        bddl = Path(self._files.bddl)
+        return {
+            "env_name": type(self._env).__name__,
+            "env_type": 1,  # robomimic's EnvType.ROBOSUITE_TYPE: LIBERO's envs are robosuite envs
+            "env_kwargs": {
+                "bddl_file_name": str(bddl),
+                "robots": ["Panda"],
+                "controller": "OSC_POSE",
+                "has_renderer": False,
+                "has_offscreen_renderer": False,
+                "use_camera_obs": False,
+                "hard_reset": False,
+                "ignore_done": True,
+                "control_freq": float(self._env.control_freq),
+            },
+            "model_file": self._env.sim.model.get_xml(),
+            "bddl_file_name": f"{bddl.parent.name}/{bddl.name}",
+            "bddl": bddl.read_text(),
+            "problem_info": {
+                "problem_name": problem.get("problem_name"),
+                "domain_name": problem.get("domain_name") or "robosuite",
+                "language_instruction": " ".join(problem.get("language_instruction") or []),
+            },
+            "init_state": self._seed,
+            "robot": "panda",
+        }
 
     def state(self) -> dict[str, Any]:
         data = self._arm.data

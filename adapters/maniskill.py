@@ -292,6 +292,56 @@ class ManiSkillAdapter:
             success=self._success, native=tuple(native.tolist()), reward=float(_numpy(reward).reshape(-1)[0])
         )
 
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> dict[str, Any]:
+        """ManiSkill's `get_state_dict()` (actors and articulations), as numpy, batch dimension dropped."""
+
+        def plain(value: Any) -> Any:
+            return {k: plain(v) for k, v in value.items()} if isinstance(value, dict) else _numpy(value)[0]
+
+        return plain(self._sim.get_state_dict())
+
+    def set_sim_state(self, state: Any) -> None:
+        import torch
+
+        def batched(value: Any) -> Any:
+            if isinstance(value, dict):
+                return {k: batched(v) for k, v in value.items()}
+            return torch.as_tensor(np.asarray(value, dtype=np.float32))[None]
+
+        self._sim.set_state_dict(batched(state))
+        self._obs = self._sim.get_obs()
+        self._command = self.hand_position()
+        self._positions = self._object_positions()
+        self._speeds = dict.fromkeys(self._positions, 0.0)
+        self._success = bool(self._sim.evaluate()["success"][0])
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float32).reshape(1, -1)
+        obs, reward, _terminated, _truncated, info = self._env.step(action)
+        self._obs = obs
+        self._positions = self._object_positions()
+        self._success = bool(info["success"][0])
+        return StepInfo(self._success, tuple(float(v) for v in action[0]), float(_numpy(reward).reshape(-1)[0]))
+
+    def env_description(self) -> dict[str, Any]:
+        sim = self._sim
+        return {
+            "env_name": self.task.id,
+            "env_type": 3,
+            "env_kwargs": {
+                "obs_mode": "none",
+                "control_mode": "pd_ee_pose",
+                "sim_backend": sim.backend.sim_backend,
+                "render_mode": "rgb_array",
+                "num_envs": 1,
+            },
+            "max_episode_steps": self.action_spec.max_episode_steps,
+            "control_freq": float(sim.control_freq),
+            "robot": str(sim.agent.uid),
+        }
+
     def _poses(self) -> dict[str, np.ndarray]:
         """The poses (7: position, quaternion wxyz) the observation reports, by the state's names."""
         poses = {}

@@ -217,6 +217,55 @@ class MetaWorldAdapter:
         self._success = bool(info["success"])
         return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
 
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        """``[qpos, qvel, mocap_pos, mocap_quat]``: what MetaWorld's physics carries between steps
+        (the goal and the object's initial pose are the seed's, set by `reset`)."""
+        data = self._env.data
+        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel()])
+
+    def set_sim_state(self, state: np.ndarray) -> None:
+        import mujoco
+
+        env, data = self._env, self._env.data
+        state = np.asarray(state, dtype=np.float64)
+        sizes = [data.qpos.size, data.qvel.size, data.mocap_pos.size, data.mocap_quat.size]
+        if state.size != sum(sizes):
+            raise SimulatorError(f"a MetaWorld {self.task.id} state has {sum(sizes)} numbers, got {state.size}")
+        qpos, qvel, mocap_pos, mocap_quat = np.split(state, np.cumsum(sizes)[:-1])
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        data.mocap_pos[:] = mocap_pos.reshape(data.mocap_pos.shape)
+        data.mocap_quat[:] = mocap_quat.reshape(data.mocap_quat.shape)
+        mujoco.mj_forward(env.model, data)
+        self._obs = np.asarray(env._get_obs(), dtype=np.float64)
+        self._previous = self._obs
+        self._last_hand = self._obs[:3].copy()
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float32).reshape(4)
+        self._last_hand = self._obs[:3].copy()
+        obs, reward, _terminated, _truncated, info = self._env.step(action)
+        if self._env._did_see_sim_exception:
+            raise SimulatorError("MuJoCo reported unstable physics (the simulation diverged)")
+        self._previous, self._obs = self._obs, np.asarray(obs, dtype=np.float64)
+        self._success = bool(info["success"])
+        return StepInfo(success=self._success, native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        return {
+            "env_name": self.task.id,
+            "env_type": 2,  # robomimic's EnvType.GYM_TYPE
+            "env_kwargs": {
+                "benchmark": "metaworld",
+                "env": f"metaworld.ALL_V3_ENVIRONMENTS[{self.task.id!r}]",
+                "partially_observable": False,
+                "seeded_rand_vec": True,
+                "max_path_length": int(self._env.max_path_length),
+            },
+            "robot": "sawyer",
+        }
+
     def _has_second_object(self) -> bool:
         return bool(np.any(self._obs[11:18] != 0.0))  # MetaWorld pads a missing second object with zeros
 

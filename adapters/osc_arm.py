@@ -95,6 +95,30 @@ class OscArm:
         self._hold = self.data.site_xmat[self._site].reshape(3, 3).copy()
         self._last_hand = None
 
+    def sim_state(self) -> np.ndarray:
+        """robosuite's flattened MuJoCo state, ``[time, qpos, qvel]`` (robomimic's ``states``)."""
+        return np.asarray(self.env.sim.get_state().flatten(), dtype=np.float64)
+
+    def check_state_size(self, state: np.ndarray) -> np.ndarray:
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        expected = 1 + self.model.nq + self.model.nv
+        if state.size != expected:
+            raise SimulatorError(f"a state of this scene has {expected} numbers ([time, qpos, qvel]), got {state.size}")
+        return state
+
+    def restored(self) -> None:
+        """After a state was set: what the MuJoCo state does not hold starts as after a reset (the
+        gripper's command level, the solver's warm start), and the hand has not moved yet. The held
+        orientation is kept: it belongs to the try, not to the physics."""
+        if self.has_gripper:
+            self.robot.gripper.current_action = np.zeros(self.robot.gripper.dof)
+        self.data.qacc_warmstart[:] = 0.0
+        self._last_hand = None
+
+    def before_native(self) -> None:
+        """A native action is about to run: remember the hand as `native` would."""
+        self._last_hand = self.hand_position()
+
     def hand_position(self) -> np.ndarray:
         return self.data.site_xpos[self._site].copy()
 

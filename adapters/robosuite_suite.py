@@ -166,6 +166,44 @@ class RobosuiteAdapter:
         check_finite(self._env)
         return StepInfo(success=self.success(), native=tuple(native.tolist()), reward=float(reward))
 
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        return self._arm.sim_state()
+
+    def set_sim_state(self, state: Any) -> None:
+        self._env.sim.set_state_from_flattened(self._arm.check_state_size(state))
+        self._env.sim.forward()
+        self._arm.restored()
+        self._obs = self._env._get_observations(force_update=True)
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float64).reshape(-1)
+        self._arm.before_native()
+        self._obs, reward, _done, _info = self._env.step(action)
+        check_finite(self._env)
+        return StepInfo(success=self.success(), native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        robosuite = import_robosuite()
+        return {
+            "env_name": self.task.id,
+            "env_type": 1,  # robomimic's EnvType.ROBOSUITE_TYPE
+            "env_kwargs": {
+                "robots": "Panda",
+                "controller_configs": robosuite.load_controller_config(default_controller="OSC_POSE"),
+                "has_renderer": False,
+                "has_offscreen_renderer": False,
+                "use_camera_obs": False,
+                "hard_reset": False,
+                "ignore_done": True,
+                "horizon": 10**6,
+                "control_freq": float(self._env.control_freq),
+            },
+            "model_file": self._env.sim.model.get_xml(),
+            "robot": "panda",
+        }
+
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = {
             "hand_pos": rounded(self._arm.hand_position()),

@@ -68,28 +68,54 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if meta["success"] else 1
 
 
+def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: str) -> dict:
+    """What the batch was asked to do, for its report: the denominator and the header."""
+    from faea.launcher.report import commit_of
+    from faea.server.files import now
+
+    return {
+        "benchmark": args.benchmark,
+        "tasks": [t.id for t in tasks],
+        "seeds": seeds,
+        "agent": agent,
+        "model": args.model if agent == "claude" else None,
+        "prompt": args.prompt,
+        "limits": {
+            "max_turns": args.max_turns,
+            "max_tries": args.max_tries,
+            "time_limit_s": args.time_limit,
+            "max_budget_usd": args.max_budget,
+            "max_episode_steps": args.max_episode_steps,
+        },
+        "started_at": now(),
+        "commit": commit_of(Path(__file__).parent),
+    }
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    from faea.launcher.batch import Progress, collect_finished, run_batch, select_tasks, summarize, write_summary
+    from faea.launcher.batch import Progress, run_batch, select_tasks
+    from faea.launcher.report import MANIFEST, write_report
     from faea.launcher.run import RunRequest, choose_agent
+    from faea.server.files import write_json
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     out = _check_out(args.out)
     template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args), args.agent)
-    _, notice = choose_agent(args.agent)
+    agent, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
+    manifest = _manifest(args, tasks, seeds, agent)
+    write_json(out / MANIFEST, manifest)
     print(f"faea: {len(tasks)} tasks x {len(seeds)} seeds, {args.parallel} at a time, into {out}", file=sys.stderr)
     interrupted = False
     try:
         anyio.run(lambda: run_batch(template, tasks, seeds, out, args.parallel, Progress(len(tasks) * len(seeds))))
     except KeyboardInterrupt:
         interrupted = True
-    rows = summarize(collect_finished(out, template, tasks, seeds)) if tasks else []
-    if rows:
-        md, csv_path = write_summary(rows, out, f"summary-{args.benchmark}")
-        print(md.read_text(), end="")
-        print(f"faea: summary in {md} and {csv_path}", file=sys.stderr)
+    written = write_report(out, manifest)
+    print(written["markdown"].read_text().split("## Runs that did not succeed")[0], end="")
+    print(f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}", file=sys.stderr)
     if interrupted:
         print(
             "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",

@@ -2,19 +2,15 @@
 
 Each task × seed runs into its own folder (`run.task_folder`). A folder whose meta.json says
 ``finished`` is skipped on the next invocation (resume); an unfinished one (interrupted, crashed)
-is moved aside to ``<folder>.interrupted-<time>`` (kept, never deleted) and run again. The summary
-is the paper's resources table, per category: tasks, success rate, cost/task, tokens/task,
-turns/task, tries/task, time/task — as Markdown and CSV.
+is moved aside to ``<folder>.interrupted-<time>`` (kept, never deleted) and run again. The results
+are summarized by `faea.launcher.report` (every run in the denominator, spread across seeds, plots).
 """
 
 from __future__ import annotations
 
-import csv
 import fnmatch
-import io
 import json
 import os
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -81,24 +77,22 @@ def _set_aside(folder: Path) -> Path | None:
 
 
 class Progress:
-    """One line per finished run on stderr, with a bar: works in logs and on terminals alike."""
+    """One line per finished run on stderr, with a bar, elapsed time and ETA: works in logs and on terminals alike."""
 
     def __init__(self, total: int, stream: Any = sys.stderr) -> None:
         self.total, self.done, self.ok = total, 0, 0
         self.stream = stream
+        self.started = time.monotonic()
 
     def update(self, label: str, meta: dict[str, Any], skipped: bool = False) -> None:
+        from tqdm import tqdm
+
         self.done += 1
         self.ok += bool(meta.get("success"))
-        width = 24
-        filled = round(width * self.done / max(self.total, 1))
         status = "skip" if skipped else ("ok  " if meta.get("success") else "fail")
         why = "" if meta.get("success") or skipped else f" ({meta.get('stop_reason')})"
-        print(
-            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} ok={self.ok} {status} {label}{why}",
-            file=self.stream,
-            flush=True,
-        )
+        bar = tqdm.format_meter(self.done, self.total, time.monotonic() - self.started, ncols=60, unit="run")
+        print(f"{bar} ok={self.ok} {status} {label}{why}", file=self.stream, flush=True)
 
 
 async def run_batch(
@@ -138,75 +132,3 @@ async def run_batch(
         for task, seed in jobs:
             group.start_soon(one, task, seed)
     return results
-
-
-def collect_finished(
-    out_root: Path, template: RunRequest, tasks: list[TaskInfo], seeds: list[int]
-) -> list[dict[str, Any]]:
-    """The finished runs of this selection, read from disk (so an interrupted batch still summarizes)."""
-    metas = []
-    for task in tasks:
-        for seed in seeds:
-            meta = _finished_meta(task_folder(out_root, replace(template, task=task.id, seed=seed)))
-            if meta is not None:
-                metas.append({**meta, "category": task.suite})
-    return metas
-
-
-COLUMNS = [
-    "category",
-    "tasks",
-    "success_rate",
-    "cost_per_task_usd",
-    "tokens_per_task",
-    "turns_per_task",
-    "tries_per_task",
-    "minutes_per_task",
-]
-
-
-def summarize(metas: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The paper's per-category resources table (tokens = output tokens, as the paper reports)."""
-
-    def mean(rows: list[dict[str, Any]], key: str) -> float | None:
-        values = [r[key] for r in rows if r.get(key) is not None]
-        return round(statistics.mean(values), 3) if values else None
-
-    rows = []
-    categories = sorted({m["category"] for m in metas})
-    for category in [*categories, "all"]:
-        group = metas if category == "all" else [m for m in metas if m["category"] == category]
-        if not group:
-            continue
-        minutes = [m["wall_s"] / 60 for m in group if m.get("wall_s") is not None]
-        rows.append(
-            {
-                "category": category,
-                "tasks": len(group),
-                "success_rate": round(sum(bool(m.get("success")) for m in group) / len(group), 3),
-                "cost_per_task_usd": mean(group, "cost_usd"),
-                "tokens_per_task": mean(group, "output_tokens"),
-                "turns_per_task": mean(group, "turns"),
-                "tries_per_task": mean(group, "num_tries"),
-                "minutes_per_task": round(statistics.mean(minutes), 2) if minutes else None,
-            }
-        )
-    return rows
-
-
-def write_summary(rows: list[dict[str, Any]], out_root: Path, name: str) -> tuple[Path, Path]:
-    out_root.mkdir(parents=True, exist_ok=True)
-    csv_path, md_path = out_root / f"{name}.csv", out_root / f"{name}.md"
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS)
-    writer.writeheader()
-    writer.writerows(rows)
-    csv_path.write_text(buffer.getvalue())
-
-    def cell(value: Any) -> str:
-        return "–" if value is None else str(value)
-
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(cell(row[c]) for c in COLUMNS) + " |" for row in rows]
-    md_path.write_text("\n".join(lines) + "\n")
-    return md_path, csv_path

@@ -9,8 +9,8 @@ reply, in order:
 1. the server sends `Start`; the child builds the simulator and answers `Ok(WorkerInfo)`, or
    `Failed("start", message)` and exits;
 2. then any number of requests (`Reset`, `Observe`, `Step`, `Replay`, `CheckSuccess`, `Render`,
-   `StartRecording`, `StopRecording`), each answered `Ok(<the reply type named below>)` or
-   `Failed(kind, message)`;
+   `StartRecording`, `StopRecording`, `TraceStart`, `TraceNext`, `ReplayNative`), each answered
+   `Ok(<the reply type named below>)` or `Failed(kind, message)`;
 3. `Close` (no reply): the child saves any recording, closes the simulator and exits.
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
@@ -18,7 +18,9 @@ lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child 
 stops answering is detected by the server, not reported.
 
 Videos are encoded in the child (the frames never cross the pipe) and images arrive as PNG bytes,
-so a reply stays small however long a recorded segment is.
+so a reply stays small however long a recorded segment is. A trace (the dataset export) is the
+exception: its frames must reach the parent, so it comes in chunks of `TraceNext.max_steps`
+control steps, raw arrays, each chunk one reply.
 """
 
 from __future__ import annotations
@@ -97,11 +99,57 @@ class StopRecording:
 
 
 @dataclass(frozen=True)
+class TraceStart:
+    """Reset to `seed`, settle, and get ready to run `segments` exactly, as `Replay` does, recording
+    every control step (`TraceNext`). `restart`: restore the settled state through
+    `Restorable.set_sim_state` before the first step, so that a replay of the recorded native
+    actions from the recorded first state reproduces the trace exactly. `sim_states`: record the
+    simulator's full state before every step (and after the last)."""
+
+    seed: int
+    segments: tuple[Segment, ...]
+    cameras: tuple[str, ...] = ()
+    width: int = 128
+    height: int = 128
+    restart: bool = False
+    sim_states: bool = False
+
+
+@dataclass(frozen=True)
+class TraceNext:
+    max_steps: int
+
+
+@dataclass(frozen=True)
+class ReplayNative:
+    """From `state` (a `Restorable.sim_state` in a simulator reset to the same seed), run `actions`
+    (native, one per control step); compare each step's resulting state with `expected` when given."""
+
+    state: Any
+    actions: Any  # (T, A) array
+    expected: Any = None  # (T, S) array: the recorded states after steps 0..T-2 are expected[1:]
+
+
+@dataclass(frozen=True)
 class Close:
     pass
 
 
-Request = Start | Reset | Observe | Step | Replay | CheckSuccess | Render | StartRecording | StopRecording | Close
+Request = (
+    Start
+    | Reset
+    | Observe
+    | Step
+    | Replay
+    | CheckSuccess
+    | Render
+    | StartRecording
+    | StopRecording
+    | TraceStart
+    | TraceNext
+    | ReplayNative
+    | Close
+)
 
 
 # --- replies -----------------------------------------------------------------------------------
@@ -155,6 +203,62 @@ class RecordingStopped:
     path: str | None
     frames: int
     truncated: bool = False  # the frame cap was reached: later steps were not filmed
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the dataset records of the scene at one instant (before a control step)."""
+
+    state: dict[str, Any]  # the named privileged state (`Adapter.state`)
+    hand_pos: tuple[float, float, float]  # metres, action frame, unrounded
+    hand_quat: tuple[float, float, float, float]  # world frame, [w, x, y, z]
+    gripper: float  # the state's gripper field (opening, or 1.0/0.0 for closed/open)
+    images: dict[str, Any]  # camera -> (H, W, 3) uint8
+    sim_state: Any = None  # `Restorable.sim_state`, when asked for
+
+
+@dataclass(frozen=True)
+class TracedStep:
+    """One control step: the observation before it, what was sent, and what came of it."""
+
+    observation: Observation
+    action: tuple[float, ...]  # abstract: target [x, y, z] m, orientation [roll, pitch, yaw] deg, gripper
+    native: tuple[float, ...]  # `StepInfo.native`
+    reward: float | None
+    success: bool  # after the step
+
+
+@dataclass(frozen=True)
+class SettleStep:
+    native: tuple[float, ...]
+    reward: float | None
+    success: bool
+    sim_state: Any = None  # after the step
+
+
+@dataclass(frozen=True)
+class TraceHead:
+    instruction: str
+    control_hz: float
+    cameras: tuple[str, ...]
+    settle: list[SettleStep]  # the no-op steps the reset ran, before the first traced step
+    reset_sim_state: Any  # right after the reset, before settling (when sim_states)
+    environment: dict[str, Any]  # `Restorable.env_description`, {} without the capability
+    total_steps: int
+
+
+@dataclass(frozen=True)
+class TraceChunk:
+    steps: list[TracedStep]
+    final: Observation | None  # after the last step, with the last chunk
+
+
+@dataclass(frozen=True)
+class NativeReplayReply:
+    steps: int
+    success_step: int | None  # first control step (1-based) at which success held
+    final_success: bool
+    max_state_error: float | None  # largest |replayed - recorded| over every state number
 
 
 @dataclass(frozen=True)

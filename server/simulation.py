@@ -17,6 +17,7 @@ from faea.adapters.base import Adapter, StepInfo
 from faea.adapters.registry import get_benchmark
 from faea.server import protocol
 from faea.server.images import encode_png
+from faea.server.tracing import Tracer, replay_native
 from faea.server.video import VideoWriter
 
 
@@ -34,6 +35,7 @@ class Simulation:
         self.adapter = adapter
         self.steps = 0  # control steps since the last reset (sets the recording phase)
         self._recording: _Recording | None = None
+        self._tracer: Tracer | None = None
 
     @classmethod
     def start(cls, request: protocol.Start) -> Simulation:
@@ -54,6 +56,9 @@ class Simulation:
             protocol.Render: self._render,
             protocol.StartRecording: self._start_recording,
             protocol.StopRecording: self._stop_recording,
+            protocol.TraceStart: self._trace_start,
+            protocol.TraceNext: self._trace_next,
+            protocol.ReplayNative: self._replay_native,
         }
         handler = handlers.get(type(request))
         if handler is None:
@@ -110,6 +115,24 @@ class Simulation:
         self._recording = _Recording(writer, request.camera, request.every, request.max_frames)
         writer.add(self.adapter.render(request.camera, request.width, request.height))
         return protocol.RecordingStarted(request.path, writer.pid)
+
+    def _trace_start(self, request: protocol.TraceStart) -> protocol.TraceHead:
+        self._stop_recording(None)
+        self._tracer = None
+        tracer = Tracer(self.adapter, request)
+        head = tracer.start()
+        self._tracer = tracer
+        self.steps = 0
+        return head
+
+    def _trace_next(self, request: protocol.TraceNext) -> protocol.TraceChunk:
+        if self._tracer is None or self._tracer.finished:
+            raise RuntimeError("TraceNext without a running trace (send TraceStart first)")
+        return self._tracer.next(max(1, request.max_steps))
+
+    def _replay_native(self, request: protocol.ReplayNative) -> protocol.NativeReplayReply:
+        self._tracer = None
+        return replay_native(self.adapter, request)
 
     # --- helpers -------------------------------------------------------------------------------
 

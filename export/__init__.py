@@ -1,0 +1,181 @@
+"""`faea export`: successful runs in, training data out (LeRobot v3, robomimic HDF5, ManiSkill trajectories).
+
+Each qualifying run (`faea.export.sources`) is re-run in a fresh simulator worker
+(`faea.export.trace`) and every control step is written to the chosen format; the rest are
+refused, each with its reason, and so is a run whose success does not reproduce. Output under
+``--out``: ``lerobot``: one dataset per benchmark, ``<out>/<benchmark>/``; ``hdf5``: one file per
+task, ``<out>/<benchmark>/<task>.hdf5``; ``maniskill``: one trajectory pair per task,
+``<out>/maniskill/<task>/``. ``<out>/export.json`` lists what went where and what was refused.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from faea.adapters.errors import FaeaError
+from faea.export.sources import Candidate, find_runs, qualify
+from faea.export.trace import TraceError, trace_episode
+from faea.server.files import write_json
+
+FORMATS = ("lerobot", "hdf5", "maniskill")
+
+
+class ExportOptionError(FaeaError):
+    """An export option that does not fit the runs (fps, format)."""
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    format: str
+    out: Path
+    cameras: tuple[str, ...] | None = None  # None: a scene and a wrist camera (`trace.default_cameras`)
+    size: tuple[int, int] = (128, 128)  # width, height
+    fps: float | None = None  # LeRobot only; None: the control rate
+
+
+def faea_version() -> str:
+    try:
+        return version("faea")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+def _format_refusal(candidate: Candidate, fmt: str) -> str | None:
+    benchmark = candidate.episode["benchmark"] if candidate.episode else None
+    if fmt == "maniskill" and benchmark != "maniskill":
+        return f"the ManiSkill trajectory format holds ManiSkill episodes only (this is {benchmark}); use lerobot or hdf5"
+    if fmt == "hdf5" and benchmark == "maniskill":
+        return "ManiSkill episodes go to ManiSkill's own trajectory format: use --format maniskill (or lerobot)"
+    return None
+
+
+def frame_step(control_hz: float, fps: float | None) -> tuple[int, int]:
+    """(LeRobot fps, control steps per frame): fps must divide the control rate."""
+    if fps is None or abs(fps - control_hz) < 1e-6:
+        return round(control_hz), 1
+    every = control_hz / fps
+    if fps > control_hz or abs(every - round(every)) > 1e-6:
+        valid = ", ".join(f"{control_hz / k:g}" for k in range(1, 9) if abs(control_hz / k - round(control_hz / k)) < 1e-6)
+        raise ExportOptionError(f"--fps {fps:g} does not divide the control rate of {control_hz:g} Hz; valid: {valid}")
+    return round(fps), round(every)
+
+
+class Exporter:
+    """One `faea export` invocation: sinks per dataset, the record of what was exported."""
+
+    def __init__(self, options: ExportOptions, candidates: list[Candidate]) -> None:
+        self.options = options
+        self.exported: list[dict[str, Any]] = []
+        self.refused: list[dict[str, Any]] = []
+        self.tasks = {c.episode["task"] for c in candidates if c.episode}
+        self._sinks: dict[str, Any] = {}
+        self._created: set[Path] = set()  # files and folders this export began: appended to, never others
+
+    def _fresh(self, path: Path) -> Path:
+        if path not in self._created:
+            if path.exists():
+                raise FaeaError(f"{path} already exists (an earlier export?); choose another --out")
+            self._created.add(path)
+        return path
+
+    def provenance(self, benchmark: str, task: str | None = None) -> dict[str, Any]:
+        record = {"faea_version": faea_version(), "benchmark": benchmark, "format": self.options.format}
+        return {**record, "task": task} if task else record
+
+    async def add(self, candidate: Candidate) -> None:
+        assert candidate.episode is not None
+        episode, fmt = candidate.episode, self.options.format
+        trace = await trace_episode(
+            candidate.folder,
+            episode,
+            cameras=self.options.cameras,
+            size=self.options.size,
+            restart=fmt == "hdf5",
+            sim_states=fmt in ("hdf5", "maniskill"),
+        )
+        benchmark, task = episode["benchmark"], episode["task"]
+        source = {"run": str(candidate.folder), "task": task, "seed": episode["seed"], "episode_digest": episode.get("actions_digest"), "instruction": trace.head.instruction, "steps": trace.steps}
+        out = self.options.out
+        if fmt == "lerobot":
+            sink = self._sinks.get(benchmark) or self._lerobot_sink(benchmark, trace.head.control_hz)
+            await sink.add(trace, source)
+            where = {"dataset": str(sink.root), "episode_index": len(sink.episodes) - 1}
+        elif fmt == "hdf5":
+            from faea.export.hdf5 import append_demo, task_file_name
+
+            path = self._fresh(out / benchmark / task_file_name(task))
+            where = {"dataset": str(path), "demo": append_demo(path, trace, self.provenance(benchmark, task))}
+        else:
+            from faea.export.maniskill import append_trajectory
+
+            folder = self._fresh(out / "maniskill" / task)
+            where = {"dataset": str(folder), "trajectory": append_trajectory(folder, trace, self.provenance(benchmark, task))}
+        self.exported.append({**source, **where})
+
+    def _lerobot_sink(self, benchmark: str, control_hz: float) -> Any:
+        from faea.export.lerobot import LeRobotSink
+
+        fps, every = frame_step(control_hz, self.options.fps)
+        sink = LeRobotSink(self.options.out / benchmark, benchmark, fps, every, with_environment=len(self.tasks) == 1)
+        self._sinks[benchmark] = sink
+        return sink
+
+    async def close(self) -> list[str]:
+        datasets = []
+        for benchmark, sink in self._sinks.items():
+            root = await sink.close(self.provenance(benchmark))
+            if root is not None:
+                datasets.append(str(root))
+        return datasets
+
+    async def abort(self) -> None:
+        for sink in self._sinks.values():
+            await sink.abort()
+
+
+async def export_runs(
+    paths: list[Path], options: ExportOptions, wrap: Callable[[list[Candidate]], Any] = iter
+) -> dict[str, Any]:
+    """Export every qualifying run under `paths`; returns (and writes to export.json) the record."""
+    if options.format not in FORMATS:
+        raise ExportOptionError(f"unknown format {options.format!r}; valid formats: {', '.join(FORMATS)}")
+    started = time.perf_counter()
+    candidates = [qualify(folder) for folder in find_runs(paths)]
+    exporter = Exporter(options, candidates)
+    ready = []
+    for candidate in candidates:
+        reason = candidate.refusal or _format_refusal(candidate, options.format)
+        if reason:
+            exporter.refused.append({"run": candidate.label, "reason": reason})
+        else:
+            ready.append(candidate)
+    options.out.mkdir(parents=True, exist_ok=True)
+    try:
+        for candidate in wrap(ready):
+            try:
+                await exporter.add(candidate)
+            except TraceError as exc:
+                exporter.refused.append({"run": candidate.label, "reason": str(exc)})
+        datasets = await exporter.close()
+    except BaseException:
+        await exporter.abort()
+        raise
+    datasets += sorted({e["dataset"] for e in exporter.exported if options.format != "lerobot"})
+    record = {
+        "format": options.format,
+        "faea_version": faea_version(),
+        "runs": len(candidates),
+        "exported": exporter.exported,
+        "refused": exporter.refused,
+        "datasets": datasets,
+        "episodes_exported": len(exporter.exported),
+        "control_steps_exported": sum(e["steps"] for e in exporter.exported),
+        "seconds": round(time.perf_counter() - started, 2),
+    }
+    write_json(options.out / "export.json", record)
+    return record

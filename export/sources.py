@@ -1,0 +1,92 @@
+"""Which runs may become training data: successful, replay-verified, untampered episodes.
+
+`faea export` takes run folders and batch folders. A run qualifies when its meta.json says the
+run finished and succeeded (the server saw success *and* `faea replay` reproduced it), and its
+episode.json is a valid episode whose actions hash to the ``episode_digest`` meta.json claims
+success for. Every other run is refused with its reason; the trace that follows checks once more
+that success reproduces.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from faea.adapters.errors import FaeaError
+from faea.server.episode import EpisodeFormatError, actions_digest, load_episode
+
+
+class NoRunsError(FaeaError):
+    """The paths given hold no run folders."""
+
+
+@dataclass(frozen=True)
+class Candidate:
+    folder: Path
+    meta: dict[str, Any] = field(default_factory=dict)
+    episode: dict[str, Any] | None = None
+    refusal: str | None = None  # why it cannot be exported; None: it qualifies
+
+    @property
+    def label(self) -> str:
+        return str(self.folder)
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Run folders (holding meta.json) in or under `paths`, in order, without the servers' own folders."""
+    runs: list[Path] = []
+    for path in paths:
+        path = Path(path)
+        if not path.exists():
+            raise NoRunsError(f"{path}: no such file or folder; give run folders or batch folders")
+        if (path / "meta.json").is_file():
+            runs.append(path)
+            continue
+        metas = sorted(path.rglob("meta.json"))
+        # A run keeps its server's session folder (with a meta.json of its own) inside it.
+        runs += [m.parent for m in metas if not (m.parent.parent / "meta.json").is_file()]
+    if not runs:
+        raise NoRunsError(f"no run folders (with a meta.json) in {', '.join(map(str, paths))}")
+    return list(dict.fromkeys(runs))
+
+
+def _read_meta(folder: Path) -> dict[str, Any] | str:
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        return f"meta.json cannot be read ({exc})"
+    return meta if isinstance(meta, dict) else "meta.json is not an object"
+
+
+def qualify(folder: Path) -> Candidate:
+    """The run, with its episode if it may be exported, or the reason it may not."""
+    meta = _read_meta(folder)
+    if isinstance(meta, str):
+        return Candidate(folder, refusal=meta)
+
+    def refuse(reason: str) -> Candidate:
+        return Candidate(folder, meta, refusal=reason)
+
+    if not meta.get("finished"):
+        return refuse(f"the run did not finish (stop_reason: {meta.get('stop_reason', 'none recorded')})")
+    if not meta.get("server_success"):
+        return refuse(f"the task was not solved (stop_reason: {meta.get('stop_reason')})")
+    if not meta.get("replay_success"):
+        return refuse("the success was not confirmed by replay (replay_success is not true)")
+    if not meta.get("success"):
+        return refuse("meta.json does not record success")
+    try:
+        episode = load_episode(folder / "episode.json")
+    except EpisodeFormatError as exc:
+        return refuse(str(exc))
+    digest = actions_digest(episode["actions"])
+    if digest != meta.get("episode_digest"):
+        return refuse("episode.json's actions differ from the ones meta.json claims success for (digest mismatch)")
+    if episode.get("actions_digest") not in (None, digest):
+        return refuse("episode.json's actions do not match its own actions_digest (edited after it was written)")
+    for key in ("benchmark", "task", "seed"):
+        if key in meta and meta[key] != episode[key]:
+            return refuse(f"episode.json's {key} ({episode[key]!r}) differs from meta.json's ({meta[key]!r})")
+    return Candidate(folder, meta, episode)

@@ -1,0 +1,154 @@
+"""An episode re-run in a fresh simulator worker, every control step recorded (`server.tracing`).
+
+The worker sends the steps in chunks; they are gathered here into one `EpisodeTrace` of arrays,
+frame ``t`` holding the observation before control step ``t``, the actions sent at it, and the
+reward and success after it. One episode is held in memory at a time: at 2 cameras of 128x128
+that is about 100 KB a step, 50 MB for a 500-step LIBERO episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.errors import FaeaError
+from faea.server import protocol
+from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments
+from faea.server.worker import Worker, WorkerError
+
+CHUNK_STEPS = 64  # control steps per worker reply: at 2 x 128x128 images, about 6 MB a reply
+_AXES = {"_pos": ("x", "y", "z"), "_rpy": ("roll", "pitch", "yaw")}
+
+
+class TraceError(FaeaError):
+    """The episode could not be re-run, or it did not succeed when re-run."""
+
+
+@dataclass
+class EpisodeTrace:
+    """One re-run episode. Lengths: T control steps; ``sim_states`` has T + 1 rows (the state after
+    the last step too). Units: metres, degrees for the abstract orientation, the simulator's own
+    for native actions."""
+
+    run: Path
+    episode: dict[str, Any]
+    head: protocol.TraceHead
+    state_names: list[str]
+    state: np.ndarray  # (T, n) float64: the named privileged state, flattened (`state_names`)
+    hand_pos: np.ndarray  # (T, 3)
+    hand_quat: np.ndarray  # (T, 4) [w, x, y, z]
+    gripper: np.ndarray  # (T,)
+    images: dict[str, np.ndarray]  # camera -> (T, H, W, 3) uint8
+    action: np.ndarray  # (T, 7) abstract: target xyz, roll pitch yaw, gripper
+    native: np.ndarray  # (T, A)
+    reward: np.ndarray | None  # (T,), None when the benchmark has no reward
+    success: np.ndarray  # (T,) bool, after each step
+    sim_states: list[Any] = field(default_factory=list)  # T + 1 entries, when recorded
+
+    @property
+    def steps(self) -> int:
+        return len(self.success)
+
+    @property
+    def success_step(self) -> int | None:
+        hits = np.flatnonzero(self.success)
+        return int(hits[0]) + 1 if hits.size else None
+
+
+def state_layout(state: dict[str, Any]) -> list[tuple[str, list[str]]]:
+    """Each state field with the names of its numbers (``cube_pos.x``, ``gripper_opening``)."""
+    layout = []
+    for name, value in state.items():
+        size = np.asarray(value, dtype=np.float64).size
+        if size == 1:
+            layout.append((name, [name]))
+            continue
+        axes = next((a for suffix, a in _AXES.items() if name.endswith(suffix) and size == 3), None)
+        layout.append((name, [f"{name}.{a}" for a in axes] if axes else [f"{name}.{i}" for i in range(size)]))
+    return layout
+
+
+def flatten_state(state: dict[str, Any], layout: list[tuple[str, list[str]]]) -> np.ndarray:
+    """The state's numbers in the layout's order (booleans as 0/1); a field missing now reads NaN."""
+    parts = []
+    for name, names in layout:
+        value = state.get(name)
+        parts.append(np.full(len(names), np.nan) if value is None else np.asarray(value, dtype=np.float64).reshape(-1))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _gather(steps: list[protocol.TracedStep], final: protocol.Observation | None) -> dict[str, Any]:
+    observations = [s.observation for s in steps]
+    layout = state_layout(observations[0].state) if observations else []
+    rewards = [s.reward for s in steps]
+    cameras = list(observations[0].images) if observations else []
+    gathered: dict[str, Any] = {
+        "state_names": [n for _, names in layout for n in names],
+        "state": np.array([flatten_state(o.state, layout) for o in observations]),
+        "hand_pos": np.array([o.hand_pos for o in observations], dtype=np.float64),
+        "hand_quat": np.array([o.hand_quat for o in observations], dtype=np.float64),
+        "gripper": np.array([o.gripper for o in observations], dtype=np.float64),
+        "images": {c: np.stack([o.images[c] for o in observations]).astype(np.uint8) for c in cameras},
+        "action": np.array([s.action for s in steps], dtype=np.float64),
+        "native": np.array([s.native for s in steps], dtype=np.float64),
+        "reward": None if any(r is None for r in rewards) else np.array(rewards, dtype=np.float64),
+        "success": np.array([s.success for s in steps], dtype=bool),
+    }
+    if observations and observations[0].sim_state is not None and final is not None:
+        gathered["sim_states"] = [o.sim_state for o in observations] + [final.sim_state]
+    return gathered
+
+
+async def trace_episode(
+    run: Path,
+    episode: dict[str, Any],
+    *,
+    cameras: tuple[str, ...] | None,
+    size: tuple[int, int],
+    restart: bool = False,
+    sim_states: bool = False,
+) -> EpisodeTrace:
+    """Re-run `episode` in a fresh worker; raises `TraceError` when it fails or does not succeed.
+
+    `cameras` None: `default_cameras`. `size`: (width, height) of every image."""
+    run_segments = segments(episode)
+    total = sum(s.max_steps for s in run_segments)
+    start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
+    steps: list[protocol.TracedStep] = []
+    final = None
+    try:
+        worker = await Worker.start(start, START_TIMEOUT_S)
+        try:
+            assert worker.info is not None
+            chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)
+            request = protocol.TraceStart(int(episode["seed"]), run_segments, chosen, *size, restart, sim_states)
+            head: protocol.TraceHead = await worker.call(request, timeout=START_TIMEOUT_S)
+            while final is None:
+                chunk: protocol.TraceChunk = await worker.call(
+                    protocol.TraceNext(CHUNK_STEPS), timeout=60.0 + SECONDS_PER_STEP * CHUNK_STEPS
+                )
+                steps += chunk.steps
+                final = chunk.final
+        finally:
+            await worker.close()
+    except WorkerError as exc:
+        raise TraceError(f"{run}: the episode could not be re-run: {exc}") from None
+    trace = EpisodeTrace(run=Path(run), episode=episode, head=head, **_gather(steps, final))
+    if trace.success_step is None:
+        raise TraceError(f"{run}: re-run in a fresh simulator, the episode did not succeed ({trace.steps} steps)")
+    return trace
+
+
+def default_cameras(benchmark: str, available: tuple[str, ...]) -> tuple[str, ...]:
+    """A scene camera and a wrist camera where the simulator has them (LeRobot's LIBERO pair)."""
+    preferred = {
+        "libero": ("agentview", "robot0_eye_in_hand"),
+        "robosuite": ("agentview", "robot0_eye_in_hand"),
+        "metaworld": ("corner", "gripperPOV"),
+        "maniskill": ("render_camera", "hand_camera"),
+    }.get(benchmark, ())
+    chosen = tuple(c for c in preferred if c in available)
+    return chosen or available[:1]

@@ -1,0 +1,181 @@
+"""The report's page: plots (matplotlib, PNG) and one Markdown and one HTML page that show them.
+
+The HTML page is self-contained but for its PNGs, which sit beside it (``report/*.png``), so the
+folder opens in any browser and can be copied as a whole.
+"""
+
+from __future__ import annotations
+
+import html
+import statistics
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from faea.launcher.report import RUN_COLUMNS, SUMMARY_COLUMNS
+
+FAILED = ("failed", "errored", "unfinished", "not_started")
+_SHOWN_RUN_COLUMNS = [c for c in RUN_COLUMNS if c not in ("folder", "benchmark", "model", "prompt", "agent")]
+
+
+def _per_task(rows: list[dict[str, Any]], key: str) -> tuple[list[str], list[float], list[float]]:
+    """Tasks in order, the mean of `key` across their seeds, and the spread (stdev, 0 for one seed)."""
+    values: dict[str, list[float]] = defaultdict(list)
+    for row in rows:
+        if isinstance(row.get(key), int | float):
+            values[row["task"]].append(float(row[key]))
+    tasks = sorted(values)
+    means = [statistics.mean(values[t]) for t in tasks]
+    spreads = [statistics.stdev(values[t]) if len(values[t]) > 1 else 0.0 for t in tasks]
+    return tasks, means, spreads
+
+
+def _figure(width: float, height: float) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: files only
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(width, height), dpi=100)
+    return plt, figure, axes
+
+
+def _task_bars(path: Path, rows: list[dict[str, Any]], key: str, label: str, title: str) -> Path:
+    tasks, means, spreads = _per_task(rows, key)
+    plt, figure, axes = _figure(max(6.0, 0.35 * len(tasks) + 2), 4.0)
+    if tasks:
+        axes.bar(range(len(tasks)), means, yerr=spreads, color="#4C72B0", capsize=2)
+        axes.set_xticks(range(len(tasks)), tasks, rotation=60, ha="right", fontsize=8)
+    else:
+        axes.text(0.5, 0.5, f"no run recorded {label}", ha="center", va="center", transform=axes.transAxes)
+    axes.set_ylabel(label)
+    axes.set_title(title)
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+    return path
+
+
+def plots(folder: Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> dict[str, Path]:
+    """Every plot of the report, by title."""
+    made: dict[str, Path] = {}
+    categories = [s for s in summary if s["category"] != "all"] or summary
+    plt, figure, axes = _figure(max(5.0, 1.0 * len(categories) + 2), 4.0)
+    names = [s["category"] for s in categories]
+    rates = [s["success_rate"] for s in categories]
+    errors = [s["success_rate_seed_ci95"] or 0.0 for s in categories]
+    axes.bar(names, rates, yerr=errors, color="#55A868", capsize=4)
+    for x, s in enumerate(categories):
+        axes.text(x, s["success_rate"] + 0.02, f"{s['solved']}/{s['runs']}", ha="center", fontsize=9)
+    axes.set_ylim(0, 1.1)
+    axes.set_ylabel("solved runs / all runs")
+    axes.set_title("Success by category (error bars: 95 % CI across seeds)")
+    figure.tight_layout()
+    made["Success by category"] = folder / "success_by_category.png"
+    figure.savefig(made["Success by category"])
+    plt.close(figure)
+
+    tries = [r["tries_to_success"] for r in rows if isinstance(r.get("tries_to_success"), int)]
+    plt, figure, axes = _figure(5.0, 3.5)
+    if tries:
+        top = max(tries)
+        axes.hist(tries, bins=range(1, top + 2), align="left", rwidth=0.8, color="#8172B2")
+        axes.set_xticks(range(1, top + 1))
+    else:
+        axes.text(0.5, 0.5, "no solved run", ha="center", va="center", transform=axes.transAxes)
+    axes.set_xlabel("tries until the first success")
+    axes.set_ylabel("solved runs")
+    axes.set_title("Tries to success")
+    figure.tight_layout()
+    made["Tries to success"] = folder / "tries_to_success.png"
+    figure.savefig(made["Tries to success"])
+    plt.close(figure)
+
+    for key, label, title, name in (
+        ("tool_calls", "tool calls per run", "Tool calls per task (mean ± sd across seeds)", "tool_calls_per_task"),
+        ("turns", "model turns per run", "Turns per task", "turns_per_task"),
+        ("output_tokens", "output tokens per run", "Output tokens per task", "tokens_per_task"),
+        ("minutes", "minutes per run", "Minutes per task", "minutes_per_task"),
+    ):
+        made[title.split(" (")[0]] = _task_bars(folder / f"{name}.png", rows, key, label, title)
+    return made
+
+
+def _cell(value: Any) -> str:
+    return "–" if value is None or value == "" else str(value)
+
+
+def _markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(_cell(r.get(c)) for c in columns) + " |" for r in rows]
+
+
+def _html_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
+    body = "".join(
+        f"<tr class='{html.escape(str(r.get('status', '')))}'>"
+        + "".join(f"<td>{html.escape(_cell(r.get(c)))}</td>" for c in columns)
+        + "</tr>"
+        for r in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _header_lines(head: dict[str, Any]) -> list[tuple[str, str]]:
+    limits = ", ".join(f"{k} {v}" for k, v in head["limits"].items() if v is not None) or "–"
+    return [
+        ("benchmark", str(head["benchmark"])),
+        ("agent", head["agent"]),
+        ("model", head["model"]),
+        ("prompt", head["prompt"]),
+        ("limits", limits),
+        ("seeds", ", ".join(map(str, head["seeds"]))),
+        ("date", f"{head['started']} to {head['finished']}"),
+        ("commit", str(head["commit"])),
+        ("batch", head["batch"]),
+    ]
+
+
+def render(folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> dict[str, Path]:
+    images = plots(folder, rows, summary)
+    failed = [r for r in rows if r["status"] in FAILED]
+    failed_columns = ["task", "seed", "status", "stop_reason", "folder"]
+    title = f"faea results: {head['benchmark']}"
+
+    md = [f"# {title}", ""]
+    md += [f"- **{k}**: {v}" for k, v in _header_lines(head)]
+    md += ["", "## Per category", "", "Errored, unfinished and never-started runs count as failures.", ""]
+    md += _markdown_table(summary, SUMMARY_COLUMNS)
+    md += ["", f"## Runs that did not succeed ({len(failed)})", ""]
+    md += _markdown_table(failed, failed_columns) if failed else ["none"]
+    md += ["", "## Plots", ""] + [f"![{t}]({p.name})" for t, p in images.items()]
+    md += ["", "## Every run", ""] + _markdown_table(rows, _SHOWN_RUN_COLUMNS)
+    (folder / "report.md").write_text("\n".join(md) + "\n")
+
+    meta = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in _header_lines(head))
+    figures = "".join(
+        f"<figure><img src='{html.escape(p.name)}' alt='{html.escape(t)}'><figcaption>{html.escape(t)}</figcaption></figure>"
+        for t, p in images.items()
+    )
+    page = f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>
+body {{ font: 14px/1.4 system-ui, sans-serif; margin: 2em auto; max-width: 1200px; padding: 0 1em; color: #222; }}
+dl {{ display: grid; grid-template-columns: max-content auto; gap: .2em 1em; }} dt {{ font-weight: 600; }}
+table {{ border-collapse: collapse; margin: .5em 0 1.5em; font-size: 12px; }}
+th, td {{ border: 1px solid #ccc; padding: 3px 6px; text-align: right; }} th {{ background: #f3f3f3; }}
+td:first-child, th:first-child {{ text-align: left; }}
+tr.errored td, tr.unfinished td, tr.not_started td {{ background: #fde8e8; }} tr.failed td {{ background: #fff6e0; }}
+figure {{ display: inline-block; margin: 0 1em 1em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
+</style></head><body>
+<h1>{html.escape(title)}</h1><dl>{meta}</dl>
+<h2>Per category</h2><p>Errored, unfinished and never-started runs count as failures.</p>
+{_html_table(summary, SUMMARY_COLUMNS)}
+<h2>Runs that did not succeed ({len(failed)})</h2>
+{_html_table(failed, failed_columns) if failed else "<p>none</p>"}
+<h2>Plots</h2>{figures}
+<h2>Every run</h2>{_html_table(rows, _SHOWN_RUN_COLUMNS)}
+</body></html>
+"""
+    (folder / "report.html").write_text(page)
+    return {"markdown": folder / "report.md", "html": folder / "report.html", **{p.stem: p for p in images.values()}}
