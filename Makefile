@@ -2,13 +2,18 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
+# The LeRobot export's own environment (lerobot 0.4.4 needs torch < 2.11; see docs/data.md).
+LEROBOT_VENV ?= $(VENV)-lerobot
 # Mesa's EGL/GL for MuJoCo's offscreen rendering on a machine without a GPU or a display;
-# tools/install-vulkan.sh adds Mesa 25's lavapipe Vulkan device for SAPIEN (ManiSkill).
-SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx-mesa0
+# tools/install-vulkan.sh adds Mesa 25's lavapipe Vulkan device for SAPIEN (ManiSkill). FFmpeg's
+# shared libraries let torchcodec decode LeRobot's videos; Chromium renders the batch report in a test.
+SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 ffmpeg chromium
 
-.PHONY: install system-deps demo test lint bench clean
+.PHONY: install install-lerobot system-deps demo test lint bench clean
 
-install: $(VENV)/.installed
+install: $(VENV)/.installed $(LEROBOT_VENV)/.installed
+
+install-lerobot: $(LEROBOT_VENV)/.installed
 
 # torch first, pinned: ManiSkill needs it, and an open range would let pip pull a multi-GB CUDA
 # build; 2.13.0 is the CPU build these machines carry (pip finds it; see docs/maniskill.md).
@@ -17,7 +22,13 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,dev]"
+	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,data,dev]"
+	@touch $@
+
+$(LEROBOT_VENV)/.installed: tools/lerobot-requirements.txt
+	$(PYTHON) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install --quiet --upgrade pip
+	$(LEROBOT_VENV)/bin/pip install --quiet -r tools/lerobot-requirements.txt
 	@touch $@
 
 system-deps:
@@ -44,4 +55,4 @@ bench: install
 	$(BIN)/python bench/run_all.py
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) $(LEROBOT_VENV) runs .pytest_cache

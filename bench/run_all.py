@@ -14,6 +14,7 @@ BENCHMARKS = [
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
+    "export_speed.py",
 ]
 
 if __name__ == "__main__":

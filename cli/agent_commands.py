@@ -115,7 +115,10 @@ def cmd_batch(args: argparse.Namespace) -> int:
         interrupted = True
     written = write_report(out, manifest)
     print(written["markdown"].read_text().split("## Runs that did not succeed")[0], end="")
-    print(f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}", file=sys.stderr)
+    print(
+        f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}",
+        file=sys.stderr,
+    )
     if interrupted:
         print(
             "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",

@@ -19,7 +19,9 @@ def image_size(text: str) -> tuple[int, int]:
     try:
         width, height = (int(parts[0]), int(parts[0])) if len(parts) == 1 else (int(parts[0]), int(parts[1]))
     except (ValueError, IndexError):
-        raise argparse.ArgumentTypeError(f"{text!r} is not an image size: give 128 or WIDTHxHEIGHT, e.g. 160x120") from None
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not an image size: give 128 or WIDTHxHEIGHT, e.g. 160x120"
+        ) from None
     if len(parts) > 2 or not (16 <= width <= 1024 and 16 <= height <= 1024):
         raise argparse.ArgumentTypeError(f"{text!r}: each side must be 16..1024 pixels")
     return width, height
@@ -44,9 +46,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     record = anyio.run(lambda: export_runs([Path(p) for p in args.runs], options, wrap=_bar(f"export {args.format}")))
     for refused in record["refused"]:
         print(f"faea: refused {refused['run']}: {refused['reason']}", file=sys.stderr)
-    shown = {k: record[k] for k in ("format", "runs", "episodes_exported", "control_steps_exported", "datasets", "seconds")}
+    shown = {
+        k: record[k] for k in ("format", "runs", "episodes_exported", "control_steps_exported", "datasets", "seconds")
+    }
     print(json.dumps({**shown, "refused": len(record["refused"])}))
-    print(f"faea: {record['episodes_exported']} of {record['runs']} runs exported; record in {options.out / 'export.json'}", file=sys.stderr)
+    print(
+        f"faea: {record['episodes_exported']} of {record['runs']} runs exported; record in {options.out / 'export.json'}",
+        file=sys.stderr,
+    )
     return 0 if record["episodes_exported"] else 1
 
 
@@ -58,7 +65,10 @@ def cmd_report(args: argparse.Namespace) -> int:
         return fail(f"{folder} is not a folder; give the --out folder of a `faea batch`")
     written = write_report(folder)
     print(written["markdown"].read_text(), end="")
-    print(f"faea: report in {written['html']} (open it in a browser), {written['markdown']}, {written['runs_csv']}", file=sys.stderr)
+    print(
+        f"faea: report in {written['html']} (open it in a browser), {written['markdown']}, {written['runs_csv']}",
+        file=sys.stderr,
+    )
     return 0
 
 
@@ -68,7 +78,9 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     )
     export.add_argument("runs", nargs="+", metavar="RUN_OR_BATCH", help="run folders or batch folders")
     export.add_argument("--format", required=True, choices=["lerobot", "hdf5", "maniskill"])
-    export.add_argument("--out", required=True, help="folder for the datasets (new datasets only: nothing is overwritten)")
+    export.add_argument(
+        "--out", required=True, help="folder for the datasets (new datasets only: nothing is overwritten)"
+    )
     export.add_argument("--cameras", nargs="+", help="cameras to record (default: a scene camera and the wrist camera)")
     export.add_argument("--image-size", type=image_size, default=(128, 128), help="128 or WIDTHxHEIGHT (default 128)")
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")

@@ -48,7 +48,9 @@ def faea_version() -> str:
 def _format_refusal(candidate: Candidate, fmt: str) -> str | None:
     benchmark = candidate.episode["benchmark"] if candidate.episode else None
     if fmt == "maniskill" and benchmark != "maniskill":
-        return f"the ManiSkill trajectory format holds ManiSkill episodes only (this is {benchmark}); use lerobot or hdf5"
+        return (
+            f"the ManiSkill trajectory format holds ManiSkill episodes only (this is {benchmark}); use lerobot or hdf5"
+        )
     if fmt == "hdf5" and benchmark == "maniskill":
         return "ManiSkill episodes go to ManiSkill's own trajectory format: use --format maniskill (or lerobot)"
     return None
@@ -60,7 +62,9 @@ def frame_step(control_hz: float, fps: float | None) -> tuple[int, int]:
         return round(control_hz), 1
     every = control_hz / fps
     if fps > control_hz or abs(every - round(every)) > 1e-6:
-        valid = ", ".join(f"{control_hz / k:g}" for k in range(1, 9) if abs(control_hz / k - round(control_hz / k)) < 1e-6)
+        valid = ", ".join(
+            f"{control_hz / k:g}" for k in range(1, 9) if abs(control_hz / k - round(control_hz / k)) < 1e-6
+        )
         raise ExportOptionError(f"--fps {fps:g} does not divide the control rate of {control_hz:g} Hz; valid: {valid}")
     return round(fps), round(every)
 
@@ -72,7 +76,13 @@ class Exporter:
         self.options = options
         self.exported: list[dict[str, Any]] = []
         self.refused: list[dict[str, Any]] = []
-        self.tasks = {c.episode["task"] for c in candidates if c.episode}
+        self.tasks: dict[str, set[str]] = {}  # benchmark -> its tasks among the runs
+        for c in candidates:
+            if c.episode:
+                self.tasks.setdefault(c.episode["benchmark"], set()).add(c.episode["task"])
+        options.out.mkdir(parents=True, exist_ok=True)
+        # What the simulators and the LeRobot writer print goes here, not over the progress bar.
+        self.log = open(options.out / "export.log", "ab")  # noqa: SIM115 - closed in close()/abort()
         self._sinks: dict[str, Any] = {}
         self._created: set[Path] = set()  # files and folders this export began: appended to, never others
 
@@ -97,9 +107,17 @@ class Exporter:
             size=self.options.size,
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
+            log=self.log,
         )
         benchmark, task = episode["benchmark"], episode["task"]
-        source = {"run": str(candidate.folder), "task": task, "seed": episode["seed"], "episode_digest": episode.get("actions_digest"), "instruction": trace.head.instruction, "steps": trace.steps}
+        source = {
+            "run": str(candidate.folder),
+            "task": task,
+            "seed": episode["seed"],
+            "episode_digest": episode.get("actions_digest"),
+            "instruction": trace.head.instruction,
+            "steps": trace.steps,
+        }
         out = self.options.out
         if fmt == "lerobot":
             sink = self._sinks.get(benchmark) or self._lerobot_sink(benchmark, trace.head.control_hz)
@@ -114,14 +132,24 @@ class Exporter:
             from faea.export.maniskill import append_trajectory
 
             folder = self._fresh(out / "maniskill" / task)
-            where = {"dataset": str(folder), "trajectory": append_trajectory(folder, trace, self.provenance(benchmark, task))}
+            where = {
+                "dataset": str(folder),
+                "trajectory": append_trajectory(folder, trace, self.provenance(benchmark, task)),
+            }
         self.exported.append({**source, **where})
 
     def _lerobot_sink(self, benchmark: str, control_hz: float) -> Any:
-        from faea.export.lerobot import LeRobotSink
+        from faea.export.lerobot_export import LeRobotSink
 
         fps, every = frame_step(control_hz, self.options.fps)
-        sink = LeRobotSink(self.options.out / benchmark, benchmark, fps, every, with_environment=len(self.tasks) == 1)
+        sink = LeRobotSink(
+            self.options.out / benchmark,
+            benchmark,
+            fps,
+            every,
+            with_environment=len(self.tasks.get(benchmark, ())) == 1,
+            log=self.log,
+        )
         self._sinks[benchmark] = sink
         return sink
 
@@ -131,11 +159,13 @@ class Exporter:
             root = await sink.close(self.provenance(benchmark))
             if root is not None:
                 datasets.append(str(root))
+        self.log.close()
         return datasets
 
     async def abort(self) -> None:
         for sink in self._sinks.values():
             await sink.abort()
+        self.log.close()
 
 
 async def export_runs(
@@ -154,7 +184,6 @@ async def export_runs(
             exporter.refused.append({"run": candidate.label, "reason": reason})
         else:
             ready.append(candidate)
-    options.out.mkdir(parents=True, exist_ok=True)
     try:
         for candidate in wrap(ready):
             try:

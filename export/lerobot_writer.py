@@ -24,7 +24,7 @@ from typing import Any
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 # This process's stdout is the channel to faea; what the libraries print (SVT-AV1 and PyAV write
 # to file descriptor 1 from C) goes to stderr instead.
@@ -39,10 +39,7 @@ def say(line: str) -> None:
 
 
 def _features(spec: dict[str, Any]) -> dict[str, Any]:
-    return {
-        name: {**feature, "shape": tuple(feature["shape"])}
-        for name, feature in spec["features"].items()
-    }
+    return {name: {**feature, "shape": tuple(feature["shape"])} for name, feature in spec["features"].items()}
 
 
 def write(spec_path: Path) -> int:

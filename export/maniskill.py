@@ -52,7 +52,9 @@ def episode_arrays(trace: EpisodeTrace) -> dict[str, Any]:
     settle = trace.head.settle
     natives = [s.native for s in settle] + list(map(tuple, trace.native))
     successes = [s.success for s in settle] + trace.success.tolist()
-    rewards = [s.reward or 0.0 for s in settle] + (trace.reward.tolist() if trace.reward is not None else [0.0] * trace.steps)
+    rewards = [s.reward or 0.0 for s in settle] + (
+        trace.reward.tolist() if trace.reward is not None else [0.0] * trace.steps
+    )
     states = [trace.head.reset_sim_state] + [s.sim_state for s in settle] + trace.sim_states[1:]
     return {
         "actions": np.asarray(natives, dtype=np.float32),

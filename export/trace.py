@@ -110,17 +110,19 @@ async def trace_episode(
     size: tuple[int, int],
     restart: bool = False,
     sim_states: bool = False,
+    log: Any = None,
 ) -> EpisodeTrace:
     """Re-run `episode` in a fresh worker; raises `TraceError` when it fails or does not succeed.
 
-    `cameras` None: `default_cameras`. `size`: (width, height) of every image."""
+    `cameras` None: `default_cameras`. `size`: (width, height) of every image. `log`: a file for
+    what the simulator prints (default: our stderr)."""
     run_segments = segments(episode)
-    total = sum(s.max_steps for s in run_segments)
+    sum(s.max_steps for s in run_segments)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
     steps: list[protocol.TracedStep] = []
     final = None
     try:
-        worker = await Worker.start(start, START_TIMEOUT_S)
+        worker = await Worker.start(start, START_TIMEOUT_S, log=log)
         try:
             assert worker.info is not None
             chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)

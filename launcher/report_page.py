@@ -69,7 +69,7 @@ def plots(folder: Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]
         axes.text(x, s["success_rate"] + 0.02, f"{s['solved']}/{s['runs']}", ha="center", fontsize=9)
     axes.set_ylim(0, 1.1)
     axes.set_ylabel("solved runs / all runs")
-    axes.set_title("Success by category (error bars: 95 % CI across seeds)")
+    axes.set_title("Success by category\n(error bars: 95 % CI across seeds)", fontsize=10)
     figure.tight_layout()
     made["Success by category"] = folder / "success_by_category.png"
     figure.savefig(made["Success by category"])
@@ -118,7 +118,7 @@ def _html_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
         + "</tr>"
         for r in rows
     )
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    return f"<div class='scroll'><table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>"
 
 
 def _header_lines(head: dict[str, Any]) -> list[tuple[str, str]]:
@@ -136,7 +136,9 @@ def _header_lines(head: dict[str, Any]) -> list[tuple[str, str]]:
     ]
 
 
-def render(folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> dict[str, Path]:
+def render(
+    folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summary: list[dict[str, Any]]
+) -> dict[str, Path]:
     images = plots(folder, rows, summary)
     failed = [r for r in rows if r["status"] in FAILED]
     failed_columns = ["task", "seed", "status", "stop_reason", "folder"]
@@ -149,7 +151,7 @@ def render(folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summa
     md += ["", f"## Runs that did not succeed ({len(failed)})", ""]
     md += _markdown_table(failed, failed_columns) if failed else ["none"]
     md += ["", "## Plots", ""] + [f"![{t}]({p.name})" for t, p in images.items()]
-    md += ["", "## Every run", ""] + _markdown_table(rows, _SHOWN_RUN_COLUMNS)
+    md += ["", "## Every run", "", *_markdown_table(rows, _SHOWN_RUN_COLUMNS)]
     (folder / "report.md").write_text("\n".join(md) + "\n")
 
     meta = "".join(f"<dt>{html.escape(k)}</dt><dd>{html.escape(v)}</dd>" for k, v in _header_lines(head))
@@ -162,6 +164,7 @@ def render(folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summa
 <style>
 body {{ font: 14px/1.4 system-ui, sans-serif; margin: 2em auto; max-width: 1200px; padding: 0 1em; color: #222; }}
 dl {{ display: grid; grid-template-columns: max-content auto; gap: .2em 1em; }} dt {{ font-weight: 600; }}
+.scroll {{ overflow-x: auto; }}
 table {{ border-collapse: collapse; margin: .5em 0 1.5em; font-size: 12px; }}
 th, td {{ border: 1px solid #ccc; padding: 3px 6px; text-align: right; }} th {{ background: #f3f3f3; }}
 td:first-child, th:first-child {{ text-align: left; }}

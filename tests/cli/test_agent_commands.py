@@ -82,10 +82,14 @@ def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
     first = faea(*args)
     assert first.returncode == 0, first.stderr
     assert first.stderr.count(" ok ") == 4 and "4/4" in first.stderr
-    rows = (tmp_path / "summary-fake.csv").read_text().splitlines()
-    assert rows[0].startswith("category,tasks,success_rate,cost_per_task_usd,tokens_per_task")
-    assert rows[1].startswith("fake,4,1.0,0.0") and rows[-1].startswith("all,4,1.0")
-    assert "| category | tasks | success_rate |" in (tmp_path / "summary-fake.md").read_text()
+    assert "<" in first.stderr and ("run/s" in first.stderr or "s/run" in first.stderr), "elapsed and ETA per line"
+    rows = (tmp_path / "report" / "summary.csv").read_text().splitlines()
+    assert rows[0].startswith("category,runs,tasks,seeds,solved,failed,errored,unfinished,success_rate")
+    assert rows[1].startswith("fake,4,2,2,4,0,0,0,1.0") and rows[-1].startswith("all,4,2,2,4,0,0,0,1.0")
+    assert "| category | runs | tasks | seeds | solved |" in (tmp_path / "report" / "report.md").read_text()
+    assert len((tmp_path / "report" / "runs.csv").read_text().splitlines()) == 5
+    manifest = json.loads((tmp_path / "batch.json").read_text())
+    assert manifest["tasks"] == ["pick-place", "reach"] and manifest["seeds"] == [0, 1]
     stamp = (tmp_path / "fake" / "reach" / "seed-1" / "meta.json").stat().st_mtime
     second = faea(*args)
     assert second.returncode == 0 and second.stderr.count(" skip ") == 4

@@ -65,12 +65,29 @@ def features(trace: EpisodeTrace, with_environment: bool) -> dict[str, Any]:
     """The dataset's features, from its first episode."""
     spec: dict[str, Any] = {}
     for index, (camera, frames) in enumerate(trace.images.items()):
-        spec[image_key(index)] = {"dtype": "video", "shape": list(frames.shape[1:]), "names": ["height", "width", "channels"], "camera": camera}
-    spec["observation.state"] = {"dtype": "float32", "shape": [7], "names": ["x", "y", "z", "rx", "ry", "rz", "gripper"]}
+        spec[image_key(index)] = {
+            "dtype": "video",
+            "shape": list(frames.shape[1:]),
+            "names": ["height", "width", "channels"],
+            "camera": camera,
+        }
+    spec["observation.state"] = {
+        "dtype": "float32",
+        "shape": [7],
+        "names": ["x", "y", "z", "rx", "ry", "rz", "gripper"],
+    }
     if with_environment:
-        spec["observation.environment_state"] = {"dtype": "float32", "shape": [len(trace.state_names)], "names": trace.state_names}
+        spec["observation.environment_state"] = {
+            "dtype": "float32",
+            "shape": [len(trace.state_names)],
+            "names": trace.state_names,
+        }
     spec["action"] = {"dtype": "float32", "shape": [trace.native.shape[1]], "names": None}
-    spec["abstract_action"] = {"dtype": "float32", "shape": [7], "names": ["x", "y", "z", "roll", "pitch", "yaw", "gripper"]}
+    spec["abstract_action"] = {
+        "dtype": "float32",
+        "shape": [7],
+        "names": ["x", "y", "z", "roll", "pitch", "yaw", "gripper"],
+    }
     if trace.reward is not None:
         spec["next.reward"] = {"dtype": "float32", "shape": [1], "names": None}
     spec["next.success"] = {"dtype": "bool", "shape": [1], "names": None}
@@ -111,6 +128,7 @@ class LeRobotSink:
     fps: int
     every: int
     with_environment: bool
+    log: Any = None  # a file for what the writer and its libraries print (default: our stderr)
     spec: dict[str, Any] = field(default_factory=dict)
     episodes: list[dict[str, Any]] = field(default_factory=list)
     _process: Process | None = None
@@ -136,7 +154,7 @@ class LeRobotSink:
         }
         (self.staging / "spec.json").write_text(json.dumps(job))
         self._process = await anyio.open_process(
-            [str(lerobot_python()), str(WRITER), "write", str(self.staging / "spec.json")], stderr=None
+            [str(lerobot_python()), str(WRITER), "write", str(self.staging / "spec.json")], stderr=self.log
         )
 
     async def add(self, trace: EpisodeTrace, provenance: dict[str, Any]) -> None:
@@ -162,7 +180,7 @@ class LeRobotSink:
         reply = await self._line()
         staged.unlink(missing_ok=True)
         if reply != f"saved {index} {frames}":
-            raise FaeaError(f"the LeRobot writer did not save episode {index} (it said {reply!r}); see its output above")
+            raise FaeaError(f"the LeRobot writer did not save episode {index} (it said {reply!r}); see export.log")
 
     async def _send(self, text: str) -> None:
         assert self._process is not None and self._process.stdin is not None
@@ -175,7 +193,9 @@ class LeRobotSink:
                 self._buffer += (await self._process.stdout.receive()).decode()
             except anyio.EndOfStream:
                 code = await self._process.wait()
-                raise FaeaError(f"the LeRobot writer stopped (exit status {code}); see its output above") from None
+                raise FaeaError(
+                    f"the LeRobot writer stopped (exit status {code}); its output is in export.log"
+                ) from None
         line, self._buffer = self._buffer.split("\n", 1)
         return line.strip()
 
@@ -192,7 +212,13 @@ class LeRobotSink:
         if done != "done" or code != 0:
             raise FaeaError(f"the LeRobot writer failed to finalize {self.root} (exit status {code})")
         cameras = {key: value["camera"] for key, value in self.spec.items() if "camera" in value}
-        record = {**provenance, "fps": self.fps, "control_steps_per_frame": self.every, "cameras": cameras, "episodes": self.episodes}
+        record = {
+            **provenance,
+            "fps": self.fps,
+            "control_steps_per_frame": self.every,
+            "cameras": cameras,
+            "episodes": self.episodes,
+        }
         (self.root / "meta" / "faea_provenance.json").write_text(json.dumps(record, indent=2) + "\n")
         return self.root
 

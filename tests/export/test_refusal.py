@@ -1,0 +1,99 @@
+"""Only successful, replay-verified, untampered episodes become training data; the rest are refused, with reasons."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+from faea.server.episode import actions_digest
+from tests.conftest import faea_command
+from tests.export.conftest import solve
+
+
+def _edit(path: Path, **changes) -> None:
+    record = json.loads(path.read_text())
+    record.update(changes)
+    path.write_text(json.dumps(record))
+
+
+def test_export_refuses_unsuccessful_and_tampered_runs(runs: Path, tmp_path: Path):
+    good = solve(runs, "fake", "pick-place")
+    batch = tmp_path / "batch"
+    shutil.copytree(good, batch / "fake" / "pick-place" / "seed-0")
+    tampered = shutil.copytree(good, batch / "fake" / "pick-place" / "seed-1")
+    episode = json.loads((tampered / "episode.json").read_text())
+    episode["actions"][-1]["target"][0] += 0.05  # moved the last target: not the episode the success was for
+    (tampered / "episode.json").write_text(json.dumps(episode))
+    reseeded = shutil.copytree(good, batch / "fake" / "pick-place" / "seed-2")
+    # Consistent files, but another scene: the same actions no longer solve it, and the re-run says so.
+    _edit(reseeded / "episode.json", seed=7)
+    _edit(reseeded / "meta.json", seed=7)
+    unfinished = shutil.copytree(good, batch / "fake" / "reach" / "seed-0")
+    _edit(unfinished / "meta.json", finished=False, stop_reason="interrupted")
+    failed = shutil.copytree(good, batch / "fake" / "reach" / "seed-1")
+    _edit(failed / "meta.json", success=False, server_success=False, stop_reason="turn_limit")
+    (failed / "episode.json").unlink()
+    assert actions_digest(episode["actions"]) != json.loads((tampered / "meta.json").read_text())["episode_digest"]
+
+    done = subprocess.run(
+        faea_command("export", str(batch), "--format", "hdf5", "--out", str(tmp_path / "out"), "--image-size", "32"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["runs"] == 5 and summary["episodes_exported"] == 1 and summary["refused"] == 4
+    record = json.loads((tmp_path / "out" / "export.json").read_text())
+    reasons = {Path(r["run"]).relative_to(batch).as_posix(): r["reason"] for r in record["refused"]}
+    assert "digest mismatch" in reasons["fake/pick-place/seed-1"]
+    assert "did not succeed" in reasons["fake/pick-place/seed-2"]
+    assert "did not finish (stop_reason: interrupted)" in reasons["fake/reach/seed-0"]
+    assert "not solved (stop_reason: turn_limit)" in reasons["fake/reach/seed-1"]
+    assert [Path(e["run"]).relative_to(batch).as_posix() for e in record["exported"]] == ["fake/pick-place/seed-0"]
+    assert done.stderr.count("faea: refused ") == 4 and "1 of 5 runs exported" in done.stderr
+
+    nothing = subprocess.run(
+        faea_command("export", str(batch / "fake" / "reach"), "--format", "hdf5", "--out", str(tmp_path / "o2")),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert nothing.returncode == 1 and "0 of 2 runs exported" in nothing.stderr
+    again = subprocess.run(
+        faea_command(
+            "export", str(batch / "fake" / "pick-place" / "seed-0"), "--format", "hdf5", "--out", str(tmp_path / "out")
+        ),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 2 and "already exists" in again.stderr, "an earlier export is never appended to"
+
+
+def test_export_options_are_checked(runs: Path, tmp_path: Path):
+    good = solve(runs, "fake", "reach")
+    bad_size = subprocess.run(
+        faea_command("export", str(good), "--format", "hdf5", "--out", str(tmp_path), "--image-size", "9x"),
+        capture_output=True,
+        text=True,
+    )
+    assert bad_size.returncode == 2 and "is not an image size" in bad_size.stderr
+    wrong = subprocess.run(
+        faea_command("export", str(good), "--format", "maniskill", "--out", str(tmp_path / "m")),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert wrong.returncode == 1 and "holds ManiSkill episodes only" in wrong.stderr
+    camera = subprocess.run(
+        faea_command("export", str(good), "--format", "hdf5", "--out", str(tmp_path / "c"), "--cameras", "nope"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert (
+        camera.returncode == 1 and "unknown camera(s) nope" in camera.stderr and "valid cameras: top" in camera.stderr
+    )
