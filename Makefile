@@ -25,7 +25,10 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,data,dev]"
 	@touch $@
 
+# lerobot 0.4.4 with the torch it supports: PyPI's torch 2.10 (a CUDA build that runs on the CPU,
+# about 8 GB installed); torchcodec decodes its videos through the system's FFmpeg (system-deps).
 $(LEROBOT_VENV)/.installed: tools/lerobot-requirements.txt
+	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet --upgrade pip
 	$(LEROBOT_VENV)/bin/pip install --quiet -r tools/lerobot-requirements.txt

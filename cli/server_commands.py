@@ -67,6 +67,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from faea.server.replay import claimed_digest_near, replay
 
     path = Path(args.episode)
+    if path.suffix in (".hdf5", ".h5"):
+        return _replay_demos(path, args.demo)
     episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
     episode_path = path / "episode.json" if path.is_dir() else path
     claimed = claimed_digest_near(episode_path)
@@ -77,6 +79,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print("faea: this episode's actions differ from the ones meta.json claims success for", file=sys.stderr)
         return 1
     return 0 if report["success"] else 1
+
+
+def _replay_demos(path: Path, demo: str | None) -> int:
+    """An exported HDF5 file: each demo's native actions from its first state, in a fresh simulator."""
+    import anyio
+
+    from faea.export.verify import demo_names, replay_demo
+
+    if not path.is_file():
+        return fail(f"{path}: no such file")
+    names = demo_names(path)
+    if demo is not None and demo not in names:
+        return fail(f"{path} has no {demo}; it has {', '.join(names)}")
+    reports = [anyio.run(lambda name=name: replay_demo(path, name)) for name in ([demo] if demo else names)]
+    for report in reports:
+        print(json.dumps(report))
+    return 0 if all(r["success"] for r in reports) else 1
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -165,7 +184,10 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     rep = sub.add_parser(
         "replay", help="re-run an episode in a fresh simulator; exit 0 if success reproduces, 1 if not, 2 if invalid"
     )
-    rep.add_argument("episode", help="an episode.json, or a run or session folder holding one")
+    rep.add_argument(
+        "episode", help="an episode.json, a run or session folder holding one, or an HDF5 file `faea export` wrote"
+    )
+    rep.add_argument("--demo", help="HDF5: only this demo (default: every demo)")
     rep.add_argument("--video", help="also film the replay into this mp4")
     rep.add_argument("--camera", help="camera for --video (default: the first the adapter offers)")
     rep.set_defaults(func=cmd_replay)

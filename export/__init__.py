@@ -174,6 +174,10 @@ async def export_runs(
     """Export every qualifying run under `paths`; returns (and writes to export.json) the record."""
     if options.format not in FORMATS:
         raise ExportOptionError(f"unknown format {options.format!r}; valid formats: {', '.join(FORMATS)}")
+    if options.format == "lerobot":
+        from faea.export.lerobot_export import lerobot_python
+
+        lerobot_python()  # fail before any work when the LeRobot environment is missing
     started = time.perf_counter()
     candidates = [qualify(folder) for folder in find_runs(paths)]
     exporter = Exporter(options, candidates)

@@ -144,13 +144,21 @@ async def trace_episode(
     return trace
 
 
+# Per benchmark: the scene camera, then the wrist camera (or, without one, a second view), each the
+# first of its candidates that the simulator has.
+_CAMERAS = {
+    "libero": (("agentview",), ("robot0_eye_in_hand",)),
+    "robosuite": (("agentview", "frontview"), ("robot0_eye_in_hand",)),
+    "metaworld": (("corner",), ("gripperPOV",)),
+    "maniskill": (("render_camera",), ("hand_camera", "base_camera")),
+}
+
+
 def default_cameras(benchmark: str, available: tuple[str, ...]) -> tuple[str, ...]:
     """A scene camera and a wrist camera where the simulator has them (LeRobot's LIBERO pair)."""
-    preferred = {
-        "libero": ("agentview", "robot0_eye_in_hand"),
-        "robosuite": ("agentview", "robot0_eye_in_hand"),
-        "metaworld": ("corner", "gripperPOV"),
-        "maniskill": ("render_camera", "hand_camera"),
-    }.get(benchmark, ())
-    chosen = tuple(c for c in preferred if c in available)
-    return chosen or available[:1]
+    chosen = []
+    for candidates in _CAMERAS.get(benchmark, ()):
+        found = next((c for c in candidates if c in available), None)
+        if found is not None:
+            chosen.append(found)
+    return tuple(chosen) or available[:1]

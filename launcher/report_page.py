@@ -63,10 +63,15 @@ def plots(folder: Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]
     plt, figure, axes = _figure(max(5.0, 1.0 * len(categories) + 2), 4.0)
     names = [s["category"] for s in categories]
     rates = [s["success_rate"] for s in categories]
-    errors = [s["success_rate_seed_ci95"] or 0.0 for s in categories]
+    spread = [s["success_rate_seed_ci95"] or 0.0 for s in categories]
+    # The interval of a rate, cut to the rates there can be: [0, 1].
+    errors = [
+        [min(r, e) for r, e in zip(rates, spread, strict=True)],
+        [min(1 - r, e) for r, e in zip(rates, spread, strict=True)],
+    ]
     axes.bar(names, rates, yerr=errors, color="#55A868", capsize=4)
     for x, s in enumerate(categories):
-        axes.text(x, s["success_rate"] + 0.02, f"{s['solved']}/{s['runs']}", ha="center", fontsize=9)
+        axes.text(x + 0.05, 0.03, f"{s['solved']}/{s['runs']} runs", ha="left", fontsize=9)
     axes.set_ylim(0, 1.1)
     axes.set_ylabel("solved runs / all runs")
     axes.set_title("Success by category\n(error bars: 95 % CI across seeds)", fontsize=10)
@@ -110,11 +115,15 @@ def _markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> list[str]
     return lines + ["| " + " | ".join(_cell(r.get(c)) for c in columns) + " |" for r in rows]
 
 
+def _kind(value: Any) -> str:
+    return "num" if isinstance(value, int | float) or value is None else "text"
+
+
 def _html_table(rows: list[dict[str, Any]], columns: list[str]) -> str:
     head = "".join(f"<th>{html.escape(c)}</th>" for c in columns)
     body = "".join(
         f"<tr class='{html.escape(str(r.get('status', '')))}'>"
-        + "".join(f"<td>{html.escape(_cell(r.get(c)))}</td>" for c in columns)
+        + "".join(f"<td class='{_kind(r.get(c))}'>{html.escape(_cell(r.get(c)))}</td>" for c in columns)
         + "</tr>"
         for r in rows
     )
@@ -166,8 +175,8 @@ body {{ font: 14px/1.4 system-ui, sans-serif; margin: 2em auto; max-width: 1200p
 dl {{ display: grid; grid-template-columns: max-content auto; gap: .2em 1em; }} dt {{ font-weight: 600; }}
 .scroll {{ overflow-x: auto; }}
 table {{ border-collapse: collapse; margin: .5em 0 1.5em; font-size: 12px; }}
-th, td {{ border: 1px solid #ccc; padding: 3px 6px; text-align: right; }} th {{ background: #f3f3f3; }}
-td:first-child, th:first-child {{ text-align: left; }}
+th, td {{ border: 1px solid #ccc; padding: 3px 6px; text-align: left; }} th {{ background: #f3f3f3; }}
+td.num {{ text-align: right; }}
 tr.errored td, tr.unfinished td, tr.not_started td {{ background: #fde8e8; }} tr.failed td {{ background: #fff6e0; }}
 figure {{ display: inline-block; margin: 0 1em 1em 0; }} img {{ max-width: 100%; border: 1px solid #ddd; }}
 </style></head><body>

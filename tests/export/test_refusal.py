@@ -55,6 +55,13 @@ def test_export_refuses_unsuccessful_and_tampered_runs(runs: Path, tmp_path: Pat
     assert [Path(e["run"]).relative_to(batch).as_posix() for e in record["exported"]] == ["fake/pick-place/seed-0"]
     assert done.stderr.count("faea: refused ") == 4 and "1 of 5 runs exported" in done.stderr
 
+    replayed = subprocess.run(
+        faea_command("replay", str(tmp_path / "out" / "fake" / "pick-place.hdf5")), capture_output=True, text=True
+    )
+    assert replayed.returncode == 0, replayed.stderr
+    report = json.loads(replayed.stdout)
+    assert report["demo"] == "demo_0" and report["success"] and report["max_state_error"] == 0.0
+
     nothing = subprocess.run(
         faea_command("export", str(batch / "fake" / "reach"), "--format", "hdf5", "--out", str(tmp_path / "o2")),
         capture_output=True,
