@@ -43,7 +43,7 @@ async def solve_all(root: Path, seeds: int) -> dict[str, list[Path]]:
     return runs
 
 
-async def main(seeds: int) -> dict:
+async def main(seeds: int, parallel: int) -> dict:
     formats = ["hdf5"]
     try:
         lerobot_python()
@@ -58,7 +58,7 @@ async def main(seeds: int) -> dict:
             for fmt in formats:
                 out = root / f"{benchmark}-{fmt}"
                 started = time.perf_counter()
-                record = await export_runs(folders, ExportOptions(fmt, out, size=(128, 128)))
+                record = await export_runs(folders, ExportOptions(fmt, out, size=(128, 128), parallel=parallel))
                 seconds = time.perf_counter() - started
                 episodes, steps = record["episodes_exported"], record["control_steps_exported"]
                 size = sum(
@@ -82,13 +82,14 @@ async def main(seeds: int) -> dict:
                     f"{row['bytes_per_episode'] / 1e6:.2f} MB/episode ({row['bytes_per_step'] / 1e3:.1f} KB/step)",
                     flush=True,
                 )
-    summary = {"cameras": 2, "image_size": [128, 128], "rows": rows}
-    save("export_speed", summary)
+    summary = {"cameras": 2, "image_size": [128, 128], "parallel": parallel, "rows": rows}
+    save("export_speed" if parallel == 1 else f"export_speed_parallel{parallel}", summary)
     return summary
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, default=3, help="episodes per benchmark (seeds 0..N-1)")
+    parser.add_argument("--parallel", type=int, default=1, help="episodes re-run at a time")
     args = parser.parse_args()
-    anyio.run(main, args.seeds)
+    anyio.run(main, args.seeds, args.parallel)

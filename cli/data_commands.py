@@ -10,7 +10,7 @@ from typing import Any
 
 import anyio
 
-from faea.cli.arguments import fail, positive_float
+from faea.cli.arguments import fail, positive_float, positive_int
 
 
 def image_size(text: str) -> tuple[int, int]:
@@ -27,10 +27,21 @@ def image_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def _bar(total_hint: str) -> Any:
-    from tqdm import tqdm
+class _Bar:
+    """A tqdm bar over the episodes, with elapsed time and ETA, made when the total is known."""
 
-    return lambda items: tqdm(items, desc=total_hint, unit="episode", file=sys.stderr, dynamic_ncols=True)
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.bar: Any = None
+
+    def __call__(self, done: int, total: int) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=total, desc=self.label, unit="episode", file=sys.stderr, dynamic_ncols=True)
+        self.bar.update(done - self.bar.n)
+        if done == total:
+            self.bar.close()
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -42,8 +53,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         cameras=tuple(args.cameras) if args.cameras else None,
         size=args.image_size,
         fps=args.fps,
+        parallel=args.parallel,
     )
-    record = anyio.run(lambda: export_runs([Path(p) for p in args.runs], options, wrap=_bar(f"export {args.format}")))
+    record = anyio.run(
+        lambda: export_runs([Path(p) for p in args.runs], options, progress=_Bar(f"export {args.format}"))
+    )
     for refused in record["refused"]:
         print(f"faea: refused {refused['run']}: {refused['reason']}", file=sys.stderr)
     shown = {
@@ -84,6 +98,9 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument("--cameras", nargs="+", help="cameras to record (default: a scene camera and the wrist camera)")
     export.add_argument("--image-size", type=image_size, default=(128, 128), help="128 or WIDTHxHEIGHT (default 128)")
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")
+    export.add_argument(
+        "--parallel", type=positive_int, default=1, help="episodes re-run at a time, one simulator each (default 1)"
+    )
     export.set_defaults(func=cmd_export)
 
     report = sub.add_parser("report", help="a batch's results: per-run CSV, per-category summary, plots, an HTML page")

@@ -17,9 +17,11 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+import anyio
+
 from faea.adapters.errors import FaeaError
 from faea.export.sources import Candidate, find_runs, qualify
-from faea.export.trace import TraceError, trace_episode
+from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json
 
 FORMATS = ("lerobot", "hdf5", "maniskill")
@@ -36,6 +38,7 @@ class ExportOptions:
     cameras: tuple[str, ...] | None = None  # None: a scene and a wrist camera (`trace.default_cameras`)
     size: tuple[int, int] = (128, 128)  # width, height
     fps: float | None = None  # LeRobot only; None: the control rate
+    parallel: int = 1  # episodes re-run at a time (each in its own simulator process)
 
 
 def faea_version() -> str:
@@ -97,18 +100,22 @@ class Exporter:
         record = {"faea_version": faea_version(), "benchmark": benchmark, "format": self.options.format}
         return {**record, "task": task} if task else record
 
-    async def add(self, candidate: Candidate) -> None:
+    async def trace(self, candidate: Candidate) -> EpisodeTrace:
         assert candidate.episode is not None
-        episode, fmt = candidate.episode, self.options.format
-        trace = await trace_episode(
+        fmt = self.options.format
+        return await trace_episode(
             candidate.folder,
-            episode,
+            candidate.episode,
             cameras=self.options.cameras,
             size=self.options.size,
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
             log=self.log,
         )
+
+    async def write(self, candidate: Candidate, trace: EpisodeTrace) -> None:
+        assert candidate.episode is not None
+        episode, fmt = candidate.episode, self.options.format
         benchmark, task = episode["benchmark"], episode["task"]
         source = {
             "run": str(candidate.folder),
@@ -168,8 +175,43 @@ class Exporter:
         self.log.close()
 
 
+Progress = Callable[[int, int], None]  # (episodes done, episodes to do)
+
+
+async def _trace_window(exporter: Exporter, window: list[Candidate]) -> list[EpisodeTrace | TraceError]:
+    """Re-run the window's episodes at once, each in its own simulator process."""
+    traced: list[EpisodeTrace | TraceError] = [TraceError("not run")] * len(window)
+
+    async def one(index: int, candidate: Candidate) -> None:
+        try:
+            traced[index] = await exporter.trace(candidate)
+        except TraceError as exc:
+            traced[index] = exc
+
+    async with anyio.create_task_group() as group:
+        for index, candidate in enumerate(window):
+            group.start_soon(one, index, candidate)
+    return traced
+
+
+async def _export_all(exporter: Exporter, ready: list[Candidate], parallel: int, progress: Progress) -> list[str]:
+    """Re-run `parallel` episodes at a time; write them in their order (demo and episode numbers follow it)."""
+    done = 0
+    for start in range(0, len(ready), parallel):
+        window = ready[start : start + parallel]
+        traced = await _trace_window(exporter, window)
+        for candidate, result in zip(window, traced, strict=True):
+            if isinstance(result, EpisodeTrace):
+                await exporter.write(candidate, result)
+            else:
+                exporter.refused.append({"run": candidate.label, "reason": str(result)})
+            done += 1
+            progress(done, len(ready))
+    return await exporter.close()
+
+
 async def export_runs(
-    paths: list[Path], options: ExportOptions, wrap: Callable[[list[Candidate]], Any] = iter
+    paths: list[Path], options: ExportOptions, progress: Progress = lambda done, total: None
 ) -> dict[str, Any]:
     """Export every qualifying run under `paths`; returns (and writes to export.json) the record."""
     if options.format not in FORMATS:
@@ -189,14 +231,10 @@ async def export_runs(
         else:
             ready.append(candidate)
     try:
-        for candidate in wrap(ready):
-            try:
-                await exporter.add(candidate)
-            except TraceError as exc:
-                exporter.refused.append({"run": candidate.label, "reason": str(exc)})
-        datasets = await exporter.close()
+        datasets = await _export_all(exporter, ready, max(1, options.parallel), progress)
     except BaseException:
-        await exporter.abort()
+        with anyio.CancelScope(shield=True):
+            await exporter.abort()
         raise
     datasets += sorted({e["dataset"] for e in exporter.exported if options.format != "lerobot"})
     record = {

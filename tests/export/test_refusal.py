@@ -38,7 +38,18 @@ def test_export_refuses_unsuccessful_and_tampered_runs(runs: Path, tmp_path: Pat
     assert actions_digest(episode["actions"]) != json.loads((tampered / "meta.json").read_text())["episode_digest"]
 
     done = subprocess.run(
-        faea_command("export", str(batch), "--format", "hdf5", "--out", str(tmp_path / "out"), "--image-size", "32"),
+        faea_command(
+            "export",
+            str(batch),
+            "--format",
+            "hdf5",
+            "--out",
+            str(tmp_path / "out"),
+            "--image-size",
+            "32",
+            "--parallel",
+            "2",
+        ),
         capture_output=True,
         text=True,
         timeout=300,
