@@ -199,6 +199,7 @@ class ManiSkillAdapter:
         self._goal_rotation = np.eye(3)
         self._command = np.zeros(3)
         self._obs: dict[str, Any] = {}
+        self._gripper_command = 1.0  # the last native gripper command (+1 open)
         self._positions: dict[str, np.ndarray] = {}
         self._speeds: dict[str, float] = {}
         self._success = False
@@ -271,6 +272,7 @@ class ManiSkillAdapter:
         at_base = self._base_r.T @ (self._command - self._base_p)
         # ManiSkill's gripper is +1 open, -1 closed: the opposite of the shared convention.
         gripper = -float(np.clip(action.gripper, -1.0, 1.0))
+        self._gripper_command = gripper
         native = np.concatenate([at_base, self._euler_at_base(self._rotation), [gripper]])
         obs, reward, _terminated, _truncated, info = self._env.step(native[None].astype(np.float32))
         self._obs = obs
@@ -319,11 +321,19 @@ class ManiSkillAdapter:
 
     def apply_native(self, native: Any) -> StepInfo:
         action = np.asarray(native, dtype=np.float32).reshape(1, -1)
+        self._gripper_command = float(action[0, -1])
         obs, reward, _terminated, _truncated, info = self._env.step(action)
         self._obs = obs
         self._positions = self._object_positions()
         self._success = bool(info["success"][0])
         return StepInfo(self._success, tuple(float(v) for v in action[0]), float(_numpy(reward).reshape(-1)[0]))
+
+    def joint_action(self) -> tuple[float, ...]:
+        """The last step as a ``pd_joint_pos`` action: the arm's joint drive targets (rad) that
+        pd_ee_pose's IK set, and the same gripper command. The two controllers share their drive
+        gains, so it is the same step; ManiSkill converts control modes from this one."""
+        arm = self._sim.agent.controller.controllers["arm"]
+        return (*(float(v) for v in _numpy(arm._target_qpos)[0]), self._gripper_command)
 
     def env_description(self) -> dict[str, Any]:
         sim = self._sim

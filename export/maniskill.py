@@ -1,19 +1,22 @@
 """ManiSkill's own trajectory format, as its `RecordEpisode` wrapper writes it.
 
-One pair per task: ``trajectory.none.pd_ee_pose.physx_cpu.h5`` and the ``.json`` beside it. Each
+Per task, two pairs of the same episodes, ``trajectory.none.<control mode>.physx_cpu.h5`` and the
+``.json`` beside it: ``pd_ee_pose`` (the native actions faea sent) and ``pd_joint_pos`` (the same
+steps as the arm's joint drive targets that pd_ee_pose's IK set, plus the gripper command: both
+controllers drive the joints with the same gains, so the physics is the same). Each
 episode ``traj_<id>`` holds every ``env.step`` since ``env.reset(seed=...)``: the settle steps first
 (faea holds the hand still until the scene is at rest), then the episode's steps, so ManiSkill's
 own ``python -m mani_skill.trajectory.replay_trajectory`` reproduces it from the reset alone, and
-converts it: new observations with ``-o rgb`` (or state, pointcloud, ...), also with
-``--use-first-env-state``. Datasets: ``actions`` (T, 7) pd_ee_pose (TCP position in the robot base
-frame, intrinsic XYZ Euler angles, gripper +1 open), ``terminated``, ``truncated``, ``success``,
+converts it: new observations with ``-o rgb`` (or state, pointcloud, ...), and, from the
+pd_joint_pos file, other control modes with ``-c pd_ee_delta_pose`` and the like. Datasets:
+``actions`` (T, 7) pd_ee_pose (TCP position in the robot base frame, intrinsic XYZ Euler angles,
+gripper +1 open) or (T, 8) pd_joint_pos (radians, gripper), ``terminated``, ``truncated``, ``success``,
 ``rewards``, ``env_states`` (T + 1: actors and articulations, ManiSkill's ``get_state_dict``). The
 JSON has ``env_info`` (env_id, env_kwargs, max_episode_steps), ``episodes`` (episode_id,
 episode_seed, reset_kwargs, control_mode, elapsed_steps, info) and faea's provenance per episode.
 
 ManiSkill converts control modes only from ``pd_joint_pos`` and ``pd_joint_delta_pos``
-(`mani_skill.trajectory.utils.actions.conversion`); these pd_ee_pose trajectories replay and
-convert observations, not control modes.
+(`mani_skill.trajectory.utils.actions.conversion`): hence the second file.
 """
 
 from __future__ import annotations
@@ -27,7 +30,11 @@ import numpy as np
 from faea.export.trace import EpisodeTrace
 from faea.server.files import now
 
-TRAJECTORY_NAME = "trajectory.none.pd_ee_pose.physx_cpu"
+CONTROL_MODES = ("pd_ee_pose", "pd_joint_pos")
+
+
+def trajectory_name(control_mode: str) -> str:
+    return f"trajectory.none.{control_mode}.physx_cpu"
 
 
 def _stack(states: list[Any]) -> Any:
@@ -47,17 +54,22 @@ def _add(group: Any, name: str, value: Any) -> None:
         group.create_dataset(name, data=value)
 
 
-def episode_arrays(trace: EpisodeTrace) -> dict[str, Any]:
-    """Everything since the reset: the settle steps, then the traced ones."""
+def episode_arrays(trace: EpisodeTrace, control_mode: str = "pd_ee_pose") -> dict[str, Any] | None:
+    """Everything since the reset: the settle steps, then the traced ones; None when the steps
+    cannot be given in `control_mode`."""
     settle = trace.head.settle
-    natives = [s.native for s in settle] + list(map(tuple, trace.native))
+    if control_mode == "pd_ee_pose":
+        actions = [s.native for s in settle] + list(map(tuple, trace.native))
+    else:
+        if trace.joint_action is None or any(s.joint_action is None for s in settle):
+            return None
+        actions = [s.joint_action for s in settle] + list(map(tuple, trace.joint_action))
     successes = [s.success for s in settle] + trace.success.tolist()
-    rewards = [s.reward or 0.0 for s in settle] + (
-        trace.reward.tolist() if trace.reward is not None else [0.0] * trace.steps
-    )
+    traced_rewards = trace.reward.tolist() if trace.reward is not None else [0.0] * trace.steps
+    rewards = [s.reward or 0.0 for s in settle] + traced_rewards
     states = [trace.head.reset_sim_state] + [s.sim_state for s in settle] + trace.sim_states[1:]
     return {
-        "actions": np.asarray(natives, dtype=np.float32),
+        "actions": np.asarray(actions, dtype=np.float32),
         "success": np.asarray(successes, dtype=bool),
         "rewards": np.asarray(rewards, dtype=np.float32),
         "env_states": _stack(states),
@@ -65,14 +77,24 @@ def episode_arrays(trace: EpisodeTrace) -> dict[str, Any]:
 
 
 def append_trajectory(folder: Path, trace: EpisodeTrace, provenance: dict[str, Any]) -> str:
-    """Add one episode to the task's trajectory pair (created with its first); returns ``traj_<id>``."""
+    """Add one episode to the task's trajectory pairs, one per control mode the steps can be given
+    in (created with the first episode); returns ``traj_<id>``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    name = ""
+    for control_mode in CONTROL_MODES:
+        arrays = episode_arrays(trace, control_mode)
+        if arrays is not None:
+            name = _append(folder / f"{trajectory_name(control_mode)}.h5", control_mode, arrays, trace, provenance)
+    return name
+
+
+def _append(
+    h5_path: Path, control_mode: str, arrays: dict[str, Any], trace: EpisodeTrace, provenance: dict[str, Any]
+) -> str:
     import h5py
 
-    folder.mkdir(parents=True, exist_ok=True)
-    h5_path = folder / f"{TRAJECTORY_NAME}.h5"
     json_path = h5_path.with_suffix(".json")
-    info = json.loads(json_path.read_text()) if json_path.exists() else _info(trace, provenance)
-    arrays = episode_arrays(trace)
+    info = json.loads(json_path.read_text()) if json_path.exists() else _info(trace, provenance, control_mode)
     steps = len(arrays["actions"])
     episode_id = len(info["episodes"])
     with h5py.File(h5_path, "a") as f:
@@ -89,7 +111,7 @@ def append_trajectory(folder: Path, trace: EpisodeTrace, provenance: dict[str, A
             "episode_id": episode_id,
             "episode_seed": seed,
             "reset_kwargs": {"seed": seed},
-            "control_mode": "pd_ee_pose",
+            "control_mode": control_mode,
             "elapsed_steps": steps,
             "info": {"success": bool(arrays["success"][-1])},
             "faea": {
@@ -107,9 +129,9 @@ def append_trajectory(folder: Path, trace: EpisodeTrace, provenance: dict[str, A
     return f"traj_{episode_id}"
 
 
-def _info(trace: EpisodeTrace, provenance: dict[str, Any]) -> dict[str, Any]:
+def _info(trace: EpisodeTrace, provenance: dict[str, Any], control_mode: str) -> dict[str, Any]:
     environment = trace.head.environment
-    kwargs = dict(environment.get("env_kwargs", {}))
+    kwargs = {**environment.get("env_kwargs", {}), "control_mode": control_mode}
     if kwargs.get("sim_backend") in (None, "cpu"):
         kwargs["sim_backend"] = "physx_cpu"
     return {

@@ -47,6 +47,7 @@ class EpisodeTrace:
     reward: np.ndarray | None  # (T,), None when the benchmark has no reward
     success: np.ndarray  # (T,) bool, after each step
     sim_states: list[Any] = field(default_factory=list)  # T + 1 entries, when recorded
+    joint_action: np.ndarray | None = None  # (T, J): the steps as joint targets, where the adapter gives them
 
     @property
     def steps(self) -> int:
@@ -97,6 +98,8 @@ def _gather(steps: list[protocol.TracedStep], final: protocol.Observation | None
         "reward": None if any(r is None for r in rewards) else np.array(rewards, dtype=np.float64),
         "success": np.array([s.success for s in steps], dtype=bool),
     }
+    joints = [s.joint_action for s in steps]
+    gathered["joint_action"] = None if not joints or None in joints else np.array(joints, dtype=np.float64)
     if observations and observations[0].sim_state is not None and final is not None:
         gathered["sim_states"] = [o.sim_state for o in observations] + [final.sim_state]
     return gathered

@@ -226,6 +226,7 @@ class TracedStep:
     native: tuple[float, ...]  # `StepInfo.native`
     reward: float | None
     success: bool  # after the step
+    joint_action: tuple[float, ...] | None = None  # the same step as joint targets, where the adapter says
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,7 @@ class SettleStep:
     reward: float | None
     success: bool
     sim_state: Any = None  # after the step
+    joint_action: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,12 @@ def _restorable(adapter: Adapter, why: str) -> Restorable:
     return adapter
 
 
+def _joints(adapter: Adapter) -> tuple[float, ...] | None:
+    """The last step as joint targets, from adapters that offer it (ManiSkill: `joint_action`)."""
+    joint_action = getattr(adapter, "joint_action", None)
+    return joint_action() if callable(joint_action) else None
+
+
 def gripper_reading(state: dict[str, Any]) -> float:
     for field in GRIPPER_FIELDS:
         if field in state:
@@ -63,7 +69,7 @@ class Tracer:
 
         def on_settle(info: StepInfo) -> None:
             state = restorable.sim_state() if restorable is not None and request.sim_states else None
-            settled.append(protocol.SettleStep(info.native, info.reward, bool(info.success), state))
+            settled.append(protocol.SettleStep(info.native, info.reward, bool(info.success), state, _joints(adapter)))
 
         driver.settle(adapter, on_step=on_settle)
         if request.restart and restorable is not None:
@@ -120,8 +126,8 @@ class Tracer:
         one = driver.Segment(segment.target, segment.gripper, 1, orientation=segment.orientation)
         driver.run_segment(self.adapter, one, detect_stall=False, on_step=seen.append)
         (info,) = seen
-        action = (*segment.target, *self._held, segment.gripper)
-        return protocol.TracedStep(observation, tuple(float(v) for v in action), info.native, info.reward, info.success)
+        action = tuple(float(v) for v in (*segment.target, *self._held, segment.gripper))
+        return protocol.TracedStep(observation, action, info.native, info.reward, info.success, _joints(self.adapter))
 
 
 def replay_native(adapter: Adapter, request: protocol.ReplayNative) -> protocol.NativeReplayReply:

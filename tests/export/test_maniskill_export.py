@@ -47,23 +47,25 @@ def test_maniskill_trajectory_replays_with_maniskills_tool(runs: Path, tmp_path:
         assert traj["env_states/actors/cube"].shape == (steps + 1, 13)
         assert traj["env_states/articulations/panda"].shape[0] == steps + 1
     # ManiSkill's own tool: replay the actions from the reset, and record them with state observations.
+    replay(h5_path, "-o", "state", "--save-traj")
+    with h5py.File(trajectories / "trajectory.state.pd_ee_pose.physx_cpu.h5", "r") as f:
+        assert f["traj_0/obs"].shape[0] == steps + 1 and f["traj_0/success"][-1]
+    # The same steps as joint targets: ManiSkill converts these to its other control modes.
+    joints = trajectories / "trajectory.none.pd_joint_pos.physx_cpu.h5"
+    with h5py.File(joints, "r") as f:
+        assert f["traj_0/actions"].shape == (steps, 8)
+    replay(joints)
+    replay(joints, "-c", "pd_joint_delta_pos", "--save-traj")
+    with h5py.File(trajectories / "trajectory.none.pd_joint_delta_pos.physx_cpu.h5", "r") as f:
+        assert f["traj_0/success"][-1]
+
+
+def replay(path: Path, *options: str) -> None:
     done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mani_skill.trajectory.replay_trajectory",
-            "--traj-path",
-            str(h5_path),
-            "-o",
-            "state",
-            "--save-traj",
-        ],
+        [sys.executable, "-m", "mani_skill.trajectory.replay_trajectory", "--traj-path", str(path), *options],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "1/1=100.00% demos saved" in done.stdout + done.stderr
-    converted = trajectories / "trajectory.state.pd_ee_pose.physx_cpu.h5"
-    with h5py.File(converted, "r") as f:
-        assert f["traj_0/obs"].shape[0] == steps + 1 and f["traj_0/success"][-1]
+    assert "1/1=100.00% demos saved" in done.stdout + done.stderr, (done.stdout + done.stderr)[-3000:]
