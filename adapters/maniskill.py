@@ -201,6 +201,7 @@ class ManiSkillAdapter:
         self._goal_rotation = np.eye(3)
         self._command = np.zeros(3)
         self._obs: dict[str, Any] = {}
+        self._gripper_command = 1.0  # the last native gripper command (+1 open)
         self._positions: dict[str, np.ndarray] = {}
         self._speeds: dict[str, float] = {}
         self._success = False
@@ -274,6 +275,7 @@ class ManiSkillAdapter:
         at_base = self._base_r.T @ (self._command - self._base_p)
         # ManiSkill's gripper is +1 open, -1 closed: the opposite of the shared convention.
         gripper = -float(np.clip(action.gripper, -1.0, 1.0))
+        self._gripper_command = gripper
         native = np.concatenate([at_base, self._euler_at_base(self._rotation), [gripper]])
         obs, reward, _terminated, _truncated, info = self._env.step(native[None].astype(np.float32))
         self._obs = obs
@@ -294,6 +296,64 @@ class ManiSkillAdapter:
         return StepInfo(
             success=self._success, native=tuple(native.tolist()), reward=float(_numpy(reward).reshape(-1)[0])
         )
+
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> dict[str, Any]:
+        """ManiSkill's `get_state_dict()` (actors and articulations), as numpy, batch dimension dropped."""
+
+        def plain(value: Any) -> Any:
+            return {k: plain(v) for k, v in value.items()} if isinstance(value, dict) else _numpy(value)[0]
+
+        return plain(self._sim.get_state_dict())
+
+    def set_sim_state(self, state: Any) -> None:
+        import torch
+
+        def batched(value: Any) -> Any:
+            if isinstance(value, dict):
+                return {k: batched(v) for k, v in value.items()}
+            return torch.as_tensor(np.asarray(value, dtype=np.float32))[None]
+
+        self._sim.set_state_dict(batched(state))
+        self._obs = self._sim.get_obs()
+        self._command = self.hand_position()
+        self._positions = self._object_positions()
+        self._speeds = dict.fromkeys(self._positions, 0.0)
+        self._success = bool(self._sim.evaluate()["success"][0])
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float32).reshape(1, -1)
+        self._gripper_command = float(action[0, -1])
+        obs, reward, _terminated, _truncated, info = self._env.step(action)
+        self._obs = obs
+        self._positions = self._object_positions()
+        self._success = bool(info["success"][0])
+        return StepInfo(self._success, tuple(float(v) for v in action[0]), float(_numpy(reward).reshape(-1)[0]))
+
+    def joint_action(self) -> tuple[float, ...]:
+        """The last step as a ``pd_joint_pos`` action: the arm's joint drive targets (rad) that
+        pd_ee_pose's IK set, and the same gripper command. The two controllers share their drive
+        gains, so it is the same step; ManiSkill converts control modes from this one."""
+        arm = self._sim.agent.controller.controllers["arm"]
+        return (*(float(v) for v in _numpy(arm._target_qpos)[0]), self._gripper_command)
+
+    def env_description(self) -> dict[str, Any]:
+        sim = self._sim
+        return {
+            "env_name": self.task.id,
+            "env_type": 3,
+            "env_kwargs": {
+                "obs_mode": "none",
+                "control_mode": "pd_ee_pose",
+                "sim_backend": sim.backend.sim_backend,
+                "render_mode": "rgb_array",
+                "num_envs": 1,
+            },
+            "max_episode_steps": self.action_spec.max_episode_steps,
+            "control_freq": float(sim.control_freq),
+            "robot": str(sim.agent.uid),
+        }
 
     def _poses(self) -> dict[str, np.ndarray]:
         """The poses (7: position, quaternion wxyz) the observation reports, by the state's names."""

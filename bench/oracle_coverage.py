@@ -98,23 +98,25 @@ def failure_class(reason: str) -> str:
     return "other"
 
 
-def _leaf(error: BaseException) -> BaseException:
-    while isinstance(error, BaseExceptionGroup):
-        error = error.exceptions[0]
-    return error
-
-
 async def run_one(benchmark: str, task: str, seed: int) -> dict[str, Any]:
-    from faea.launcher.scripted import solve_over_stdio
+    from faea.launcher.scripted import found_in, solve_over_stdio
     from faea.launcher.strategies import NoSkillError
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
         try:
             report = await solve_over_stdio(benchmark, task, seed=seed, out=Path(out), video=False)
-        except* NoSkillError as group:  # raised inside the MCP client's task group
-            reason = f"no skill: {_leaf(group)}"
-            report = {"success": False, "tries": 0, "tool_calls": 0, "steps": None, "stop_reason": reason}
+        except Exception as exc:  # a goal without a skill is a result; anything else is a bug to see
+            missing = found_in(exc, NoSkillError)
+            if missing is None:
+                raise
+            report = {
+                "success": False,
+                "tries": 0,
+                "tool_calls": 0,
+                "steps": None,
+                "stop_reason": f"no skill: {missing}",
+            }
     row = {
         "benchmark": benchmark,
         "task": task,
@@ -156,7 +158,9 @@ def summarize(name: str, suite: Suite, rows: list[dict[str, Any]]) -> dict[str, 
         "tries_to_success": round(statistics.mean(r["tries"] for r in solved), 2) if solved else None,
         "failure_classes": classes,
         "failures": [
-            f"{r['task']} seed {r['seed']}: {r['failure_class']} ({r['stop_reason'][:120]})" for r in rows if not r["success"]
+            f"{r['task']} seed {r['seed']}: {r['failure_class']} ({r['stop_reason'][:120]})"
+            for r in rows
+            if not r["success"]
         ],
     }
 
@@ -180,7 +184,9 @@ async def main(names: list[str], jobs: int, resume: bool, seeds: list[int] | Non
         for seed in (seeds or SUITES[name].seeds)
     ]
     todo = [job for job in plan if job[1:] not in done]
-    print(f"{len(plan)} runs in {len(names)} suites; {len(plan) - len(todo)} already done; {jobs} at a time", flush=True)
+    print(
+        f"{len(plan)} runs in {len(names)} suites; {len(plan) - len(todo)} already done; {jobs} at a time", flush=True
+    )
     limiter = anyio.CapacityLimiter(jobs)
     started = time.perf_counter()
 
@@ -210,7 +216,11 @@ async def main(names: list[str], jobs: int, resume: bool, seeds: list[int] | Non
               f"{s['paper']} | {s['tool_calls_per_solved']} | {s['control_steps_per_solved']} | "
               f"{s['tries_to_success']} | {classes or '-'} |")  # fmt: skip
     summary = {"suites": suites, "wall_seconds": round(time.perf_counter() - started, 1), "jobs": jobs}
-    previous = json.loads((RESULTS / "oracle_coverage.json").read_text()) if (RESULTS / "oracle_coverage.json").exists() else {}
+    previous = (
+        json.loads((RESULTS / "oracle_coverage.json").read_text())
+        if (RESULTS / "oracle_coverage.json").exists()
+        else {}
+    )
     merged = {s["suite"]: s for s in previous.get("suites", [])} | {s["suite"]: s for s in suites}
     save("oracle_coverage", {**summary, "suites": list(merged.values())})
     return summary

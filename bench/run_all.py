@@ -17,6 +17,7 @@ BENCHMARKS = [
     "maniskill_scripted.py",
     "safety_peaks.py",
     "robustness.py",
+    "export_speed.py",
 ]
 
 if __name__ == "__main__":

@@ -73,17 +73,43 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if meta["success"] else 1
 
 
+def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: str) -> dict:
+    """What the batch was asked to do, for its report: the denominator and the header."""
+    from faea.launcher.report import commit_of
+    from faea.server.files import now
+
+    return {
+        "benchmark": args.benchmark,
+        "tasks": [t.id for t in tasks],
+        "seeds": seeds,
+        "agent": agent,
+        "model": args.model if agent == "claude" else None,
+        "prompt": args.prompt,
+        "limits": {
+            "max_turns": args.max_turns,
+            "max_tries": args.max_tries,
+            "time_limit_s": args.time_limit,
+            "max_budget_usd": args.max_budget,
+            "max_episode_steps": args.max_episode_steps,
+        },
+        "started_at": now(),
+        "commit": commit_of(Path(__file__).parent),
+    }
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    from faea.launcher.batch import Progress, collect_finished, run_batch, select_tasks, summarize, write_summary
+    from faea.launcher.batch import Progress, run_batch, select_tasks
+    from faea.launcher.report import MANIFEST, write_report
     from faea.launcher.run import RunRequest, choose_agent
-    from faea.launcher.sweep import point_folder, write_sweep
+    from faea.launcher.sweep import point_folder, sweep_metas, write_sweep
+    from faea.server.files import write_json
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     out = _check_out(args.out)
     grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
     points = grid or [args.perturb[0] if args.perturb else None]
-    _, notice = choose_agent(args.agent)
+    agent, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
     sweep = f" at {len(points)} perturbation settings" if grid else ""
@@ -94,20 +120,26 @@ def cmd_batch(args: argparse.Namespace) -> int:
     finished = []
     for point in points:
         folder = point_folder(out, point) if grid else out
+        folder.mkdir(parents=True, exist_ok=True)
         template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args, point), args.agent)
+        manifest = {
+            **_manifest(args, tasks, seeds, agent),
+            "perturbation": point.label() if point is not None else None,
+        }
+        write_json(folder / MANIFEST, manifest)
         if not interrupted:
             try:
                 progress = Progress(len(tasks) * len(seeds))
                 anyio.run(lambda t=template, f=folder, p=progress: run_batch(t, tasks, seeds, f, args.parallel, p))
             except KeyboardInterrupt:
                 interrupted = True
-        metas = collect_finished(folder, template, tasks, seeds) if tasks else []
-        finished.append((point, metas))
-        rows = summarize(metas)
-        if rows:
-            md, csv_path = write_summary(rows, folder, f"summary-{args.benchmark}")
-            print(md.read_text(), end="")
-            print(f"faea: summary in {md} and {csv_path}", file=sys.stderr)
+        written = write_report(folder, manifest)
+        print(written["markdown"].read_text().split("## Runs that did not succeed")[0], end="")
+        print(
+            f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}",
+            file=sys.stderr,
+        )
+        finished.append((point, sweep_metas(folder, manifest)))
     if grid:
         md, csv_path, svg = write_sweep(finished, out, f"robustness-{args.benchmark}")
         print(md.read_text(), end="")

@@ -73,13 +73,16 @@ def describe_error(exc: BaseException) -> str:
 async def _run_scripted(request: RunRequest, server_argv: list[str]) -> dict[str, Any]:
     from mcp.client import Client
 
-    from faea.launcher.scripted import server_parameters, solve
+    from faea.launcher.scripted import found_in, server_parameters, solve
 
     try:
         async with Client(server_parameters(server_argv)) as client:
             report = await solve(client, request.benchmark, request.task, video=False)
-    except* NoSkillError as group:  # found at reset, from the goal: say which, without the task group around it
-        raise _first(group) from None
+    except BaseException as exc:  # a goal without a skill, found at reset: say which, without the task group
+        missing = found_in(exc, NoSkillError)
+        if missing is None:
+            raise
+        raise missing from None
     return {
         "agent": "scripted",
         "stop_reason": report["stop_reason"],
@@ -90,12 +93,6 @@ async def _run_scripted(request: RunRequest, server_argv: list[str]) -> dict[str
         "output_tokens": 0,
         "cost_usd": 0.0,
     }
-
-
-def _first(error: BaseException) -> BaseException:
-    while isinstance(error, BaseExceptionGroup):
-        error = error.exceptions[0]
-    return error
 
 
 def choose_agent(choice: AgentChoice) -> tuple[str, str | None]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
@@ -21,7 +21,20 @@ from faea.agent_config import serve_args
 from faea.launcher.strategies import Strategy, TryReport, strategy_for
 
 MAX_TRIES = 3
+E = TypeVar("E", bound=BaseException)
 LOOKS = 20  # get_obs calls to find an object that no state has shown yet
+
+
+def found_in(error: BaseException, kind: type[E]) -> E | None:
+    """The first `kind` error in `error` or in the exception groups around it (an MCP client's task
+    group wraps what a strategy raises), or None."""
+    if isinstance(error, kind):
+        return error
+    for inner in getattr(error, "exceptions", ()):
+        found = found_in(inner, kind)
+        if found is not None:
+            return found
+    return None
 
 
 class ToolCallFailed(RuntimeError):

@@ -52,6 +52,21 @@ def sweep_rows(finished: list[tuple[Perturbation | None, list[dict[str, Any]]]])
     return rows
 
 
+def sweep_metas(folder: Path, manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every run one setting asked for: its meta.json (where it started) with its category and
+    success as the report counts them (a run that errored or never started is a failure)."""
+    import json
+
+    from faea.launcher.report import collect_runs
+
+    metas = []
+    for row in collect_runs(folder, manifest):
+        meta_path = Path(row["folder"]) / "meta.json" if row["folder"] else None
+        meta = json.loads(meta_path.read_text()) if meta_path is not None and meta_path.exists() else {}
+        metas.append({**meta, "category": row["category"], "success": bool(row["success"])})
+    return metas
+
+
 def write_sweep(
     finished: list[tuple[Perturbation | None, list[dict[str, Any]]]], out: Path, name: str
 ) -> tuple[Path, Path, Path]:

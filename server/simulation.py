@@ -28,6 +28,7 @@ from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
 from faea.server import protocol
 from faea.server.images import encode_depth_png, encode_png
 from faea.server.observation import vision_scene, vision_state
+from faea.server.tracing import Tracer, replay_native
 from faea.server.video import VideoWriter
 
 
@@ -50,6 +51,7 @@ class Simulation:
         # not in vision mode, whose state holds nothing perceived to delay).
         keep = self.config.latency if self.config.observation == "state" else 0
         self._history: deque[dict[str, Any]] | None = deque(maxlen=keep + 1) if keep else None
+        self._tracer: Tracer | None = None
 
     @classmethod
     def start(cls, request: protocol.Start) -> Simulation:
@@ -81,6 +83,9 @@ class Simulation:
             protocol.View: self._view,
             protocol.StartRecording: self._start_recording,
             protocol.StopRecording: self._stop_recording,
+            protocol.TraceStart: self._trace_start,
+            protocol.TraceNext: self._trace_next,
+            protocol.ReplayNative: self._replay_native,
         }
         handler = handlers.get(type(request))
         if handler is None:
@@ -192,6 +197,24 @@ class Simulation:
         self._recording = _Recording(writer, request.camera, request.every, request.max_frames)
         writer.add(self.adapter.render(request.camera, request.width, request.height))
         return protocol.RecordingStarted(request.path, writer.pid)
+
+    def _trace_start(self, request: protocol.TraceStart) -> protocol.TraceHead:
+        self._stop_recording(None)
+        self._tracer = None
+        tracer = Tracer(self.adapter, request)
+        head = tracer.start()
+        self._tracer = tracer
+        self.steps = 0
+        return head
+
+    def _trace_next(self, request: protocol.TraceNext) -> protocol.TraceChunk:
+        if self._tracer is None or self._tracer.finished:
+            raise RuntimeError("TraceNext without a running trace (send TraceStart first)")
+        return self._tracer.next(max(1, request.max_steps))
+
+    def _replay_native(self, request: protocol.ReplayNative) -> protocol.NativeReplayReply:
+        self._tracer = None
+        return replay_native(self.adapter, request)
 
     # --- helpers -------------------------------------------------------------------------------
 
