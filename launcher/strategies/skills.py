@@ -145,7 +145,8 @@ class Pick:
             return self._approach(world)
         assert self.grasp is not None
         if self.phase == "approach":
-            if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > 0.015:
+            # A rim grasp closes across the wall with the fingers 4 cm either side: it takes a larger miss.
+            if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
                 return self._retry(world, "the hand did not get over the grasp point")
             self.phase = "lift"
             # Close where the hand got to: at the grasp point, or higher where the palm met a tall object.
@@ -191,7 +192,8 @@ class Pick:
             self.failed = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
             return None
         self.phase = "plan"
-        return Move(world.clip(np.array([*world.hand[:2], self.lift_z])), OPEN, 30, 0.01)
+        clear = max(world.box(self.name).top + 0.06, float(world.hand[2]))  # just clear of it, for the next approach
+        return Move(world.clip(np.array([*world.hand[:2], clear])), OPEN, 30, 0.01)
 
     def held(self, world: World) -> bool:
         risen = float(world.pos(self.name)[2]) - self.start_z > HELD_RISE
