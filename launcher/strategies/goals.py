@@ -73,11 +73,26 @@ def pushed(world: World, name: str) -> bool:
     return 2 * short_half > GRIP_WIDTH and box.top - box.bottom < 0.03
 
 
+def ordered(predicates: list[list[str]]) -> list[list[str]]:
+    """Switches and opening first, closing last (`ORDER`); and an object goes onto another only
+    after that other has been put where it goes (stack a bowl on a bowl once that one is in the
+    tray: carrying the lower one would spill the upper)."""
+    moved = {p[1]: p for p in predicates if p[0] in ("On", "In") and len(p) == 3}
+
+    def depth(predicate: list[str], seen: tuple[str, ...] = ()) -> int:
+        target = predicate[2] if predicate[0] in ("On", "In") and len(predicate) == 3 else None
+        if target in moved and target not in seen:
+            return 1 + depth(moved[target], (*seen, target))
+        return 0
+
+    return sorted(predicates, key=lambda p: (ORDER.get(p[0], 9), depth(p)))
+
+
 def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) -> Sequence:
     """The skills that bring the goal's predicates about, in order, with the lessons of earlier tries
     (`grasp_attempts`: grasps a Pick tries within one try before the try gives up)."""
     lessons = lessons or Lessons()
-    predicates = sorted(world.goal.get("predicates", []), key=lambda p: ORDER.get(p[0], 9))
+    predicates = ordered(world.goal.get("predicates", []))
     skills: list[Any] = []
     opened: set[str] = set()
     sharing: dict[str, list[str]] = {}  # a target region -> the objects that go on or in it, in order

@@ -1,0 +1,111 @@
+"""LIBERO scene geometry for `reset`: where a joint's handle is, how to grip a knob, and each
+joint's and goal region's description, read from MuJoCo and LIBERO's object properties."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from faea.adapters.base import rounded
+
+
+def handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarray | None:
+    """Where to take hold of the part a joint moves: its geoms named like a handle; else the collision
+    geom of the moving part that sticks out furthest along a slide's axis (a drawer front) or from a
+    hinge's axis (a door's free edge, a knob's rim)."""
+    from faea.adapters.mujoco_geometry import subtree_bodies
+
+    body = int(model.jnt_bodyid[joint])
+    bodies = set(subtree_bodies(model, body))
+    geoms = [g for g in range(model.ngeom) if int(model.geom_bodyid[g]) in bodies]
+    named = [g for g in geoms if "handle" in (model.geom(g).name or "").lower()]
+    if named:
+        return np.mean([data.geom_xpos[g] for g in named], axis=0)
+    colliding = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+    if not colliding:
+        return None
+    axis, anchor = np.asarray(data.xaxis[joint]), np.asarray(data.xanchor[joint])
+    offsets = [np.asarray(data.geom_xpos[g]) - (data.xpos[body] if slide else anchor) for g in colliding]
+    reach = [abs(float(np.dot(o, axis))) if slide else float(np.linalg.norm(np.cross(axis, o))) for o in offsets]
+    return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
+
+
+def grip_of(model: Any, data: Any, joint: int) -> dict[str, Any]:
+    """For a hinge's moving part: its highest point (``top``, world z) and, where its topmost parts
+    are elongated (a knob's bar), their horizontal direction (``bar``): what a hand grips to turn it."""
+    from faea.adapters.mujoco_geometry import subtree_bodies
+
+    bodies = set(subtree_bodies(model, int(model.jnt_bodyid[joint])))
+    geoms = [
+        g for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]  # fmt: skip
+    if not geoms:
+        return {}
+    tops = {g: float(data.geom_xpos[g][2] + model.geom_aabb[g][5]) for g in geoms}
+    top = max(tops.values())
+    points = np.array([data.geom_xpos[g][:2] for g in geoms if tops[g] > top - 0.008])
+    grip: dict[str, Any] = {"top": round(top, 3)}
+    if len(points) > 1:
+        spread = points - points.mean(axis=0)
+        _, values, axes = np.linalg.svd(spread, full_matrices=False)
+        if values[0] > 0.01:
+            grip["bar"] = rounded([*axes[0], 0.0])
+    return grip
+
+
+def joint_description(env: Any, model: Any, data: Any, owners: list[str], name: str) -> dict[str, Any]:
+    """A joint's kind, range, the ranges LIBERO calls open/closed or on/off, its axis and handle
+    (`owners`: the scene's object and fixture names, one of which the joint's name starts with)."""
+    import mujoco
+
+    joint = model.joint(name)
+    owner = next((o for o in sorted(owners, key=len, reverse=True) if name.startswith(o)), "")
+    slide = model.jnt_type[joint.id] == mujoco.mjtJoint.mjJNT_SLIDE
+    entry: dict[str, Any] = {"of": owner, "type": "slide" if slide else "hinge", "unit": "m" if slide else "rad"}
+    if model.jnt_limited[joint.id]:
+        entry["range"] = rounded(model.jnt_range[joint.id])
+    properties = getattr(env.get_object(owner), "object_properties", {}).get("articulation", {})
+    ranges = {}
+    for key, label in (
+        ("default_open_ranges", "open"),
+        ("default_close_ranges", "closed"),
+        ("default_turnon_ranges", "on"),
+        ("default_turnoff_ranges", "off"),
+    ):
+        if properties.get(key):
+            ranges[label] = sorted(float(v) for v in properties[key])
+            entry[label] = rounded(ranges[label])
+    axis, anchor = np.asarray(data.xaxis[joint.id]), np.asarray(data.xanchor[joint.id])
+    entry["axis"] = rounded(axis)  # slide: +qpos moves along it; hinge: +qpos turns about it (right hand)
+    if not slide:
+        entry["anchor"] = rounded(anchor)
+    if not slide:
+        entry.update(grip_of(model, data, joint.id))
+    handle = handle_position(model, data, joint.id, slide)
+    if handle is not None:
+        entry["handle_pos"] = rounded(handle)
+        active, rest = ("open", "closed") if "open" in ranges else ("on", "off")
+        if active in ranges and rest in ranges:
+            sign = 1.0 if np.mean(ranges[active]) > np.mean(ranges[rest]) else -1.0
+            direction = axis if slide else np.cross(axis, handle - anchor)
+            norm = float(np.linalg.norm(direction))
+            if norm > 1e-9:  # where the handle goes when the joint moves toward `active`
+                entry[f"{active}_direction"] = rounded(sign * direction / norm)
+    return entry
+
+
+def region_description(env: Any, site: str) -> dict[str, Any]:
+    """A goal region's half-extents in the world frame, as LIBERO's containment check uses them."""
+    region = env.object_sites_dict[site]
+    rotation = env.sim.data.get_site_xmat(site)
+    size = getattr(region, "size", None)
+    if size is None:
+        return {}
+    entry: dict[str, Any] = {"size": rounded(np.abs(rotation @ np.asarray(size, dtype=np.float64)))}
+    if getattr(region, "parent_name", None):
+        entry["of"] = region.parent_name
+    if getattr(region, "joints", None):
+        entry["joints"] = list(region.joints)  # Open/Close on a region test these joints
+    return entry
