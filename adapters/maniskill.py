@@ -111,6 +111,20 @@ def _import_maniskill() -> Any:
     return gym
 
 
+# The asset packs a task downloads on first use (ManiSkill's `asset_download_ids`), kept here so
+# that listing tasks needs no ManiSkill import; tests/adapters/test_maniskill.py checks them.
+ASSET_PACKS = {
+    "PickSingleYCB-v1": ("ycb",),
+    "TurnFaucet-v1": ("partnet_mobility_faucet",),
+    "AssemblingKits-v1": ("assembling_kits",),
+}
+
+
+def _needs(task_id: str) -> str:
+    packs = ASSET_PACKS.get(task_id, ())
+    return f"ManiSkill asset pack {', '.join(packs)} (downloaded once; see docs/maniskill.md)" if packs else ""
+
+
 def missing_asset_packs(task_id: str) -> list[str]:
     """The ManiSkill asset packs `task_id` needs that are not under MS_ASSET_DIR."""
     from mani_skill.utils.assets import data
@@ -465,7 +479,9 @@ class ManiSkillBenchmark:
 
     def __init__(self) -> None:
         # A static catalogue: listing tasks must not cost ManiSkill's 7-11 s import.
-        self._tasks = [TaskInfo(task_id, instruction, suite) for task_id, instruction, suite in _TASKS]
+        self._tasks = [
+            TaskInfo(task_id, instruction, suite, needs=_needs(task_id)) for task_id, instruction, suite in _TASKS
+        ]
 
     def tasks(self) -> list[TaskInfo]:
         return list(self._tasks)
