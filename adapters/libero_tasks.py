@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import io
+import logging
 import re
-import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import TaskInfo
+
+_log = logging.getLogger(__name__)
 
 # The paper's 120 tasks are the first three suites plus libero_90; libero_10 completes LIBERO-130.
 CORE_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_90", "libero_10")
@@ -37,9 +41,15 @@ class TaskFiles:
     index: int
 
 
-def quiet() -> contextlib.AbstractContextManager[Any]:
-    # LIBERO prints progress to stdout, which is the MCP channel in a stdio server.
-    return contextlib.redirect_stdout(sys.stderr)
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """LIBERO prints progress (``[info] Applying task order ...``, one line per suite) to stdout,
+    which is the MCP channel in a stdio server: keep it off, and in the debug log."""
+    captured = io.StringIO()
+    with contextlib.redirect_stdout(captured):
+        yield
+    for line in captured.getvalue().splitlines():
+        _log.debug("%s", line)
 
 
 def episode_steps(suite: str) -> int:

@@ -15,6 +15,7 @@ import contextlib
 import logging
 import os
 import sys
+import types
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,9 @@ TURN_CAP = 0.4
 def import_robosuite() -> Any:
     """Import robosuite quietly: EGL for offscreen rendering, and no macro-file warnings."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+    # robosuite warns three lines at every import when it finds no private macro file; its defaults
+    # are what we run on purpose, so an empty one stands in.
+    sys.modules.setdefault("robosuite.macros_private", types.ModuleType("robosuite.macros_private"))
     # robosuite logs (and LIBERO prints) set-up chatter; none of it may reach a stdio MCP channel.
     with contextlib.redirect_stdout(sys.stderr):
         import robosuite
