@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import reprlib
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from faea.adapters import driver
 from faea.adapters.base import Action, ActionSpec, Adapter
+from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import BenchmarkUnavailableError, get_benchmark
 from faea.adapters.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
 
@@ -22,6 +24,9 @@ from faea.adapters.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
 UNAVAILABLE = "unavailable here: "
 
 _FINITE_TYPES = (int, float)
+_SHORT = reprlib.Repr()  # a value quoted in a problem: a megabyte field stays a line
+_SHORT.maxstring, _SHORT.maxlist, _SHORT.maxother = 60, 8, 60
+_shown = _SHORT.repr
 
 
 def _flat_numbers(value: Any) -> list[float] | None:
@@ -44,9 +49,9 @@ def check_state(state: Any) -> list[str]:
             problems.append(f"state field {name!r}: rotations are reported as <name>_rpy, never quaternions")
         numbers = _flat_numbers(value)
         if numbers is None:
-            problems.append(f"state field {name!r} is not a number or a flat list of numbers: {value!r}")
+            problems.append(f"state field {name!r} is not a number or a flat list of numbers: {_shown(value)}")
         elif not all(math.isfinite(v) for v in numbers):
-            problems.append(f"state field {name!r} is not finite: {value!r}")
+            problems.append(f"state field {name!r} is not finite: {_shown(value)}")
     return problems
 
 
@@ -208,8 +213,13 @@ def check_benchmark(
         except BenchmarkUnavailableError as exc:  # e.g. an asset pack that is not installed
             report[task_id] = [f"{UNAVAILABLE}{exc}"]
             continue
+        except SimulatorError as exc:  # this task is broken; the check goes on with the next
+            report[task_id] = [f"the simulator could not be built: {exc}"]
+            continue
         try:
             report[task_id] = check_adapter(adapter)
+        except SimulatorError as exc:
+            report[task_id] = [f"the simulator failed during the check: {exc}"]
         finally:
             adapter.close()
     return report

@@ -71,3 +71,15 @@ def import_or_skip(module: str, reason: str) -> None:
         __import__(module)
     except ImportError:
         skip_unless_installed(reason)
+
+
+def require_maniskill() -> None:
+    """Skip (or, in CI, fail) where ManiSkill or its Vulkan device (Mesa's lavapipe without a GPU) is missing."""
+    import_or_skip("mani_skill", "ManiSkill (faea[maniskill]) is not installed")
+    from faea.adapters.maniskill import vulkan_device_summary
+    from faea.adapters.registry import BenchmarkUnavailableError
+
+    try:
+        vulkan_device_summary()
+    except BenchmarkUnavailableError as exc:
+        skip_unless_installed(str(exc))

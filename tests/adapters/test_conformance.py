@@ -9,6 +9,7 @@ from faea.adapters.base import Action
 from faea.adapters.conformance import check_adapter, check_benchmark
 from faea.adapters.fake import FakeAdapter, FakeBenchmark
 from faea.adapters.registry import benchmark_names, get_benchmark
+from tests.conftest import require_maniskill
 
 METAWORLD_TASKS = [t.id for t in get_benchmark("metaworld").tasks()]
 ROBOSUITE_TASKS = [t.id for t in get_benchmark("robosuite").tasks()]
@@ -28,10 +29,22 @@ LIBERO_SAMPLE = [
     "libero_goal_swap/0",
     "libero_spatial_with_mug/0",
 ]
+# ManiSkill: one offline task here (about 30 s with Mesa's lavapipe on 2 cores); tests/adapters/
+# test_maniskill.py runs the same check on all 11 offline tasks of the paper.
+MANISKILL_SAMPLE = ["PickCube-v1"]
+# What this file checks, per registered benchmark: a benchmark registered without a row here fails
+# test_every_registered_benchmark_is_covered.
+COVERED = {
+    "fake": ["pick-place", "reach"],
+    "metaworld": METAWORLD_TASKS,
+    "robosuite": ROBOSUITE_TASKS,
+    "libero": LIBERO_SAMPLE,
+    "maniskill": MANISKILL_SAMPLE,
+}
 
 
 def test_fake_conforms():
-    assert check_benchmark("fake") == {"pick-place": [], "reach": []}  # fault tasks are left out
+    assert check_benchmark("fake") == {task: [] for task in COVERED["fake"]}  # fault tasks are left out
 
 
 @pytest.mark.parametrize("task", METAWORLD_TASKS)
@@ -49,9 +62,18 @@ def test_libero_task_conforms(task):
     assert check_benchmark("libero", [task]) == {task: []}
 
 
+@pytest.mark.parametrize("task", MANISKILL_SAMPLE)
+def test_maniskill_task_conforms(task):
+    require_maniskill()  # SAPIEN needs a Vulkan device (Mesa's lavapipe here): skipped without, failed in CI
+    assert check_benchmark("maniskill", [task]) == {task: []}
+
+
 def test_every_registered_benchmark_is_covered():
-    # Each benchmark below has its conformance cases in this file; one registered elsewhere adds its own.
-    assert {"fake", "libero", "metaworld", "robosuite"} <= set(benchmark_names())
+    # Exactly: a benchmark registered without conformance cases in this file fails here.
+    assert sorted(benchmark_names()) == sorted(COVERED)
+    for name, tasks in COVERED.items():
+        catalogue = {t.id for t in get_benchmark(name).tasks()}
+        assert tasks and set(tasks) <= catalogue, f"{name}: {sorted(set(tasks) - catalogue)} are not its tasks"
     assert len(METAWORLD_TASKS) == 50
     assert len(ROBOSUITE_TASKS) == 12
     libero_suites = {t.suite for t in get_benchmark("libero").tasks()}

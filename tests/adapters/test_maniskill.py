@@ -8,6 +8,7 @@ and the error path itself is tested for real in a subprocess whose Vulkan loader
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -18,8 +19,8 @@ import pytest
 
 from faea.adapters.base import Action
 from faea.adapters.conformance import check_adapter
-from faea.adapters.registry import BenchmarkUnavailableError, get_benchmark
-from tests.conftest import call_error, import_or_skip, skip_unless_installed
+from faea.adapters.registry import get_benchmark
+from tests.conftest import call_error, import_or_skip, require_maniskill
 
 import_or_skip("mani_skill", "ManiSkill is an extra: pip install faea[maniskill]")
 
@@ -45,6 +46,7 @@ ASSET_PACKS = {
     "AssemblingKits-v1": "assembling_kits",
 }
 OFFLINE_TASKS = [t for t in PAPER_TASKS if t not in ASSET_PACKS]
+ROOT = Path(__file__).parents[2]
 
 # What each task's privileged state must name, besides hand_pos and gripper_opening.
 EXPECTED_FIELDS = {
@@ -60,24 +62,6 @@ EXPECTED_FIELDS = {
     "PegInsertionSide-v1": {"peg_pos", "peg_half_size", "box_hole_pos", "box_hole_radius"},
     "PlugCharger-v1": {"charger_pos", "receptacle_pos", "goal_pos"},
 }
-
-
-def _vulkan_problem() -> str | None:
-    from faea.adapters.maniskill import vulkan_device_summary
-
-    try:
-        vulkan_device_summary()
-    except BenchmarkUnavailableError as exc:
-        return str(exc)
-    return None
-
-
-def require_maniskill() -> None:
-    """Skip (or, in CI, fail) where ManiSkill or its Vulkan device is missing."""
-    import_or_skip("mani_skill", "ManiSkill (faea[maniskill]) is not installed")
-    problem = _vulkan_problem()
-    if problem:
-        skip_unless_installed(problem)
 
 
 @pytest.fixture(scope="module")
@@ -203,8 +187,17 @@ def test_missing_vulkan_device_is_one_clear_error():
     assert done.returncode == 0, done.stderr
     message = done.stdout
     assert message.startswith("ERROR: ManiSkill (SAPIEN) needs a Vulkan device"), message
-    assert "tools/install-vulkan.sh" in message and "mesa-vulkan-drivers=25.0.7-2~bpo12+1" in message
+    assert "tools/install-vulkan.sh" in message
     assert "Traceback" not in done.stderr
+    # The versions the message asks for are the ones the script installs and accepts.
+    script = (ROOT / "tools" / "install-vulkan.sh").read_text()
+    mesa, drm = (re.search(rf'^{name}="([^"]+)"$', script, re.M).group(1) for name in ("MESA_BPO", "DRM_BPO"))
+    accepted = set(re.findall(r'"\$\(mesa_major\)" -(?:ge|lt) (\d+)', script))
+    assert len(accepted) == 1, f"install-vulkan.sh checks more than one minimum Mesa: {accepted}"
+    (minimum,) = accepted
+    assert mesa.split(".")[0] == minimum, f"the script pins Mesa {mesa} but accepts Mesa >= {minimum}"
+    assert f"mesa-vulkan-drivers={mesa}" in message and f"libdrm2 and libdrm-amdgpu1 at {drm}" in message, message
+    assert set(re.findall(r"Mesa >= (\d+)", message)) == {minimum}, message
 
 
 @pytest.mark.anyio

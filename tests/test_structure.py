@@ -1,0 +1,200 @@
+"""The shape of the code base: which package may import which, and how large modules and functions grow.
+
+These guard the whole tree, so they live at the top of `tests/`, beside the packages they read.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+PACKAGES = ["adapters", "server", "launcher", "cli", "agent_config", "prompts", "export"]
+SIMULATORS = {"metaworld", "robosuite", "libero", "mani_skill", "sapien", "mujoco"}
+
+# Which faea packages each package may pull in, directly or not. tool -> session -> worker ->
+# adapter runs downward: nothing below the command line imports `faea.cli`, the server never
+# imports the launcher (the agents), the adapters import no other faea package. Widening a row is
+# a design decision: make it here, on purpose, not by accident in an import.
+MAY_IMPORT = {
+    "faea.adapters": {"faea.adapters"},
+    "faea.agent_config": {"faea.agent_config"},
+    "faea.prompts": {"faea.prompts", "faea.adapters"},
+    "faea.server": {"faea.server", "faea.adapters"},
+    "faea.export": {"faea.export", "faea.server", "faea.adapters"},
+    "faea.launcher": {"faea.launcher", "faea.server", "faea.adapters", "faea.agent_config", "faea.prompts"},
+    "faea.cli": {f"faea.{p}" for p in PACKAGES},
+}
+
+# Run in a fresh interpreter: import the package, then each of its modules, and say which faea
+# packages and which simulators each import brought in first.
+_IMPORT_ALL = textwrap.dedent(
+    """
+    import importlib, json, pkgutil, sys
+
+    def loaded():  # faea.<package> for faea modules, the top-level name for the rest
+        return {".".join(n.split(".")[:2]) if n.startswith("faea.") else n.split(".")[0] for n in sys.modules}
+
+    package = sys.argv[1]
+    seen, first = set(), {}
+    modules = [package] + sorted(
+        m.name for m in pkgutil.walk_packages(importlib.import_module(package).__path__, package + ".")
+        if not m.name.endswith(".__main__")  # `python -m faea.cli` runs the command
+    )
+    for name in modules:
+        importlib.import_module(name)
+        for top in sorted(loaded() - seen):
+            first[top] = name
+        seen |= set(first)
+    # A file, not stdout: export/lerobot_writer.py (a script for LeRobot's environment) takes stdout over.
+    with open(sys.argv[2], "w") as out:
+        json.dump({"modules": modules, "first": first}, out)
+    """
+)
+
+
+def _import_alone(package: str, out: Path) -> dict:
+    command = [sys.executable, "-c", _IMPORT_ALL, package, str(out)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("package", sorted(MAY_IMPORT))
+def test_each_package_imports_alone_and_only_what_it_may(package: str, tmp_path: Path):
+    report = _import_alone(package, tmp_path / "imports.json")
+    assert len(report["modules"]) > 1 or package in ("faea.agent_config", "faea.prompts")
+    faea_packages = {top: by for top, by in report["first"].items() if top.startswith("faea.")}
+    forbidden = {top: by for top, by in faea_packages.items() if top not in MAY_IMPORT[package]}
+    assert not forbidden, f"{package} imports packages it must not (package: first imported by): {forbidden}"
+    simulators = {top: by for top, by in report["first"].items() if top in SIMULATORS}
+    assert not simulators, f"importing {package} imports simulators (only adapters, when used, may): {simulators}"
+
+
+# Only the scripted agent's MetaWorld strategy needs a simulator package outside a worker: it runs
+# MetaWorld's own expert policies (`metaworld.policies`) in the agent's process, which the issue
+# keeps (docs/metaworld.md). Importing metaworld brings MuJoCo with it. Nothing else may.
+STRATEGY_SIMULATORS = {"metaworld": {"metaworld", "mujoco"}}
+STRATEGY_TASKS = {
+    "fake": "pick-place",
+    "metaworld": "pick-place-v3",
+    "libero": "libero_object/0",
+    "robosuite": "Lift",
+    "maniskill": "PickCube-v1",
+}
+_BUILD_STRATEGY = textwrap.dedent(
+    """
+    import importlib, json, pkgutil, sys
+    import faea.launcher.strategies as strategies
+
+    SIMULATORS = set(sys.argv[3].split(","))
+    def simulators():
+        return sorted({n.split(".")[0] for n in sys.modules} & SIMULATORS)
+
+    for module in pkgutil.iter_modules(strategies.__path__, "faea.launcher.strategies."):
+        importlib.import_module(module.name)
+    at_import = simulators()
+    strategy = strategies.strategy_for(sys.argv[1], sys.argv[2])
+    print(json.dumps({"at_import": at_import, "built": simulators(), "modules": sorted(sys.modules)}))
+    """
+)
+
+
+@pytest.mark.parametrize("benchmark", sorted(STRATEGY_TASKS))
+def test_strategies_import_no_simulator_but_the_metaworld_expert(benchmark: str):
+    from faea.launcher.strategies import STRATEGIES
+
+    assert set(STRATEGY_TASKS) == set(STRATEGIES), "a new strategy needs its row in STRATEGY_TASKS"
+    done = subprocess.run(
+        [sys.executable, "-c", _BUILD_STRATEGY, benchmark, STRATEGY_TASKS[benchmark], ",".join(sorted(SIMULATORS))],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["at_import"] == [], "importing every strategy module must import no simulator"
+    assert set(report["built"]) == STRATEGY_SIMULATORS.get(benchmark, set()), report["built"]
+    if benchmark == "metaworld":  # the exception is this one path, used for real
+        assert "metaworld.policies" in report["modules"]
+
+
+# --- size --------------------------------------------------------------------------------------
+
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 60
+# Today's offenders and their sizes (lines) when this test was written. Each may shrink, never
+# grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
+# new one may appear. Splitting them is issue 9's structure work, not this test's.
+MODULE_ALLOWANCE = {
+    "adapters/libero.py": 544,
+    "adapters/maniskill.py": 504,
+    "server/session.py": 483,
+    "server/sessions.py": 402,
+    "launcher/strategies/skills.py": 405,
+}
+FUNCTION_ALLOWANCE = {
+    "server/tools.py::build_server": 220,  # the five tools are closures over one server
+    "launcher/run.py::run_task": 81,
+    "adapters/driver.py::run_segment": 69,
+    "cli/server_commands.py::add_server_commands": 70,  # argparse tables
+    "cli/agent_commands.py::add_agent_commands": 69,
+}
+
+
+def _functions(tree: ast.AST, prefix: str = "") -> list[tuple[str, int]]:
+    """(qualified name, lines from `def` to its last line) of every function, nested ones too."""
+    found = []
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            name = prefix + node.name
+            found.append((name, node.end_lineno - node.lineno + 1))
+            found += _functions(node, name + ".")
+        elif isinstance(node, ast.ClassDef):
+            found += _functions(node, prefix + node.name + ".")
+        else:
+            found += _functions(node, prefix)
+    return found
+
+
+def measure() -> tuple[dict[str, int], dict[str, int]]:
+    """Modules over `MAX_MODULE_LINES` and functions over `MAX_FUNCTION_LINES`, with their sizes."""
+    modules, functions = {}, {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            text = path.read_text()
+            relative = path.relative_to(ROOT).as_posix()
+            if len(text.splitlines()) > MAX_MODULE_LINES:
+                modules[relative] = len(text.splitlines())
+            for name, lines in _functions(ast.parse(text, filename=relative)):
+                if lines > MAX_FUNCTION_LINES:
+                    functions[f"{relative}::{name}"] = lines
+    return modules, functions
+
+
+def _over_allowance(measured: dict[str, int], allowance: dict[str, int], limit: int) -> list[str]:
+    problems = [
+        f"{name}: {size} lines (limit {limit}" + (f", allowed {allowance[name]} today)" if name in allowance else ")")
+        for name, size in sorted(measured.items())
+        if size > allowance.get(name, limit)
+    ]
+    problems += [
+        f"{name}: now within the limit; remove it from the allow-list" for name in allowance if name not in measured
+    ]
+    return problems
+
+
+def test_no_module_or_function_grows_past_its_size():
+    modules, functions = measure()
+    print("modules over the limit:", json.dumps(modules, indent=1))
+    print("functions over the limit:", json.dumps(functions, indent=1))
+    problems = _over_allowance(modules, MODULE_ALLOWANCE, MAX_MODULE_LINES)
+    problems += _over_allowance(functions, FUNCTION_ALLOWANCE, MAX_FUNCTION_LINES)
+    assert not problems, "split these (docs: modules under ~400 lines, functions under ~60):\n" + "\n".join(problems)
