@@ -6,7 +6,8 @@ when the cube rests within 3 cm of the goal. A fixed post stands in the workspac
 cannot enter it (a target inside it stalls). For the safety supervisor the fake reports contact
 forces from a toy model (`robot_contact_forces`); it has no depth cameras. Fault tasks make the worker misbehave on purpose,
 so crash handling is tested for real: on their third control step ``crash`` kills the process
-with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics; ``fail-start``
+with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics, ``bug`` raises an
+unexpected Python exception (an adapter bug, not a simulator failure); ``fail-start``
 cannot be built at all; ``flood`` answers with 8 MB replies once it has moved (every state then
 carries a ``payload``), so a worker can be stopped halfway through sending one.
 """
@@ -59,6 +60,7 @@ TASKS = [
     TaskInfo("crash", "fault injection: the simulator segfaults on its third control step", "faults"),
     TaskInfo("hang", "fault injection: the third control step never returns", "faults"),
     TaskInfo("unstable", "fault injection: the third control step reports diverged physics", "faults"),
+    TaskInfo("bug", "fault injection: the third control step raises an unexpected Python exception", "faults"),
     TaskInfo("fail-start", "fault injection: the simulator cannot be built", "faults"),
     TaskInfo("flood", "fault injection: after the first control step every state carries 8 MB", "faults"),
 ]
@@ -164,6 +166,8 @@ class FakeAdapter:
                 time.sleep(3600)
         elif self.task.id == "unstable":
             raise SimulatorError("physics diverged (simulated instability in the fake 'unstable' task)")
+        elif self.task.id == "bug":
+            raise ZeroDivisionError("float division by zero (a bug injected into the fake 'bug' task)")
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = {

@@ -400,6 +400,7 @@ class SimSession:
         """Log one tool call and bring meta.json's count up to date (after every call, errors too)."""
         if self.closed:  # a call that was cut off by the session's end: its files are closed
             return
+        self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
         self.calls.write(tool, arguments, result, duration_s, error)
         self.write_meta()
 

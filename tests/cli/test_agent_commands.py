@@ -63,6 +63,50 @@ def test_a_task_whose_simulator_cannot_start_fails_clearly(tmp_path: Path):
     assert meta["tool_errors"] >= 1, "the scripted agent reports what really happened"
 
 
+@pytest.mark.parametrize(
+    ("task", "options", "why"),
+    [
+        # The simulator segfaults on the third control step: the run ends, saying so.
+        ("crash", [], "the simulator process was killed by SIGSEGV during step"),
+        # Five control steps per try cannot carry the cube: every try runs out, and the run says that.
+        ("pick-place", ["--max-episode-steps", "5"], "tries_exhausted: episode limit reached"),
+    ],
+)
+def test_a_scripted_run_that_fails_says_why(tmp_path: Path, task: str, options: list[str], why: str):
+    done = faea("run", "--benchmark", "fake", "--task", task, "--agent", "scripted", *options, "--out", str(tmp_path))
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr and "faea: the task was not solved (" in done.stderr
+    folder = tmp_path / "fake" / task / "seed-0"
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["finished"] and not meta["success"] and not meta["server_success"]
+    assert why in meta["stop_reason"] and json.loads(done.stdout)["stop_reason"] == meta["stop_reason"]
+    assert meta["replay_success"] is None and not (folder / "episode.json").exists()
+    server = json.loads((folder / "server" / "meta.json").read_text())
+    assert meta["num_tries"] == server["num_tries"] >= 1 and meta["tool_calls"] == server["tool_calls"]
+    assert meta["simulator_crashes"] == (1 if task == "crash" else 0)
+    assert meta["tool_errors"] == (2 if task == "crash" else 0)  # the step that crashed, the check after it
+
+
+def _first_reset(folder: Path) -> dict:
+    """The result of the run's first reset, as the server logged it."""
+    calls = [json.loads(line) for line in (folder / "server" / "tool_calls.jsonl").read_text().splitlines()]
+    return json.loads(next(c for c in calls if c["tool"] == "reset")["result"])
+
+
+def test_the_pilot_prompt_caps_the_server_at_10_tries(tmp_path: Path):
+    for prompt in ("pilot", "baseline"):
+        done = faea(
+            "run", "--benchmark", "fake", "--task", "reach", "--prompt", prompt, "--out", str(tmp_path / prompt)
+        )
+        assert done.returncode == 0, done.stderr
+    pilot, baseline = (tmp_path / p / "fake" / "reach" / "seed-0" for p in ("pilot", "baseline"))
+    # The server itself counts the tries down: it was started with --max-tries 10.
+    assert _first_reset(pilot)["tries_left"] == 9 and _first_reset(baseline)["tries_left"] is None
+    meta = json.loads((pilot / "meta.json").read_text())
+    assert meta["prompt"] == "pilot" and meta["max_tries"] == meta["limits"]["max_tries"] == 10
+    assert "You have at most 10 tries (resets); the server refuses more." in (pilot / "prompt.md").read_text()
+
+
 def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
     args = [
         "batch",

@@ -160,3 +160,14 @@ async def test_a_server_that_fails_to_start_stops_the_run_clearly(tmp_path: Path
     assert model.tool_uses == [], "the model was never asked to act without its tools"
     assert (folder / "server" / "meta.json").read_text() == '{"earlier": true}'
     assert leftover_processes(folder) == []
+
+
+async def test_the_budget_limit_stops_the_run_cleanly(tmp_path: Path):
+    # Each fake reply costs about $0.0006 at the list price of its usage: a $0.002 budget lasts a few turns.
+    meta, model, _, _, folder = await run_offline(tmp_path, "wander", max_budget_usd=0.002, max_turns=50)
+    assert meta["stop_reason"] == "budget_limit" and meta["finished"] and not meta["success"]
+    assert meta["limits"]["max_budget_usd"] == 0.002 and meta["cost_usd"] >= 0.002
+    assert 1 <= len(model.tool_uses) < 50, "stopped by the budget, long before the turn limit"
+    on_disk = json.loads((folder / "meta.json").read_text())
+    assert on_disk["stop_reason"] == "budget_limit" and on_disk["finished"]
+    assert leftover_processes(folder) == []

@@ -55,3 +55,28 @@ async def test_recording_survives_a_crash(client_factory):
         await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
         assert "no recording is running" in await call_error(client, "record", action="stop")
     assert probe(Path(started["path"]))["codec"] == "h264"
+
+
+async def test_an_internal_error_in_the_worker_is_a_clear_tool_error_and_the_session_goes_on(client_factory, tmp_path):
+    # The "bug" task raises ZeroDivisionError on its third control step: not a simulator failure
+    # but a bug, answered by the worker as an internal error. The process lives; the try is spoiled.
+    async with client_factory(task="bug") as client:
+        message = await _step_into_fault(client)
+        assert message == (
+            "Error executing tool step: the simulator raised ZeroDivisionError: float division by zero (a bug "
+            "injected into the fake 'bug' task); call reset to start a new try."
+        )
+        assert "cannot continue" in await call_error(client, "step", target=[0, 0, 0.1], gripper=0)
+        opening = await call_ok(client, "reset")
+        assert opening["try"] == 2
+        assert (await call_ok(client, "step", target=[0, 0, 0.1], gripper=0, max_steps=2))["steps"] == 2
+        assert (await call_ok(client, "check_success"))["try"] == 2
+    folder = session_dir(tmp_path)
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["simulator_crashes"] == 0 and meta["num_tries"] == 2, "the same simulator served both tries"
+    calls = [json.loads(line) for line in (folder / "tool_calls.jsonl").read_text().splitlines()]
+    assert [c["error"] is not None for c in calls] == [False, False, True, True, False, False, False]
+    # The traceback is for a developer: in the session's worker log, never in what the model reads.
+    log = (folder / "worker.log").read_text()
+    assert "Traceback (most recent call last)" in log and "ZeroDivisionError" in log and "_inject_fault" in log
+    assert "Traceback" not in message

@@ -166,3 +166,37 @@ async def test_a_worker_stopped_mid_reply_delays_no_other_session(tmp_path: Path
             assert failed and "did not answer within 3 s" in text, "the step timeout covers the whole reply"
             assert not Path(f"/proc/{worker}").exists(), "the stopped worker was killed"
             assert (await ok(stalled, "reset"))["try"] == 2, "a reset starts a fresh simulator"
+
+
+async def test_the_idle_reaper_leaves_a_busy_session_alone(tmp_path: Path):
+    # --idle-timeout 1 (the reaper looks every 0.25 s); the "hang" task's third control step never
+    # returns, so that step call keeps its session busy for the whole --step-timeout of 4 s.
+    with serve_http(tmp_path, "--idle-timeout", "1", "--step-timeout", "4", task="hang") as served:
+        async with connect(served.url) as busy, connect(served.url) as idle:
+            await ok(busy, "reset")
+            (busy_worker,) = served.workers()
+            await ok(idle, "reset")
+            await ok(busy, "step", target=[0, 0, 0.1], gripper=0, max_steps=2)
+            seen: list[list[int]] = []
+            async with anyio.create_task_group() as group:
+
+                async def watch() -> None:
+                    while True:
+                        seen.append(served.workers())
+                        await anyio.sleep(0.25)
+
+                group.start_soon(watch)
+                started = time.monotonic()
+                failed, text = await call(busy, "step", target=[0, 0, 0.1], gripper=0)
+                group.cancel_scope.cancel()
+            assert time.monotonic() - started > 3.5 and failed and "did not answer within 4 s" in text, text
+            # While the busy call ran, the reaper ended the idle session and only that one.
+            assert [busy_worker] in seen, f"the idle session was never reaped: {seen}"
+            assert all(busy_worker in workers for workers in seen), "the busy session's simulator was stopped"
+            # Idle time counts from the end of the last call, not its start: the session lives on.
+            await anyio.sleep(0.5)
+            assert (await ok(busy, "reset"))["try"] == 2
+            with pytest.raises(Exception, match="Session not found"):  # its MCP session was ended (404)
+                await idle.call_tool("get_obs", {})
+    metas = {json.loads(p.read_text())["num_tries"] for p in tmp_path.glob("*/meta.json")}
+    assert metas == {1, 2}, "both sessions saved their files"
