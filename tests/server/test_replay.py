@@ -108,3 +108,28 @@ async def test_replay_of_a_run_folder_checks_the_claimed_digest(client_factory, 
     done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
     assert done.returncode == 1 and json.loads(done.stdout)["matches_claim"] is False
     assert "differ from the ones meta.json claims" in done.stderr
+
+
+async def test_a_switched_task_is_recorded_and_replays(tmp_path: Path):
+    """`faea serve --allow-task-switch` over stdio: the episode is the task switched to, and replays."""
+    from mcp.client import Client
+
+    from faea.agent_config import serve_args
+    from faea.launcher.scripted import server_parameters
+
+    session = tmp_path / "session"
+    argv = serve_args("fake", "pick-place", session_dir=session, allow_task_switch=True, agent="test")
+    async with Client(server_parameters(argv)) as client:
+        opening = await call_ok(client, "reset", task="reach", seed=2)
+        assert opening["task"] == "reach" and "cube_pos" not in opening["state"]
+        goal = opening["state"]["goal_pos"]
+        assert (await call_ok(client, "step", target=goal, gripper=-1, max_steps=100, tolerance=0.002))["success"]
+        assert (await call_ok(client, "check_success"))["success"]
+    episode = load_episode(session / "episode.json")
+    assert (episode["task"], episode["seed"]) == ("reach", 2)
+    assert json.loads((session / "meta.json").read_text())["task"] == "reach"
+    # The same actions on the server's first task would not succeed: the replay must run "reach".
+    done = subprocess.run(faea_command("replay", str(session)), capture_output=True, text=True, timeout=120)
+    report = json.loads(done.stdout)
+    assert done.returncode == 0 and report["success"] and report["matches_claim"] is True, done.stderr
+    assert not (await replay({**episode, "task": "pick-place"}))["success"]

@@ -1,0 +1,45 @@
+"""`faea batch` keeps what an interrupted run left and runs the task again (the real command)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+from pathlib import Path
+
+from faea.launcher.run import API_KEY_VARIABLES
+from tests.conftest import faea_command
+
+
+def test_an_unfinished_run_is_set_aside_and_run_again(tmp_path: Path):
+    runs = tmp_path / "fake" / "reach"
+    # seed 0: a run cut off mid-way (meta.json says it has not finished); seed 1: a meta.json cut
+    # off mid-write. Neither may be skipped as done, and neither may be lost.
+    (runs / "seed-0").mkdir(parents=True)
+    unfinished = {"benchmark": "fake", "task": "reach", "seed": 0, "finished": False}
+    (runs / "seed-0" / "meta.json").write_text(json.dumps(unfinished))
+    (runs / "seed-0" / "prompt.md").write_text("the prompt of the interrupted run")
+    (runs / "seed-1").mkdir()
+    (runs / "seed-1" / "meta.json").write_text('{"benchmark": "fa')
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    command = faea_command("batch", "--benchmark", "fake", "--tasks", "reach", "--seeds", "0", "1", "--parallel", "1")
+    done = subprocess.run(
+        [*command, "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count(" ok ") == 2 and " skip " not in done.stderr
+    for seed, kept in ((0, json.dumps(unfinished)), (1, '{"benchmark": "fa')):
+        (aside,) = runs.glob(f"seed-{seed}.interrupted-*")
+        assert re.fullmatch(rf"seed-{seed}\.interrupted-\d{{8}}-\d{{6}}", aside.name)
+        assert (aside / "meta.json").read_text() == kept, "what the interrupted run wrote is kept as it was"
+        meta = json.loads((runs / f"seed-{seed}" / "meta.json").read_text())
+        assert meta["finished"] and meta["success"] and meta["seed"] == seed
+    (aside,) = runs.glob("seed-0.interrupted-*")
+    assert (aside / "prompt.md").read_text() == "the prompt of the interrupted run"
+    assert sorted(p.name.split(".")[0] for p in runs.iterdir()) == ["seed-0", "seed-0", "seed-1", "seed-1"]
