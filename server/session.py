@@ -121,6 +121,7 @@ class SimSession:
         self._tries = 0
         self._crashes = 0
         self._first_success: dict[str, Any] | None = None
+        self._episode_digest: str | None = None  # of episode.json as it is on disk: the latest success
         self._recording: protocol.RecordingStarted | None = None
         self._videos: list[str] = []
         spec = config.perturbation
@@ -418,12 +419,12 @@ class SimSession:
         )
         write_json(self.out_dir / "episodes" / f"try-{current.index}.json", episode)
         write_json(self.out_dir / "episode.json", episode)
+        self._episode_digest = episode["actions_digest"]
         if self._first_success is None:
             self._first_success = {
                 "try": current.index,
                 "seed": current.seed,
                 "steps": current.success_step,
-                "episode_digest": episode["actions_digest"],
             }
 
     def _conditions(self, current: Try | None = None) -> dict[str, Any]:
@@ -448,7 +449,7 @@ class SimSession:
                 "seed": first["seed"] if first else (self._try.seed if self._try else self.config.seed),
                 "max_episode_steps": limit,
                 "episode": "episode.json" if first else None,
-                "episode_digest": first["episode_digest"] if first else None,
+                "episode_digest": self._episode_digest,
                 "videos": [str(Path(v).relative_to(self.out_dir)) for v in self._videos],
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,

@@ -133,3 +133,18 @@ async def test_a_switched_task_is_recorded_and_replays(tmp_path: Path):
     report = json.loads(done.stdout)
     assert done.returncode == 0 and report["success"] and report["matches_claim"] is True, done.stderr
     assert not (await replay({**episode, "task": "pick-place"}))["success"]
+
+
+async def test_a_session_that_succeeds_twice_vouches_for_its_latest_episode(client_factory, tmp_path: Path):
+    # episode.json holds the latest successful try; meta.json's digest must be that one's, or the
+    # replay (and `faea run`'s verification, and `faea export`) would call an honest session tampered.
+    async with client_factory(task="reach") as client:
+        for seed in (1, 2):
+            goal = (await call_ok(client, "reset", seed=seed))["state"]["goal_pos"]
+            assert (await call_ok(client, "step", target=goal, gripper=-1, max_steps=100, tolerance=0.002))["success"]
+    folder = session_dir(tmp_path)
+    meta, episode = (json.loads((folder / name).read_text()) for name in ("meta.json", "episode.json"))
+    assert meta["tries_to_success"] == 1 and episode["try"] == 2
+    assert meta["episode_digest"] == episode["actions_digest"]
+    done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and json.loads(done.stdout)["matches_claim"] is True, done.stdout + done.stderr
