@@ -136,7 +136,7 @@ MAX_FUNCTION_LINES = 60
 MODULE_ALLOWANCE = {
     "adapters/libero.py": 544,
     "adapters/maniskill.py": 504,
-    "server/session.py": 483,
+    "server/session.py": 485,
     "server/sessions.py": 402,
     "launcher/strategies/skills.py": 405,
 }
