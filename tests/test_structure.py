@@ -134,8 +134,6 @@ MAX_FUNCTION_LINES = 60
 # grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
 # new one may appear. Splitting them is issue 9's structure work, not this test's.
 MODULE_ALLOWANCE = {
-    "adapters/libero.py": 544,
-    "adapters/maniskill.py": 504,
     "server/session.py": 485,
     "server/sessions.py": 402,
     "launcher/strategies/skills.py": 405,

@@ -225,12 +225,12 @@ def test_every_asset_pack_task_names_its_pack_and_download_command(tmp_path: Pat
 def test_the_catalogue_marks_the_tasks_that_need_an_asset_pack():
     from mani_skill.utils.registration import REGISTERED_ENVS
 
-    from faea.adapters import maniskill
+    from faea.adapters import maniskill, maniskill_setup
 
     needs = {t.id: t.needs for t in maniskill.ManiSkillBenchmark().tasks()}
     assert {task for task, need in needs.items() if need} == set(ASSET_PACKS)
     for task, pack in ASSET_PACKS.items():
         assert pack in needs[task]
         # The static table (no ManiSkill import to list tasks) agrees with ManiSkill's own registry.
-        assert tuple(REGISTERED_ENVS[task].asset_download_ids) == maniskill.ASSET_PACKS[task]
+        assert tuple(REGISTERED_ENVS[task].asset_download_ids) == maniskill_setup.ASSET_PACKS[task]
     assert not any(needs[task] for task in OFFLINE_TASKS)
