@@ -74,7 +74,7 @@ STRATEGIES: dict[str, str] = {
     "fake": "faea.launcher.strategies.fake:FakePickPlace",
     "maniskill": "faea.launcher.strategies.maniskill:ManiSkillScripted",
     "libero": "faea.launcher.strategies.goals:GoalStrategy",
-    "robosuite": "faea.launcher.strategies.pick_place:RobosuitePickPlace",
+    "robosuite": "faea.launcher.strategies.robosuite:RobosuiteScripted",
 }
 # benchmark -> "module:function"; the function tells whether a task id is covered.
 COVERAGE: dict[str, str] = {
@@ -82,7 +82,7 @@ COVERAGE: dict[str, str] = {
     "fake": "faea.launcher.strategies.fake:covers",
     "maniskill": "faea.launcher.strategies.maniskill:covers",
     "libero": "faea.launcher.strategies.goals:covers",
-    "robosuite": "faea.launcher.strategies.pick_place:covers_robosuite",
+    "robosuite": "faea.launcher.strategies.robosuite:covers",
 }
 
 

@@ -1,0 +1,523 @@
+"""Direct skills for tight step budgets (ManiSkill's 50-step tries): few, straight segments per call.
+
+Each skill is a small phase machine over tool results, like `skills.py`'s: `next_move(world)`
+gives the next `step` call or None once done, and `failed` says why it gave up. The skills here
+chain a whole motion into one call (approach, grasp and lift; carry, lower, release and back off),
+come down diagonally instead of stopping above things, and read a `Lessons` object that earlier
+tries filled in (`reflect`). Every value comes from the tool results or a rule stated here.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from faea.adapters.rotations import axis_angle_matrix, rpy_to_matrix
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.skills import CLOSED, OPEN, chain
+from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
+
+FINGER_DEPTH = 0.03  # the finger pads reach this far below an object's top without the palm touching it
+ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object's top
+LIFT = 0.03  # after closing, rise this much: enough to tell a held object from one left behind
+HELD_RISE = 0.6 * LIFT  # ... and an object whose top rose this much with the hand is held
+EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
+RELEASE_GAP = 0.004  # a carried object's bottom this far above its support when the fingers open
+PUSH_CLEAR = 0.025  # a push starts with the fingers this far behind the object's back face
+LOOSE = 0.6  # a loose grip (ManiSkill's own peg-lifting solution: the peg turns in the fingers)
+TRANSIT_ANGLE = 12.0  # degrees: while travelling, the hand may still be turning
+
+
+@dataclass
+class Lessons:
+    """What failed tries taught; each skill reads the fields it uses when the next try is planned."""
+
+    grasp_dz: float = 0.0  # grasp this much higher (+) or lower (-) than the rule says
+    grasp_along: float = 0.0  # ... and this much further along the object's long axis
+    aim_deg: float = 0.0  # turn a push or a strike by this much about the vertical
+    reach: float = 0.0  # push or strike this much further
+    release_dz: float = 0.0  # let go this much higher (+) or lower (-)
+    tilt_deg: float = 0.0  # tilt the hand this much more when standing a peg up
+    slow: float = 1.0  # approach tolerances and steps are scaled by this (< 1: more careful)
+    notes: list[str] = field(default_factory=list)
+
+
+def close_steps(world: World) -> int:
+    """Control steps to close the fingers: what the action description says, else 3 (ManiSkill's
+    Panda closes on a 4 cm cube within one control step: measured through the tools)."""
+    found = re.search(r"about (\d+) control steps from open to closed", str(world.action.get("notes", "")))
+    return int(found[1]) + 2 if found else 3
+
+
+def unit(vector: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(vector))
+    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+
+def flat(vector: np.ndarray) -> np.ndarray:
+    return unit(np.array([vector[0], vector[1], 0.0]))
+
+
+def turned(direction: np.ndarray, degrees: float) -> np.ndarray:
+    return axis_angle_matrix(np.array([0.0, 0.0, math.radians(degrees)])) @ direction
+
+
+def hand_yaw(world: World) -> float:
+    return float(world.state.get("hand_rpy", [180.0, 0.0, world.reset_yaw])[2])
+
+
+def face_yaw(world: World, direction: np.ndarray) -> float:
+    """A yaw that puts a face of the closed fingers square to `direction` (every 90°: the nearest to
+    the hand's yaw now, so the hand turns little)."""
+    base = yaw_of(direction)
+    return min((wrap(base + k * 90.0) for k in range(4)), key=lambda y: abs(wrap(y - hand_yaw(world))))
+
+
+@dataclass
+class GraspPlan:
+    point: np.ndarray  # where the hand closes (world)
+    yaw: float  # the hand's yaw, pointing down
+    above: np.ndarray  # where it comes down from
+
+
+def plan_grasp(
+    world: World,
+    name: str,
+    along: float = 0.0,
+    dz: float = 0.0,
+    toward: np.ndarray | None = None,
+    final_yaw: float | None = None,
+) -> GraspPlan:
+    """Across the narrowest side that fits between the fingers, `along` metres from the box centre
+    along its long axis (toward the point `toward`, when given), the pads `FINGER_DEPTH` below its
+    top (at its centre when it is lower).
+
+    Of the yaws that close across it, the one nearest the reset yaw (the wrist's range is centred
+    there); when the object will be turned to a frame of yaw `final_yaw` while held, the hand's
+    yaw then counts too.
+    """
+    box = world.box(name)
+    long_dir, long_half, short_dir, _short_half = box.horizontal_extents()
+    if toward is not None and float(np.dot(long_dir[:2], (toward - box.center)[:2])) < 0:
+        long_dir = -long_dir
+    sides = [short_dir] + ([long_dir] if 2 * long_half <= GRIP_WIDTH else [])
+    object_yaw = yaw_of(box.axes[:, 0])
+
+    point = box.center + long_dir * along
+    point[2] = max(float(box.center[2]), box.top - FINGER_DEPTH) + dz
+    point[2] = max(float(point[2]), world.support_height())
+
+    def cost(yaw: float, side: np.ndarray) -> float:
+        later = 0.0 if final_yaw is None else abs(wrap(final_yaw + yaw - object_yaw - world.reset_yaw))
+        narrow = 0.0 if side is short_dir else 30.0  # across the long side only when it must
+        return abs(wrap(yaw - world.reset_yaw)) + later + narrow + 180.0 * fingers_blocked(world, name, point, yaw)
+
+    options = [(wrap(yaw_of(d) - world.closing_offset + k * 180.0), d) for d in sides for k in (0, 1)]
+    yaw = min(options, key=lambda option: cost(*option))[0]
+    above = np.array([point[0], point[1], max(box.top + ABOVE, float(point[2]) + ABOVE)])
+    return GraspPlan(point, yaw, above)
+
+
+def paced(
+    world: World,
+    start: np.ndarray,
+    end: np.ndarray,
+    pace: float,
+    gripper: float,
+    orientation: list[float] | None = None,
+) -> list[Move]:
+    """A straight line as waypoints `pace` metres apart, each ended when the hand is within most of a
+    pace of it: the hand moves about `pace` per control step instead of at the controller's full
+    speed (a pushed object then stops where the hand does instead of sliding on)."""
+    pieces = max(1, math.ceil(float(np.linalg.norm(end - start)) / pace))
+    points = [start + (end - start) * (i + 1) / pieces for i in range(pieces)]
+    moves = [Move(world.clip(p), gripper, 6, 0.7 * pace, orientation, angle_tolerance=5.0) for p in points[:-1]]
+    return [*moves, Move(world.clip(points[-1]), gripper, 20, 0.005, orientation, angle_tolerance=5.0)]
+
+
+FINGER_REACH = 0.045  # an open finger's middle is this far from the grasp point along the closing axis
+FINGER_HALF = 0.012  # ... and it is this thick (half), with a margin
+
+
+def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> int:
+    """How many of the two open fingers, coming down at `point` with the hand at `yaw`, would land on
+    another object (its box, grown by a finger's half-thickness, at the fingers' heights)."""
+    closing = math.radians(yaw + world.closing_offset)
+    along = np.array([math.cos(closing), math.sin(closing), 0.0])
+    blocked = 0
+    for sign in (1.0, -1.0):
+        finger = point + sign * along * FINGER_REACH
+        for other in world.objects():
+            if other == name or not world.has(other):
+                continue
+            box = world.box(other)
+            if box.bottom > float(point[2]) + 0.05 or box.top < float(point[2]) - 0.01:
+                continue  # above the fingers (they are about 5 cm long) or below them
+            local = box.axes.T @ (np.array([finger[0], finger[1], box.center[2]]) - box.center)
+            if np.all(np.abs(local[:2]) <= box.half[:2] + FINGER_HALF):
+                blocked += 1
+                break
+    return blocked
+
+
+def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, margin: float = 0.02) -> float:
+    """The highest top of the other objects near the straight path start-end (xy) of the object
+    `name`: a carried object's bottom must pass above it."""
+    radius = max(float(v) for v in world.box(name).half[:2]) * 1.5 + margin
+    top = -math.inf
+    for other in world.objects():
+        if other == name or f"{other}_pos" not in world.state:
+            continue
+        box = world.box(other)
+        a, b, p = start[:2], end[:2], box.center[:2]
+        t = float(np.clip(np.dot(p - a, b - a) / max(float(np.dot(b - a, b - a)), 1e-9), 0.0, 1.0))
+        if float(np.linalg.norm(p - (a + t * (b - a)))) < radius + max(float(v) for v in box.half[:2]) * 1.5:
+            top = max(top, box.top)
+    return top
+
+
+def rise_first(world: World, height: float, gripper: float) -> list[Move]:
+    """A straight rise to `height` before crossing over, when the hand is well below it."""
+    if float(world.hand[2]) < height - 0.02:
+        return [Move(world.clip(np.array([*world.hand[:2], height])), gripper, 30, 0.02)]
+    return []
+
+
+@dataclass
+class Grab:
+    """Take hold of an object: come down onto the grasp, close, rise `LIFT`; retry lower if it slips."""
+
+    name: str
+    along: float = 0.0
+    grip: float = CLOSED
+    lessons: Lessons = field(default_factory=Lessons)
+    toward: Callable[[World], np.ndarray] | None = None
+    final_yaw: float | None = None
+    attempts: int = 2
+    failed: str | None = None
+    phase: str = "plan"
+    tried: int = 0
+    start_z: float = 0.0
+    missed: bool = False
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "check":
+            if self.held(world):
+                self.phase = "done"
+                return None
+            self.tried += 1
+            self.missed = not over(world, self.name, world.hand)
+            if self.tried >= self.attempts:
+                self.failed = f"could not grasp {self.name}: it did not rise with the hand ({self.tried} grasps)"
+                return None
+            self.phase = "plan"
+        if self.phase == "done":
+            return None
+        dz = self.lessons.grasp_dz - 0.005 * self.tried
+        toward = self.toward(world) if self.toward is not None else None
+        plan = plan_grasp(world, self.name, self.along + self.lessons.grasp_along, dz, toward, self.final_yaw)
+        self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
+        down = world.down(plan.yaw)
+        lift = plan.point + np.array([0.0, 0.0, LIFT])
+        self.phase = "check"
+        careful = self.lessons.slow
+        return chain(
+            [
+                *rise_first(world, float(plan.above[2]), OPEN),
+                Move(world.clip(plan.above), OPEN, 40, 0.012 * careful, down, angle_tolerance=TRANSIT_ANGLE),
+                Move(world.clip(plan.point), OPEN, 30, 0.005 * careful, down, angle_tolerance=4.0),
+                Move(world.clip(plan.point), self.grip, close_steps(world), None, down),
+                Move(world.clip(lift), self.grip, 20, 0.012, down),
+            ]
+        )
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """Closed beside the object: back to the rule's grasp point; closed over it: grasp lower."""
+        if self.missed:
+            lessons.grasp_along, lessons.grasp_dz = 0.0, 0.0
+            lessons.notes.append(f"grab: the fingers closed beside {self.name}; back to the grasp rule")
+        else:
+            lessons.grasp_dz -= 0.006
+            lessons.notes.append(f"grab: {self.name} slipped; grasp {-lessons.grasp_dz * 1000:.0f} mm lower")
+
+    def held(self, world: World) -> bool:
+        if "is_grasped" in world.state:  # the benchmark says (ManiSkill's PickCube, PlaceSphere)
+            return bool(world.state["is_grasped"])
+        rose = world.box(self.name).top - self.start_z > HELD_RISE
+        return rose and world.gripper_gap() > EMPTY_GAP
+
+
+def over(world: World, name: str, point: np.ndarray, margin: float = 0.005) -> bool:
+    """Whether `point` lies over the object's footprint (within `margin`)."""
+    box = world.box(name)
+    local = box.axes.T @ (np.array([point[0], point[1], box.center[2]]) - box.center)
+    return bool(np.all(np.abs(local[:2]) <= box.half[:2] + margin))
+
+
+Point = Callable[[World], np.ndarray]
+Orientation = Callable[[World], "list[float] | None"]
+
+
+@dataclass
+class Carry:
+    """Carry the held object so that its origin ends at `where(world)`, optionally coming down onto it
+    from `approach` metres above, letting go and backing off `retreat` metres up.
+
+    The object's offset from the hand is measured when the carry starts (as the fingers hold it).
+    """
+
+    name: str
+    where: Point
+    approach: float = 0.0
+    tolerance: float = 0.005
+    release: bool = False
+    retreat: float = 0.05
+    grip: float = CLOSED
+    hold: int = 0
+    orientation: Orientation | None = None
+    failed: str | None = None
+    phase: str = "carry"
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase != "carry":
+            return None
+        self.phase = "done"
+        offset = world.pos(self.name) - world.hand
+        goal = self.where(world) - offset
+        orientation = self.orientation(world) if self.orientation is not None else None
+        segments = []
+        if self.approach > 0:
+            over = goal + np.array([0.0, 0.0, self.approach])
+            below = float(world.hand[2]) - world.box(self.name).bottom  # the held object hangs this far down
+            others = clearance_top(world, self.name, world.hand, over)  # what the path must pass above
+            transit = max(float(over[2]), others + 0.015 + below)
+            segments += rise_first(world, transit, self.grip)
+            if transit > float(over[2]) + 0.005:
+                cross = np.array([*over[:2], transit])
+                segments.append(
+                    Move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE)
+                )
+            # Square over the goal before coming down: a corner swinging in would nudge what is there.
+            segments.append(Move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))
+        segments.append(Move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
+        if self.release:
+            up = goal + np.array([0.0, 0.0, self.retreat])
+            segments += [Move(world.clip(goal), OPEN, 2, None), Move(world.clip(up), OPEN, 20, 0.015)]
+        if self.hold:
+            end = segments[-1].target
+            segments += [Move(end, segments[-1].gripper, self.hold, None) for _ in range(2)]
+        return chain(segments)
+
+
+@dataclass
+class Push:
+    """Slide an object along the table until its centre is at `where(world)`: the closed fingers start
+    behind it on the line to the goal, low, and push straight through; re-aimed from where it got to.
+    A pull is a push from the far side."""
+
+    name: str
+    where: Point
+    tolerance: float = 0.02
+    lessons: Lessons = field(default_factory=Lessons)
+    pushes: int = 3
+    failed: str | None = None
+    done: int = 0
+    start: np.ndarray | None = None
+
+    def next_move(self, world: World) -> Move | None:
+        goal = self.where(world)
+        box = world.box(self.name)
+        offset = np.array([goal[0] - box.center[0], goal[1] - box.center[1], 0.0])
+        if float(np.linalg.norm(offset)) <= self.tolerance:
+            return None
+        if self.done >= self.pushes:
+            self.failed = f"{self.name} ended {np.linalg.norm(offset):.3f} m from its goal after {self.done} pushes"
+            return None
+        if self.start is None:
+            self.start = box.center.copy()
+        self.done += 1
+        direction = turned(flat(offset), self.lessons.aim_deg if self.done == 1 else 0.0)
+        back = reach_along(world, self.name, direction) + PUSH_CLEAR
+        z = max(world.support_height(), box.bottom + 0.75 * (box.center[2] - box.bottom))
+        behind = np.array([*(box.center[:2] - direction[:2] * back), z])
+        end = np.array([*(goal[:2] - direction[:2] * (back - PUSH_CLEAR - self.lessons.reach)), z])
+        hover = np.array([*behind[:2], box.top + 0.02])
+        return chain(
+            [
+                *rise_first(world, float(hover[2]), CLOSED),
+                Move(world.clip(hover), CLOSED, 40, 0.015),
+                Move(world.clip(behind), CLOSED, 20, 0.008),
+                Move(world.clip(end), CLOSED, 40, 0.01),
+            ]
+        )
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """The object went off the line or stopped short: turn the aim by the miss, reach further."""
+        if self.start is None:
+            return
+        goal = self.where(world)
+        wanted, got = goal - self.start, world.box(self.name).center - self.start
+        miss = wrap(yaw_of(wanted) - yaw_of(got)) if float(np.linalg.norm(got[:2])) > 0.02 else 0.0
+        lessons.aim_deg += float(np.clip(miss, -15.0, 15.0))
+        short = float(np.linalg.norm(wanted[:2])) - float(np.dot(got[:2], flat(wanted)[:2]))
+        if short > 0:
+            lessons.reach += min(short, 0.05)
+        lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
+
+
+def reach_along(world: World, name: str, direction: np.ndarray) -> float:
+    """How far the object's box reaches from its centre along a horizontal direction."""
+    box = world.box(name)
+    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
+
+
+@dataclass
+class Strike:
+    """Hit a ball so that it rolls through a goal: the closed fingers, a flat face square to the line
+    ball-to-goal, start just behind it at its centre's height and drive through it at full speed;
+    then watch it roll (the chain stops the moment the goal is met)."""
+
+    name: str
+    goal: Point
+    lessons: Lessons = field(default_factory=Lessons)
+    follow: float = 0.15  # drive this far past the ball's centre
+    failed: str | None = None
+    phase: str = "strike"
+    start: np.ndarray | None = None
+    watched: int = 0
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "strike":
+            self.phase = "watch"
+            box = world.box(self.name)
+            self.start = box.center.copy()
+            direction = turned(flat(self.goal(world) - box.center), self.lessons.aim_deg)
+            radius = reach_along(world, self.name, direction)
+            z = max(world.support_height(), float(box.center[2]))
+            behind = np.array([*(box.center[:2] - direction[:2] * (radius + 0.03)), z])
+            through = np.array([*(box.center[:2] + direction[:2] * (self.follow + self.lessons.reach)), z])
+            orientation = world.down(face_yaw(world, direction))
+            hover = np.array([*behind[:2], box.top + 0.03])
+            return chain(
+                [
+                    *rise_first(world, float(hover[2]), CLOSED),
+                    Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE),
+                    Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
+                    Move(world.clip(through), CLOSED, 12, 0.01, orientation),
+                ]
+            )
+        if self.phase == "watch" and self.watched < 6:
+            self.watched += 1
+            rest = world.clip(world.hand + np.array([0.0, 0.0, 0.03]))
+            return chain([Move(rest, CLOSED, 5, None), Move(rest, CLOSED, 5, None)])
+        return None
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """Turn the next strike by the angle the ball missed by; drive further if it stopped short."""
+        if self.start is None:
+            return
+        goal = self.goal(world)
+        wanted, got = goal - self.start, world.box(self.name).center - self.start
+        if float(np.linalg.norm(got[:2])) < 0.05:
+            lessons.reach += 0.05
+            return
+        miss = wrap(yaw_of(wanted) - yaw_of(got))
+        lessons.aim_deg += float(np.clip(miss, -20.0, 20.0))
+        if float(np.linalg.norm(got[:2])) < float(np.linalg.norm(wanted[:2])) * 0.8:
+            lessons.reach += 0.05
+        lessons.notes.append(f"strike: aim {lessons.aim_deg:+.1f}°, follow-through +{lessons.reach:.2f} m")
+
+
+def tilted_down(world: World, yaw: float, axis: np.ndarray, degrees: float) -> list[float]:
+    """Pointing down at `yaw`, then turned `degrees` about the world axis `axis`."""
+    from faea.adapters.rotations import rpy
+
+    return rpy(axis_angle_matrix(unit(axis) * math.radians(degrees)) @ rpy_to_matrix([180.0, 0.0, yaw]))
+
+
+@dataclass
+class StandUp:
+    """Stand a lying bar on its end: grip it loosely one finger-width inside one end, lift it clear,
+    tilt the hand about the finger-closing axis so that the free end swings down, wait (watching its
+    axis) until it hangs vertical, lower it onto the table and let go. (ManiSkill's own solution:
+    grip 0.10 of 0.12 m out, tilt 36°; here the grip point is the end less the pads' half-width.)"""
+
+    name: str
+    lessons: Lessons = field(default_factory=Lessons)
+    tilt: float = 36.0
+    failed: str | None = None
+    phase: str = "grab"
+    grab: Grab | None = None
+    along: float = 0.0
+    half: float = 0.0
+    waited: int = 0
+    last_off: float = 180.0
+
+    def off_vertical(self, world: World) -> float:
+        """Degrees between the bar's long axis and the vertical."""
+        size = np.asarray(world.objects()[self.name]["size"], dtype=float)
+        axis = world.rotation(self.name)[:, int(np.argmax(size))]
+        return math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
+
+    def next_move(self, world: World) -> Move | None:
+        box = world.box(self.name)
+        if self.grab is None:
+            _, self.half, _, _ = box.horizontal_extents()
+            self.along = self.half - 0.02
+            self.grab = Grab(self.name, along=self.along, grip=LOOSE, lessons=self.lessons)
+        if self.phase == "grab":
+            move = self.grab.next_move(world)
+            if move is not None or self.grab.failed:
+                self.failed = self.grab.failed
+                return move
+            self.phase = "tilt"
+        if self.phase == "tilt":
+            self.phase = "swing"
+            # Hanging from the grip, the far end is `along + half` below it: rise until that clears.
+            high = np.array([*world.hand[:2], self.along + self.half + 0.04 + world.support_height()])
+            free = flat(box.center - world.hand)
+            orientation = tilted_down(world, hand_yaw(world), np.cross(free, [0.0, 0.0, -1.0]),
+                                      self.tilt + self.lessons.tilt_deg)  # fmt: skip
+            return chain([Move(world.clip(high), LOOSE, 20, 0.015),
+                          Move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
+        if self.phase == "swing":
+            off = self.off_vertical(world)
+            if off > 3.0 and self.waited < 10 and self.last_off - off > 0.5:
+                self.last_off = off
+                self.waited += 2
+                return Move(world.clip(world.hand), LOOSE, 2, None)
+            self.phase = "done"
+            hang = float(world.hand[2] - world.pos(self.name)[2])  # the grip above the bar's centre
+            stand = np.array([*world.hand[:2], self.half + hang + 0.003 + self.lessons.release_dz])
+            return chain([Move(world.clip(stand), LOOSE, 20, 0.005), Move(world.clip(stand), OPEN, 3, None),
+                          Move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
+        return None
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """It did not hang vertical: tilt more; it did, but did not stand: let go lower."""
+        if self.last_off > 3.0:
+            lessons.tilt_deg += 5.0
+        else:
+            lessons.release_dz -= 0.004
+        lessons.notes.append(f"stand up: tilt +{lessons.tilt_deg:.0f}°, release {lessons.release_dz:+.3f} m")
+
+
+@dataclass
+class Hold:
+    """Hold still with the gripper as it is, until the benchmark's check (an arm at rest) holds."""
+
+    gripper: float = OPEN
+    times: int = 3
+    failed: str | None = None
+    held: int = 0
+
+    def next_move(self, world: World) -> Move | None:
+        if self.held >= self.times:
+            return None
+        self.held += 1
+        here = world.clip(world.hand)
+        return chain([Move(here, self.gripper, 3, None), Move(here, self.gripper, 3, None)])

@@ -1,0 +1,261 @@
+"""Insertion with orientation alignment, and pushing with a held tool: closed loops on measured poses.
+
+An insertion brings a held object's leading point to the origin of a target frame whose x axis is
+the way in (a hole's frame, `<x>_hole_pos`/`_rpy`; or the pose the object must take, `goal_pos`/
+`goal_rpy`), with the object's axes on the frame's. The hand pose that does it follows from the
+grasp as measured (hand relative to object, both from the state). Open-loop targets miss a 3 mm
+(0.5 mm) clearance by the PD controller's few millimetres of lag under load, so the last
+centimetres are a loop: measure the leading point in the frame, take the lateral error off the
+command, advance along x only while the lateral error is inside the gate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from faea.adapters.rotations import angle_between, rpy, rpy_to_matrix
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.handling import CLOSED, Lessons, flat, paced, reach_along, unit
+from faea.launcher.strategies.skills import chain
+from faea.launcher.strategies.world import World, wrap, yaw_of
+
+Frame = Callable[[World], tuple[np.ndarray, np.ndarray]]  # (origin, rotation: columns are its axes)
+STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in
+ADVANCE = 0.02  # ... and goes in this far per aligned call (2 control steps)
+GAIN = 0.6  # of the measured lateral error taken off the command per step
+RESOLUTION = 0.001  # the state reports positions to 1 mm (docs/tools.md)
+PRESS = 0.002  # a probe presses the lead point this far past the face (more lets the grip slip)
+DITHER = 10  # readings averaged when the clearance is finer than that (the first two are dropped)
+# Lateral offsets (frame y, z; metres) tried at the face, spread over the goal's own 1 mm rounding.
+SEARCH = (
+    [(0.0, 0.0)]
+    + [(s * k * 3e-4, 0.0) for k in (1, 2, 3) for s in (1, -1)]
+    + [(y, z) for z in (3e-4, -3e-4) for y in (0.0, 3e-4, -3e-4, 6e-4, -6e-4)]
+)
+PUSH_PACE = 0.02  # a tool push moves about this far per control step (0.4 m/s): the object stops with it
+
+
+def state_frame(prefix: str) -> Frame:
+    """The frame of `<prefix>_pos` and `<prefix>_rpy` in the state."""
+    return lambda w: (np.asarray(w.state[f"{prefix}_pos"], float), rpy_to_matrix(w.state[f"{prefix}_rpy"]))
+
+
+def pose(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
+    return world.pos(name), world.rotation(name)
+
+
+def hand_pose(world: World) -> tuple[np.ndarray, np.ndarray]:
+    return world.hand, rpy_to_matrix(world.state["hand_rpy"])
+
+
+@dataclass
+class Insert:
+    """Bring the held object's `lead` point (object frame) to `frame`'s origin, its axes on the frame's.
+
+    `entry` is the frame-x of the receptacle's face (the lead point waits `STANDOFF` in front of it);
+    `depth` the frame-x to push the lead point to; `gate` the lateral error allowed while advancing.
+    """
+
+    name: str
+    frame: Frame
+    lead: np.ndarray
+    entry: float
+    depth: float
+    gate: float
+    lessons: Lessons = field(default_factory=Lessons)
+    steps: int = 2
+    failed: str | None = None
+    phase: str = "lift"
+    command: np.ndarray | None = None
+    loops: int = 0
+    best: float = -1.0
+    orientation: list[float] | None = None
+    samples: list[np.ndarray] = field(default_factory=list)
+    probe: np.ndarray | None = None
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    offsets: list[tuple[float, float]] = field(default_factory=lambda: list(SEARCH))
+    tried_at: tuple[float, float] | None = None
+
+    def lead_in_frame(self, world: World) -> np.ndarray:
+        origin, axes = self.frame(world)
+        position, rotation = pose(world, self.name)
+        return axes.T @ (position + rotation @ self.lead - origin)
+
+    def hand_goal(self, world: World, lead_x: float) -> tuple[np.ndarray, np.ndarray]:
+        """The hand pose that puts the lead point at frame-x `lead_x` on the axis, axes aligned."""
+        origin, axes = self.frame(world)
+        position, rotation = pose(world, self.name)
+        hand_p, hand_r = hand_pose(world)
+        grip_p, grip_r = rotation.T @ (hand_p - position), rotation.T @ hand_r  # the hand in the object
+        object_p = origin + axes @ np.array([lead_x, 0.0, 0.0]) - axes @ self.lead
+        return object_p + axes @ grip_p, axes @ grip_r
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "lift":  # clear of the table and of the receptacle's height before turning
+            self.phase = "pre"
+            origin, _ = self.frame(world)
+            z = max(
+                float(world.hand[2]) + 0.05, float(origin[2]) + (float(world.hand[2]) - float(world.pos(self.name)[2]))
+            )
+            return Move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)
+        if self.phase == "pre":
+            self.phase = "loop" if self.gate >= RESOLUTION else "dither"
+            target, rotation = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
+            self.command = target
+            self.orientation = orientation = rpy(rotation)
+            return chain([Move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
+                          Move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
+        assert self.command is not None
+        if self.phase == "dither":
+            return self.dither(world)
+        if self.phase == "probe":
+            return self.search(world)
+        if self.phase == "in":
+            return None
+        self.loops += 1
+        error = self.lead_in_frame(world)
+        self.best = max(self.best, float(error[0]))
+        origin, axes = self.frame(world)
+        lateral = axes @ np.array([0.0, error[1], error[2]])
+        aligned = float(np.hypot(error[1], error[2])) <= self.gate
+        self.command = self.command - GAIN * lateral
+        if aligned:  # in along the axis, a step at a time, never past the depth; once in, all the way
+            inside = float(error[0]) > self.entry + 0.01
+            step = self.depth - float(error[0]) if inside else ADVANCE * self.lessons.slow
+            goal_x = min(max(float(error[0]), self.entry - STANDOFF) + step, self.depth)
+            self.command = self.command + axes[:, 0] * (goal_x - float(error[0]))
+        # Re-aim the hand so that the object (as it sits in the fingers now) lines up with the frame.
+        _, rotation = self.hand_goal(world, float(error[0]))
+        return chain([Move(world.clip(self.command), CLOSED, self.steps, None, rpy(rotation)),
+                      Move(world.clip(self.command), CLOSED, 1, None, rpy(rotation))])  # fmt: skip
+
+    def lead_world(self, world: World) -> np.ndarray:
+        position, rotation = pose(world, self.name)
+        return position + rotation @ self.lead
+
+    def dither(self, world: World) -> Move | None:
+        """Finer than the state's 1 mm: hold the hand at targets spread over a millimetre and average
+        where the lead point reads against where the hand was sent (the rounding averages out): the
+        lead point is then known to about 0.1 mm relative to the command."""
+        if self.probe is not None:
+            self.samples.append(self.lead_world(world) - self.probe)
+        if len(self.samples) < DITHER:
+            k = len(self.samples) + 1
+            spread = np.array([(k * 0.6180339) % 1.0, (k * 0.4142136) % 1.0, (k * 0.7320508) % 1.0]) - 0.5
+            self.probe = self.command + spread * RESOLUTION
+            return Move(world.clip(self.probe), CLOSED, 2, None, self.orientation)
+        self.offset = np.mean(self.samples[2:], axis=0)  # the lead point minus the command
+        self.phase = "probe"
+        return self.search(world)
+
+    def command_for(self, world: World, x: float, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+        """The hand command that puts the lead point at (x, y, z) in the frame."""
+        origin, axes = self.frame(world)
+        return origin + axes @ np.array([x, y, z]) - self.offset
+
+    def search(self, world: World) -> Move | None:
+        """The goal itself is known only to the state's 1 mm: press the lead point against the face at
+        lateral offsets spread over that millimetre until it goes in (it then reads past the face)."""
+        if self.tried_at is not None and float(self.lead_in_frame(world)[0]) > self.entry + PRESS / 2:
+            self.phase = "in"  # in the hole: push home from where it went in
+            y, z = self.tried_at
+            end = self.command_for(world, self.depth, y, z)
+            return chain([*paced(world, self.command_for(world, self.entry + 0.002, y, z), end, 0.003, CLOSED,
+                                 self.orientation), Move(world.clip(end), CLOSED, 5, None, self.orientation)])  # fmt: skip
+        if not self.offsets:
+            self.phase = "in"
+            self.failed = f"{self.name} did not go in at any of the lateral offsets tried"
+            return None
+        y, z = self.tried_at = self.offsets.pop(0)
+        back = self.command_for(world, self.entry - 0.002, y, z)
+        press = self.command_for(world, self.entry + PRESS, y, z)
+        return chain([Move(world.clip(back), CLOSED, 2, None, self.orientation),
+                      Move(world.clip(press), CLOSED, 6, None, self.orientation)])  # fmt: skip
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """Stuck at the face or too slow: come in slower and more carefully next time."""
+        lessons.slow = max(0.5, lessons.slow * 0.75)
+        lessons.notes.append(f"insert: got to frame-x {self.best:+.3f} m; next try slower ({lessons.slow:.2f})")
+
+
+@dataclass
+class ToolPush:
+    """Push an object to a goal with the tip of a held tool: turn the tool along the push line, set its
+    tip behind the object at the object's mid-height, push through, and hold still."""
+
+    tool: str
+    name: str
+    goal: Callable[[World], np.ndarray]
+    lessons: Lessons = field(default_factory=Lessons)
+    failed: str | None = None
+    phase: str = "place"
+
+    def tip(self, world: World) -> np.ndarray:
+        """The tool's end nearer the object (along its long axis)."""
+        box = world.box(self.tool)
+        long_dir, long_half, _, _ = box.horizontal_extents()
+        if float(np.dot(long_dir, world.pos(self.name) - box.center)) < 0:
+            long_dir = -long_dir
+        return box.center + long_dir * long_half
+
+    def next_move(self, world: World) -> Move | None:
+        if self.phase == "done":
+            return None
+        target = world.box(self.name)
+        goal = self.goal(world)
+        direction = flat(goal - target.center)
+        tool = world.box(self.tool)
+        tip = self.tip(world)
+        turn = wrap(yaw_of(direction) - yaw_of(flat(tip - tool.center)))
+        hand_rpy = world.state["hand_rpy"]
+        yaw = wrap(float(hand_rpy[2]) + turn)
+        # The tip relative to the hand, once the hand has turned by `turn` about the vertical.
+        spin = rpy_to_matrix([0.0, 0.0, turn])
+        tip_from_hand = spin @ (tip - world.hand)
+        low = table_height(world) + 0.004 + (float(world.hand[2]) - tool.bottom)  # the tool's bottom just off the table
+        reach = reach_along(world, self.name, direction)
+        start_tip = np.array([*(target.center[:2] - direction[:2] * (reach + 0.01)), 0.0])
+        # The tip stops where the object's centre is 1 cm short of the goal (it slides on a little).
+        end_tip = np.array([*(goal[:2] - direction[:2] * (reach + 0.01 - self.lessons.reach)), 0.0])
+        orientation = world.down(yaw)
+        start = start_tip - tip_from_hand
+        end = end_tip - tip_from_hand
+        start[2] = end[2] = max(low, world.support_height())
+        self.phase = "done"
+        over = np.array([*start[:2], max(float(world.hand[2]), start[2] + 0.02)])
+        return chain([
+            Move(world.clip(over), CLOSED, 30, 0.012, orientation, angle_tolerance=3.0),
+            Move(world.clip(start), CLOSED, 15, 0.006, orientation),
+            *paced(world, start, end, PUSH_PACE, CLOSED, orientation),
+            Move(world.clip(end), CLOSED, 4, None, orientation),
+            Move(world.clip(end), CLOSED, 4, None, orientation),
+        ])  # fmt: skip
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """Pushed past the goal or short of it: next time stop the tip that much earlier (later)."""
+        goal = self.goal(world)
+        box = world.box(self.name)
+        direction = flat(goal - world.opening["state"][f"{self.name}_pos"] * np.array([1.0, 1.0, 0.0]))
+        past = float(np.dot((box.center - goal)[:2], direction[:2]))
+        lessons.reach -= float(np.clip(past, -0.05, 0.05))
+        lessons.notes.append(f"tool push: the object ended {past:+.3f} m past the goal; reach {lessons.reach:+.3f} m")
+
+
+def table_height(world: World) -> float:
+    """The table top: the lowest bottom of the objects at reset (they all rest on it then)."""
+    at_reset = World(world.opening)
+    bottoms = [at_reset.box(name).bottom for name in at_reset.objects() if f"{name}_pos" in at_reset.state]
+    return min(bottoms) if bottoms else world.support_height()
+
+
+def angle_off(world: World, name: str, axes: np.ndarray) -> float:
+    """Degrees between the object's rotation and `axes` (for reports)."""
+    return angle_between(world.rotation(name), axes)
+
+
+def along_axis(world: World, name: str) -> np.ndarray:
+    """The object's +x axis, flattened (an insertion's leading end points this way)."""
+    return unit(flat(world.rotation(name)[:, 0]))

@@ -1,0 +1,364 @@
+"""From an instruction and the state's names to skills: the scripted agent for tabletop benchmarks.
+
+The plan reads only tool results: the instruction's words choose the skill ("push", "stack",
+"insert", "rolls", "upright", "use it to poke", "pyramid"); the objects it names are found among
+the state's fields (``cubeA_pos`` for "cube A", ``peg_pos`` for "the peg"); where things go comes
+from the state's goal fields (``goal_pos``, ``bin_pos``, ``<object>_goal_pos``, a ``*_hole`` or a
+``goal_pos``/``goal_rpy`` pose) and the thresholds in ``goal.success``. The task id is never read.
+After a failed try the skill that was running when it ended reflects on the last state and leaves
+`Lessons` for the next plan (the simulator replays the same seed, so the same plan would fail the
+same way).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from faea.launcher.strategies import Move, NoSkillError, TryReport
+from faea.launcher.strategies.handling import (
+    RELEASE_GAP,
+    Carry,
+    Grab,
+    Hold,
+    Lessons,
+    Push,
+    StandUp,
+    Strike,
+    hand_yaw,
+)
+from faea.launcher.strategies.insertion import Insert, ToolPush, state_frame
+from faea.launcher.strategies.skills import CLOSED, OPEN, Sequence
+from faea.launcher.strategies.world import World, wrap
+
+# The instruction's words -> the skill that does it (the first that matches).
+KINDS: tuple[tuple[str, str], ...] = (
+    ("wipe", r"\bwipe"),
+    ("door", r"\bopen the door"),
+    ("pyramid", r"\bpyramid\b"),
+    ("stand", r"\bupright\b"),
+    ("strike", r"\brolls?\b"),
+    ("tool-push", r"\buse (?:it|the \w+) to (?:poke|push)\b"),
+    ("tool-pull", r"\btool to pull\b"),  # a hook's pull: no skill yet
+    ("insert", r"\b(?:insert|plug)\b"),
+    ("fit", r"\bfit\b.*\bonto\b"),
+    ("push", r"\b(?:push|pull)\b(?!.*\btool\b)"),
+    ("stack", r"\bstack\b"),
+    ("place", r"\b(?:put|place)\b"),
+    ("pick", r"\b(?:pick up|lift)\b"),
+)
+
+
+def kind_of(instruction: str) -> str | None:
+    text = instruction.lower()
+    return next((kind for kind, pattern in KINDS if re.search(pattern, text)), None)
+
+
+def tokens(name: str) -> list[str]:
+    """A state name's words: ``cubeA`` -> cube, a; ``box_hole`` -> box, hole; ``SquareNut`` -> square, nut."""
+    spaced = re.sub(r"([a-z])([A-Z])", r"\1 \2", name).replace("_", " ")
+    return [t.lower() for t in spaced.split() if t]
+
+
+def mention(text: str, name: str) -> int | None:
+    """Where the instruction names the object: its words in order ("cube a"), or its name ("cubea")."""
+    words = tokens(name)
+    found = re.search(r"\b" + r"\s+".join(map(re.escape, words)) + r"s?\b", text)
+    if found is None:
+        found = re.search(r"\b" + re.escape(name.lower()) + r"\b", text)
+    return found.start() if found else None
+
+
+def things(world: World) -> list[str]:
+    """The objects that move (a size in the geometry and a position in the state), named first first."""
+    text = world.instruction.lower()
+    names = [n for n in world.objects() if f"{n}_pos" in world.state and "pos" not in world.objects()[n]]
+    return sorted(names, key=lambda n: (mention(text, n) is None, mention(text, n) or 0))
+
+
+def success_text(world: World) -> str:
+    return str(world.goal.get("success", ""))
+
+
+def number_before(text: str, pattern: str) -> float | None:
+    """The number (metres) right before `pattern` in the success condition."""
+    found = re.search(r"(\d*\.?\d+) m\b[^.;,]*?" + pattern, text)
+    return float(found[1]) if found else None
+
+
+def goal_of(world: World, name: str) -> Callable[[World], np.ndarray]:
+    """Where `name` goes: its own ``<name>_goal_pos``, else the task's ``goal_pos``."""
+    field = f"{name}_goal_pos" if f"{name}_goal_pos" in world.state else "goal_pos"
+    if field not in world.state:
+        raise NoSkillError(f"no goal position for {name} in the state ({', '.join(world.state)})")
+    return lambda w: np.asarray(w.state[field], dtype=float)
+
+
+def resting_on(name: str, support: str) -> Callable[[World], np.ndarray]:
+    """The origin of `name` with its bottom `RELEASE_GAP` above the top of `support`."""
+
+    def where(w: World) -> np.ndarray:
+        below = float(w.pos(name)[2]) - w.box(name).bottom
+        return np.array([*w.pos(support)[:2], w.box(support).top + below + RELEASE_GAP])
+
+    return where
+
+
+def holding(kind: str, world: World) -> list[Any]:
+    """A still hand at the end, where the benchmark wants the robot at rest."""
+    if "at rest" in success_text(world) or "rest" in success_text(world):
+        return [Hold(OPEN if kind in ("stack", "place", "pyramid") else CLOSED)]
+    return []
+
+
+def plan(world: World, lessons: Lessons) -> list[Any]:
+    """The skills for this task, from the instruction, the state's names and the success condition."""
+    kind = kind_of(world.instruction)
+    names = things(world)
+    if kind is None or not names:
+        raise NoSkillError(
+            f"no scripted skill for {world.instruction!r} (goal: {success_text(world) or 'none given'}); "
+            "set ANTHROPIC_API_KEY to run Claude on it"
+        )
+    builder = builders().get(kind)
+    if builder is None:
+        raise NoSkillError(
+            f"no scripted skill to {kind} for {world.instruction!r} (goal: {success_text(world)}); "
+            "set ANTHROPIC_API_KEY to run Claude on it"
+        )
+    return builder(world, names, lessons) + holding(kind, world)
+
+
+def builders() -> dict[str, Callable[[World, list[str], Lessons], list[Any]]]:
+    """Every skill builder: the tabletop ones here, the door and wiping ones in `robosuite`."""
+    from faea.launcher.strategies.robosuite import BUILDERS as MORE
+
+    return {**BUILDERS, **MORE}
+
+
+def _pick(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    obj = names[0]
+    if "goal_pos" in world.state or f"{obj}_goal_pos" in world.state:  # pick it up and bring it there
+        return [Grab(obj, lessons=lessons), Carry(obj, goal_of(world, obj), tolerance=0.005, hold=3)]
+    rise = number_before(success_text(world), "above") or 0.04  # lift: higher than the condition says
+    start = world.pos(obj)
+    return [Grab(obj, lessons=lessons), Carry(obj, lambda w: start + np.array([0.0, 0.0, rise + 0.03]), hold=3)]
+
+
+def _push(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    obj = names[0]
+    radius = number_before(success_text(world), "of goal_pos") or 0.02
+    return [Push(obj, goal_of(world, obj), tolerance=radius / 2, lessons=lessons)]
+
+
+def _stack(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    obj, support = names[0], names[1]
+    return [Grab(obj, lessons=lessons), Carry(obj, resting_on(obj, support), approach=0.03, release=True)]
+
+
+def _place(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    """Into a container named in the state (``bin_pos``): its centre, at the height the condition says."""
+    obj = names[0]
+    text = success_text(world)
+    containers = [n for n in names[1:] if mention(world.instruction.lower(), n) is not None]
+    if not containers:
+        raise NoSkillError(f"no container named in {world.instruction!r} among {names}")
+    container = containers[0]
+    above = number_before(text, r"above it")
+
+    def where(w: World) -> np.ndarray:
+        base = w.pos(container)
+        height = above if above is not None else w.box(container).top - base[2] + w.box(obj).half[2]
+        return base + np.array([0.0, 0.0, height + RELEASE_GAP + lessons.release_dz])
+
+    return [Grab(obj, lessons=lessons), Carry(obj, where, approach=0.03, tolerance=0.003, release=True)]
+
+
+def _stand(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    return [StandUp(names[0], lessons=lessons)]
+
+
+def _strike(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    return [Strike(names[0], goal_of(world, names[0]), lessons=lessons)]
+
+
+def _tool_push(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    tool, obj = names[0], names[1]
+    half = world.box(tool).horizontal_extents()[1]
+    toward = lambda w: w.pos(obj)  # noqa: E731 - the tool's far end (its tip) points at the object
+    return [
+        Grab(tool, along=-half / 2, toward=toward, lessons=lessons),
+        ToolPush(tool, obj, goal_of(world, obj), lessons=lessons),
+    ]
+
+
+def _pyramid(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    """ "C on top of A and B": A beside B on B's face away from C (aligned with B), then C on both."""
+    text = world.instruction.lower()
+    cut = text.find("on top of")
+    before = [n for n in names if (mention(text, n) or 10**6) < cut]
+    top = max(before, key=lambda n: mention(text, n) or 0) if before else names[-1]
+    base, anchor = [n for n in names if n != top][:2]
+    face = face_away(world, anchor, top)
+    gap = 0.01  # apart by this much: set down beside, not onto, the anchor
+
+    def beside(w: World) -> np.ndarray:
+        from faea.launcher.strategies.handling import reach_along
+
+        spacing = reach_along(w, anchor, face) + reach_along(w, base, face) + gap
+        below = float(w.pos(base)[2]) - w.box(base).bottom
+        return np.array([*(w.pos(anchor)[:2] + face[:2] * spacing), w.box(anchor).bottom + below + RELEASE_GAP])
+
+    def on_both(w: World) -> np.ndarray:
+        below = float(w.pos(top)[2]) - w.box(top).bottom
+        middle = (w.pos(base) + w.pos(anchor)) / 2
+        return np.array([*middle[:2], max(w.box(base).top, w.box(anchor).top) + below + RELEASE_GAP])
+
+    return [
+        Grab(base, lessons=lessons),
+        Carry(base, beside, approach=0.03, release=True, orientation=AlignYaw(base, anchor, face)),
+        Grab(top, lessons=lessons),
+        Carry(top, on_both, approach=0.03, release=True, orientation=AlignYaw(top, anchor)),
+    ]
+
+
+def face_away(world: World, anchor: str, other: str) -> np.ndarray:
+    """Of the anchor's four side faces, the normal pointing farthest from `other`."""
+    axes = world.box(anchor).axes
+    normals = [sign * axes[:, i] * np.array([1.0, 1.0, 0.0]) for i in range(3) for sign in (1.0, -1.0)]
+    normals = [n / np.linalg.norm(n) for n in normals if np.linalg.norm(n) > 0.5]
+    away = world.pos(anchor) - world.pos(other)
+    return max(normals, key=lambda n: float(np.dot(n[:2], away[:2])))
+
+
+class AlignYaw:
+    """A hand orientation (pointing down) that turns the held object's yaw onto another's (mod 90°).
+
+    Set down `beside` a neighbour (a horizontal direction), the opening fingers must not push it:
+    of the four quarter turns that align, the one whose closing axis runs along the shared face.
+    """
+
+    def __init__(self, held: str, like: str, beside: np.ndarray | None = None) -> None:
+        self.held, self.like, self.beside = held, like, beside
+
+    def __call__(self, world: World) -> list[float] | None:
+        held = float(world.state.get(f"{self.held}_rpy", [0, 0, 0])[2])
+        like = float(world.state.get(f"{self.like}_rpy", [0, 0, 0])[2])
+        turn = (wrap(like - held) + 45.0) % 90.0 - 45.0
+        now = hand_yaw(world)
+
+        def cost(t: float) -> float:
+            if self.beside is None:
+                return abs(t)
+            closing = np.radians(now + t + world.closing_offset)
+            along = abs(float(np.cos(closing) * self.beside[0] + np.sin(closing) * self.beside[1]))
+            return abs(t) + 180.0 * along + (1000.0 if abs(wrap(now + t - world.reset_yaw)) > 120 else 0.0)
+
+        best = min((turn + k * 90.0 for k in (-2, -1, 0, 1, 2)), key=cost)
+        return world.down(wrap(now + best))
+
+
+def _insert(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    """Into a hole (``<x>_hole_pos``/``_rpy``/``_radius``) or onto a goal pose (``goal_pos``/``goal_rpy``)."""
+    obj = names[0]
+    size = np.asarray(world.objects()[obj]["size"], dtype=float)
+    center = np.asarray(world.objects()[obj].get("center", [0, 0, 0]), dtype=float)
+    holes = [f.removesuffix("_pos") for f in world.state if f.endswith("_hole_pos")]
+    if holes:
+        hole = holes[0]
+        frame = state_frame(hole)
+        lead = center + np.array([size[0], 0.0, 0.0])  # the head: the +x end, as the condition names it
+        receptacle = hole.removesuffix("_hole")
+        depth_half = float(np.asarray(world.objects().get(receptacle, {"size": [0.05]})["size"])[0])
+        entry = -depth_half  # the hole runs through its box along x
+        clearance = float(world.state.get(f"{hole}_radius", size[1] + 0.002)) - float(size[1])
+        depth = 0.005
+    elif "goal_pos" in world.state and "goal_rpy" in world.state:
+        frame = state_frame("goal")
+        lead = np.zeros(3)  # the origin goes to goal_pos
+        ahead = float(center[0] + size[0])  # how far the object reaches ahead of its origin (its pins)
+        entry = receptacle_face(world, names, frame) - ahead
+        clearance = 0.001  # not in the state: as closely as the state's 1 mm tells
+        depth = 0.0
+    else:
+        raise NoSkillError(f"no hole or goal pose in the state for {world.instruction!r}")
+    toward = lambda w: w.pos(obj) + w.rotation(obj)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
+    frame_yaw = float(np.degrees(np.arctan2(frame(world)[1][1, 0], frame(world)[1][0, 0])))
+    grab = Grab(obj, along=-size[0] / 2, toward=toward, lessons=lessons, final_yaw=frame_yaw)  # mid tail half
+    gate = max(0.6 * clearance, 0.0008)
+    return [grab, Insert(obj, frame, lead, entry, depth, gate, lessons=lessons)]
+
+
+def receptacle_face(world: World, names: list[str], frame: Any) -> float:
+    """The frame-x of the receptacle's face toward the incoming object (its nearest corner)."""
+    origin, axes = frame(world)
+    faces = []
+    for name in names[1:]:
+        corners = world.box(name).corners()
+        faces.append(float(((corners - origin) @ axes[:, 0]).min()))
+    return min(faces, key=abs) if faces else 0.0
+
+
+BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {
+    "pick": _pick,
+    "push": _push,
+    "stack": _stack,
+    "place": _place,
+    "stand": _stand,
+    "strike": _strike,
+    "tool-push": _tool_push,
+    "pyramid": _pyramid,
+    "insert": _insert,
+}
+
+
+class TabletopStrategy:
+    """Plays the plan for the instruction, re-planned at every try with what earlier tries taught."""
+
+    def __init__(self, task: str, lessons: Lessons | None = None) -> None:
+        self.task = task
+        self.lessons = lessons or Lessons()
+        self.world: World | None = None
+        self.sequence: Sequence | None = None
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        if previous is not None and not previous.success and self.world is not None and self.sequence is not None:
+            self.reflect(previous)
+        self.world = World(opening)
+        self.sequence = Sequence(plan(self.world, self.lessons))
+
+    def reflect(self, previous: TryReport) -> None:
+        """The skill that was running when the try ended reads the last state and leaves a lesson."""
+        assert self.world is not None and self.sequence is not None
+        end = World(self.world.opening)
+        end.update(previous.last_state)
+        skills = self.sequence.skills
+        skill = skills[min(self.sequence.index, len(skills) - 1)]
+        if isinstance(skill, Hold) and self.sequence.index > 0:
+            skill = skills[self.sequence.index - 1]
+        reflect = getattr(skill, "reflect", None)
+        if reflect is not None:
+            reflect(end, self.lessons)
+        else:
+            self.lessons.slow = max(0.5, self.lessons.slow * 0.8)
+            self.lessons.notes.append(f"{type(skill).__name__}: {previous.reason}; next try more carefully")
+
+    @property
+    def failure(self) -> str | None:
+        return self.sequence.failed if self.sequence is not None else None
+
+    def next_move(self, state: dict[str, Any]) -> Move | None:
+        assert self.world is not None and self.sequence is not None
+        self.world.update(state)
+        return self.sequence.next_move(self.world)
+
+
+def covers(task_instruction: str) -> bool:
+    """Whether an instruction names a skill there is (the objects and goals are checked at reset)."""
+    return kind_of(task_instruction) in builders()
+
+
+__all__ = ["CLOSED", "TabletopStrategy", "covers", "kind_of", "plan"]
