@@ -44,7 +44,7 @@ TASKS: dict[str, tuple[str, int]] = {
 # into the sphere, is reached within 1 cm or blocked only by the scene (conformance.check_reach).
 WORKSPACES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
     "": ((0.29, 0.85), (-0.37, 0.37), (0.019, 0.31)),  # Lift, Stack: the table in front
-    "NutAssembly": ((0.30, 0.85), (-0.37, 0.37), (0.021, 0.28)),
+    "NutAssembly": ((0.30, 0.85), (-0.37, 0.37), (0.012, 0.28)),  # low enough to grip a nut handle (2 cm thick) at its middle
     "PickPlace": ((0.30, 0.85), (-0.25, 0.65), (0.03, 0.32)),  # both bins; the far one reached from above
     "Door": ((0.309, 0.567), (-0.316, 0.06), (0.033, 0.33)),  # up to the door
     "Wipe": ((0.29, 0.85), (-0.37, 0.37), (-0.012, 0.25)),  # the tool presses 1 cm into the table to wipe

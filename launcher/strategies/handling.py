@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,6 +23,7 @@ from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
 
 FINGER_DEPTH = 0.03  # the finger pads reach this far below an object's top without the palm touching it
 ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object's top
+ABOVE_TOLERANCE = 0.006  # ... square over it within this (coming down slantwise lands a finger on it)
 LIFT = 0.03  # after closing, rise this much: enough to tell a held object from one left behind
 HELD_RISE = 0.6 * LIFT  # ... and an object whose top rose this much with the hand is held
 EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
@@ -42,6 +43,7 @@ class Lessons:
     reach: float = 0.0  # push or strike this much further
     release_dz: float = 0.0  # let go this much higher (+) or lower (-)
     tilt_deg: float = 0.0  # tilt the hand this much more when standing a peg up
+    press: float = 0.0  # press this much further into a lever
     slow: float = 1.0  # approach tolerances and steps are scaled by this (< 1: more careful)
     notes: list[str] = field(default_factory=list)
 
@@ -51,6 +53,22 @@ def close_steps(world: World) -> int:
     Panda closes on a 4 cm cube within one control step: measured through the tools)."""
     found = re.search(r"about (\d+) control steps from open to closed", str(world.action.get("notes", "")))
     return int(found[1]) + 2 if found else 3
+
+
+SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)
+
+
+def timed(world: World, segments: list[Move]) -> Move:
+    """`chain`, with each segment that must reach its target given steps for its length at `SLOWEST`."""
+    out, start = [], world.hand
+    for move in segments:
+        target = np.asarray(move.target, dtype=float)
+        if move.tolerance is not None:
+            need = 20 + int(float(np.linalg.norm(target - start)) / SLOWEST)
+            move = replace(move, max_steps=min(500, max(move.max_steps, need)))
+        out.append(move)
+        start = target
+    return chain(out)
 
 
 def unit(vector: np.ndarray) -> np.ndarray:
@@ -180,6 +198,23 @@ def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, m
     return top
 
 
+def reachable(world: World, point: np.ndarray) -> np.ndarray:
+    """Where a target ends up (the action description's rule): in the workspace box, then pulled toward
+    `reach_center` until inside the reach ellipsoid, alternating a few times."""
+    low, high = world.low, world.high
+    clipped = np.clip(np.asarray(point, dtype=float), low, high)
+    center, radii = world.action.get("reach_center"), world.action.get("reach_radii")
+    if center is None or radii is None:
+        return clipped
+    center, radii = np.asarray(center, dtype=float), np.asarray(radii, dtype=float)
+    for _ in range(4):
+        scale = float(np.linalg.norm((clipped - center) / radii))
+        if scale <= 1.0:
+            break
+        clipped = np.clip(center + (clipped - center) / scale, low, high)
+    return clipped
+
+
 def rise_first(world: World, height: float, gripper: float) -> list[Move]:
     """A straight rise to `height` before crossing over, when the hand is well below it."""
     if float(world.hand[2]) < height - 0.02:
@@ -225,14 +260,15 @@ class Grab:
         lift = plan.point + np.array([0.0, 0.0, LIFT])
         self.phase = "check"
         careful = self.lessons.slow
-        return chain(
+        return timed(
+            world,
             [
                 *rise_first(world, float(plan.above[2]), OPEN),
-                Move(world.clip(plan.above), OPEN, 40, 0.012 * careful, down, angle_tolerance=TRANSIT_ANGLE),
+                Move(world.clip(plan.above), OPEN, 40, ABOVE_TOLERANCE * careful, down, angle_tolerance=TRANSIT_ANGLE),
                 Move(world.clip(plan.point), OPEN, 30, 0.005 * careful, down, angle_tolerance=4.0),
                 Move(world.clip(plan.point), self.grip, close_steps(world), None, down),
                 Move(world.clip(lift), self.grip, 20, 0.012, down),
-            ]
+            ],
         )
 
     def reflect(self, world: World, lessons: Lessons) -> None:
@@ -259,6 +295,13 @@ def over(world: World, name: str, point: np.ndarray, margin: float = 0.005) -> b
 
 
 Point = Callable[[World], np.ndarray]
+
+
+def fixed_down(yaw: float) -> Callable[[World], list[float] | None]:
+    """An orientation rule: pointing down at this yaw."""
+    return lambda world: world.down(yaw)
+
+
 Orientation = Callable[[World], "list[float] | None"]
 
 
@@ -279,22 +322,46 @@ class Carry:
     grip: float = CLOSED
     hold: int = 0
     orientation: Orientation | None = None
+    transit: float | None = None  # cross at this hand height (over walls the geometry does not list)
+    far_side: bool = False  # turn the hand so that an object held off-centre hangs beyond it (reach)
+    guided: bool = False  # lower in pieces, re-aimed from where the object hangs (onto a post)
     failed: str | None = None
     phase: str = "carry"
+    pieces: int = 0
+    blocked: int = 0
+    last_z: float = math.inf
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase != "carry":
+        if self.phase == "release":  # where the hand got to: a lowering the arm cannot finish still lets go
+            self.phase = "done"
+            here = world.clip(world.hand)
+            up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
+            return chain([Move(here, OPEN, close_steps(world) - 1, None), Move(up, OPEN, 30, 0.015)])
+        if self.phase not in ("carry", "lower"):
             return None
-        self.phase = "done"
+        # The object's offset from the hand as it hangs now (it may have swung in the fingers).
         offset = world.pos(self.name) - world.hand
-        goal = self.where(world) - offset
         orientation = self.orientation(world) if self.orientation is not None else None
-        segments = []
-        if self.approach > 0:
+        if orientation is not None and self.phase == "lower" and abs(wrap(orientation[2] - hand_yaw(world))) > 8.0:
+            # The wrist did not get there (its range is narrower here than described): stop forcing it.
+            self.orientation = fixed_down(hand_yaw(world))
+            orientation = self.orientation(world)
+        if self.far_side and self.phase == "carry":
+            height = max(self.transit or -math.inf, float(self.where(world)[2] - offset[2]) + self.approach)
+            turn = far_side_turn(world, offset, self.where(world), height)
+            offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
+            self.orientation = fixed_down(wrap(hand_yaw(world) + turn))
+            orientation = self.orientation(world)
+        goal = reachable(world, self.where(world) - offset)
+        segments: list[Move] = []
+        if self.phase == "carry" and self.approach > 0:  # over the goal first; re-aimed from there
+            self.phase = "lower"
             over = goal + np.array([0.0, 0.0, self.approach])
+            if self.transit is not None:  # unseen things below (a post, walls): re-aim up there
+                over[2] = max(float(over[2]), self.transit)
             below = float(world.hand[2]) - world.box(self.name).bottom  # the held object hangs this far down
             others = clearance_top(world, self.name, world.hand, over)  # what the path must pass above
-            transit = max(float(over[2]), others + 0.015 + below)
+            transit = max(float(over[2]), others + 0.015 + below, self.transit or -math.inf)
             segments += rise_first(world, transit, self.grip)
             if transit > float(over[2]) + 0.005:
                 cross = np.array([*over[:2], transit])
@@ -303,14 +370,54 @@ class Carry:
                 )
             # Square over the goal before coming down: a corner swinging in would nudge what is there.
             segments.append(Move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))
+            return timed(world, segments)
+        if self.guided:
+            return guided_piece(self, world, goal, orientation)
+        self.phase = "release" if self.release else "done"
         segments.append(Move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
-        if self.release:
-            up = goal + np.array([0.0, 0.0, self.retreat])
-            segments += [Move(world.clip(goal), OPEN, 2, None), Move(world.clip(up), OPEN, 20, 0.015)]
         if self.hold:
-            end = segments[-1].target
-            segments += [Move(end, segments[-1].gripper, self.hold, None) for _ in range(2)]
-        return chain(segments)
+            segments += [Move(world.clip(goal), self.grip, self.hold, None) for _ in range(2)]
+        return timed(world, segments)
+
+
+GUIDE_PIECE = 0.03  # a guided lowering goes down this far per call ...
+GUIDE_TRIES = 5  # ... and, blocked, lifts, re-aims and tries again this often
+
+
+def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list[float] | None) -> Move | None:
+    """One piece of a guided lowering (see `Carry.guided`)."""
+    z = float(world.pos(carry.name)[2])
+    target_z = float(carry.where(world)[2])
+    stuck = carry.last_z - z < 0.004
+    carry.last_z = z
+    if z <= target_z + 0.01 or carry.blocked >= GUIDE_TRIES or carry.pieces > 20:
+        carry.phase = "release" if carry.release else "done"
+        return carry.next_move(world)
+    carry.pieces += 1
+    if stuck and carry.pieces > 1:  # resting on something: up a little, re-aimed, and down again
+        carry.blocked += 1
+        up = np.array([goal[0], goal[1], float(world.hand[2]) + 0.015])
+        return chain([Move(world.clip(up), carry.grip, 15, 0.005, orientation)])
+    down = np.array([goal[0], goal[1], max(float(goal[2]), float(world.hand[2]) - GUIDE_PIECE)])
+    return Move(world.clip(down), carry.grip, 25, 0.004, orientation)
+
+
+def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: float) -> float:
+    """Degrees to turn the hand about the vertical so that an object held off-centre can be brought
+    over `goal` at hand height `height`: the smallest turn whose hand target is inside the reach,
+    else the one that gets nearest. Within 150° of the reset yaw (the action description's range)."""
+    if float(np.linalg.norm(offset[:2])) < 0.02:
+        return 0.0
+    now = wrap(hand_yaw(world) - world.reset_yaw)
+
+    def miss(turn: float) -> float:
+        hand = goal - rpy_to_matrix([0.0, 0.0, turn]) @ offset
+        hand[2] = height
+        return float(np.linalg.norm(reachable(world, hand)[:2] - hand[:2]))
+
+    turns = sorted((float(t) for t in range(-180, 181, 10) if abs(now + t) <= 150), key=abs)
+    inside = [t for t in turns if miss(t) < 0.003]
+    return inside[0] if inside else min(turns, key=miss)
 
 
 @dataclass
@@ -346,13 +453,14 @@ class Push:
         behind = np.array([*(box.center[:2] - direction[:2] * back), z])
         end = np.array([*(goal[:2] - direction[:2] * (back - PUSH_CLEAR - self.lessons.reach)), z])
         hover = np.array([*behind[:2], box.top + 0.02])
-        return chain(
+        return timed(
+            world,
             [
                 *rise_first(world, float(hover[2]), CLOSED),
                 Move(world.clip(hover), CLOSED, 40, 0.015),
                 Move(world.clip(behind), CLOSED, 20, 0.008),
                 Move(world.clip(end), CLOSED, 40, 0.01),
-            ]
+            ],
         )
 
     def reflect(self, world: World, lessons: Lessons) -> None:

@@ -1,16 +1,172 @@
-"""The scripted agent on robosuite's tasks: the tabletop skills, plus the door and wiping skills."""
+"""The scripted agent on robosuite's tasks: the tabletop skills, plus opening a latched door and wiping.
+
+The door skill reads what the state gives: ``handle_pos`` (a point near the lever's tip),
+``handle_qpos`` (the lever's turn, radians, positive down) and ``hinge_qpos`` (the door's opening).
+The lever's axis is not in the state, so the skill measures it: it presses the lever down a little
+and reads how far the handle point moved for the turn it made (a point on a circle: the drop and
+the horizontal travel for a known angle give the radius and the lever's direction). It then grips
+the lever loosely across its thickness, walks the hand round the arc until the lever is turned down
+past what frees the latch, grips firmly and pulls the door open along the way the handle moves.
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
-from faea.launcher.strategies.handling import Lessons
+import numpy as np
+
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.handling import Lessons, flat, hand_yaw, rise_first, timed
+from faea.launcher.strategies.skills import CLOSED, chain
 from faea.launcher.strategies.tabletop import TabletopStrategy
 from faea.launcher.strategies.tabletop import covers as covers_instruction
-from faea.launcher.strategies.world import World
+from faea.launcher.strategies.world import World, wrap, yaw_of
 
-BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {}
+PRESS = 0.04  # the probe presses the lever's tip down this far
+FINGER_BELOW = 0.011  # the closed fingers reach this far below the hand point
+TURN_STEP = 15.0  # degrees of lever turn per waypoint round the arc
+PULL = 0.04  # metres per pull
+
+
+def _unlatch_angle(world: World) -> float:
+    """How far to turn the lever: a little short of its range's end (90°), well past where latches
+    free (robosuite's frees at 75°); the state gives no range, so a quarter turn less 5°."""
+    return math.radians(85.0)
+
+
+@dataclass
+class OpenDoor:
+    """Turn a latched door's lever down, then pull the door open (see the module docstring)."""
+
+    lessons: Lessons = field(default_factory=Lessons)
+    failed: str | None = None
+    phase: str = "probe"
+    start: np.ndarray | None = None
+    shaft: np.ndarray | None = None
+    lever: np.ndarray | None = None  # horizontal unit vector from the shaft to the tip
+    normal: np.ndarray | None = None  # horizontal, from the door toward the robot
+    radius: float = 0.0
+    yaw: float = 0.0
+    pulls: int = 0
+    turns: int = 0
+    last_handle: np.ndarray | None = None
+    direction: np.ndarray | None = None
+
+    def handle(self, world: World) -> np.ndarray:
+        return np.asarray(world.state["handle_pos"], dtype=float)
+
+    def next_move(self, world: World) -> Move | None:
+        return getattr(self, f"_{self.phase}")(world)
+
+    def _probe(self, world: World) -> Move:
+        """Press the lever down at the handle point, the hand's wide side along the door (its fingers
+        move across the hand: square to the door they would meet it)."""
+        self.start = self.handle(world)
+        guess = flat(self.start - world.pos("door"))  # roughly out of the door (the handle stands off it)
+        self.yaw = world.closing_yaw(np.cross(guess, [0.0, 0.0, 1.0]))
+        top = self.start + np.array([0.0, 0.0, 0.02 + FINGER_BELOW])  # fingers resting on the lever
+        above = world.clip(top + np.array([0.0, 0.0, 0.06]))
+        down = world.down(self.yaw)
+        self.phase = "measure"
+        return timed(world, [
+            *rise_first(world, float(above[2]), CLOSED),  # up first: the lever stands out from the door
+            Move(above, CLOSED, 40, 0.01, down, angle_tolerance=5.0),
+            Move(world.clip(top), CLOSED, 20, 0.006, down),
+            Move(world.clip(top - np.array([0.0, 0.0, PRESS])), CLOSED, 15, 0.006, down),
+            Move(world.clip(top - np.array([0.0, 0.0, PRESS])), CLOSED, 4, None, down),
+        ])  # fmt: skip
+
+    def _measure(self, world: World) -> Move | None:
+        assert self.start is not None
+        turn = float(world.state["handle_qpos"])
+        moved = self.handle(world) - self.start
+        if abs(turn) < math.radians(5.0) or moved[2] > -0.005:
+            self.failed = f"the handle did not turn when pressed (turned {math.degrees(turn):.1f}°)"
+            return None
+        self.radius = -float(moved[2]) / math.sin(abs(turn))
+        self.lever = -flat(moved)  # the tip swings in toward the shaft as it goes down
+        self.shaft = self.start - self.lever * self.radius
+        normal = np.cross(self.lever, [0.0, 0.0, 1.0])
+        self.normal = normal if float(np.dot(normal[:2], (world.base - self.shaft)[:2])) > 0 else -normal
+        # The hand's wide side along the door, of the two such yaws the one it is nearer now.
+        yaw = world.closing_yaw(self.lever)
+        self.yaw = min((yaw, wrap(yaw + 180.0)), key=lambda y: abs(wrap(y - hand_yaw(world))))
+        self.phase = "turn"
+        return self._turn(world)
+
+    def arc(self, angle: float, into: float = 0.0) -> np.ndarray:
+        """The hand on the lever's turning circle at `angle`, on its pressed face (`into` it)."""
+        assert self.shaft is not None and self.lever is not None
+        up = np.array([0.0, 0.0, 1.0])
+        along = math.cos(angle) * self.lever - math.sin(angle) * up
+        face = math.sin(angle) * self.lever + math.cos(angle) * up
+        return self.shaft + self.radius * along + face * (0.02 + FINGER_BELOW - into)
+
+    def _turn(self, world: World) -> Move | None:
+        """Press the lever round its circle, a waypoint each `TURN_STEP`, pressing 1 cm into it."""
+        now = float(world.state["handle_qpos"])
+        goal = _unlatch_angle(world)
+        down = world.down(self.yaw)
+        if now >= goal - math.radians(10.0) or self.turns >= 3:
+            self.phase = "pull"
+            self.last_handle = self.handle(world)
+            return self._pull(world)
+        self.turns += 1
+        angles = np.arange(now + math.radians(TURN_STEP), goal + 1e-6, math.radians(TURN_STEP)).tolist()
+        into = 0.01 + self.lessons.press
+        return timed(world, [Move(world.clip(self.arc(a, into)), CLOSED, 20, 0.008, down) for a in [*angles, goal]])
+
+    def _pull(self, world: World) -> Move | None:
+        """Keep pressing the lever down and drag the door open with it: along the door's normal,
+        re-aimed each pull along the way the handle went (round the hinge)."""
+        assert self.normal is not None and self.last_handle is not None
+        handle = self.handle(world)
+        moved = handle - self.last_handle
+        self.last_handle = handle
+        if float(np.linalg.norm(moved[:2])) >= 0.01:
+            self.direction = flat(moved)
+        direction = self.direction if self.direction is not None else self.normal
+        if self.pulls >= 12:
+            self.failed = f"the door opened only to {float(world.state['hinge_qpos']):.2f} rad"
+            return None
+        self.pulls += 1
+        target = world.hand + direction * PULL - self.lever_now(world) * (0.01 + self.lessons.press)  # on it
+        return chain([Move(world.clip(target), CLOSED, 15, 0.006, world.down(self.yaw), angle_tolerance=5.0),
+                      Move(world.clip(target), CLOSED, 1, None, world.down(self.yaw))])  # fmt: skip
+
+    def lever_now(self, world: World) -> np.ndarray:
+        """The lever's (horizontal) direction now: turned with the door as far as the door has opened."""
+        assert self.lever is not None and self.normal is not None
+        opened = float(world.state["hinge_qpos"])
+        sense = 1.0 if float(np.cross(self.lever, self.normal)[2]) < 0 else -1.0
+        c, s = math.cos(sense * opened), math.sin(sense * opened)
+        return np.array([c * self.lever[0] - s * self.lever[1], s * self.lever[0] + c * self.lever[1], 0.0])
+
+    def _done(self, world: World) -> None:
+        return None
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """The lever slipped from under the fingers (or the door did not come): press harder on it."""
+        lessons.press += 0.005
+        turned, opened = float(world.state.get("handle_qpos", 0)), float(world.state.get("hinge_qpos", 0))
+        lessons.notes.append(
+            f"door: lever {turned:.2f} rad, door {opened:.2f} rad; press {lessons.press * 1000:.0f} mm more"
+        )
+
+
+def _door(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    missing = [f for f in ("handle_pos", "handle_qpos", "hinge_qpos") if f not in world.state]
+    if missing:
+        from faea.launcher.strategies import NoSkillError
+
+        raise NoSkillError(f"the door skill needs {', '.join(missing)} in the state; have {', '.join(world.state)}")
+    return [OpenDoor(lessons=lessons)]
+
+
+BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {"door": _door}
 
 
 def _instruction(task: str) -> str | None:
@@ -26,3 +182,6 @@ def covers(task: str) -> bool:
 
 def RobosuiteScripted(task: str) -> TabletopStrategy:
     return TabletopStrategy(task)
+
+
+__all__ = ["BUILDERS", "OpenDoor", "RobosuiteScripted", "covers", "yaw_of"]

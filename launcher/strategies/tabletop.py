@@ -160,7 +160,11 @@ def _stack(world: World, names: list[str], lessons: Lessons) -> list[Any]:
 
 
 def _place(world: World, names: list[str], lessons: Lessons) -> list[Any]:
-    """Into a container named in the state (``bin_pos``): its centre, at the height the condition says."""
+    """Into a container named in the state (``bin_pos``): its centre, at the height the condition says;
+    or each object into its own place (``<object>_goal_pos``)."""
+    own = [n for n in names if f"{n}_goal_pos" in world.state]
+    if own:
+        return [skill for n in own for skill in _into_own_place(world, n, lessons)]
     obj = names[0]
     text = success_text(world)
     containers = [n for n in names[1:] if mention(world.instruction.lower(), n) is not None]
@@ -175,6 +179,59 @@ def _place(world: World, names: list[str], lessons: Lessons) -> list[Any]:
         return base + np.array([0.0, 0.0, height + RELEASE_GAP + lessons.release_dz])
 
     return [Grab(obj, lessons=lessons), Carry(obj, where, approach=0.03, tolerance=0.003, release=True)]
+
+
+DROP = 0.03  # an object let go into its compartment falls from this high above its goal point
+
+
+def _into_own_place(world: World, obj: str, lessons: Lessons) -> list[Any]:
+    """Into the compartment at ``<obj>_goal_pos``: crossing at the top of the workspace (a bin's walls
+    are not in the geometry), let go with its bottom `DROP` above the goal point, and back off up
+    (robosuite counts it only with the hand away)."""
+    goal = goal_of(world, obj)
+
+    def where(w: World) -> np.ndarray:
+        below = float(w.pos(obj)[2]) - w.box(obj).bottom
+        return goal(w) + np.array([0.0, 0.0, below + DROP + lessons.release_dz])
+
+    top = float(world.high[2]) - 0.01
+    carry = Carry(obj, where, approach=0.05, tolerance=0.01, release=True, retreat=0.1, transit=top)
+    return [Grab(obj, lessons=lessons), carry]
+
+
+HANDLE_PAD = 0.025  # a handle is gripped this far inside its end (a finger pad's width)
+
+
+def _fit(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    """Each ring (a nut) over its post (``<ring>_goal_pos``) and down onto the table around it.
+
+    The ring is held by its handle: the end of its box away from its origin (the ring's centre is
+    the origin; the box reaches further on the handle side), a finger pad inside that end. The post's
+    height is not in the state: the ring crosses at the top of the workspace and is lowered to the
+    height it rested at, which only a ring around the post reaches."""
+    skills: list[Any] = []
+    for ring in [n for n in names if f"{n}_goal_pos" in world.state]:
+        half = world.box(ring).horizontal_extents()[1]
+        handle_side = lambda w, r=ring: 2 * w.box(r).center - w.pos(r)  # noqa: E731 - beyond the box centre
+        rest_z = float(world.pos(ring)[2])
+        goal = goal_of(world, ring)
+        where = lambda w, g=goal, z=rest_z: np.array([*g(w)[:2], z + 0.005])  # noqa: E731
+        top = float(world.high[2]) - 0.01
+        skills += [
+            Grab(ring, along=half - HANDLE_PAD, toward=handle_side, lessons=lessons),
+            Carry(
+                ring,
+                where,
+                approach=0.05,
+                tolerance=0.01,
+                release=True,
+                retreat=0.1,
+                transit=top,
+                far_side=True,
+                guided=True,
+            ),
+        ]
+    return skills
 
 
 def _stand(world: World, names: list[str], lessons: Lessons) -> list[Any]:
@@ -312,6 +369,7 @@ BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {
     "tool-push": _tool_push,
     "pyramid": _pyramid,
     "insert": _insert,
+    "fit": _fit,
 }
 
 
