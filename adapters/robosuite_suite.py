@@ -44,7 +44,11 @@ TASKS: dict[str, tuple[str, int]] = {
 # into the sphere, is reached within 1 cm or blocked only by the scene (conformance.check_reach).
 WORKSPACES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
     "": ((0.29, 0.85), (-0.37, 0.37), (0.019, 0.31)),  # Lift, Stack: the table in front
-    "NutAssembly": ((0.30, 0.85), (-0.37, 0.37), (0.012, 0.28)),  # low enough to grip a nut handle (2 cm thick) at its middle
+    "NutAssembly": (
+        (0.30, 0.85),
+        (-0.37, 0.37),
+        (0.012, 0.28),
+    ),  # low enough to grip a nut handle (2 cm thick) at its middle
     "PickPlace": ((0.30, 0.85), (-0.25, 0.65), (0.03, 0.32)),  # both bins; the far one reached from above
     "Door": ((0.309, 0.567), (-0.316, 0.06), (0.033, 0.33)),  # up to the door
     "Wipe": ((0.29, 0.85), (-0.37, 0.37), (-0.012, 0.25)),  # the tool presses 1 cm into the table to wipe
@@ -65,7 +69,10 @@ SUCCESS = {
     "NutAssemblySquare": "the square nut within 0.03 m of its peg horizontally and resting low on it",
     "NutAssemblyRound": "the round nut within 0.03 m of its peg horizontally and resting low on it",
     "Door": "the door's hinge opened more than 0.3 rad",
-    "Wipe": "every marking on the table wiped off",
+    "Wipe": (
+        "every marking on the table wiped off (geometry.markers, the state's markers_left): a marking is wiped "
+        "when the tool passes over it pressed onto the table"
+    ),
 }
 
 # The Panda, pointing down, at the robosuite table: the wrist turns about ±160° about the
@@ -184,7 +191,19 @@ class RobosuiteAdapter:
             else:
                 state[name] = rounded(value) if value.size > 1 else rounded(value[0])
         state.update(self._goals())
+        if self.task.id == "Wipe":  # which markings are still there (indices into geometry.markers)
+            wiped = self._env.wiped_markers
+            state["markers_left"] = [i for i, marker in enumerate(self._markers()) if marker not in wiped]
         return state
+
+    def _markers(self) -> list[Any]:
+        return list(self._env.model.mujoco_arena.markers)
+
+    def _marker_geometry(self) -> dict[str, Any]:
+        """Wipe's markings: where each lies (the table top; drawn anew at every reset) and their radius."""
+        data, model = self._env.sim.data, self._env.sim.model
+        positions = [rounded(data.body_xpos[model.body_name2id(m.root_body)]) for m in self._markers()]
+        return {"pos": positions, "radius": rounded(self._env.line_width / 2)}
 
     def _goals(self) -> dict[str, Any]:
         """Where things must go, when the task has a place (bins, pegs) rather than a relation."""
@@ -203,7 +222,10 @@ class RobosuiteAdapter:
     def scene(self) -> dict[str, Any]:
         model, data = self._arm.model, self._arm.data
         objects = {name: body_box(model, body, data) for name, body in self._bodies.items()}
-        return {"geometry": {"objects": objects}, "goal": {"success": SUCCESS.get(self.task.id, "")}}
+        geometry: dict[str, Any] = {"objects": objects}
+        if self.task.id == "Wipe":
+            geometry["markers"] = self._marker_geometry()
+        return {"geometry": geometry, "goal": {"success": SUCCESS.get(self.task.id, "")}}
 
     def object_speeds(self) -> dict[str, float]:
         model, data = self._arm.model, self._arm.data

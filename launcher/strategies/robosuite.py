@@ -20,7 +20,7 @@ import numpy as np
 
 from faea.launcher.strategies import Move
 from faea.launcher.strategies.handling import Lessons, flat, hand_yaw, rise_first, timed
-from faea.launcher.strategies.skills import CLOSED, chain
+from faea.launcher.strategies.skills import CLOSED, OPEN, chain
 from faea.launcher.strategies.tabletop import TabletopStrategy
 from faea.launcher.strategies.tabletop import covers as covers_instruction
 from faea.launcher.strategies.world import World, wrap, yaw_of
@@ -157,6 +157,74 @@ class OpenDoor:
         )
 
 
+WIPE_SPACING = 0.015  # metres between the waypoints of a wiping pass (the markings lie 5 mm apart)
+WIPE_CHUNK = 12  # waypoints per step call
+
+
+@dataclass
+class Wipe:
+    """Wipe every marking off the table: the tool pressed onto the table (the workspace's floor is set
+    below the table top for this), along the markings nearest first, in passes of `WIPE_CHUNK`
+    waypoints; each pass re-plans over the markings the state says are left."""
+
+    lessons: Lessons = field(default_factory=Lessons)
+    failed: str | None = None
+    passes: int = 0
+    last_left: int = 10**6
+    stuck: int = 0
+
+    def next_move(self, world: World) -> Move | None:
+        markers = np.asarray(world.geometry["markers"]["pos"], dtype=float)
+        left = [int(i) for i in world.state.get("markers_left", range(len(markers)))]
+        if not left:
+            return None
+        self.stuck = self.stuck + 1 if len(left) >= self.last_left else 0
+        self.last_left = len(left)
+        if self.passes >= 40 or self.stuck >= 4:
+            self.failed = f"{len(left)} markings were left after {self.passes} wiping passes"
+            return None
+        self.passes += 1
+        route = nearest_first(world.hand, markers[left])
+        press = float(world.low[2])  # on (into) the table: the tool wipes only pressed onto it
+        points = thin(route, WIPE_SPACING)[:WIPE_CHUNK]
+        segments = []
+        if float(world.hand[2]) > press + 0.03:  # not on the table yet: over the first marking, then down
+            first = points[0]
+            segments += [Move(world.clip(np.array([first[0], first[1], press + 0.04])), OPEN, 40, 0.01),
+                         Move(world.clip(np.array([first[0], first[1], press])), OPEN, 20, 0.016)]  # fmt: skip
+        segments += [Move(world.clip(np.array([p[0], p[1], press])), OPEN, 12, 0.016) for p in points]
+        return timed(world, segments)
+
+
+def nearest_first(start: np.ndarray, points: np.ndarray) -> list[np.ndarray]:
+    """The points in the order a greedy walk from `start` visits them (nearest next, in the plane)."""
+    route, here, rest = [], np.asarray(start, dtype=float)[:2], [p for p in points]
+    while rest:
+        k = min(range(len(rest)), key=lambda i: float(np.linalg.norm(rest[i][:2] - here)))
+        here = rest.pop(k)[:2]
+        route.append(here)
+    return route
+
+
+def thin(route: list[np.ndarray], spacing: float) -> list[np.ndarray]:
+    """The route with points closer than `spacing` to the last kept one dropped (the last always kept)."""
+    kept = [route[0]]
+    for point in route[1:]:
+        if float(np.linalg.norm(point - kept[-1])) >= spacing:
+            kept.append(point)
+    if float(np.linalg.norm(route[-1] - kept[-1])) > 1e-9:
+        kept.append(route[-1])
+    return kept
+
+
+def _wipe(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    if "markers" not in world.geometry:
+        from faea.launcher.strategies import NoSkillError
+
+        raise NoSkillError("the wiping skill needs the markings' positions (geometry.markers) at reset")
+    return [Wipe(lessons=lessons)]
+
+
 def _door(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     missing = [f for f in ("handle_pos", "handle_qpos", "hinge_qpos") if f not in world.state]
     if missing:
@@ -166,7 +234,7 @@ def _door(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     return [OpenDoor(lessons=lessons)]
 
 
-BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {"door": _door}
+BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {"door": _door, "wipe": _wipe}
 
 
 def _instruction(task: str) -> str | None:

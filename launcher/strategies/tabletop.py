@@ -118,7 +118,7 @@ def plan(world: World, lessons: Lessons) -> list[Any]:
     """The skills for this task, from the instruction, the state's names and the success condition."""
     kind = kind_of(world.instruction)
     names = things(world)
-    if kind is None or not names:
+    if kind is None or (not names and kind != "wipe"):
         raise NoSkillError(
             f"no scripted skill for {world.instruction!r} (goal: {success_text(world) or 'none given'}); "
             "set ANTHROPIC_API_KEY to run Claude on it"
