@@ -5,6 +5,8 @@ gives the next `step` call or None once done, and `failed` says why it gave up. 
 chain a whole motion into one call (approach, grasp and lift; carry, lower, release and back off),
 come down diagonally instead of stopping above things, and read a `Lessons` object that earlier
 tries filled in (`reflect`). Every value comes from the tool results or a rule stated here.
+This module holds the shared rules (grasp planning, reach, clearance, timing), taking hold
+(`Grab`) and holding still (`Hold`); `carrying` and `motions` hold the rest.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from faea.adapters.rotations import axis_angle_matrix, rpy_to_matrix
+from faea.adapters.rotations import axis_angle_matrix
 from faea.launcher.strategies import Move
 from faea.launcher.strategies.skills import CLOSED, OPEN, chain
 from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
@@ -222,6 +224,12 @@ def rise_first(world: World, height: float, gripper: float) -> list[Move]:
     return []
 
 
+def reach_along(world: World, name: str, direction: np.ndarray) -> float:
+    """How far the object's box reaches from its centre along a horizontal direction."""
+    box = world.box(name)
+    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
+
+
 @dataclass
 class Grab:
     """Take hold of an object: come down onto the grasp, close, rise `LIFT`; retry lower if it slips."""
@@ -303,315 +311,6 @@ def fixed_down(yaw: float) -> Callable[[World], list[float] | None]:
 
 
 Orientation = Callable[[World], "list[float] | None"]
-
-
-@dataclass
-class Carry:
-    """Carry the held object so that its origin ends at `where(world)`, optionally coming down onto it
-    from `approach` metres above, letting go and backing off `retreat` metres up.
-
-    The object's offset from the hand is measured when the carry starts (as the fingers hold it).
-    """
-
-    name: str
-    where: Point
-    approach: float = 0.0
-    tolerance: float = 0.005
-    release: bool = False
-    retreat: float = 0.05
-    grip: float = CLOSED
-    hold: int = 0
-    orientation: Orientation | None = None
-    transit: float | None = None  # cross at this hand height (over walls the geometry does not list)
-    far_side: bool = False  # turn the hand so that an object held off-centre hangs beyond it (reach)
-    guided: bool = False  # lower in pieces, re-aimed from where the object hangs (onto a post)
-    failed: str | None = None
-    phase: str = "carry"
-    pieces: int = 0
-    blocked: int = 0
-    last_z: float = math.inf
-
-    def next_move(self, world: World) -> Move | None:
-        if self.phase == "release":  # where the hand got to: a lowering the arm cannot finish still lets go
-            self.phase = "done"
-            here = world.clip(world.hand)
-            up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
-            return chain([Move(here, OPEN, close_steps(world) - 1, None), Move(up, OPEN, 30, 0.015)])
-        if self.phase not in ("carry", "lower"):
-            return None
-        # The object's offset from the hand as it hangs now (it may have swung in the fingers).
-        offset = world.pos(self.name) - world.hand
-        orientation = self.orientation(world) if self.orientation is not None else None
-        if orientation is not None and self.phase == "lower" and abs(wrap(orientation[2] - hand_yaw(world))) > 8.0:
-            # The wrist did not get there (its range is narrower here than described): stop forcing it.
-            self.orientation = fixed_down(hand_yaw(world))
-            orientation = self.orientation(world)
-        if self.far_side and self.phase == "carry":
-            height = max(self.transit or -math.inf, float(self.where(world)[2] - offset[2]) + self.approach)
-            turn = far_side_turn(world, offset, self.where(world), height)
-            offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
-            self.orientation = fixed_down(wrap(hand_yaw(world) + turn))
-            orientation = self.orientation(world)
-        goal = reachable(world, self.where(world) - offset)
-        segments: list[Move] = []
-        if self.phase == "carry" and self.approach > 0:  # over the goal first; re-aimed from there
-            self.phase = "lower"
-            over = goal + np.array([0.0, 0.0, self.approach])
-            if self.transit is not None:  # unseen things below (a post, walls): re-aim up there
-                over[2] = max(float(over[2]), self.transit)
-            below = float(world.hand[2]) - world.box(self.name).bottom  # the held object hangs this far down
-            others = clearance_top(world, self.name, world.hand, over)  # what the path must pass above
-            transit = max(float(over[2]), others + 0.015 + below, self.transit or -math.inf)
-            segments += rise_first(world, transit, self.grip)
-            if transit > float(over[2]) + 0.005:
-                cross = np.array([*over[:2], transit])
-                segments.append(
-                    Move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE)
-                )
-            # Square over the goal before coming down: a corner swinging in would nudge what is there.
-            segments.append(Move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))
-            return timed(world, segments)
-        if self.guided:
-            return guided_piece(self, world, goal, orientation)
-        self.phase = "release" if self.release else "done"
-        segments.append(Move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
-        if self.hold:
-            segments += [Move(world.clip(goal), self.grip, self.hold, None) for _ in range(2)]
-        return timed(world, segments)
-
-
-GUIDE_PIECE = 0.03  # a guided lowering goes down this far per call ...
-GUIDE_TRIES = 5  # ... and, blocked, lifts, re-aims and tries again this often
-
-
-def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list[float] | None) -> Move | None:
-    """One piece of a guided lowering (see `Carry.guided`)."""
-    z = float(world.pos(carry.name)[2])
-    target_z = float(carry.where(world)[2])
-    stuck = carry.last_z - z < 0.004
-    carry.last_z = z
-    if z <= target_z + 0.01 or carry.blocked >= GUIDE_TRIES or carry.pieces > 20:
-        carry.phase = "release" if carry.release else "done"
-        return carry.next_move(world)
-    carry.pieces += 1
-    if stuck and carry.pieces > 1:  # resting on something: up a little, re-aimed, and down again
-        carry.blocked += 1
-        up = np.array([goal[0], goal[1], float(world.hand[2]) + 0.015])
-        return chain([Move(world.clip(up), carry.grip, 15, 0.005, orientation)])
-    down = np.array([goal[0], goal[1], max(float(goal[2]), float(world.hand[2]) - GUIDE_PIECE)])
-    return Move(world.clip(down), carry.grip, 25, 0.004, orientation)
-
-
-def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: float) -> float:
-    """Degrees to turn the hand about the vertical so that an object held off-centre can be brought
-    over `goal` at hand height `height`: the smallest turn whose hand target is inside the reach,
-    else the one that gets nearest. Within 150° of the reset yaw (the action description's range)."""
-    if float(np.linalg.norm(offset[:2])) < 0.02:
-        return 0.0
-    now = wrap(hand_yaw(world) - world.reset_yaw)
-
-    def miss(turn: float) -> float:
-        hand = goal - rpy_to_matrix([0.0, 0.0, turn]) @ offset
-        hand[2] = height
-        return float(np.linalg.norm(reachable(world, hand)[:2] - hand[:2]))
-
-    turns = sorted((float(t) for t in range(-180, 181, 10) if abs(now + t) <= 150), key=abs)
-    inside = [t for t in turns if miss(t) < 0.003]
-    return inside[0] if inside else min(turns, key=miss)
-
-
-@dataclass
-class Push:
-    """Slide an object along the table until its centre is at `where(world)`: the closed fingers start
-    behind it on the line to the goal, low, and push straight through; re-aimed from where it got to.
-    A pull is a push from the far side."""
-
-    name: str
-    where: Point
-    tolerance: float = 0.02
-    lessons: Lessons = field(default_factory=Lessons)
-    pushes: int = 3
-    failed: str | None = None
-    done: int = 0
-    start: np.ndarray | None = None
-
-    def next_move(self, world: World) -> Move | None:
-        goal = self.where(world)
-        box = world.box(self.name)
-        offset = np.array([goal[0] - box.center[0], goal[1] - box.center[1], 0.0])
-        if float(np.linalg.norm(offset)) <= self.tolerance:
-            return None
-        if self.done >= self.pushes:
-            self.failed = f"{self.name} ended {np.linalg.norm(offset):.3f} m from its goal after {self.done} pushes"
-            return None
-        if self.start is None:
-            self.start = box.center.copy()
-        self.done += 1
-        direction = turned(flat(offset), self.lessons.aim_deg if self.done == 1 else 0.0)
-        back = reach_along(world, self.name, direction) + PUSH_CLEAR
-        z = max(world.support_height(), box.bottom + 0.75 * (box.center[2] - box.bottom))
-        behind = np.array([*(box.center[:2] - direction[:2] * back), z])
-        end = np.array([*(goal[:2] - direction[:2] * (back - PUSH_CLEAR - self.lessons.reach)), z])
-        hover = np.array([*behind[:2], box.top + 0.02])
-        return timed(
-            world,
-            [
-                *rise_first(world, float(hover[2]), CLOSED),
-                Move(world.clip(hover), CLOSED, 40, 0.015),
-                Move(world.clip(behind), CLOSED, 20, 0.008),
-                Move(world.clip(end), CLOSED, 40, 0.01),
-            ],
-        )
-
-    def reflect(self, world: World, lessons: Lessons) -> None:
-        """The object went off the line or stopped short: turn the aim by the miss, reach further."""
-        if self.start is None:
-            return
-        goal = self.where(world)
-        wanted, got = goal - self.start, world.box(self.name).center - self.start
-        miss = wrap(yaw_of(wanted) - yaw_of(got)) if float(np.linalg.norm(got[:2])) > 0.02 else 0.0
-        lessons.aim_deg += float(np.clip(miss, -15.0, 15.0))
-        short = float(np.linalg.norm(wanted[:2])) - float(np.dot(got[:2], flat(wanted)[:2]))
-        if short > 0:
-            lessons.reach += min(short, 0.05)
-        lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
-
-
-def reach_along(world: World, name: str, direction: np.ndarray) -> float:
-    """How far the object's box reaches from its centre along a horizontal direction."""
-    box = world.box(name)
-    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
-
-
-@dataclass
-class Strike:
-    """Hit a ball so that it rolls through a goal: the closed fingers, a flat face square to the line
-    ball-to-goal, start just behind it at its centre's height and drive through it at full speed;
-    then watch it roll (the chain stops the moment the goal is met)."""
-
-    name: str
-    goal: Point
-    lessons: Lessons = field(default_factory=Lessons)
-    follow: float = 0.15  # drive this far past the ball's centre
-    failed: str | None = None
-    phase: str = "strike"
-    start: np.ndarray | None = None
-    watched: int = 0
-
-    def next_move(self, world: World) -> Move | None:
-        if self.phase == "strike":
-            self.phase = "watch"
-            box = world.box(self.name)
-            self.start = box.center.copy()
-            direction = turned(flat(self.goal(world) - box.center), self.lessons.aim_deg)
-            radius = reach_along(world, self.name, direction)
-            z = max(world.support_height(), float(box.center[2]))
-            behind = np.array([*(box.center[:2] - direction[:2] * (radius + 0.03)), z])
-            through = np.array([*(box.center[:2] + direction[:2] * (self.follow + self.lessons.reach)), z])
-            orientation = world.down(face_yaw(world, direction))
-            hover = np.array([*behind[:2], box.top + 0.03])
-            return chain(
-                [
-                    *rise_first(world, float(hover[2]), CLOSED),
-                    Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE),
-                    Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
-                    Move(world.clip(through), CLOSED, 12, 0.01, orientation),
-                ]
-            )
-        if self.phase == "watch" and self.watched < 6:
-            self.watched += 1
-            rest = world.clip(world.hand + np.array([0.0, 0.0, 0.03]))
-            return chain([Move(rest, CLOSED, 5, None), Move(rest, CLOSED, 5, None)])
-        return None
-
-    def reflect(self, world: World, lessons: Lessons) -> None:
-        """Turn the next strike by the angle the ball missed by; drive further if it stopped short."""
-        if self.start is None:
-            return
-        goal = self.goal(world)
-        wanted, got = goal - self.start, world.box(self.name).center - self.start
-        if float(np.linalg.norm(got[:2])) < 0.05:
-            lessons.reach += 0.05
-            return
-        miss = wrap(yaw_of(wanted) - yaw_of(got))
-        lessons.aim_deg += float(np.clip(miss, -20.0, 20.0))
-        if float(np.linalg.norm(got[:2])) < float(np.linalg.norm(wanted[:2])) * 0.8:
-            lessons.reach += 0.05
-        lessons.notes.append(f"strike: aim {lessons.aim_deg:+.1f}°, follow-through +{lessons.reach:.2f} m")
-
-
-def tilted_down(world: World, yaw: float, axis: np.ndarray, degrees: float) -> list[float]:
-    """Pointing down at `yaw`, then turned `degrees` about the world axis `axis`."""
-    from faea.adapters.rotations import rpy
-
-    return rpy(axis_angle_matrix(unit(axis) * math.radians(degrees)) @ rpy_to_matrix([180.0, 0.0, yaw]))
-
-
-@dataclass
-class StandUp:
-    """Stand a lying bar on its end: grip it loosely one finger-width inside one end, lift it clear,
-    tilt the hand about the finger-closing axis so that the free end swings down, wait (watching its
-    axis) until it hangs vertical, lower it onto the table and let go. (ManiSkill's own solution:
-    grip 0.10 of 0.12 m out, tilt 36°; here the grip point is the end less the pads' half-width.)"""
-
-    name: str
-    lessons: Lessons = field(default_factory=Lessons)
-    tilt: float = 36.0
-    failed: str | None = None
-    phase: str = "grab"
-    grab: Grab | None = None
-    along: float = 0.0
-    half: float = 0.0
-    waited: int = 0
-    last_off: float = 180.0
-
-    def off_vertical(self, world: World) -> float:
-        """Degrees between the bar's long axis and the vertical."""
-        size = np.asarray(world.objects()[self.name]["size"], dtype=float)
-        axis = world.rotation(self.name)[:, int(np.argmax(size))]
-        return math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
-
-    def next_move(self, world: World) -> Move | None:
-        box = world.box(self.name)
-        if self.grab is None:
-            _, self.half, _, _ = box.horizontal_extents()
-            self.along = self.half - 0.02
-            self.grab = Grab(self.name, along=self.along, grip=LOOSE, lessons=self.lessons)
-        if self.phase == "grab":
-            move = self.grab.next_move(world)
-            if move is not None or self.grab.failed:
-                self.failed = self.grab.failed
-                return move
-            self.phase = "tilt"
-        if self.phase == "tilt":
-            self.phase = "swing"
-            # Hanging from the grip, the far end is `along + half` below it: rise until that clears.
-            high = np.array([*world.hand[:2], self.along + self.half + 0.04 + world.support_height()])
-            free = flat(box.center - world.hand)
-            orientation = tilted_down(world, hand_yaw(world), np.cross(free, [0.0, 0.0, -1.0]),
-                                      self.tilt + self.lessons.tilt_deg)  # fmt: skip
-            return chain([Move(world.clip(high), LOOSE, 20, 0.015),
-                          Move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
-        if self.phase == "swing":
-            off = self.off_vertical(world)
-            if off > 3.0 and self.waited < 10 and self.last_off - off > 0.5:
-                self.last_off = off
-                self.waited += 2
-                return Move(world.clip(world.hand), LOOSE, 2, None)
-            self.phase = "done"
-            hang = float(world.hand[2] - world.pos(self.name)[2])  # the grip above the bar's centre
-            stand = np.array([*world.hand[:2], self.half + hang + 0.003 + self.lessons.release_dz])
-            return chain([Move(world.clip(stand), LOOSE, 20, 0.005), Move(world.clip(stand), OPEN, 3, None),
-                          Move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
-        return None
-
-    def reflect(self, world: World, lessons: Lessons) -> None:
-        """It did not hang vertical: tilt more; it did, but did not stand: let go lower."""
-        if self.last_off > 3.0:
-            lessons.tilt_deg += 5.0
-        else:
-            lessons.release_dz -= 0.004
-        lessons.notes.append(f"stand up: tilt +{lessons.tilt_deg:.0f}°, release {lessons.release_dz:+.3f} m")
 
 
 @dataclass

@@ -19,18 +19,10 @@ from typing import Any
 import numpy as np
 
 from faea.launcher.strategies import Move, NoSkillError, TryReport
-from faea.launcher.strategies.handling import (
-    RELEASE_GAP,
-    Carry,
-    Grab,
-    Hold,
-    Lessons,
-    Push,
-    StandUp,
-    Strike,
-    hand_yaw,
-)
+from faea.launcher.strategies.carrying import Carry
+from faea.launcher.strategies.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw, reach_along
 from faea.launcher.strategies.insertion import Insert, ToolPush, state_frame
+from faea.launcher.strategies.motions import Push, StandUp, Strike
 from faea.launcher.strategies.skills import CLOSED, OPEN, Sequence
 from faea.launcher.strategies.world import World, wrap
 
@@ -263,8 +255,6 @@ def _pyramid(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     gap = 0.01  # apart by this much: set down beside, not onto, the anchor
 
     def beside(w: World) -> np.ndarray:
-        from faea.launcher.strategies.handling import reach_along
-
         spacing = reach_along(w, anchor, face) + reach_along(w, base, face) + gap
         below = float(w.pos(base)[2]) - w.box(base).bottom
         return np.array([*(w.pos(anchor)[:2] + face[:2] * spacing), w.box(anchor).bottom + below + RELEASE_GAP])
