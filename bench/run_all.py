@@ -14,6 +14,7 @@ BENCHMARKS = [
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
+    "scripted_maniskill_robosuite.py",
 ]
 
 if __name__ == "__main__":

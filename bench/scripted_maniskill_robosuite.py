@@ -98,7 +98,9 @@ def print_suite(name: str, seeds: list[int], s: dict[str, Any]) -> None:
     )
     print(f"  {'task':<22}{'solved':>8}{'calls':>14}{'steps':>22}{'tries':>12}")
     for task, v in s["per_task"].items():
-        print(f"  {task:<22}{v['solved']:>5}/{v['episodes']:<2}{v['tool_calls']!s:>14}{v['steps']!s:>22}{v['tries']!s:>12}")
+        print(
+            f"  {task:<22}{v['solved']:>5}/{v['episodes']:<2}{v['tool_calls']!s:>14}{v['steps']!s:>22}{v['tries']!s:>12}"
+        )
     for failure in s["failures"]:
         print(f"  failed: {failure}")
 

@@ -1,4 +1,4 @@
-"""Pick-and-place for LIBERO and robosuite, from tool state alone.
+"""Pick-and-place for LIBERO, from tool state alone (robosuite's tasks: `faea.launcher.strategies.robosuite`).
 
 The strategy reads the instruction's two nouns ("pick up the ketchup and place it in the
 basket"), finds them among the state's field names (``ketchup_1_pos``, ``basket_1_contain_region_pos``)
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move, NoSkillError, TryReport
+from faea.launcher.strategies import Move, TryReport
 
 CLEARANCE = 0.2  # metres above the higher of object and goal for transit (a held bottle hangs low)
 GRASP_DEPTH = 0.0  # hand height relative to the object's body origin when closing
@@ -25,8 +25,6 @@ DESCEND_STEPS = 12  # per call while descending, so a stall is seen early
 STALL = 0.003  # the hand went down less than this in one descending call: it is blocked
 
 _STOP = {"the", "a", "an", "it", "of", "up", "and", "on", "in", "into", "onto", "top", "to", "both"}
-# robosuite's own tasks: (object, goal) field prefixes.
-_ROBOSUITE = {"Lift": ("cube", None, RELEASE_HEIGHT), "Stack": ("cubeA", "cubeB", 0.055)}
 
 
 def _words(text: str) -> set[str]:
@@ -154,19 +152,5 @@ def LiberoPickPlace(task: str) -> PickPlace:
     return PickPlace(task)
 
 
-def RobosuitePickPlace(task: str) -> PickPlace:
-    """Lift (raise the cube) and Stack (cubeA onto cubeB) from robosuite's own state fields."""
-    if task not in _ROBOSUITE:
-        raise NoSkillError(f"no scripted skill for robosuite {task!r}; have: {', '.join(_ROBOSUITE)}")
-    obj, goal, release = _ROBOSUITE[task]
-    return PickPlace(
-        task, object_field=f"{obj}_pos", goal_field=f"{goal}_pos" if goal else None, release_height=release
-    )
-
-
 def covers_libero(task: str) -> bool:
     return True  # whether the instruction parses is known only at reset
-
-
-def covers_robosuite(task: str) -> bool:
-    return task in _ROBOSUITE

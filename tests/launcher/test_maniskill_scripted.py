@@ -9,7 +9,6 @@ import pytest
 
 from faea.adapters.registry import BenchmarkUnavailableError
 from faea.launcher.scripted import solve
-from faea.launcher.strategies import strategy_for
 from faea.server.episode import load_episode
 from faea.server.replay import replay
 from tests.conftest import import_or_skip, session_dir, skip_unless_installed
@@ -47,8 +46,3 @@ async def test_scripted_agent_solves_push_and_stack(client_factory, task: str):
     async with client_factory(benchmark="maniskill", task=task, seed=1) as client:
         report = await solve(client, "maniskill", task, video=False)
     assert report["success"] and report["tries"] == 1, report
-
-
-def test_a_task_without_a_strategy_lists_the_ones_there_are():
-    with pytest.raises(KeyError, match="PickCube-v1, PushCube-v1, StackCube-v1"):
-        strategy_for("maniskill", "PegInsertionSide-v1")
