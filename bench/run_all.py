@@ -18,6 +18,7 @@ BENCHMARKS = [
     "safety_peaks.py",
     "robustness.py",
     "export_speed.py",
+    "scripted_maniskill_robosuite.py",
 ]
 
 if __name__ == "__main__":
