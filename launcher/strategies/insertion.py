@@ -13,12 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from faea.adapters.rotations import angle_between, rpy, rpy_to_matrix
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.handling import CLOSED, Lessons, flat, paced, reach_along, unit
+from faea.launcher.strategies import Move, NoSkillError
+from faea.launcher.strategies.handling import CLOSED, Grab, Lessons, flat, paced, reach_along, unit
 from faea.launcher.strategies.skills import chain
 from faea.launcher.strategies.world import World, wrap, yaw_of
 
@@ -259,3 +260,44 @@ def angle_off(world: World, name: str, axes: np.ndarray) -> float:
 def along_axis(world: World, name: str) -> np.ndarray:
     """The object's +x axis, flattened (an insertion's leading end points this way)."""
     return unit(flat(world.rotation(name)[:, 0]))
+
+
+def plan_insertion(world: World, names: list[str], lessons: Lessons) -> list[Any]:
+    """Into a hole (``<x>_hole_pos``/``_rpy``/``_radius``) or onto a goal pose (``goal_pos``/``goal_rpy``)."""
+    obj = names[0]
+    size = np.asarray(world.objects()[obj]["size"], dtype=float)
+    center = np.asarray(world.objects()[obj].get("center", [0, 0, 0]), dtype=float)
+    holes = [f.removesuffix("_pos") for f in world.state if f.endswith("_hole_pos")]
+    if holes:
+        hole = holes[0]
+        frame = state_frame(hole)
+        lead = center + np.array([size[0], 0.0, 0.0])  # the head: the +x end, as the condition names it
+        receptacle = hole.removesuffix("_hole")
+        depth_half = float(np.asarray(world.objects().get(receptacle, {"size": [0.05]})["size"])[0])
+        entry = -depth_half  # the hole runs through its box along x
+        clearance = float(world.state.get(f"{hole}_radius", size[1] + 0.002)) - float(size[1])
+        depth = 0.005
+    elif "goal_pos" in world.state and "goal_rpy" in world.state:
+        frame = state_frame("goal")
+        lead = np.zeros(3)  # the origin goes to goal_pos
+        ahead = float(center[0] + size[0])  # how far the object reaches ahead of its origin (its pins)
+        entry = receptacle_face(world, names, frame) - ahead
+        clearance = 0.001  # not in the state: as closely as the state's 1 mm tells
+        depth = 0.0
+    else:
+        raise NoSkillError(f"no hole or goal pose in the state for {world.instruction!r}")
+    toward = lambda w: w.pos(obj) + w.rotation(obj)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
+    frame_yaw = float(np.degrees(np.arctan2(frame(world)[1][1, 0], frame(world)[1][0, 0])))
+    grab = Grab(obj, along=-size[0] / 2, toward=toward, lessons=lessons, final_yaw=frame_yaw)  # mid tail half
+    gate = max(0.6 * clearance, 0.0008)
+    return [grab, Insert(obj, frame, lead, entry, depth, gate, lessons=lessons)]
+
+
+def receptacle_face(world: World, names: list[str], frame: Any) -> float:
+    """The frame-x of the receptacle's face toward the incoming object (its nearest corner)."""
+    origin, axes = frame(world)
+    faces = []
+    for name in names[1:]:
+        corners = world.box(name).corners()
+        faces.append(float(((corners - origin) @ axes[:, 0]).min()))
+    return min(faces, key=abs) if faces else 0.0
