@@ -162,6 +162,11 @@ class Adapter(Protocol):
     # True where a reset can leave objects in mid-air or unsettled (placed above their rest height,
     # at zero velocity): then at least one no-op step runs before the try (`driver.settle`).
     settles: bool
+    # True where `reset(seed)` brings this simulator to exactly the state a freshly built one
+    # reaches with `reset(seed)`, whatever ran before: a warm worker then resets it for the next
+    # session of the same task instead of building it again. Claim it only with a test that
+    # compares trajectories bit for bit (tests/server/test_pool.py); False rebuilds every session.
+    clean_reset: bool
 
     def reset(self, seed: int) -> None:
         """Start an episode; `seed` is a random seed or the benchmark's init-state index."""

@@ -61,6 +61,7 @@ def _inside_post(point: np.ndarray) -> bool:
 class FakeAdapter:
     cameras = ("top",)
     settles = False
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         if task.id == "fail-start":

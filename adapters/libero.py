@@ -183,6 +183,7 @@ def _handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarr
 
 class LiberoAdapter:
     settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, files: _TaskFiles, max_episode_steps: int | None = None) -> None:
         import_robosuite()

@@ -185,6 +185,7 @@ def _numpy(value: Any) -> np.ndarray:
 
 class ManiSkillAdapter:
     settles = True  # some scenes start with objects resting on others (StackPyramid) or rolling
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, env: Any, max_episode_steps: int) -> None:
         self.task = task

@@ -153,6 +153,7 @@ def _quaternion_order(env: Any) -> str:
 
 class MetaWorldAdapter:
     settles = False  # MetaWorld places its objects at rest
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         metaworld = import_metaworld()

@@ -75,6 +75,7 @@ ORIENTATION_LIMITS = "yaw within about ±150° of the reset yaw (the wrist joint
 
 class RobosuiteAdapter:
     settles = True  # the placement samplers drop objects from up to 6 cm (nuts)
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, max_episode_steps: int | None = None) -> None:
         robosuite = import_robosuite()

@@ -14,6 +14,7 @@ BENCHMARKS = [
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
+    "batch_throughput.py",
 ]
 
 if __name__ == "__main__":

@@ -6,12 +6,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import anyio
 
+from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
-from faea.cli.arguments import episode_limit, non_negative_int, positive_float, positive_int
+from faea.cli.arguments import episode_limit, non_negative_float, non_negative_int, positive_float, positive_int
 from faea.prompts import VARIANTS
 
 
@@ -68,21 +70,57 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if meta["success"] else 1
 
 
+def _engine(args: argparse.Namespace) -> Any:
+    """The engine `faea batch` runs on; `--engine ray` fails here, before anything starts, without Ray."""
+    from faea.launcher.batch import default_parallel
+    from faea.launcher.engines import LocalEngine
+
+    ray_only = {"--address": args.address, "--results": args.results, "--retries": args.retries}
+    ray_only |= {"--memory-per-run": args.memory_per_run, "--gpus-per-run": args.gpus_per_run}
+    if args.engine == "local":
+        given = [flag for flag, value in ray_only.items() if value is not None]
+        if given:
+            raise FaeaError(f"{', '.join(given)}: for --engine ray only; add --engine ray, or leave them out")
+        return LocalEngine(args.parallel or default_parallel())
+    from faea.launcher.engines.ray_engine import DEFAULT_RETRIES, RayEngine
+
+    return RayEngine(
+        address=args.address,
+        parallel=args.parallel,
+        results=args.results or "driver",
+        retries=DEFAULT_RETRIES if args.retries is None else args.retries,
+        memory_gb=args.memory_per_run,
+        gpus=args.gpus_per_run,
+    )
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
     from faea.launcher.batch import Progress, collect_finished, run_batch, select_tasks, summarize, write_summary
     from faea.launcher.run import RunRequest, choose_agent
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
+    engine = _engine(args)  # before anything is created: --engine ray without Ray stops here
     out = _check_out(args.out)
     template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args), args.agent)
     _, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
-    print(f"faea: {len(tasks)} tasks x {len(seeds)} seeds, {args.parallel} at a time, into {out}", file=sys.stderr)
+
+    async def batch() -> None:
+        async with engine:
+            print(
+                f"faea: {len(tasks)} tasks x {len(seeds)} seeds, {engine.capacity} at a time "
+                f"({engine.name} engine), into {out}",
+                file=sys.stderr,
+            )
+            await run_batch(
+                template, tasks, seeds, out, engine.capacity, Progress(len(tasks) * len(seeds)), engine=engine
+            )
+
     interrupted = False
     try:
-        anyio.run(lambda: run_batch(template, tasks, seeds, out, args.parallel, Progress(len(tasks) * len(seeds))))
+        anyio.run(batch)
     except KeyboardInterrupt:
         interrupted = True
     rows = summarize(collect_finished(out, template, tasks, seeds)) if tasks else []
@@ -169,7 +207,29 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     batch.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
     batch.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
     batch.add_argument(
-        "--parallel", type=positive_int, default=default_parallel(), help="runs at a time (default: cores/2)"
+        "--parallel",
+        type=positive_int,
+        help=f"runs at a time (default: local {default_parallel()}, cores/2; ray: the cluster's CPUs)",
+    )
+    batch.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help="where runs execute (default local; see docs/scale.md)",
+    )
+    ray = batch.add_argument_group("ray engine (docs/scale.md)")
+    ray.add_argument("--address", help="the Ray cluster to join (e.g. HEAD:6379, or auto); default: start one here")
+    ray.add_argument(
+        "--results",
+        choices=["driver", "shared"],
+        help="driver (default): each run's folder comes back to this machine; shared: --out is one path on every node",
+    )
+    ray.add_argument(
+        "--retries", type=non_negative_int, help="times a run lost with its worker or node is run again (default 3)"
+    )
+    ray.add_argument("--memory-per-run", type=positive_float, help="GB reserved per run (default: the benchmark's)")
+    ray.add_argument(
+        "--gpus-per-run", type=non_negative_float, help="GPU share per run (default: ManiSkill 0.25 where GPUs exist)"
     )
     agent_args(batch)
     batch.set_defaults(func=cmd_batch)

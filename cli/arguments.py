@@ -45,6 +45,13 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    value = _number(text, float, "a number")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value:g} is not allowed: give a number of at least 0")
+    return value
+
+
 def port(text: str) -> int:
     value = int(_number(text, int, "a port number"))
     if not 0 <= value <= 65535:

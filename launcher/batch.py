@@ -5,6 +5,10 @@ Each task × seed runs into its own folder (`run.task_folder`). A folder whose m
 is moved aside to ``<folder>.interrupted-<time>`` (kept, never deleted) and run again. The summary
 is the paper's resources table, per category: tasks, success rate, cost/task, tokens/task,
 turns/task, tries/task, time/task — as Markdown and CSV.
+
+Where the runs execute is an engine's business (`faea.launcher.engines`: local warm workers by
+default, or a Ray cluster); selection, resume, Ctrl-C, the folders and the summary are decided
+here, once, for every engine.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable
+from contextlib import AsyncExitStack
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -27,7 +32,8 @@ import anyio
 from faea.adapters.base import TaskInfo
 from faea.adapters.errors import FaeaError
 from faea.adapters.registry import get_benchmark
-from faea.launcher.run import RunRequest, describe_error, run_task, task_folder
+from faea.launcher.engines import Engine, LocalEngine
+from faea.launcher.run import RunRequest, describe_error, task_folder
 
 
 class SelectionError(FaeaError):
@@ -108,12 +114,31 @@ async def run_batch(
     out_root: Path,
     parallel: int,
     progress: Progress | None = None,
-    runner: Callable[..., Any] = run_task,
+    runner: Callable[..., Any] | None = None,
+    engine: Engine | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every task × seed not already finished; returns the metas of all finished runs."""
+    """Run every task × seed not already finished; returns the metas of all finished runs.
+
+    `engine` runs them (entered by the caller); by default a `LocalEngine` of `parallel` warm
+    workers, entered here. `runner` replaces `run_task` in that default engine.
+    """
+    async with AsyncExitStack() as stack:
+        if engine is None:
+            engine = await stack.enter_async_context(LocalEngine(parallel, runner=runner))
+        return await _run_jobs(engine, template, tasks, seeds, out_root, progress)
+
+
+async def _run_jobs(
+    engine: Engine,
+    template: RunRequest,
+    tasks: list[TaskInfo],
+    seeds: list[int],
+    out_root: Path,
+    progress: Progress | None,
+) -> list[dict[str, Any]]:
     jobs = [(task, seed) for task in tasks for seed in seeds]
     progress = progress or Progress(len(jobs))
-    limiter = anyio.CapacityLimiter(parallel)
+    limiter = anyio.CapacityLimiter(engine.capacity)
     results: list[dict[str, Any]] = []
 
     async def one(task: TaskInfo, seed: int) -> None:
@@ -128,7 +153,7 @@ async def run_batch(
         async with limiter:
             _set_aside(folder)
             try:
-                meta = await runner(request, folder, on_notice=lambda _: None)
+                meta = await engine.run(request, folder)
             except Exception as exc:  # one broken task must not stop the batch; meta.json says why
                 meta = {"success": False, "stop_reason": f"error: {describe_error(exc)}"}
         results.append({**meta, "category": task.suite})

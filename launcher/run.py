@@ -9,6 +9,12 @@ A task folder holds: prompt.md, meta.json, episode.json and video.mp4 (of the su
 tool_calls.jsonl (every tool call: from the SDK hooks for Claude, the server's own log for the
 scripted agent), transcript.jsonl (Claude's messages; the scripted agent has no transcript),
 cli_stderr.log, and server/ (the server's own session folder and log).
+
+Given a warm `faea.server.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
+server in this process (the same tools, over the SDK's in-memory transport rather than stdio) and
+the session and the replay take their simulator from the pool: no process starts and no simulator
+is imported per run. Claude keeps its own `faea serve` over stdio (the CLI runs it) with a fresh
+worker; only its replay uses the pool.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from faea.agent_config import AgentSettings, serve_args
 from faea.launcher.strategies import NoSkillError
 from faea.prompts import PILOT_MAX_TRIES, render
 from faea.server.files import now, write_json
+from faea.server.pool import COLD, WorkerSource
 
 AgentChoice = Literal["auto", "claude", "scripted"]
 API_KEY_VARIABLES = ("ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "CLAUDE_CODE_OAUTH_TOKEN")
@@ -70,12 +77,14 @@ def describe_error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-async def _run_scripted(request: RunRequest, server_argv: list[str]) -> dict[str, Any]:
+async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[str, Any]:
+    """The scripted agent against `server`: a `faea serve` command line (stdio) or a server object."""
     from mcp.client import Client
 
     from faea.launcher.scripted import server_parameters, solve
 
-    async with Client(server_parameters(server_argv)) as client:
+    target = server_parameters(server) if isinstance(server, list) else server
+    async with Client(target) as client:
         report = await solve(client, request.benchmark, request.task, video=False)
     return {
         "agent": "scripted",
@@ -108,8 +117,31 @@ def check_scripted(benchmark: str, task: str) -> None:
         )
 
 
-async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) -> dict[str, Any]:
-    """Run one agent session on one task into `folder` (empty or new); returns meta.json's content."""
+def in_process_server(request: RunRequest, server_dir: Path, max_tries: int | None, workers: WorkerSource) -> Any:
+    """The server `faea serve` would run for this request (`serve_args`), built in this process."""
+    from faea.server.session import ServerConfig
+    from faea.server.tools import build_server
+
+    config = ServerConfig(
+        benchmark=request.benchmark,
+        task=request.task,
+        seed=request.seed,
+        agent="scripted",
+        max_tries=max_tries,
+        max_episode_steps=request.settings.max_episode_steps,
+        session_dir=server_dir,
+    )
+    return build_server(config, workers=workers)
+
+
+async def run_task(
+    request: RunRequest, folder: Path, on_notice: Any = print, workers: WorkerSource | None = None
+) -> dict[str, Any]:
+    """Run one agent session on one task into `folder` (empty or new); returns meta.json's content.
+
+    `workers`: a warm pool to take simulators from (see the module docstring); None runs everything
+    in fresh processes, as `faea run` does.
+    """
     agent, notice = choose_agent(request.agent)
     if agent == "scripted":
         check_scripted(request.benchmark, request.task)
@@ -156,7 +188,8 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
 
             outcome = await run_claude(settings, folder, prompt, server_argv)
         else:
-            outcome = await _run_scripted(request, server_argv)
+            server = server_argv if workers is None else in_process_server(request, server_dir, max_tries, workers)
+            outcome = await _run_scripted(request, server)
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
             shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")
     except BaseException as exc:  # interrupted or failed: say so, keep what exists
@@ -166,20 +199,21 @@ async def run_task(request: RunRequest, folder: Path, on_notice: Any = print) ->
             wall_s=round(time.perf_counter() - wall, 2),
         )
         with anyio.CancelScope(shield=True):
-            meta.update(await verify(folder, server_dir))
+            meta.update(await verify(folder, server_dir, workers=workers or COLD))
         write_json(folder / "meta.json", meta)
         raise
     meta.update(outcome)
     meta["wall_s"] = round(time.perf_counter() - wall, 2)
-    meta.update(await verify(folder, server_dir))
+    meta.update(await verify(folder, server_dir, workers=workers or COLD))
     meta["finished"] = True
     meta["finished_at"] = now()
     write_json(folder / "meta.json", meta)
     return meta
 
 
-async def verify(folder: Path, server_dir: Path, video: bool = True) -> dict[str, Any]:
-    """Success as the server recorded it, confirmed by replaying the episode in a fresh simulator."""
+async def verify(folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD) -> dict[str, Any]:
+    """Success as the server recorded it, confirmed by replaying the episode in a fresh simulator
+    (a new process, or a warm pool's simulator reset to a state proven equal to a new one's)."""
     from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import replay
 
@@ -210,6 +244,7 @@ async def verify(folder: Path, server_dir: Path, video: bool = True) -> dict[str
                 video=folder / "video.mp4" if video else None,
                 size=VIDEO_SIZE,
                 claimed_digest=server_meta.get("episode_digest"),
+                workers=workers,
             )
         except EpisodeFormatError as exc:
             verified["note"] = str(exc)

@@ -11,7 +11,10 @@ reply, in order:
 2. then any number of requests (`Reset`, `Observe`, `Step`, `Replay`, `CheckSuccess`, `Render`,
    `StartRecording`, `StopRecording`), each answered `Ok(<the reply type named below>)` or
    `Failed(kind, message)`;
-3. `Close` (no reply): the child saves any recording, closes the simulator and exits.
+3. a warm worker (`faea.server.pool`) is handed from session to session with another `Start`: the
+   child then keeps its imports and either resets the simulator it holds (same task, an adapter
+   whose `clean_reset` is proven, nothing went wrong in it) or closes it and builds the new one;
+4. `Close` (no reply): the child saves any recording, closes the simulator and exits.
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
@@ -42,6 +45,9 @@ class Start:
     benchmark: str
     task: str
     max_episode_steps: int | None = None
+    # The file the simulator's own output goes to from now on (a session's worker.log); None: the
+    # output the process was started with.
+    log_path: str | None = None
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,8 @@ class WorkerInfo:
     action_spec: ActionSpec
     cameras: tuple[str, ...]
     pid: int
+    reused: bool = False  # this Start kept the simulator the worker held (reset, not rebuilt)
+    builds: int = 1  # simulators this process has built so far (the pool retires busy builders)
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ from typing import Any
 from faea.adapters.driver import Segment
 from faea.server import protocol
 from faea.server.episode import actions_digest
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import RECORD_FPS_TARGET
-from faea.server.worker import Worker
 
 VIDEO_SIZE = (480, 480)
 START_TIMEOUT_S = 300.0
@@ -45,16 +45,19 @@ async def replay(
     camera: str | None = None,
     size: tuple[int, int] = VIDEO_SIZE,
     claimed_digest: str | None = None,
+    workers: WorkerSource = COLD,
 ) -> dict[str, Any]:
     """Run the episode's actions control step by control step; report where success first held.
 
     With `video`, the replay is filmed (H.264) from `camera` (default: the adapter's first).
     `claimed_digest` (meta.json's ``episode_digest``) is compared with the episode's actions.
+    `workers`: a fresh process by default; a batch passes its warm pool, whose simulator starts the
+    replay from a reset proven equal to a new one (`faea.server.pool`).
     """
     run = segments(episode)
     total = sum(s.max_steps for s in run)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
-    worker = await Worker.start(start, START_TIMEOUT_S)
+    worker = await workers.acquire(start, START_TIMEOUT_S)
     try:
         reset: protocol.ResetReply = await worker.call(protocol.Reset(int(episode["seed"])), timeout=START_TIMEOUT_S)
         filmed = None
@@ -72,7 +75,7 @@ async def replay(
         if video is not None:
             await worker.call(protocol.StopRecording(), timeout=START_TIMEOUT_S)
     finally:
-        await worker.close()
+        await workers.release(worker)
     digest = actions_digest(episode["actions"])
     report: dict[str, Any] = {
         "benchmark": episode["benchmark"],

@@ -29,6 +29,7 @@ from faea.server import protocol
 from faea.server.calllog import CallLog
 from faea.server.episode import episode_record
 from faea.server.files import capped, now, write_json
+from faea.server.pool import COLD, WorkerSource
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
 
 RECORD_FPS_TARGET = 30.0
@@ -78,7 +79,10 @@ class Try:
 
 
 class SimSession:
-    def __init__(self, config: ServerConfig, session_id: str, out_dir: Path) -> None:
+    """`workers` gives the session its simulator process: a fresh one (the default) or a warm one
+    from a `faea.server.pool.WorkerPool`, handed back when the session ends."""
+
+    def __init__(self, config: ServerConfig, session_id: str, out_dir: Path, workers: WorkerSource = COLD) -> None:
         self.config = config
         self.id = session_id
         self.out_dir = out_dir
@@ -87,7 +91,9 @@ class SimSession:
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
         self.calls = CallLog(out_dir / "tool_calls.jsonl", session_id)
-        self._worker_log = open(out_dir / "worker.log", "ab")  # noqa: SIM115 - closed in close()
+        self._worker_log = out_dir / "worker.log"  # the worker writes it (its Start names it)
+        self._worker_log.touch()
+        self._workers = workers
         self._worker: Worker | None = None
         self._info: protocol.WorkerInfo | None = None
         self._try: Try | None = None
@@ -109,9 +115,11 @@ class SimSession:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
         if self.has_simulator:
             return
-        start = protocol.Start(self.config.benchmark, self.task_id, self.config.max_episode_steps)
+        start = protocol.Start(
+            self.config.benchmark, self.task_id, self.config.max_episode_steps, log_path=str(self._worker_log)
+        )
         try:
-            self._worker = await Worker.start(start, self.config.start_timeout, log=self._worker_log)
+            self._worker = await self._workers.acquire(start, self.config.start_timeout)
         except WorkerError as exc:
             self._worker = None
             raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
@@ -132,6 +140,7 @@ class SimSession:
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
             self._worker = None
+            await self._workers.release(worker)  # already stopped: this only settles the account
             if self._try is not None:
                 self._try.spoiled = str(exc)
             if self._recording is not None:  # ffmpeg finishes the file once its feeder is gone
@@ -425,7 +434,7 @@ class SimSession:
     async def _close_worker(self) -> None:
         worker, self._worker = self._worker, None
         if worker is not None:
-            await worker.close()
+            await self._workers.release(worker)
 
     async def close(self) -> None:
         with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
@@ -433,7 +442,6 @@ class SimSession:
         await self._close_worker()
         self.write_meta()
         self.calls.close()
-        self._worker_log.close()
 
 
 def _action_record(segment: Segment, steps: int) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from typing import Any
 
 import anyio
 
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
 
 LOCAL_SESSION = "local"
@@ -46,8 +47,11 @@ def session_key(request: Any) -> str:
 
 
 class SessionRegistry:
-    def __init__(self, config: ServerConfig, max_sessions: int, idle_timeout: float | None) -> None:
+    def __init__(
+        self, config: ServerConfig, max_sessions: int, idle_timeout: float | None, workers: WorkerSource = COLD
+    ) -> None:
         self.config = config
+        self.workers = workers
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self._sessions: dict[str, SimSession] = {}
@@ -69,7 +73,7 @@ class SessionRegistry:
                         f"the server already runs {self.max_sessions} simulator sessions (its --max-sessions); "
                         "close another session or wait for an idle one to time out"
                     )
-                session = SimSession(self.config, key, self._out_dir())
+                session = SimSession(self.config, key, self._out_dir(), self.workers)
                 self._sessions[key] = session
             session.last_active = time.monotonic()
             return session
@@ -111,7 +115,8 @@ class Lifespan:
     `prewarm` starts the stdio session's simulator at once. `exit_on_signal` (stdio) makes SIGINT
     and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
     exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
-    would kill the process mid-recording.
+    would kill the process mid-recording. `workers` gives sessions their simulator processes
+    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool).
     """
 
     config: ServerConfig
@@ -119,10 +124,13 @@ class Lifespan:
     idle_timeout: float | None = None
     prewarm: bool = False
     exit_on_signal: bool = False
+    workers: WorkerSource = COLD
 
     @asynccontextmanager
     async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
-        registry = SessionRegistry(self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout)
+        registry = SessionRegistry(
+            self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout, workers=self.workers
+        )
         async with anyio.create_task_group() as tasks:
             if self.prewarm:
                 tasks.start_soon(_prewarm, registry)
@@ -134,7 +142,10 @@ class Lifespan:
                 yield registry
             finally:
                 tasks.cancel_scope.cancel()
-                await registry.close_all()
+                # Shielded: inside the cancelled task group, close_all's first await would be cancelled
+                # and leave every session (its worker, its recording, its meta.json) unclosed.
+                with anyio.CancelScope(shield=True):
+                    await registry.close_all()
 
 
 async def _prewarm(registry: SessionRegistry) -> None:

@@ -3,10 +3,17 @@
 `Simulation.handle` answers each request of `faea.server.protocol` by running the adapter through
 `faea.adapters.driver`, the same code replay and export use. Recording happens here, next to the
 simulator: a filmed segment streams its frames into ffmpeg as it runs.
+
+A warm worker serves one session after another (`Simulation.start` with the previous simulation):
+the same task on an adapter whose `clean_reset` holds is reset, not rebuilt, unless a request
+failed in it; anything else is closed and built anew. Every session and every replay begins with
+a `Reset`, so no state of one session reaches the next (tests/server/test_pool.py checks it bit
+for bit against a cold worker).
 """
 
 from __future__ import annotations
 
+import gc
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,19 +37,59 @@ class _Recording:
 
 
 class Simulation:
-    def __init__(self, adapter: Adapter) -> None:
+    def __init__(self, adapter: Adapter, built_with: protocol.Start, builds: int = 1) -> None:
         self.adapter = adapter
+        self.built_with = built_with
+        self.builds = builds  # simulators this process has built, this one included
         self.steps = 0  # control steps since the last reset (sets the recording phase)
+        self.reused = False
+        self.spoiled = False  # a request failed in this simulator: never hand it to another session
         self._recording: _Recording | None = None
 
     @classmethod
-    def start(cls, request: protocol.Start) -> Simulation:
+    def start(cls, request: protocol.Start, previous: Simulation | None = None) -> Simulation:
+        """The simulator for `request`: `previous`, when a reset makes it as good as new, or a new one."""
+        builds = 1
+        if previous is not None:
+            if previous.can_serve(request):
+                previous.renew()
+                return previous
+            builds += previous.builds
+            previous.close()
+            del previous
+            gc.collect()  # simulators hold reference cycles: free the old one before building the next
         benchmark = get_benchmark(request.benchmark)
-        return cls(benchmark.make(request.task, max_episode_steps=request.max_episode_steps))
+        return cls(benchmark.make(request.task, max_episode_steps=request.max_episode_steps), request, builds)
+
+    def can_serve(self, request: protocol.Start) -> bool:
+        built = self.built_with
+        same_task = (built.benchmark, built.task) == (request.benchmark, request.task)
+        return (
+            same_task
+            and self._limit_matches(request.max_episode_steps)
+            and self.adapter.clean_reset
+            and not self.spoiled
+        )
+
+    def _limit_matches(self, wanted: int | None) -> bool:
+        """Whether this simulator has the episode limit `wanted` asks for (None: the benchmark's own)."""
+        built = self.built_with.max_episode_steps
+        if wanted == built:
+            return True
+        # A replay names the limit its episode ran under; a session built with None has that limit.
+        return built is None and wanted == self.adapter.action_spec.max_episode_steps
+
+    def renew(self) -> None:
+        """Hand this simulator to the next session; its first request is always a Reset."""
+        self._stop_recording(None)
+        self.steps = 0
+        self.reused = True
 
     def info(self) -> protocol.WorkerInfo:
         adapter = self.adapter
-        return protocol.WorkerInfo(adapter.task, adapter.action_spec, tuple(adapter.cameras), os.getpid())
+        return protocol.WorkerInfo(
+            adapter.task, adapter.action_spec, tuple(adapter.cameras), os.getpid(), self.reused, self.builds
+        )
 
     def handle(self, request: protocol.Request) -> Any:
         handlers: dict[type, Any] = {
@@ -58,7 +105,11 @@ class Simulation:
         handler = handlers.get(type(request))
         if handler is None:
             raise TypeError(f"unknown worker request {type(request).__name__}")
-        return handler(request)
+        try:
+            return handler(request)
+        except Exception:
+            self.spoiled = True
+            raise
 
     # --- requests ------------------------------------------------------------------------------
 

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from faea.adapters.errors import FaeaError
 from faea.server.arguments import StrictServer
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
 from faea.server.sessions import Lifespan, SessionRegistry, session_key
 
@@ -109,9 +110,10 @@ def build_server(
     idle_timeout: float | None = None,
     prewarm: bool = False,
     exit_on_signal: bool = False,
+    workers: WorkerSource = COLD,
 ) -> StrictServer:
-    """An MCP server for one benchmark task (see `Lifespan` for `prewarm` and `exit_on_signal`)."""
-    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal)
+    """An MCP server for one benchmark task (see `Lifespan` for `prewarm`, `exit_on_signal`, `workers`)."""
+    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, workers)
     app = StrictServer(
         "faea", version=_server_version(), instructions=INSTRUCTIONS, lifespan=lifespan, log_level="WARNING"
     )

@@ -17,6 +17,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 import traceback
 from typing import Any
 
@@ -64,20 +65,17 @@ def _read_exactly(sock: socket.socket, size: int) -> bytes:
 
 
 def serve(sock: socket.socket) -> None:
-    """The child's loop: build the simulator named by the first request, then answer requests."""
+    """The child's loop: build the simulator a `Start` names, then answer requests until `Close`.
+
+    A later `Start` hands this warm process to the next session (`faea.server.pool`): the imports
+    stay, the simulator is reset or rebuilt (`Simulation.start`).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # a parent gone mid-reply ends us quietly
     from faea.server.simulation import Simulation
 
-    try:
-        start = _read_frame(sock)
-        simulation = Simulation.start(start)
-    except EOFError:
-        return
-    except Exception as exc:
-        sock.sendall(protocol.encode(Failed("start", f"{type(exc).__name__}: {exc}")))
-        return
-    sock.sendall(protocol.encode(Ok(simulation.info())))
+    console = (os.dup(1), os.dup(2))  # where output goes when a Start names no log file
+    simulation: Simulation | None = None
     try:
         while True:
             try:
@@ -86,16 +84,44 @@ def serve(sock: socket.socket) -> None:
                 break
             if isinstance(request, protocol.Close):
                 break
-            try:
-                reply: protocol.Reply = Ok(simulation.handle(request))
-            except Exception as exc:
-                reply = _failure(exc)
+            if isinstance(request, protocol.Start):
+                _redirect_output(request.log_path, console)
+                previous, simulation = simulation, None
+                try:
+                    simulation = Simulation.start(request, previous)
+                except Exception as exc:
+                    print(traceback.format_exc(), file=sys.stderr)
+                    sock.sendall(protocol.encode(Failed("start", f"{type(exc).__name__}: {exc}")))
+                    return  # the handle kills a worker that failed to start
+                reply: protocol.Reply = Ok(simulation.info())
+            elif simulation is None:
+                reply = Failed("internal", f"{type(request).__name__} before Start: no simulator is built")
+            else:
+                try:
+                    reply = Ok(simulation.handle(request))
+                except Exception as exc:
+                    reply = _failure(exc)
             try:
                 sock.sendall(protocol.encode(reply))
             except (BrokenPipeError, ConnectionResetError):
                 break  # the server went away: nobody to answer
     finally:
-        simulation.close()
+        if simulation is not None:
+            simulation.close()
+
+
+def _redirect_output(log_path: str | None, console: tuple[int, int]) -> None:
+    """Send this process's stdout and stderr (and its ffmpeg's) to `log_path`, or back to `console`."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if log_path is None:
+        os.dup2(console[0], 1)
+        os.dup2(console[1], 2)
+        return
+    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
 
 
 def _failure(exc: Exception) -> Failed:
@@ -143,30 +169,53 @@ class Worker:
         ours.setblocking(False)
         self._socket = ours
         self._busy = anyio.Lock()
+        self._pending = False  # a call was cut off between its request and its reply
         self.info: protocol.WorkerInfo | None = None
+        self.started_with: protocol.Start | None = None
         self.encoder_pid: int | None = None  # the ffmpeg of a running recording
+        self.seconds: dict[str, float] = {}  # round-trip time by request type (what the simulator costs)
 
     @classmethod
     async def start(cls, start: protocol.Start, timeout: float, log: Any = None) -> Worker:
         worker = cls(log)
-        worker.info = await worker.call(start, timeout=timeout, what="starting the simulator")
+        await worker.restart(start, timeout)
         return worker
+
+    async def restart(self, start: protocol.Start, timeout: float) -> protocol.WorkerInfo:
+        """(Re)build the simulator for `start` in this process; a warm one keeps its imports."""
+        self.info = await self.call(start, timeout=timeout, what="starting the simulator")
+        self.started_with = start
+        return self.info
 
     @property
     def alive(self) -> bool:
         return self._process.poll() is None
+
+    @property
+    def pid(self) -> int:
+        return self._process.pid
+
+    @property
+    def reusable(self) -> bool:
+        """Alive, and in step with its child: no request is left waiting for its reply."""
+        return self.alive and not self._pending and self.info is not None
 
     async def call(self, request: protocol.Request, *, timeout: float, what: str | None = None) -> Any:
         """Send one request and await its reply within `timeout` seconds (the whole reply)."""
         what = what or type(request).__name__.lower()
         async with self._busy:
             lost = False
+            began = time.perf_counter()
+            self._pending = True  # stays set if the caller is cancelled mid-exchange
             with anyio.move_on_after(timeout) as waited:
                 try:
                     await self._send(protocol.encode(request))
                     reply = protocol.decode(await self._receive_frame())
+                    self._pending = False
                 except (EOFError, OSError):
                     lost = True
+            kind = type(request).__name__
+            self.seconds[kind] = self.seconds.get(kind, 0.0) + time.perf_counter() - began
             if lost:
                 raise await self._crashed(f"during {what}")
             if waited.cancelled_caught:

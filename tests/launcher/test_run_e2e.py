@@ -14,6 +14,7 @@ import pytest
 from faea.agent_config import AgentSettings
 from faea.launcher.run import RunRequest, run_task
 from faea.server.episode import load_episode
+from faea.server.pool import WorkerPool
 from faea.server.replay import replay
 from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 
@@ -22,7 +23,7 @@ TASK = "pick-place-v3"
 
 
 async def run_offline(
-    tmp_path: Path, scenario: str, **settings
+    tmp_path: Path, scenario: str, workers: WorkerPool | None = None, **settings
 ) -> tuple[dict, ScriptedModel, FakeMessagesAPI, RecordingProxy, Path]:
     model = ScriptedModel("metaworld", TASK, scenario)
     folder = tmp_path / "task"
@@ -31,7 +32,7 @@ async def run_offline(
         request = RunRequest(
             "metaworld", TASK, agent="claude", settings=AgentSettings(model="scripted-fake", env=env, **settings)
         )
-        meta = await run_task(request, folder, on_notice=lambda _: None)
+        meta = await run_task(request, folder, on_notice=lambda _: None, workers=workers)
     return meta, model, api, proxy, folder
 
 
@@ -69,6 +70,19 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     # nothing left the machine, and nothing is left running
     assert set(api.paths) == {"POST /v1/messages?beta=true"}
     assert proxy.attempts == []
+    assert leftover_processes(folder) == []
+
+
+async def test_claude_in_a_batch_keeps_its_stdio_server_and_replays_on_the_warm_pool(tmp_path: Path):
+    pool = WorkerPool(1)
+    try:
+        meta, model, _, _, folder = await run_offline(tmp_path, "solve", workers=pool)
+        assert meta["success"] and meta["replay_success"] and meta["agent"] == "claude"
+        assert len(pool.workers) == 1 and pool.seconds.get("Replay", 0) > 0, "the replay ran on the pool"
+        assert meta["server_tool_calls"] == len(model.tool_uses), "Claude's tools came from its own faea serve"
+        assert (folder / "video.mp4").stat().st_size > 0
+    finally:
+        await pool.close()
     assert leftover_processes(folder) == []
 
 

@@ -1,0 +1,219 @@
+"""Warm simulator workers: handed from session to session with no state leaking, never when broken.
+
+The leak test is bit for bit: every reply of a warm worker that served other sessions (other seeds,
+another task, a recording left running) is compared, pickled, with a cold worker's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+from pathlib import Path
+
+import anyio
+import pytest
+
+from faea.adapters.driver import Segment
+from faea.launcher.run import RunRequest, run_task
+from faea.server import pool as pool_module
+from faea.server import protocol
+from faea.server.episode import load_episode
+from faea.server.pool import WorkerPool
+from faea.server.replay import replay
+from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
+from faea.server.worker import Worker, WorkerCrashed
+from tests.conftest import skip_unless_installed
+from tests.server.video_probe import probe
+
+pytestmark = pytest.mark.anyio
+TIMEOUT = 120.0
+
+
+async def trajectory(worker: Worker, seed: int) -> list[bytes]:
+    """A short episode from a reset: the pickled replies (states, raw distances, a camera image)."""
+    assert worker.info is not None
+    reset = await worker.call(protocol.Reset(seed), timeout=TIMEOUT)
+    hand = reset.state["hand_pos"]
+    moves = [
+        (Segment((hand[0] + 0.05, hand[1], hand[2] - 0.04), gripper=-1.0, max_steps=12),),
+        (Segment((hand[0], hand[1] + 0.04, hand[2]), gripper=1.0, max_steps=8), Segment(tuple(hand), 0.0, 6)),
+    ]
+    replies = [reset]
+    for segments in moves:
+        replies.append(await worker.call(protocol.Step(segments, reach_radius=2.0, steps_left=100), timeout=TIMEOUT))
+    replies.append(await worker.call(protocol.Render(worker.info.cameras[0], 64, 48), timeout=TIMEOUT))
+    replies.append(await worker.call(protocol.CheckSuccess(), timeout=TIMEOUT))
+    return [pickle.dumps(reply) for reply in replies]
+
+
+@pytest.mark.parametrize(
+    ("benchmark", "task_a", "task_b"),
+    [("fake", "pick-place", "reach"), ("metaworld", "pick-place-v3", "drawer-open-v3")],
+)
+async def test_a_warm_worker_leaks_nothing_into_the_next_session(benchmark, task_a, task_b, tmp_path: Path):
+    start_a, start_b = protocol.Start(benchmark, task_a), protocol.Start(benchmark, task_b)
+    cold = await Worker.start(start_a, TIMEOUT)
+    try:
+        expected = await trajectory(cold, seed=0)
+    finally:
+        await cold.close()
+
+    warm = await Worker.start(start_a, TIMEOUT)
+    try:
+        await trajectory(warm, seed=7)  # another session of A, another seed, left mid-recording
+        film = tmp_path / "left-running.mp4"
+        await warm.call(protocol.StartRecording(str(film), warm.info.cameras[0], 32, 32, 1, 10.0, 100), timeout=TIMEOUT)
+        assert (await warm.restart(start_b, TIMEOUT)).reused is False  # task B: rebuilt in the warm process
+        await trajectory(warm, seed=1)
+        again = await warm.restart(start_a, TIMEOUT)
+        assert again.reused is False, "A was closed when B was built"
+        assert await trajectory(warm, seed=0) == expected
+        reused = await warm.restart(start_a, TIMEOUT)
+        assert reused.reused is True and reused.pid == again.pid
+        await trajectory(warm, seed=3)
+        assert (await warm.restart(start_a, TIMEOUT)).reused is True
+        assert await trajectory(warm, seed=0) == expected, "a reset simulator must replay a cold one exactly"
+    finally:
+        await warm.close()
+    assert probe(film)["codec"] == "h264", "the handoff finished the recording it found running"
+
+
+SAME_TASK = [("libero", "libero_goal/0"), ("robosuite", "NutAssembly"), ("maniskill", "StackPyramid-v1")]
+TESTED = {"fake", "metaworld"} | {benchmark for benchmark, _ in SAME_TASK}
+
+
+@pytest.mark.parametrize(("benchmark", "task"), SAME_TASK)
+async def test_a_reset_simulator_equals_a_new_one(benchmark: str, task: str):
+    """The claim `clean_reset` makes, on the heavier simulators: a warm worker resets, never rebuilds."""
+    start = protocol.Start(benchmark, task)
+    try:
+        cold = await Worker.start(start, 600)
+    except WorkerCrashed as exc:
+        skip_unless_installed(f"{benchmark} cannot run here: {exc}")
+    try:
+        expected = await trajectory(cold, seed=0)
+    finally:
+        await cold.close()
+    warm = await Worker.start(start, 600)
+    try:
+        await trajectory(warm, seed=3)
+        assert (await warm.restart(start, 600)).reused is True
+        await trajectory(warm, seed=1)
+        assert await trajectory(warm, seed=0) == expected
+    finally:
+        await warm.close()
+
+
+def test_every_clean_reset_claim_is_tested():
+    from faea.adapters.fake import FakeAdapter
+    from faea.adapters.libero import LiberoAdapter
+    from faea.adapters.maniskill import ManiSkillAdapter
+    from faea.adapters.metaworld import MetaWorldAdapter
+    from faea.adapters.registry import benchmark_names
+    from faea.adapters.robosuite_suite import RobosuiteAdapter
+
+    adapters = {"fake": FakeAdapter, "metaworld": MetaWorldAdapter, "libero": LiberoAdapter}
+    adapters |= {"robosuite": RobosuiteAdapter, "maniskill": ManiSkillAdapter}
+    assert set(adapters) == set(benchmark_names()), "a new adapter must say whether its reset is clean"
+    assert {name for name, adapter in adapters.items() if adapter.clean_reset} <= TESTED
+
+
+async def test_a_spoiled_simulator_is_rebuilt_not_handed_on():
+    worker = await Worker.start(protocol.Start("fake", "unstable"), TIMEOUT)
+    try:
+        await worker.call(protocol.Reset(0), timeout=TIMEOUT)
+        with pytest.raises(Exception, match="physics diverged"):
+            await worker.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 2.0, 100), timeout=TIMEOUT)
+        assert worker.reusable, "the process lives and is in step"
+        assert (await worker.restart(protocol.Start("fake", "unstable"), TIMEOUT)).reused is False
+    finally:
+        await worker.close()
+
+
+async def test_sessions_share_one_warm_process_and_each_gets_its_own_log(tmp_path: Path):
+    pool = WorkerPool(1)
+    config = ServerConfig(benchmark="fake", task="reach", out_root=tmp_path)
+    try:
+        pids, logs = [], []
+        for name in ("first", "second"):
+            session = SimSession(config, name, tmp_path / name, workers=pool)
+            await session.reset(None, None)
+            pids.append(session.info.pid)
+            logs.append(os.readlink(f"/proc/{session.info.pid}/fd/2"))
+            await session.close()
+        assert pids[0] == pids[1] and len(pool.workers) == 1 and pool.reused == 1
+        assert logs == [str(tmp_path / "first" / "worker.log"), str(tmp_path / "second" / "worker.log")]
+    finally:
+        await pool.close()
+    assert not pool.workers[0].alive
+
+
+async def test_a_crashed_or_cut_off_worker_is_never_handed_on(tmp_path: Path):
+    pool = WorkerPool(2)
+    try:
+        session = SimSession(ServerConfig(benchmark="fake", task="crash"), "crash", tmp_path / "crash", workers=pool)
+        await session.reset(None, None)
+        with pytest.raises(SessionError, match="SIGSEGV"):
+            await session.step([SegmentRequest(target=[0.2, 0.2, 0.1], gripper=0.0, max_steps=5)])
+        await session.close()
+        assert pool.idle_pids == [] and not pool.workers[0].alive
+
+        hung = await pool.acquire(protocol.Start("fake", "hang"), TIMEOUT)
+        await hung.call(protocol.Reset(0), timeout=TIMEOUT)
+        with anyio.move_on_after(1.0):  # the caller gives up mid-call: the reply may still come
+            await hung.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 2.0, 100), timeout=TIMEOUT)
+        assert not hung.reusable
+        await pool.release(hung)
+        assert pool.idle_pids == [] and not hung.alive
+    finally:
+        await pool.close()
+
+
+async def test_a_pool_never_holds_more_processes_than_its_size():
+    pool = WorkerPool(1)
+    try:
+        both = [await pool.acquire(protocol.Start("fake", task), TIMEOUT) for task in ("reach", "pick-place")]
+        for worker in both:
+            await pool.release(worker)
+        assert len(pool.idle_pids) == 1 and sum(w.alive for w in pool.workers) == 1
+    finally:
+        await pool.close()
+
+
+async def test_a_worker_that_built_many_simulators_is_retired(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(pool_module, "MAX_BUILDS", 2)
+    pool = WorkerPool(1)
+    try:
+        first = await pool.acquire(protocol.Start("fake", "reach"), TIMEOUT)
+        await pool.release(first)
+        again = await pool.acquire(protocol.Start("fake", "pick-place"), TIMEOUT)  # its second build
+        assert again is first and again.info.builds == 2
+        await pool.release(again)
+        assert pool.idle_pids == [] and not first.alive
+        fresh = await pool.acquire(protocol.Start("fake", "reach"), TIMEOUT)
+        assert fresh is not first and fresh.info.builds == 1
+        await pool.release(fresh)
+    finally:
+        await pool.close()
+
+
+async def test_a_run_on_warm_workers_matches_a_cold_run(tmp_path: Path):
+    pool = WorkerPool(1)
+    request = RunRequest("metaworld", "reach-v3", seed=2, agent="scripted")
+    try:
+        await run_task(RunRequest("metaworld", "reach-v3", seed=0, agent="scripted"), tmp_path / "before", workers=pool)
+        warm = await run_task(request, tmp_path / "warm", on_notice=lambda _: None, workers=pool)
+    finally:
+        await pool.close()
+    cold = await run_task(request, tmp_path / "cold", on_notice=lambda _: None)
+    assert len(pool.workers) == 1 and pool.handoffs == 3 and pool.reused == 3
+    assert warm["success"] and warm["replay_success"]
+    same = ("episode_digest", "steps", "num_tries", "tool_calls", "server_tool_calls", "replay_success", "success")
+    assert {k: warm[k] for k in same} == {k: cold[k] for k in same}
+    for name in ("episode.json", "tool_calls.jsonl"):
+        assert (tmp_path / "warm" / name).exists()
+    episode = load_episode(tmp_path / "warm" / "episode.json")
+    cold_episode = json.loads((tmp_path / "cold" / "episode.json").read_text())
+    assert {**episode, "written_at": None} == {**cold_episode, "written_at": None}
+    assert (await replay(episode))["success"], "a cold replay confirms the warm run"
