@@ -17,12 +17,18 @@ new model) count as overhead, with everything the batch process does. The cold p
 deterministic: the same steps either way). Ray's worker processes are started (and have imported
 faea) before timing, as on a long-lived cluster; the first MetaWorld run on each still starts its
 simulator. Goals (issue 13): overhead <= 1 s per run, parallel 2 >= 1.8x parallel 1.
+
+`cores_busy` is CPU time (this process and every reaped child: workers, ffmpeg, `faea serve`) over
+wall time. At --parallel 1 it is above 1 where rendering (Mesa's llvmpipe threads) and encoding
+(ffmpeg) overlap the simulator: on an otherwise idle machine with C cores, the speedup from parallel
+1 to 2 cannot exceed C / that. The load average shows how idle the machine was.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -50,6 +56,7 @@ async def batch(engine: Any, benchmark: str, tasks: list[TaskInfo], seeds: list[
     """One batch into a fresh folder; wall seconds, runs solved, simulation seconds (local warm only)."""
     template = RunRequest(benchmark, tasks[0].id, agent="scripted")
     with tempfile.TemporaryDirectory() as out:
+        cpu_before = cpu_seconds()
         started = time.perf_counter()
         async with engine:
             metas = await run_batch(template, tasks, seeds, Path(out), engine.capacity, quiet(), engine=engine)
@@ -57,9 +64,13 @@ async def batch(engine: Any, benchmark: str, tasks: list[TaskInfo], seeds: list[
             pool = getattr(engine, "pool", None)
             simulation = sum(v for k, v in pool.seconds.items() if k in SIMULATION) if pool else None
             peak = {pid: vm_hwm_mb(pid) for pid in pool.idle_pids} if pool else {}
+        cpu = cpu_seconds() - cpu_before  # the pool's workers (and their ffmpeg) are reaped by now
     runs = len(tasks) * len(seeds)
     row = {"runs": runs, "solved": sum(bool(m.get("success")) for m in metas), "wall_s": round(wall, 2)}
     row["wall_per_run_s"] = round(wall / runs, 3)
+    if pool is not None or getattr(engine, "warm", None) is False:  # everything ran in our process family
+        row["cpu_per_run_s"] = round(cpu / runs, 3)
+        row["cores_busy"] = round(cpu / wall, 2)  # on an idle machine, parallel 1 caps the speedup at cores / this
     if simulation is not None and engine.capacity == 1:  # summed over parallel workers it is no wall time
         row["simulation_per_run_s"] = round(simulation / runs, 3)
         row["overhead_per_run_s"] = round((wall - simulation) / runs, 3)
@@ -68,6 +79,12 @@ async def batch(engine: Any, benchmark: str, tasks: list[TaskInfo], seeds: list[
     if peak:
         row["worker_peak_rss_mb"] = max(peak.values())
     return row
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and of its reaped children (workers, their ffmpeg, `faea serve`)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def vm_hwm_mb(pid: int) -> float:

@@ -12,18 +12,11 @@ from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, c
 from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
 
 
-def cmd_serve(args: argparse.Namespace) -> int:
+def server_config(args: argparse.Namespace) -> Any:
+    """The `ServerConfig` of `faea serve`'s arguments (also what a batch builds its in-process server from)."""
     from faea.server.session import ServerConfig
-    from faea.server.transport import serve_http, serve_stdio
 
-    check_task(args.benchmark, args.task)
-    session_dir = Path(args.session_dir) if args.session_dir else None
-    if session_dir is not None:
-        if args.transport != "stdio":
-            return fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
-        if session_dir.exists() and any(session_dir.iterdir()):
-            return fail(f"{session_dir} already holds files (a session?); choose an empty or new folder")
-    config = ServerConfig(
+    return ServerConfig(
         benchmark=args.benchmark,
         task=args.task,
         seed=args.seed,
@@ -33,8 +26,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
         agent=args.agent,
         max_tries=args.max_tries,
         max_episode_steps=args.max_episode_steps,
-        session_dir=session_dir,
+        session_dir=Path(args.session_dir) if args.session_dir else None,
     )
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from faea.server.transport import serve_http, serve_stdio
+
+    check_task(args.benchmark, args.task)
+    config = server_config(args)
+    session_dir = config.session_dir
+    if session_dir is not None:
+        if args.transport != "stdio":
+            return fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
+        if session_dir.exists() and any(session_dir.iterdir()):
+            return fail(f"{session_dir} already holds files (a session?); choose an empty or new folder")
     if args.transport == "stdio":
         serve_stdio(config)
     else:

@@ -117,21 +117,18 @@ def check_scripted(benchmark: str, task: str) -> None:
         )
 
 
-def in_process_server(request: RunRequest, server_dir: Path, max_tries: int | None, workers: WorkerSource) -> Any:
-    """The server `faea serve` would run for this request (`serve_args`), built in this process."""
-    from faea.server.session import ServerConfig
+def in_process_server(server_argv: list[str], workers: WorkerSource) -> Any:
+    """The server `faea serve` would run for `server_argv` (`serve_args`), built in this process.
+
+    It is read from the same command line by the same parser, so it can never drift from the
+    server a stdio run gets.
+    """
+    from faea.cli.main import build_parser
+    from faea.cli.server_commands import server_config
     from faea.server.tools import build_server
 
-    config = ServerConfig(
-        benchmark=request.benchmark,
-        task=request.task,
-        seed=request.seed,
-        agent="scripted",
-        max_tries=max_tries,
-        max_episode_steps=request.settings.max_episode_steps,
-        session_dir=server_dir,
-    )
-    return build_server(config, workers=workers)
+    module = server_argv.index("faea.cli")  # [python, -m, faea.cli, serve, ...]
+    return build_server(server_config(build_parser().parse_args(server_argv[module + 1 :])), workers=workers)
 
 
 async def run_task(
@@ -188,7 +185,7 @@ async def run_task(
 
             outcome = await run_claude(settings, folder, prompt, server_argv)
         else:
-            server = server_argv if workers is None else in_process_server(request, server_dir, max_tries, workers)
+            server = server_argv if workers is None else in_process_server(server_argv, workers)
             outcome = await _run_scripted(request, server)
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
             shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import gc
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -62,10 +62,13 @@ class Simulation:
         return cls(benchmark.make(request.task, max_episode_steps=request.max_episode_steps), request, builds)
 
     def can_serve(self, request: protocol.Start) -> bool:
-        built = self.built_with
-        same_task = (built.benchmark, built.task) == (request.benchmark, request.task)
+        # Every field of Start but the log and the limit (compared below) must match: a field a
+        # later Start carries describes the simulator, so a new one differs by default.
+        def settings(start: protocol.Start) -> protocol.Start:
+            return replace(start, log_path=None, max_episode_steps=None)
+
         return (
-            same_task
+            settings(self.built_with) == settings(request)
             and self._limit_matches(request.max_episode_steps)
             and self.adapter.clean_reset
             and not self.spoiled

@@ -57,6 +57,10 @@ class RayConnectionError(FaeaError):
     """The Ray cluster named by --address cannot be reached or refused us."""
 
 
+class InfeasibleRunError(FaeaError):
+    """No node of the cluster has what one run reserves: Ray would queue it forever."""
+
+
 def _cannot_connect(address: str | None, exc: BaseException) -> str:
     reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     where = f"the Ray cluster at {address}" if address else "a Ray cluster"
@@ -123,6 +127,7 @@ class RayEngine:
         self._owns_connection = False
         self._cluster_gpus = 0.0
         self._remote: Any = None
+        self._feasible: set[tuple[float, int, float]] = set()
 
     async def __aenter__(self) -> RayEngine:
         ray = self.ray
@@ -162,9 +167,27 @@ class RayEngine:
             "name": f"faea {request.benchmark}/{request.task} seed {request.seed}",
         }
 
+    def check_feasible(self, request: RunRequest, options: dict[str, Any]) -> None:
+        """Refuse a run that no node can hold (Ray would leave it pending for ever)."""
+        need = (options["num_cpus"], options["memory"], options["num_gpus"])
+        if need in self._feasible:
+            return
+        for node in self.ray.nodes():
+            have = node.get("Resources", {}) if node.get("Alive") else {}
+            if all(have.get(k, 0.0) >= v for k, v in zip(("CPU", "memory", "GPU"), need, strict=True) if v):
+                self._feasible.add(need)
+                return
+        raise InfeasibleRunError(
+            f"no node of the Ray cluster has {need[0]:g} CPU, {need[1] / 2**30:.1f} GB of memory"
+            f"{f' and {need[2]:g} GPU' if need[2] else ''} for a {request.benchmark} run; "
+            "add such a node, or lower --memory-per-run / --gpus-per-run (docs/scale.md)"
+        )
+
     async def run(self, request: RunRequest, folder: Path) -> dict[str, Any]:
+        options = self.options(request)
+        self.check_feasible(request, options)
         shared = str(folder.resolve()) if self.results == "shared" else None
-        ref = self._remote.options(**self.options(request)).remote(request, shared, staging_key(folder))
+        ref = self._remote.options(**options).remote(request, shared, staging_key(folder))
         try:
             outcome: RemoteOutcome = await ref
         except anyio.get_cancelled_exc_class():  # Ctrl-C: stop the run where it runs

@@ -170,6 +170,13 @@ def test_six_runs_on_ray_match_the_local_engine(cluster: Cluster, local_referenc
     assert all(line.startswith("skip ") for line in progress(again.stderr))
 
 
+def test_a_run_no_node_can_hold_is_refused_not_queued_forever(cluster: Cluster, tmp_path: Path):
+    args = ["--benchmark", "fake", "--tasks", "reach", "--engine", "ray", "--address", cluster.address]
+    done = batch(cluster.env, *args, "--gpus-per-run", "1", "--out", str(tmp_path), timeout=120)
+    assert "no node of the Ray cluster has 1 CPU, 0.5 GB of memory and 1 GPU for a fake run" in done.stderr
+    assert "1/1 ok=0 fail reach seed 0" in done.stderr and not (tmp_path / "fake").exists(), "nothing ran"
+
+
 def _mid_run_simulator(out: Path, deadline: float) -> tuple[int, Path]:
     """A simulator worker that is serving a session under `out`, and that session's run folder.
 

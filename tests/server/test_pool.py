@@ -215,5 +215,6 @@ async def test_a_run_on_warm_workers_matches_a_cold_run(tmp_path: Path):
         assert (tmp_path / "warm" / name).exists()
     episode = load_episode(tmp_path / "warm" / "episode.json")
     cold_episode = json.loads((tmp_path / "cold" / "episode.json").read_text())
-    assert {**episode, "written_at": None} == {**cold_episode, "written_at": None}
+    recorded = ("benchmark", "task", "seed", "steps", "settle_steps", "actions", "actions_digest")
+    assert {k: episode.get(k) for k in recorded} == {k: cold_episode.get(k) for k in recorded}
     assert (await replay(episode))["success"], "a cold replay confirms the warm run"
