@@ -32,6 +32,7 @@ __all__ = [
     "ActionSpec",
     "Adapter",
     "Benchmark",
+    "Restorable",
     "SimulatorError",
     "StepInfo",
     "TaskInfo",
@@ -84,6 +85,9 @@ class ActionSpec:
     gripper: str = GRIPPER_CONVENTION
     orientation_control: bool = False
     orientation: str = "not controllable: the hand keeps its orientation"  # convention and limits
+    # The axis of the hand's frame along which the fingers close (hand_rpy gives the frame): a grasp
+    # across an object's narrow side turns the hand until this axis lies along that side.
+    closing_axis: tuple[float, float, float] | None = None
     notes: str = ""
 
     def describe(self) -> dict[str, Any]:
@@ -94,6 +98,11 @@ class ActionSpec:
         }
         described["position_low"] = list(self.position_low)
         described["position_high"] = list(self.position_high)
+        if self.closing_axis is not None:
+            described["closing_axis"] = (
+                f"the fingers close along the hand frame's {_axis_name(self.closing_axis)} axis "
+                "(the frame hand_rpy describes)"
+            )
         if self.reach_center is not None and self.reach_radii is not None:
             described["reach_center"] = list(self.reach_center)
             described["reach_radii"] = list(self.reach_radii)
@@ -123,6 +132,11 @@ class ActionSpec:
                 break
             point = np.clip(center + offset * (self.reach_radius / distance), self.position_low, self.position_high)
         return point
+
+
+def _axis_name(axis: tuple[float, float, float]) -> str:
+    names = {(1.0, 0.0, 0.0): "x", (0.0, 1.0, 0.0): "y", (0.0, 0.0, 1.0): "z"}
+    return names.get(tuple(float(v) for v in axis), str(list(axis)))  # type: ignore[arg-type]
 
 
 def orientation_description(limits: str) -> str:
@@ -210,6 +224,35 @@ class Adapter(Protocol):
 
     def close(self) -> None:
         """Release the simulator."""
+
+
+@runtime_checkable
+class Restorable(Protocol):
+    """An optional capability: the simulator's full state, read and restored, and native actions.
+
+    The dataset export checks for it (``isinstance(adapter, Restorable)``); adapters without it
+    export to LeRobot only. `sim_state` is the state in the simulator's own form: MuJoCo
+    simulators a flat float64 array (robosuite and LIBERO: ``sim.get_state().flatten()``, i.e.
+    ``[time, qpos, qvel]``; MetaWorld: ``[qpos, qvel, mocap_pos, mocap_quat]``), ManiSkill its
+    ``get_state_dict()`` (nested dict of arrays). After ``reset(seed)`` and
+    ``set_sim_state(s)``, `apply_native` with the recorded native actions reproduces the
+    recorded steps exactly. Controller internals the state does not hold (robosuite's gripper
+    command level, MuJoCo's solver warm start) are reset to their values after a reset.
+    """
+
+    def sim_state(self) -> Any:
+        """The simulator's full physical state now."""
+
+    def set_sim_state(self, state: Any) -> None:
+        """Restore a state `sim_state` returned (in a simulator reset to the same seed)."""
+
+    def apply_native(self, native: Any) -> StepInfo:
+        """Run one control step with a native action as `StepInfo.native` reports it."""
+
+    def env_description(self) -> dict[str, Any]:
+        """How to rebuild this simulator outside faea: ``env_name``, ``env_type`` (robomimic's:
+        1 robosuite, 2 gym, 3 ManiSkill), ``env_kwargs``, ``robot``, and where they exist
+        ``model_file`` (the MuJoCo XML of the current scene), ``bddl`` and ``problem_info`` (LIBERO)."""
 
 
 @runtime_checkable

@@ -3,10 +3,12 @@
 A point hand moves toward its target at a bounded speed and turns toward its commanded
 orientation at a bounded rate; closing the gripper near the cube grasps it; the task succeeds
 when the cube rests within 3 cm of the goal. A fixed post stands in the workspace: the hand
-cannot enter it (a target inside it stalls). Fault tasks make the worker misbehave on purpose,
+cannot enter it (a target inside it stalls). For the safety supervisor the fake reports contact
+forces from a toy model (`robot_contact_forces`); it has no depth cameras. Fault tasks make the worker misbehave on purpose,
 so crash handling is tested for real: on their third control step ``crash`` kills the process
 with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics; ``fail-start``
-cannot be built at all.
+cannot be built at all; ``flood`` answers with 8 MB replies once it has moved (every state then
+carries a ``payload``), so a worker can be stopped halfway through sending one.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from faea.adapters.base import (
 )
 from faea.adapters.errors import SimulatorError
 from faea.adapters.rotations import rpy, rpy_to_matrix, step_toward
+from faea.adapters.sensing import Contact
 
 _LOW = (-0.3, -0.3, 0.0)
 _HIGH = (0.3, 0.3, 0.4)
@@ -43,6 +46,12 @@ _CONTROL_HZ = 20.0
 _POST_CENTRE = np.array([-0.2, 0.1, 0.2])  # off every straight path from the start to a corner
 _POST_HALF = np.array([0.03, 0.03, 0.2])
 _HAND_DOWN = (180.0, 0.0, 0.0)
+# The toy contact model: the table (z = 0) pushes back with _REST_FORCE on a hand resting on it,
+# plus _IMPACT newtons per m/s of downward speed in the step that arrived; the post with _POST_FORCE.
+_REST_FORCE = 2.0
+_IMPACT = 400.0
+_POST_FORCE = 5.0
+_CUBE_WEIGHT = 0.5
 
 TASKS = [
     TaskInfo("pick-place", "pick up the cube and place it at the goal", "fake"),
@@ -51,7 +60,9 @@ TASKS = [
     TaskInfo("hang", "fault injection: the third control step never returns", "faults"),
     TaskInfo("unstable", "fault injection: the third control step reports diverged physics", "faults"),
     TaskInfo("fail-start", "fault injection: the simulator cannot be built", "faults"),
+    TaskInfo("flood", "fault injection: after the first control step every state carries 8 MB", "faults"),
 ]
+_FLOOD_BYTES = 8 << 20
 
 
 def _inside_post(point: np.ndarray) -> bool:
@@ -74,6 +85,7 @@ class FakeAdapter:
             control_hz=_CONTROL_HZ,
             max_episode_steps=max_episode_steps or 400,
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(f"any orientation; the hand turns at most {_MAX_TURN:g}° per step"),
             notes=f"the hand moves at most {_MAX_SPEED} m per control step; a post stands in the workspace",
         )
@@ -86,25 +98,35 @@ class FakeAdapter:
         self._hold = self._rotation.copy()
         self._cube = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF])
         self._goal = np.array([*rng.uniform(-0.15, 0.15, 2), _CUBE_HALF if self.task.id != "reach" else 0.15])
+        self._cube_yaw = float(rng.uniform(-90.0, 90.0))
+        self._descent = 0.0  # m/s downward in the last step
         self._gripper = -1.0
         self._held = False
         self._steps = 0
         self._cube_speed = 0.0
 
     def apply(self, action: Action) -> StepInfo:
-        self._steps += 1
-        if self._steps == _FAULT_STEP:
-            self._inject_fault()
         delta = np.asarray(action.position, dtype=np.float64) - self._hand
         distance = float(np.linalg.norm(delta))
         if distance > _MAX_SPEED:
             delta *= _MAX_SPEED / distance
-        if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
-            self._hand = self._hand + delta
         if action.orientation is not None:
             self._hold = rpy_to_matrix(action.orientation)
+        return self.apply_native((*delta, float(action.gripper)))
+
+    def apply_native(self, native: Any) -> StepInfo:
+        """One step of the fake's native action: a hand displacement (metres) and the gripper."""
+        self._steps += 1
+        if self._steps == _FAULT_STEP:
+            self._inject_fault()
+        *moved, gripper = (float(v) for v in native)
+        delta = np.asarray(moved, dtype=np.float64)
+        self._descent = 0.0
+        if not _inside_post(self._hand + delta):  # the post blocks the hand: it stays where it is
+            self._hand = self._hand + delta
+            self._descent = max(0.0, -float(delta[2])) * _CONTROL_HZ
         self._rotation = step_toward(self._rotation, self._hold, _MAX_TURN)
-        self._gripper = float(action.gripper)
+        self._gripper = gripper
         if self._gripper > 0.5 and np.linalg.norm(self._hand - self._cube) < _GRASP_RADIUS:
             self._held = True
         elif self._gripper <= 0.5:
@@ -116,6 +138,24 @@ class FakeAdapter:
             self._cube[2] = _CUBE_HALF  # an unheld cube falls back onto the table
         self._cube_speed = float(np.linalg.norm(self._cube - before)) * _CONTROL_HZ
         return StepInfo(success=self.success(), native=(*(float(v) for v in delta), self._gripper))
+
+    def sim_state(self) -> np.ndarray:
+        """Hand, its rotation and held rotation, cube, goal, gripper, grasp, step count."""
+        extra = [self._gripper, float(self._held), float(self._steps), self._cube_speed]
+        return np.concatenate([self._hand, self._rotation.ravel(), self._hold.ravel(), self._cube, self._goal, extra])
+
+    def set_sim_state(self, state: Any) -> None:
+        values = np.asarray(state, dtype=np.float64)
+        if values.size != 31:
+            raise SimulatorError(f"a fake state has 31 numbers, got {values.size}")
+        self._hand = values[0:3].copy()
+        self._rotation, self._hold = values[3:12].reshape(3, 3).copy(), values[12:21].reshape(3, 3).copy()
+        self._cube, self._goal = values[21:24].copy(), values[24:27].copy()
+        self._gripper, self._held, self._steps = float(values[27]), bool(values[28]), int(values[29])
+        self._cube_speed = float(values[30])
+
+    def env_description(self) -> dict[str, Any]:
+        return {"env_name": self.task.id, "env_type": 2, "env_kwargs": {"benchmark": "fake"}, "robot": "point"}
 
     def _inject_fault(self) -> None:
         if self.task.id == "crash":
@@ -134,7 +174,10 @@ class FakeAdapter:
         }
         if self.task.id != "reach":
             state["cube_pos"] = rounded(self._cube)
+            state["cube_rpy"] = [0.0, 0.0, round(self._cube_yaw, 1)]
         state["goal_pos"] = rounded(self._goal)
+        if self.task.id == "flood" and self._steps:
+            state["payload"] = "x" * _FLOOD_BYTES
         return state
 
     def scene(self) -> dict[str, Any]:
@@ -156,6 +199,17 @@ class FakeAdapter:
         """The post, when the hand presses against it (the fake has no forces: 1 N means touching)."""
         near = np.all(np.abs(self._hand - _POST_CENTRE) < _POST_HALF + _MAX_SPEED)
         return {"post": 1.0} if near else {}
+
+    def robot_contact_forces(self) -> list[Contact]:
+        """The toy model's forces (see the constants): the table, the post, a held cube's weight."""
+        contacts = []
+        if self._hand[2] <= 0.001:
+            contacts.append(Contact("table", _REST_FORCE + _IMPACT * self._descent, True))
+        if self.contacts():
+            contacts.append(Contact("post", _POST_FORCE, True))
+        if self._held:
+            contacts.append(Contact("cube", _CUBE_WEIGHT, False))
+        return contacts
 
     def hand_position(self) -> np.ndarray:
         return self._hand.copy()

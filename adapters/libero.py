@@ -44,6 +44,7 @@ from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.robosuite_suite import ORIENTATION_LIMITS, PANDA_REACH_CENTER, PANDA_REACH_RADIUS
 from faea.adapters.rotations import rpy
+from faea.adapters.sensing import CameraModel, Contact
 
 # The paper's 120 tasks are the first three suites plus libero_90; libero_10 completes LIBERO-130.
 CORE_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_90", "libero_10")
@@ -54,12 +55,12 @@ EPISODE_STEPS = {"libero_spatial": 220, "libero_object": 280, "libero_goal": 300
 DEFAULT_EPISODE_STEPS = 400
 
 # Workspace: the box around everything the task names (objects, fixtures, goal regions) over all
-# of its init states, grown by this much sideways and upward; from 2 cm above the surface the
+# of its init states, grown by this much sideways and upward; from 1 cm above the surface the
 # objects stand on (the fingertips touch it at 0.9 cm); within the base-relative box the Panda
 # reaches pointing down, cut by its reach sphere (robosuite_suite.PANDA_REACH_*).
 _SIDE_MARGIN = 0.15
 _TOP_MARGIN = 0.30
-_ABOVE_SUPPORT = 0.02
+_ABOVE_SUPPORT = 0.01
 _BASE_BOX = ((0.29, 0.85), (-0.37, 0.37))
 
 _LANGUAGE = re.compile(r"\(:language\s+([^)]*)\)")
@@ -143,8 +144,9 @@ def goal_predicates(goal_state: Any) -> list[list[str]]:
 # What each predicate means in LIBERO's own check (libero/envs/predicates, object_states).
 PREDICATE_MEANING = {
     "On": "On(a, b): a touches b, a's origin is no lower than b's, and within 0.03 m of b's origin horizontally "
-    "(for a region b: a's origin inside the region's box, up to 0.1 m above it)",
-    "In": "In(a, r): a touches r's object and a's origin is inside region r's box",
+    "(for a region b: a's origin within the region's half-extents horizontally and from its top face to 0.1 m "
+    "above it, and a touching the region's object)",
+    "In": "In(a, r): a's origin inside region r's box (its bottom lowered by 0.01 m)",
     "Open": "Open(x): a joint of x in its open range",
     "Close": "Close(x): every joint of x in its closed range",
     "TurnOn": "TurnOn(x): a joint of x in its on range",
@@ -181,6 +183,30 @@ def _handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarr
     return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
 
 
+def _grip(model: Any, data: Any, joint: int) -> dict[str, Any]:
+    """For a hinge's moving part: its highest point (``top``, world z) and, where its topmost parts
+    are elongated (a knob's bar), their horizontal direction (``bar``): what a hand grips to turn it."""
+    from faea.adapters.mujoco_geometry import subtree_bodies
+
+    bodies = set(subtree_bodies(model, int(model.jnt_bodyid[joint])))
+    geoms = [
+        g for g in range(model.ngeom)
+        if int(model.geom_bodyid[g]) in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])
+    ]  # fmt: skip
+    if not geoms:
+        return {}
+    tops = {g: float(data.geom_xpos[g][2] + model.geom_aabb[g][5]) for g in geoms}
+    top = max(tops.values())
+    points = np.array([data.geom_xpos[g][:2] for g in geoms if tops[g] > top - 0.008])
+    grip: dict[str, Any] = {"top": round(top, 3)}
+    if len(points) > 1:
+        spread = points - points.mean(axis=0)
+        _, values, axes = np.linalg.svd(spread, full_matrices=False)
+        if values[0] > 0.01:
+            grip["bar"] = rounded([*axes[0], 0.0])
+    return grip
+
+
 class LiberoAdapter:
     settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
     clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
@@ -193,7 +219,12 @@ class LiberoAdapter:
         self._mujoco = mujoco
 
         self.task = task
+        self._files = files
+        self._seed = 0
         self._states = _init_states(files)
+        # LIBERO places fixtures from NumPy's global generator as it builds: seeded, every process
+        # builds the same scene (and the same workspace), so an episode replays anywhere.
+        np.random.seed(0)
         with _quiet():
             self._control = ControlEnv(
                 bddl_file_name=files.bddl,
@@ -248,10 +279,11 @@ class LiberoAdapter:
             points += [env.sim.data.body_xpos[b].copy() for b in self._bodies.values()]
             points += [env.sim.data.get_site_xpos(s).copy() for s in self._goal_sites]
             points.append(self._arm.hand_position())
-            bottoms += [self._bottom(b) for b in self._objects.values()]
+            bottoms += [self._surface_below(b) for b in self._objects.values()]
         points = np.asarray(points)
         base = np.asarray(self._arm.robot.base_pos, dtype=np.float64)
-        support = min(bottoms) if bottoms else float(points[:, 2].min())  # the table top, or the floor
+        finite = [b for b in bottoms if np.isfinite(b)]
+        support = min(finite) if finite else float(points[:, 2].min())  # the table top, or the floor
         low = points.min(axis=0) - np.array([_SIDE_MARGIN, _SIDE_MARGIN, 0.0])
         high = points.max(axis=0) + np.array([_SIDE_MARGIN, _SIDE_MARGIN, _TOP_MARGIN])
         (x0, x1), (y0, y1) = _BASE_BOX
@@ -271,6 +303,7 @@ class LiberoAdapter:
             control_hz=float(env.control_freq),
             max_episode_steps=max_episode_steps or _max_steps(suite),
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
                 f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}) and lets it settle; "
@@ -282,15 +315,14 @@ class LiberoAdapter:
             ),
         )
 
-    def _bottom(self, body: int) -> float:
-        """The lowest point of an object's collision geoms (world z) in the current pose."""
-        from faea.adapters.mujoco_geometry import body_box
-
+    def _surface_below(self, body: int) -> float:
+        """The height of the first surface straight below an object's origin (the table or floor it
+        stands, or falls, on; another object for a stacked one): a ray cast that skips the object."""
         model, data = self._arm.model, self._arm.data
-        box = body_box(model, body, data)
-        rotation = data.xmat[body].reshape(3, 3)
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * box["size"]
-        return float(np.min((corners + box["center"]) @ rotation.T + data.xpos[body], axis=0)[2])
+        geom = np.zeros(1, dtype=np.int32)
+        origin = np.asarray(data.xpos[body], dtype=np.float64)
+        distance = self._mujoco.mj_ray(model, data, origin, np.array([0.0, 0.0, -1.0]), None, 1, body, geom)
+        return float(origin[2] - distance) if distance >= 0 else float("inf")
 
     def reset(self, seed: int) -> None:
         if not 0 <= seed < len(self._states):
@@ -301,6 +333,7 @@ class LiberoAdapter:
         # LIBERO's reset re-samples the fixtures' placement (cabinets, stoves: model body positions
         # that init states do not hold) from NumPy's global generator: seed it, so a seed is one scene.
         np.random.seed(seed)
+        self._seed = seed
         # Warm: hard_reset=False resets the live simulator (and builds a fresh controller). Contacts
         # are off meanwhile: until the init state is loaded every object sits at the origin, and
         # MuJoCo's forward passes over that pile cost up to 45 ms (the placement sampler is geometric).
@@ -323,6 +356,54 @@ class LiberoAdapter:
         check_finite(self._env)
         self._success = bool(done)
         return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
+
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        return self._arm.sim_state()
+
+    def set_sim_state(self, state: Any) -> None:
+        with _quiet():
+            self._control.set_init_state(self._arm.check_state_size(state))  # LIBERO's own way in
+        self._arm.restored()
+        self._success = bool(self._control.check_success())
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float64).reshape(-1)
+        self._arm.before_native()
+        _obs, reward, done, _info = self._control.step(action)
+        check_finite(self._env)
+        self._success = bool(done)
+        return StepInfo(success=self._success, native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        problem = self._env.parsed_problem
+        bddl = Path(self._files.bddl)
+        return {
+            "env_name": type(self._env).__name__,
+            "env_type": 1,  # robomimic's EnvType.ROBOSUITE_TYPE: LIBERO's envs are robosuite envs
+            "env_kwargs": {
+                "bddl_file_name": str(bddl),
+                "robots": ["Panda"],
+                "controller": "OSC_POSE",
+                "has_renderer": False,
+                "has_offscreen_renderer": False,
+                "use_camera_obs": False,
+                "hard_reset": False,
+                "ignore_done": True,
+                "control_freq": float(self._env.control_freq),
+            },
+            "model_file": self._env.sim.model.get_xml(),
+            "bddl_file_name": f"{bddl.parent.name}/{bddl.name}",
+            "bddl": bddl.read_text(),
+            "problem_info": {
+                "problem_name": problem.get("problem_name"),
+                "domain_name": problem.get("domain_name") or "robosuite",
+                "language_instruction": " ".join(problem.get("language_instruction") or []),
+            },
+            "init_state": self._seed,
+            "robot": "panda",
+        }
 
     def state(self) -> dict[str, Any]:
         data = self._arm.data
@@ -387,6 +468,8 @@ class LiberoAdapter:
         entry["axis"] = rounded(axis)  # slide: +qpos moves along it; hinge: +qpos turns about it (right hand)
         if not slide:
             entry["anchor"] = rounded(anchor)
+        if not slide:
+            entry.update(_grip(model, data, joint.id))
         handle = _handle_position(model, data, joint.id, slide)
         if handle is not None:
             entry["handle_pos"] = rounded(handle)
@@ -420,6 +503,9 @@ class LiberoAdapter:
     def contacts(self) -> dict[str, float]:
         return self._arm.contacts()
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return self._arm.robot_contact_forces()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
 
@@ -432,6 +518,12 @@ class LiberoAdapter:
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render(camera, width, height)
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._arm.render_depth(camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return self._arm.camera_model(camera, width, height)
+
     def close(self) -> None:
         self._arm.close()
         self._control.close()
@@ -439,6 +531,7 @@ class LiberoAdapter:
 
 class LiberoBenchmark:
     name = "libero"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")

@@ -33,9 +33,10 @@ from faea.adapters.base import (
     rounded,
 )
 from faea.adapters.errors import SimulatorError
-from faea.adapters.mujoco_geometry import body_box, robot_contacts, subtree_bodies
-from faea.adapters.mujoco_render import FrameRenderer
+from faea.adapters.mujoco_geometry import body_box, robot_contact_forces, robot_contacts, subtree_bodies
+from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.rotations import quat_to_matrix, rpy
+from faea.adapters.sensing import CameraModel, Contact, flipped
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
@@ -218,6 +219,55 @@ class MetaWorldAdapter:
         self._success = bool(info["success"])
         return StepInfo(success=self._success, native=tuple(native.tolist()), reward=float(reward))
 
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        """``[qpos, qvel, mocap_pos, mocap_quat]``: what MetaWorld's physics carries between steps
+        (the goal and the object's initial pose are the seed's, set by `reset`)."""
+        data = self._env.data
+        return np.concatenate([data.qpos, data.qvel, data.mocap_pos.ravel(), data.mocap_quat.ravel()])
+
+    def set_sim_state(self, state: np.ndarray) -> None:
+        import mujoco
+
+        env, data = self._env, self._env.data
+        state = np.asarray(state, dtype=np.float64)
+        sizes = [data.qpos.size, data.qvel.size, data.mocap_pos.size, data.mocap_quat.size]
+        if state.size != sum(sizes):
+            raise SimulatorError(f"a MetaWorld {self.task.id} state has {sum(sizes)} numbers, got {state.size}")
+        qpos, qvel, mocap_pos, mocap_quat = np.split(state, np.cumsum(sizes)[:-1])
+        data.qpos[:], data.qvel[:] = qpos, qvel
+        data.mocap_pos[:] = mocap_pos.reshape(data.mocap_pos.shape)
+        data.mocap_quat[:] = mocap_quat.reshape(data.mocap_quat.shape)
+        mujoco.mj_forward(env.model, data)
+        self._obs = np.asarray(env._get_obs(), dtype=np.float64)
+        self._previous = self._obs
+        self._last_hand = self._obs[:3].copy()
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float32).reshape(4)
+        self._last_hand = self._obs[:3].copy()
+        obs, reward, _terminated, _truncated, info = self._env.step(action)
+        if self._env._did_see_sim_exception:
+            raise SimulatorError("MuJoCo reported unstable physics (the simulation diverged)")
+        self._previous, self._obs = self._obs, np.asarray(obs, dtype=np.float64)
+        self._success = bool(info["success"])
+        return StepInfo(success=self._success, native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        return {
+            "env_name": self.task.id,
+            "env_type": 2,  # robomimic's EnvType.GYM_TYPE
+            "env_kwargs": {
+                "benchmark": "metaworld",
+                "env": f"metaworld.ALL_V3_ENVIRONMENTS[{self.task.id!r}]",
+                "partially_observable": False,
+                "seeded_rand_vec": True,
+                "max_path_length": int(self._env.max_path_length),
+            },
+            "robot": "sawyer",
+        }
+
     def _has_second_object(self) -> bool:
         return bool(np.any(self._obs[11:18] != 0.0))  # MetaWorld pads a missing second object with zeros
 
@@ -260,6 +310,9 @@ class MetaWorldAdapter:
     def contacts(self) -> dict[str, float]:
         return robot_contacts(self._env.model, self._env.data, self._robot)
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return robot_contact_forces(self._env.model, self._env.data, self._robot)
+
     def hand_position(self) -> np.ndarray:
         return self._obs[:3].copy()
 
@@ -273,6 +326,14 @@ class MetaWorldAdapter:
         image = self._frames.render(self._env.data, camera, width, height)
         return np.ascontiguousarray(image[::-1, ::-1]) if camera in _INVERTED_CAMERAS else image
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        depth = self._frames.depth(self._env.data, camera, width, height)
+        return np.ascontiguousarray(depth[::-1, ::-1]) if camera in _INVERTED_CAMERAS else depth
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        model = camera_model(self._env.model, self._env.data, camera, width, height)
+        return flipped(model) if camera in _INVERTED_CAMERAS else model
+
     def close(self) -> None:
         self._frames.close()
         self._env.close()
@@ -280,6 +341,7 @@ class MetaWorldAdapter:
 
 class MetaWorldBenchmark:
     name = "metaworld"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         self._tasks = _catalogue()

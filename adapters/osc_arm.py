@@ -21,8 +21,9 @@ import numpy as np
 
 from faea.adapters.base import Action
 from faea.adapters.errors import SimulatorError
-from faea.adapters.mujoco_render import FrameRenderer
+from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.rotations import rotation_vector, rpy_to_matrix
+from faea.adapters.sensing import CameraModel, Contact
 
 # robosuite's Panda gripper moves its finger command by 0.01 per physics substep (0.25 per control
 # step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:
@@ -95,6 +96,30 @@ class OscArm:
         self._hold = self.data.site_xmat[self._site].reshape(3, 3).copy()
         self._last_hand = None
 
+    def sim_state(self) -> np.ndarray:
+        """robosuite's flattened MuJoCo state, ``[time, qpos, qvel]`` (robomimic's ``states``)."""
+        return np.asarray(self.env.sim.get_state().flatten(), dtype=np.float64)
+
+    def check_state_size(self, state: np.ndarray) -> np.ndarray:
+        state = np.asarray(state, dtype=np.float64).reshape(-1)
+        expected = 1 + self.model.nq + self.model.nv
+        if state.size != expected:
+            raise SimulatorError(f"a state of this scene has {expected} numbers ([time, qpos, qvel]), got {state.size}")
+        return state
+
+    def restored(self) -> None:
+        """After a state was set: what the MuJoCo state does not hold starts as after a reset (the
+        gripper's command level, the solver's warm start), and the hand has not moved yet. The held
+        orientation is kept: it belongs to the try, not to the physics."""
+        if self.has_gripper:
+            self.robot.gripper.current_action = np.zeros(self.robot.gripper.dof)
+        self.data.qacc_warmstart[:] = 0.0
+        self._last_hand = None
+
+    def before_native(self) -> None:
+        """A native action is about to run: remember the hand as `native` would."""
+        self._last_hand = self.hand_position()
+
     def hand_position(self) -> np.ndarray:
         return self.data.site_xpos[self._site].copy()
 
@@ -134,8 +159,19 @@ class OscArm:
 
         return robot_contacts(self.model, self.data, self.robot_bodies)
 
+    def robot_contact_forces(self) -> list[Contact]:
+        from faea.adapters.mujoco_geometry import robot_contact_forces
+
+        return robot_contact_forces(self.model, self.data, self.robot_bodies)
+
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._frames.render(self.data, camera, width, height)
+
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._frames.depth(self.data, camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return camera_model(self.model, self.data, camera, width, height)
 
     def cameras(self, first: tuple[str, ...] = ("agentview",)) -> tuple[str, ...]:
         model = self.model

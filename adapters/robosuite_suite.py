@@ -20,6 +20,7 @@ from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_tas
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.rotations import quat_to_matrix, rpy
+from faea.adapters.sensing import CameraModel, Contact
 
 # name: (instruction, per-try step limit)
 TASKS: dict[str, tuple[str, int]] = {
@@ -124,6 +125,7 @@ class RobosuiteAdapter:
             control_hz=float(self._env.control_freq),
             max_episode_steps=max_episode_steps,
             orientation_control=True,
+            closing_axis=(1.0, 0.0, 0.0),
             orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
                 "robosuite OSC_POSE: the hand moves at most 5 cm per control step; gripper_opening is the finger "
@@ -166,6 +168,44 @@ class RobosuiteAdapter:
         self._obs, reward, _done, _info = self._env.step(native)
         check_finite(self._env)
         return StepInfo(success=self.success(), native=tuple(native.tolist()), reward=float(reward))
+
+    # --- Restorable: full state and native actions (the dataset export) ---------------------
+
+    def sim_state(self) -> np.ndarray:
+        return self._arm.sim_state()
+
+    def set_sim_state(self, state: Any) -> None:
+        self._env.sim.set_state_from_flattened(self._arm.check_state_size(state))
+        self._env.sim.forward()
+        self._arm.restored()
+        self._obs = self._env._get_observations(force_update=True)
+
+    def apply_native(self, native: Any) -> StepInfo:
+        action = np.asarray(native, dtype=np.float64).reshape(-1)
+        self._arm.before_native()
+        self._obs, reward, _done, _info = self._env.step(action)
+        check_finite(self._env)
+        return StepInfo(success=self.success(), native=tuple(action.tolist()), reward=float(reward))
+
+    def env_description(self) -> dict[str, Any]:
+        robosuite = import_robosuite()
+        return {
+            "env_name": self.task.id,
+            "env_type": 1,  # robomimic's EnvType.ROBOSUITE_TYPE
+            "env_kwargs": {
+                "robots": "Panda",
+                "controller_configs": robosuite.load_controller_config(default_controller="OSC_POSE"),
+                "has_renderer": False,
+                "has_offscreen_renderer": False,
+                "use_camera_obs": False,
+                "hard_reset": False,
+                "ignore_done": True,
+                "horizon": 10**6,
+                "control_freq": float(self._env.control_freq),
+            },
+            "model_file": self._env.sim.model.get_xml(),
+            "robot": "panda",
+        }
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = {
@@ -212,6 +252,9 @@ class RobosuiteAdapter:
     def contacts(self) -> dict[str, float]:
         return self._arm.contacts()
 
+    def robot_contact_forces(self) -> list[Contact]:
+        return self._arm.robot_contact_forces()
+
     def hand_position(self) -> np.ndarray:
         return self._arm.hand_position()
 
@@ -224,6 +267,12 @@ class RobosuiteAdapter:
     def render(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render(camera, width, height)
 
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._arm.render_depth(camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return self._arm.camera_model(camera, width, height)
+
     def close(self) -> None:
         self._arm.close()
         self._env.close()
@@ -231,6 +280,7 @@ class RobosuiteAdapter:
 
 class RobosuiteBenchmark:
     name = "robosuite"
+    depth_cameras = True  # its adapters render depth and give camera models (vision mode)
 
     def __init__(self) -> None:
         self._tasks = [TaskInfo(name, instruction, "robosuite") for name, (instruction, _) in TASKS.items()]

@@ -9,12 +9,16 @@ from pathlib import Path
 HERE = Path(__file__).parent
 BENCHMARKS = [
     "stdio_overhead.py",
+    "recording_memory.py",
     "metaworld_scripted.py",
     "libero_speed.py",
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
     "batch_throughput.py",
+    "safety_peaks.py",
+    "robustness.py",
+    "export_speed.py",
 ]
 
 if __name__ == "__main__":

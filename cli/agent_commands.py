@@ -13,11 +13,20 @@ import anyio
 from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
-from faea.cli.arguments import episode_limit, non_negative_float, non_negative_int, positive_float, positive_int
+from faea.cli.arguments import (
+    add_condition_args,
+    episode_limit,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+)
 from faea.prompts import VARIANTS
 
 
-def _settings(args: argparse.Namespace) -> AgentSettings:
+def _settings(args: argparse.Namespace, perturb: object = None) -> AgentSettings:
+    """The run's settings; `perturb` is one point of a batch's --perturb grid (run: args.perturb)."""
+    perturb = args.perturb if perturb is None else perturb
     return AgentSettings(
         model=args.model,
         max_turns=args.max_turns,
@@ -26,6 +35,9 @@ def _settings(args: argparse.Namespace) -> AgentSettings:
         max_budget_usd=args.max_budget,
         coding_tools=args.coding_tools,
         max_episode_steps=args.max_episode_steps,
+        perturb=perturb.label() if perturb is not None and perturb.active else None,  # type: ignore[attr-defined]
+        observation=args.observation,
+        safety=args.safety.label() if args.safety is not None and args.safety.active else None,
     )
 
 
@@ -94,40 +106,56 @@ def _engine(args: argparse.Namespace) -> Any:
     )
 
 
+def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: str) -> dict:
+    """What the batch was asked to do, for its report: the denominator and the header."""
+    from faea.launcher.report import commit_of
+    from faea.server.files import now
+
+    return {
+        "benchmark": args.benchmark,
+        "tasks": [t.id for t in tasks],
+        "seeds": seeds,
+        "agent": agent,
+        "model": args.model if agent == "claude" else None,
+        "prompt": args.prompt,
+        "limits": {
+            "max_turns": args.max_turns,
+            "max_tries": args.max_tries,
+            "time_limit_s": args.time_limit,
+            "max_budget_usd": args.max_budget,
+            "max_episode_steps": args.max_episode_steps,
+        },
+        "started_at": now(),
+        "commit": commit_of(Path(__file__).parent),
+    }
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
-    from faea.launcher.batch import Progress, collect_finished, run_batch, select_tasks, summarize, write_summary
-    from faea.launcher.run import RunRequest, choose_agent
+    from faea.launcher.batch import select_tasks
+    from faea.launcher.run import choose_agent
+    from faea.launcher.sweep import write_sweep
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     engine = _engine(args)  # before anything is created: --engine ray without Ray stops here
     out = _check_out(args.out)
-    template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args), args.agent)
-    _, notice = choose_agent(args.agent)
+    grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
+    points = grid or [args.perturb[0] if args.perturb else None]
+    agent, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
-
-    async def batch() -> None:
-        async with engine:
-            print(
-                f"faea: {len(tasks)} tasks x {len(seeds)} seeds, {engine.capacity} at a time "
-                f"({engine.name} engine), into {out}",
-                file=sys.stderr,
-            )
-            await run_batch(
-                template, tasks, seeds, out, engine.capacity, Progress(len(tasks) * len(seeds)), engine=engine
-            )
-
+    sweep = _Sweep(args, tasks, seeds, agent, out, points, grid is not None)
     interrupted = False
     try:
-        anyio.run(batch)
+        anyio.run(sweep.run, engine)
     except KeyboardInterrupt:
         interrupted = True
-    rows = summarize(collect_finished(out, template, tasks, seeds)) if tasks else []
-    if rows:
-        md, csv_path = write_summary(rows, out, f"summary-{args.benchmark}")
+    for index in range(len(points)):  # settings an interrupt left unreported: their reports show what is on disk
+        sweep.report(index)
+    if grid:
+        md, csv_path, svg = write_sweep(sweep.finished, out, f"robustness-{args.benchmark}")
         print(md.read_text(), end="")
-        print(f"faea: summary in {md} and {csv_path}", file=sys.stderr)
+        print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
     if interrupted:
         print(
             "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",
@@ -135,6 +163,75 @@ def cmd_batch(args: argparse.Namespace) -> int:
         )
         return 130
     return 0
+
+
+class _Sweep:
+    """`faea batch`'s runs: one batch per perturbation setting (one setting without a --perturb
+    grid), each into its own folder with its manifest and report, all on one engine (entered once,
+    so a local engine's warm workers serve every setting)."""
+
+    def __init__(
+        self, args: argparse.Namespace, tasks: list, seeds: list[int], agent: str, out: Path, points: list, grid: bool
+    ) -> None:
+        self.args, self.tasks, self.seeds, self.agent, self.out = args, tasks, seeds, agent, out
+        self.points, self.grid = points, grid
+        self._prepared: dict[int, tuple[Path, dict[str, Any]]] = {}
+        self._reported: set[int] = set()
+        self.finished: list[tuple[Any, list[dict[str, Any]]]] = []  # (setting, its runs), in grid order
+
+    def prepare(self, index: int) -> tuple[Path, dict[str, Any]]:
+        """Setting `index`'s folder, with its manifest written (once, when the setting is first reached)."""
+        from faea.launcher.report import MANIFEST
+        from faea.launcher.sweep import point_folder
+        from faea.server.files import write_json
+
+        point = self.points[index]
+        if index not in self._prepared:
+            folder = point_folder(self.out, point) if self.grid else self.out
+            folder.mkdir(parents=True, exist_ok=True)
+            manifest = {
+                **_manifest(self.args, self.tasks, self.seeds, self.agent),
+                "perturbation": point.label() if point is not None else None,
+            }
+            write_json(folder / MANIFEST, manifest)
+            self._prepared[index] = (folder, manifest)
+        return self._prepared[index]
+
+    async def run(self, engine: Any) -> None:
+        from faea.launcher.batch import Progress, run_batch
+        from faea.launcher.run import RunRequest
+
+        args, tasks, seeds = self.args, self.tasks, self.seeds
+        async with engine:
+            sweep = f" at {len(self.points)} perturbation settings" if self.grid else ""
+            print(
+                f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {engine.capacity} at a time "
+                f"({engine.name} engine), into {self.out}",
+                file=sys.stderr,
+            )
+            for index, point in enumerate(self.points):
+                folder, _ = self.prepare(index)
+                template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, _settings(args, point), args.agent)
+                progress = Progress(len(tasks) * len(seeds))
+                await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
+                self.report(index)
+
+    def report(self, index: int) -> None:
+        """Write setting `index`'s report (once) and print its summary; add its runs to the sweep."""
+        from faea.launcher.report import write_report
+        from faea.launcher.sweep import sweep_metas
+
+        if index in self._reported:
+            return
+        self._reported.add(index)
+        folder, manifest = self.prepare(index)
+        written = write_report(folder, manifest)
+        print(written["markdown"].read_text().split("## Runs that did not succeed")[0], end="")
+        print(
+            f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}",
+            file=sys.stderr,
+        )
+        self.finished.append((self.points[index], sweep_metas(folder, manifest)))
 
 
 def cmd_mcp_config(args: argparse.Namespace) -> int:
@@ -148,6 +245,7 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
         step_timeout=args.step_timeout,
         allow_task_switch=args.allow_task_switch,
         max_episode_steps=args.max_episode_steps,
+        **_settings_conditions(args),
     )
     text = json.dumps(config, indent=2) + "\n"
     if args.output:
@@ -158,16 +256,55 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_audit(args: argparse.Namespace) -> int:
+    from faea.launcher.audit import audit_runs
+    from faea.server.files import write_json
+
+    reports = audit_runs([Path(p) for p in args.runs])
+    if not reports:
+        print(f"faea: no run folders (meta.json + tool_calls.jsonl) in {' '.join(args.runs)}", file=sys.stderr)
+        return 2
+    for report in reports:
+        if args.write:
+            meta_path = Path(report.run) / "meta.json"
+            meta = json.loads(meta_path.read_text())
+            write_json(meta_path, {**meta, "audit": report.summary()})
+        if args.json:
+            print(json.dumps(report.as_dict()))
+            continue
+        print(f"{'PASS' if report.passed else 'FLAG'} {report.run}")
+        for finding in report.findings:
+            calls = ", ".join(str(e.get("call")) for e in finding.evidence[:12] if e.get("call") is not None)
+            more = f" (+{len(finding.evidence) - 12} more)" if len(finding.evidence) > 12 else ""
+            print(f"  {finding.check}: {finding.message}" + (f" [calls {calls}{more}]" if calls else ""))
+    flagged = sum(not r.passed for r in reports)
+    print(f"faea: {len(reports)} runs audited, {flagged} flagged", file=sys.stderr)
+    return 1 if flagged else 0
+
+
+def _settings_conditions(args: argparse.Namespace) -> dict[str, str | None]:
+    return {
+        "perturb": args.perturb.label() if args.perturb is not None and args.perturb.active else None,
+        "observation": args.observation if args.observation != "state" else None,
+        "safety": args.safety.label() if args.safety is not None and args.safety.active else None,
+    }
+
+
 def cmd_debug(args: argparse.Namespace) -> int:
+    import time
+
     from mcp.client.stdio import StdioServerParameters
 
     from faea.launcher.debug import repl
 
     check_task(args.benchmark, args.task)
+    slug = args.task.replace("/", "_")
+    session_dir = _check_out(args.out) / f"debug-{args.benchmark}-{slug}-{time.strftime('%Y%m%d-%H%M%S')}"
     command, *rest = serve_args(
-        args.benchmark, args.task, seed=args.seed, agent="human", out=Path(args.out), allow_task_switch=True
+        args.benchmark, args.task, seed=args.seed, agent="human", session_dir=session_dir, allow_task_switch=True
     )
-    anyio.run(repl, StdioServerParameters(command=command, args=rest))
+    print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
+    repl(StdioServerParameters(command=command, args=rest), session_dir)
     return 0
 
 
@@ -194,6 +331,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
         p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
         p.add_argument("--out", default="runs", help="output root (default runs/)")
+        add_condition_args(p, grid=p.prog.endswith("batch"))
 
     run = sub.add_parser("run", help="run one agent session on one task")
     run.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
@@ -243,8 +381,17 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     config.add_argument("--out", help="where the server writes its sessions (default: runs/ under the agent's cwd)")
     config.add_argument("--step-timeout", type=positive_float, help="seconds before a simulator call is a hang")
     config.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
+    add_condition_args(config)
     config.add_argument("-o", "--output", help="file to write (default: stdout)")
     config.set_defaults(func=cmd_mcp_config)
+
+    audit = sub.add_parser(
+        "audit", help="flag brute force, reads of simulator internals, unsupported claims and budget overruns"
+    )
+    audit.add_argument("runs", nargs="+", help="run folders, server session folders, or a batch's output root")
+    audit.add_argument("--json", action="store_true", help="one JSON object per run, with all the evidence")
+    audit.add_argument("--write", action="store_true", help="also store the verdict in each run's meta.json (audit)")
+    audit.set_defaults(func=cmd_audit)
 
     debug = sub.add_parser("debug", help="explore a task by hand through the same tools")
     debug.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")

@@ -8,8 +8,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from faea.adapters.errors import UnknownNameError
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
-from faea.cli.arguments import add_task_args, episode_limit, fail, port, positive_float, positive_int
+from faea.cli.arguments import (
+    add_condition_args,
+    add_task_args,
+    episode_limit,
+    fail,
+    port,
+    positive_float,
+    positive_int,
+)
 
 
 def server_config(args: argparse.Namespace) -> Any:
@@ -27,13 +36,27 @@ def server_config(args: argparse.Namespace) -> Any:
         max_tries=args.max_tries,
         max_episode_steps=args.max_episode_steps,
         session_dir=Path(args.session_dir) if args.session_dir else None,
+        observation=args.observation,
+        perturbation=args.perturb,
+        safety=args.safety,
     )
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
+    from faea.server.auth import http_security
     from faea.server.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
+    if args.observation == "vision" and not getattr(get_benchmark(args.benchmark), "depth_cameras", False):
+        return fail(
+            f"{args.benchmark} has no depth cameras, so it cannot serve --observation vision; "
+            "metaworld, libero, robosuite and maniskill can"
+        )
+    security = None
+    if args.transport == "http":  # refused here, before anything listens, when it would not be safe
+        security = http_security(args.host, args.auth_token_file, args.allowed_host, args.allowed_origin)
+    elif args.auth_token_file or args.allowed_host or args.allowed_origin:
+        return fail("--auth-token-file, --allowed-host and --allowed-origin are for --transport http")
     config = server_config(args)
     session_dir = config.session_dir
     if session_dir is not None:
@@ -41,10 +64,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
             return fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
         if session_dir.exists() and any(session_dir.iterdir()):
             return fail(f"{session_dir} already holds files (a session?); choose an empty or new folder")
-    if args.transport == "stdio":
+    if security is None:
         serve_stdio(config)
     else:
-        serve_http(config, args)
+        serve_http(config, args, security)
     return 0
 
 
@@ -69,20 +92,47 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
-    from faea.server.episode import load_episode
+    from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import claimed_digest_near, replay
+    from faea.server.worker import WorkerError
 
     path = Path(args.episode)
+    if path.suffix in (".hdf5", ".h5"):
+        return _replay_demos(path, args.demo)
     episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
+    try:
+        check_task(episode["benchmark"], episode["task"])
+    except UnknownNameError as exc:  # not an episode of anything this installation has
+        raise EpisodeFormatError(f"{path}: {exc}") from None
     episode_path = path / "episode.json" if path.is_dir() else path
     claimed = claimed_digest_near(episode_path)
     video = Path(args.video) if args.video else None
-    report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    try:
+        report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    except WorkerError as exc:  # the simulator crashed or hung: the success was not reproduced
+        return fail(f"the replay did not finish: {exc}", code=1)
     print(json.dumps(report))
     if report.get("matches_claim") is False:
         print("faea: this episode's actions differ from the ones meta.json claims success for", file=sys.stderr)
         return 1
     return 0 if report["success"] else 1
+
+
+def _replay_demos(path: Path, demo: str | None) -> int:
+    """An exported HDF5 file: each demo's native actions from its first state, in a fresh simulator."""
+    import anyio
+
+    from faea.export.verify import demo_names, replay_demo
+
+    if not path.is_file():
+        return fail(f"{path}: no such file")
+    names = demo_names(path)
+    if demo is not None and demo not in names:
+        return fail(f"{path} has no {demo}; it has {', '.join(names)}")
+    reports = [anyio.run(lambda name=name: replay_demo(path, name)) for name in ([demo] if demo else names)]
+    for report in reports:
+        print(json.dumps(report))
+    return 0 if all(r["success"] for r in reports) else 1
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -131,7 +181,11 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     serve = sub.add_parser("serve", help="serve one task's simulator over MCP")
     add_task_args(serve)
     serve.add_argument("--transport", choices=["stdio", "http"], default="stdio")
-    serve.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default loopback only)")
+    serve.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="HTTP bind address (default loopback only; any other address needs a token, see docs/security.md)",
+    )
     serve.add_argument("--port", type=port, default=8000, help="HTTP port (0: any free port, printed)")
     serve.add_argument(
         "--max-sessions", type=positive_int, default=4, help="HTTP: simulators alive at once (default 4)"
@@ -139,8 +193,8 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--idle-timeout",
         type=positive_float,
-        default=600.0,
-        help="HTTP: close sessions idle this long (s, default 600)",
+        default=300.0,
+        help="HTTP: end sessions without a tool call for this long, freeing their simulator (s, default 300)",
     )
     serve.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     serve.add_argument(
@@ -153,8 +207,12 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
         type=episode_limit,
         help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
     )
+    add_condition_args(serve)
     serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
-    serve.add_argument("--auth-token-file", help="HTTP: a file holding the bearer token clients must send")
+    serve.add_argument(
+        "--auth-token-file",
+        help="HTTP: a file of bearer tokens clients must send, one a line (or set FAEA_AUTH_TOKEN)",
+    )
     serve.add_argument(
         "--allowed-host", action="append", default=[], help="HTTP: also accept this Host header (repeatable)"
     )
@@ -171,7 +229,10 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     rep = sub.add_parser(
         "replay", help="re-run an episode in a fresh simulator; exit 0 if success reproduces, 1 if not, 2 if invalid"
     )
-    rep.add_argument("episode", help="an episode.json, or a run or session folder holding one")
+    rep.add_argument(
+        "episode", help="an episode.json, a run or session folder holding one, or an HDF5 file `faea export` wrote"
+    )
+    rep.add_argument("--demo", help="HDF5: only this demo (default: every demo)")
     rep.add_argument("--video", help="also film the replay into this mp4")
     rep.add_argument("--camera", help="camera for --video (default: the first the adapter offers)")
     rep.set_defaults(func=cmd_replay)

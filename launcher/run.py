@@ -81,11 +81,17 @@ async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[st
     """The scripted agent against `server`: a `faea serve` command line (stdio) or a server object."""
     from mcp.client import Client
 
-    from faea.launcher.scripted import server_parameters, solve
+    from faea.launcher.scripted import found_in, server_parameters, solve
 
     target = server_parameters(server) if isinstance(server, list) else server
-    async with Client(target) as client:
-        report = await solve(client, request.benchmark, request.task, video=False)
+    try:
+        async with Client(target) as client:
+            report = await solve(client, request.benchmark, request.task, video=False)
+    except BaseException as exc:  # a goal without a skill, found at reset: say which, without the task group
+        missing = found_in(exc, NoSkillError)
+        if missing is None:
+            raise
+        raise missing from None
     return {
         "agent": "scripted",
         "stop_reason": report["stop_reason"],
@@ -164,6 +170,7 @@ async def run_task(
         max_tries=max_tries,
         max_episode_steps=settings.max_episode_steps,
         agent=agent,
+        **settings.serve_options(),
     )
     meta: dict[str, Any] = {
         "benchmark": request.benchmark,
@@ -174,6 +181,16 @@ async def run_task(
         "agent": agent,
         "max_tries": max_tries,
         "max_episode_steps": settings.max_episode_steps,
+        "coding_tools": settings.coding_tools,
+        "limits": {
+            "max_turns": settings.max_turns,
+            "time_limit_s": settings.time_limit_s,
+            "max_budget_usd": settings.max_budget_usd,
+            "max_tries": max_tries,
+        },
+        "observation": settings.observation,
+        "perturbation": settings.perturb,
+        "safety_limits": settings.safety,
         "finished": False,
         "started_at": now(),
     }
@@ -202,10 +219,22 @@ async def run_task(
     meta.update(outcome)
     meta["wall_s"] = round(time.perf_counter() - wall, 2)
     meta.update(await verify(folder, server_dir, workers=workers or COLD))
+    write_json(folder / "meta.json", meta)  # the audit reads the run's outcome from it
+    meta["audit"] = audit_summary(folder)
     meta["finished"] = True
     meta["finished_at"] = now()
     write_json(folder / "meta.json", meta)
     return meta
+
+
+def audit_summary(folder: Path) -> dict[str, Any]:
+    """`faea audit`'s verdict on the run, for meta.json (``audit``); an audit that fails says so."""
+    from faea.launcher.audit import audit_run
+
+    try:
+        return audit_run(folder).summary()
+    except Exception as exc:  # the audit must never cost a run its results
+        return {"passed": None, "error": describe_error(exc)}
 
 
 async def verify(folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD) -> dict[str, Any]:
@@ -228,6 +257,7 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
         "steps": server_meta["steps"],
         "server_tool_calls": server_meta["tool_calls"],
         "simulator_crashes": server_meta["simulator_crashes"],
+        "safety_violations": server_meta.get("safety_violations", 0),
         "episode_digest": server_meta.get("episode_digest"),
         "replay_success": None,
     }

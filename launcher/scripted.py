@@ -2,14 +2,17 @@
 
 It connects exactly as an agent would (the official `mcp` client, over stdio to `faea serve`),
 and plays the FAEA loop with a scripted strategy: reset, observe, step, check success, and on
-failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`.
+failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`. Under
+perturbed observations an object can be missing from a state (a missed detection): the agent
+then keeps the object's last seen pose (`remembered`), as a tracker would.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
@@ -18,10 +21,30 @@ from faea.agent_config import serve_args
 from faea.launcher.strategies import Strategy, TryReport, strategy_for
 
 MAX_TRIES = 3
+E = TypeVar("E", bound=BaseException)
+LOOKS = 20  # get_obs calls to find an object that no state has shown yet
+
+
+def found_in(error: BaseException, kind: type[E]) -> E | None:
+    """The first `kind` error in `error` or in the exception groups around it (an MCP client's task
+    group wraps what a strategy raises), or None."""
+    if isinstance(error, kind):
+        return error
+    for inner in getattr(error, "exceptions", ()):
+        found = found_in(inner, kind)
+        if found is not None:
+            return found
+    return None
 
 
 class ToolCallFailed(RuntimeError):
     pass
+
+
+def remembered(previous: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
+    """`state`, with each pose field it lacks (a missed detection) taken from `previous`."""
+    kept = {k: v for k, v in previous.items() if k.endswith(("_pos", "_rpy")) and k not in state}
+    return {**state, **kept}
 
 
 class ScriptedClient:
@@ -58,16 +81,17 @@ async def play_try(
     state, steps_left, success, steps = opening["state"], opening["action"]["max_episode_steps"], False, 0
     reason = "episode limit reached"
     while steps_left > 0 and not success:
-        move = strategy.next_move(state)
+        move, state = await _next_move(tools, strategy, state)
         if move is None:
-            reason = "the strategy gave up"
+            reason = getattr(strategy, "failure", None) or "the plan ran to its end without success"
             break
         try:
             result = await tools.call("step", move.arguments())
         except ToolCallFailed as exc:
             reason = str(exc)
             break
-        state, steps_left, success, steps = result["state"], result["steps_left"], result["success"], result["t"]
+        state = remembered(state, result["state"])
+        steps_left, success, steps = result["steps_left"], result["success"], result["t"]
     verdict = await tools.call("check_success", {})
     if film:
         await tools.call("record", {"action": "stop"})
@@ -76,23 +100,49 @@ async def play_try(
     return report, output_dir
 
 
+async def _next_move(tools: ScriptedClient, strategy: Strategy, state: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The strategy's move; while an object it needs has never been seen (missed detections), look again."""
+    for _ in range(LOOKS):
+        try:
+            return strategy.next_move(state), state
+        except KeyError:
+            state = remembered(state, await tools.call("get_obs", {}))
+    return strategy.next_move(state), state
+
+
 async def solve(
-    client: Client, benchmark: str, task: str, *, video: bool = True, max_tries: int = MAX_TRIES
+    client: Client,
+    benchmark: str,
+    task: str,
+    *,
+    video: bool = True,
+    max_tries: int = MAX_TRIES,
+    strategy: Strategy | None = None,
 ) -> dict[str, Any]:
-    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome."""
+    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome,
+    with why each failed try failed (`failed_tries`) and what the strategy learnt (`lessons`)."""
     tools = ScriptedClient(client)
-    strategy = strategy_for(benchmark, task)
+    strategy = strategy or strategy_for(benchmark, task)
     report: TryReport | None = None
     output_dir = None
+    failed: list[str] = []
+
+    def outcome(success: bool, tries: int, stop_reason: str, steps: int | None) -> dict[str, Any]:
+        lessons = getattr(getattr(strategy, "lessons", None), "notes", [])
+        return {**_outcome(benchmark, task, success, tries, tools, stop_reason, steps, output_dir),
+                "failed_tries": failed, "lessons": list(lessons)}  # fmt: skip
+
     for attempt in range(1, max_tries + 1):
         try:
             report, filmed_in = await play_try(tools, strategy, attempt, report, film=video)
         except ToolCallFailed as exc:
-            return _outcome(benchmark, task, False, attempt, tools, f"error: {exc}", None, output_dir)
+            return outcome(False, attempt, f"error: {exc}", None)
         output_dir = output_dir or filmed_in
         if report.success:
-            return _outcome(benchmark, task, True, attempt, tools, "solved", report.success_step, output_dir)
-    return _outcome(benchmark, task, False, max_tries, tools, "tries_exhausted", None, output_dir)
+            return outcome(True, attempt, "solved", report.success_step)
+        failed.append(report.reason)
+    why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
+    return outcome(False, max_tries, why, None)
 
 
 def _outcome(
@@ -119,8 +169,18 @@ def _outcome(
 
 
 def server_parameters(argv: list[str]) -> StdioServerParameters:
+    """How the MCP client starts `faea serve`: the SDK's safe environment, plus our PYTHONPATH.
+
+    The SDK passes a server only a few variables (HOME, PATH, ...); a PYTHONPATH that points the
+    client at a source tree must reach the server too, or it serves another checkout's code.
+    """
+    from mcp.client.stdio import get_default_environment
+
     command, *args = argv
-    return StdioServerParameters(command=command, args=args)
+    env = get_default_environment()
+    if os.environ.get("PYTHONPATH"):
+        env["PYTHONPATH"] = os.environ["PYTHONPATH"]
+    return StdioServerParameters(command=command, args=args, env=env)
 
 
 async def solve_over_stdio(

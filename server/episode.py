@@ -1,6 +1,7 @@
 """The saved episode (``episode.json``): what a successful try did, enough to run it again.
 
-An episode holds the benchmark, task and seed, the settle steps its reset ran, and the actions
+An episode holds the benchmark, task and seed, the settle steps its reset ran, the conditions the
+agent worked under (observation mode, perturbation, safety limits: for the reader), and the actions
 as the simulator received them: per motion segment the clipped target, the gripper command, the
 orientation when one was commanded, and the number of control steps it held. ``actions_digest``
 is a SHA-256 of the actions; meta.json records it, so a replay can say whether the episode it
@@ -26,6 +27,7 @@ EPISODE_FORMAT = "faea.episode/2"
 READABLE_FORMATS = (EPISODE_FORMAT, "faea.episode/1")
 # No benchmark here allows more; a limit past this is a malformed (or hostile) file.
 MAX_EPISODE_STEPS = 100_000
+MAX_EPISODE_BYTES = 64 << 20  # far more than MAX_EPISODE_STEPS one-step actions take as JSON
 
 
 class EpisodeFormatError(FaeaError):
@@ -47,8 +49,13 @@ def episode_record(
     spec: ActionSpec,
     settle_steps: int,
     actions: list[dict[str, Any]],
+    conditions: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The episode of a successful try: its actions up to the step where success first held."""
+    """The episode of a successful try: its actions up to the step where success first held.
+
+    `conditions` (the observation mode, perturbation with its seed and try, safety limits) are kept
+    for the reader; replay ignores them: they changed what the agent saw, never what the simulator ran.
+    """
     kept: list[dict[str, Any]] = []
     remaining = success_step or sum(a["steps"] for a in actions)
     for action in actions:
@@ -66,6 +73,7 @@ def episode_record(
         "control_hz": spec.control_hz,
         "max_episode_steps": spec.max_episode_steps,
         "settle_steps": settle_steps,
+        **(conditions or {}),
         "actions": kept,
         "actions_digest": actions_digest(kept),
         "written_at": now(),
@@ -82,6 +90,8 @@ def load_episode(path: Path) -> dict[str, Any]:
             raise EpisodeFormatError(f"{path}: the folder holds no episode.json (no try succeeded in it?)")
         path = found
     try:
+        if path.stat().st_size > MAX_EPISODE_BYTES:
+            raise EpisodeFormatError(f"{path}: {path.stat().st_size} bytes, more than an episode can be")
         text = path.read_text()
     except FileNotFoundError:
         raise EpisodeFormatError(f"{path}: no such file") from None
@@ -125,6 +135,8 @@ def validate_episode(episode: Any) -> list[str]:
     actions = episode.get("actions")
     if not isinstance(actions, list):
         return [*problems, "'actions' must be a list"]
+    if len(actions) > MAX_EPISODE_STEPS:
+        return [*problems, f"'actions' holds {len(actions)} entries, more than {MAX_EPISODE_STEPS}"]
     total = 0
     for i, action in enumerate(actions):
         where = f"actions[{i}]"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from faea.launcher.debug import parse
+from faea.launcher.debug import UsageError, parse
 from faea.launcher.run import API_KEY_VARIABLES
 from tests.conftest import faea_command
 from tests.server.video_probe import probe
@@ -82,10 +82,14 @@ def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
     first = faea(*args)
     assert first.returncode == 0, first.stderr
     assert first.stderr.count(" ok ") == 4 and "4/4" in first.stderr
-    rows = (tmp_path / "summary-fake.csv").read_text().splitlines()
-    assert rows[0].startswith("category,tasks,success_rate,cost_per_task_usd,tokens_per_task")
-    assert rows[1].startswith("fake,4,1.0,0.0") and rows[-1].startswith("all,4,1.0")
-    assert "| category | tasks | success_rate |" in (tmp_path / "summary-fake.md").read_text()
+    assert "<" in first.stderr and ("run/s" in first.stderr or "s/run" in first.stderr), "elapsed and ETA per line"
+    rows = (tmp_path / "report" / "summary.csv").read_text().splitlines()
+    assert rows[0].startswith("category,runs,tasks,seeds,solved,failed,errored,unfinished,success_rate")
+    assert rows[1].startswith("fake,4,2,2,4,0,0,0,1.0") and rows[-1].startswith("all,4,2,2,4,0,0,0,1.0")
+    assert "| category | runs | tasks | seeds | solved |" in (tmp_path / "report" / "report.md").read_text()
+    assert len((tmp_path / "report" / "runs.csv").read_text().splitlines()) == 5
+    manifest = json.loads((tmp_path / "batch.json").read_text())
+    assert manifest["tasks"] == ["pick-place", "reach"] and manifest["seeds"] == [0, 1]
     stamp = (tmp_path / "fake" / "reach" / "seed-1" / "meta.json").stat().st_mtime
     second = faea(*args)
     assert second.returncode == 0 and second.stderr.count(" skip ") == 4
@@ -93,6 +97,7 @@ def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
 
 
 def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
+    seeds = 10
     args = [
         "batch",
         "--benchmark",
@@ -100,10 +105,7 @@ def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
         "--tasks",
         "pick-place",
         "--seeds",
-        "0",
-        "1",
-        "2",
-        "3",
+        *[str(seed) for seed in range(seeds)],  # enough that a loaded machine cannot finish before the signal
         "--parallel",
         "1",
         "--out",
@@ -133,7 +135,7 @@ def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
     assert json.loads(first.read_text()) == kept
     assert all(
         json.loads((tmp_path / "fake" / "pick-place" / f"seed-{s}" / "meta.json").read_text())["finished"]
-        for s in range(4)
+        for s in range(seeds)
     )
 
 
@@ -161,6 +163,16 @@ def test_mcp_config_starts_a_working_server(tmp_path: Path):
         ),
         ("success", ("check_success", {})),
         ("record start top", ("record", {"action": "start", "camera": "top"})),
+        ("get_obs", ("get_obs", {})),
+        ("check_success", ("check_success", {})),
+        (
+            "step 0 0 0.2 -1 30 yaw=45",
+            ("step", {"target": [0.0, 0.0, 0.2], "gripper": -1.0, "max_steps": 30, "orientation": [180.0, 0.0, 45.0]}),
+        ),
+        (
+            'call step {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}',
+            ("step", {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}),
+        ),
         ("", None),
     ],
 )
@@ -168,8 +180,13 @@ def test_debug_repl_parses_commands(line, expected):
     assert parse(line) == expected
 
 
+def test_debug_repl_suggests_the_command_meant():
+    with pytest.raises(UsageError, match="did you mean 'reset'"):
+        parse("rest")
+
+
 def test_debug_repl_drives_the_tools(tmp_path: Path):
-    script = "reset\nstep 0.1 0.1 0.1 -1 5\nstep 1 2\nsuccess\nquit\n"
+    script = "reset\nstep 0.1 0.1 0.1 -1 5\nstep 1 2\nobs top\nobs top\nsuccess\nquit\n"
     env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
     done = subprocess.run(
         faea_command("debug", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path)),
@@ -183,3 +200,28 @@ def test_debug_repl_drives_the_tools(tmp_path: Path):
     assert '"instruction": "move the hand to the goal"' in done.stdout
     assert '"steps": 5' in done.stdout and "usage: step X Y Z GRIPPER" in done.stdout
     assert '"success": false' in done.stdout
+    (session,) = tmp_path.glob("debug-fake-reach-*")
+    assert sorted(p.name for p in (session / "images").iterdir()) == ["obs-001.png", "obs-002.png"]
+    assert (session / "meta.json").exists(), "the session's own files are beside the images"
+
+
+def test_debug_ctrl_c_abandons_a_call_at_once(tmp_path: Path):
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    process = subprocess.Popen(
+        faea_command("debug", "--benchmark", "fake", "--task", "hang", "--out", str(tmp_path)),
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    assert process.stdin is not None
+    process.stdin.write("reset\nstep 0 0 0.1 0 10\n")  # the fake 'hang' task never returns from step 3
+    process.stdin.flush()
+    time.sleep(8)
+    process.send_signal(signal.SIGINT)
+    time.sleep(1)
+    started = time.monotonic()
+    out, err = process.communicate("quit\n", timeout=60)
+    assert "(interrupted: the call was abandoned" in out, err
+    assert time.monotonic() - started < 20, "quitting does not wait for the hung simulator's timeout"

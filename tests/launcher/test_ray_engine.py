@@ -12,6 +12,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -125,15 +126,22 @@ def runs(root: Path) -> dict[str, Any]:
     return found
 
 
-def summary(root: Path, name: str) -> list[dict[str, str]]:
-    with (root / f"summary-{name}.csv").open() as rows:
-        return [{k: v for k, v in row.items() if k != "minutes_per_task"} for row in csv.DictReader(rows)]
+def summary(root: Path) -> list[dict[str, str]]:
+    """The batch report's summary table (`faea.launcher.report`), without its times."""
+    with (root / "report" / "summary.csv").open() as rows:
+        return [{k: v for k, v in row.items() if k != "minutes_per_run"} for row in csv.DictReader(rows)]
 
 
 def progress(stderr: str) -> list[str]:
     """The finished-run lines of the progress output, as 'status label', in any order."""
-    lines = [line.split("] ", 1)[1] for line in stderr.splitlines() if line.startswith("[")]
-    return sorted(" ".join(line.split()[2:]) for line in lines)
+    lines = [line.split("] ", 1)[1] for line in stderr.splitlines() if "] ok=" in line]
+    return sorted(" ".join(line.split()[1:]) for line in lines)
+
+
+def counted(stderr: str, done: int, total: int, ok: int) -> str | None:
+    """The progress line that says `done` of `total` runs are over, `ok` of them solved (None if none does)."""
+    pattern = re.compile(rf"(^|\s){done}/{total} \[[^\]]*\] ok={ok} ")
+    return next((line for line in stderr.splitlines() if pattern.search(line)), None)
 
 
 @pytest.fixture(scope="module")
@@ -159,11 +167,11 @@ def test_six_runs_on_ray_match_the_local_engine(cluster: Cluster, local_referenc
         str(tmp_path),
     )
     assert done.returncode == 0, done.stderr
-    assert "6/6 ok=6" in done.stderr and "Ray dashboard:" in done.stderr and "(ray engine)" in done.stderr
+    assert counted(done.stderr, 6, 6, ok=6) and "Ray dashboard:" in done.stderr and "(ray engine)" in done.stderr
     assert len(runs(tmp_path)) == 6
     assert runs(tmp_path) == runs(local_reference)
-    assert summary(tmp_path, "fake") == summary(local_reference, "fake")
-    assert (tmp_path / "summary-fake.md").exists()
+    assert summary(tmp_path) == summary(local_reference)
+    assert (tmp_path / "report" / "report.md").exists()
     local_lines = batch(cluster.env, *FAKE, "--out", str(local_reference)).stderr  # resumes: all skipped
     again = batch(cluster.env, *FAKE, "--engine", "ray", "--address", cluster.address, "--out", str(tmp_path))
     assert again.returncode == 0 and progress(again.stderr) == progress(local_lines)
@@ -174,7 +182,9 @@ def test_a_run_no_node_can_hold_is_refused_not_queued_forever(cluster: Cluster, 
     args = ["--benchmark", "fake", "--tasks", "reach", "--engine", "ray", "--address", cluster.address]
     done = batch(cluster.env, *args, "--gpus-per-run", "1", "--out", str(tmp_path), timeout=120)
     assert "no node of the Ray cluster has 1 CPU, 0.5 GB of memory and 1 GPU for a fake run" in done.stderr
-    assert "1/1 ok=0 fail reach seed 0" in done.stderr and not (tmp_path / "fake").exists(), "nothing ran"
+    line = counted(done.stderr, 1, 1, ok=0)
+    assert line and " fail reach seed 0" in line, done.stderr
+    assert not (tmp_path / "fake").exists(), "nothing ran"
 
 
 def _mid_run_simulator(out: Path, deadline: float) -> tuple[int, Path]:
@@ -215,7 +225,7 @@ def test_a_ray_worker_killed_mid_run_is_retried_and_nothing_is_lost_or_doubled(c
     assert len(metas) == 6 and all(m["finished"] and m["success"] and m["replay_success"] for m in metas)
     (aside,) = folder.parent.glob(f"{folder.name}.interrupted-*")  # the killed attempt, kept beside the rerun
     assert not json.loads((aside / "meta.json").read_text())["finished"]
-    assert summary(tmp_path, "metaworld")[-1]["tasks"] == "6"
+    assert summary(tmp_path)[-1]["runs"] == "6" and summary(tmp_path)[-1]["tasks"] == "6"
 
 
 def test_a_driver_stopped_with_ctrl_c_resumes(cluster: Cluster, tmp_path: Path):
@@ -257,6 +267,6 @@ def test_engine_ray_without_ray_says_how_to_install_it(tmp_path: Path):
     assert "--engine ray needs Ray" in done.stderr and "pip install 'faea[ray]'" in done.stderr
     assert not (tmp_path / "x").exists(), "nothing starts"
     local = without_ray("batch", "--benchmark", "fake", "--tasks", "reach", "--out", str(tmp_path / "local"))
-    assert local.returncode == 0 and "1/1 ok=1" in local.stderr, "the local engine needs no Ray"
+    assert local.returncode == 0 and counted(local.stderr, 1, 1, ok=1), "the local engine needs no Ray"
     flags = without_ray("batch", "--benchmark", "fake", "--tasks", "reach", "--address", "auto", "--out", str(tmp_path))
     assert flags.returncode == 2 and "--address: for --engine ray only" in flags.stderr

@@ -131,6 +131,36 @@ async def test_a_spoiled_simulator_is_rebuilt_not_handed_on():
         await worker.close()
 
 
+async def test_a_worker_is_reset_only_for_the_same_settings_and_forgets_its_session():
+    """Every Start field but the log and the limit must match (latency, safety, observation...), and
+    what the last session left in the simulation (its latency history, its trace) is dropped."""
+    from faea.adapters.safety import SafetyLimits
+
+    delayed = protocol.Start("fake", "reach", latency=3)
+    worker = await Worker.start(delayed, TIMEOUT)
+    try:
+        reset = await worker.call(protocol.Reset(0), timeout=TIMEOUT)
+        hand = reset.state["hand_pos"]
+        await worker.call(protocol.Step((Segment((hand[0] + 0.05, *hand[1:]), 0.0, 6),), 2.0, 100), timeout=TIMEOUT)
+        assert (await worker.call(protocol.Observe(), timeout=TIMEOUT)).delayed is not None
+        logged = protocol.Start("fake", "reach", latency=3, log_path=os.devnull)
+        assert (await worker.restart(logged, TIMEOUT)).reused is True, "a log of its own is no new setting"
+        assert (await worker.call(protocol.Observe(), timeout=TIMEOUT)).delayed is None, "the history was kept"
+        with pytest.raises(Exception, match="without a running trace"):  # nor a trace of the last session
+            await worker.call(protocol.TraceNext(10), timeout=TIMEOUT)
+        await worker.restart(delayed, TIMEOUT)  # the failed request spoiled it: rebuilt here
+        others = [
+            protocol.Start("fake", "reach"),
+            protocol.Start("fake", "reach", safety=SafetyLimits(speed=5.0)),
+            protocol.Start("fake", "reach", latency=2),
+        ]
+        for start in others:
+            assert (await worker.restart(start, TIMEOUT)).reused is False, start
+        assert (await worker.restart(others[-1], TIMEOUT)).reused is True
+    finally:
+        await worker.close()
+
+
 async def test_sessions_share_one_warm_process_and_each_gets_its_own_log(tmp_path: Path):
     pool = WorkerPool(1)
     config = ServerConfig(benchmark="fake", task="reach", out_root=tmp_path)
@@ -218,3 +248,25 @@ async def test_a_run_on_warm_workers_matches_a_cold_run(tmp_path: Path):
     recorded = ("benchmark", "task", "seed", "steps", "settle_steps", "actions", "actions_digest")
     assert {k: episode.get(k) for k in recorded} == {k: cold_episode.get(k) for k in recorded}
     assert (await replay(episode))["success"], "a cold replay confirms the warm run"
+
+
+async def test_a_goal_without_a_skill_is_named_on_warm_workers_too(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """The in-process server's client raises what the strategy raised, not the task group around it."""
+    from faea.launcher import scripted
+    from faea.launcher.strategies import NoSkillError
+
+    class NoPlan:  # as a goal strategy does when the reset's goal has a predicate it has no skill for
+        def start(self, opening: dict, attempt: int, previous: object) -> None:
+            raise NoSkillError("no scripted skill for the goal ['Stack', 'a', 'b']; set ANTHROPIC_API_KEY")
+
+    monkeypatch.setattr(scripted, "strategy_for", lambda benchmark, task: NoPlan())
+    pool = WorkerPool(1)
+    folder = tmp_path / "run"
+    try:
+        with pytest.raises(NoSkillError, match=r"no scripted skill for the goal \['Stack'"):
+            await run_task(RunRequest("fake", "reach", agent="scripted"), folder, on_notice=lambda _: None, workers=pool)
+        assert len(pool.idle_pids) == 1, "the session handed its worker back"
+    finally:
+        await pool.close()
+    meta = json.loads((folder / "meta.json").read_text())
+    assert meta["stop_reason"].startswith("error: NoSkillError: no scripted skill for the goal") and not meta["success"]

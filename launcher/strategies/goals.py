@@ -1,0 +1,184 @@
+"""From a structured goal to skills: LIBERO's BDDL predicates, as `reset` returns them.
+
+The plan reads only the tool results: the predicates (``["On", "akita_black_bowl_1", "plate_1"]``),
+the geometry (sizes, regions and the joints they test) and the state. Predicates are ordered so
+that a container is opened before something goes in and closed after, and switches come first.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from faea.launcher.strategies import Move, NoSkillError, TryReport
+from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
+from faea.launcher.strategies.reflection import Lessons
+from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence, Where
+from faea.launcher.strategies.world import GRIP_WIDTH, World
+
+ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
+SPREAD = 0.65  # objects sharing a region go this fraction of its half-extent either side of its centre
+SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
+
+
+def regions(world: World) -> dict[str, Any]:
+    return world.geometry.get("regions", {})
+
+
+def region_box(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A region's centre (from the state, where it moves with its object) and world half-extents."""
+    center = np.asarray(world.state[f"{name}_pos"], dtype=float)
+    return center, np.asarray(regions(world)[name].get("size", [0.02, 0.02, 0.02]), dtype=float)
+
+
+def place_target(
+    world: World, relation: str, target: str, obj: str = "", spot: tuple[int, int] = (0, 1)
+) -> tuple[np.ndarray, float]:
+    """Where the held object's origin goes (xy) and the height its bottom rests on.
+
+    `spot` is (index, count) when `count` objects share one region: they are spread evenly over
+    the middle `SPREAD` of the region, along the world axis across which the object is narrower.
+    """
+    if target in regions(world):
+        center, half = region_box(world, target)
+        index, count = spot
+        if count > 1:
+            _, _, short_dir, _ = world.box(obj).horizontal_extents()
+            axis = 0 if abs(short_dir[0]) >= abs(short_dir[1]) else 1
+            center = center.copy()
+            center[axis] += (index / (count - 1) - 0.5) * 2 * SPREAD * half[axis]
+        if relation == "In":  # LIBERO: the origin inside the region's box (its bottom lowered 1 cm)
+            return center, max(float(center[2] - half[2]), world.support_height())
+        return center, float(center[2] + half[2])  # On a region: just above its top face
+    box = world.box(target)
+    return world.pos(target), box.top  # On an object: LIBERO wants the origins within 3 cm
+
+
+def region_long_side(world: World, name: str) -> np.ndarray | None:
+    """The world axis a region is long along, where it is (a slot of a caddy), else None."""
+    _, half = region_box(world, name)
+    if max(half[0], half[1]) < ELONGATED * min(half[0], half[1]):
+        return None
+    return np.array([1.0, 0.0, 0.0]) if half[0] > half[1] else np.array([0.0, 1.0, 0.0])
+
+
+def pushed(world: World, name: str) -> bool:
+    """Slide it rather than lift it: the instruction says push, or it is too wide to grip and too
+    flat to take by the rim (a plate)."""
+    if "push" in world.instruction.lower().split():
+        return True
+    box = world.box(name)
+    _, _, _, short_half = box.horizontal_extents()
+    return 2 * short_half > GRIP_WIDTH and box.top - box.bottom < 0.03
+
+
+def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) -> Sequence:
+    """The skills that bring the goal's predicates about, in order, with the lessons of earlier tries
+    (`grasp_attempts`: grasps a Pick tries within one try before the try gives up)."""
+    lessons = lessons or Lessons()
+    predicates = sorted(world.goal.get("predicates", []), key=lambda p: ORDER.get(p[0], 9))
+    skills: list[Any] = []
+    opened: set[str] = set()
+    sharing: dict[str, list[str]] = {}  # a target region -> the objects that go on or in it, in order
+    placements: list[tuple[str, Where]] = []  # each object placed, and where it goes
+    for head, *args in predicates:
+        if head in ("On", "In") and len(args) == 2:
+            sharing.setdefault(args[1], []).append(args[0])
+    for predicate in predicates:
+        head, *args = predicate
+        if head in ("On", "In") and len(args) == 2:
+            obj, target = args
+            for name in joints_of(world, target) if target in regions(world) else []:
+                if "open" in joint(world, name) and not reached(world, name, "open") and name not in opened:
+                    skills.append(_move_joint(name, "open", lessons))  # a closed drawer or door: open it first
+                    opened.add(name)
+            spot = sharing[target].index(obj), len(sharing[target])
+            where = lambda w, r=head, t=target, o=obj, k=spot: place_target(w, r, t, o, k)  # noqa: E731 - bound per predicate
+            align = (lambda w, t=target: region_long_side(w, t)) if target in regions(world) else None
+            shift = lessons.place_shift.get(obj)
+            if pushed(world, obj):
+                skills.append(Push(obj, _shifted(where, shift)))
+            else:
+                start = lessons.grasp_start.get(obj, 0)
+                grasp = Pick(obj, grasp_attempts, attempt=start, offset=lessons.grasp_offset.get(obj))
+                skills += [grasp, Place(obj, where, align, shift)]
+            placements.append((obj, where))
+        elif head in SWITCHES and len(args) == 1:
+            toward = SWITCHES[head]
+            names = [n for n in joints_of(world, args[0]) if toward in joint(world, n)]
+            if not names:
+                raise NoSkillError(f"no joint of {args[0]} has a {toward!r} range for the goal {predicate}")
+            # Open/TurnOn: one joint suffices; Close/TurnOff: every joint must get there.
+            chosen = names if head in ("Close", "TurnOff") else names[:1]
+            skills += [
+                Turn(name, toward) if is_knob(world, name) else _move_joint(name, toward, lessons)
+                for name in chosen
+                if name not in opened or toward != "open"
+            ]
+        else:
+            raise NoSkillError(f"no scripted skill for the goal {predicate}; set ANTHROPIC_API_KEY to run Claude on it")
+    sequence = Sequence(skills)
+    sequence.placements = placements
+    return sequence
+
+
+def _move_joint(name: str, toward: str, lessons: Lessons) -> MoveJoint:
+    return MoveJoint(name, toward, approaches=lessons.joint_approach.get(name, 0))
+
+
+def _shifted(where: Where, shift: np.ndarray | None) -> Where:
+    if shift is None:
+        return where
+
+    def moved(world: World) -> tuple[np.ndarray, float]:
+        goal, floor = where(world)
+        goal = goal.copy()
+        goal[:2] += shift[:2]
+        return goal, floor
+
+    return moved
+
+
+class GoalStrategy:
+    """Plays the plan for a benchmark's structured goal, re-planned at every try."""
+
+    def __init__(self, task: str, lessons: Lessons | None = None, grasp_attempts: int = 3) -> None:
+        self.task = task
+        self.lessons = lessons or Lessons()
+        self.grasp_attempts = grasp_attempts
+        self.world: World | None = None
+        self.sequence: Sequence | None = None
+        self.settle = 0
+
+    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+        if previous is not None and not previous.success and self.world is not None and self.sequence is not None:
+            last, placed = self.world, self.sequence.placements
+
+            def placements(state: dict[str, Any]) -> list[tuple[str, np.ndarray, np.ndarray]]:
+                last.update(state)
+                return [(name, last.pos(name), where(last)[0]) for name, where in placed if last.has(name)]
+
+            self.lessons.learn(previous, self.grasp_attempts, placements)
+        self.world = World(opening)
+        self.sequence = plan(self.world, self.lessons, self.grasp_attempts)
+        self.settle = 0
+
+    @property
+    def failure(self) -> str | None:
+        return self.sequence.failed if self.sequence is not None else None
+
+    def next_move(self, state: dict[str, Any]) -> Move | None:
+        assert self.world is not None and self.sequence is not None
+        self.world.update(state)
+        move = self.sequence.next_move(self.world)
+        if move is not None:
+            return move
+        if self.sequence.failed is None and self.settle < 2:  # let the scene come to rest for the check
+            self.settle += 1
+            return Move(self.world.clip(self.world.hand), -1.0, 10)
+        return None
+
+
+def covers(task: str) -> bool:
+    return True  # whether every predicate has a skill is known at reset, from the goal
