@@ -22,7 +22,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,data,dev]"
+	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,data,ray,dev]"
 	@touch $@
 
 # lerobot 0.4.4 with the torch it supports: PyPI's torch 2.10 (a CUDA build that runs on the CPU,

@@ -64,6 +64,7 @@ _BASE_BOX = ((0.29, 0.85), (-0.37, 0.37))
 
 class LiberoAdapter:
     settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
+    clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
     def __init__(self, task: TaskInfo, files: TaskFiles, max_episode_steps: int | None = None) -> None:
         import_robosuite()

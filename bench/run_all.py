@@ -15,6 +15,7 @@ BENCHMARKS = [
     "libero_scripted.py",
     "maniskill_speed.py",
     "maniskill_scripted.py",
+    "batch_throughput.py",
     "safety_peaks.py",
     "robustness.py",
     "export_speed.py",

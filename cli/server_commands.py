@@ -21,9 +21,29 @@ from faea.cli.arguments import (
 )
 
 
+def server_config(args: argparse.Namespace) -> Any:
+    """The `ServerConfig` of `faea serve`'s arguments (also what a batch builds its in-process server from)."""
+    from faea.server.session import ServerConfig
+
+    return ServerConfig(
+        benchmark=args.benchmark,
+        task=args.task,
+        seed=args.seed,
+        out_root=Path(args.out),
+        allow_task_switch=args.allow_task_switch,
+        step_timeout=args.step_timeout,
+        agent=args.agent,
+        max_tries=args.max_tries,
+        max_episode_steps=args.max_episode_steps,
+        session_dir=Path(args.session_dir) if args.session_dir else None,
+        observation=args.observation,
+        perturbation=args.perturb,
+        safety=args.safety,
+    )
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from faea.server.auth import http_security
-    from faea.server.session import ServerConfig
     from faea.server.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
@@ -37,27 +57,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
         security = http_security(args.host, args.auth_token_file, args.allowed_host, args.allowed_origin)
     elif args.auth_token_file or args.allowed_host or args.allowed_origin:
         return fail("--auth-token-file, --allowed-host and --allowed-origin are for --transport http")
-    session_dir = Path(args.session_dir) if args.session_dir else None
+    config = server_config(args)
+    session_dir = config.session_dir
     if session_dir is not None:
         if args.transport != "stdio":
             return fail("--session-dir is for stdio (one session); over HTTP each session gets a folder under --out")
         if session_dir.exists() and any(session_dir.iterdir()):
             return fail(f"{session_dir} already holds files (a session?); choose an empty or new folder")
-    config = ServerConfig(
-        benchmark=args.benchmark,
-        task=args.task,
-        seed=args.seed,
-        out_root=Path(args.out),
-        allow_task_switch=args.allow_task_switch,
-        step_timeout=args.step_timeout,
-        agent=args.agent,
-        max_tries=args.max_tries,
-        max_episode_steps=args.max_episode_steps,
-        session_dir=session_dir,
-        observation=args.observation,
-        perturbation=args.perturb,
-        safety=args.safety,
-    )
     if security is None:
         serve_stdio(config)
     else:

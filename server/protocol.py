@@ -11,7 +11,10 @@ reply, in order:
 2. then any number of requests (`Reset`, `Observe`, `Step`, `Replay`, `CheckSuccess`, `Render`,
    `View`, `StartRecording`, `StopRecording`, `TraceStart`, `TraceNext`, `ReplayNative`), each answered
    `Ok(<the reply type named below>)` or `Failed(kind, message)`;
-3. `Close` (no reply): the child saves any recording, closes the simulator and exits.
+3. a warm worker (`faea.server.pool`) is handed from session to session with another `Start`: the
+   child then keeps its imports and either resets the simulator it holds (same task and settings, an
+   adapter whose `clean_reset` is proven, nothing went wrong in it) or closes it and builds the new one;
+4. `Close` (no reply): the child saves any recording, closes the simulator and exits.
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
@@ -48,6 +51,9 @@ class Start:
     observation: str = "state"  # "vision": proprioception and the goal only (`faea.server.observation`)
     latency: int = 0  # keep the states of this many past control steps (perturbed observations)
     safety: SafetyLimits | None = None  # checked at every control step of `Step` (`faea.adapters.safety`)
+    # The file the simulator's own output goes to from now on (a session's worker.log); None: the
+    # output the process was started with.
+    log_path: str | None = None
 
 
 @dataclass(frozen=True)
@@ -178,6 +184,8 @@ class WorkerInfo:
     cameras: tuple[str, ...]
     pid: int
     depth_cameras: bool = False  # the adapter renders depth and gives camera models (`adapters.sensing`)
+    reused: bool = False  # this Start kept the simulator the worker held (reset, not rebuilt)
+    builds: int = 1  # simulators this process has built so far (the pool retires busy builders)
 
 
 @dataclass(frozen=True)

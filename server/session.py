@@ -34,6 +34,7 @@ from faea.server.episode import episode_record
 from faea.server.files import capped, now, write_json
 from faea.server.observation import VISION_NOTE, view_fields
 from faea.server.perturb import Perturbation, Perturber
+from faea.server.pool import COLD, WorkerSource
 from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
 
@@ -101,9 +102,18 @@ class Try:
 
 
 class SimSession:
-    """`session_id` is secret (a digest of it is logged); `slots` caps running simulators (None: no cap)."""
+    """`session_id` is secret (a digest of it is logged); `slots` caps running simulators (None: no
+    cap); `workers` gives the session its simulator process: a fresh one (the default) or a warm one
+    from a `faea.server.pool.WorkerPool`, handed back when the session ends."""
 
-    def __init__(self, config: ServerConfig, session_id: str, out_dir: Path, slots: Slots | None = None) -> None:
+    def __init__(
+        self,
+        config: ServerConfig,
+        session_id: str,
+        out_dir: Path,
+        slots: Slots | None = None,
+        workers: WorkerSource = COLD,
+    ) -> None:
         self.config = config
         self.id = session_id
         self._slots = slots
@@ -114,7 +124,9 @@ class SimSession:
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
         self.calls = CallLog(out_dir / "tool_calls.jsonl", session_id)
-        self._worker_log = open(out_dir / "worker.log", "ab")  # noqa: SIM115 - closed in close()
+        self._worker_log = out_dir / "worker.log"  # the worker writes it (its Start names it)
+        self._worker_log.touch()
+        self._workers = workers
         self._worker: Worker | None = None
         self._info: protocol.WorkerInfo | None = None
         self._try: Try | None = None
@@ -152,9 +164,10 @@ class SimSession:
             observation=config.observation,
             latency=self._perturber.spec.latency if self._perturber else 0,
             safety=config.safety if config.safety is not None and config.safety.active else None,
+            log_path=str(self._worker_log),
         )
         try:
-            self._worker = await Worker.start(start, self.config.start_timeout, log=self._worker_log)
+            self._worker = await self._workers.acquire(start, self.config.start_timeout)
         except WorkerError as exc:
             self._simulator_gone()
             raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
@@ -184,6 +197,7 @@ class SimSession:
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
             self._simulator_gone()
+            await self._workers.release(worker)  # already stopped: this only settles the account
             if self._try is not None:
                 self._try.spoiled = str(exc)
             if self._recording is not None:  # ffmpeg finishes the file once its feeder is gone
@@ -468,7 +482,7 @@ class SimSession:
         if worker is None:
             return
         try:
-            await worker.close()
+            await self._workers.release(worker)
         finally:
             self._simulator_gone()
 
@@ -482,4 +496,3 @@ class SimSession:
         self.write_meta()
         self.closed = True
         self.calls.close()
-        self._worker_log.close()

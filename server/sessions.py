@@ -40,6 +40,7 @@ import anyio
 from anyio.abc import TaskGroup
 
 from faea.server.auth import client_of
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
 
 LOCAL_SESSION = "local"
@@ -83,10 +84,17 @@ class _Token:
 
 
 class SessionRegistry:
-    """The live sessions, their simulator slots, and the stateless session tokens."""
+    """The live sessions, their simulator slots, and the stateless session tokens.
 
-    def __init__(self, config: ServerConfig, max_sessions: int, idle_timeout: float | None) -> None:
+    `workers` gives sessions their simulator processes (`faea.server.pool`: fresh ones by default;
+    a batch running the server in process passes its warm pool).
+    """
+
+    def __init__(
+        self, config: ServerConfig, max_sessions: int, idle_timeout: float | None, workers: WorkerSource = COLD
+    ) -> None:
         self.config = config
+        self.workers = workers
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self._sessions: dict[str, SimSession] = {}
@@ -116,7 +124,7 @@ class SessionRegistry:
                 raise SessionError(f"this session has ended: {self._ended[key]}. Open a new session.")
             session = self._sessions.get(key)
             if session is None:
-                session = SimSession(self.config, key, self._out_dir(), slots=self)
+                session = SimSession(self.config, key, self._out_dir(), slots=self, workers=self.workers)
                 self._sessions[key] = session
             session.last_active = time.monotonic()
             return session
@@ -320,7 +328,10 @@ class SessionRegistry:
             finally:
                 self._tasks = None
                 tasks.cancel_scope.cancel()
-                await self.close_all()
+                # Shielded: inside the cancelled task group, close_all's first await (its lock) would
+                # be cancelled and leave every session (its worker, its recording, its meta.json) unclosed.
+                with anyio.CancelScope(shield=True):
+                    await self.close_all()
 
     def __len__(self) -> int:
         return len(self._sessions)
@@ -362,6 +373,8 @@ class Lifespan:
     and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
     exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
     would kill the process mid-recording. `registry`: the HTTP transport's, shared with its routes.
+    `workers` gives the sessions of a registry made here their simulator processes
+    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool).
     """
 
     config: ServerConfig
@@ -370,12 +383,15 @@ class Lifespan:
     prewarm: bool = False
     exit_on_signal: bool = False
     registry: SessionRegistry | None = None
+    workers: WorkerSource = COLD
 
     @asynccontextmanager
     async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
         registry = self.registry
         if registry is None:
-            registry = SessionRegistry(self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout)
+            registry = SessionRegistry(
+                self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout, workers=self.workers
+            )
         async with registry.running(), anyio.create_task_group() as tasks:
             if self.prewarm:
                 tasks.start_soon(_prewarm, registry)

@@ -7,13 +7,22 @@ simulator: a filmed segment streams its frames into ffmpeg as it runs.
 Also here, next to the simulator, because they see every control step: the safety supervisor
 (`Start.safety`), the history of past states that latency needs (`Start.latency`: kept only
 when asked for), and vision mode's state and scene (`faea.server.observation`).
+
+A warm worker serves one session after another (`Simulation.start` with the previous simulation):
+the same task with the same settings (every `Start` field but the log and the episode limit) on an
+adapter whose `clean_reset` holds is reset, not rebuilt, unless a request failed in it; anything
+else is closed and built anew. A handed-on simulation drops its session's own state (recording,
+latency history, trace: `Simulation.renew`), and every session and every replay begins with a
+`Reset`, so no state of one session reaches the next (tests/server/test_pool.py checks it bit for
+bit against a cold worker).
 """
 
 from __future__ import annotations
 
+import gc
 import os
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,10 +51,13 @@ class _Recording:
 
 
 class Simulation:
-    def __init__(self, adapter: Adapter, start: protocol.Start | None = None) -> None:
+    def __init__(self, adapter: Adapter, start: protocol.Start | None = None, builds: int = 1) -> None:
         self.adapter = adapter
-        self.config = start or protocol.Start("", adapter.task.id)
+        self.config = start or protocol.Start("", adapter.task.id)  # what this simulator was built for
+        self.builds = builds  # simulators this process has built, this one included
         self.steps = 0  # control steps since the last reset (sets the recording phase)
+        self.reused = False
+        self.spoiled = False  # a request failed in this simulator: never hand it to another session
         self._recording: _Recording | None = None
         # The states of the last `latency` control steps and the current one, only with latency (and
         # not in vision mode, whose state holds nothing perceived to delay).
@@ -54,7 +66,17 @@ class Simulation:
         self._tracer: Tracer | None = None
 
     @classmethod
-    def start(cls, request: protocol.Start) -> Simulation:
+    def start(cls, request: protocol.Start, previous: Simulation | None = None) -> Simulation:
+        """The simulator for `request`: `previous`, when a reset makes it as good as new, or a new one."""
+        builds = 1
+        if previous is not None:
+            if previous.can_serve(request):
+                previous.renew()
+                return previous
+            builds += previous.builds
+            previous.close()
+            del previous
+            gc.collect()  # simulators hold reference cycles: free the old one before building the next
         benchmark = get_benchmark(request.benchmark)
         adapter = benchmark.make(request.task, max_episode_steps=request.max_episode_steps)
         try:  # a missing capability is refused now, in words, not at the first step
@@ -65,12 +87,52 @@ class Simulation:
         except Exception:
             adapter.close()
             raise
-        return cls(adapter, request)
+        return cls(adapter, request, builds)
+
+    def can_serve(self, request: protocol.Start) -> bool:
+        # Every field of Start but the log and the limit (compared below) must match: a field a
+        # later Start carries describes the simulator (observation, latency, safety...), so a new
+        # one differs by default.
+        def settings(start: protocol.Start) -> protocol.Start:
+            return replace(start, log_path=None, max_episode_steps=None)
+
+        return (
+            settings(self.config) == settings(request)
+            and self._limit_matches(request.max_episode_steps)
+            and self.adapter.clean_reset
+            and not self.spoiled
+        )
+
+    def _limit_matches(self, wanted: int | None) -> bool:
+        """Whether this simulator has the episode limit `wanted` asks for (None: the benchmark's own)."""
+        built = self.config.max_episode_steps
+        if wanted == built:
+            return True
+        # A replay names the limit its episode ran under; a session built with None has that limit.
+        return built is None and wanted == self.adapter.action_spec.max_episode_steps
+
+    def renew(self) -> None:
+        """Hand this simulator to the next session: drop everything the last one left here (its
+        recording, its latency history, its trace); the next session's first request is a Reset."""
+        self._stop_recording(None)
+        self.steps = 0
+        if self._history is not None:
+            self._history.clear()
+        self._tracer = None
+        self.reused = True
 
     def info(self) -> protocol.WorkerInfo:
         adapter = self.adapter
         depth = isinstance(adapter, DepthCameras)
-        return protocol.WorkerInfo(adapter.task, adapter.action_spec, tuple(adapter.cameras), os.getpid(), depth)
+        return protocol.WorkerInfo(
+            adapter.task,
+            adapter.action_spec,
+            tuple(adapter.cameras),
+            os.getpid(),
+            depth_cameras=depth,
+            reused=self.reused,
+            builds=self.builds,
+        )
 
     def handle(self, request: protocol.Request) -> Any:
         handlers: dict[type, Any] = {
@@ -90,7 +152,11 @@ class Simulation:
         handler = handlers.get(type(request))
         if handler is None:
             raise TypeError(f"unknown worker request {type(request).__name__}")
-        return handler(request)
+        try:
+            return handler(request)
+        except Exception:
+            self.spoiled = True
+            raise
 
     # --- requests ------------------------------------------------------------------------------
 

@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from faea.adapters.errors import FaeaError
 from faea.server.arguments import StrictServer
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
 from faea.server.sessions import Lifespan, SessionRegistry, session_for
 
@@ -120,9 +121,11 @@ def build_server(
     prewarm: bool = False,
     exit_on_signal: bool = False,
     registry: SessionRegistry | None = None,
+    workers: WorkerSource = COLD,
 ) -> StrictServer:
-    """An MCP server for one benchmark task (see `Lifespan` for `prewarm`, `exit_on_signal`, `registry`)."""
-    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry)
+    """An MCP server for one benchmark task (see `Lifespan` for `prewarm`, `exit_on_signal`, `registry`,
+    `workers`)."""
+    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry, workers)
     vision = config.observation == "vision"
     source = "camera images and the robot's own sensing" if vision else "privileged state"
     instructions = INSTRUCTIONS.format(source=source)
