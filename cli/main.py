@@ -9,6 +9,7 @@ import sys
 from faea.adapters.errors import FaeaError
 from faea.cli.agent_commands import add_agent_commands
 from faea.cli.arguments import fail
+from faea.cli.batch_commands import add_batch_command
 from faea.cli.data_commands import add_data_commands
 from faea.cli.server_commands import add_server_commands
 
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_server_commands(sub)
     add_agent_commands(sub)
+    add_batch_command(sub)
     add_data_commands(sub)
     return parser
 

@@ -137,6 +137,33 @@ def in_process_server(server_argv: list[str], workers: WorkerSource) -> Any:
     return build_server(server_config(build_parser().parse_args(server_argv[module + 1 :])), workers=workers)
 
 
+def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dict[str, Any]:
+    """meta.json as a run starts: what was asked and under which limits and conditions."""
+    settings = request.settings
+    return {
+        "benchmark": request.benchmark,
+        "task": request.task,
+        "seed": request.seed,
+        "prompt": request.prompt,
+        "model": settings.model if agent == "claude" else None,
+        "agent": agent,
+        "max_tries": max_tries,
+        "max_episode_steps": settings.max_episode_steps,
+        "coding_tools": settings.coding_tools,
+        "limits": {
+            "max_turns": settings.max_turns,
+            "time_limit_s": settings.time_limit_s,
+            "max_budget_usd": settings.max_budget_usd,
+            "max_tries": max_tries,
+        },
+        "observation": settings.observation,
+        "perturbation": settings.perturb,
+        "safety_limits": settings.safety,
+        "finished": False,
+        "started_at": now(),
+    }
+
+
 async def run_task(
     request: RunRequest, folder: Path, on_notice: Any = print, workers: WorkerSource | None = None
 ) -> dict[str, Any]:
@@ -172,28 +199,7 @@ async def run_task(
         agent=agent,
         **settings.serve_options(),
     )
-    meta: dict[str, Any] = {
-        "benchmark": request.benchmark,
-        "task": request.task,
-        "seed": request.seed,
-        "prompt": request.prompt,
-        "model": settings.model if agent == "claude" else None,
-        "agent": agent,
-        "max_tries": max_tries,
-        "max_episode_steps": settings.max_episode_steps,
-        "coding_tools": settings.coding_tools,
-        "limits": {
-            "max_turns": settings.max_turns,
-            "time_limit_s": settings.time_limit_s,
-            "max_budget_usd": settings.max_budget_usd,
-            "max_tries": max_tries,
-        },
-        "observation": settings.observation,
-        "perturbation": settings.perturb,
-        "safety_limits": settings.safety,
-        "finished": False,
-        "started_at": now(),
-    }
+    meta = _initial_meta(request, agent, max_tries)
     write_json(folder / "meta.json", meta)
     wall = time.perf_counter()
     try:

@@ -27,13 +27,13 @@ import anyio
 
 from faea.adapters.driver import REACH_RADIUS
 from faea.adapters.errors import FaeaError
-from faea.adapters.safety import SafetyLimits
 from faea.server import protocol
 from faea.server.calllog import CallLog
+from faea.server.config import ServerConfig
 from faea.server.episode import episode_record
 from faea.server.files import capped, now, write_json
 from faea.server.observation import VISION_NOTE, view_fields
-from faea.server.perturb import Perturbation, Perturber
+from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
 from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
@@ -56,38 +56,6 @@ class Slots(Protocol):
         ...
 
     def release(self, session: SimSession) -> None: ...
-
-
-@dataclass(frozen=True)
-class ServerConfig:
-    benchmark: str
-    task: str
-    seed: int = 0
-    out_root: Path = Path("runs")
-    allow_task_switch: bool = False
-    step_timeout: float = 120.0
-    start_timeout: float = 300.0
-    agent: str = "unknown"
-    max_tries: int | None = None
-    max_episode_steps: int | None = None  # None: the benchmark's own per-try limit
-    session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
-    observation: str = "state"  # "vision": proprioception, the goal, and cameras (`faea.server.observation`)
-    perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
-    safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
-
-    def conditions(self) -> dict[str, Any]:
-        """The observation mode, perturbation and safety limits, for meta.json and episode.json."""
-        conditions: dict[str, Any] = {"observation": self.observation}
-        if self.perturbation is not None and self.perturbation.active:
-            conditions["perturbation"] = {**self.perturbation.describe(), "seed": self.perturbation_seed}
-        if self.safety is not None and self.safety.active:
-            conditions["safety_limits"] = self.safety.describe()
-        return conditions
-
-    @property
-    def perturbation_seed(self) -> int:
-        spec = self.perturbation
-        return spec.seed if spec is not None and spec.seed is not None else self.seed
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Which `SimSession` a tool call belongs to, the simulator slots, and the server's lifespan.
+"""Which `SimSession` a tool call belongs to, and the simulator slots (the lifespan: `faea.server.lifespan`).
 
 Identity. stdio serves exactly one session per process (`LOCAL_SESSION`). Over streamable HTTP a
 simulator is reachable only through a session the server minted, never through a name the
@@ -22,11 +22,8 @@ needs one, and it is closed after `DETACHED_GRACE_S` in any case.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import secrets
-import signal
 import time
 from collections import OrderedDict
 from collections.abc import AsyncIterator, Awaitable, Callable
@@ -363,56 +360,3 @@ async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:
         return await registry.get(key)
     owner = client_of(request.scope.get("user"))
     return await registry.get(registry.resolve_token(request.headers.get(SESSION_HEADER), owner))
-
-
-@dataclass(frozen=True)
-class Lifespan:
-    """What runs beside the tools for the server's lifetime.
-
-    `prewarm` starts the stdio session's simulator at once. `exit_on_signal` (stdio) makes SIGINT
-    and SIGTERM save everything (videos, meta.json) and stop the simulators before the process
-    exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
-    would kill the process mid-recording. `registry`: the HTTP transport's, shared with its routes.
-    `workers` gives the sessions of a registry made here their simulator processes
-    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool).
-    """
-
-    config: ServerConfig
-    max_sessions: int = 1
-    idle_timeout: float | None = None
-    prewarm: bool = False
-    exit_on_signal: bool = False
-    registry: SessionRegistry | None = None
-    workers: WorkerSource = COLD
-
-    @asynccontextmanager
-    async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
-        registry = self.registry
-        if registry is None:
-            registry = SessionRegistry(
-                self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout, workers=self.workers
-            )
-        async with registry.running(), anyio.create_task_group() as tasks:
-            if self.prewarm:
-                tasks.start_soon(_prewarm, registry)
-            if self.exit_on_signal:
-                tasks.start_soon(_exit_on_signal, registry)
-            try:
-                yield registry
-            finally:
-                tasks.cancel_scope.cancel()
-
-
-async def _prewarm(registry: SessionRegistry) -> None:
-    session = await registry.get(LOCAL_SESSION)
-    # A failure here is reported to the model by its first reset, which tries again.
-    async with session.lock:
-        with contextlib.suppress(SessionError):
-            await session.start_worker()
-
-
-async def _exit_on_signal(registry: SessionRegistry) -> None:
-    with anyio.open_signal_receiver(signal.SIGINT, signal.SIGTERM) as signals:
-        async for received in signals:
-            await registry.close_all()
-            os._exit(128 + received)

@@ -23,9 +23,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from faea.adapters.errors import FaeaError
 from faea.server.arguments import StrictServer
+from faea.server.lifespan import Lifespan
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
-from faea.server.sessions import Lifespan, SessionRegistry, session_for
+from faea.server.sessions import SessionRegistry, session_for
 
 MAX_STEPS_PER_CALL = 500
 MAX_WAYPOINTS = 20
@@ -113,6 +114,64 @@ def _integral(value: Any) -> Any:
     return value
 
 
+def _registrar(
+    app: StrictServer, notes: list[str]
+) -> Callable[..., Callable[[Callable[..., Any]], Callable[..., Any]]]:
+    """`register(read_only=, states=)` for `app`'s tools."""
+
+    def register(read_only: bool = False, states: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+        """Register a plain-text tool; its docstring, dedented, is what the model reads.
+
+        Tools that return a state (`states`) also say how it is observed, when that is not exactly.
+        Plain text, not structured output: Claude Code would otherwise forward the structured
+        copy (`{"result": "..."}`) instead of our compact JSON.
+        """
+
+        def decorator(fn: Callable[..., Any]) -> Callable[..., Any]:
+            annotations = ToolAnnotations(read_only_hint=read_only, destructive_hint=False, open_world_hint=False)
+            description = inspect.cleandoc(fn.__doc__ or "")
+            if states and notes:
+                description += "\n\n" + " ".join(notes)
+            return app.tool(description=description, annotations=annotations, structured_output=False)(fn)
+
+        return decorator
+
+    return register
+
+
+async def _run(ctx: Context, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]) -> Any:
+    """Find the caller's session, run `body` under its lock, log the call, map errors."""
+    registry: SessionRegistry = ctx.request_context.lifespan_context
+    try:
+        session = await session_for(ctx, registry)
+    except SessionError as exc:
+        raise ToolError(str(exc)) from None
+    async with session.lock:
+        if session.closed:  # it ended while this call waited for the one before
+            raise ToolError("this session has ended; open a new session")
+        started = time.perf_counter()
+        try:
+            result = await body(session)
+        except FaeaError as exc:  # anticipated: the message tells the model its next move
+            session.record_call(name, arguments, None, time.perf_counter() - started, str(exc))
+            raise ToolError(str(exc)) from None
+        except Exception as exc:
+            session.record_call(name, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")
+            raise
+        session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
+        return result
+
+
+async def _refused(name: str, arguments: dict[str, Any], message: str, ctx: Context) -> None:
+    """A call the schema refused still counts, and is logged, like any other."""
+    registry: SessionRegistry = ctx.request_context.lifespan_context
+    try:
+        session = await session_for(ctx, registry)
+    except SessionError:
+        return
+    session.record_call(name, arguments, None, 0.0, message)
+
+
 def build_server(
     config: ServerConfig,
     *,
@@ -135,47 +194,7 @@ def build_server(
     app = StrictServer(
         "faea", version=_server_version(), instructions=instructions, lifespan=lifespan, log_level="WARNING"
     )
-
-    def register(read_only: bool = False, states: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-        """Register a plain-text tool; its docstring, dedented, is what the model reads.
-
-        Tools that return a state (`states`) also say how it is observed, when that is not exactly.
-        Plain text, not structured output: Claude Code would otherwise forward the structured
-        copy (`{"result": "..."}`) instead of our compact JSON.
-        """
-
-        def decorator(fn: Callable[..., Any]) -> Callable[..., Any]:
-            annotations = ToolAnnotations(read_only_hint=read_only, destructive_hint=False, open_world_hint=False)
-            description = inspect.cleandoc(fn.__doc__ or "")
-            if states and notes:
-                description += "\n\n" + " ".join(notes)
-            return app.tool(description=description, annotations=annotations, structured_output=False)(fn)
-
-        return decorator
-
-    async def run(
-        ctx: Context, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
-    ) -> Any:
-        """Find the caller's session, run `body` under its lock, log the call, map errors."""
-        registry: SessionRegistry = ctx.request_context.lifespan_context
-        try:
-            session = await session_for(ctx, registry)
-        except SessionError as exc:
-            raise ToolError(str(exc)) from None
-        async with session.lock:
-            if session.closed:  # it ended while this call waited for the one before
-                raise ToolError("this session has ended; open a new session")
-            started = time.perf_counter()
-            try:
-                result = await body(session)
-            except FaeaError as exc:  # anticipated: the message tells the model its next move
-                session.record_call(name, arguments, None, time.perf_counter() - started, str(exc))
-                raise ToolError(str(exc)) from None
-            except Exception as exc:
-                session.record_call(name, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")
-                raise
-            session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
-            return result
+    register = _registrar(app, notes)
 
     @register(states=True)
     async def reset(
@@ -204,7 +223,7 @@ def build_server(
         repeat these. Objects still moving after the reset settled are listed in the state as `moving`.
         """
         arguments = {"seed": seed, "task": task}
-        return await run(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
+        return await _run(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
 
     @register(read_only=True, states=True)
     async def get_obs(
@@ -248,7 +267,7 @@ def build_server(
             return content
 
         arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
-        return await run(ctx, "get_obs", arguments, body)
+        return await _run(ctx, "get_obs", arguments, body)
 
     @register(states=True)
     async def step(
@@ -294,7 +313,7 @@ def build_server(
             "angle_tolerance": angle_tolerance,
             "waypoints": [w.model_dump(exclude_none=True) for w in waypoints] if waypoints else None,
         }
-        return await run(ctx, "step", arguments, lambda s: _json(s.step(requests)))
+        return await _run(ctx, "step", arguments, lambda s: _json(s.step(requests)))
 
     @register(read_only=True)
     async def check_success(ctx: Context) -> str:
@@ -303,7 +322,7 @@ def build_server(
         This is the benchmark's own success signal (not a heuristic). `succeeded_at_step` is the first
         control step of this try at which success held, if any; a successful try is saved as an episode.
         """
-        return await run(ctx, "check_success", {}, lambda s: _json(s.check_success()))
+        return await _run(ctx, "check_success", {}, lambda s: _json(s.check_success()))
 
     @register()
     async def record(
@@ -321,18 +340,9 @@ def build_server(
         output folder and its path returned; a reset, or the end of the session, also stops and saves it.
         """
         arguments = {"action": action, "camera": camera, "width": width, "height": height}
-        return await run(ctx, "record", arguments, lambda s: _json(s.record(action, camera, width, height)))
+        return await _run(ctx, "record", arguments, lambda s: _json(s.record(action, camera, width, height)))
 
-    async def refused(name: str, arguments: dict[str, Any], message: str, ctx: Context) -> None:
-        """A call the schema refused still counts, and is logged, like any other."""
-        registry: SessionRegistry = ctx.request_context.lifespan_context
-        try:
-            session = await session_for(ctx, registry)
-        except SessionError:
-            return
-        session.record_call(name, arguments, None, 0.0, message)
-
-    app.on_refusal = refused
+    app.on_refusal = _refused
     app.seal_schemas()
     return app
 

@@ -264,7 +264,9 @@ async def test_a_goal_without_a_skill_is_named_on_warm_workers_too(tmp_path: Pat
     folder = tmp_path / "run"
     try:
         with pytest.raises(NoSkillError, match=r"no scripted skill for the goal \['Stack'"):
-            await run_task(RunRequest("fake", "reach", agent="scripted"), folder, on_notice=lambda _: None, workers=pool)
+            await run_task(
+                RunRequest("fake", "reach", agent="scripted"), folder, on_notice=lambda _: None, workers=pool
+            )
         assert len(pool.idle_pids) == 1, "the session handed its worker back"
     finally:
         await pool.close()

@@ -1,0 +1,204 @@
+"""`faea batch`: many tasks x seeds (x perturbation settings), on the local or the Ray engine."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import anyio
+
+from faea.adapters.errors import FaeaError
+from faea.adapters.registry import benchmark_names
+from faea.cli.agent_commands import add_agent_args, check_out, settings_of
+from faea.cli.arguments import non_negative_float, non_negative_int, positive_float, positive_int
+
+
+def _engine(args: argparse.Namespace) -> Any:
+    """The engine `faea batch` runs on; `--engine ray` fails here, before anything starts, without Ray."""
+    from faea.launcher.batch import default_parallel
+    from faea.launcher.engines import LocalEngine
+
+    ray_only = {"--address": args.address, "--results": args.results, "--retries": args.retries}
+    ray_only |= {"--memory-per-run": args.memory_per_run, "--gpus-per-run": args.gpus_per_run}
+    if args.engine == "local":
+        given = [flag for flag, value in ray_only.items() if value is not None]
+        if given:
+            raise FaeaError(f"{', '.join(given)}: for --engine ray only; add --engine ray, or leave them out")
+        return LocalEngine(args.parallel or default_parallel())
+    from faea.launcher.engines.ray_engine import DEFAULT_RETRIES, RayEngine
+
+    return RayEngine(
+        address=args.address,
+        parallel=args.parallel,
+        results=args.results or "driver",
+        retries=DEFAULT_RETRIES if args.retries is None else args.retries,
+        memory_gb=args.memory_per_run,
+        gpus=args.gpus_per_run,
+    )
+
+
+def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: str) -> dict:
+    """What the batch was asked to do, for its report: the denominator and the header."""
+    from faea.launcher.report import commit_of
+    from faea.server.files import now
+
+    return {
+        "benchmark": args.benchmark,
+        "tasks": [t.id for t in tasks],
+        "seeds": seeds,
+        "agent": agent,
+        "model": args.model if agent == "claude" else None,
+        "prompt": args.prompt,
+        "limits": {
+            "max_turns": args.max_turns,
+            "max_tries": args.max_tries,
+            "time_limit_s": args.time_limit,
+            "max_budget_usd": args.max_budget,
+            "max_episode_steps": args.max_episode_steps,
+        },
+        "started_at": now(),
+        "commit": commit_of(Path(__file__).parent),
+    }
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from faea.launcher.batch import select_tasks
+    from faea.launcher.run import choose_agent
+    from faea.launcher.sweep import write_sweep
+
+    tasks = select_tasks(args.benchmark, args.tasks)
+    seeds = args.seeds or [0]
+    engine = _engine(args)  # before anything is created: --engine ray without Ray stops here
+    out = check_out(args.out)
+    grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
+    points = grid or [args.perturb[0] if args.perturb else None]
+    agent, notice = choose_agent(args.agent)
+    if notice:
+        print(f"faea: {notice}", file=sys.stderr)
+    sweep = _Sweep(args, tasks, seeds, agent, out, points, grid is not None)
+    interrupted = False
+    try:
+        anyio.run(sweep.run, engine)
+    except KeyboardInterrupt:
+        interrupted = True
+    for index in range(len(points)):  # settings an interrupt left unreported: their reports show what is on disk
+        sweep.report(index)
+    if grid:
+        md, csv_path, svg = write_sweep(sweep.finished, out, f"robustness-{args.benchmark}")
+        print(md.read_text(), end="")
+        print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
+    if interrupted:
+        print(
+            "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+class _Sweep:
+    """`faea batch`'s runs: one batch per perturbation setting (one setting without a --perturb
+    grid), each into its own folder with its manifest and report, all on one engine (entered once,
+    so a local engine's warm workers serve every setting)."""
+
+    def __init__(
+        self, args: argparse.Namespace, tasks: list, seeds: list[int], agent: str, out: Path, points: list, grid: bool
+    ) -> None:
+        self.args, self.tasks, self.seeds, self.agent, self.out = args, tasks, seeds, agent, out
+        self.points, self.grid = points, grid
+        self._prepared: dict[int, tuple[Path, dict[str, Any]]] = {}
+        self._reported: set[int] = set()
+        self.finished: list[tuple[Any, list[dict[str, Any]]]] = []  # (setting, its runs), in grid order
+
+    def prepare(self, index: int) -> tuple[Path, dict[str, Any]]:
+        """Setting `index`'s folder, with its manifest written (once, when the setting is first reached)."""
+        from faea.launcher.report import MANIFEST
+        from faea.launcher.sweep import point_folder
+        from faea.server.files import write_json
+
+        point = self.points[index]
+        if index not in self._prepared:
+            folder = point_folder(self.out, point) if self.grid else self.out
+            folder.mkdir(parents=True, exist_ok=True)
+            manifest = {
+                **_manifest(self.args, self.tasks, self.seeds, self.agent),
+                "perturbation": point.label() if point is not None else None,
+            }
+            write_json(folder / MANIFEST, manifest)
+            self._prepared[index] = (folder, manifest)
+        return self._prepared[index]
+
+    async def run(self, engine: Any) -> None:
+        from faea.launcher.batch import Progress, run_batch
+        from faea.launcher.run import RunRequest
+
+        args, tasks, seeds = self.args, self.tasks, self.seeds
+        async with engine:
+            sweep = f" at {len(self.points)} perturbation settings" if self.grid else ""
+            print(
+                f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {engine.capacity} at a time "
+                f"({engine.name} engine), into {self.out}",
+                file=sys.stderr,
+            )
+            for index, point in enumerate(self.points):
+                folder, _ = self.prepare(index)
+                template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, point), args.agent)
+                progress = Progress(len(tasks) * len(seeds))
+                await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
+                self.report(index)
+
+    def report(self, index: int) -> None:
+        """Write setting `index`'s report (once) and print its summary; add its runs to the sweep."""
+        from faea.launcher.report import write_report
+        from faea.launcher.sweep import sweep_metas
+
+        if index in self._reported:
+            return
+        self._reported.add(index)
+        folder, manifest = self.prepare(index)
+        written = write_report(folder, manifest)
+        print(written["markdown"].read_text().split("## Runs that did not succeed")[0], end="")
+        print(
+            f"faea: report in {written['html']} and {written['markdown']}; every run in {written['runs_csv']}",
+            file=sys.stderr,
+        )
+        self.finished.append((self.points[index], sweep_metas(folder, manifest)))
+
+
+def add_batch_command(sub: argparse._SubParsersAction) -> None:
+    from faea.launcher.batch import default_parallel
+
+    benchmarks = ", ".join(benchmark_names())
+    batch = sub.add_parser("batch", help="run many tasks (suite, list or glob) x seeds, resumable")
+    batch.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
+    batch.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
+    batch.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
+    batch.add_argument(
+        "--parallel",
+        type=positive_int,
+        help=f"runs at a time (default: local {default_parallel()}, cores/2; ray: the cluster's CPUs)",
+    )
+    batch.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help="where runs execute (default local; see docs/scale.md)",
+    )
+    ray = batch.add_argument_group("ray engine (docs/scale.md)")
+    ray.add_argument("--address", help="the Ray cluster to join (e.g. HEAD:6379, or auto); default: start one here")
+    ray.add_argument(
+        "--results",
+        choices=["driver", "shared"],
+        help="driver (default): each run's folder comes back to this machine; shared: --out is one path on every node",
+    )
+    ray.add_argument(
+        "--retries", type=non_negative_int, help="times a run lost with its worker or node is run again (default 3)"
+    )
+    ray.add_argument("--memory-per-run", type=positive_float, help="GB reserved per run (default: the benchmark's)")
+    ray.add_argument(
+        "--gpus-per-run", type=non_negative_float, help="GPU share per run (default: ManiSkill 0.25 where GPUs exist)"
+    )
+    add_agent_args(batch)
+    batch.set_defaults(func=cmd_batch)

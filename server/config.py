@@ -1,0 +1,42 @@
+"""What one `faea serve` runs: the benchmark task, its limits, and the conditions it runs under."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from faea.adapters.safety import SafetyLimits
+from faea.server.perturb import Perturbation
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    benchmark: str
+    task: str
+    seed: int = 0
+    out_root: Path = Path("runs")
+    allow_task_switch: bool = False
+    step_timeout: float = 120.0
+    start_timeout: float = 300.0
+    agent: str = "unknown"
+    max_tries: int | None = None
+    max_episode_steps: int | None = None  # None: the benchmark's own per-try limit
+    session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
+    observation: str = "state"  # "vision": proprioception, the goal, and cameras (`faea.server.observation`)
+    perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
+    safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
+
+    def conditions(self) -> dict[str, Any]:
+        """The observation mode, perturbation and safety limits, for meta.json and episode.json."""
+        conditions: dict[str, Any] = {"observation": self.observation}
+        if self.perturbation is not None and self.perturbation.active:
+            conditions["perturbation"] = {**self.perturbation.describe(), "seed": self.perturbation_seed}
+        if self.safety is not None and self.safety.active:
+            conditions["safety_limits"] = self.safety.describe()
+        return conditions
+
+    @property
+    def perturbation_seed(self) -> int:
+        spec = self.perturbation
+        return spec.seed if spec is not None and spec.seed is not None else self.seed
