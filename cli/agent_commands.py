@@ -9,6 +9,7 @@ from pathlib import Path
 
 import anyio
 
+from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
 from faea.cli.arguments import (
@@ -51,9 +52,19 @@ def check_out(out: str) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from faea.launcher.run import RunRequest, describe_error, fresh_folder, run_task, task_folder
+    from faea.launcher.run import (
+        RunRequest,
+        check_scripted,
+        choose_agent,
+        describe_error,
+        fresh_folder,
+        run_task,
+        task_folder,
+    )
 
     check_task(args.benchmark, args.task)
+    if choose_agent(args.agent)[0] == "scripted":
+        check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings_of(args), args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
@@ -63,7 +74,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"faea: interrupted; what was written is in {folder}", file=sys.stderr)
         return 130
     except Exception as exc:
-        print(f"faea: the run failed: {describe_error(exc)}\nfaea: what was written is in {folder}", file=sys.stderr)
+        why = str(exc) if isinstance(exc, FaeaError) else describe_error(exc)  # ours: the message says what to do
+        print(f"faea: the run failed: {why}\nfaea: what was written is in {folder}", file=sys.stderr)
         return 1
     print(
         json.dumps(
