@@ -125,6 +125,23 @@ def _angle_error(adapter: Adapter, orientation: Sequence[float] | None) -> float
     return angle_between(rpy_to_matrix(orientation), adapter.hand_rotation())
 
 
+@dataclass
+class _Progress:
+    """A segment's stall check: the distance and angle error `STALL_WINDOW` steps ago."""
+
+    distance: float = math.inf
+    angle: float = math.inf
+
+    def stalled(self, adapter: Adapter, segment: Segment, distance: float, radius: float, angle_limit: float) -> bool:
+        # A hand still turning toward its orientation is not stalled, however still it holds.
+        angle = _angle_error(adapter, segment.orientation)
+        turning = angle is not None and angle > angle_limit and self.angle - angle >= STALL_TURN
+        if distance > radius and self.distance - distance < STALL_PROGRESS and not turning:
+            return True
+        self.distance, self.angle = distance, math.inf if angle is None else angle
+        return False
+
+
 def run_segment(
     adapter: Adapter,
     segment: Segment,
@@ -143,8 +160,7 @@ def run_segment(
     target = np.asarray(segment.target, dtype=np.float64)
     angle_limit = ANGLE_TOLERANCE if segment.angle_tolerance is None else segment.angle_tolerance
     action = segment.action()
-    checkpoint = math.inf  # the distance STALL_WINDOW steps ago
-    angle_checkpoint = math.inf  # ... and the angle error
+    progress = _Progress()
     success_at = None
     stalled = False
     violation = None
@@ -171,29 +187,30 @@ def run_segment(
             if error is None or error <= angle_limit:
                 break
         if detect_stall and steps % STALL_WINDOW == 0:
-            # A hand still turning toward its orientation is not stalled, however still it holds.
-            angle = _angle_error(adapter, segment.orientation)
-            turning = angle is not None and angle > angle_limit and angle_checkpoint - angle >= STALL_TURN
-            if distance > reach_radius and checkpoint - distance < STALL_PROGRESS and not turning:
-                stalled = True
+            stalled = progress.stalled(adapter, segment, distance, reach_radius, angle_limit)
+            if stalled:
                 break
-            checkpoint = distance
-            angle_checkpoint = math.inf if angle is None else angle
-    distance = float(np.linalg.norm(adapter.hand_position() - target))
+    radius = reach_radius if segment.tolerance is None else segment.tolerance
+    return _ended(adapter, segment, steps, radius, angle_limit, stalled, success_at, violation)
+
+
+def _ended(
+    adapter: Adapter,
+    segment: Segment,
+    steps: int,
+    radius: float,
+    angle_limit: float,
+    stalled: bool,
+    success_at: int | None,
+    violation: SafetyViolation | None,
+) -> SegmentResult:
+    """How a segment ended: where the hand is now against its target and orientation."""
+    distance = float(np.linalg.norm(adapter.hand_position() - np.asarray(segment.target, dtype=np.float64)))
     if not np.isfinite(distance):
         raise SimulatorError("the simulation diverged: the end-effector position is not finite")
     error = _angle_error(adapter, segment.orientation)
-    radius = reach_radius if segment.tolerance is None else segment.tolerance
     reached = distance <= radius and (error is None or error <= angle_limit)
-    return SegmentResult(
-        steps=steps,
-        distance=distance,
-        reached=reached,
-        stalled=stalled and not reached,
-        angle_error=error,
-        success_at=success_at,
-        safety=violation,
-    )
+    return SegmentResult(steps, distance, reached, stalled and not reached, error, success_at, violation)
 
 
 def run_segments(

@@ -177,8 +177,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0 if report["success"] else 1
 
 
-def add_server_commands(sub: argparse._SubParsersAction) -> None:
-    serve = sub.add_parser("serve", help="serve one task's simulator over MCP")
+def _add_serve_args(serve: argparse.ArgumentParser) -> None:
+    """`faea serve`'s options: the task, the transport and its security, limits, conditions."""
     add_task_args(serve)
     serve.add_argument("--transport", choices=["stdio", "http"], default="stdio")
     serve.add_argument(
@@ -219,6 +219,11 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     serve.add_argument(
         "--allowed-origin", action="append", default=[], help="HTTP: also accept this Origin (repeatable)"
     )
+
+
+def add_server_commands(sub: argparse._SubParsersAction) -> None:
+    serve = sub.add_parser("serve", help="serve one task's simulator over MCP")
+    _add_serve_args(serve)
     serve.set_defaults(func=cmd_serve)
 
     tasks = sub.add_parser("tasks", help="list a benchmark's tasks")

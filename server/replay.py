@@ -16,7 +16,7 @@ from faea.adapters.driver import Segment
 from faea.server import protocol
 from faea.server.episode import actions_digest
 from faea.server.pool import COLD, WorkerSource
-from faea.server.session import RECORD_FPS_TARGET
+from faea.server.recordings import frame_every
 
 VIDEO_SIZE = (480, 480)
 START_TIMEOUT_S = 300.0
@@ -65,7 +65,7 @@ async def replay(
             assert worker.info is not None
             camera = camera or worker.info.cameras[0]
             spec = worker.info.action_spec
-            every = max(1, round(spec.control_hz / RECORD_FPS_TARGET))
+            every = frame_every(spec.control_hz)
             request = protocol.StartRecording(
                 str(video), camera, *size, every=every, fps=spec.control_hz / every, max_frames=10**6
             )

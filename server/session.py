@@ -35,13 +35,11 @@ from faea.server.files import capped, now, write_json
 from faea.server.observation import VISION_NOTE, view_fields
 from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
+from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
 from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
-from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung, wait_for_exit
+from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
 
 __all__ = ["SegmentRequest", "ServerConfig", "SessionError", "SimSession"]
-
-RECORD_FPS_TARGET = 30.0
-MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
 
 
 class SessionError(FaeaError):
@@ -102,8 +100,7 @@ class SimSession:
         self._crashes = 0
         self._first_success: dict[str, Any] | None = None
         self._episode_digest: str | None = None  # of episode.json as it is on disk: the latest success
-        self._recording: protocol.RecordingStarted | None = None
-        self._videos: list[str] = []
+        self._videos = Recordings(out_dir)
         spec = config.perturbation
         self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
         self._safety = SafetyTally(config.safety)
@@ -168,9 +165,7 @@ class SimSession:
             await self._workers.release(worker)  # already stopped: this only settles the account
             if self._try is not None:
                 self._try.spoiled = str(exc)
-            if self._recording is not None:  # ffmpeg finishes the file once its feeder is gone
-                await wait_for_exit(self._recording.encoder_pid)
-                self._recording = None
+            await self._videos.lost()
             self.write_meta()
             raise SessionError(f"{exc}; this try is lost. Call reset to start a fresh simulator.") from None
         except WorkerError as exc:
@@ -331,7 +326,7 @@ class SimSession:
 
     async def record(self, action: str, camera: str | None, width: int, height: int) -> dict[str, Any]:
         if action == "stop":
-            if self._recording is None:
+            if self._videos.running is None:
                 raise SessionError("no recording is running; call record with action='start' first")
             stopped = await self._stop_recording()
             assert stopped is not None
@@ -342,36 +337,20 @@ class SimSession:
                 )
             return result
         current = self._current_try()
-        if self._recording is not None:
+        if self._videos.running is not None:
             raise SessionError(
-                f"a recording is already running ({self._recording.path}); call record with action='stop' first"
+                f"a recording is already running ({self._videos.running.path}); call record with action='stop' first"
             )
         camera = camera or self.info.cameras[0]
         self._check_camera(camera)
         if width % 2 or height % 2:
             raise SessionError("width and height must be even numbers (H.264 yuv420p)")
-        spec = self.info.action_spec
-        every = max(1, round(spec.control_hz / RECORD_FPS_TARGET))
-        path = self._video_path(current)
-        fps = spec.control_hz / every
-        request = protocol.StartRecording(str(path), camera, width, height, every, fps, MAX_RECORDED_FRAMES)
-        self._recording = await self._call(request)
-        self._videos.append(str(path))  # listed from the start: even a killed server leaves it findable
-        return {"recording": True, "path": str(path), "camera": camera, "fps": round(fps, 2)}
-
-    def _video_path(self, current: Try) -> Path:
-        folder = self.out_dir / "videos"
-        path, n = folder / f"try-{current.index}-t{current.steps}.mp4", 1
-        while path.exists() or str(path) in self._videos:
-            n += 1
-            path = folder / f"try-{current.index}-t{current.steps}-{n}.mp4"
-        return path
+        hz = self.info.action_spec.control_hz
+        request = self._videos.start_request(current.index, current.steps, camera, width, height, hz)
+        return self._videos.started(request, await self._call(request))
 
     async def _stop_recording(self) -> protocol.RecordingStopped | None:
-        if self._recording is None:
-            return None
-        self._recording = None
-        if not self.has_simulator:
+        if not self._videos.stopping() or not self.has_simulator:
             return None
         return await self._call(protocol.StopRecording())
 
@@ -432,7 +411,7 @@ class SimSession:
                 "max_episode_steps": limit,
                 "episode": "episode.json" if first else None,
                 "episode_digest": self._episode_digest,
-                "videos": [str(Path(v).relative_to(self.out_dir)) for v in self._videos],
+                **self._videos.listed(),
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,
                 **self._conditions(),

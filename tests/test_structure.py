@@ -134,14 +134,11 @@ MAX_FUNCTION_LINES = 60
 # grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
 # new one may appear. Splitting them is issue 9's structure work, not this test's.
 MODULE_ALLOWANCE = {
-    "server/session.py": 466,
-    "launcher/strategies/skills.py": 405,
+    "server/session.py": 445,  # one session: worker lifecycle, the five tools, its files
 }
 FUNCTION_ALLOWANCE = {
     "server/tools.py::build_server": 173,  # the five tools: typed closures over one server, docstrings included
     "launcher/run.py::run_task": 67,
-    "adapters/driver.py::run_segment": 69,
-    "cli/server_commands.py::add_server_commands": 70,  # argparse tables
 }
 
 

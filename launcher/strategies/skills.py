@@ -15,19 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.launcher.strategies import Move
-from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
+from faea.launcher.strategies.grasping import Grasp, plan_grasp, unit_vector
+from faea.launcher.strategies.world import World, wrap, yaw_of
 
 OPEN, CLOSED = -1.0, 1.0
 CLOSE_STEPS = 12  # the Panda's fingers go from open to closed in about 8 control steps
-FINGER_DEPTH = 0.03  # how far below an object's top the finger pads reach without the palm touching it
-RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
 CLEARANCE = 0.08  # transit this far above the tallest thing around
 HELD_RISE = 0.02  # an object that rose this much with the hand is held
 RELEASE_GAP = 0.015  # a carried object's bottom this far above where it goes, when the fingers open
-HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the origin holds a handle
-HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
-FINGER_REACH = 0.045  # open, each finger sits this far from the grasp point along the closing direction
-FINGER_MARGIN = 0.01  # a finger passes another object with this much room
 ELONGATED = 1.5  # a footprint this many times longer than wide has a long side to line up
 TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
 
@@ -37,92 +32,6 @@ def chain(segments: list[Move]) -> Move:
     first, *rest = segments
     return Move(first.target, first.gripper, first.max_steps, first.tolerance, first.orientation, rest,
                 first.angle_tolerance)  # fmt: skip
-
-
-def _unit(vector: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-
-
-@dataclass
-class Grasp:
-    point: np.ndarray
-    yaw: float
-    rim: bool
-    closing: np.ndarray  # the horizontal direction the fingers close along
-
-
-def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
-    """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
-
-    Candidates, best first: across the narrow side where it fits between the fingers (a retry
-    goes 1 cm lower); else on the handle, where the object has one, then on the rim, starting
-    from the side facing the robot and going a quarter turn at a time. A candidate whose open
-    fingers would come down on another object is passed over while a clear one remains.
-    """
-    candidates = grasp_candidates(world, name, attempt)
-    clear = [grasp for grasp in candidates if fingers_clear(world, name, grasp)]
-    pool = clear or candidates
-    return pool[attempt % len(pool)] if len(pool) > 1 else pool[0]
-
-
-def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
-    box = world.box(name)
-    long_dir, long_half, short_dir, short_half = box.horizontal_extents()
-    center = box.center.copy()
-    if 2 * short_half <= GRIP_WIDTH:
-        z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * (attempt % 3)
-        z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
-        return [Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), False, short_dir)]
-    candidates: list[Grasp] = []
-    handle = _handle_grasp(world, name, long_dir, long_half)
-    if handle is not None:
-        candidates.append(handle)
-        center[:2] = world.pos(name)[:2]  # the body (and its rim) is centred on the origin
-    # The side facing the robot first: reached without the arm crossing the object, at a natural yaw.
-    toward = _unit(np.array([*(world.base[:2] - center[:2]), 0.0]))
-    for quarter in range(4):
-        angle = math.radians(90.0 * quarter)
-        radial = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
-                           toward[0] * math.sin(angle) + toward[1] * math.cos(angle), 0.0])  # fmt: skip
-        point = center + radial * (short_half - RIM_INSET)
-        point[2] = max(box.top - 0.015, world.support_height() + 0.005)
-        candidates.append(Grasp(point, world.closing_yaw(radial), True, radial))
-    return candidates
-
-
-def _handle_grasp(world: World, name: str, long_dir: np.ndarray, long_half: float) -> Grasp | None:
-    """A grasp on the handle of an object too wide to hold (a frying pan, a moka pot), or None.
-
-    The rule: an object's origin sits at the centre of its body, so a collision box reaching
-    well past the origin along its long axis (by a fifth of its half-length or more) holds a
-    handle at that far end. The fingers close across the handle, `HANDLE_INSET` in from its tip,
-    just under the box top.
-    """
-    box = world.box(name)
-    reach = float(np.dot(box.center[:2] - world.pos(name)[:2], long_dir[:2]))
-    if abs(reach) < HANDLE_OFFSET * long_half:
-        return None
-    outward = long_dir * math.copysign(1.0, reach)
-    point = box.center + outward * (long_half - HANDLE_INSET)
-    point[2] = max(box.top - 0.015, world.support_height() + 0.005)
-    across = np.array([-outward[1], outward[0], 0.0])
-    return Grasp(point, world.closing_yaw(across), False, across)
-
-
-def fingers_clear(world: World, name: str, grasp: Grasp) -> bool:
-    """Whether the open fingers, lowered onto the grasp point, stay out of every other object's box."""
-    for sign in (-1.0, 1.0):
-        finger = grasp.point + sign * grasp.closing * FINGER_REACH
-        for other in world.objects():
-            if other == name or not world.has(other):
-                continue
-            box = world.box(other)
-            for lift in (0.0, 0.03):
-                local = box.axes.T @ (finger + np.array([0.0, 0.0, lift]) - box.center)
-                if np.all(np.abs(local) <= box.half + FINGER_MARGIN):
-                    return False
-    return True
 
 
 @dataclass
@@ -347,7 +256,7 @@ class Push:
         return [goal]
 
     def _start_blocked(self, world: World, center: np.ndarray, goal: np.ndarray) -> bool:
-        direction = _unit(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
+        direction = unit_vector(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
         start = center[:2] - direction[:2] * (_reach_along(world, self.name, direction) + 0.025)
         return world.fixture_at(start)
 
@@ -369,7 +278,7 @@ class Push:
             )
             return None
         self.done += 1
-        direction = _unit(offset)
+        direction = unit_vector(offset)
         if self._start_blocked(world, center, goal):
             return self._drag(world, center, goal)
         reach = _reach_along(world, self.name, direction)

@@ -103,7 +103,8 @@ async def test_record_writes_h264_video(client_factory, tmp_path: Path):
     info = probe(Path(stopped["path"]))
     assert info["codec"] == "h264" and info["pix_fmt"] == "yuv420p" and (info["width"], info["height"]) == (64, 64)
     meta = json.loads((session_dir(tmp_path) / "meta.json").read_text())
-    assert meta["videos"] == [str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))]
+    video = str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))
+    assert meta["videos"] == [video] and meta["video_cameras"] == {video: "top"}
 
 
 async def test_repeated_recordings_of_one_try_get_their_own_files(client_factory, tmp_path: Path):
