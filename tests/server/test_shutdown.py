@@ -62,19 +62,26 @@ async def test_signal_mid_recording_saves_video_and_meta(tmp_path: Path, signum:
 
 
 async def test_idle_sessions_are_closed_and_free_their_slots(tmp_path: Path):
-    registry = SessionRegistry(ServerConfig("fake", "reach", out_root=tmp_path), max_sessions=2, idle_timeout=0.2)
+    # 3 s: longer than the resets and the refused call's 1 s wait for a slot, even on a loaded machine.
+    registry = SessionRegistry(ServerConfig("fake", "reach", out_root=tmp_path), max_sessions=2, idle_timeout=3.0)
     async with registry.running():
         first, second, third = [await registry.get(key) for key in ("a", "b", "c")]
-        await first.reset(None, None)
-        await second.reset(None, None)
+        await _reset(first)
+        await _reset(second)
         assert registry.slots_in_use == 2
-        assert "all 2 simulator slot(s)" in str(await _error(third.reset(None, None)))
+        assert "all 2 simulator slot(s)" in str(await _error(_reset(third)))
         assert registry.slots_in_use == 2, "the refused call holds nothing"
-        time.sleep(0.3)
+        time.sleep(3.1)  # blocking: the background reaper cannot run before the explicit reap below
         assert sorted(await registry.reap()) == ["a", "b", "c"]
         assert len(registry) == 0 and registry.slots_in_use == 0
-        assert "idle for more than 0.2 s" in str(await _error(registry.get("a"))), "its client is told why"
-        assert (await (await registry.get("d")).reset(None, None))["try"] == 1, "room again once idle ones are gone"
+        assert "idle for more than 3 s" in str(await _error(registry.get("a"))), "its client is told why"
+        assert (await _reset(await registry.get("d")))["try"] == 1, "room again once idle ones are gone"
+
+
+async def _reset(session) -> dict:
+    """A reset as a tool call makes it: under the session's lock (the reaper spares a busy session)."""
+    async with session.lock:
+        return await session.reset(None, None)
 
 
 async def _error(awaitable) -> BaseException:
