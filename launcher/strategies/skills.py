@@ -127,6 +127,8 @@ class Place:
     failed: str | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _goal: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where the origin goes (set by the carry)
+    _release_z: float = 0.0
 
     def _alignment(self, world: World) -> float | None:
         """The hand turn (degrees, within ±90) that lays the object's long side along `align`."""
@@ -153,14 +155,24 @@ class Place:
             carry_z = max(
                 float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
             )
+            lift = world.clip(np.array([*world.hand[:2], carry_z]))
+            over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
+            down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
+            if turn and self._alignment(world) is not None:
+                # Into a slot (an elongated object along an elongated region): the object turns in
+                # the hand as the hand turns, so it is measured over the slot and the hand corrected
+                # before it goes down (`correct`): its body centred on the slot, not its origin (a
+                # book's origin is off its middle; the origin stays well inside the region).
+                self.phase, self._goal, self._release_z = "correct", goal, release_z
+                return Move(lift, CLOSED, 40, 0.02, waypoints=[over])
             self.phase = "release"
-            return Move(
-                world.clip(np.array([*world.hand[:2], carry_z])), CLOSED, 40, 0.02,
-                waypoints=[
-                    Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation),
-                    Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation),
-                ],
-            )  # fmt: skip
+            return Move(lift, CLOSED, 40, 0.02, waypoints=[over, down])
+        if self.phase == "correct":
+            self.phase = "release"
+            hand_goal = world.hand[:2] + (self._goal[:2] - world.box(self.name).center[:2])
+            above = world.clip(np.array([*hand_goal, world.hand[2]]))
+            down = Move(world.clip(np.array([*hand_goal, self._release_z])), CLOSED, 80, 0.006)
+            return Move(above, CLOSED, 40, 0.004, waypoints=[down])
         if self.phase == "release":
             self.phase = "done"
             up = world.clip(world.hand + np.array([0, 0, 0.1]))

@@ -30,6 +30,7 @@ SKILLS = {
     "libero_90/21": "turn a stove's knob on; grasp a pan by its handle; turn the hand to keep it reachable",
     "libero_10/3": "place in an open drawer, then push it closed with the hand tilted",
     "libero_10/8": "two objects on one region, spread over it",
+    "libero_10/5": "a book turned along a caddy's slot, measured over it and centred by its body before going in",
 }
 
 
