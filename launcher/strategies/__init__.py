@@ -72,9 +72,9 @@ class Strategy(Protocol):
 STRATEGIES: dict[str, str] = {
     "metaworld": "faea.launcher.strategies.metaworld:MetaWorldExpert",
     "fake": "faea.launcher.strategies.fake:FakePickPlace",
-    "maniskill": "faea.launcher.strategies.maniskill:ManiSkillScripted",
+    "maniskill": "faea.launcher.strategies.maniskill:maniskill_strategy",
     "libero": "faea.launcher.strategies.goals:GoalStrategy",
-    "robosuite": "faea.launcher.strategies.robosuite:RobosuiteScripted",
+    "robosuite": "faea.launcher.strategies.robosuite:robosuite_strategy",
 }
 # benchmark -> "module:function"; the function tells whether a task id is covered.
 COVERAGE: dict[str, str] = {

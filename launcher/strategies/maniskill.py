@@ -22,6 +22,6 @@ def covers(task: str) -> bool:
     return instruction is not None and covers_instruction(instruction)
 
 
-def ManiSkillScripted(task: str) -> TabletopStrategy:
+def maniskill_strategy(task: str) -> TabletopStrategy:
     """The skill-based strategy (the task id only names the run; the plan is made at reset)."""
     return TabletopStrategy(task)

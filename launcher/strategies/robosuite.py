@@ -248,8 +248,8 @@ def covers(task: str) -> bool:
     return instruction is not None and covers_instruction(instruction)
 
 
-def RobosuiteScripted(task: str) -> TabletopStrategy:
+def robosuite_strategy(task: str) -> TabletopStrategy:
     return TabletopStrategy(task)
 
 
-__all__ = ["BUILDERS", "OpenDoor", "RobosuiteScripted", "covers", "yaw_of"]
+__all__ = ["BUILDERS", "OpenDoor", "covers", "robosuite_strategy", "yaw_of"]

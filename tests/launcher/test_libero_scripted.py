@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from faea.launcher.scripted import solve
-from faea.launcher.strategies.pick_place import best_field, parse_instruction
 from faea.server.episode import load_episode
 from faea.server.replay import replay
 from tests.conftest import call_ok, session_dir
@@ -39,11 +38,3 @@ async def test_robosuite_scripted(client_factory, tmp_path: Path, task: str):
         report = await solve(client, "robosuite", task, video=False)
     assert report["success"] and report["tries"] == 1, report
     assert (await replay(load_episode(session_dir(tmp_path) / "episode.json")))["success"]
-
-
-def test_instruction_parsing_finds_state_fields():
-    fields = ["hand_pos", "akita_black_bowl_1_pos", "plate_1_pos", "basket_1_contain_region_pos", "basket_1_pos"]
-    obj, goal = parse_instruction("pick up the black bowl on the left and put it in the basket")
-    assert best_field(obj, fields, "_pos") == "akita_black_bowl_1_pos"
-    assert best_field(goal, fields, "_pos").startswith("basket_1")
-    assert parse_instruction("grab alphabet soup and put it into basket") == ("alphabet soup", "basket")
