@@ -18,6 +18,7 @@ from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequen
 from faea.launcher.strategies.world import GRIP_WIDTH, World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
+SNUG = 0.8  # an object whose long side takes this share of a region's longer side barely fits in it
 SPREAD = 0.65  # objects sharing a region go this fraction of its half-extent either side of its centre
 SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
 
@@ -61,6 +62,14 @@ def region_long_side(world: World, name: str) -> np.ndarray | None:
     if max(half[0], half[1]) < ELONGATED * min(half[0], half[1]):
         return None
     return np.array([1.0, 0.0, 0.0]) if half[0] > half[1] else np.array([0.0, 1.0, 0.0])
+
+
+def fills(world: World, name: str, region: str) -> bool:
+    """Whether the object's long side takes `SNUG` or more of the region's longer side (a book in a
+    caddy's compartment): then a few centimetres off put it on the region's rim."""
+    _, half = region_box(world, region)
+    _, long_half, _, _ = world.box(name).horizontal_extents()
+    return long_half >= SNUG * max(float(half[0]), float(half[1]))
 
 
 def pushed(world: World, name: str) -> bool:
@@ -117,7 +126,8 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
             else:
                 start = lessons.grasp_start.get(obj, 0)
                 grasp = Pick(obj, grasp_attempts, attempt=start, offset=lessons.grasp_offset.get(obj))
-                skills += [grasp, Place(obj, where, align, shift)]
+                snug = target in regions(world) and fills(world, obj, target)
+                skills += [grasp, Place(obj, where, align, shift, snug=snug)]
             placements.append((obj, where))
         elif head in SWITCHES and len(args) == 1:
             toward = SWITCHES[head]

@@ -124,6 +124,7 @@ class Place:
     where: Where
     align: Callable[[World], np.ndarray | None] | None = None  # a direction the object's long side goes along
     shift: np.ndarray | None = None  # a horizontal correction to the goal point (a lesson from an earlier try)
+    snug: bool = False  # the goal barely holds the object: measure it over the goal before going down
     failed: str | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -158,11 +159,12 @@ class Place:
             lift = world.clip(np.array([*world.hand[:2], carry_z]))
             over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
             down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
-            if turn and self._alignment(world) is not None:
-                # Into a slot (an elongated object along an elongated region): the object turns in
-                # the hand as the hand turns, so it is measured over the slot and the hand corrected
-                # before it goes down (`correct`): its body centred on the slot, not its origin (a
-                # book's origin is off its middle; the origin stays well inside the region).
+            if self.snug or (turn and self._alignment(world) is not None):
+                # Into a slot, or a region the object barely fits (an elongated object along an
+                # elongated region; a book in a caddy's compartment): the object turns and swings
+                # in the hand, so it is measured over the goal and the hand corrected before it goes
+                # down (`correct`): its body centred, not its origin (a book's origin is off its
+                # middle; the origin stays well inside the region).
                 self.phase, self._goal, self._release_z = "correct", goal, release_z
                 return Move(lift, CLOSED, 40, 0.02, waypoints=[over])
             self.phase = "release"
