@@ -126,7 +126,8 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
             else:
                 start = lessons.grasp_start.get(obj, 0)
                 grasp = Pick(obj, grasp_attempts, attempt=start, offset=lessons.grasp_offset.get(obj))
-                snug = target in regions(world) and fills(world, obj, target)
+                # Into a container the body must clear its walls; on a surface (a stove) only the origin counts.
+                snug = head == "In" and target in regions(world) and fills(world, obj, target)
                 skills += [grasp, Place(obj, where, align, shift, snug=snug)]
             placements.append((obj, where))
         elif head in SWITCHES and len(args) == 1:
