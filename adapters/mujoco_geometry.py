@@ -10,6 +10,7 @@ collision geom at all.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,21 @@ def body_name(model: Any, body: int) -> str:
     return name or ("world" if body == 0 else f"body {body}")
 
 
+def _robot_touches(model: Any, data: Any, robot_bodies: set[int]) -> Iterator[tuple[Any, int, bool, np.ndarray]]:
+    """Each contact between the robot and another body: (contact, the other body, whether the robot
+    is geom2's side, the contact-frame wrench). Contacts within the robot are left out."""
+    import mujoco
+
+    wrench = np.zeros(6)
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        first, second = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
+        if (first in robot_bodies) == (second in robot_bodies):
+            continue
+        mujoco.mj_contactForce(model, data, i, wrench)
+        yield contact, second if first in robot_bodies else first, second in robot_bodies, wrench
+
+
 def robot_contacts(model: Any, data: Any, robot_bodies: set[int]) -> dict[str, float]:
     """Bodies touching the robot, with the total normal force (N) they press on it.
 
@@ -101,17 +117,8 @@ def robot_contacts(model: Any, data: Any, robot_bodies: set[int]) -> dict[str, f
     Each other body is named by its root body below the world (an object or fixture), so a drawer's
     handle counts as the cabinet.
     """
-    import mujoco
-
     forces: dict[str, float] = {}
-    wrench = np.zeros(6)
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        first, second = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
-        if (first in robot_bodies) == (second in robot_bodies):
-            continue
-        other = second if first in robot_bodies else first
-        mujoco.mj_contactForce(model, data, i, wrench)
+    for _, other, _, wrench in _robot_touches(model, data, robot_bodies):
         name = body_name(model, other)
         forces[name] = forces.get(name, 0.0) + abs(float(wrench[0]))
     return forces
@@ -125,22 +132,13 @@ def robot_contact_forces(model: Any, data: Any, robot_bodies: set[int]) -> list[
     named as in `robot_contacts` (their root below the world); a body is static when it is welded to
     the world (``body_weldid`` 0: the table, walls, a cabinet's frame; not a drawer on its slide).
     """
-    import mujoco
-
     totals: dict[str, np.ndarray] = {}
     static: dict[str, bool] = {}
-    wrench = np.zeros(6)
-    for i in range(data.ncon):
-        contact = data.contact[i]
-        first, second = int(model.geom_bodyid[contact.geom1]), int(model.geom_bodyid[contact.geom2])
-        if (first in robot_bodies) == (second in robot_bodies):
-            continue
-        other = second if first in robot_bodies else first
-        mujoco.mj_contactForce(model, data, i, wrench)
+    for contact, other, robot_is_second, wrench in _robot_touches(model, data, robot_bodies):
         # The contact frame's first row is the normal, from geom1 toward geom2; the force acts on
         # geom2 along it (and on geom1 the opposite way).
         force = contact.frame.reshape(3, 3).T @ wrench[:3]
-        on_robot = force if second in robot_bodies else -force
+        on_robot = force if robot_is_second else -force
         name = body_name(model, other)
         totals[name] = totals.get(name, np.zeros(3)) + on_robot
         static[name] = static.get(name, True) and int(model.body_weldid[other]) == 0
