@@ -31,27 +31,39 @@ def handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarra
     return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
 
 
+def box_corners(model: Any, data: Any, geom: int) -> np.ndarray:
+    """The eight world-frame corners of a geom's own bounding box (its local AABB, turned as the geom is)."""
+    center, half = np.asarray(model.geom_aabb[geom][:3]), np.asarray(model.geom_aabb[geom][3:])
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+    rotation = np.asarray(data.geom_xmat[geom]).reshape(3, 3)
+    return np.asarray(data.geom_xpos[geom]) + (center + signs * half) @ rotation.T
+
+
 def grip_of(model: Any, data: Any, joint: int) -> dict[str, Any]:
     """For a hinge's moving part: its highest point (``top``, world z) and, where its topmost parts
-    are elongated (a knob's bar), their horizontal direction (``bar``): what a hand grips to turn it."""
+    are elongated (a knob's bar), their horizontal direction (``bar``): what a hand grips to turn it.
+
+    Both come from the geoms' bounding boxes turned into the world frame: a knob's geoms are often
+    boxes lying on their side, whose own z half-extent is not their height.
+    """
     from faea.adapters.mujoco_geometry import subtree_bodies
 
     bodies = set(subtree_bodies(model, int(model.jnt_bodyid[joint])))
-    geoms = [
-        g for g in range(model.ngeom)
+    corners = {
+        g: box_corners(model, data, g) for g in range(model.ngeom)
         if int(model.geom_bodyid[g]) in bodies and (model.geom_contype[g] or model.geom_conaffinity[g])
-    ]  # fmt: skip
-    if not geoms:
+    }  # fmt: skip
+    if not corners:
         return {}
-    tops = {g: float(data.geom_xpos[g][2] + model.geom_aabb[g][5]) for g in geoms}
+    tops = {g: float(points[:, 2].max()) for g, points in corners.items()}
     top = max(tops.values())
-    points = np.array([data.geom_xpos[g][:2] for g in geoms if tops[g] > top - 0.008])
+    # The parts within 8 mm of the top are what the fingers close on; their footprint's long axis
+    # is the bar, where it is clearly longer than wide (a round or square knob has none).
+    footprint = np.concatenate([points[:, :2] for g, points in corners.items() if tops[g] > top - 0.008])
     grip: dict[str, Any] = {"top": round(top, 3)}
-    if len(points) > 1:
-        spread = points - points.mean(axis=0)
-        _, values, axes = np.linalg.svd(spread, full_matrices=False)
-        if values[0] > 0.01:
-            grip["bar"] = rounded([*axes[0], 0.0])
+    _, values, axes = np.linalg.svd(footprint - footprint.mean(axis=0), full_matrices=False)
+    if values[0] > 1.5 * values[1]:
+        grip["bar"] = rounded([*axes[0], 0.0])
     return grip
 
 

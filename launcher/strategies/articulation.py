@@ -16,7 +16,7 @@ import numpy as np
 from faea.adapters.rotations import axis_angle_matrix
 from faea.launcher.strategies import Move
 from faea.launcher.strategies.skills import CLOSE_STEPS, CLOSED, OPEN
-from faea.launcher.strategies.world import World
+from faea.launcher.strategies.world import World, wrap
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
 PUSH_TILT = 1.0  # a slide's push points the fingers this much down per unit along the push (45°)
@@ -115,12 +115,20 @@ def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool 
     return [round(float(v), 2) for v in matrix_to_rpy(best)]
 
 
+TURN_PIECE = 15.0  # degrees the hand turns per piece
+TURN_STALL = 0.03  # rad: a piece that turns the knob less than this has lost its grip
+KNOB_GRIP_DEPTH = 0.006  # the hand grips a knob this far below its top
+
+
 @dataclass
 class Turn:
     """Turn a knob into its `toward` range: grip it across its bar, at its axis, and turn the hand.
 
     The hand turns about the vertical through the knob's axis in 15° pieces; a positive joint
     motion is a turn about the joint's axis (counter-clockwise seen from above when it points up).
+    Of the two grips across the bar (the gripper is symmetric), the one whose whole turn stays
+    nearest the reset yaw keeps the wrist inside its range. A piece that hardly turns the knob has
+    lost its grip: the hand lets go, rises and grips again across the bar as it now lies.
     """
 
     name: str
@@ -129,26 +137,52 @@ class Turn:
     phase: str = "grip"
     yaw: float = 0.0
     pieces: int = 0
-    max_pieces: int = 10
+    max_pieces: int = 14
+    regrips: int = 0
+    max_regrips: int = 2
+    last_qpos: float | None = None
+
+    def _sign(self, world: World) -> float:
+        """+1 where the hand turns counter-clockwise (seen from above) to bring the knob on."""
+        entry = joint(world, self.name)
+        now = qpos(world, self.name)
+        sign = 1.0 if target_qpos(entry, self.toward, now) > now else -1.0
+        return sign * (1.0 if float(entry["axis"][2]) >= 0 else -1.0)
+
+    def _grip_yaw(self, world: World) -> float:
+        entry = joint(world, self.name)
+        now = qpos(world, self.name)
+        axis = np.asarray(entry["axis"], dtype=float)
+        travel = now - float(world.opening["state"][f"{self.name}_qpos"])
+        bar = axis_angle_matrix(axis * travel) @ np.asarray(entry.get("bar", [1.0, 0.0, 0.0]), dtype=float)
+        nearest = world.closing_yaw(np.cross([0.0, 0.0, 1.0], bar))  # close across the bar
+        turn = float(np.degrees(abs(target_qpos(entry, self.toward, now) - now))) * self._sign(world)
+        return min((nearest, wrap(nearest + 180.0)), key=lambda y: abs(wrap(y + turn / 2.0 - world.reset_yaw)))
 
     def next_move(self, world: World) -> Move | None:
         entry = joint(world, self.name)
         if self.phase == "done":
             return None
+        up = world.clip(world.hand + np.array([0.0, 0.0, 0.08]))
         if self.phase == "turn" and reached(world, self.name, self.toward):
             self.phase = "done"
-            up = world.clip(world.hand + np.array([0.0, 0.0, 0.08]))
+            return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
+        now = qpos(world, self.name)
+        stalled = self.last_qpos is not None and abs(now - self.last_qpos) < TURN_STALL
+        if self.phase == "turn" and stalled and self.regrips < self.max_regrips:
+            self.regrips += 1
+            self.phase, self.last_qpos = "grip", None
             return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
         anchor = np.asarray(entry["anchor"], dtype=float)
         top = float(entry.get("top", anchor[2]))
         if self.phase == "grip":
-            bar = np.asarray(entry.get("bar", [1.0, 0.0, 0.0]), dtype=float)
-            self.yaw = world.closing_yaw(np.cross([0.0, 0.0, 1.0], bar))  # close across the bar
-            grip = np.array([anchor[0], anchor[1], top - 0.012])
+            self.yaw = self._grip_yaw(world)
+            grip = np.array([anchor[0], anchor[1], top - KNOB_GRIP_DEPTH])
             orientation = world.down(self.yaw)
             self.phase = "turn"
             return Move(
-                world.clip(np.array([*world.hand[:2], max(top + 0.08, float(world.hand[2]))])), OPEN, 40, 0.02, orientation,
+                world.clip(np.array([*world.hand[:2], max(top + 0.08, float(world.hand[2]))])), OPEN, 80, 0.02, orientation,
+                angle_tolerance=15.0,  # turning a half-turn in the air; the descent below aligns it to 10°
                 waypoints=[
                     Move(world.clip(np.array([grip[0], grip[1], top + 0.06])), OPEN, 80, 0.01, orientation),
                     Move(world.clip(grip), OPEN, 40, 0.004, orientation),
@@ -156,13 +190,11 @@ class Turn:
                 ],
             )  # fmt: skip
         if self.pieces >= self.max_pieces:
-            self.failed = f"{self.name} did not turn into its {self.toward} range (at {qpos(world, self.name):.3f})"
+            self.failed = f"{self.name} did not turn into its {self.toward} range (at {now:.3f})"
             return None
         self.pieces += 1
-        now = qpos(world, self.name)
-        sign = 1.0 if target_qpos(entry, self.toward, now) > now else -1.0
-        sign *= 1.0 if float(entry["axis"][2]) >= 0 else -1.0
-        self.yaw += 15.0 * sign
+        self.last_qpos = now
+        self.yaw += TURN_PIECE * self._sign(world)
         return Move(world.clip(world.hand), CLOSED, 15, None, world.down(self.yaw))
 
 

@@ -58,8 +58,10 @@ class Pick:
             if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
                 return self._retry(world, "the hand did not get over the grasp point")
             self.phase = "lift"
-            # Close where the hand got to: at the grasp point, or higher where the palm met a tall object.
-            grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
+            # Close at the grasp point, or where the hand stopped above it (the palm on a tall object,
+            # the arm at the bottom of its reach): pressing on 5 mm, not aiming at a point it cannot
+            # reach, or the lift after the close would never run.
+            grip = np.array([*self.grasp.point[:2], max(float(self.grasp.point[2]), float(world.hand[2]) - 0.005)])
             lift = np.array([*world.hand[:2], self.lift_z])
             orientation = world.down(self.grasp.yaw)
             return Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation,
