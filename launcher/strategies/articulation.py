@@ -229,6 +229,9 @@ class MoveJoint:
     def next_move(self, world: World) -> Move | None:
         if self.phase == "done":
             return None
+        if self.phase == "approach" and self.pieces == 0 and reached(world, self.name, self.toward):
+            self.phase = "done"  # already there (opened by an earlier skill, or at reset)
+            return None
         if reached(world, self.name, self.toward) and self.phase != "approach":
             self.phase = "done"  # let go and back off the way the hand came, then up
             away = self.last_direction if self.toward in ("open", "on") else -self.last_direction

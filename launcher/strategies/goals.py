@@ -15,12 +15,11 @@ from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
 from faea.launcher.strategies.reflection import Lessons
 from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence, Where
-from faea.launcher.strategies.world import GRIP_WIDTH, World
+from faea.launcher.strategies.world import World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
 SNUG = 0.8  # an object whose long side takes this share of a region's longer side barely fits in it
 SPREAD = 0.65  # objects sharing a region go this fraction of its half-extent either side of its centre
-STEP_UP = 0.02  # a goal whose floor is this much above the object's bottom is reached lifted, not pushed
 SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
 
 
@@ -73,16 +72,11 @@ def fills(world: World, name: str, region: str) -> bool:
     return long_half >= SNUG * max(float(half[0]), float(half[1]))
 
 
-def pushed(world: World, name: str, rest_z: float) -> bool:
-    """Slide it rather than lift it: the instruction says push, or it is too wide to grip and too
-    flat to take by the rim (a plate), and where it goes is at the height it stands on (a plate
-    goes onto a stove only lifted: a push would drive it into the stove's side)."""
-    if "push" in world.instruction.lower().split():
-        return True
-    box = world.box(name)
-    _, _, _, short_half = box.horizontal_extents()
-    level = rest_z - box.bottom < STEP_UP
-    return 2 * short_half > GRIP_WIDTH and box.top - box.bottom < 0.03 and level
+def pushed(world: World) -> bool:
+    """Slide it rather than lift it: where the instruction says push. Anything else is lifted, a
+    plate too wide to hold across by its rim: pushed, a plate stops at a stove's edge or a cabinet's
+    side, and never gets onto a raised goal."""
+    return "push" in world.instruction.lower().split()
 
 
 def ordered(predicates: list[list[str]]) -> list[list[str]]:
@@ -124,7 +118,7 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
             where = lambda w, r=head, t=target, o=obj, k=spot: place_target(w, r, t, o, k)  # noqa: E731 - bound per predicate
             align = (lambda w, t=target: region_long_side(w, t)) if target in regions(world) else None
             shift = lessons.place_shift.get(obj)
-            if pushed(world, obj, float(where(world)[1])):
+            if pushed(world):
                 skills.append(Push(obj, _shifted(where, shift)))
             else:
                 start = lessons.grasp_start.get(obj, 0)
@@ -145,6 +139,8 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
                 for name in chosen
                 if name not in opened or toward != "open"
             ]
+            if toward == "open":
+                opened.update(chosen)  # an object then put in it finds it open: no second opening
         else:
             raise NoSkillError(f"no scripted skill for the goal {predicate}; set ANTHROPIC_API_KEY to run Claude on it")
     sequence = Sequence(skills)

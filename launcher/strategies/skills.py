@@ -24,6 +24,8 @@ CLEARANCE = 0.08  # transit this far above the tallest thing around
 HELD_RISE = 0.02  # an object that rose this much with the hand is held
 RELEASE_GAP = 0.015  # a carried object's bottom this far above where it goes, when the fingers open
 ELONGATED = 1.5  # a footprint this many times longer than wide has a long side to line up
+SHORT_DESCENT = 0.02  # a hand this far above the grasp point never got down to it
+SPLIT_CLOSE = 0.005  # ... this far above, a close aimed at it may end unreached (the server's 1 cm)
 TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
 
 
@@ -48,6 +50,7 @@ class Pick:
     start_z: float = 0.0
     lift_z: float = 0.0
     tried: int = 0
+    descended: bool = False  # the descent to this grasp was made again once
 
     def next_move(self, world: World) -> Move | None:
         if self.phase == "plan":
@@ -57,15 +60,25 @@ class Pick:
             # A rim grasp closes across the wall with the fingers 4 cm either side: it takes a larger miss.
             if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
                 return self._retry(world, "the hand did not get over the grasp point")
-            self.phase = "lift"
-            # Close at the grasp point, or where the hand stopped above it (the palm on a tall object,
-            # the arm at the bottom of its reach): pressing on 5 mm, not aiming at a point it cannot
-            # reach, or the lift after the close would never run.
-            grip = np.array([*self.grasp.point[:2], max(float(self.grasp.point[2]), float(world.hand[2]) - 0.005)])
-            lift = np.array([*world.hand[:2], self.lift_z])
             orientation = world.down(self.grasp.yaw)
-            return Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation,
-                        waypoints=[Move(world.clip(lift), CLOSED, 60, 0.01, orientation)])  # fmt: skip
+            if float(world.hand[2]) - float(self.grasp.point[2]) > SHORT_DESCENT and not self.descended:
+                # The call ended before the descent did (a turn still under way stalls a segment
+                # early): go down once more before closing.
+                self.descended = True
+                return Move(world.clip(self.grasp.point), OPEN, 60, 0.005, orientation)
+            # Close toward the grasp point: where the hand stopped above it (on a bowl's rim, the palm
+            # on a tall object), the fingers press on down as they close.
+            grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
+            close = Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
+            if float(world.hand[2]) - float(self.grasp.point[2]) > SPLIT_CLOSE:
+                # A close that ends short of its target stops the call there: the lift in its own call.
+                self.phase = "closed"
+                return close
+            self.phase = "lift"
+            return chain([close, self._lift(world)])
+        if self.phase == "closed":
+            self.phase = "lift"
+            return self._lift(world)
         if self.phase == "lift":
             if self.held(world):
                 self.phase = "done"
@@ -73,8 +86,14 @@ class Pick:
             return self._retry(world, "the object did not rise with the hand")
         return None
 
+    def _lift(self, world: World) -> Move:
+        assert self.grasp is not None
+        lift = np.array([*world.hand[:2], self.lift_z])
+        return Move(world.clip(lift), CLOSED, 60, 0.01, world.down(self.grasp.yaw))
+
     def _approach(self, world: World) -> Move:
         grasp = self.grasp = plan_grasp(world, self.name, self.attempt)
+        self.descended = False
         if self.offset is not None:
             grasp.point[:2] += self.offset[:2]
         self.start_z = float(world.pos(self.name)[2])

@@ -1,0 +1,221 @@
+"""The scripted agent's geometric rules, each on a small world built by hand (no simulator):
+how a knob is gripped and turned, where a pick closes, how a round object is held, what is pushed.
+
+The worlds are shaped like LIBERO's reset results (the Panda: fingers close along the hand's x
+axis, reset yaw 90°); the numbers are plain geometry, so each test states the rule it checks.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from faea.launcher.strategies import Move
+from faea.launcher.strategies.articulation import Turn
+from faea.launcher.strategies.goals import plan
+from faea.launcher.strategies.grasping import plan_grasp
+from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place, Push
+from faea.launcher.strategies.world import World, wrap
+
+WRIST_RANGE = 150.0  # degrees either side of the reset yaw the action description promises
+
+
+def libero_world(state: dict[str, Any], geometry: dict[str, Any], instruction: str = "") -> World:
+    opening = {
+        "instruction": instruction,
+        "action": {
+            "position_low": [-0.4, -0.4, 0.91],
+            "position_high": [0.2, 0.4, 1.5],
+            "orientation_control": True,
+            "closing_axis": "the fingers close along the hand frame's x axis",
+            "frame": "robot base at [-0.66, 0.0, 0.912]",
+        },
+        "geometry": geometry,
+        "state": {"hand_pos": [-0.2, 0.0, 1.17], "hand_rpy": [180.0, 0.0, 90.0], "gripper_opening": 0.08, **state},
+    }
+    return World(opening)
+
+
+def stove(qpos: float, bar: list[float]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A stove knob at the origin turned to `qpos` (its off range at 0, on from 0.5 to 2.1 rad)."""
+    knob = {
+        "of": "stove_1", "type": "hinge", "range": [-0.005, 2.1], "on": [0.5, 2.1], "off": [-0.005, 0.0],
+        "axis": [0.0, 0.0, 1.0], "anchor": [-0.2, -0.2, 0.905], "top": 0.955, "bar": bar,
+        "handle_pos": [-0.19, -0.25, 0.91],
+    }  # fmt: skip
+    return {"stove_1_button_qpos": qpos}, {"joints": {"stove_1_button": knob}}
+
+
+def closing_direction(yaw: float) -> np.ndarray:
+    """The horizontal direction the Panda's fingers close along when the hand points down at `yaw`."""
+    return np.array([np.cos(np.radians(yaw)), np.sin(np.radians(yaw)), 0.0])
+
+
+def test_a_knob_is_gripped_across_its_bar_and_the_whole_turn_stays_within_the_wrist_range():
+    # Turned on far (1.86 rad = 107°), its bar along (-0.28, 0.96): off is a 107° clockwise turn.
+    state, geometry = stove(1.86, [-0.28, 0.96, 0.0])
+    world = libero_world(state, geometry, "turn off the stove")
+    turn = Turn("stove_1_button", "off")
+    grip = turn.next_move(world)
+    assert grip is not None and grip.orientation is not None
+    yaw = grip.orientation[2]
+    across = abs(float(np.dot(closing_direction(yaw), [-0.28, 0.96, 0.0])))
+    assert across < 0.05, f"the fingers close at yaw {yaw}, not across the bar"
+    sweep = -np.degrees(1.86)
+    for end in (yaw, yaw + sweep):
+        assert abs(wrap(end - world.reset_yaw)) <= WRIST_RANGE, (
+            f"a turn from {yaw}° by {sweep:.0f}° leaves the wrist range"
+        )
+    assert grip.waypoints[-1].gripper == CLOSED and grip.waypoints[-1].target[2] < 0.955  # closes below the top
+
+
+def test_a_knob_turned_since_reset_is_gripped_across_its_bar_as_it_now_lies():
+    state, geometry = stove(1.0, [1.0, 0.0, 0.0])
+    world = libero_world(state, geometry, "turn off the stove")
+    world.update({**world.state, "stove_1_button_qpos": 1.0 - np.pi / 2})  # a quarter-turn since reset
+    grip = Turn("stove_1_button", "off").next_move(world)
+    assert grip is not None and grip.orientation is not None
+    bar_now = np.array([0.0, -1.0, 0.0])  # [1, 0, 0] turned -90° about z
+    assert abs(float(np.dot(closing_direction(grip.orientation[2]), bar_now))) < 0.05
+
+
+def test_a_turn_that_stops_moving_the_knob_lets_go_and_grips_again_then_gives_up_with_the_reason():
+    state, geometry = stove(1.86, [-0.28, 0.96, 0.0])
+    world = libero_world(state, geometry, "turn off the stove")
+    turn = Turn("stove_1_button", "off")
+    moves: list[Move] = []
+    for _ in range(40):  # the knob never moves: every piece stalls
+        move = turn.next_move(world)
+        if move is None:
+            break
+        moves.append(move)
+    regrips = [m for m in moves if m.gripper == OPEN and m.waypoints and m.waypoints[0].target[2] > m.target[2]]
+    assert len(regrips) == turn.max_regrips, "each stalled piece up to the limit lets go and rises"
+    assert turn.failed is not None and "did not turn into its off range (at 1.860)" in turn.failed
+
+
+def test_a_turn_that_moves_the_knob_keeps_turning_without_regripping():
+    state, geometry = stove(1.86, [-0.28, 0.96, 0.0])
+    world = libero_world(state, geometry, "turn off the stove")
+    turn = Turn("stove_1_button", "off")
+    qpos = 1.86
+    turn.next_move(world)  # the grip
+    for _ in range(6):
+        move = turn.next_move(world)
+        assert move is not None and move.gripper == CLOSED, "a piece that turned the knob is followed by another"
+        qpos -= 0.26  # each 15° piece turns the knob 15°
+        world.update({**world.state, "stove_1_button_qpos": qpos})
+    assert turn.regrips == 0
+
+
+def can_world(hand: list[float], rpy: tuple[float, float, float] = (90.0, 0.0, 180.0)) -> World:
+    """A soup can (6.2 cm across, round) standing on the table, the hand at `hand`."""
+    geometry = {"objects": {"can_1": {"size": [0.031, 0.038, 0.031], "center": [0.0, 0.0, 0.0]}}}
+    # LIBERO's can meshes stand with their axis along the body's y: rolled 90° about x, upright.
+    return libero_world({"hand_pos": hand, "can_1_pos": [0.0, 0.1, 0.95], "can_1_rpy": list(rpy)}, geometry)
+
+
+# As they settle in the scenes (a tenth of a degree off upright is enough to pick a side), and turned.
+@pytest.mark.parametrize("rpy", [(90.1, -0.4, 180.0), (90.0, 0.0, 90.0)])
+def test_a_round_object_is_held_at_the_yaw_nearest_the_reset_yaw(rpy: tuple[float, float, float]):
+    world = can_world([-0.2, 0.0, 1.17], rpy)
+    grasp = plan_grasp(world, "can_1")
+    assert abs(wrap(grasp.yaw - world.reset_yaw)) < 1.0, f"a round can gripped at yaw {grasp.yaw}"
+
+
+def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_call_of_its_own():
+    world = can_world([-0.2, 0.0, 1.17])
+    pick = Pick("can_1")
+    pick.next_move(world)
+    assert pick.grasp is not None
+    grasp = pick.grasp.point.copy()
+    stopped = [float(grasp[0]), float(grasp[1]), float(grasp[2]) + 0.015]  # 1.5 cm short: blocked
+    world.update({**world.state, "hand_pos": stopped})
+    close = pick.next_move(world)
+    assert close is not None and close.gripper == CLOSED and close.target[2] == pytest.approx(grasp[2])
+    assert not close.waypoints, "a close that may end unreached would stop a chained lift from running"
+    lift = pick.next_move(world)
+    assert lift is not None and lift.gripper == CLOSED and lift.target[2] > stopped[2] + 0.05
+
+
+def test_a_pick_that_got_down_to_the_grasp_point_closes_and_lifts_in_one_call():
+    world = can_world([-0.2, 0.0, 1.17])
+    pick = Pick("can_1")
+    pick.next_move(world)
+    assert pick.grasp is not None
+    world.update({**world.state, "hand_pos": (pick.grasp.point + np.array([0.0, 0.0, 0.002])).tolist()})
+    close = pick.next_move(world)
+    assert close is not None and close.gripper == CLOSED and len(close.waypoints) == 1
+    assert close.waypoints[0].target[2] > close.target[2] + 0.05
+
+
+def test_a_pick_whose_call_ended_before_the_descent_goes_down_once_more_before_closing():
+    world = can_world([-0.2, 0.0, 1.17])
+    pick = Pick("can_1")
+    pick.next_move(world)
+    assert pick.grasp is not None
+    grasp = pick.grasp.point.copy()
+    hovering = [float(grasp[0]), float(grasp[1]), float(grasp[2]) + 0.06]  # still at the hover point
+    world.update({**world.state, "hand_pos": hovering})
+    descent = pick.next_move(world)
+    assert descent is not None and descent.gripper == OPEN and descent.target == pytest.approx(grasp.tolist())
+    world.update({**world.state, "hand_pos": hovering})  # blocked there: now it closes
+    close = pick.next_move(world)
+    assert close is not None and close.gripper == CLOSED
+
+
+def plate_world(instruction: str) -> World:
+    geometry = {
+        "objects": {"plate_1": {"size": [0.069, 0.069, 0.009], "center": [0.0, 0.0, 0.007]}},
+        "regions": {"stove_1_cook_region": {"size": [0.075, 0.075, 0.002], "of": "stove_1"}},
+    }
+    state = {
+        "plate_1_pos": [0.0, 0.0, 0.902],
+        "plate_1_rpy": [0.0, 0.0, 0.0],
+        "stove_1_cook_region_pos": [-0.25, 0.2, 0.905],
+    }
+    world = libero_world(state, geometry, instruction)
+    world.goal = {"predicates": [["On", "plate_1", "stove_1_cook_region"]]}
+    return world
+
+
+def test_a_plate_is_lifted_by_its_rim_unless_the_instruction_says_push():
+    lifted = plan(plate_world("put the plate on the stove")).skills
+    assert [type(skill) for skill in lifted] == [Pick, Place]
+    world = plate_world("put the plate on the stove")
+    assert plan_grasp(world, "plate_1").rim, "13.8 cm across: too wide to hold across, held by the rim"
+    pushed = plan(plate_world("push the plate to the front of the stove")).skills
+    assert [type(skill) for skill in pushed] == [Push]
+
+
+def drawer_world(qpos: float) -> World:
+    """A cabinet's top drawer (open from -0.16 to -0.14 m along -y) and a bowl to put in it."""
+    drawer = {
+        "of": "cabinet_1", "type": "slide", "range": [-0.16, 0.01], "open": [-0.16, -0.14], "closed": [0.0, 0.005],
+        "axis": [0.0, -1.0, 0.0], "handle_pos": [0.0, -0.13, 1.09], "open_direction": [0.0, 1.0, 0.0],
+    }  # fmt: skip
+    geometry = {
+        "objects": {"bowl_1": {"size": [0.054, 0.054, 0.025], "center": [0.0, 0.0, 0.027]}},
+        "joints": {"cabinet_1_top_level": drawer},
+        "regions": {"cabinet_1_top_region": {"size": [0.1, 0.08, 0.03], "of": "cabinet_1", "joints": ["cabinet_1_top_level"]}},
+    }  # fmt: skip
+    state = {
+        "bowl_1_pos": [0.0, 0.1, 0.9], "bowl_1_rpy": [0.0, 0.0, 0.0], "cabinet_1_top_level_qpos": qpos,
+        "cabinet_1_top_region_pos": [0.0, -0.25, 1.05],
+    }  # fmt: skip
+    world = libero_world(state, geometry, "open the top drawer of the cabinet and put the bowl in it")
+    world.goal = {"predicates": [["Open", "cabinet_1_top_region"], ["In", "bowl_1", "cabinet_1_top_region"]]}
+    return world
+
+
+def test_a_drawer_the_goal_opens_and_then_fills_is_opened_once():
+    skills = plan(drawer_world(0.0)).skills
+    assert [type(skill).__name__ for skill in skills] == ["MoveJoint", "Pick", "Place"]
+
+
+def test_opening_a_drawer_that_is_already_open_does_nothing():
+    world = drawer_world(-0.15)
+    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
+    assert opening.next_move(world) is None and opening.failed is None
