@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap
+from faea.launcher.strategies.world import GRIP_WIDTH, World
 
 FINGER_DEPTH = 0.03  # how far below an object's top the finger pads reach without the palm touching it
 RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
@@ -21,7 +21,6 @@ HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the 
 HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
 FINGER_REACH = 0.045  # open, each finger sits this far from the grasp point along the closing direction
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
-ROUND = 0.005  # a footprint whose sides differ by less than this (half-extents, m) has no narrow side
 
 
 def unit_vector(vector: np.ndarray) -> np.ndarray:
@@ -56,10 +55,6 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
     long_dir, long_half, short_dir, short_half = box.horizontal_extents()
     center = box.center.copy()
     if 2 * short_half <= GRIP_WIDTH:
-        if 2 * long_half <= GRIP_WIDTH and long_half - short_half < ROUND:
-            # A round or square footprint is held as well either way: close at the yaw nearer the
-            # reset's, where the wrist keeps the hand level (low in a floor scene, the other tilts).
-            short_dir = min((short_dir, long_dir), key=lambda d: abs(wrap(world.closing_yaw(d) - world.reset_yaw)))
         z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * (attempt % 3)
         z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
         return [Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), False, short_dir)]

@@ -117,14 +117,6 @@ def can_world(hand: list[float], rpy: tuple[float, float, float] = (90.0, 0.0, 1
     return libero_world({"hand_pos": hand, "can_1_pos": [0.0, 0.1, 0.95], "can_1_rpy": list(rpy)}, geometry)
 
 
-# As they settle in the scenes (a tenth of a degree off upright is enough to pick a side), and turned.
-@pytest.mark.parametrize("rpy", [(90.1, -0.4, 180.0), (90.0, 0.0, 90.0)])
-def test_a_round_object_is_held_at_the_yaw_nearest_the_reset_yaw(rpy: tuple[float, float, float]):
-    world = can_world([-0.2, 0.0, 1.17], rpy)
-    grasp = plan_grasp(world, "can_1")
-    assert abs(wrap(grasp.yaw - world.reset_yaw)) < 1.0, f"a round can gripped at yaw {grasp.yaw}"
-
-
 def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_call_of_its_own():
     world = can_world([-0.2, 0.0, 1.17])
     pick = Pick("can_1")
