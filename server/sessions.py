@@ -243,16 +243,24 @@ class SessionRegistry:
         without it (the transport session itself is gone) any reason kept before is dropped.
         """
         async with self._lock:
-            session = self._sessions.pop(key, None)
-            self._detached.pop(key, None)
-            if key.startswith("token:"):
-                self._tokens.pop(key.removeprefix("token:"), None)
-            if remember and session is not None:
-                self._ended[key] = why
-                while len(self._ended) > MAX_ENDED:
-                    self._ended.popitem(last=False)
-            else:
-                self._ended.pop(key, None)
+            session = self._take(key, why, remember)
+        await self._finish(key, session, remember)
+
+    def _take(self, key: str, why: str, remember: bool) -> SimSession | None:
+        """Remove a session from the registry (the caller holds `_lock`): no one else can end it now."""
+        session = self._sessions.pop(key, None)
+        self._detached.pop(key, None)
+        if key.startswith("token:"):
+            self._tokens.pop(key.removeprefix("token:"), None)
+        if remember and session is not None:
+            self._ended[key] = why
+            while len(self._ended) > MAX_ENDED:
+                self._ended.popitem(last=False)
+        else:
+            self._ended.pop(key, None)
+        return session
+
+    async def _finish(self, key: str, session: SimSession | None, remember: bool) -> None:
         if session is not None:
             await self._close(session)
         if remember and key.startswith("mcp:") and self.close_transport is not None:
@@ -295,10 +303,14 @@ class SessionRegistry:
                 for token in [t for t, e in self._tokens.items() if now - e.last_used > self.idle_timeout]:
                     if token_key(token) not in self._sessions:
                         del self._tokens[token]
-        for key in idle:
-            await self.end(key, f"it was idle for more than {self.idle_timeout:g} s (--idle-timeout)")
-        for key in gone:
-            await self.end(key, DETACHED)
+            # Taken while the lock is held: a reaper running alongside (the background one, while an
+            # explicit reap is still closing) finds them gone instead of closing them a second time
+            # and returning before their slots are free.
+            why = f"it was idle for more than {self.idle_timeout:g} s (--idle-timeout)" if idle else ""
+            taken = [(key, self._take(key, why, True)) for key in idle]
+            taken += [(key, self._take(key, DETACHED, True)) for key in gone]
+        for key, session in taken:
+            await self._finish(key, session, True)
         return idle + gone
 
     async def reap_forever(self, interval: float) -> None:

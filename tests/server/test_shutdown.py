@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import anyio
 import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
@@ -76,6 +77,27 @@ async def test_idle_sessions_are_closed_and_free_their_slots(tmp_path: Path):
         assert len(registry) == 0 and registry.slots_in_use == 0
         assert "idle for more than 3 s" in str(await _error(registry.get("a"))), "its client is told why"
         assert (await _reset(await registry.get("d")))["try"] == 1, "room again once idle ones are gone"
+
+
+async def test_a_reap_returns_once_its_sessions_are_closed_though_another_reap_runs_beside_it(tmp_path: Path):
+    # The background reaper can wake while an explicit reap is still closing its first session: the
+    # two must not split the sessions between them, or the first returns with slots still held.
+    registry = SessionRegistry(ServerConfig("fake", "reach", out_root=tmp_path), max_sessions=2, idle_timeout=3.0)
+    async with registry.running():
+        for key in ("a", "b"):
+            await _reset(await registry.get(key))
+        time.sleep(3.1)  # blocking: neither reap below has started yet
+        returned: list[tuple[list[str], int]] = []
+
+        async def reap() -> None:
+            ended = await registry.reap()
+            returned.append((sorted(ended), registry.slots_in_use))
+
+        async with anyio.create_task_group() as group:
+            group.start_soon(reap)
+            group.start_soon(reap)
+    first = next(r for r in returned if r[0])
+    assert first == (["a", "b"], 0), f"one reap ends both and returns with every slot free: {returned}"
 
 
 async def _reset(session) -> dict:
