@@ -31,12 +31,14 @@ def handle_position(model: Any, data: Any, joint: int, slide: bool) -> np.ndarra
     return np.asarray(data.geom_xpos[colliding[int(np.argmax(reach))]], dtype=np.float64)
 
 
+_CORNER_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
+
+
 def box_corners(model: Any, data: Any, geom: int) -> np.ndarray:
     """The eight world-frame corners of a geom's own bounding box (its local AABB, turned as the geom is)."""
     center, half = np.asarray(model.geom_aabb[geom][:3]), np.asarray(model.geom_aabb[geom][3:])
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64)
     rotation = np.asarray(data.geom_xmat[geom]).reshape(3, 3)
-    return np.asarray(data.geom_xpos[geom]) + (center + signs * half) @ rotation.T
+    return np.asarray(data.geom_xpos[geom]) + (center + _CORNER_SIGNS * half) @ rotation.T
 
 
 def grip_of(model: Any, data: Any, joint: int) -> dict[str, Any]:

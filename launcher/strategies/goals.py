@@ -73,9 +73,9 @@ def fills(world: World, name: str, region: str) -> bool:
 
 
 def pushed(world: World) -> bool:
-    """Slide it rather than lift it: where the instruction says push. Anything else is lifted, a
-    plate too wide to hold across by its rim: pushed, a plate stops at a stove's edge or a cabinet's
-    side, and never gets onto a raised goal."""
+    """Slide it rather than lift it: only where the instruction says push. Anything else is lifted,
+    a plate too wide to hold across by its rim (pushed, a plate stops at a stove's edge or a
+    cabinet's side, and never gets onto a raised goal)."""
     return "push" in world.instruction.lower().split()
 
 

@@ -61,7 +61,8 @@ class Pick:
             if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
                 return self._retry(world, "the hand did not get over the grasp point")
             orientation = world.down(self.grasp.yaw)
-            if float(world.hand[2]) - float(self.grasp.point[2]) > SHORT_DESCENT and not self.descended:
+            above = float(world.hand[2]) - float(self.grasp.point[2])
+            if above > SHORT_DESCENT and not self.descended:
                 # The call ended before the descent did (a turn still under way stalls a segment
                 # early): go down once more before closing.
                 self.descended = True
@@ -70,7 +71,7 @@ class Pick:
             # on a tall object), the fingers press on down as they close.
             grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
             close = Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
-            if float(world.hand[2]) - float(self.grasp.point[2]) > SPLIT_CLOSE:
+            if above > SPLIT_CLOSE:
                 # A close that ends short of its target stops the call there: the lift in its own call.
                 self.phase = "closed"
                 return close

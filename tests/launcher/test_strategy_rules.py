@@ -110,21 +110,28 @@ def test_a_turn_that_moves_the_knob_keeps_turning_without_regripping():
     assert turn.regrips == 0
 
 
-def can_world(hand: list[float], rpy: tuple[float, float, float] = (90.0, 0.0, 180.0)) -> World:
+def can_world(hand: list[float]) -> World:
     """A soup can (6.2 cm across, round) standing on the table, the hand at `hand`."""
     geometry = {"objects": {"can_1": {"size": [0.031, 0.038, 0.031], "center": [0.0, 0.0, 0.0]}}}
     # LIBERO's can meshes stand with their axis along the body's y: rolled 90° about x, upright.
-    return libero_world({"hand_pos": hand, "can_1_pos": [0.0, 0.1, 0.95], "can_1_rpy": list(rpy)}, geometry)
+    return libero_world({"hand_pos": hand, "can_1_pos": [0.0, 0.1, 0.95], "can_1_rpy": [90.0, 0.0, 180.0]}, geometry)
 
 
-def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_call_of_its_own():
+def pick_after_approach(rise: float) -> tuple[World, Pick, np.ndarray, list[float]]:
+    """A pick of the can whose approach call ended `rise` metres above its grasp point: the world,
+    the pick, the grasp point and where the hand is."""
     world = can_world([-0.2, 0.0, 1.17])
     pick = Pick("can_1")
     pick.next_move(world)
     assert pick.grasp is not None
     grasp = pick.grasp.point.copy()
-    stopped = [float(grasp[0]), float(grasp[1]), float(grasp[2]) + 0.015]  # 1.5 cm short: blocked
-    world.update({**world.state, "hand_pos": stopped})
+    hand = [float(grasp[0]), float(grasp[1]), float(grasp[2]) + rise]
+    world.update({**world.state, "hand_pos": hand})
+    return world, pick, grasp, hand
+
+
+def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_call_of_its_own():
+    world, pick, grasp, stopped = pick_after_approach(0.015)  # 1.5 cm short: blocked
     close = pick.next_move(world)
     assert close is not None and close.gripper == CLOSED and close.target[2] == pytest.approx(grasp[2])
     assert not close.waypoints, "a close that may end unreached would stop a chained lift from running"
@@ -133,24 +140,14 @@ def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_
 
 
 def test_a_pick_that_got_down_to_the_grasp_point_closes_and_lifts_in_one_call():
-    world = can_world([-0.2, 0.0, 1.17])
-    pick = Pick("can_1")
-    pick.next_move(world)
-    assert pick.grasp is not None
-    world.update({**world.state, "hand_pos": (pick.grasp.point + np.array([0.0, 0.0, 0.002])).tolist()})
+    world, pick, _, _ = pick_after_approach(0.002)
     close = pick.next_move(world)
     assert close is not None and close.gripper == CLOSED and len(close.waypoints) == 1
     assert close.waypoints[0].target[2] > close.target[2] + 0.05
 
 
 def test_a_pick_whose_call_ended_before_the_descent_goes_down_once_more_before_closing():
-    world = can_world([-0.2, 0.0, 1.17])
-    pick = Pick("can_1")
-    pick.next_move(world)
-    assert pick.grasp is not None
-    grasp = pick.grasp.point.copy()
-    hovering = [float(grasp[0]), float(grasp[1]), float(grasp[2]) + 0.06]  # still at the hover point
-    world.update({**world.state, "hand_pos": hovering})
+    world, pick, grasp, hovering = pick_after_approach(0.06)  # still at the hover point
     descent = pick.next_move(world)
     assert descent is not None and descent.gripper == OPEN and descent.target == pytest.approx(grasp.tolist())
     world.update({**world.state, "hand_pos": hovering})  # blocked there: now it closes
