@@ -128,7 +128,8 @@ class Turn:
     motion is a turn about the joint's axis (counter-clockwise seen from above when it points up).
     Of the two grips across the bar (the gripper is symmetric), the one whose whole turn stays
     nearest the reset yaw keeps the wrist inside its range. A piece that hardly turns the knob has
-    lost its grip: the hand lets go, rises and grips again across the bar as it now lies.
+    lost its grip: the hand lets go, rises and grips again across the bar as it now lies. A knob
+    already in its range when the skill starts (a stove left on) is left alone.
     """
 
     name: str
@@ -161,6 +162,8 @@ class Turn:
 
     def next_move(self, world: World) -> Move | None:
         entry = joint(world, self.name)
+        if self.phase == "grip" and self.regrips == 0 and reached(world, self.name, self.toward):
+            self.phase = "done"  # already in its range when the skill starts (a stove left on): left alone
         if self.phase == "done":
             return None
         up = world.clip(world.hand + np.array([0.0, 0.0, 0.08]))

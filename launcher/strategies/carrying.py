@@ -22,7 +22,6 @@ from faea.launcher.strategies.handling import (
     close_steps,
     fixed_down,
     hand_yaw,
-    reachable,
     rise_first,
     timed,
 )
@@ -77,7 +76,7 @@ class Carry:
             offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
             self.orientation = fixed_down(wrap(hand_yaw(world) + turn))
             orientation = self.orientation(world)
-        goal = reachable(world, self.where(world) - offset)
+        goal = world.reachable(self.where(world) - offset)
         segments: list[Move] = []
         if self.phase == "carry" and self.approach > 0:  # over the goal first; re-aimed from there
             self.phase = "lower"
@@ -138,7 +137,7 @@ def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: fl
     def miss(turn: float) -> float:
         hand = goal - rpy_to_matrix([0.0, 0.0, turn]) @ offset
         hand[2] = height
-        return float(np.linalg.norm(reachable(world, hand)[:2] - hand[:2]))
+        return float(np.linalg.norm(world.reachable(hand)[:2] - hand[:2]))
 
     turns = sorted((float(t) for t in range(-180, 181, 10) if abs(now + t) <= 150), key=abs)
     inside = [t for t in turns if miss(t) < 0.003]

@@ -14,13 +14,23 @@ import numpy as np
 from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
 from faea.launcher.strategies.reflection import Lessons
-from faea.launcher.strategies.skills import ELONGATED, Pick, Place, Push, Sequence, Where
+from faea.launcher.strategies.skills import (
+    ELONGATED,
+    REACH_SLACK,
+    Pick,
+    Place,
+    Push,
+    Sequence,
+    Where,
+    reach_miss,
+)
 from faea.launcher.strategies.world import World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
 SNUG = 0.8  # an object whose long side takes this share of a region's longer side barely fits in it
 SPREAD = 0.65  # objects sharing a region go this fraction of its half-extent either side of its centre
 SWITCHES = {"Open": "open", "Close": "closed", "TurnOn": "on", "TurnOff": "off"}
+ROOM_MARGIN = 0.02  # an origin pulled toward the robot stays this far inside its region's sides
 
 
 def regions(world: World) -> dict[str, Any]:
@@ -47,6 +57,13 @@ def place_target(
         if count > 1:
             _, _, short_dir, _ = world.box(obj).horizontal_extents()
             axis = 0 if abs(short_dir[0]) >= abs(short_dir[1]) else 1
+            # A region whose middle is out of reach is filled along its near side (`Place.room`):
+            # the objects then go side by side along that side, across the reach's pull.
+            pull = reach_miss(
+                world, center[:2], (float(center[2] + half[2]) + world.box(obj).top - world.box(obj).bottom,)
+            )
+            if float(np.linalg.norm(pull)) >= REACH_SLACK:
+                axis = 1 if abs(pull[0]) >= abs(pull[1]) else 0
             center = center.copy()
             center[axis] += (index / (count - 1) - 0.5) * 2 * SPREAD * half[axis]
         if relation == "In":  # LIBERO: the origin inside the region's box (its bottom lowered 1 cm)
@@ -54,6 +71,13 @@ def place_target(
         return center, float(center[2] + half[2])  # On a region: just above its top face
     box = world.box(target)
     return world.pos(target), box.top  # On an object: LIBERO wants the origins within 3 cm
+
+
+def region_room(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The xy box inside a region where an object's origin may end, `ROOM_MARGIN` in from its sides."""
+    center, half = region_box(world, name)
+    inset = np.maximum(half[:2] - ROOM_MARGIN, 0.0)
+    return center[:2] - inset, center[:2] + inset
 
 
 def region_long_side(world: World, name: str) -> np.ndarray | None:
@@ -116,7 +140,9 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
                     opened.add(name)
             spot = sharing[target].index(obj), len(sharing[target])
             where = lambda w, r=head, t=target, o=obj, k=spot: place_target(w, r, t, o, k)  # noqa: E731 - bound per predicate
-            align = (lambda w, t=target: region_long_side(w, t)) if target in regions(world) else None
+            in_region = target in regions(world)
+            align = (lambda w, t=target: region_long_side(w, t)) if in_region else None
+            room = (lambda w, t=target: region_room(w, t)) if in_region else None
             shift = lessons.place_shift.get(obj)
             if pushed(world):
                 skills.append(Push(obj, _shifted(where, shift)))
@@ -124,8 +150,8 @@ def plan(world: World, lessons: Lessons | None = None, grasp_attempts: int = 3) 
                 start = lessons.grasp_start.get(obj, 0)
                 grasp = Pick(obj, grasp_attempts, attempt=start, offset=lessons.grasp_offset.get(obj))
                 # Into a container the body must clear its walls; on a surface (a stove) only the origin counts.
-                snug = head == "In" and target in regions(world) and fills(world, obj, target)
-                skills += [grasp, Place(obj, where, align, shift, snug=snug)]
+                snug = head == "In" and in_region and fills(world, obj, target)
+                skills += [grasp, Place(obj, where, align, shift, snug=snug, room=room)]
             placements.append((obj, where))
         elif head in SWITCHES and len(args) == 1:
             toward = SWITCHES[head]

@@ -200,23 +200,6 @@ def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, m
     return top
 
 
-def reachable(world: World, point: np.ndarray) -> np.ndarray:
-    """Where a target ends up (the action description's rule): in the workspace box, then pulled toward
-    `reach_center` until inside the reach ellipsoid, alternating a few times."""
-    low, high = world.low, world.high
-    clipped = np.clip(np.asarray(point, dtype=float), low, high)
-    center, radii = world.action.get("reach_center"), world.action.get("reach_radii")
-    if center is None or radii is None:
-        return clipped
-    center, radii = np.asarray(center, dtype=float), np.asarray(radii, dtype=float)
-    for _ in range(4):
-        scale = float(np.linalg.norm((clipped - center) / radii))
-        if scale <= 1.0:
-            break
-        clipped = np.clip(center + (clipped - center) / scale, low, high)
-    return clipped
-
-
 def rise_first(world: World, height: float, gripper: float) -> list[Move]:
     """A straight rise to `height` before crossing over, when the hand is well below it."""
     if float(world.hand[2]) < height - 0.02:

@@ -27,6 +27,7 @@ ELONGATED = 1.5  # a footprint this many times longer than wide has a long side 
 SHORT_DESCENT = 0.02  # a hand this far above the grasp point never got down to it
 SPLIT_CLOSE = 0.005  # ... this far above, a close aimed at it may end unreached (the server's 1 cm)
 TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
+REACH_SLACK = 0.005  # a hand target the reach pulls in by less than this is reached
 
 
 def chain(segments: list[Move]) -> Move:
@@ -132,6 +133,7 @@ class Pick:
 
 
 Where = Callable[[World], tuple[np.ndarray, float]]
+Room = tuple[np.ndarray, np.ndarray]  # an xy box: low corner, high corner
 
 
 @dataclass
@@ -147,6 +149,7 @@ class Place:
     align: Callable[[World], np.ndarray | None] | None = None  # a direction the object's long side goes along
     shift: np.ndarray | None = None  # a horizontal correction to the goal point (a lesson from an earlier try)
     snug: bool = False  # the goal barely holds the object: measure it over the goal before going down
+    room: Callable[[World], Room] | None = None  # the xy box the origin may end in (a region's inside)
     failed: str | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -171,13 +174,16 @@ class Place:
                 goal[:2] += self.shift[:2]
             self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
             bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
-            turn, offset = carry_turn(world, goal, self.offset, self._alignment(world))
-            hand_goal = goal[:2] - offset[:2]
-            orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
             release_z = floor + RELEASE_GAP + bottom_below_hand
             carry_z = max(
                 float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
             )
+            # Where the object is let go must be reached; above it the server pulls the carry in.
+            heights = (release_z,)
+            room = self.room(world) if self.room is not None else None
+            turn, offset, goal = carry_turn(world, goal, self.offset, self._alignment(world), heights, room)
+            hand_goal = goal[:2] - offset[:2]
+            orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
             lift = world.clip(np.array([*world.hand[:2], carry_z]))
             over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
             down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
@@ -204,35 +210,73 @@ class Place:
         return None
 
 
+def reach_miss(world: World, hand_xy: np.ndarray, heights: tuple[float, ...]) -> np.ndarray:
+    """How far (xy) the reach pulls a hand target at `hand_xy` in, at the worst of `heights`."""
+    misses = [world.reachable(np.array([*hand_xy[:2], z]))[:2] - hand_xy[:2] for z in heights]
+    return max(misses, key=lambda miss: float(np.linalg.norm(miss)), default=np.zeros(2))
+
+
+def into_room(
+    world: World, goal: np.ndarray, turned: np.ndarray, heights: tuple[float, ...], room: Room | None
+) -> tuple[np.ndarray, float]:
+    """`goal`, moved within `room` (the xy box the held object's origin may end in) by as much as the
+    arm's reach pulls the hand in (a stove's cook region past the reach at the workspace's edge is
+    filled on its near side), and how far the reach still pulls the hand in after that."""
+    miss = reach_miss(world, goal[:2] - turned[:2], heights)
+    if room is not None and float(np.linalg.norm(miss)) >= REACH_SLACK:
+        goal = goal.copy()
+        goal[:2] = np.clip(goal[:2] + miss, room[0], room[1])
+        miss = reach_miss(world, goal[:2] - turned[:2], heights)
+    return goal, float(np.linalg.norm(miss))
+
+
+def _turned(offset: np.ndarray, turn: float) -> np.ndarray:
+    c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+    return np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
+
+
 def carry_turn(
-    world: World, goal: np.ndarray, offset: np.ndarray, aligned: float | None = None
-) -> tuple[float, np.ndarray]:
-    """The hand yaw turn (degrees) for the carry, and the object's offset from the hand after it.
+    world: World,
+    goal: np.ndarray,
+    offset: np.ndarray,
+    aligned: float | None = None,
+    heights: tuple[float, ...] = (),
+    room: Room | None = None,
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The hand yaw turn (degrees) for the carry, the object's offset from the hand after it, and the
+    goal (moved within `room` where the reach cuts it: `into_room`).
 
     With `aligned` (a turn that lines the object up with its goal), that turn or the one a half
-    turn from it. Otherwise the smallest turn that brings the hand over a reachable point when
-    the held object's origin is at `goal`: an object held far from its origin (a pan by its
-    handle) can put the hand outside the workspace when the object goes near the edge, and
-    turning the hand swings the object around it. Without orientation control, no turn.
+    turn from it. Otherwise the smallest turn that brings the hand over a reachable point (in the
+    workspace box, and not pulled in by the reach at `heights`) when the held object's origin is
+    at `goal`: an object held far from its origin (a pan or a moka pot by its handle) can put the
+    hand out of reach when the object goes near the edge, and turning the hand swings the object
+    around it. Without orientation control, no turn.
     """
     if not world.rotates:
-        return 0.0, offset
+        return 0.0, offset, into_room(world, goal, offset, heights, room)[0]
     if aligned is not None:
         turns: tuple[float, ...] = (aligned, wrap(aligned + 180.0))
     elif float(np.linalg.norm(offset[:2])) < 0.05:
-        return 0.0, offset
+        return 0.0, offset, into_room(world, goal, offset, heights, room)[0]
     else:
         turns = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0)
+    fits = []
     for turn in turns:
-        c, s = math.cos(math.radians(turn)), math.sin(math.radians(turn))
-        turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
-        hand = goal[:2] - turned[:2]
-        if np.all(hand >= world.low[:2] + 0.01) and np.all(hand <= world.high[:2] - 0.01):
-            return turn, turned
+        turned = _turned(offset, turn)
+        moved, miss = into_room(world, goal, turned, heights, room)
+        hand = moved[:2] - turned[:2]
+        inside = np.all(hand >= world.low[:2] + 0.01) and np.all(hand <= world.high[:2] - 0.01)
+        if inside and miss < REACH_SLACK:
+            return turn, turned, moved
+        fits.append((miss, turn, turned, moved))
     if aligned is not None:
-        c, s = math.cos(math.radians(aligned)), math.sin(math.radians(aligned))
-        return aligned, np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
-    return 0.0, offset
+        turned = _turned(offset, aligned)
+        return aligned, turned, into_room(world, goal, turned, heights, room)[0]
+    if room is not None:  # none fits: the turn the reach pulls in least
+        _, turn, turned, moved = min(fits, key=lambda fit: fit[0])
+        return turn, turned, moved
+    return 0.0, offset, goal
 
 
 @dataclass

@@ -152,6 +152,21 @@ class World:
     def clip(self, point: np.ndarray) -> list[float]:
         return [float(v) for v in np.clip(point, self.low, self.high)]
 
+    def reachable(self, point: np.ndarray) -> np.ndarray:
+        """Where a target ends up (the action description's rule): in the workspace box, then pulled
+        toward `reach_center` until inside the reach ellipsoid, alternating a few times."""
+        clipped = np.clip(np.asarray(point, dtype=float), self.low, self.high)
+        center, radii = self.action.get("reach_center"), self.action.get("reach_radii")
+        if center is None or radii is None:
+            return clipped
+        center, radii = np.asarray(center, dtype=float), np.asarray(radii, dtype=float)
+        for _ in range(4):
+            scale = float(np.linalg.norm((clipped - center) / radii))
+            if scale <= 1.0:
+                break
+            clipped = np.clip(center + (clipped - center) / scale, self.low, self.high)
+        return clipped
+
     def support_height(self) -> float:
         """The lowest the hand may go: the workspace floor (1 cm above the table where known)."""
         return float(self.low[2])

@@ -14,7 +14,7 @@ import pytest
 
 from faea.launcher.strategies import Move
 from faea.launcher.strategies.articulation import Turn
-from faea.launcher.strategies.goals import plan
+from faea.launcher.strategies.goals import place_target, plan
 from faea.launcher.strategies.grasping import plan_grasp
 from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place, Push
 from faea.launcher.strategies.world import World, wrap
@@ -208,3 +208,52 @@ def test_opening_a_drawer_that_is_already_open_does_nothing():
     world = drawer_world(-0.15)
     (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
     assert opening.next_move(world) is None and opening.failed is None
+
+
+def test_a_knob_already_in_its_range_when_the_skill_starts_is_left_alone():
+    state, geometry = stove(1.5, [1.0, 0.0, 0.0])  # on already (its on range: 0.5 to 2.1 rad)
+    turn = Turn("stove_1_button", "on")
+    assert turn.next_move(libero_world(state, geometry, "turn on the stove")) is None
+    assert turn.failed is None
+
+
+def stove_edge_world(pots: int) -> World:
+    """Moka pots held by the handle (6 cm from the body's origin) for a cook region whose middle
+    lies past the Panda's reach (the sphere 0.815 m around base + (-0.04, 0, 0.08): x ≤ 0.115 here)."""
+    world = libero_world(
+        {
+            "hand_pos": [-0.06, 0.2, 1.15], "hand_rpy": [180.0, 0.0, 180.0],
+            **{f"pot_{i}_pos": [-0.06, 0.26 - 0.3 * i, 1.08] for i in range(1, pots + 1)},
+            **{f"pot_{i}_rpy": [0.0, 0.0, 180.0] for i in range(1, pots + 1)},
+            "stove_1_cook_region_pos": [0.19, 0.065, 0.905],
+        },
+        {
+            "objects": {f"pot_{i}": {"size": [0.041, 0.074, 0.076], "center": [0.0, 0.017, 0.01]} for i in range(1, pots + 1)},
+            "regions": {"stove_1_cook_region": {"size": [0.075, 0.075, 0.002], "of": "stove_1"}},
+        },
+    )  # fmt: skip
+    world.action.update({"reach_center": [-0.7, 0.0, 0.992], "reach_radii": [0.815, 0.815, 0.815]})
+    world.goal = {"predicates": [["On", f"pot_{i}", "stove_1_cook_region"] for i in range(1, pots + 1)]}
+    return world
+
+
+def test_an_object_for_a_region_past_the_reach_is_let_go_where_the_hand_reaches_inside_the_region():
+    world = stove_edge_world(1)
+    place = next(skill for skill in plan(world).skills if isinstance(skill, Place))
+    carry = place.next_move(world)
+    assert carry is not None and carry.waypoints
+    hand = np.asarray(carry.waypoints[-1].target)
+    assert np.linalg.norm(world.reachable(hand) - hand) < 0.005, f"the hand is sent out of reach, to {hand}"
+    assert carry.waypoints[-1].orientation is not None, "held by its handle, the pot is swung out beyond the hand"
+    turn = np.radians(carry.waypoints[-1].orientation[2] - world.hand_yaw())
+    rz = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]])
+    origin = hand + rz @ place.offset  # the pot's origin below the hand, after the carry's turn
+    region, half = np.array([0.19, 0.065]), np.array([0.075, 0.075])
+    assert np.all(np.abs(origin[:2] - region) <= half - 0.019), f"the pot's origin ends at {origin[:2]}, off the region"
+
+
+def test_objects_sharing_a_region_past_the_reach_go_side_by_side_along_its_near_side():
+    world = stove_edge_world(2)
+    first, second = (place_target(world, "On", "stove_1_cook_region", f"pot_{i}", (i - 1, 2)) for i in (1, 2))
+    # Across the pots' narrow side (x) they would go one behind the other, the second out of reach.
+    assert abs(first[0][1] - second[0][1]) > 0.05 and first[0][0] == pytest.approx(second[0][0])
