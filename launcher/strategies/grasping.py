@@ -3,7 +3,8 @@
 The rules, from the scene geometry reset returns: an object that fits between the open fingers
 is held across its narrow side; a wider one by its handle where its collision box reaches well
 past its origin, else on its rim, from the side facing the robot first; a candidate whose open
-fingers would come down on a neighbour is passed over while a clear one remains.
+fingers would come down on a neighbour is passed over while a clear one remains; a grasp across
+the narrow side whose palm would come down on a taller neighbour slides along the object's long side.
 """
 
 from __future__ import annotations
@@ -21,6 +22,14 @@ HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the 
 HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
 FINGER_REACH = 0.045  # open, each finger sits this far from the grasp point along the closing direction
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
+# The Panda hand above its fingers: its underside is PALM_ABOVE over the grasp point, and it reaches
+# PALM_ALONG either side of it along the closing direction and PALM_ACROSS across (libero_10_object/1:
+# the palm came down on a milk carton's top 7 cm above the grasp point and pushed the hand 4 cm off).
+PALM_ABOVE = 0.06
+PALM_ALONG = 0.10
+PALM_ACROSS = 0.035
+SLIDE_STEP = 0.005  # a grasp whose palm would land on a neighbour slides along the object's long side ...
+END_INSET = 0.012  # ... by up to its half-length less this (the fingers stay on the object)
 
 
 def unit_vector(vector: np.ndarray) -> np.ndarray:
@@ -57,7 +66,9 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
     if 2 * short_half <= GRIP_WIDTH:
         z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * (attempt % 3)
         z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
-        return [Grasp(np.array([center[0], center[1], z]), world.closing_yaw(short_dir), False, short_dir)]
+        point = np.array([center[0], center[1], z])
+        point[:2] += palm_slide(world, name, point, short_dir, long_dir, long_half) * long_dir[:2]
+        return [Grasp(point, world.closing_yaw(short_dir), False, short_dir)]
     candidates: list[Grasp] = []
     handle = _handle_grasp(world, name, long_dir, long_half)
     if handle is not None:
@@ -107,3 +118,48 @@ def fingers_clear(world: World, name: str, grasp: Grasp) -> bool:
                 if np.all(np.abs(local) <= box.half + FINGER_MARGIN):
                     return False
     return True
+
+
+def palm_clear(world: World, name: str, point: np.ndarray, closing: np.ndarray) -> bool:
+    """Whether the hand above the fingers, lowered onto `point`, stays off every other object that
+    stands taller than its underside: the hand's footprint and the object's, as rectangles, are
+    apart along one of their four sides' directions."""
+    across = np.array([-closing[1], closing[0], 0.0])
+    for other in world.objects():
+        if other == name or not world.has(other):
+            continue
+        box = world.box(other)
+        if box.top < float(point[2]) + PALM_ABOVE:
+            continue
+        long_dir, long_half, short_dir, short_half = box.horizontal_extents()
+        gap = box.center - point
+        for axis in (closing, across, long_dir, short_dir):
+            reach = (
+                PALM_ALONG * abs(float(np.dot(axis[:2], closing[:2])))
+                + PALM_ACROSS * abs(float(np.dot(axis[:2], across[:2])))
+                + long_half * abs(float(np.dot(axis[:2], long_dir[:2])))
+                + short_half * abs(float(np.dot(axis[:2], short_dir[:2])))
+            )
+            if abs(float(np.dot(gap[:2], axis[:2]))) > reach:
+                break  # apart along this direction
+        else:
+            return False
+    return True
+
+
+def palm_slide(
+    world: World, name: str, point: np.ndarray, closing: np.ndarray, long_dir: np.ndarray, long_half: float
+) -> float:
+    """How far to slide a grasp across the narrow side along the object's long side so that the hand
+    clears its neighbours: 0 where it already does; else the smallest slide, either way, that keeps
+    the fingers `END_INSET` in from the object's ends; 0 where none does."""
+    if palm_clear(world, name, point, closing):
+        return 0.0
+    steps = int(max(long_half - END_INSET, 0.0) / SLIDE_STEP)
+    for k in range(1, steps + 1):
+        for slide in (k * SLIDE_STEP, -k * SLIDE_STEP):
+            moved = point.copy()
+            moved[:2] += slide * long_dir[:2]
+            if palm_clear(world, name, moved, closing):
+                return slide
+    return 0.0

@@ -257,3 +257,27 @@ def test_objects_sharing_a_region_past_the_reach_go_side_by_side_along_its_near_
     first, second = (place_target(world, "On", "stove_1_cook_region", f"pot_{i}", (i - 1, 2)) for i in (1, 2))
     # Across the pots' narrow side (x) they would go one behind the other, the second out of reach.
     assert abs(first[0][1] - second[0][1]) > 0.05 and first[0][0] == pytest.approx(second[0][0])
+
+
+def cheese_world(milk_xy: list[float]) -> World:
+    """A cream cheese box (8.2 × 4.2 cm, long along x) with a milk carton (13 cm tall) at `milk_xy`."""
+    geometry = {
+        "objects": {
+            "cheese_1": {"size": [0.041, 0.021, 0.009], "center": [0.0, 0.0, 0.0]},
+            "milk_1": {"size": [0.027, 0.066, 0.026], "center": [0.0, -0.004, 0.0]},
+        }
+    }
+    state = {
+        "cheese_1_pos": [0.083, -0.184, 0.92], "cheese_1_rpy": [0.0, 0.0, 180.0],
+        "milk_1_pos": [*milk_xy, 0.98], "milk_1_rpy": [90.0, 0.0, 90.0],  # standing: its body y is up
+    }  # fmt: skip
+    return libero_world(state, geometry)
+
+
+def test_a_grasp_whose_palm_would_land_on_a_taller_neighbour_slides_along_the_objects_long_side():
+    beside = plan_grasp(cheese_world([0.044, -0.086]), "cheese_1")  # the carton overlaps the hand's corner
+    assert abs(beside.closing[1]) > 0.99, "held across its narrow side (y)"
+    slide = float(beside.point[0]) - 0.083
+    assert 0.01 < slide <= 0.041 - 0.012, f"the grasp slides away from the carton along x, by {slide:.3f}"
+    apart = plan_grasp(cheese_world([0.044, 0.1]), "cheese_1")  # the carton well clear
+    assert apart.point[:2] == pytest.approx([0.083, -0.184])
