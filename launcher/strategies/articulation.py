@@ -35,6 +35,9 @@ def joints_of(world: World, thing: str) -> list[str]:
     return [j for j, entry in world.geometry.get("joints", {}).items() if entry.get("of") == thing]
 
 
+STATE_ROUNDING = 0.001  # the state reports joint positions to 3 decimals
+
+
 def qpos(world: World, name: str) -> float:
     return float(world.state[f"{name}_qpos"])
 
@@ -90,6 +93,13 @@ def reached(world: World, name: str, toward: str) -> bool:
     return float(low) <= qpos(world, name) <= float(high)
 
 
+def well_inside(world: World, name: str, toward: str) -> bool:
+    """Inside the `toward` range by more than the state's rounding (1 mrad, 1 mm) from either end:
+    a stove knob that reads 0 for an off range of [-0.005, 0] may be a hair past 0, and not off."""
+    low, high = joint(world, name)[toward]
+    return float(low) + STATE_ROUNDING < qpos(world, name) < float(high) - STATE_ROUNDING
+
+
 def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool = False) -> list[float] | None:
     """A hand orientation whose fingers point along `approach` and close along `closing`.
 
@@ -129,7 +139,7 @@ class Turn:
     Of the two grips across the bar (the gripper is symmetric), the one whose whole turn stays
     nearest the reset yaw keeps the wrist inside its range. A piece that hardly turns the knob has
     lost its grip: the hand lets go, rises and grips again across the bar as it now lies. A knob
-    already in its range when the skill starts (a stove left on) is left alone.
+    already well inside its range when the skill starts (a stove left on) is left alone.
     """
 
     name: str
@@ -162,7 +172,7 @@ class Turn:
 
     def next_move(self, world: World) -> Move | None:
         entry = joint(world, self.name)
-        if self.phase == "grip" and self.regrips == 0 and reached(world, self.name, self.toward):
+        if self.phase == "grip" and self.regrips == 0 and well_inside(world, self.name, self.toward):
             self.phase = "done"  # already in its range when the skill starts (a stove left on): left alone
         if self.phase == "done":
             return None

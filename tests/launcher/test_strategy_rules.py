@@ -281,3 +281,10 @@ def test_a_grasp_whose_palm_would_land_on_a_taller_neighbour_slides_along_the_ob
     assert 0.01 < slide <= 0.041 - 0.012, f"the grasp slides away from the carton along x, by {slide:.3f}"
     apart = plan_grasp(cheese_world([0.044, 0.1]), "cheese_1")  # the carton well clear
     assert apart.point[:2] == pytest.approx([0.083, -0.184])
+
+
+def test_a_knob_that_reads_at_the_end_of_its_range_is_still_turned():
+    # Off is [-0.005, 0]; a reading of 0 (3 decimals) may be a hair past 0, which LIBERO does not count as off.
+    state, geometry = stove(0.0, [1.0, 0.0, 0.0])
+    grip = Turn("stove_1_button", "off").next_move(libero_world(state, geometry, "turn off the stove"))
+    assert grip is not None and grip.waypoints[-1].gripper == CLOSED
