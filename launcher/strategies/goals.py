@@ -55,13 +55,12 @@ def place_target(
         center, half = region_box(world, target)
         index, count = spot
         if count > 1:
-            _, _, short_dir, _ = world.box(obj).horizontal_extents()
+            box = world.box(obj)
+            _, _, short_dir, _ = box.horizontal_extents()
             axis = 0 if abs(short_dir[0]) >= abs(short_dir[1]) else 1
             # A region whose middle is out of reach is filled along its near side (`Place.room`):
             # the objects then go side by side along that side, across the reach's pull.
-            pull = reach_miss(
-                world, center[:2], (float(center[2] + half[2]) + world.box(obj).top - world.box(obj).bottom,)
-            )
+            pull = reach_miss(world, center[:2], float(center[2] + half[2]) + box.top - box.bottom)
             if float(np.linalg.norm(pull)) >= REACH_SLACK:
                 axis = 1 if abs(pull[0]) >= abs(pull[1]) else 0
             center = center.copy()

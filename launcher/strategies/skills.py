@@ -179,9 +179,8 @@ class Place:
                 float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
             )
             # Where the object is let go must be reached; above it the server pulls the carry in.
-            heights = (release_z,)
             room = self.room(world) if self.room is not None else None
-            turn, offset, goal = carry_turn(world, goal, self.offset, self._alignment(world), heights, room)
+            turn, offset, goal = carry_turn(world, goal, self.offset, self._alignment(world), release_z, room)
             hand_goal = goal[:2] - offset[:2]
             orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
             lift = world.clip(np.array([*world.hand[:2], carry_z]))
@@ -210,23 +209,24 @@ class Place:
         return None
 
 
-def reach_miss(world: World, hand_xy: np.ndarray, heights: tuple[float, ...]) -> np.ndarray:
-    """How far (xy) the reach pulls a hand target at `hand_xy` in, at the worst of `heights`."""
-    misses = [world.reachable(np.array([*hand_xy[:2], z]))[:2] - hand_xy[:2] for z in heights]
-    return max(misses, key=lambda miss: float(np.linalg.norm(miss)), default=np.zeros(2))
+def reach_miss(world: World, hand_xy: np.ndarray, z: float | None) -> np.ndarray:
+    """How far (xy) the reach pulls a hand target at `hand_xy`, height `z`, in (nothing without a height)."""
+    if z is None:
+        return np.zeros(2)
+    return world.reachable(np.array([*hand_xy[:2], z]))[:2] - hand_xy[:2]
 
 
 def into_room(
-    world: World, goal: np.ndarray, turned: np.ndarray, heights: tuple[float, ...], room: Room | None
+    world: World, goal: np.ndarray, turned: np.ndarray, z: float | None, room: Room | None
 ) -> tuple[np.ndarray, float]:
     """`goal`, moved within `room` (the xy box the held object's origin may end in) by as much as the
     arm's reach pulls the hand in (a stove's cook region past the reach at the workspace's edge is
     filled on its near side), and how far the reach still pulls the hand in after that."""
-    miss = reach_miss(world, goal[:2] - turned[:2], heights)
+    miss = reach_miss(world, goal[:2] - turned[:2], z)
     if room is not None and float(np.linalg.norm(miss)) >= REACH_SLACK:
         goal = goal.copy()
         goal[:2] = np.clip(goal[:2] + miss, room[0], room[1])
-        miss = reach_miss(world, goal[:2] - turned[:2], heights)
+        miss = reach_miss(world, goal[:2] - turned[:2], z)
     return goal, float(np.linalg.norm(miss))
 
 
@@ -240,7 +240,7 @@ def carry_turn(
     goal: np.ndarray,
     offset: np.ndarray,
     aligned: float | None = None,
-    heights: tuple[float, ...] = (),
+    release_z: float | None = None,
     room: Room | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """The hand yaw turn (degrees) for the carry, the object's offset from the hand after it, and the
@@ -248,23 +248,23 @@ def carry_turn(
 
     With `aligned` (a turn that lines the object up with its goal), that turn or the one a half
     turn from it. Otherwise the smallest turn that brings the hand over a reachable point (in the
-    workspace box, and not pulled in by the reach at `heights`) when the held object's origin is
+    workspace box, and not pulled in by the reach at height `release_z`) when the held object's origin is
     at `goal`: an object held far from its origin (a pan or a moka pot by its handle) can put the
     hand out of reach when the object goes near the edge, and turning the hand swings the object
     around it. Without orientation control, no turn.
     """
     if not world.rotates:
-        return 0.0, offset, into_room(world, goal, offset, heights, room)[0]
+        return 0.0, offset, into_room(world, goal, offset, release_z, room)[0]
     if aligned is not None:
         turns: tuple[float, ...] = (aligned, wrap(aligned + 180.0))
     elif float(np.linalg.norm(offset[:2])) < 0.05:
-        return 0.0, offset, into_room(world, goal, offset, heights, room)[0]
+        return 0.0, offset, into_room(world, goal, offset, release_z, room)[0]
     else:
         turns = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0, -90.0, 120.0, -120.0)
     fits = []
     for turn in turns:
         turned = _turned(offset, turn)
-        moved, miss = into_room(world, goal, turned, heights, room)
+        moved, miss = into_room(world, goal, turned, release_z, room)
         hand = moved[:2] - turned[:2]
         inside = np.all(hand >= world.low[:2] + 0.01) and np.all(hand <= world.high[:2] - 0.01)
         if inside and miss < REACH_SLACK:
@@ -272,7 +272,7 @@ def carry_turn(
         fits.append((miss, turn, turned, moved))
     if aligned is not None:
         turned = _turned(offset, aligned)
-        return aligned, turned, into_room(world, goal, turned, heights, room)[0]
+        return aligned, turned, into_room(world, goal, turned, release_z, room)[0]
     if room is not None:  # none fits: the turn the reach pulls in least
         _, turn, turned, moved = min(fits, key=lambda fit: fit[0])
         return turn, turned, moved
