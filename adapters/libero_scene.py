@@ -69,6 +69,42 @@ def grip_of(model: Any, data: Any, joint: int) -> dict[str, Any]:
     return grip
 
 
+# Each range LIBERO names for a joint, and the object's method that LIBERO's predicate calls to test it
+# (libero/envs/objects/articulated_objects.py).
+RANGE_CHECKS = {
+    "open": ("default_open_ranges", "is_open"),
+    "closed": ("default_close_ranges", "is_close"),
+    "on": ("default_turnon_ranges", "turn_on"),
+    "off": ("default_turnoff_ranges", "turn_off"),
+}
+
+
+def checked_range(obj: Any, label: str, stated: list[float]) -> list[float | None]:
+    """The range `label` as LIBERO's check tests it, with None for a side the check leaves open.
+
+    The checks are mostly one-sided thresholds at one end of the stated range: a microwave counts as
+    closed for any angle above -0.005 rad, even pressed past its joint limit, and a stove as off only
+    below 0, not at it. Rather than restate each class's rule, ask the object's own check about angles
+    well outside either end (the stove's checks also flip a burner marker, which is put back).
+    """
+    check = getattr(obj, RANGE_CHECKS[label][1], None)
+    low, high = stated
+    if check is None:
+        return [low, high]
+    markers = getattr(obj, "object_properties", {}).get("vis_site_names")
+    saved = dict(markers) if isinstance(markers, dict) else None
+    margin = max(high - low, 0.0) + 1.0
+    try:
+        below, above = bool(check(low - margin)), bool(check(high + margin))
+    except Exception:  # a class without its own check (the base class raises): keep the stated range
+        return [low, high]
+    finally:
+        if saved is not None:
+            markers.clear()
+            markers.update(saved)
+    return [None if below else low, None if above else high]
+
+
 def joint_description(env: Any, model: Any, data: Any, owners: list[str], name: str) -> dict[str, Any]:
     """A joint's kind, range, the ranges LIBERO calls open/closed or on/off, its axis and handle
     (`owners`: the scene's object and fixture names, one of which the joint's name starts with)."""
@@ -80,17 +116,13 @@ def joint_description(env: Any, model: Any, data: Any, owners: list[str], name: 
     entry: dict[str, Any] = {"of": owner, "type": "slide" if slide else "hinge", "unit": "m" if slide else "rad"}
     if model.jnt_limited[joint.id]:
         entry["range"] = rounded(model.jnt_range[joint.id])
-    properties = getattr(env.get_object(owner), "object_properties", {}).get("articulation", {})
+    obj = env.get_object(owner)
+    properties = getattr(obj, "object_properties", {}).get("articulation", {})
     ranges = {}
-    for key, label in (
-        ("default_open_ranges", "open"),
-        ("default_close_ranges", "closed"),
-        ("default_turnon_ranges", "on"),
-        ("default_turnoff_ranges", "off"),
-    ):
+    for label, (key, _) in RANGE_CHECKS.items():
         if properties.get(key):
             ranges[label] = sorted(float(v) for v in properties[key])
-            entry[label] = rounded(ranges[label])
+            entry[label] = [None if v is None else rounded(v) for v in checked_range(obj, label, ranges[label])]
     axis, anchor = np.asarray(data.xaxis[joint.id]), np.asarray(data.xanchor[joint.id])
     entry["axis"] = rounded(axis)  # slide: +qpos moves along it; hinge: +qpos turns about it (right hand)
     if not slide:

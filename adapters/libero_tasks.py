@@ -121,10 +121,10 @@ PREDICATE_MEANING = {
     "(for a region b: a's origin within the region's half-extents horizontally and from its top face to 0.1 m "
     "above it, and a touching the region's object)",
     "In": "In(a, r): a's origin inside region r's box (its bottom lowered by 0.01 m)",
-    "Open": "Open(x): a joint of x in its open range",
-    "Close": "Close(x): every joint of x in its closed range",
-    "TurnOn": "TurnOn(x): a joint of x in its on range",
-    "TurnOff": "TurnOff(x): every joint of x in its off range",
+    "Open": "Open(x): a joint of x inside its open range (geometry.joints, as LIBERO tests it; a null end is unbounded)",
+    "Close": "Close(x): every joint of x inside its closed range (a null end is unbounded)",
+    "TurnOn": "TurnOn(x): a joint of x inside its on range (a null end is unbounded)",
+    "TurnOff": "TurnOff(x): every joint of x inside its off range (a null end is unbounded)",
 }
 
 

@@ -54,10 +54,32 @@ def handle_now(world: World, name: str) -> np.ndarray:
     return anchor + axis_angle_matrix(axis * travel) @ (handle - anchor)
 
 
+def checked_range(entry: dict[str, Any], state: str) -> tuple[float, float]:
+    """The range LIBERO's check tests for `state`; a side it leaves open (null) is infinite."""
+    low, high = entry[state]
+    return (-np.inf if low is None else float(low), np.inf if high is None else float(high))
+
+
+OPEN_SIDE_AIM = 0.1  # for a joint with no limit, an open-sided range is aimed at this far past its bound
+
+
+def aim_range(entry: dict[str, Any], state: str) -> tuple[float, float]:
+    """The part of the checked range a skill aims into: an open side ends at the joint's limit
+    (a microwave is closed for any angle above -0.005 rad; aim between that and the limit at 0)."""
+    low, high = checked_range(entry, state)
+    limit_low, limit_high = (float(v) for v in entry.get("range", (-np.inf, np.inf)))
+    low, high = max(low, limit_low), min(high, limit_high)
+    if np.isinf(low):
+        low = high - OPEN_SIDE_AIM
+    if np.isinf(high):
+        high = low + OPEN_SIDE_AIM
+    return low, high
+
+
 def target_qpos(entry: dict[str, Any], state: str, current: float) -> float:
     """Inside the range that counts as `state` ("open", "closed", "on", "off"): its middle when it is
     narrow, else a fifth of the way in from its nearer end (a stove is on from 0.5 to 2.1 rad)."""
-    low, high = (float(v) for v in entry[state])
+    low, high = aim_range(entry, state)
     if high - low <= 0.1:
         return (low + high) / 2.0
     return low + 0.2 * (high - low) if abs(current - low) <= abs(current - high) else high - 0.2 * (high - low)
@@ -89,15 +111,11 @@ def direction_now(world: World, name: str, toward: str) -> np.ndarray:
 
 
 def reached(world: World, name: str, toward: str) -> bool:
-    low, high = joint(world, name)[toward]
-    return float(low) <= qpos(world, name) <= float(high)
-
-
-def well_inside(world: World, name: str, toward: str) -> bool:
-    """Inside the `toward` range by more than the state's rounding (1 mrad, 1 mm) from either end:
-    a stove knob that reads 0 for an off range of [-0.005, 0] may be a hair past 0, and not off."""
-    low, high = joint(world, name)[toward]
-    return float(low) + STATE_ROUNDING < qpos(world, name) < float(high) - STATE_ROUNDING
+    """Inside the range LIBERO checks for `toward` by more than the state's rounding (1 mrad, 1 mm):
+    its checks are strict (a stove is off below 0 rad, not at it), and a knob that reads 0 may be a
+    hair past 0."""
+    low, high = checked_range(joint(world, name), toward)
+    return low + STATE_ROUNDING < qpos(world, name) < high - STATE_ROUNDING
 
 
 def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool = False) -> list[float] | None:
@@ -172,7 +190,7 @@ class Turn:
 
     def next_move(self, world: World) -> Move | None:
         entry = joint(world, self.name)
-        if self.phase == "grip" and self.regrips == 0 and well_inside(world, self.name, self.toward):
+        if self.phase == "grip" and self.regrips == 0 and reached(world, self.name, self.toward):
             self.phase = "done"  # already in its range when the skill starts (a stove left on): left alone
         if self.phase == "done":
             return None

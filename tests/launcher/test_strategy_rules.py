@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from faea.launcher.strategies import Move
-from faea.launcher.strategies.articulation import Turn
+from faea.launcher.strategies.articulation import MoveJoint, Turn
 from faea.launcher.strategies.goals import place_target, plan
 from faea.launcher.strategies.grasping import plan_grasp
 from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place, Push
@@ -39,9 +39,9 @@ def libero_world(state: dict[str, Any], geometry: dict[str, Any], instruction: s
 
 
 def stove(qpos: float, bar: list[float]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """A stove knob at the origin turned to `qpos` (its off range at 0, on from 0.5 to 2.1 rad)."""
+    """A stove knob at the origin turned to `qpos` (off below 0 rad, on from 0.5, as LIBERO checks them)."""
     knob = {
-        "of": "stove_1", "type": "hinge", "range": [-0.005, 2.1], "on": [0.5, 2.1], "off": [-0.005, 0.0],
+        "of": "stove_1", "type": "hinge", "range": [-0.005, 2.1], "on": [0.5, None], "off": [None, 0.0],
         "axis": [0.0, 0.0, 1.0], "anchor": [-0.2, -0.2, 0.905], "top": 0.955, "bar": bar,
         "handle_pos": [-0.19, -0.25, 0.91],
     }  # fmt: skip
@@ -72,9 +72,9 @@ def test_a_knob_is_gripped_across_its_bar_and_the_whole_turn_stays_within_the_wr
 
 
 def test_a_knob_turned_since_reset_is_gripped_across_its_bar_as_it_now_lies():
-    state, geometry = stove(1.0, [1.0, 0.0, 0.0])
+    state, geometry = stove(2.0, [1.0, 0.0, 0.0])
     world = libero_world(state, geometry, "turn off the stove")
-    world.update({**world.state, "stove_1_button_qpos": 1.0 - np.pi / 2})  # a quarter-turn since reset
+    world.update({**world.state, "stove_1_button_qpos": 2.0 - np.pi / 2})  # a quarter-turn since reset, still on
     grip = Turn("stove_1_button", "off").next_move(world)
     assert grip is not None and grip.orientation is not None
     bar_now = np.array([0.0, -1.0, 0.0])  # [1, 0, 0] turned -90° about z
@@ -180,9 +180,9 @@ def test_a_plate_is_lifted_by_its_rim_unless_the_instruction_says_push():
 
 
 def drawer_world(qpos: float) -> World:
-    """A cabinet's top drawer (open from -0.16 to -0.14 m along -y) and a bowl to put in it."""
+    """A cabinet's top drawer (open below -0.14 m along -y, closed above 0) and a bowl to put in it."""
     drawer = {
-        "of": "cabinet_1", "type": "slide", "range": [-0.16, 0.01], "open": [-0.16, -0.14], "closed": [0.0, 0.005],
+        "of": "cabinet_1", "type": "slide", "range": [-0.16, 0.01], "open": [None, -0.14], "closed": [0.0, None],
         "axis": [0.0, -1.0, 0.0], "handle_pos": [0.0, -0.13, 1.09], "open_direction": [0.0, 1.0, 0.0],
     }  # fmt: skip
     geometry = {
@@ -288,3 +288,30 @@ def test_a_knob_that_reads_at_the_end_of_its_range_is_still_turned():
     state, geometry = stove(0.0, [1.0, 0.0, 0.0])
     grip = Turn("stove_1_button", "off").next_move(libero_world(state, geometry, "turn off the stove"))
     assert grip is not None and grip.waypoints[-1].gripper == CLOSED
+
+
+def microwave_world(door: float) -> World:
+    """A microwave door (LIBERO's check: closed for any angle above -0.005 rad) standing at `door`."""
+    hinge = {
+        "of": "microwave_1", "type": "hinge", "unit": "rad", "range": [-2.094, 0.0], "open": [None, -1.3],
+        "closed": [-0.005, None], "axis": [0.0, 0.0, 1.0], "anchor": [-0.181, 0.252, 1.016],
+        "handle_pos": [-0.237, 0.015, 1.016], "open_direction": [-0.973, 0.23, 0.0],
+    }  # fmt: skip
+    state = {"microwave_1_microjoint_qpos": -1.579}
+    world = libero_world(state, {"joints": {"microwave_1_microjoint": hinge}}, "close the microwave")
+    world.update({**world.state, "microwave_1_microjoint_qpos": door})
+    return world
+
+
+def test_a_door_pressed_past_its_limit_counts_as_closed_and_the_hand_lets_go():
+    closing = MoveJoint("microwave_1_microjoint", "closed")
+    assert closing.next_move(microwave_world(-1.579)) is not None  # the first push
+    release = closing.next_move(microwave_world(0.04))  # past its 0 limit: closed in LIBERO's check
+    assert release is not None and release.gripper == OPEN and closing.phase == "done" and closing.failed is None
+
+
+def test_a_door_short_of_its_closed_threshold_is_pushed_on():
+    closing = MoveJoint("microwave_1_microjoint", "closed")
+    closing.next_move(microwave_world(-1.579))
+    push = closing.next_move(microwave_world(-0.02))
+    assert push is not None and push.gripper == CLOSED and closing.phase == "move"
