@@ -111,11 +111,11 @@ def direction_now(world: World, name: str, toward: str) -> np.ndarray:
 
 
 def reached(world: World, name: str, toward: str) -> bool:
-    """Inside the range LIBERO checks for `toward` by more than the state's rounding (1 mrad, 1 mm):
-    its checks are strict (a stove is off below 0 rad, not at it), and a knob that reads 0 may be a
-    hair past 0."""
+    """Surely inside the range LIBERO checks for `toward`, whatever the state's rounding hides (it
+    reports 1 mrad, 1 mm): LIBERO's checks are strict (a stove is off below 0 rad, not at it), and a
+    knob that reads 0 may be a hair past 0; a drawer that reads -0.141 is open below -0.14."""
     low, high = checked_range(joint(world, name), toward)
-    return low + STATE_ROUNDING < qpos(world, name) < high - STATE_ROUNDING
+    return low + STATE_ROUNDING / 2 < qpos(world, name) < high - STATE_ROUNDING / 2
 
 
 def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool = False) -> list[float] | None:

@@ -204,10 +204,16 @@ def test_a_drawer_the_goal_opens_and_then_fills_is_opened_once():
     assert [type(skill).__name__ for skill in skills] == ["MoveJoint", "Pick", "Place"]
 
 
-def test_opening_a_drawer_that_is_already_open_does_nothing():
-    world = drawer_world(-0.15)
+@pytest.mark.parametrize("reading", [-0.15, -0.141])  # LIBERO: open below -0.14; -0.141 is below it, rounded or not
+def test_opening_a_drawer_that_is_already_open_does_nothing(reading: float):
+    world = drawer_world(reading)
     (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
     assert opening.next_move(world) is None and opening.failed is None
+
+
+def test_a_drawer_that_reads_its_open_bound_itself_is_pulled():
+    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
+    assert opening.next_move(drawer_world(-0.14)) is not None and opening.phase == "move"
 
 
 def test_a_knob_already_in_its_range_when_the_skill_starts_is_left_alone():
