@@ -1,7 +1,7 @@
-"""Where the scripted agent grasps an object on LIBERO: across its narrow side, on its handle, or on its rim.
+"""Where the scripted agent grasps an object on LIBERO: across its narrow side, on a chord, its handle, or its rim.
 
 The rules, from the scene geometry reset returns: an object that fits between the open fingers
-is held across its narrow side; a wider one by its handle where its collision box reaches well
+is held across its narrow side; a round one a little too wide on a chord off its centre; a wider one by its handle where its collision box reaches well
 past its origin, else on its rim, from the side facing the robot first; a candidate whose open
 fingers would come down on a neighbour is passed over while a clear one remains; a grasp across
 the narrow side whose palm would come down on a taller neighbour slides along the object's long side.
@@ -28,6 +28,11 @@ FINGER_MARGIN = 0.01  # a finger passes another object with this much room
 PALM_ABOVE = 0.06
 PALM_ALONG = 0.10
 PALM_ACROSS = 0.035
+ROUND = 1.15  # a footprint at most this many times longer than wide is taken for round (a can)
+TALL = 0.8  # ... and one standing this many times as high as wide, for a closed can rather than a bowl
+CHORD_GAP = 0.072  # a chord grasp closes the fingers to this gap (they open to 0.08 m) ...
+CHORD_ANGLE = 45.0  # ... where the side meets the closing line at no more than this angle
+PAD_HALF = 0.005  # a finger pad's inner edge touches a curved side first: the pad centre lies this further out
 SLIDE_STEP = 0.005  # a grasp whose palm would land on a neighbour slides along the object's long side ...
 END_INSET = 0.012  # ... by up to its half-length less this (the fingers stay on the object)
 
@@ -49,7 +54,8 @@ def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
     """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
 
     Candidates, best first: across the narrow side where it fits between the fingers (a retry
-    goes 1 cm lower); else on the handle, where the object has one, then on the rim, starting
+    goes 1 cm lower); else, for a tall round object a little too wide (a big can), on a chord either
+    side of its centre; then on the handle, where the object has one, then on the rim, starting
     from the side facing the robot and going a quarter turn at a time. A candidate whose open
     fingers would come down on another object is passed over while a clear one remains.
     """
@@ -69,7 +75,7 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
         point = np.array([center[0], center[1], z])
         point[:2] += palm_slide(world, name, point, short_dir, long_dir, long_half) * long_dir[:2]
         return [Grasp(point, world.closing_yaw(short_dir), False, short_dir)]
-    candidates: list[Grasp] = []
+    candidates = _chord_grasps(world, name, long_half, short_half)
     handle = _handle_grasp(world, name, long_dir, long_half)
     if handle is not None:
         candidates.append(handle)
@@ -84,6 +90,33 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
         point[2] = max(box.top - 0.015, world.support_height() + 0.005)
         candidates.append(Grasp(point, world.closing_yaw(radial), True, radial))
     return candidates
+
+
+def _chord_grasps(world: World, name: str, long_half: float, short_half: float) -> list[Grasp]:
+    """Grasps on a chord of a round object a little too wide to hold across (a big can), or none.
+
+    The fingers close along the line to the robot, offset across it to where the can is `CHORD_GAP`
+    wide: each pad then presses the curved side at an angle to the closing line, and holds while
+    that angle stays inside the friction cone (45° for MuJoCo's default friction of 1; a 9.4 cm can
+    pinched to 7.2 cm: 40°). A footprint no longer than `ROUND` times its width counts as round, and
+    one standing at least `TALL` times as high as wide as closed (a can; a bowl is low and open, and
+    held on its rim). Either side of the centre is a candidate (a retry takes the other).
+    """
+    radius, box = short_half, world.box(name)
+    if long_half > ROUND * short_half or radius <= CHORD_GAP / 2 or box.top - box.bottom < TALL * 2 * radius:
+        return []
+    contact = math.sqrt(radius**2 - (CHORD_GAP / 2) ** 2)
+    if contact / radius > math.sin(math.radians(CHORD_ANGLE)):
+        return []
+    closing = unit_vector(np.array([*(world.base[:2] - box.center[:2]), 0.0]))
+    across = np.array([-closing[1], closing[0], 0.0])
+    z = max(box.top - FINGER_DEPTH, world.support_height() + 0.005, box.bottom + 0.01)
+    grasps = []
+    for side in (1.0, -1.0):
+        point = box.center + side * across * (contact + PAD_HALF)
+        point[2] = z
+        grasps.append(Grasp(point, world.closing_yaw(closing), False, closing))
+    return grasps
 
 
 def _handle_grasp(world: World, name: str, long_dir: np.ndarray, long_half: float) -> Grasp | None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.launcher.strategies import Move
+from faea.launcher.strategies.clearing import UNDER_RISE, way_out
 from faea.launcher.strategies.grasping import Grasp, plan_grasp, unit_vector
 from faea.launcher.strategies.world import World, wrap, yaw_of
 
@@ -31,8 +32,13 @@ REACH_SLACK = 0.005  # a hand target the reach pulls in by less than this is rea
 
 
 def chain(segments: list[Move]) -> Move:
-    """One step call running `segments` in order (the first, with the rest as its waypoints)."""
-    first, *rest = segments
+    """One step call running `segments` in order (the first, with the rest as its waypoints); a
+    segment that has waypoints of its own runs them where it stands."""
+    flat = [
+        Move(m.target, m.gripper, m.max_steps, m.tolerance, m.orientation, angle_tolerance=m.angle_tolerance)
+        for move in segments for m in (move, *move.waypoints)
+    ]  # fmt: skip
+    first, *rest = flat
     return Move(first.target, first.gripper, first.max_steps, first.tolerance, first.orientation, rest,
                 first.angle_tolerance)  # fmt: skip
 
@@ -90,8 +96,18 @@ class Pick:
 
     def _lift(self, world: World) -> Move:
         assert self.grasp is not None
+        orientation = world.down(self.grasp.yaw)
         lift = np.array([*world.hand[:2], self.lift_z])
-        return Move(world.clip(lift), CLOSED, 60, 0.01, world.down(self.grasp.yaw))
+        out = way_out(world, self.name)
+        if out is None:
+            return Move(world.clip(lift), CLOSED, 60, 0.01, orientation)
+        # Under an open drawer: a little up, out from under it, then up (`clearing`).
+        risen = world.hand + np.array([0.0, 0.0, UNDER_RISE])
+        return chain([
+            Move(world.clip(risen), CLOSED, 30, 0.01, orientation),
+            Move(world.clip(risen + out), CLOSED, 40, 0.01, orientation),
+            Move(world.clip(lift + out), CLOSED, 60, 0.01, orientation),
+        ])  # fmt: skip
 
     def _approach(self, world: World) -> Move:
         grasp = self.grasp = plan_grasp(world, self.name, self.attempt)

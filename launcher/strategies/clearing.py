@@ -1,0 +1,83 @@
+"""Lifting an object out from under an open drawer: a little up, out sideways, then up.
+
+A drawer slides out over the table in front of its cabinet. An object standing there, below it, is
+still reached from above, but lifted straight up it meets the drawer's bottom and is wiped out of
+the fingers (libero_goal/3: a bowl under the end of the opened top drawer, its rim 7 cm below the
+drawer). So a lift that starts under a drawer first rises `UNDER_RISE`, clear of the table and of
+anything flat, slides out the shortest way from under it, then goes up.
+
+Where a drawer reaches follows from the tools: the goal region inside it (its box, from the geometry,
+where the state has it now) and its handle (at reset, moved along the slide by the travel since).
+(This module reads the joints itself: `articulation` builds on `skills`, which lifts through here.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from faea.launcher.strategies.world import World
+
+DRAWER_WALL = 0.02  # a drawer's sides and front stand this far outside the region inside it
+UNDER_RISE = 0.04  # a lift from under a drawer first rises this much ...
+OUT_MARGIN = 0.015  # ... then slides until the object is this far out from under it
+
+Footprint = tuple[np.ndarray, np.ndarray]  # an xy box: low corner, high corner
+
+
+def drawers_overhead(world: World) -> list[tuple[Footprint, float]]:
+    """Each drawer's footprint over the table as it stands now, and the height of its floor: from every
+    slide joint whose region the geometry describes."""
+    found = []
+    joints = world.geometry.get("joints", {})
+    for region, entry in world.geometry.get("regions", {}).items():
+        for name in entry.get("joints", []):
+            slide = joints.get(name, {})
+            if slide.get("type") != "slide" or "handle_pos" not in slide or f"{region}_pos" not in world.state:
+                continue
+            center = np.asarray(world.state[f"{region}_pos"], dtype=float)
+            half = np.asarray(entry.get("size", [0.02, 0.02, 0.02]), dtype=float)
+            travel = float(world.state[f"{name}_qpos"]) - float(world.opening["state"][f"{name}_qpos"])
+            handle = np.asarray(slide["handle_pos"], dtype=float) + travel * np.asarray(slide["axis"], dtype=float)
+            low = np.minimum(center[:2] - half[:2], handle[:2]) - DRAWER_WALL
+            high = np.maximum(center[:2] + half[:2], handle[:2]) + DRAWER_WALL
+            found.append(((low, high), float(center[2] - half[2])))
+    return found
+
+
+def footprint(world: World, name: str) -> Footprint:
+    corners = world.box(name).corners()[:, :2]
+    return corners.min(axis=0), corners.max(axis=0)
+
+
+def overlap(a: Footprint, b: Footprint) -> bool:
+    return bool(np.all(a[0] < b[1]) and np.all(b[0] < a[1]))
+
+
+def way_out(world: World, name: str) -> np.ndarray | None:
+    """The horizontal slide that takes held object `name`, risen `UNDER_RISE`, out from under every
+    drawer above it: the shortest along a world axis that keeps it in the workspace and off anything
+    standing taller than its raised bottom; None where no drawer is above it (or no way is free)."""
+    box = world.box(name)
+    own = footprint(world, name)
+    above = [area for area, floor in drawers_overhead(world) if box.top < floor and overlap(own, area)]
+    if not above:
+        return None
+    raised_bottom = box.bottom + UNDER_RISE
+    blocking = [
+        footprint(world, other) for other in world.objects()
+        if other != name and world.has(other) and world.box(other).top > raised_bottom
+    ]  # fmt: skip
+    options = []
+    for axis in (0, 1):
+        for sign in (-1.0, 1.0):
+            offset = np.zeros(2)
+            for low, high in above:
+                need = (high[axis] - own[0][axis]) if sign > 0 else (own[1][axis] - low[axis])
+                offset[axis] = sign * max(abs(offset[axis]), need + OUT_MARGIN)
+            options.append(offset)
+    for offset in sorted(options, key=lambda o: float(np.linalg.norm(o))):
+        moved = (own[0] + offset, own[1] + offset)
+        inside = np.all(moved[0] >= world.low[:2]) and np.all(moved[1] <= world.high[:2])
+        if inside and not any(overlap(moved, other) for other in blocking + [area for area in above]):
+            return np.array([*offset, 0.0])
+    return None
