@@ -16,7 +16,7 @@ import numpy as np
 
 from faea.launcher.strategies import Move
 from faea.launcher.strategies.clearing import UNDER_RISE, way_out
-from faea.launcher.strategies.grasping import Grasp, plan_grasp, unit_vector
+from faea.launcher.strategies.grasping import Grasp, palm_clear, plan_grasp, unit_vector
 from faea.launcher.strategies.world import World, wrap, yaw_of
 
 OPEN, CLOSED = -1.0, 1.0
@@ -29,6 +29,13 @@ SHORT_DESCENT = 0.02  # a hand this far above the grasp point never got down to 
 SPLIT_CLOSE = 0.005  # ... this far above, a close aimed at it may end unreached (the server's 1 cm)
 TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
 REACH_SLACK = 0.005  # a hand target the reach pulls in by less than this is reached
+DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
+
+
+def closing_of(world: World, yaw: float) -> np.ndarray:
+    """The horizontal direction the fingers close along when the hand points down at `yaw`."""
+    angle = math.radians(yaw + world.closing_offset)
+    return np.array([math.cos(angle), math.sin(angle), 0.0])
 
 
 def chain(segments: list[Move]) -> Move:
@@ -396,15 +403,25 @@ class Push:
         return chain(segments)
 
     def _drag(self, world: World, center: np.ndarray, goal: np.ndarray) -> Move:
-        """Where nothing can get behind it: press the closed fingers onto its top and drag it along."""
+        """Where nothing can get behind it: press the closed fingers down into it as low as the
+        workspace lets them (onto a plate's floor, inside its rim) and drag it along `DRAG_PACE` per
+        waypoint. Pressed on its top and dragged at the controller's full speed, the fingers ride up
+        over the rim (libero_goal/5: 1.3 cm of plate moved per drag)."""
         box = world.box(self.name)
-        press = np.array([center[0], center[1], box.top - 0.004])
+        press = np.array([center[0], center[1], max(world.support_height(), box.bottom + 0.003)])
         hover = max(float(world.hand[2]), box.top + 0.06)
         end = np.array([goal[0], goal[1], press[2]])
+        pieces = max(1, int(np.ceil(float(np.linalg.norm(end - press)) / DRAG_PACE)))
+        drag = [Move(world.clip(press + (end - press) * (k + 1) / pieces), CLOSED, 15, 0.01) for k in range(pieces)]
+        # The hand turned so that its palm comes down clear of the fixture that blocks the push
+        # (libero_goal/5: a cabinet 9 cm from the plate, under the palm's long side at the reset yaw).
+        yaws = [wrap(world.reset_yaw + turn) for turn in (0.0, 90.0, -90.0)]
+        yaw = next((y for y in yaws if palm_clear(world, self.name, press, closing_of(world, y))), yaws[0])
+        orientation = world.down(yaw)
         return chain([
             Move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
-            Move(world.clip(np.array([*press[:2], hover])), CLOSED, 80, 0.01, world.down(), angle_tolerance=TRANSIT_ANGLE),
-            Move(world.clip(press), CLOSED, 40, None),
-            Move(world.clip(end), CLOSED, 150, 0.005),
+            Move(world.clip(np.array([*press[:2], hover])), CLOSED, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE),
+            Move(world.clip(press), CLOSED, 40, None, orientation),
+            *drag,
             Move(world.clip(end + np.array([0.0, 0.0, 0.06])), CLOSED, 30, 0.01),
         ])  # fmt: skip

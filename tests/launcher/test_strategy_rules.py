@@ -16,7 +16,7 @@ from faea.launcher.strategies import Move
 from faea.launcher.strategies.articulation import MoveJoint, Turn
 from faea.launcher.strategies.goals import place_target, plan
 from faea.launcher.strategies.grasping import plan_grasp
-from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place, Push
+from faea.launcher.strategies.skills import CLOSED, DRAG_PACE, OPEN, Pick, Place, Push
 from faea.launcher.strategies.world import World, wrap
 
 WRIST_RANGE = 150.0  # degrees either side of the reset yaw the action description promises
@@ -321,3 +321,40 @@ def test_a_door_short_of_its_closed_threshold_is_pushed_on():
     closing.next_move(microwave_world(-1.579))
     push = closing.next_move(microwave_world(-0.02))
     assert push is not None and push.gripper == CLOSED and closing.phase == "move"
+
+
+def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few_centimetres_a_call():
+    # libero_goal/5: the cabinet stands where the hand would get behind the plate to push it to the stove.
+    geometry = {
+        "objects": {
+            "plate_1": {"size": [0.069, 0.069, 0.009], "center": [0.001, 0.0, 0.007]},
+            "cabinet_1": {"size": [0.127, 0.111, 0.109], "center": [0.004, 0.001, 0.114], "pos": [0.04, -0.234, 0.905],
+                          "rpy": [0.0, 0.0, 180.0]},
+        }
+    }  # fmt: skip
+    world = libero_world({"plate_1_pos": [0.052, -0.028, 0.902], "plate_1_rpy": [0.0, 0.0, 90.0]}, geometry, "push it")
+    goal = np.array([-0.05, 0.21, 0.895])
+    move = Push("plate_1", lambda w: (goal, 0.9)).next_move(world)
+    assert move is not None
+    path = [np.asarray(m.target) for m in move.waypoints]
+    press = path[1]
+    drag = path[2:-1]
+    assert press[2] == pytest.approx(0.91) and np.allclose(press[:2], [0.053, -0.028], atol=0.003)  # on its floor
+    assert all(point[2] == pytest.approx(0.91) for point in drag)
+    steps = np.linalg.norm(np.diff(np.array([press, *drag])[:, :2], axis=0), axis=1)
+    assert np.all(steps <= DRAG_PACE + 1e-9) and np.allclose(drag[-1][:2], goal[:2], atol=1e-3)
+    assert len(move.waypoints) < 20  # the step tool takes at most 20 waypoints
+    # At the reset yaw the palm's long side (along the closing fingers, here y) would come down on
+    # the cabinet 9 cm behind the plate: the hand turns to close along x.
+    pressing = move.waypoints[1].orientation
+    assert pressing is not None and abs(float(closing_direction(pressing[2])[0])) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_a_drawer_is_pulled_on_past_its_open_bound_while_it_still_moves():
+    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
+    opening.next_move(drawer_world(0.0))  # takes hold of the handle
+    assert opening.next_move(drawer_world(-0.1)).gripper == CLOSED  # pulling
+    pull = opening.next_move(drawer_world(-0.142))  # open for LIBERO, but 2 mm past: a bump would undo it
+    assert pull is not None and pull.gripper == CLOSED and opening.phase == "move"
+    release = opening.next_move(drawer_world(-0.142))  # it stopped moving there: good enough
+    assert release is not None and release.gripper == OPEN and opening.phase == "done" and opening.failed is None
