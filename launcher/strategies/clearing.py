@@ -32,7 +32,8 @@ def drawers_overhead(world: World) -> list[tuple[Footprint, float]]:
     for region, entry in world.geometry.get("regions", {}).items():
         for name in entry.get("joints", []):
             slide = joints.get(name, {})
-            if slide.get("type") != "slide" or "handle_pos" not in slide or f"{region}_pos" not in world.state:
+            known = "handle_pos" in slide and f"{region}_pos" in world.state and f"{name}_qpos" in world.state
+            if slide.get("type") != "slide" or not known:
                 continue
             center = np.asarray(world.state[f"{region}_pos"], dtype=float)
             half = np.asarray(entry.get("size", [0.02, 0.02, 0.02]), dtype=float)
@@ -78,6 +79,6 @@ def way_out(world: World, name: str) -> np.ndarray | None:
     for offset in sorted(options, key=lambda o: float(np.linalg.norm(o))):
         moved = (own[0] + offset, own[1] + offset)
         inside = np.all(moved[0] >= world.low[:2]) and np.all(moved[1] <= world.high[:2])
-        if inside and not any(overlap(moved, other) for other in blocking + [area for area in above]):
+        if inside and not any(overlap(moved, other) for other in blocking + above):
             return np.array([*offset, 0.0])
     return None

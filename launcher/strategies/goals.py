@@ -13,13 +13,13 @@ import numpy as np
 
 from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
+from faea.launcher.strategies.pushing import Push
 from faea.launcher.strategies.reflection import Lessons
 from faea.launcher.strategies.skills import (
     ELONGATED,
     REACH_SLACK,
     Pick,
     Place,
-    Push,
     Sequence,
     Where,
     reach_miss,

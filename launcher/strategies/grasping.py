@@ -1,10 +1,12 @@
-"""Where the scripted agent grasps an object on LIBERO: across its narrow side, on a chord, its handle, or its rim.
+"""Where the scripted agent grasps an object on LIBERO: across its narrow side, on a chord, its
+handle, or its rim.
 
 The rules, from the scene geometry reset returns: an object that fits between the open fingers
-is held across its narrow side; a round one a little too wide on a chord off its centre; a wider one by its handle where its collision box reaches well
-past its origin, else on its rim, from the side facing the robot first; a candidate whose open
-fingers would come down on a neighbour is passed over while a clear one remains; a grasp across
-the narrow side whose palm would come down on a taller neighbour slides along the object's long side.
+is held across its narrow side; a tall round one a little too wide on a chord off its centre; a
+wider one by its handle where its collision box reaches well past its origin, else on its rim,
+from the side facing the robot first; a candidate whose open fingers would come down on a
+neighbour is passed over while a clear one remains; a grasp across the narrow side whose palm
+would come down on a taller neighbour slides along the object's long side.
 """
 
 from __future__ import annotations

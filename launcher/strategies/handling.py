@@ -166,8 +166,7 @@ FINGER_HALF = 0.012  # ... and it is this thick (half), with a margin
 def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> int:
     """How many of the two open fingers, coming down at `point` with the hand at `yaw`, would land on
     another object (its box, grown by a finger's half-thickness, at the fingers' heights)."""
-    closing = math.radians(yaw + world.closing_offset)
-    along = np.array([math.cos(closing), math.sin(closing), 0.0])
+    along = world.closing_direction(yaw)
     blocked = 0
     for sign in (1.0, -1.0):
         finger = point + sign * along * FINGER_REACH
@@ -205,12 +204,6 @@ def rise_first(world: World, height: float, gripper: float) -> list[Move]:
     if float(world.hand[2]) < height - 0.02:
         return [Move(world.clip(np.array([*world.hand[:2], height])), gripper, 30, 0.02)]
     return []
-
-
-def reach_along(world: World, name: str, direction: np.ndarray) -> float:
-    """How far the object's box reaches from its centre along a horizontal direction."""
-    box = world.box(name)
-    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
 
 
 @dataclass

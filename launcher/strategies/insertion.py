@@ -19,9 +19,9 @@ import numpy as np
 
 from faea.adapters.rotations import angle_between, rpy, rpy_to_matrix
 from faea.launcher.strategies import Move, NoSkillError
-from faea.launcher.strategies.handling import CLOSED, Grab, Lessons, flat, paced, reach_along, unit
+from faea.launcher.strategies.handling import CLOSED, Grab, Lessons, flat, paced, unit
 from faea.launcher.strategies.skills import chain
-from faea.launcher.strategies.world import World, wrap, yaw_of
+from faea.launcher.strategies.world import World, reach_along, wrap, yaw_of
 
 Frame = Callable[[World], tuple[np.ndarray, np.ndarray]]  # (origin, rotation: columns are its axes)
 STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in

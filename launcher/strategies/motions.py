@@ -23,14 +23,13 @@ from faea.launcher.strategies.handling import (
     face_yaw,
     flat,
     hand_yaw,
-    reach_along,
     rise_first,
     timed,
     turned,
     unit,
 )
 from faea.launcher.strategies.skills import chain
-from faea.launcher.strategies.world import World, wrap, yaw_of
+from faea.launcher.strategies.world import World, reach_along, wrap, yaw_of
 
 
 @dataclass

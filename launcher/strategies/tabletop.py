@@ -20,11 +20,11 @@ import numpy as np
 
 from faea.launcher.strategies import Move, NoSkillError, TryReport
 from faea.launcher.strategies.carrying import Carry
-from faea.launcher.strategies.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw, reach_along
+from faea.launcher.strategies.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw
 from faea.launcher.strategies.insertion import ToolPush, plan_insertion
 from faea.launcher.strategies.motions import Push, StandUp, Strike
 from faea.launcher.strategies.skills import CLOSED, OPEN, Sequence
-from faea.launcher.strategies.world import World, wrap
+from faea.launcher.strategies.world import World, reach_along, wrap
 
 # The instruction's words -> the skill that does it (the first that matches).
 KINDS: tuple[tuple[str, str], ...] = (

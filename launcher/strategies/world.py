@@ -143,6 +143,11 @@ class World:
         yaw = yaw_of(direction) - self.closing_offset
         return min((wrap(yaw + k * 180.0) for k in (-1, 0, 1)), key=lambda y: abs(wrap(y - self.reset_yaw)))
 
+    def closing_direction(self, yaw: float) -> np.ndarray:
+        """The horizontal direction the fingers close along when the hand points down at `yaw`."""
+        angle = math.radians(yaw + self.closing_offset)
+        return np.array([math.cos(angle), math.sin(angle), 0.0])
+
     def down(self, yaw: float | None = None) -> list[float] | None:
         """A hand orientation pointing straight down at `yaw` (None where orientation is not controllable)."""
         if not self.rotates:
@@ -186,3 +191,9 @@ class World:
         names = names if names is not None else list(self.objects())
         tops = [self.box(n).top for n in names if self.has(n)]
         return max(tops) if tops else float(self.hand[2])
+
+
+def reach_along(world: World, name: str, direction: np.ndarray) -> float:
+    """How far the object's box reaches from its centre along a horizontal direction."""
+    box = world.box(name)
+    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))

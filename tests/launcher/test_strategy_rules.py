@@ -16,7 +16,8 @@ from faea.launcher.strategies import Move
 from faea.launcher.strategies.articulation import MoveJoint, Turn
 from faea.launcher.strategies.goals import place_target, plan
 from faea.launcher.strategies.grasping import plan_grasp
-from faea.launcher.strategies.skills import CLOSED, DRAG_PACE, OPEN, Pick, Place, Push
+from faea.launcher.strategies.pushing import DRAG_PACE, Push
+from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place
 from faea.launcher.strategies.world import World, wrap
 
 WRIST_RANGE = 150.0  # degrees either side of the reset yaw the action description promises
