@@ -36,7 +36,6 @@ def joints_of(world: World, thing: str) -> list[str]:
 
 
 STATE_ROUNDING = 0.001  # the state reports joint positions to 3 decimals
-OPEN_MARGIN = 0.005  # m or rad: how far past its open bound a drawer or door is pulled
 
 
 def qpos(world: World, name: str) -> float:
@@ -111,14 +110,12 @@ def direction_now(world: World, name: str, toward: str) -> np.ndarray:
     return direction / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
-def reached(world: World, name: str, toward: str, margin: float = 0.0) -> bool:
+def reached(world: World, name: str, toward: str) -> bool:
     """Surely inside the range LIBERO checks for `toward`, whatever the state's rounding hides (it
     reports 1 mrad, 1 mm): LIBERO's checks are strict (a stove is off below 0 rad, not at it), and a
-    knob that reads 0 may be a hair past 0; a drawer that reads -0.141 is open below -0.14. With a
-    `margin`, inside by that much more."""
+    knob that reads 0 may be a hair past 0; a drawer that reads -0.141 is open below -0.14."""
     low, high = checked_range(joint(world, name), toward)
-    inset = STATE_ROUNDING / 2 + margin
-    return low + inset < qpos(world, name) < high - inset
+    return low + STATE_ROUNDING / 2 < qpos(world, name) < high - STATE_ROUNDING / 2
 
 
 def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool = False) -> list[float] | None:
@@ -252,7 +249,6 @@ class MoveJoint:
     last_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     approaches: int = 0  # approaches made (a lesson from an earlier try starts it higher): odd ones turn the hand
     reapproached: int = 0
-    last_qpos: float | None = None  # the joint's position at the previous call
 
     @staticmethod
     def _off_path(world: World, handle: np.ndarray, direction: np.ndarray) -> bool:
@@ -267,14 +263,7 @@ class MoveJoint:
         if self.phase == "approach" and self.pieces == 0 and reached(world, self.name, self.toward):
             self.phase = "done"  # already there (opened by an earlier skill, or at reset)
             return None
-        # An opening goes on past the bound by `OPEN_MARGIN`, where the joint still moves: the drawer
-        # then stays open when the object put in it bumps it back a little (libero_90/8: -0.142
-        # crept back to -0.140).
-        now = qpos(world, self.name)
-        moving = self.last_qpos is None or abs(now - self.last_qpos) > STATE_ROUNDING
-        self.last_qpos = now
-        margin = OPEN_MARGIN if self.toward == "open" and moving else 0.0
-        if reached(world, self.name, self.toward, margin) and self.phase != "approach":
+        if reached(world, self.name, self.toward) and self.phase != "approach":
             self.phase = "done"  # let go and back off the way the hand came, then up
             away = self.last_direction if self.toward in ("open", "on") else -self.last_direction
             back = world.hand + away * 0.10

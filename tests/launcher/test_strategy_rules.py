@@ -349,13 +349,3 @@ def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few
     # the cabinet 9 cm behind the plate: the hand turns to close along x.
     pressing = move.waypoints[1].orientation
     assert pressing is not None and abs(float(closing_direction(pressing[2])[0])) == pytest.approx(1.0, abs=1e-3)
-
-
-def test_a_drawer_is_pulled_on_past_its_open_bound_while_it_still_moves():
-    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
-    opening.next_move(drawer_world(0.0))  # takes hold of the handle
-    assert opening.next_move(drawer_world(-0.1)).gripper == CLOSED  # pulling
-    pull = opening.next_move(drawer_world(-0.142))  # open for LIBERO, but 2 mm past: a bump would undo it
-    assert pull is not None and pull.gripper == CLOSED and opening.phase == "move"
-    release = opening.next_move(drawer_world(-0.142))  # it stopped moving there: good enough
-    assert release is not None and release.gripper == OPEN and opening.phase == "done" and opening.failed is None
