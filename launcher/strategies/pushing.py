@@ -13,6 +13,7 @@ from faea.launcher.strategies.skills import CLOSED, TRANSIT_ANGLE, Where, chain
 from faea.launcher.strategies.world import World, reach_along, wrap
 
 DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
+DRAG_PIECES = 16  # ... in at most this many waypoints: with the approach, one step call (20 waypoints at most)
 
 
 @dataclass
@@ -96,7 +97,7 @@ class Push:
         press = np.array([center[0], center[1], max(world.support_height(), box.bottom + 0.003)])
         hover = max(float(world.hand[2]), box.top + 0.06)
         end = np.array([goal[0], goal[1], press[2]])
-        pieces = max(1, int(np.ceil(float(np.linalg.norm(end - press)) / DRAG_PACE)))
+        pieces = min(DRAG_PIECES, max(1, int(np.ceil(float(np.linalg.norm(end - press)) / DRAG_PACE))))
         drag = [Move(world.clip(press + (end - press) * (k + 1) / pieces), CLOSED, 15, 0.01) for k in range(pieces)]
         # The hand turned so that its palm comes down clear of the fixture that blocks the push
         # (libero_goal/5: a cabinet 9 cm from the plate, under the palm's long side at the reset yaw).

@@ -349,3 +349,19 @@ def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few
     # the cabinet 9 cm behind the plate: the hand turns to close along x.
     pressing = move.waypoints[1].orientation
     assert pressing is not None and abs(float(closing_direction(pressing[2])[0])) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_a_long_drag_still_fits_in_one_step_call():
+    geometry = {
+        "objects": {
+            "plate_1": {"size": [0.069, 0.069, 0.009], "center": [0.001, 0.0, 0.007]},
+            "cabinet_1": {"size": [0.127, 0.111, 0.109], "center": [0.004, 0.001, 0.114], "pos": [0.04, -0.234, 0.905],
+                          "rpy": [0.0, 0.0, 180.0]},
+        }
+    }  # fmt: skip
+    world = libero_world({"plate_1_pos": [0.052, -0.028, 0.902], "plate_1_rpy": [0.0, 0.0, 90.0]}, geometry, "push it")
+    goal = np.array([-0.35, 0.38, 0.895])  # 0.57 m away: more than 16 pieces at DRAG_PACE
+    push = Push("plate_1", lambda w: (goal, 0.9))
+    move = push._drag(world, world.box("plate_1").center, goal)
+    assert len(move.waypoints) <= 20  # the step tool takes at most 20 waypoints
+    assert np.allclose(move.waypoints[-2].target[:2], goal[:2], atol=1e-3)  # and the drag still ends at the goal
