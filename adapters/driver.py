@@ -11,14 +11,15 @@ the target over the last `STALL_WINDOW` steps while still farther than the reach
 turned less than `STALL_TURN` degrees closer to a commanded orientation (checked every
 `STALL_WINDOW` steps, so a segment stalls after 20 steps at the earliest). With a safety
 `Supervisor` (`faea.adapters.safety`), a segment also ends at the first control step that breaks
-one of its limits.
+one of its limits. A `stop` check (a cancelled call) ends it after the control step in which it
+first answers true; the steps run so far count as usual.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -70,9 +71,11 @@ class SegmentResult:
     angle_error: float | None  # degrees, when the segment commanded an orientation
     success_at: int | None  # 1-based control step within the segment where success first held
     safety: SafetyViolation | None = None  # the limit that stopped the segment, if one did
+    cancelled: bool = False  # the `stop` check ended it (the call was cancelled or timed out)
 
 
 StepHook = Callable[[StepInfo], None]
+StopCheck = Callable[[], bool]
 
 
 def settle(adapter: Adapter, on_step: StepHook | None = None) -> int:
@@ -108,10 +111,11 @@ def moving(adapter: Adapter) -> list[str]:
 
 
 def observed_state(adapter: Adapter) -> dict[str, Any]:
-    """The state the model reads: the adapter's fields (checked finite) plus ``moving`` when any move."""
+    """The state the model reads: the adapter's fields (numbers checked finite) plus ``moving`` when any move."""
     state = adapter.state()
     for name, value in state.items():
-        if not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+        numbers = np.asarray(value)
+        if numbers.dtype.kind == "f" and not np.all(np.isfinite(numbers)):
             raise SimulatorError(f"the simulation diverged: state field {name!r} is not finite")
     still_moving = moving(adapter)
     if still_moving:
@@ -151,6 +155,7 @@ def run_segment(
     stop_on_success: bool = False,
     on_step: StepHook | None = None,
     supervisor: Supervisor | None = None,
+    stop: StopCheck | None = None,
 ) -> SegmentResult:
     """Hold `segment` until it ends (see the module docstring); `on_step` sees every control step.
 
@@ -164,6 +169,7 @@ def run_segment(
     success_at = None
     stalled = False
     violation = None
+    cancelled = False
     steps = 0
     while steps < segment.max_steps:
         info = adapter.apply(action)
@@ -178,6 +184,9 @@ def run_segment(
                 break
         if violation is not None:
             break
+        if stop is not None and stop():
+            cancelled = True
+            break
         # The distance costs a few microseconds: only when a tolerance or a stall check needs it.
         if segment.tolerance is None and not (detect_stall and steps % STALL_WINDOW == 0):
             continue
@@ -191,7 +200,8 @@ def run_segment(
             if stalled:
                 break
     radius = reach_radius if segment.tolerance is None else segment.tolerance
-    return _ended(adapter, segment, steps, radius, angle_limit, stalled, success_at, violation)
+    ended = _ended(adapter, segment, steps, radius, angle_limit, stalled, success_at, violation)
+    return replace(ended, cancelled=True) if cancelled else ended
 
 
 def _ended(
@@ -221,9 +231,10 @@ def run_segments(
     on_step: StepHook | None = None,
     steps_left: int | None = None,
     supervisor: Supervisor | None = None,
+    stop: StopCheck | None = None,
 ) -> list[SegmentResult]:
-    """Run segments in order; stop after the first that stalls, misses or breaks a safety limit, or at
-    the step success holds.
+    """Run segments in order; stop after the first that stalls, misses, breaks a safety limit or is
+    cancelled (`stop`), or at the step success holds.
 
     `steps_left` caps the control steps of all segments together (the episode limit): a segment
     is shortened to what is left, and none runs once nothing is.
@@ -243,10 +254,12 @@ def run_segments(
             stop_on_success=len(segments) > 1,
             on_step=on_step,
             supervisor=supervisor,
+            stop=stop,
         )
         results.append(result)
         if budget is not None:
             budget -= result.steps
-        if result.success_at is not None or result.stalled or not result.reached or result.safety is not None:
+        ended = result.success_at is not None or result.stalled or not result.reached
+        if ended or result.safety is not None or result.cancelled:
             break
     return results

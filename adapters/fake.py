@@ -9,7 +9,10 @@ so crash handling is tested for real: on their third control step ``crash`` kill
 with SIGSEGV, ``hang`` never returns, ``unstable`` reports diverged physics, ``bug`` raises an
 unexpected Python exception (an adapter bug, not a simulator failure); ``fail-start``
 cannot be built at all; ``flood`` answers with 8 MB replies once it has moved (every state then
-carries a ``payload``), so a worker can be stopped halfway through sending one.
+carries a ``payload``), so a worker can be stopped halfway through sending one; ``loud`` fails
+its third control step with an 8 MB message; ``slow`` is
+pick-place whose every control step takes `_SLOW_STEP_S` of wall time, so that a long call can be
+cancelled halfway (its physics, and so its replay, are pick-place's).
 """
 
 from __future__ import annotations
@@ -63,7 +66,10 @@ TASKS = [
     TaskInfo("bug", "fault injection: the third control step raises an unexpected Python exception", "faults"),
     TaskInfo("fail-start", "fault injection: the simulator cannot be built", "faults"),
     TaskInfo("flood", "fault injection: after the first control step every state carries 8 MB", "faults"),
+    TaskInfo("loud", "fault injection: the third control step fails with an 8 MB error message", "faults"),
+    TaskInfo("slow", "pick up the cube and place it at the goal (every control step takes 20 ms)", "faults"),
 ]
+_SLOW_STEP_S = 0.02
 _FLOOD_BYTES = 8 << 20
 
 
@@ -121,6 +127,8 @@ class FakeAdapter:
         self._steps += 1
         if self._steps == _FAULT_STEP:
             self._inject_fault()
+        if self.task.id == "slow":
+            time.sleep(_SLOW_STEP_S)
         *moved, gripper = (float(v) for v in native)
         delta = np.asarray(moved, dtype=np.float64)
         self._descent = 0.0
@@ -169,6 +177,8 @@ class FakeAdapter:
             raise SimulatorError("physics diverged (simulated instability in the fake 'unstable' task)")
         elif self.task.id == "bug":
             raise ZeroDivisionError("float division by zero (a bug injected into the fake 'bug' task)")
+        elif self.task.id == "loud":
+            raise SimulatorError("the fake 'loud' task failed: " + "x" * _FLOOD_BYTES)
 
     def state(self) -> dict[str, Any]:
         state: dict[str, Any] = {

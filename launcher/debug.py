@@ -2,9 +2,11 @@
 
 The prompt runs in the main thread (readline: line editing, history in ~/.faea_debug_history,
 tab completion); the MCP client runs on an event loop in a background thread. Ctrl-C at the
-prompt clears the line; Ctrl-C during a call abandons it at once and returns to the prompt;
-Ctrl-D or `quit` leaves. Images from `obs CAMERA` are saved under the session folder with
-unique names.
+prompt clears the line; Ctrl-C during a call cancels it the way an MCP host does (a running step
+stops at its next control step, what it ran counts, and the next result lists it under
+``cancelled_calls``) and returns to the prompt; Ctrl-D or `quit` leaves. A call that fails on the
+client's side prints one line; its traceback goes to ``debug.log`` in the session folder. Images
+from `obs CAMERA` are saved under the session folder with unique names.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import contextlib
 import difflib
 import json
 import shlex
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -30,6 +33,10 @@ HELP = """commands (the tools, over MCP):
 COMMANDS = ("reset", "obs", "step", "success", "record", "call", "pretty", "help", "quit")
 ALIASES = {"get_obs": "obs", "check_success": "success", "exit": "quit"}
 HISTORY = Path.home() / ".faea_debug_history"
+INTERRUPTED = (
+    "(interrupted: the call is cancelled; a running step stops at its next control step, what it ran counts, "
+    "and the next result lists it under cancelled_calls)"
+)
 
 
 class UsageError(ValueError):
@@ -120,6 +127,16 @@ class Printer:
         self.pretty = False
         self.images = 0
 
+    def failed(self, tool: str, exc: BaseException) -> None:
+        """One line for the user; the traceback in the session's debug.log."""
+        log = self.session_dir / "debug.log"
+        with contextlib.suppress(OSError):
+            log.parent.mkdir(parents=True, exist_ok=True)
+            with log.open("a") as sink:
+                sink.write(f"--- {tool}\n{''.join(traceback.format_exception(exc))}")
+        message = str(exc).splitlines()[0] if str(exc) else ""
+        self.write(f"ERROR: {tool} failed on the client's side: {type(exc).__name__}: {message} (traceback in {log})")
+
     def show(self, result: Any) -> None:
         for block in result.content:
             if block.type == "text":
@@ -196,6 +213,9 @@ def _loop(portal: Any, client: Any, printer: Printer, read_line: Callable[[str],
             result = future.result()
         except KeyboardInterrupt:
             future.cancel()
-            printer.write("(interrupted: the call was abandoned; the simulator finishes its segment)")
+            printer.write(INTERRUPTED)
+            continue
+        except Exception as exc:  # the client's side failed (the server's errors come back as results)
+            printer.failed(tool, exc)
             continue
         printer.show(result)

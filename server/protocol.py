@@ -2,9 +2,10 @@
 
 The server (`faea.server.worker.Worker`) and the child (`faea.server.worker.serve`) share one
 Unix socket pair. Every message is one frame: an 8-byte big-endian length, then that many bytes
-of a pickled dataclass from this module (pickle is safe here: both ends are this package, on
-this machine, over a socket pair no one else holds). The exchange is strictly one request, one
-reply, in order:
+of a pickled pair ``(request id, dataclass from this module)`` (pickle is safe here: both ends are
+this package, on this machine, over a socket pair no one else holds). A reply carries the id of
+the request it answers, and the server hands a reply only to the call with that id. The exchange
+is one request, one reply, in order:
 
 1. the server sends `Start`; the child builds the simulator and answers `Ok(WorkerInfo)`, or
    `Failed("start", message)` and exits;
@@ -15,6 +16,11 @@ reply, in order:
    child then keeps its imports and either resets the simulator it holds (same task and settings, an
    adapter whose `clean_reset` is proven, nothing went wrong in it) or closes it and builds the new one;
 4. `Close` (no reply): the child saves any recording, closes the simulator and exits.
+
+While a request runs, the server may send `Cancel` with that request's id (no reply of its own):
+a `Step` then stops after its current control step and answers as usual, its segments saying how
+far they got (`SegmentResult.cancelled`); any other request just finishes. A `Cancel` for a request
+already answered is ignored.
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
@@ -59,6 +65,9 @@ class Start:
 @dataclass(frozen=True)
 class Reset:
     seed: int
+    # From now on the simulator's output goes to this file (a worker started before its session's
+    # folder existed writes to a temporary one until its first reset); None: where it goes now.
+    log_path: str | None = None
 
 
 @dataclass(frozen=True)
@@ -152,6 +161,11 @@ class ReplayNative:
 
 
 @dataclass(frozen=True)
+class Cancel:
+    """Stop the running request (the frame's id names it) at its next control step; no reply."""
+
+
+@dataclass(frozen=True)
 class Close:
     pass
 
@@ -170,6 +184,7 @@ Request = (
     | TraceStart
     | TraceNext
     | ReplayNative
+    | Cancel
     | Close
 )
 
@@ -321,10 +336,13 @@ class Failed:
 Reply = Ok | Failed
 
 
-def encode(message: Any) -> bytes:
-    payload = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+def encode(request_id: int, message: Any) -> bytes:
+    """One frame: the length, then the pickled ``(request_id, message)``."""
+    payload = pickle.dumps((request_id, message), protocol=pickle.HIGHEST_PROTOCOL)
     return HEADER.pack(len(payload)) + payload
 
 
-def decode(payload: bytes) -> Any:
-    return pickle.loads(payload)
+def decode(payload: bytes) -> tuple[int, Any]:
+    """``(request id, message)`` of one frame's payload."""
+    request_id, message = pickle.loads(payload)
+    return request_id, message

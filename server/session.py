@@ -13,6 +13,9 @@ Everything a session produces lands in its own folder, written as it happens:
 * ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
 * ``tool_calls.jsonl``: one line per tool call (`faea.server.calllog.CallLog`);
 * ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
+
+The folder is made at the session's first `reset` (`faea.server.session_folder`): a session that
+never starts a try leaves nothing on disk.
 """
 
 from __future__ import annotations
@@ -28,14 +31,14 @@ import anyio
 from faea.adapters.driver import REACH_RADIUS
 from faea.adapters.errors import FaeaError
 from faea.server import protocol
-from faea.server.calllog import CallLog
 from faea.server.config import ServerConfig
 from faea.server.episode import episode_record
-from faea.server.files import capped, now, write_json
+from faea.server.files import capped, now
 from faea.server.observation import VISION_NOTE, view_fields
 from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
+from faea.server.session_folder import SessionFolder
 from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
 
@@ -85,13 +88,11 @@ class SimSession:
         self._slots = slots
         self.closed = False
         self.out_dir = out_dir
-        out_dir.mkdir(parents=True, exist_ok=True)
+        self.folder = SessionFolder(out_dir, session_id)  # made at the first reset
+        self.calls = self.folder.calls
         self.task_id = config.task
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
-        self.calls = CallLog(out_dir / "tool_calls.jsonl", session_id)
-        self._worker_log = out_dir / "worker.log"  # the worker writes it (its Start names it)
-        self._worker_log.touch()
         self._workers = workers
         self._worker: Worker | None = None
         self._info: protocol.WorkerInfo | None = None
@@ -105,6 +106,9 @@ class SimSession:
         self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
         self._safety = SafetyTally(config.safety)
         self._started_at = now()
+        self._interrupted = False  # the client cancelled the call in progress
+        self._call_summary: dict[str, Any] = {}  # what the call in progress did, for a cancelled call's notice
+        self._notices: list[dict[str, Any]] = []  # for the next result: calls the client cancelled
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
@@ -129,7 +133,7 @@ class SimSession:
             observation=config.observation,
             latency=self._perturber.spec.latency if self._perturber else 0,
             safety=config.safety if config.safety is not None and config.safety.active else None,
-            log_path=str(self._worker_log),
+            log_path=self.folder.worker_log_path(),
         )
         try:
             self._worker = await self._workers.acquire(start, self.config.start_timeout)
@@ -151,6 +155,31 @@ class SimSession:
     def info(self) -> protocol.WorkerInfo:
         assert self._info is not None, "no simulator has started"
         return self._info
+
+    # --- cancelled calls -----------------------------------------------------------------------
+
+    def begin_call(self) -> None:
+        self._interrupted = False
+        self._call_summary = {}
+
+    def interrupt(self) -> None:
+        """The client cancelled the call in progress: a running `step` stops after its current control
+        step (`Worker.interrupt`); the call still runs to its end here, and what it did counts."""
+        if not self.lock.locked():  # no call is running
+            return
+        self._interrupted = True
+        if self._worker is not None:
+            self._worker.interrupt()
+
+    @property
+    def interrupted(self) -> bool:
+        return self._interrupted
+
+    def _with_notices(self, result: dict[str, Any]) -> dict[str, Any]:
+        """`result`, telling the client about the calls it cancelled since its last result."""
+        if self._notices:
+            result["cancelled_calls"], self._notices = self._notices, []
+        return result
 
     async def _call(self, request: protocol.Request) -> Any:
         """Call the worker; a crash or hang loses the simulator (and the try), never the session."""
@@ -185,6 +214,7 @@ class SimSession:
         previous = self.task_id
         if task is not None and task != self.task_id:
             await self._switch_task(task)
+        self.folder.create()
         await self._stop_recording()
         try:
             await self.start_worker()
@@ -195,7 +225,11 @@ class SimSession:
             raise SessionError(f"{exc} The session stays on task {previous!r}.") from None
         seed = self.config.seed if seed is None else seed
         self._try = None
-        reply: protocol.ResetReply = await self._call(protocol.Reset(seed))
+        assert self._worker is not None
+        log = str(self.folder.worker_log)
+        moved = log if self._worker.log_path != log else None  # a worker started before the folder existed
+        reply: protocol.ResetReply = await self._call(protocol.Reset(seed, log_path=moved))
+        self._worker.log_path = log
         self._tries += 1
         self._try = Try(index=self._tries, seed=seed, settle_steps=reply.settle_steps)
         if self._perturber is not None:
@@ -216,7 +250,8 @@ class SimSession:
             opening["observation"] = VISION_NOTE
         if reply.settle_steps:
             opening["settled_after_steps"] = reply.settle_steps
-        return opening
+        self._call_summary = {"try": self._tries}
+        return self._with_notices(opening)
 
     def _seen(self, state: dict[str, Any], delayed: dict[str, Any] | None) -> dict[str, Any]:
         """A state as the tools return it: through the perturbation, when one is set."""
@@ -262,7 +297,7 @@ class SimSession:
         elif depth or pixels:
             raise SessionError("depth and pixels need a camera: call get_obs with camera=<a name reset lists>")
         reply: protocol.StateReply = await self._call(protocol.Observe())
-        observation = {"t": current.steps, **self._seen(reply.state, reply.delayed)}
+        observation = self._with_notices({"t": current.steps, **self._seen(reply.state, reply.delayed)})
         if camera is None:
             return observation, []
         vision = self.config.observation == "vision"
@@ -296,6 +331,7 @@ class SimSession:
         reply: protocol.StepReply = await self._call(
             protocol.Step(tuple(s for s, _ in built), reach_radius=REACH_RADIUS, steps_left=remaining)
         )
+        stopped_by = self._worker.stopped_by if self._worker is not None else None
         steps_before = current.steps
         for (segment, _), ran in zip(built, reply.segments, strict=False):
             current.actions.append(action_record(segment, ran.steps))
@@ -310,19 +346,29 @@ class SimSession:
         result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=state)
         if reply.recorded_frames:
             result["recorded_frames"] = reply.recorded_frames
+        if reply.segments and reply.segments[-1].cancelled:
+            result["stopped_by"] = "timeout" if stopped_by == "timeout" else "cancel"
+            if stopped_by == "timeout":
+                notes.append(
+                    f"the step timeout (--step-timeout {self.config.step_timeout:g} s) stopped this call after "
+                    f"{current.steps - steps_before} control steps; they count in t and the episode"
+                )
         if notes:
             result["notes"] = notes
-        return result
+        self._call_summary = {"steps_run": current.steps - steps_before, "t": current.steps}
+        return self._with_notices(result)
 
     async def check_success(self) -> dict[str, Any]:
         current = self._current_try()
         success = await self._call(protocol.CheckSuccess())
-        return {
-            "success": success,
-            "try": current.index,
-            "t": current.steps,
-            "succeeded_at_step": current.success_step,
-        }
+        return self._with_notices(
+            {
+                "success": success,
+                "try": current.index,
+                "t": current.steps,
+                "succeeded_at_step": current.success_step,
+            }
+        )
 
     async def record(self, action: str, camera: str | None, width: int, height: int) -> dict[str, Any]:
         if action == "stop":
@@ -335,7 +381,7 @@ class SimSession:
                 result["note"] = (
                     f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
                 )
-            return result
+            return self._with_notices(result)
         current = self._current_try()
         if self._videos.running is not None:
             raise SessionError(
@@ -347,7 +393,7 @@ class SimSession:
             raise SessionError("width and height must be even numbers (H.264 yuv420p)")
         hz = self.info.action_spec.control_hz
         request = self._videos.start_request(current.index, current.steps, camera, width, height, hz)
-        return self._videos.started(request, await self._call(request))
+        return self._with_notices(self._videos.started(request, await self._call(request)))
 
     async def _stop_recording(self) -> protocol.RecordingStopped | None:
         if not self._videos.stopping() or not self.has_simulator:
@@ -363,7 +409,10 @@ class SimSession:
         if self.closed:  # a call that was cut off by the session's end: its files are closed
             return
         self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
-        self.calls.write(tool, arguments, result, duration_s, error)
+        cancelled = self._interrupted
+        self.calls.write(tool, arguments, result, duration_s, error, cancelled=cancelled)
+        if cancelled:  # the client never saw this result: its next one says what the call did
+            self._notices.append({"tool": tool, "completed": error is None, **self._call_summary})
         self.write_meta()
 
     def _write_episode(self, current: Try) -> None:
@@ -378,8 +427,8 @@ class SimSession:
             actions=current.actions,
             conditions=self._conditions(current),
         )
-        write_json(self.out_dir / "episodes" / f"try-{current.index}.json", episode)
-        write_json(self.out_dir / "episode.json", episode)
+        self.folder.write(f"episodes/try-{current.index}.json", episode)
+        self.folder.write("episode.json", episode)
         self._episode_digest = episode["actions_digest"]
         if self._first_success is None:
             self._first_success = {
@@ -397,8 +446,7 @@ class SimSession:
     def write_meta(self) -> None:
         first = self._first_success
         limit = self._info.action_spec.max_episode_steps if self._info else self.config.max_episode_steps
-        write_json(
-            self.out_dir / "meta.json",
+        self.folder.write_meta(
             {
                 "benchmark": self.config.benchmark,
                 "task": self.task_id,
@@ -442,4 +490,4 @@ class SimSession:
         await self._close_worker()
         self.write_meta()
         self.closed = True
-        self.calls.close()
+        self.folder.close()

@@ -39,6 +39,7 @@ from anyio.abc import TaskGroup
 from faea.server.auth import client_of
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
+from faea.server.worker import CANCEL_GRACE_S
 
 LOCAL_SESSION = "local"
 SESSION_HEADER = "x-faea-session"
@@ -271,11 +272,12 @@ class SessionRegistry:
         if self._tasks is not None:
             self._tasks.start_soon(self.end, key, why, remember)
 
-    async def _close(self, session: SimSession) -> None:
-        """Close once the call in progress (if any) is over; a stuck one is cut off after its timeout."""
+    async def _close(self, session: SimSession, wait: float | None = None) -> None:
+        """Close once the call in progress (if any) is over; a stuck one is cut off after `wait` seconds
+        (default: its step timeout and a margin)."""
         with anyio.CancelScope(shield=True):
             acquired = False
-            with anyio.move_on_after(self.config.step_timeout + 5.0):
+            with anyio.move_on_after(self.config.step_timeout + 5.0 if wait is None else wait):
                 await session.lock.acquire()
                 acquired = True
             try:
@@ -319,11 +321,14 @@ class SessionRegistry:
             await self.reap()
 
     async def close_all(self) -> None:
+        """End every session now (the server is stopping): a running step is stopped at its next control
+        step and logged with what it ran, then each session saves its files."""
         async with self._lock:
             sessions, self._sessions = list(self._sessions.values()), {}
         for session in sessions:
-            with anyio.CancelScope(shield=True):
-                await session.close()
+            session.interrupt()
+        for session in sessions:
+            await self._close(session, wait=CANCEL_GRACE_S + 1.0)
 
     @asynccontextmanager
     async def running(self) -> AsyncIterator[SessionRegistry]:

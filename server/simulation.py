@@ -64,6 +64,7 @@ class Simulation:
         keep = self.config.latency if self.config.observation == "state" else 0
         self._history: deque[dict[str, Any]] | None = deque(maxlen=keep + 1) if keep else None
         self._tracer: Tracer | None = None
+        self._stop: driver.StopCheck | None = None
 
     @classmethod
     def start(cls, request: protocol.Start, previous: Simulation | None = None) -> Simulation:
@@ -134,7 +135,9 @@ class Simulation:
             builds=self.builds,
         )
 
-    def handle(self, request: protocol.Request) -> Any:
+    def handle(self, request: protocol.Request, stop: driver.StopCheck | None = None) -> Any:
+        """Answer one request; `stop` says when a running `Step` was cancelled (checked per control step)."""
+        self._stop = stop
         handlers: dict[type, Any] = {
             protocol.Reset: self._reset,
             protocol.Observe: self._observe,
@@ -196,6 +199,7 @@ class Simulation:
             steps_left=request.steps_left,
             on_step=self._after_step,
             supervisor=supervisor,
+            stop=self._stop,
         )
         return protocol.StepReply(
             segments=results,

@@ -114,6 +114,8 @@ def why_chain_stopped(ran: list[SegmentResult], total: int) -> str:
         return f"success held at step {last.success_at} of {where}: the later segments were not run"
     if last.safety is not None:
         return f"the safety supervisor stopped {where}: the later segments were not run"
+    if last.cancelled:
+        return f"the call was stopped during {where}: the later segments were not run"
     if last.stalled:
         return f"{where} stalled (the hand stopped getting closer): the later segments were not run"
     return f"{where} did not reach its target: the later segments were not run"

@@ -15,6 +15,7 @@ from collections.abc import Awaitable, Callable
 from importlib.metadata import PackageNotFoundError, version
 from typing import Annotated, Any, Literal
 
+import anyio
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.exceptions import ToolError
 from mcp.server.mcpserver.utilities.types import Image
@@ -140,7 +141,7 @@ def _registrar(
 
 
 async def _run(ctx: Context, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]) -> Any:
-    """Find the caller's session, run `body` under its lock, log the call, map errors."""
+    """Find the caller's session and run `body` under its lock, to its end (`_whole_call`)."""
     registry: SessionRegistry = ctx.request_context.lifespan_context
     try:
         session = await session_for(ctx, registry)
@@ -149,17 +150,57 @@ async def _run(ctx: Context, name: str, arguments: dict[str, Any], body: Callabl
     async with session.lock:
         if session.closed:  # it ended while this call waited for the one before
             raise ToolError("this session has ended; open a new session")
-        started = time.perf_counter()
+        return await _whole_call(session, name, arguments, body)
+
+
+async def _whole_call(
+    session: SimSession, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
+) -> Any:
+    """Run one call to its end even when its client cancels it (an MCP ``notifications/cancelled``,
+    a client that leaves, the server shutting down): the session is told (a running `step` stops at its
+    next control step), and the call finishes, is logged and counted, before the cancellation goes on.
+    So the simulator and the session never disagree about what ran, and the next call gets its own reply.
+    """
+    outcome: dict[str, Any] = {}
+    finished = anyio.Event()
+
+    async def whole() -> None:
+        with anyio.CancelScope(shield=True):
+            try:
+                outcome["result"] = await _logged_call(session, name, arguments, body)
+            except BaseException as exc:  # handed to the caller below
+                outcome["error"] = exc
+            finally:
+                finished.set()
+
+    session.begin_call()
+    async with anyio.create_task_group() as tasks:
+        tasks.start_soon(whole)
         try:
-            result = await body(session)
-        except FaeaError as exc:  # anticipated: the message tells the model its next move
-            session.record_call(name, arguments, None, time.perf_counter() - started, str(exc))
-            raise ToolError(str(exc)) from None
-        except Exception as exc:
-            session.record_call(name, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")
+            await finished.wait()
+        except anyio.get_cancelled_exc_class():
+            session.interrupt()
             raise
-        session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
-        return result
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["result"]
+
+
+async def _logged_call(
+    session: SimSession, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
+) -> Any:
+    """`body`, logged, its anticipated failures raised as `ToolError`."""
+    started = time.perf_counter()
+    try:
+        result = await body(session)
+    except FaeaError as exc:  # anticipated: the message tells the model its next move
+        session.record_call(name, arguments, None, time.perf_counter() - started, str(exc))
+        raise ToolError(str(exc)) from None
+    except Exception as exc:
+        session.record_call(name, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")
+        raise
+    session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
+    return result
 
 
 async def _refused(name: str, arguments: dict[str, Any], message: str, ctx: Context) -> None:

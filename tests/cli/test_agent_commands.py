@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from faea.launcher.debug import UsageError, parse
 from faea.launcher.run import API_KEY_VARIABLES
 from tests.conftest import faea_command
 from tests.server.video_probe import probe
@@ -204,78 +203,3 @@ def test_mcp_config_starts_a_working_server(tmp_path: Path):
     server = json.loads((tmp_path / "cfg.json").read_text())["mcpServers"]["sim"]
     assert server["type"] == "stdio" and server["args"][-6:] == ["--task", "reach", "--seed", "0", "--agent", "claude"]
     assert Path(server["command"]).exists()
-
-
-@pytest.mark.parametrize(
-    ("line", "expected"),
-    [
-        ("reset 3", ("reset", {"seed": 3})),
-        ("obs top", ("get_obs", {"camera": "top"})),
-        (
-            "step 0 0.1 0.2 1 20 0.005",
-            ("step", {"target": [0.0, 0.1, 0.2], "gripper": 1.0, "max_steps": 20, "tolerance": 0.005}),
-        ),
-        ("success", ("check_success", {})),
-        ("record start top", ("record", {"action": "start", "camera": "top"})),
-        ("get_obs", ("get_obs", {})),
-        ("check_success", ("check_success", {})),
-        (
-            "step 0 0 0.2 -1 30 yaw=45",
-            ("step", {"target": [0.0, 0.0, 0.2], "gripper": -1.0, "max_steps": 30, "orientation": [180.0, 0.0, 45.0]}),
-        ),
-        (
-            'call step {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}',
-            ("step", {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}),
-        ),
-        ("", None),
-    ],
-)
-def test_debug_repl_parses_commands(line, expected):
-    assert parse(line) == expected
-
-
-def test_debug_repl_suggests_the_command_meant():
-    with pytest.raises(UsageError, match="did you mean 'reset'"):
-        parse("rest")
-
-
-def test_debug_repl_drives_the_tools(tmp_path: Path):
-    script = "reset\nstep 0.1 0.1 0.1 -1 5\nstep 1 2\nobs top\nobs top\nsuccess\nquit\n"
-    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
-    done = subprocess.run(
-        faea_command("debug", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path)),
-        input=script,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=env,
-    )
-    assert done.returncode == 0, done.stderr
-    assert '"instruction": "move the hand to the goal"' in done.stdout
-    assert '"steps": 5' in done.stdout and "usage: step X Y Z GRIPPER" in done.stdout
-    assert '"success": false' in done.stdout
-    (session,) = tmp_path.glob("debug-fake-reach-*")
-    assert sorted(p.name for p in (session / "images").iterdir()) == ["obs-001.png", "obs-002.png"]
-    assert (session / "meta.json").exists(), "the session's own files are beside the images"
-
-
-def test_debug_ctrl_c_abandons_a_call_at_once(tmp_path: Path):
-    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
-    process = subprocess.Popen(
-        faea_command("debug", "--benchmark", "fake", "--task", "hang", "--out", str(tmp_path)),
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    assert process.stdin is not None
-    process.stdin.write("reset\nstep 0 0 0.1 0 10\n")  # the fake 'hang' task never returns from step 3
-    process.stdin.flush()
-    time.sleep(8)
-    process.send_signal(signal.SIGINT)
-    time.sleep(1)
-    started = time.monotonic()
-    out, err = process.communicate("quit\n", timeout=60)
-    assert "(interrupted: the call was abandoned" in out, err
-    assert time.monotonic() - started < 20, "quitting does not wait for the hung simulator's timeout"

@@ -46,12 +46,25 @@ class Served:
 
 
 @contextmanager
-def serve_http(out: Path, *args: str, task: str = "pick-place", env: dict[str, str] | None = None) -> Iterator[Served]:
+def serve_http(
+    out: Path, *args: str, benchmark: str = "fake", task: str = "pick-place", env: dict[str, str] | None = None
+) -> Iterator[Served]:
     """Start the server on a free port (``--port 0``: the banner says which) and stop it afterwards."""
     out.mkdir(parents=True, exist_ok=True)
     log = out / f"server-{time.monotonic_ns()}.log"
     command = faea_command(
-        "serve", "--benchmark", "fake", "--task", task, "--transport", "http", "--port", "0", "--out", str(out), *args
+        "serve",
+        "--benchmark",
+        benchmark,
+        "--task",
+        task,
+        "--transport",
+        "http",
+        "--port",
+        "0",
+        "--out",
+        str(out),
+        *args,
     )
     with open(log, "wb") as sink:
         process = subprocess.Popen(

@@ -80,3 +80,15 @@ async def test_an_internal_error_in_the_worker_is_a_clear_tool_error_and_the_ses
     log = (folder / "worker.log").read_text()
     assert "Traceback (most recent call last)" in log and "ZeroDivisionError" in log and "_inject_fault" in log
     assert "Traceback" not in message
+
+
+async def test_a_huge_simulator_error_reaches_the_model_and_the_log_capped(client_factory, tmp_path: Path):
+    async with client_factory(task="loud") as client:  # the third step fails with an 8 MB message
+        message = await _step_into_fault(client)
+        assert "the fake 'loud' task failed: xxx" in message and "more characters" in message
+        assert len(message) < 3000, "the model reads the start of the message and how much was cut"
+        assert (await call_ok(client, "reset"))["try"] == 2
+    folder = session_dir(tmp_path)
+    assert (folder / "worker.log").stat().st_size < 100_000, "the log keeps the start of the message, not 8 MB"
+    calls = (folder / "tool_calls.jsonl").read_text()
+    assert len(calls) < 100_000

@@ -1,0 +1,79 @@
+"""A session's folder on disk, made at its first `reset`: a client that never starts a try leaves nothing.
+
+Until then the calls it makes (refused ones: every tool but reset needs a try) are kept in memory,
+at most `EARLY_CALLS_KEPT` of them, and written to ``tool_calls.jsonl`` first when the folder is
+made; a simulator started before that (a stdio server's prewarm) writes its output to a temporary
+file, which becomes the start of ``worker.log``. So a health check (``claude mcp list``), a port
+scan or a client that takes session tokens and never resets costs no folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from faea.server.calllog import CallLog
+from faea.server.files import write_json
+
+EARLY_CALLS_KEPT = 100
+
+
+class SessionFolder:
+    def __init__(self, path: Path, session_id: str) -> None:
+        self.path = path
+        self.calls = CallLog(path / "tool_calls.jsonl", session_id, keep_until_opened=EARLY_CALLS_KEPT)
+        self._early_log: Path | None = None  # a simulator's output before the folder existed
+
+    @property
+    def exists(self) -> bool:
+        return self.calls.opened
+
+    def create(self) -> None:
+        """Make the folder (idempotent): the calls so far, the worker's early output, then as they come."""
+        if self.exists:
+            return
+        self.path.mkdir(parents=True, exist_ok=True)
+        with self.worker_log.open("ab") as sink:
+            if self._early_log is not None:
+                with contextlib.suppress(OSError), self._early_log.open("rb") as early:
+                    shutil.copyfileobj(early, sink)
+                # The worker keeps writing to it until the next Reset names worker.log: it is idle
+                # until then, so nothing is lost by removing the name now.
+                with contextlib.suppress(OSError):
+                    self._early_log.unlink()
+                self._early_log = None
+        self.calls.open()
+
+    @property
+    def worker_log(self) -> Path:
+        return self.path / "worker.log"
+
+    def worker_log_path(self) -> str:
+        """Where a simulator started now writes its output: worker.log, or a temporary file until the
+        folder exists (`create` copies it over; the next `Reset` points the worker at worker.log)."""
+        if self.exists:
+            return str(self.worker_log)
+        if self._early_log is None:
+            fd, name = tempfile.mkstemp(prefix="faea-worker-", suffix=".log")
+            os.close(fd)
+            self._early_log = Path(name)
+        return str(self._early_log)
+
+    def write_meta(self, meta: dict[str, Any]) -> None:
+        if self.exists:
+            write_json(self.path / "meta.json", meta)
+
+    def write(self, relative: str, payload: Any) -> None:
+        """A JSON file in the folder, written atomically (the folder is made if need be)."""
+        self.create()
+        write_json(self.path / relative, payload)
+
+    def close(self) -> None:
+        self.calls.close()
+        if self._early_log is not None:  # the folder was never made
+            with contextlib.suppress(OSError):
+                self._early_log.unlink()
