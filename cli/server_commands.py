@@ -196,6 +196,13 @@ def _add_serve_args(serve: argparse.ArgumentParser) -> None:
         default=300.0,
         help="HTTP: end sessions without a tool call for this long, freeing their simulator (s, default 300)",
     )
+    serve.add_argument(
+        "--request-timeout",
+        type=positive_float,
+        default=15.0,
+        help="HTTP: close a connection whose request (headers and body) has not arrived whole this long after "
+        "its first byte (s, default 15)",
+    )
     serve.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     serve.add_argument(
         "--step-timeout", type=positive_float, default=120.0, help="seconds before a simulator call is a hang"

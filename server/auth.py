@@ -128,7 +128,7 @@ def http_security(
     settings = TransportSecuritySettings(
         enable_dns_rebinding_protection=True,
         allowed_hosts=_host_patterns([*_own_names(host), *allowed_hosts]),
-        allowed_origins=_origin_patterns(allowed_origins),
+        allowed_origins=_origin_patterns([*_own_origins(host), *allowed_origins]),
     )
     return HttpSecurity(host, tuple(tokens) if tokens else None, settings)
 
@@ -169,9 +169,10 @@ def _bracketed(host: str) -> str:
 def _own_names(host: str) -> list[str]:
     """The Host names a client on another machine uses for this bind, as far as we can know them."""
     names = list(LOOPBACK_NAMES)
-    if is_loopback(host):
-        return names
     bare = host.strip("[]")
+    if is_loopback(host):  # another loopback address (127.0.0.2) names itself too
+        names.append(bare)
+        return [_bracketed(n) for n in dict.fromkeys(names)]
     if bare in ("0.0.0.0", "::"):  # every interface: this machine's names and their addresses
         hostname = socket.gethostname()
         names += [hostname, socket.getfqdn()]
@@ -180,6 +181,11 @@ def _own_names(host: str) -> list[str]:
     else:
         names.append(bare)
     return [_bracketed(n) for n in dict.fromkeys(names)]
+
+
+def _own_origins(host: str) -> list[str]:
+    """A page served from this very loopback address (http://127.0.0.2) is as local as one from 127.0.0.1."""
+    return [f"http://{_bracketed(host)}"] if is_loopback(host) else []
 
 
 def _has_port(value: str) -> bool:

@@ -37,6 +37,7 @@ import anyio
 from anyio.abc import TaskGroup
 
 from faea.server.auth import client_of
+from faea.server.http_limits import CLIENT_SHARE, share_of
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
 from faea.server.worker import CANCEL_GRACE_S
@@ -79,6 +80,16 @@ def token_key(token: str) -> str:
 class _Token:
     owner: str | None  # the bearer client it was issued to
     last_used: float
+    client: str | None = None  # whose share it counts against (`faea.server.http_limits.client_key`)
+
+
+class PoolExhausted(SessionError):
+    """No session token for this request: `status` 429 (the client's share is used) or 503 (all are)."""
+
+    def __init__(self, message: str, status: int, retry_after_s: float | None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.retry_after_s = retry_after_s
 
 
 class SessionRegistry:
@@ -188,17 +199,31 @@ class SessionRegistry:
             )
         return message + "."
 
+    def ended_reason(self, key: str) -> str | None:
+        """Why the session of `key` was ended by the server, if it is remembered."""
+        return self._ended.get(key)
+
     # --- stateless session tokens --------------------------------------------------------------
 
-    def issue(self, owner: str | None) -> str:
-        """A new session token for a stateless client (256 random bits), bound to its bearer client."""
+    def issue(self, owner: str | None, client: str | None = None) -> str:
+        """A new session token for a stateless client (256 random bits), bound to its bearer client
+        `owner`; `client` may hold at most its share of the `MAX_TOKENS` (`faea.server.http_limits`)."""
+        share = share_of(MAX_TOKENS)
+        end = f"end unused ones with DELETE {SESSIONS_PATH} (their {SESSION_HEADER} header)"
+        wait = f" or wait for them to expire (--idle-timeout {self.idle_timeout:g} s)" if self.idle_timeout else ""
+        if client is not None and sum(1 for t in self._tokens.values() if t.client == client) >= share:
+            raise PoolExhausted(
+                f"this client already holds {share} of this server's {MAX_TOKENS} session tokens, its share (a "
+                f"client may hold {CLIENT_SHARE:.0%} of them, so that no client locks the others out); {end}{wait}",
+                429,
+                self.idle_timeout,
+            )
         if len(self._tokens) >= MAX_TOKENS:
-            raise SessionError(
-                f"this server already has {MAX_TOKENS} session tokens out; end unused ones with DELETE "
-                f"{SESSIONS_PATH} or wait for them to expire (--idle-timeout)"
+            raise PoolExhausted(
+                f"this server already has all {MAX_TOKENS} session tokens out; {end}{wait}", 503, self.idle_timeout
             )
         token = secrets.token_urlsafe(32)
-        self._tokens[token] = _Token(owner, time.monotonic())
+        self._tokens[token] = _Token(owner, time.monotonic(), client)
         return token
 
     def resolve_token(self, token: str | None, owner: str | None) -> str:
@@ -240,8 +265,9 @@ class SessionRegistry:
     async def end(self, key: str, why: str, remember: bool = True) -> None:
         """End a session: its simulator stops, its files are saved, its slot is free.
 
-        `remember` keeps the reason, so that the session's client is told on its next call;
-        without it (the transport session itself is gone) any reason kept before is dropped.
+        `remember` keeps the reason, so that the session's client is told on its next call (a tool
+        call, or an HTTP request on its ended handshake session). Without it (the transport session
+        itself is gone), a live session is forgotten; a reason the server gave when it ended it stays.
         """
         async with self._lock:
             session = self._take(key, why, remember)
@@ -257,7 +283,7 @@ class SessionRegistry:
             self._ended[key] = why
             while len(self._ended) > MAX_ENDED:
                 self._ended.popitem(last=False)
-        else:
+        elif session is not None:  # ended by its transport: a reason the server gave before stays
             self._ended.pop(key, None)
         return session
 

@@ -16,6 +16,7 @@ chose, and a client that read the banner can connect at once.
 from __future__ import annotations
 
 import argparse
+import math
 import secrets
 import socket
 import sys
@@ -37,12 +38,14 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 
 from faea.server.arguments import StrictServer
 from faea.server.auth import HttpSecurity, client_of, redact_logs
-from faea.server.session import ServerConfig, SessionError
-from faea.server.sessions import SESSION_HEADER, SESSIONS_PATH, SessionRegistry
+from faea.server.http_limits import ClientShares, SessionGate, client_key, current_client
+from faea.server.session import ServerConfig
+from faea.server.sessions import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionRegistry
 from faea.server.tools import build_server
 
 MCP_PATH = "/mcp"
 SESSION_ID_BYTES = 32  # 256 random bits per handshake session id
+SDK_IDLE_MARGIN_S = 60.0
 HANDSHAKE_SESSIONS_PER_SLOT = 16  # SDK sessions without a simulator are cheap (and end when detached)
 
 
@@ -51,14 +54,29 @@ def new_session_id() -> str:
 
 
 class MintingSessionManager(StreamableHTTPSessionManager):
-    """The SDK's session manager, minting session ids from `secrets` (256 bits, not uuid4's 122).
+    """The SDK's session manager, minting session ids from `secrets` (256 bits, not uuid4's 122), and
+    keeping each client to its share of the sessions (`faea.server.http_limits`).
 
-    `_admit_session` mirrors mcp 2.3's own, but for the id; everything else (checking the id on
-    every request, binding it to the bearer client, DELETE, the idle timeout) is the SDK's.
+    `_admit_session` mirrors mcp 2.3's own, but for the id and the share; everything else (checking
+    the id on every request, binding it to the bearer client, DELETE, the idle timeout) is the SDK's.
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.shares = ClientShares(self.max_sessions or 0)
+
+    @property
+    def open_sessions(self) -> int:
+        return len(self._server_instances)
+
+    def knows(self, session_id: str) -> bool:
+        return session_id in self._server_instances
 
     def _admit_session(self, requestor: Any) -> StreamableHTTPServerTransport | None:
         if self.max_sessions is not None and len(self._server_instances) >= self.max_sessions:
+            return None
+        client = current_client.get()
+        if client is not None and self.shares.over_share(client):  # two openings raced past the gate
             return None
         session_id = new_session_id()
         transport = StreamableHTTPServerTransport(
@@ -72,7 +90,12 @@ class MintingSessionManager(StreamableHTTPSessionManager):
         if requestor is not None:
             self._session_owners[session_id] = requestor
         self._server_instances[session_id] = transport
+        self.shares.admitted(session_id, client)
         return transport
+
+    async def _discard_session(self, session_id: str, transport: StreamableHTTPServerTransport) -> None:
+        self.shares.discarded(session_id)
+        await super()._discard_session(session_id, transport)
 
     async def close_session(self, session_id: str) -> None:
         """End a session from the server's side (idle, detached): its id answers 404 from now on."""
@@ -83,8 +106,9 @@ class MintingSessionManager(StreamableHTTPSessionManager):
 
 def _check_sdk() -> None:
     """Fail at start-up, not silently, if the SDK internals faea builds on have moved."""
-    if not callable(vars(StreamableHTTPSessionManager).get("_admit_session")):
-        raise RuntimeError("this mcp SDK has no StreamableHTTPSessionManager._admit_session; faea needs mcp 2.3")
+    for method in ("_admit_session", "_discard_session"):
+        if not callable(vars(StreamableHTTPSessionManager).get(method)):
+            raise RuntimeError(f"this mcp SDK has no StreamableHTTPSessionManager.{method}; faea needs mcp 2.3")
 
 
 class StreamWatch:
@@ -131,9 +155,10 @@ class SessionsEndpoint:
         owner = client_of(request.scope.get("user"))
         if request.method == "POST":
             try:
-                token = self.registry.issue(owner)
-            except SessionError as exc:
-                return JSONResponse({"error": str(exc)}, status_code=503)
+                token = self.registry.issue(owner, client_key(request.scope))
+            except PoolExhausted as exc:
+                headers = {} if exc.retry_after_s is None else {"retry-after": str(math.ceil(exc.retry_after_s))}
+                return JSONResponse({"error": str(exc)}, status_code=exc.status, headers=headers)
             body = {"session": token, "header": SESSION_HEADER, "idle_timeout_s": self.registry.idle_timeout}
             return JSONResponse(body, status_code=201, headers={"cache-control": "no-store"})
         if request.method == "DELETE":
@@ -148,11 +173,14 @@ def http_app(app: StrictServer, registry: SessionRegistry, security: HttpSecurit
     manager = MintingSessionManager(
         app=app._lowlevel_server,  # what MCPServer.streamable_http_app hands the SDK's manager
         security_settings=security.transport,
-        session_idle_timeout=registry.idle_timeout,
+        # Later than the registry's own idle end, which remembers why (the SDK's would not): a session
+        # with no tool call at all is still ended, by the SDK, a minute after that.
+        session_idle_timeout=None if registry.idle_timeout is None else registry.idle_timeout + SDK_IDLE_MARGIN_S,
         max_sessions=max(256, HANDSHAKE_SESSIONS_PER_SLOT * registry.max_sessions),
     )
     registry.close_transport = manager.close_session
-    mcp: ASGIApp = StreamWatch(StreamableHTTPASGIApp(manager), registry)
+    watched = StreamWatch(StreamableHTTPASGIApp(manager), registry)
+    mcp: ASGIApp = SessionGate(watched, manager, registry)
     sessions: ASGIApp = SessionsEndpoint(registry, security)
     middleware: list[Middleware] = []
     verifier = security.verifier()
@@ -178,6 +206,8 @@ def serve_http(config: ServerConfig, args: argparse.Namespace, security: HttpSec
     import anyio
     import uvicorn
 
+    from faea.server.http_timeouts import BoundedH11Protocol
+
     registry = SessionRegistry(config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout)
     app = build_server(config, registry=registry)
     starlette_app = http_app(app, registry, security)
@@ -193,6 +223,8 @@ def serve_http(config: ServerConfig, args: argparse.Namespace, security: HttpSec
     print(f"faea: serving {config.benchmark}/{config.task} on {where} ({auth})", file=sys.stderr)
     if security.exposed:
         print(security.warning(f"{shown}:{bound_port}"), file=sys.stderr)
-    server = uvicorn.Server(uvicorn.Config(starlette_app, log_level="warning", server_header=False))
+    protocol = type("Bounded", (BoundedH11Protocol,), {"request_timeout_s": args.request_timeout})
+    config = uvicorn.Config(starlette_app, log_level="warning", server_header=False, http=protocol)
+    server = uvicorn.Server(config)
     redact_logs("uvicorn", "uvicorn.error", "mcp")
     anyio.run(lambda: server.serve(sockets=[listener]))
