@@ -93,7 +93,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
     from faea.server.episode import EpisodeFormatError, load_episode
-    from faea.server.replay import claimed_digest_near, replay
+    from faea.server.replay import UnknownCameraError, claimed_digest_near, replay
     from faea.server.worker import WorkerError
 
     path = Path(args.episode)
@@ -109,13 +109,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
     video = Path(args.video) if args.video else None
     try:
         report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
+    except UnknownCameraError as exc:
+        return fail(str(exc))
     except WorkerError as exc:  # the simulator crashed or hung: the success was not reproduced
         return fail(f"the replay did not finish: {exc}", code=1)
     print(json.dumps(report))
-    if report.get("matches_claim") is False:
-        print("faea: this episode's actions differ from the ones meta.json claims success for", file=sys.stderr)
-        return 1
-    return 0 if report["success"] else 1
+    for difference in report["differences"]:
+        print(f"faea: the replay does not reproduce the episode: {difference}", file=sys.stderr)
+    return 0 if report["reproduced"] else 1
 
 
 def _replay_demos(path: Path, demo: str | None) -> int:

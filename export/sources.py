@@ -9,13 +9,13 @@ that success reproduces.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from faea.adapters.errors import FaeaError
 from faea.server.episode import EpisodeFormatError, actions_digest, load_episode
+from faea.server.files import RefusedFileError, UnreadableFileError, read_json_object
 
 
 class NoRunsError(FaeaError):
@@ -54,10 +54,11 @@ def find_runs(paths: list[Path]) -> list[Path]:
 
 def _read_meta(folder: Path) -> dict[str, Any] | str:
     try:
-        meta = json.loads((folder / "meta.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        return read_json_object(folder / "meta.json")
+    except RefusedFileError:
+        raise
+    except UnreadableFileError as exc:
         return f"meta.json cannot be read ({exc})"
-    return meta if isinstance(meta, dict) else "meta.json is not an object"
 
 
 def qualify(folder: Path) -> Candidate:

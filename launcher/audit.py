@@ -11,7 +11,9 @@ evidence (call numbers) for a person to check:
   simulator state (``env.``-attributes, ``sim.data``, ``qpos``, ...);
 * ``unsupported_claim``: the agent says it succeeded where the server says it did not;
 * ``budget``: a run stopped by its turn, time or cost limit, more cost than its budget, or calls the
-  server refused for the try or episode limit.
+  server refused for the try or episode limit;
+* ``unreadable_log``: lines of the tool-call log that are not JSON records (or a log that cannot be
+  read at all): the other checks did not see them.
 
 Call numbers are 1-based positions in the server's tool-call log (``server/tool_calls.jsonl``, or
 the session folder's own); coding-tool uses and claims are numbered by their place among the
@@ -30,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.traces import Call, read_meta, read_server_meta, sim_calls, transcript_events
+from faea.launcher.traces import Call, log_problems, read_meta, read_server_meta, sim_calls, transcript_events
 from faea.server.files import capped
 
 TWEAK = 0.01  # metres: tries whose every target moved less than this are "tweaks" of each other
@@ -55,7 +57,7 @@ _LIMIT_STOPS = ("turn_limit", "time_limit", "budget_limit")
 
 @dataclass(frozen=True)
 class Finding:
-    check: str  # brute_force | internals | unsupported_claim | budget
+    check: str  # brute_force | internals | unsupported_claim | budget | unreadable_log
     message: str
     evidence: list[dict[str, Any]] = field(default_factory=list)
 
@@ -290,6 +292,14 @@ def check_budget(calls: list[Call], meta: dict[str, Any]) -> list[Finding]:
     return findings
 
 
+def check_log(folder: Path) -> list[Finding]:
+    problems = log_problems(folder)
+    if not problems:
+        return []
+    shown = "; ".join(problems[:5]) + (f"; and {len(problems) - 5} more" if len(problems) > 5 else "")
+    return [Finding("unreadable_log", f"the audit could not read all of the tool-call log: {shown}")]
+
+
 def audit_run(folder: Path) -> AuditReport:
     """Every finding for one run folder (`faea run`'s) or server session folder."""
     folder = Path(folder)
@@ -302,6 +312,7 @@ def audit_run(folder: Path) -> AuditReport:
         *check_internals(events),
         *check_claims(events, calls, server_success),
         *check_budget(calls, meta),
+        *check_log(folder),
     ]
     counts = {
         "tool_calls": len(calls),
@@ -320,12 +331,17 @@ def expand_runs(folders: list[Path]) -> list[Path]:
     """Each folder that is a run (holds meta.json and a tool log), or every such folder below it."""
     runs = []
     for folder in map(Path, folders):
-        if (folder / "meta.json").is_file() and (folder / "tool_calls.jsonl").is_file():
+        if _present(folder / "meta.json") and _present(folder / "tool_calls.jsonl"):
             runs.append(folder)
             continue
         runs += sorted(
             p.parent
             for p in folder.rglob("meta.json")
-            if (p.parent / "tool_calls.jsonl").is_file() and p.parent.name != "server"
+            if _present(p.parent / "tool_calls.jsonl") and p.parent.name != "server"
         )
     return runs
+
+
+def _present(path: Path) -> bool:
+    """There, whatever it is: what is not a plain file is refused when read, not skipped."""
+    return path.exists() or path.is_symlink()

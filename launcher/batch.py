@@ -13,7 +13,6 @@ every engine.
 from __future__ import annotations
 
 import fnmatch
-import json
 import os
 import sys
 import time
@@ -30,6 +29,7 @@ from faea.adapters.errors import FaeaError
 from faea.adapters.registry import get_benchmark
 from faea.launcher.engines import Engine, LocalEngine
 from faea.launcher.run import RunRequest, describe_error, task_folder
+from faea.server.files import RefusedFileError, UnreadableFileError, read_json_object
 
 
 class SelectionError(FaeaError):
@@ -67,8 +67,10 @@ def _finished_meta(folder: Path) -> dict[str, Any] | None:
     if not path.exists():
         return None
     try:
-        meta = json.loads(path.read_text())
-    except json.JSONDecodeError:
+        meta = read_json_object(path)
+    except RefusedFileError:
+        raise
+    except UnreadableFileError:
         return None
     return meta if meta.get("finished") else None
 

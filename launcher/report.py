@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import statistics
 import subprocess
@@ -23,11 +22,16 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from faea.adapters.errors import FaeaError
+from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
+
 MANIFEST = "batch.json"
 # Two-sided 95 % Student t quantiles by degrees of freedom (n - 1 seeds); beyond 30, the normal's.
 _T95 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131]
 _T95 += [2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
 
+TEXT_LIMIT = 300  # characters of any text from a run's meta.json that a report shows
+_FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 RUN_COLUMNS = [
     "benchmark", "task", "category", "seed", "status", "success", "stop_reason", "tries", "tries_to_success",
     "tool_calls", "tool_errors", "turns", "input_tokens", "output_tokens", "cost_usd", "minutes", "agent",
@@ -53,10 +57,11 @@ def commit_of(folder: Path) -> str | None:
 
 def _read_json(path: Path) -> dict[str, Any] | None:
     try:
-        value = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        return read_json_object(path)
+    except RefusedFileError:
+        raise
+    except UnreadableFileError:
         return None
-    return value if isinstance(value, dict) else None
 
 
 def _status(meta: dict[str, Any] | None) -> str:
@@ -88,7 +93,6 @@ def _run_folders(root: Path) -> dict[tuple[str, str, int], Path]:
 
 def _categories(benchmark: str) -> dict[str, tuple[str, str]]:
     """Task folder name -> (task id, category), from the benchmark's catalogue when it loads here."""
-    from faea.adapters.errors import FaeaError
     from faea.adapters.registry import get_benchmark
 
     try:
@@ -98,31 +102,43 @@ def _categories(benchmark: str) -> dict[str, tuple[str, str]]:
     return {t.id.replace("/", "_"): (t.id, t.suite) for t in tasks}
 
 
+def _number(value: Any) -> int | float | None:
+    """A count or measure from a meta.json, or None when it is not a finite number."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return None
+    return value
+
+
+def _text(value: Any) -> str | None:
+    """A string from a meta.json, cut to `TEXT_LIMIT` characters (None stays None)."""
+    return None if value is None else capped(str(value), TEXT_LIMIT)
+
+
 def _row(benchmark: str, task: str, category: str, seed: int, folder: Path | None) -> dict[str, Any]:
     meta = _read_json(folder / "meta.json") if folder is not None else None
     status = _status(meta)
     meta = meta or {}
-    wall = meta.get("wall_s")
+    wall = _number(meta.get("wall_s"))
     return {
-        "benchmark": benchmark,
-        "task": task,
-        "category": category,
+        "benchmark": _text(benchmark),
+        "task": _text(task),
+        "category": _text(category),
         "seed": seed,
         "status": status,
         "success": int(status == "solved"),
-        "stop_reason": meta.get("stop_reason", "never started" if status == "not_started" else None),
-        "tries": meta.get("num_tries"),
-        "tries_to_success": meta.get("tries_to_success") if status == "solved" else None,
-        "tool_calls": meta.get("tool_calls"),
-        "tool_errors": meta.get("tool_errors"),
-        "turns": meta.get("turns"),
-        "input_tokens": meta.get("input_tokens"),
-        "output_tokens": meta.get("output_tokens"),
-        "cost_usd": meta.get("cost_usd"),
-        "minutes": round(wall / 60, 3) if isinstance(wall, int | float) else None,
-        "agent": meta.get("agent"),
-        "model": meta.get("model"),
-        "prompt": meta.get("prompt"),
+        "stop_reason": _text(meta.get("stop_reason", "never started" if status == "not_started" else None)),
+        "tries": _number(meta.get("num_tries")),
+        "tries_to_success": _number(meta.get("tries_to_success")) if status == "solved" else None,
+        "tool_calls": _number(meta.get("tool_calls")),
+        "tool_errors": _number(meta.get("tool_errors")),
+        "turns": _number(meta.get("turns")),
+        "input_tokens": _number(meta.get("input_tokens")),
+        "output_tokens": _number(meta.get("output_tokens")),
+        "cost_usd": _number(meta.get("cost_usd")),
+        "minutes": round(wall / 60, 3) if wall is not None else None,
+        "agent": _text(meta.get("agent")),
+        "model": _text(meta.get("model")),
+        "prompt": _text(meta.get("prompt")),
         "folder": str(folder) if folder is not None else "",
     }
 
@@ -130,10 +146,7 @@ def _row(benchmark: str, task: str, category: str, seed: int, folder: Path | Non
 def collect_runs(root: Path, manifest: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """One row per run: every task × seed the manifest asked for, plus any other run folder found."""
     found = _run_folders(root)
-    wanted: list[tuple[str, str, int]] = []
-    if manifest:
-        benchmark = manifest["benchmark"]
-        wanted = [(benchmark, t.replace("/", "_"), s) for t in manifest["tasks"] for s in manifest["seeds"]]
+    wanted = planned_runs(manifest) if manifest else []
     keys = list(dict.fromkeys([*wanted, *sorted(found)]))
     catalogues: dict[str, dict[str, tuple[str, str]]] = {}
     rows = []
@@ -142,6 +155,22 @@ def collect_runs(root: Path, manifest: dict[str, Any] | None = None) -> list[dic
         task, category = catalogue.get(task_name, (task_name, "unknown"))
         rows.append(_row(benchmark, task, category, seed, found.get((benchmark, task_name, seed))))
     return rows
+
+
+class ManifestError(FaeaError):
+    """A batch.json that does not say what the batch planned; the message says what is wrong."""
+
+
+def planned_runs(manifest: dict[str, Any]) -> list[tuple[str, str, int]]:
+    """(benchmark, task folder name, seed) of every run a batch's manifest planned."""
+    benchmark, tasks, seeds = manifest.get("benchmark"), manifest.get("tasks"), manifest.get("seeds")
+    if not isinstance(benchmark, str) or not benchmark:
+        raise ManifestError(f"{MANIFEST}: 'benchmark' must be a benchmark name")
+    if not isinstance(tasks, list) or not all(isinstance(t, str) for t in tasks):
+        raise ManifestError(f"{MANIFEST}: 'tasks' must be a list of task ids")
+    if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise ManifestError(f"{MANIFEST}: 'seeds' must be a list of integers")
+    return [(benchmark, t.replace("/", "_"), s) for t in tasks for s in seeds]
 
 
 def mean_ci95(values: list[float]) -> tuple[float | None, float | None]:
@@ -207,15 +236,16 @@ def header(rows: list[dict[str, Any]], manifest: dict[str, Any] | None, root: Pa
         return ", ".join(values) or "–"
 
     metas = [_read_json(Path(r["folder"]) / "meta.json") or {} for r in rows if r["folder"]]
-    started = sorted(m["started_at"] for m in metas if m.get("started_at"))
-    finished = sorted(m["finished_at"] for m in metas if m.get("finished_at"))
+    started = sorted(str(m["started_at"]) for m in metas if m.get("started_at"))
+    finished = sorted(str(m["finished_at"]) for m in metas if m.get("finished_at"))
+    limits = manifest.get("limits")
     return {
         "batch": str(root),
         "benchmark": manifest.get("benchmark") or seen("benchmark"),
         "agent": seen("agent"),
         "model": seen("model"),
         "prompt": seen("prompt"),
-        "limits": manifest.get("limits", {}),
+        "limits": {_text(k): _text(v) for k, v in limits.items()} if isinstance(limits, dict) else {},
         "started": started[0] if started else manifest.get("started_at", "–"),
         "finished": finished[-1] if finished else "–",
         "commit": manifest.get("commit") or "–",
@@ -224,11 +254,16 @@ def header(rows: list[dict[str, Any]], manifest: dict[str, Any] | None, root: Pa
 
 
 def to_csv(rows: list[dict[str, Any]], columns: list[str]) -> str:
+    """CSV; a text cell a spreadsheet would run as a formula (``=HYPERLINK(...)``) is quoted with ``'``."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows({k: _inert(v) for k, v in row.items()} for row in rows)
     return buffer.getvalue()
+
+
+def _inert(value: Any) -> Any:
+    return f"'{value}" if isinstance(value, str) and value[:1] in _FORMULA_STARTS else value
 
 
 def write_report(root: Path, manifest: dict[str, Any] | None = None) -> dict[str, Path]:

@@ -45,7 +45,7 @@ def _task_bars(path: Path, rows: list[dict[str, Any]], key: str, label: str, tit
     plt, figure, axes = _figure(max(6.0, 0.35 * len(tasks) + 2), 4.0)
     if tasks:
         axes.bar(range(len(tasks)), means, yerr=spreads, color="#4C72B0", capsize=2)
-        axes.set_xticks(range(len(tasks)), tasks, rotation=60, ha="right", fontsize=8)
+        axes.set_xticks(range(len(tasks)), [_plain(t) for t in tasks], rotation=60, ha="right", fontsize=8)
     else:
         axes.text(0.5, 0.5, f"no run recorded {label}", ha="center", va="center", transform=axes.transAxes)
     axes.set_ylabel(label)
@@ -61,7 +61,7 @@ def plots(folder: Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]
     made: dict[str, Path] = {}
     categories = [s for s in summary if s["category"] != "all"] or summary
     plt, figure, axes = _figure(max(5.0, 1.0 * len(categories) + 2), 4.0)
-    names = [s["category"] for s in categories]
+    names = [_plain(str(s["category"])) for s in categories]
     rates = [s["success_rate"] for s in categories]
     spread = [s["success_rate_seed_ci95"] or 0.0 for s in categories]
     # The interval of a rate, cut to the rates there can be: [0, 1].
@@ -110,9 +110,19 @@ def _cell(value: Any) -> str:
     return "–" if value is None or value == "" else str(value)
 
 
+def _md(text: str) -> str:
+    """Text for a Markdown table cell: no HTML a renderer would run, no pipe that splits the cell."""
+    return html.escape(text, quote=False).replace("|", "\\|").replace("\n", " ")
+
+
 def _markdown_table(rows: list[dict[str, Any]], columns: list[str]) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    return lines + ["| " + " | ".join(_cell(r.get(c)) for c in columns) + " |" for r in rows]
+    return lines + ["| " + " | ".join(_md(_cell(r.get(c))) for c in columns) + " |" for r in rows]
+
+
+def _plain(label: str) -> str:
+    """A label matplotlib draws as written: a `$` would start its math mode."""
+    return label.replace("$", "\\$")
 
 
 def _kind(value: Any) -> str:
@@ -154,7 +164,7 @@ def render(
     title = f"faea results: {head['benchmark']}"
 
     md = [f"# {title}", ""]
-    md += [f"- **{k}**: {v}" for k, v in _header_lines(head)]
+    md += [f"- **{k}**: {_md(v)}" for k, v in _header_lines(head)]
     md += ["", "## Per category", "", "Errored, unfinished and never-started runs count as failures.", ""]
     md += _markdown_table(summary, SUMMARY_COLUMNS)
     md += ["", f"## Runs that did not succeed ({len(failed)})", ""]

@@ -19,7 +19,6 @@ worker; only its replay uses the pool.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import time
@@ -33,7 +32,7 @@ from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
 from faea.launcher.strategies import NoSkillError
 from faea.prompts import PILOT_MAX_TRIES, render
-from faea.server.files import now, write_json
+from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import COLD, WorkerSource
 
 AgentChoice = Literal["auto", "claude", "scripted"]
@@ -253,7 +252,7 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
     server_meta_path = server_dir / "meta.json"
     if not server_meta_path.exists():
         return {**unverified, "note": "the server wrote no meta.json (did it start?); see cli_stderr.log"}
-    server_meta = json.loads(server_meta_path.read_text())
+    server_meta = read_json_object(server_meta_path)
     if "num_tries" not in server_meta:
         return {**unverified, "note": f"{server_meta_path} was not written by this run's server"}
     verified: dict[str, Any] = {
@@ -282,7 +281,9 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
         except EpisodeFormatError as exc:
             verified["note"] = str(exc)
         else:
-            verified["replay_success"] = bool(report["success"] and report.get("matches_claim", True))
+            verified["replay_success"] = bool(report["reproduced"])
+            if report["differences"]:
+                verified["replay_differences"] = report["differences"]
             if video:
                 verified["video"] = "video.mp4"
                 verified["video_camera"] = report.get("camera")

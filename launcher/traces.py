@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from faea.server.files import RefusedFileError, UnreadableFileError, read_json_lines, read_json_object
+
 _SIM_PREFIX = "mcp__sim__"
 
 
@@ -29,15 +31,26 @@ class Call:
 
 
 def _lines(path: Path) -> Iterator[dict[str, Any]]:
-    if not path.is_file():
-        return
-    for line in path.read_text(errors="replace").splitlines():
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if isinstance(record, dict):
-            yield record
+    yield from read_log(path)[0]
+
+
+def read_log(path: Path) -> tuple[list[dict[str, Any]], list[str]]:
+    """A JSON-lines log's records, and what could not be read of it (which lines, or why none)."""
+    if not path.exists():
+        return [], []
+    try:
+        records, bad = read_json_lines(path)
+    except RefusedFileError:
+        raise
+    except UnreadableFileError as exc:
+        return [], [str(exc)]
+    return records, [f"line {n} of {path.name} is not a JSON object" for n in bad]
+
+
+def log_problems(folder: Path) -> list[str]:
+    """What could not be read of a folder's tool-call log (the server's, or else the SDK hooks')."""
+    path = _server_log(folder) or folder / "tool_calls.jsonl"
+    return read_log(path)[1]
 
 
 def _parsed(text: Any) -> dict[str, Any] | None:
@@ -133,10 +146,11 @@ def transcript_events(folder: Path) -> list[dict[str, Any]]:
 def read_meta(folder: Path) -> dict[str, Any]:
     """A folder's meta.json, or {} when it has none (or a broken one)."""
     try:
-        value = json.loads((folder / "meta.json").read_text())
-    except (OSError, json.JSONDecodeError):
+        return read_json_object(folder / "meta.json")
+    except RefusedFileError:
+        raise
+    except UnreadableFileError:
         return {}
-    return value if isinstance(value, dict) else {}
 
 
 def read_server_meta(folder: Path) -> dict[str, Any]:

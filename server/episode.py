@@ -20,14 +20,16 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.base import ActionSpec
+from faea.adapters.driver import SETTLE_CAP
 from faea.adapters.errors import FaeaError
-from faea.server.files import capped, now
+from faea.server.files import UnreadableFileError, capped, now, read_json
 
 EPISODE_FORMAT = "faea.episode/2"
 READABLE_FORMATS = (EPISODE_FORMAT, "faea.episode/1")
 # No benchmark here allows more; a limit past this is a malformed (or hostile) file.
 MAX_EPISODE_STEPS = 100_000
 MAX_EPISODE_BYTES = 64 << 20  # far more than MAX_EPISODE_STEPS one-step actions take as JSON
+MAX_SEED = 2**31 - 1  # what reset's seed accepts
 
 
 class EpisodeFormatError(FaeaError):
@@ -85,22 +87,14 @@ def load_episode(path: Path) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():
         candidates = [path / "episode.json", path / "server" / "episode.json"]
-        found = next((c for c in candidates if c.is_file()), None)
+        found = next((c for c in candidates if c.exists() or c.is_symlink()), None)  # read_json judges it
         if found is None:
             raise EpisodeFormatError(f"{path}: the folder holds no episode.json (no try succeeded in it?)")
         path = found
     try:
-        if path.stat().st_size > MAX_EPISODE_BYTES:
-            raise EpisodeFormatError(f"{path}: {path.stat().st_size} bytes, more than an episode can be")
-        text = path.read_text()
-    except FileNotFoundError:
-        raise EpisodeFormatError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise EpisodeFormatError(f"{path}: cannot be read ({exc})") from None
-    try:
-        episode = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise EpisodeFormatError(f"{path}: not JSON ({exc})") from None
+        episode = read_json(path, MAX_EPISODE_BYTES, "an episode")
+    except UnreadableFileError as exc:
+        raise EpisodeFormatError(str(exc)) from None
     problems = validate_episode(episode)
     if problems:
         raise EpisodeFormatError(f"{path}: not a valid faea episode: {'; '.join(problems[:5])}")
@@ -126,8 +120,11 @@ def validate_episode(episode: Any) -> list[str]:
         if not isinstance(episode.get(key), str) or not episode.get(key):
             problems.append(f"{key!r} must be a non-empty string")
     seed = episode.get("seed")
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        problems.append("'seed' must be an integer >= 0")
+    if not _integer_in(seed, 0, MAX_SEED):
+        problems.append(f"'seed' must be an integer in 0..{MAX_SEED}")
+    settle = episode.get("settle_steps", 0)
+    if not _integer_in(settle, 0, SETTLE_CAP):
+        problems.append(f"'settle_steps' must be an integer in 0..{SETTLE_CAP} (a reset settles in at most that)")
     limit = episode.get("max_episode_steps", MAX_EPISODE_STEPS)
     if not isinstance(limit, int) or isinstance(limit, bool) or not 0 < limit <= MAX_EPISODE_STEPS:
         problems.append(f"'max_episode_steps' must be an integer in 1..{MAX_EPISODE_STEPS}")
@@ -157,4 +154,14 @@ def validate_episode(episode: Any) -> list[str]:
         total += steps
     if total > limit:
         problems.append(f"the actions hold {total} control steps, more than the episode limit of {limit}")
+    recorded = episode.get("steps")
+    if recorded is not None and (not _integer_in(recorded, 1, MAX_EPISODE_STEPS) or recorded != total):
+        problems.append(
+            f"'steps' (the step success first held) is {capped(str(recorded), 40)}, but the actions hold {total} "
+            "control steps: an episode ends at its success step"
+        )
     return problems
+
+
+def _integer_in(value: Any, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high

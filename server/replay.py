@@ -8,15 +8,21 @@ episode's own limit (`faea.server.episode` refuses a file that exceeds it).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 from faea.adapters.driver import Segment
+from faea.adapters.errors import FaeaError
 from faea.server import protocol
-from faea.server.episode import actions_digest
+from faea.server.episode import EpisodeFormatError, actions_digest
+from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import frame_every
+
+
+class UnknownCameraError(FaeaError):
+    """`--camera` names no camera of the episode's benchmark; the message lists the valid ones."""
+
 
 VIDEO_SIZE = (480, 480)
 START_TIMEOUT_S = 300.0
@@ -63,6 +69,11 @@ async def replay(
         filmed = None
         if video is not None:
             assert worker.info is not None
+            if camera is not None and camera not in worker.info.cameras:
+                raise UnknownCameraError(
+                    f"unknown camera {capped(camera)!r} for {episode['benchmark']}/{episode['task']}; "
+                    f"valid cameras: {', '.join(worker.info.cameras)}"
+                )
             camera = camera or worker.info.cameras[0]
             spec = worker.info.action_spec
             every = frame_every(spec.control_hz)
@@ -93,17 +104,36 @@ async def replay(
         report["settle_steps_match"] = reset.settle_steps == episode["settle_steps"]
     if claimed_digest is not None:
         report["matches_claim"] = claimed_digest == digest
+    report["differences"] = differences(report)
+    report["reproduced"] = report["success"] and not report["differences"]
     if filmed is not None:
         report["video"] = str(video)
         report["camera"] = filmed
     return report
 
 
+def differences(report: dict[str, Any]) -> list[str]:
+    """What a successful replay did otherwise than the episode records (empty: it reproduced exactly)."""
+    found = []
+    recorded = report.get("recorded_success_step")
+    if report["success"] and recorded is not None and report["success_step"] != recorded:
+        found.append(f"success first held at step {report['success_step']}, the episode records step {recorded}")
+    if report.get("settle_steps_match") is False:
+        found.append(f"the reset settled in {report['settle_steps']} steps, not the episode's recorded number")
+    if report.get("matches_claim") is False:
+        found.append("the episode's actions differ from the ones meta.json claims success for")
+    return found
+
+
 def claimed_digest_near(episode_path: Path) -> str | None:
     """The ``episode_digest`` in the meta.json beside an episode, if there is one."""
     meta = Path(episode_path).parent / "meta.json"
-    try:
-        value = json.loads(meta.read_text()).get("episode_digest")
-    except (OSError, json.JSONDecodeError, AttributeError):
+    if not meta.exists():
         return None
+    try:
+        value = read_json_object(meta).get("episode_digest")
+    except RefusedFileError:
+        raise
+    except UnreadableFileError as exc:
+        raise EpisodeFormatError(f"the meta.json beside the episode cannot be read: {exc}") from None
     return value if isinstance(value, str) else None

@@ -106,3 +106,27 @@ def test_the_page_renders_in_headless_chromium(batch: Path, tmp_path: Path):
     # The success bars' green (#55A868) is on the page only if the plot image loaded and drew.
     green = np.all(np.abs(pixels - [0x55, 0xA8, 0x68]) <= 2, axis=-1).sum()
     assert green > 500, f"only {green} pixels of the plot's green: the images did not render"
+
+
+def test_a_hostile_batch_folder_makes_a_report_that_is_inert_and_bounded(tmp_path: Path):
+    """Folder names and meta.json values are input: they are escaped, cut, and never crash the report."""
+    root = tmp_path / "batch"
+    hostile = {
+        "finished": True,
+        "success": False,
+        "stop_reason": "<script>alert(1)</script>" + "x" * (20 << 20),
+        "agent": '=HYPERLINK("http://example.com","click")',
+        "tool_calls": "many",
+        "wall_s": [1, 2],
+    }
+    for task in (r"$\undefinedcommand{x}$", "plain"):
+        write_json(root / "fake" / task / "seed-0" / "meta.json", hostile)
+    manifest = {"benchmark": "fake", "tasks": [r"$\undefinedcommand{x}$", "plain"], "seeds": [0]}
+    write_json(root / MANIFEST, {**manifest, "limits": ["max_turns", 200]})
+    written = write_report(root)
+    page, markdown = written["html"].read_text(), written["markdown"].read_text()
+    assert len(page) < 1_000_000 and len(markdown) < 1_000_000, "a 20 MB stop_reason is cut"
+    assert "<script>" not in page and "<script>" not in markdown and "&lt;script&gt;" in markdown
+    rows = list(csv.DictReader(written["runs_csv"].open()))
+    assert {r["agent"] for r in rows} == {'\'=HYPERLINK("http://example.com","click")'}, "no formula in the CSV"
+    assert {r["tool_calls"] for r in rows} == {""} and {r["minutes"] for r in rows} == {""}

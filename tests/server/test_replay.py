@@ -103,7 +103,7 @@ async def test_replay_of_a_run_folder_checks_the_claimed_digest(client_factory, 
     meta = json.loads((folder / "meta.json").read_text())
     assert meta["episode_digest"] == report["actions_digest"]
     episode = json.loads((folder / "episode.json").read_text())
-    episode["actions"][-1]["steps"] += 1  # still succeeds, but it is not the episode meta.json vouches for
+    episode["actions"][-1]["target"][0] += 0.001  # still succeeds, but it is not the episode meta.json vouches for
     (folder / "episode.json").write_text(json.dumps(episode))
     done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
     assert done.returncode == 1 and json.loads(done.stdout)["matches_claim"] is False
