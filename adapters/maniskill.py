@@ -137,7 +137,11 @@ class ManiSkillAdapter:
         return (round(float(center[0]), 3), round(float(center[1]), 3), round(float(center[2]), 3))
 
     def reset(self, seed: int) -> None:
-        obs, _ = self._env.reset(seed=seed)
+        # Rebuilt, not reset in place: a PhysX scene keeps solver state (contact caches) across a reset,
+        # so a try after another try of the same scene parts from a new simulator's at its first
+        # contacts, and its success need not replay (tests/server/test_pool.py). A rebuild costs about
+        # what an in-place reset does here (0.3 s).
+        obs, _ = self._env.reset(seed=seed, options={"reconfigure": True})
         self._obs = obs
         base = _numpy(self._sim.agent.robot.pose.raw_pose)[0]
         self._base_p, self._base_r = base[:3], quat_to_matrix(base[3:])

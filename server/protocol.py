@@ -1,6 +1,6 @@
 """The pipe protocol between the server and one simulator worker process.
 
-The server (`faea.server.worker.Worker`) and the child (`faea.server.worker.serve`) share one
+The server (`faea.server.worker.Worker`) and the child (`faea.server.worker_process.serve`) share one
 Unix socket pair. Every message is one frame: an 8-byte big-endian length, then that many bytes
 of a pickled pair ``(request id, dataclass from this module)`` (pickle is safe here: both ends are
 this package, on this machine, over a socket pair no one else holds). A reply carries the id of

@@ -18,6 +18,7 @@ from faea.server.episode import EpisodeFormatError, actions_digest
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import frame_every
+from faea.server.worker import Worker
 
 
 class UnknownCameraError(FaeaError):
@@ -66,22 +67,7 @@ async def replay(
     worker = await workers.acquire(start, START_TIMEOUT_S)
     try:
         reset: protocol.ResetReply = await worker.call(protocol.Reset(int(episode["seed"])), timeout=START_TIMEOUT_S)
-        filmed = None
-        if video is not None:
-            assert worker.info is not None
-            if camera is not None and camera not in worker.info.cameras:
-                raise UnknownCameraError(
-                    f"unknown camera {capped(camera)!r} for {episode['benchmark']}/{episode['task']}; "
-                    f"valid cameras: {', '.join(worker.info.cameras)}"
-                )
-            camera = camera or worker.info.cameras[0]
-            spec = worker.info.action_spec
-            every = frame_every(spec.control_hz)
-            request = protocol.StartRecording(
-                str(video), camera, *size, every=every, fps=spec.control_hz / every, max_frames=10**6
-            )
-            await worker.call(request, timeout=START_TIMEOUT_S)
-            filmed = camera
+        filmed = None if video is None else await _start_filming(worker, episode, video, camera, size)
         result: protocol.ReplayReply = await worker.call(protocol.Replay(run), timeout=60.0 + SECONDS_PER_STEP * total)
         if video is not None:
             await worker.call(protocol.StopRecording(), timeout=START_TIMEOUT_S)
@@ -110,6 +96,26 @@ async def replay(
         report["video"] = str(video)
         report["camera"] = filmed
     return report
+
+
+async def _start_filming(
+    worker: Worker, episode: dict[str, Any], video: Path, camera: str | None, size: tuple[int, int]
+) -> str:
+    """Film the replay into `video` from `camera` (default: the adapter's first); returns the camera."""
+    assert worker.info is not None
+    if camera is not None and camera not in worker.info.cameras:
+        raise UnknownCameraError(
+            f"unknown camera {capped(camera)!r} for {episode['benchmark']}/{episode['task']}; "
+            f"valid cameras: {', '.join(worker.info.cameras)}"
+        )
+    camera = camera or worker.info.cameras[0]
+    spec = worker.info.action_spec
+    every = frame_every(spec.control_hz)
+    request = protocol.StartRecording(
+        str(video), camera, *size, every=every, fps=spec.control_hz / every, max_frames=10**6
+    )
+    await worker.call(request, timeout=START_TIMEOUT_S)
+    return camera
 
 
 def differences(report: dict[str, Any]) -> list[str]:

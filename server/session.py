@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import contextlib
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -31,6 +30,7 @@ import anyio
 from faea.adapters.driver import REACH_RADIUS
 from faea.adapters.errors import FaeaError
 from faea.server import protocol
+from faea.server.calls import CallState
 from faea.server.config import ServerConfig
 from faea.server.episode import episode_record
 from faea.server.files import capped, now
@@ -39,7 +39,8 @@ from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
 from faea.server.session_folder import SessionFolder
-from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, action_record, build_segment, step_result
+from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, build_segment, step_result
+from faea.server.tries import Try
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
 
 __all__ = ["SegmentRequest", "ServerConfig", "SessionError", "SimSession"]
@@ -57,17 +58,6 @@ class Slots(Protocol):
         ...
 
     def release(self, session: SimSession) -> None: ...
-
-
-@dataclass
-class Try:
-    index: int
-    seed: int
-    settle_steps: int = 0
-    steps: int = 0
-    actions: list[dict[str, Any]] = field(default_factory=list)
-    success_step: int | None = None
-    spoiled: str | None = None  # why the try cannot continue
 
 
 class SimSession:
@@ -99,16 +89,12 @@ class SimSession:
         self._try: Try | None = None
         self._tries = 0
         self._crashes = 0
-        self._first_success: dict[str, Any] | None = None
-        self._episode_digest: str | None = None  # of episode.json as it is on disk: the latest success
         self._videos = Recordings(out_dir)
         spec = config.perturbation
         self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
         self._safety = SafetyTally(config.safety)
         self._started_at = now()
-        self._interrupted = False  # the client cancelled the call in progress
-        self._call_summary: dict[str, Any] = {}  # what the call in progress did, for a cancelled call's notice
-        self._notices: list[dict[str, Any]] = []  # for the next result: calls the client cancelled
+        self.call = CallState()
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
@@ -156,30 +142,14 @@ class SimSession:
         assert self._info is not None, "no simulator has started"
         return self._info
 
-    # --- cancelled calls -----------------------------------------------------------------------
-
-    def begin_call(self) -> None:
-        self._interrupted = False
-        self._call_summary = {}
-
     def interrupt(self) -> None:
         """The client cancelled the call in progress: a running `step` stops after its current control
         step (`Worker.interrupt`); the call still runs to its end here, and what it did counts."""
         if not self.lock.locked():  # no call is running
             return
-        self._interrupted = True
+        self.call.interrupted = True
         if self._worker is not None:
             self._worker.interrupt()
-
-    @property
-    def interrupted(self) -> bool:
-        return self._interrupted
-
-    def _with_notices(self, result: dict[str, Any]) -> dict[str, Any]:
-        """`result`, telling the client about the calls it cancelled since its last result."""
-        if self._notices:
-            result["cancelled_calls"], self._notices = self._notices, []
-        return result
 
     async def _call(self, request: protocol.Request) -> Any:
         """Call the worker; a crash or hang loses the simulator (and the try), never the session."""
@@ -250,8 +220,8 @@ class SimSession:
             opening["observation"] = VISION_NOTE
         if reply.settle_steps:
             opening["settled_after_steps"] = reply.settle_steps
-        self._call_summary = {"try": self._tries}
-        return self._with_notices(opening)
+        self.call.summary = {"try": self._tries}
+        return self.call.told(opening)
 
     def _seen(self, state: dict[str, Any], delayed: dict[str, Any] | None) -> dict[str, Any]:
         """A state as the tools return it: through the perturbation, when one is set."""
@@ -297,7 +267,7 @@ class SimSession:
         elif depth or pixels:
             raise SessionError("depth and pixels need a camera: call get_obs with camera=<a name reset lists>")
         reply: protocol.StateReply = await self._call(protocol.Observe())
-        observation = self._with_notices({"t": current.steps, **self._seen(reply.state, reply.delayed)})
+        observation = self.call.told({"t": current.steps, **self._seen(reply.state, reply.delayed)})
         if camera is None:
             return observation, []
         vision = self.config.observation == "vision"
@@ -333,13 +303,9 @@ class SimSession:
         )
         stopped_by = self._worker.stopped_by if self._worker is not None else None
         steps_before = current.steps
-        for (segment, _), ran in zip(built, reply.segments, strict=False):
-            current.actions.append(action_record(segment, ran.steps))
-            if ran.success_at is not None and current.success_step is None:
-                current.success_step = current.steps + ran.success_at
-            current.steps += ran.steps
+        succeeded = current.ran([s for s, _ in built], reply.segments)
         self._safety.add(reply.segments, reply.safety_peaks, current.index, steps_before)
-        if current.success_step is not None and current.success_step > steps_before:
+        if succeeded:
             self._write_episode(current)
         result, notes = step_result(built, reply.segments, steps_before, remaining)
         state = self._seen(reply.state, reply.delayed)
@@ -355,13 +321,13 @@ class SimSession:
                 )
         if notes:
             result["notes"] = notes
-        self._call_summary = {"steps_run": current.steps - steps_before, "t": current.steps}
-        return self._with_notices(result)
+        self.call.summary = {"steps_run": current.steps - steps_before, "t": current.steps}
+        return self.call.told(result)
 
     async def check_success(self) -> dict[str, Any]:
         current = self._current_try()
         success = await self._call(protocol.CheckSuccess())
-        return self._with_notices(
+        return self.call.told(
             {
                 "success": success,
                 "try": current.index,
@@ -381,7 +347,7 @@ class SimSession:
                 result["note"] = (
                     f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
                 )
-            return self._with_notices(result)
+            return self.call.told(result)
         current = self._current_try()
         if self._videos.running is not None:
             raise SessionError(
@@ -393,7 +359,7 @@ class SimSession:
             raise SessionError("width and height must be even numbers (H.264 yuv420p)")
         hz = self.info.action_spec.control_hz
         request = self._videos.start_request(current.index, current.steps, camera, width, height, hz)
-        return self._with_notices(self._videos.started(request, await self._call(request)))
+        return self.call.told(self._videos.started(request, await self._call(request)))
 
     async def _stop_recording(self) -> protocol.RecordingStopped | None:
         if not self._videos.stopping() or not self.has_simulator:
@@ -409,10 +375,8 @@ class SimSession:
         if self.closed:  # a call that was cut off by the session's end: its files are closed
             return
         self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
-        cancelled = self._interrupted
-        self.calls.write(tool, arguments, result, duration_s, error, cancelled=cancelled)
-        if cancelled:  # the client never saw this result: its next one says what the call did
-            self._notices.append({"tool": tool, "completed": error is None, **self._call_summary})
+        self.calls.write(tool, arguments, result, duration_s, error, cancelled=self.call.interrupted)
+        self.call.ended(tool, completed=error is None)
         self.write_meta()
 
     def _write_episode(self, current: Try) -> None:
@@ -427,15 +391,7 @@ class SimSession:
             actions=current.actions,
             conditions=self._conditions(current),
         )
-        self.folder.write(f"episodes/try-{current.index}.json", episode)
-        self.folder.write("episode.json", episode)
-        self._episode_digest = episode["actions_digest"]
-        if self._first_success is None:
-            self._first_success = {
-                "try": current.index,
-                "seed": current.seed,
-                "steps": current.success_step,
-            }
+        self.folder.save_episode(episode)
 
     def _conditions(self, current: Try | None = None) -> dict[str, Any]:
         conditions = self.config.conditions()
@@ -444,21 +400,15 @@ class SimSession:
         return conditions
 
     def write_meta(self) -> None:
-        first = self._first_success
         limit = self._info.action_spec.max_episode_steps if self._info else self.config.max_episode_steps
         self.folder.write_meta(
             {
                 "benchmark": self.config.benchmark,
                 "task": self.task_id,
                 "agent": self.config.agent,
-                "success": first is not None,
+                **self.folder.success_fields(self._try.seed if self._try else self.config.seed),
                 "num_tries": self._tries,
-                "tries_to_success": first["try"] if first else None,
-                "steps": first["steps"] if first else None,
-                "seed": first["seed"] if first else (self._try.seed if self._try else self.config.seed),
                 "max_episode_steps": limit,
-                "episode": "episode.json" if first else None,
-                "episode_digest": self._episode_digest,
                 **self._videos.listed(),
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,

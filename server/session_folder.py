@@ -27,6 +27,8 @@ class SessionFolder:
         self.path = path
         self.calls = CallLog(path / "tool_calls.jsonl", session_id, keep_until_opened=EARLY_CALLS_KEPT)
         self._early_log: Path | None = None  # a simulator's output before the folder existed
+        self._first_success: dict[str, Any] | None = None
+        self._episode_digest: str | None = None  # of episode.json as it is on disk: the latest success
 
     @property
     def exists(self) -> bool:
@@ -62,6 +64,26 @@ class SessionFolder:
             os.close(fd)
             self._early_log = Path(name)
         return str(self._early_log)
+
+    def save_episode(self, episode: dict[str, Any]) -> None:
+        """A successful try's episode: ``episodes/try-N.json``, and ``episode.json`` (the latest)."""
+        self.write(f"episodes/try-{episode['try']}.json", episode)
+        self.write("episode.json", episode)
+        self._episode_digest = episode["actions_digest"]
+        if self._first_success is None:
+            self._first_success = {"try": episode["try"], "seed": episode["seed"], "steps": episode["steps"]}
+
+    def success_fields(self, seed: int) -> dict[str, Any]:
+        """meta.json's account of success: the first successful try, and the latest episode's digest."""
+        first = self._first_success
+        return {
+            "success": first is not None,
+            "tries_to_success": first["try"] if first else None,
+            "steps": first["steps"] if first else None,
+            "seed": first["seed"] if first else seed,
+            "episode": "episode.json" if first else None,
+            "episode_digest": self._episode_digest,
+        }
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         if self.exists:

@@ -31,12 +31,10 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
 
 import anyio
 from anyio.abc import TaskGroup
 
-from faea.server.auth import client_of
 from faea.server.http_limits import CLIENT_SHARE, share_of
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
@@ -379,27 +377,3 @@ class SessionRegistry:
 
 def _reap_interval(idle_timeout: float) -> float:
     return min(idle_timeout / 4, 30.0)
-
-
-async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:
-    """The session of the client that made this tool call.
-
-    Handshake sessions are identified by the SDK's connection object (its session id is the one
-    the SDK minted and checked for this very connection); the connection's teardown (DELETE, the
-    transport closing, the SDK's idle timeout) ends the session. mcp 2.3 has no public accessor
-    for the connection from a tool, hence ``_connection``; if it ever goes away, this falls
-    through to the token check and refuses, never trusts a header.
-    """
-    request = ctx.request_context.request
-    if request is None:  # stdio, or an in-process client
-        return await registry.get(LOCAL_SESSION)
-    connection = getattr(ctx.request_context.session, "_connection", None)
-    session_id = getattr(connection, "session_id", None)
-    if connection is not None and session_id:
-        key = mcp_key(session_id)
-        if not connection.state.get("faea.hooked"):
-            connection.state["faea.hooked"] = True
-            connection.exit_stack.callback(registry.end_soon, key, "its MCP session ended", False)
-        return await registry.get(key)
-    owner = client_of(request.scope.get("user"))
-    return await registry.get(registry.resolve_token(request.headers.get(SESSION_HEADER), owner))

@@ -10,24 +10,21 @@ from __future__ import annotations
 
 import inspect
 import json
-import time
 from collections.abc import Awaitable, Callable
 from importlib.metadata import PackageNotFoundError, version
 from typing import Annotated, Any, Literal
 
-import anyio
 from mcp.server.mcpserver import Context
-from mcp.server.mcpserver.exceptions import ToolError
 from mcp.server.mcpserver.utilities.types import Image
 from mcp_types import ImageContent, TextContent, ToolAnnotations
 from pydantic import BaseModel, ConfigDict, Field
 
-from faea.adapters.errors import FaeaError
 from faea.server.arguments import StrictServer
 from faea.server.lifespan import Lifespan
 from faea.server.pool import COLD, WorkerSource
-from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
-from faea.server.sessions import SessionRegistry, session_for
+from faea.server.session import SegmentRequest, ServerConfig, SimSession
+from faea.server.sessions import SessionRegistry
+from faea.server.tool_calls import refused_call, run_call
 
 MAX_STEPS_PER_CALL = 500
 MAX_WAYPOINTS = 20
@@ -140,79 +137,6 @@ def _registrar(
     return register
 
 
-async def _run(ctx: Context, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]) -> Any:
-    """Find the caller's session and run `body` under its lock, to its end (`_whole_call`)."""
-    registry: SessionRegistry = ctx.request_context.lifespan_context
-    try:
-        session = await session_for(ctx, registry)
-    except SessionError as exc:
-        raise ToolError(str(exc)) from None
-    async with session.lock:
-        if session.closed:  # it ended while this call waited for the one before
-            raise ToolError("this session has ended; open a new session")
-        return await _whole_call(session, name, arguments, body)
-
-
-async def _whole_call(
-    session: SimSession, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
-) -> Any:
-    """Run one call to its end even when its client cancels it (an MCP ``notifications/cancelled``,
-    a client that leaves, the server shutting down): the session is told (a running `step` stops at its
-    next control step), and the call finishes, is logged and counted, before the cancellation goes on.
-    So the simulator and the session never disagree about what ran, and the next call gets its own reply.
-    """
-    outcome: dict[str, Any] = {}
-    finished = anyio.Event()
-
-    async def whole() -> None:
-        with anyio.CancelScope(shield=True):
-            try:
-                outcome["result"] = await _logged_call(session, name, arguments, body)
-            except BaseException as exc:  # handed to the caller below
-                outcome["error"] = exc
-            finally:
-                finished.set()
-
-    session.begin_call()
-    async with anyio.create_task_group() as tasks:
-        tasks.start_soon(whole)
-        try:
-            await finished.wait()
-        except anyio.get_cancelled_exc_class():
-            session.interrupt()
-            raise
-    if "error" in outcome:
-        raise outcome["error"]
-    return outcome["result"]
-
-
-async def _logged_call(
-    session: SimSession, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
-) -> Any:
-    """`body`, logged, its anticipated failures raised as `ToolError`."""
-    started = time.perf_counter()
-    try:
-        result = await body(session)
-    except FaeaError as exc:  # anticipated: the message tells the model its next move
-        session.record_call(name, arguments, None, time.perf_counter() - started, str(exc))
-        raise ToolError(str(exc)) from None
-    except Exception as exc:
-        session.record_call(name, arguments, None, time.perf_counter() - started, f"internal: {exc!r}")
-        raise
-    session.record_call(name, arguments, _logged(result), time.perf_counter() - started, None)
-    return result
-
-
-async def _refused(name: str, arguments: dict[str, Any], message: str, ctx: Context) -> None:
-    """A call the schema refused still counts, and is logged, like any other."""
-    registry: SessionRegistry = ctx.request_context.lifespan_context
-    try:
-        session = await session_for(ctx, registry)
-    except SessionError:
-        return
-    session.record_call(name, arguments, None, 0.0, message)
-
-
 def build_server(
     config: ServerConfig,
     *,
@@ -264,7 +188,7 @@ def build_server(
         repeat these. Objects still moving after the reset settled are listed in the state as `moving`.
         """
         arguments = {"seed": seed, "task": task}
-        return await _run(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
+        return await run_call(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
 
     @register(read_only=True, states=True)
     async def get_obs(
@@ -308,7 +232,7 @@ def build_server(
             return content
 
         arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
-        return await _run(ctx, "get_obs", arguments, body)
+        return await run_call(ctx, "get_obs", arguments, body)
 
     @register(states=True)
     async def step(
@@ -354,7 +278,7 @@ def build_server(
             "angle_tolerance": angle_tolerance,
             "waypoints": [w.model_dump(exclude_none=True) for w in waypoints] if waypoints else None,
         }
-        return await _run(ctx, "step", arguments, lambda s: _json(s.step(requests)))
+        return await run_call(ctx, "step", arguments, lambda s: _json(s.step(requests)))
 
     @register(read_only=True)
     async def check_success(ctx: Context) -> str:
@@ -363,7 +287,7 @@ def build_server(
         This is the benchmark's own success signal (not a heuristic). `succeeded_at_step` is the first
         control step of this try at which success held, if any; a successful try is saved as an episode.
         """
-        return await _run(ctx, "check_success", {}, lambda s: _json(s.check_success()))
+        return await run_call(ctx, "check_success", {}, lambda s: _json(s.check_success()))
 
     @register()
     async def record(
@@ -381,24 +305,11 @@ def build_server(
         output folder and its path returned; a reset, or the end of the session, also stops and saves it.
         """
         arguments = {"action": action, "camera": camera, "width": width, "height": height}
-        return await _run(ctx, "record", arguments, lambda s: _json(s.record(action, camera, width, height)))
+        return await run_call(ctx, "record", arguments, lambda s: _json(s.record(action, camera, width, height)))
 
-    app.on_refusal = _refused
+    app.on_refusal = refused_call
     app.seal_schemas()
     return app
-
-
-def _logged(result: Any) -> str:
-    """A tool result as the call log keeps it: the whole text, an image by its size only."""
-    if isinstance(result, str):
-        return result
-    parts = []
-    for block in result:
-        if isinstance(block, TextContent):
-            parts.append(block.text)
-        elif isinstance(block, ImageContent):
-            parts.append(f"<{block.mime_type} image, {len(block.data) * 3 // 4} bytes>")
-    return "\n".join(parts)
 
 
 async def _json(result: Awaitable[dict[str, Any]]) -> str:

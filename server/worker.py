@@ -1,7 +1,7 @@
 """One simulator in its own process, so a segfault or a hang costs a try, never the server.
 
-The server holds a `Worker` (the handle); the child runs `serve`, which owns the adapter and
-answers one request at a time (`faea.server.protocol` documents the exchange). A whole `step`
+The server holds a `Worker` (the handle); the child runs `faea.server.worker_process.serve`, which
+owns the adapter and answers one request at a time (`faea.server.protocol` documents the exchange). A whole `step`
 call, every segment of it, runs inside the child, so it costs one round trip however many
 control steps it holds. Replies are read asynchronously with the step timeout covering the whole
 reply: a child that stalls halfway through a message costs its own session a timeout and never
@@ -10,30 +10,22 @@ blocks the event loop that serves the other sessions.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
-import select
 import signal
 import socket
 import subprocess
 import sys
 import time
-import traceback
-from collections import deque
 from typing import Any
 
 import anyio
 
 from faea.server import protocol
-from faea.server.files import capped
-from faea.server.protocol import Failed, Ok
+from faea.server.protocol import Ok
 
 # A child reads and writes whole frames; the handle's side is non-blocking.
 _CHUNK = 1 << 20
-# A simulator's error message reaches the model cut to this many characters, and its log to these.
-MAX_MESSAGE = 2000
-MAX_LOGGED = 20000
 # A cancelled or timed-out request has this long to answer (a step stops after its current control
 # step) before its process is stopped as hung.
 CANCEL_GRACE_S = 5.0
@@ -53,164 +45,6 @@ class WorkerHung(WorkerError):
 
 class WorkerSimulatorError(WorkerError):
     """The simulator refused or diverged; the process is alive but the try is spoiled."""
-
-
-# --- the child process -------------------------------------------------------------------------
-
-
-def _read_frame(sock: socket.socket) -> tuple[int, Any]:
-    header = _read_exactly(sock, protocol.HEADER.size)
-    return protocol.decode(_read_exactly(sock, protocol.HEADER.unpack(header)[0]))
-
-
-def _read_exactly(sock: socket.socket, size: int) -> bytes:
-    buffer = bytearray()
-    while len(buffer) < size:
-        chunk = sock.recv(min(_CHUNK, size - len(buffer)))
-        if not chunk:
-            raise EOFError
-        buffer += chunk
-    return bytes(buffer)
-
-
-class _Inbox:
-    """The child's side of the socket: requests in order, and a running request's `Cancel`.
-
-    While a request runs, `stop_requested` looks at the socket (at most every `POLL_S` seconds, so a
-    fast simulator pays one clock read per control step) for a `Cancel` naming that request. A `Close`
-    that arrives meanwhile also stops it, and is kept for the loop. A `Cancel` for a request already
-    answered is dropped.
-    """
-
-    POLL_S = 0.02
-
-    def __init__(self, sock: socket.socket) -> None:
-        self.sock = sock
-        self._queued: deque[tuple[int, Any]] = deque()
-        self._running: int | None = None
-        self._stopped = False
-        self._next_poll = 0.0
-
-    def next_request(self) -> tuple[int, Any]:
-        """The next request to answer (blocks); `Cancel` frames of finished requests are skipped."""
-        while True:
-            request_id, message = self._queued.popleft() if self._queued else _read_frame(self.sock)
-            if not isinstance(message, protocol.Cancel):
-                self._running, self._stopped = request_id, False
-                return request_id, message
-
-    def stop_requested(self) -> bool:
-        if self._stopped:
-            return True
-        clock = time.monotonic()
-        if clock < self._next_poll:
-            return False
-        self._next_poll = clock + self.POLL_S
-        while select.select([self.sock], [], [], 0)[0]:
-            try:
-                request_id, message = _read_frame(self.sock)
-            except EOFError:  # the server went away: nobody waits for the rest of this request
-                self._stopped = True
-                self._queued.append((0, protocol.Close()))
-                break
-            if isinstance(message, protocol.Cancel):
-                self._stopped = self._stopped or request_id == self._running
-            else:
-                self._stopped = self._stopped or isinstance(message, protocol.Close)
-                self._queued.append((request_id, message))
-        return self._stopped
-
-
-def serve(sock: socket.socket) -> None:
-    """The child's loop: build the simulator a `Start` names, then answer requests until `Close`.
-
-    A later `Start` hands this warm process to the next session (`faea.server.pool`): the imports
-    stay, the simulator is reset or rebuilt (`Simulation.start`).
-    """
-    # The parent decides when we stop: a host's Ctrl-C or SIGTERM to the whole process group must not
-    # kill a simulator in the middle of the step whose result the parent is about to save. If the
-    # parent itself dies, so do we (Linux's parent-death signal; elsewhere the socket's EOF does it).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # a parent gone mid-reply ends us quietly
-    _die_with_parent()
-    from faea.server.simulation import Simulation
-
-    console = (os.dup(1), os.dup(2))  # where output goes when a Start names no log file
-    inbox = _Inbox(sock)
-    simulation: Simulation | None = None
-    try:
-        while True:
-            try:
-                request_id, request = inbox.next_request()
-            except EOFError:
-                break
-            if isinstance(request, protocol.Close):
-                break
-            if isinstance(request, protocol.Reset) and request.log_path is not None:
-                _redirect_output(request.log_path, console)
-            if isinstance(request, protocol.Start):
-                _redirect_output(request.log_path, console)
-                previous, simulation = simulation, None
-                try:
-                    simulation = Simulation.start(request, previous)
-                except Exception as exc:
-                    print(traceback.format_exc(), file=sys.stderr)
-                    failed = Failed("start", capped(f"{type(exc).__name__}: {exc}", MAX_MESSAGE))
-                    sock.sendall(protocol.encode(request_id, failed))
-                    return  # the handle kills a worker that failed to start
-                reply: protocol.Reply = Ok(simulation.info())
-            elif simulation is None:
-                reply = Failed("internal", f"{type(request).__name__} before Start: no simulator is built")
-            else:
-                try:
-                    reply = Ok(simulation.handle(request, inbox.stop_requested))
-                except Exception as exc:
-                    reply = _failure(exc)
-            try:
-                sock.sendall(protocol.encode(request_id, reply))
-            except (BrokenPipeError, ConnectionResetError):
-                break  # the server went away: nobody to answer
-    finally:
-        if simulation is not None:
-            simulation.close()
-
-
-def _die_with_parent() -> None:
-    """Ask Linux to SIGKILL this process when its parent exits (`prctl(PR_SET_PDEATHSIG)`)."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
-    if os.getppid() == 1:  # the parent was already gone before the request took effect
-        os._exit(1)
-
-
-def _redirect_output(log_path: str | None, console: tuple[int, int]) -> None:
-    """Send this process's stdout and stderr (and its ffmpeg's) to `log_path`, or back to `console`."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    if log_path is None:
-        os.dup2(console[0], 1)
-        os.dup2(console[1], 2)
-        return
-    fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-    os.dup2(fd, 1)
-    os.dup2(fd, 2)
-    os.close(fd)
-
-
-def _failure(exc: Exception) -> Failed:
-    """A failed request's reply: its message capped (`MAX_MESSAGE`), the whole traceback in the log."""
-    from faea.adapters.errors import SimulatorError
-
-    if isinstance(exc, SimulatorError):
-        print(capped(f"simulator error: {exc}", MAX_LOGGED), file=sys.stderr)
-        return Failed("simulator", capped(str(exc), MAX_MESSAGE))
-    print(capped(traceback.format_exc(), MAX_LOGGED), file=sys.stderr)
-    return Failed("internal", capped("".join(traceback.format_exception_only(type(exc), exc)).strip(), MAX_MESSAGE))
 
 
 # --- the handle in the server process ----------------------------------------------------------
@@ -468,15 +302,8 @@ async def wait_for_exit(pid: int | None, timeout: float = 10.0) -> None:
             await anyio.sleep(0.05)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description="faea simulator worker (started by the server)")
-    parser.add_argument("--fd", type=int, required=True)
-    args = parser.parse_args()
-    serve(socket.socket(fileno=args.fd))
-
-
 if __name__ == "__main__":
     # Run from the package module, not __main__, so pickled protocol messages keep their names.
-    from faea.server import worker
+    from faea.server import worker_process
 
-    worker.main()
+    worker_process.main()

@@ -30,14 +30,26 @@ pytestmark = pytest.mark.anyio
 TIMEOUT = 120.0
 
 
+def _an_object(state: dict) -> tuple[float, float, float] | None:
+    """The position of the first object the state names (not the hand, not a goal)."""
+    for key, value in state.items():
+        if key.endswith("_pos") and key != "hand_pos" and "goal" not in key and isinstance(value, list):
+            return tuple(value)  # type: ignore[return-value]
+    return None
+
+
 async def trajectory(worker: Worker, seed: int) -> list[bytes]:
-    """A short episode from a reset: the pickled replies (states, raw distances, a camera image)."""
+    """A short episode from a reset that touches the scene: down onto an object, close, lift; the
+    pickled replies (states, raw distances, a camera image). Contacts are where a simulator that
+    keeps hidden state across resets (solver caches) parts from a new one."""
     assert worker.info is not None
     reset = await worker.call(protocol.Reset(seed), timeout=TIMEOUT)
     hand = reset.state["hand_pos"]
+    thing = _an_object(reset.state) or (hand[0] + 0.05, hand[1], hand[2] - 0.04)
     moves = [
         (Segment((hand[0] + 0.05, hand[1], hand[2] - 0.04), gripper=-1.0, max_steps=12),),
-        (Segment((hand[0], hand[1] + 0.04, hand[2]), gripper=1.0, max_steps=8), Segment(tuple(hand), 0.0, 6)),
+        (Segment((thing[0], thing[1], thing[2] + 0.01), gripper=-1.0, max_steps=30),),
+        (Segment((thing[0], thing[1], thing[2]), gripper=1.0, max_steps=10), Segment(tuple(hand), 1.0, 10)),
     ]
     replies = [reset]
     for segments in moves:
@@ -79,7 +91,12 @@ async def test_a_warm_worker_leaks_nothing_into_the_next_session(benchmark, task
     assert probe(film)["codec"] == "h264", "the handoff finished the recording it found running"
 
 
-SAME_TASK = [("libero", "libero_goal/0"), ("robosuite", "NutAssembly"), ("maniskill", "StackPyramid-v1")]
+SAME_TASK = [
+    ("libero", "libero_goal/0"),
+    ("robosuite", "NutAssembly"),
+    ("maniskill", "StackPyramid-v1"),
+    ("maniskill", "PlugCharger-v1"),
+]
 TESTED = {"fake", "metaworld"} | {benchmark for benchmark, _ in SAME_TASK}
 
 

@@ -1,0 +1,166 @@
+"""Soak: several MCP clients on one HTTP server, a tenth of their step calls cancelled at random.
+
+Each client solves the fake pick-and-place over and over (the ``slow`` task: 20 ms a control step, so
+a cancel lands mid-segment) and checks every reply against what it asked and what it knows:
+
+* a *mismatched reply* is one whose shape is another tool's (a reset's fields in a get_obs result...);
+* a *stale state* is a `t` that is not the steps this client's calls ran (the cancelled ones counted
+  as the next result reports them, in ``cancelled_calls``);
+* every successful try's episode is replayed at the end (``faea replay``; exit 0 expected).
+
+A cancel that reaches the server after it sent the reply cancels nothing (MCP's own race): the client
+then learns that call's steps from the next state's `t`, checked to lie within what the call asked for.
+
+Prints the counts and writes bench/results/cancel_soak.json. ``--seconds`` (default 180), ``--clients``
+(default 4), ``--cancel`` (the fraction of step calls cancelled, default 0.1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import anyio
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bench.common import save
+from tests.server.http_server import connect, serve_http
+
+SHAPES = {  # keys a tool's result always has, and keys only another tool's has
+    "reset": ({"try", "instruction", "action", "state"}, {"steps_left", "succeeded_at_step"}),
+    "get_obs": ({"t", "hand_pos"}, {"instruction", "steps", "succeeded_at_step"}),
+    "step": ({"steps", "t", "state", "steps_left"}, {"instruction", "succeeded_at_step"}),
+    "check_success": ({"success", "try", "t", "succeeded_at_step"}, {"state", "instruction"}),
+}
+
+
+class Tally:
+    def __init__(self) -> None:
+        self.calls = self.cancelled = self.mismatched = self.stale = self.errors = self.solved = 0
+        self.problems: list[str] = []
+
+    def note(self, kind: str, message: str) -> None:
+        setattr(self, kind, getattr(self, kind) + 1)
+        if len(self.problems) < 20:
+            self.problems.append(message)
+
+
+async def client_loop(url: str, deadline: float, cancel: float, rng: random.Random, tally: Tally) -> None:
+    async with connect(url) as client:
+        expected_t = 0
+
+        async def call(tool: str, strict: bool = True, **arguments: Any) -> dict[str, Any] | None:
+            nonlocal expected_t
+            tally.calls += 1
+            result = await client.call_tool(tool, arguments)
+            if result.is_error:
+                tally.note("errors", f"{tool}: {result.content[0].text[:200]}")
+                return None
+            reply = json.loads(result.content[0].text)
+            must, must_not = SHAPES[tool]
+            if not must <= set(reply) or must_not & set(reply):
+                tally.note("mismatched", f"{tool} got a reply shaped {sorted(reply)[:8]}")
+            for cancelled in reply.get("cancelled_calls", []):
+                expected_t += cancelled.get("steps_run", 0)
+            if tool == "reset":
+                expected_t = 0
+            elif tool == "step":
+                expected_t += reply["steps"]
+            t = reply.get("t", reply.get("state", {}).get("t"))
+            if strict and t is not None and t != expected_t:
+                tally.note("stale", f"{tool}: t={t}, but the calls so far ran {expected_t} control steps")
+                expected_t = t
+            return reply
+
+        while anyio.current_time() < deadline:
+            opening = await call("reset", seed=rng.randrange(1000))
+            if opening is None:
+                continue
+            cube, goal = opening["state"]["cube_pos"], opening["state"]["goal_pos"]
+            plan = [
+                {"target": [cube[0], cube[1], 0.15], "gripper": -1, "max_steps": 40},
+                {"target": cube, "gripper": -1, "max_steps": 40, "tolerance": 0.001},
+                {"target": cube, "gripper": 1, "max_steps": 3},
+                {"target": goal, "gripper": 1, "max_steps": 60, "tolerance": 0.001},
+            ]
+            for move in plan:
+                if rng.random() < cancel:
+                    tally.cancelled += 1
+                    tally.calls += 1
+                    before = expected_t
+                    with anyio.move_on_after(rng.uniform(0.05, 0.5)) as waited:
+                        result = await client.call_tool("step", move)
+                    if not waited.cancelled_caught:  # it finished first: an ordinary reply
+                        expected_t += json.loads(result.content[0].text)["steps"]
+                    obs = await call(
+                        "get_obs", strict=False
+                    )  # what the cancelled step ran, if the server saw the cancel
+                    if obs is not None and obs.get("cancelled_calls") and obs["t"] != expected_t:
+                        tally.note("stale", f"after a cancelled step: t={obs['t']}, its notice says {expected_t}")
+                    if obs is not None and not before <= obs["t"] <= before + move["max_steps"]:
+                        tally.note(
+                            "stale", f"after a cancelled step: t={obs['t']}, expected {before}..+{move['max_steps']}"
+                        )
+                    if obs is not None:  # a cancel that came after the reply was sent: its steps are in t only
+                        expected_t = obs["t"]
+                await call("step", **move)
+            verdict = await call("check_success")
+            tally.solved += bool(verdict and verdict["success"])
+
+
+async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[str, Any]:
+    tally = Tally()
+    with serve_http(out, "--max-sessions", str(clients), task="slow") as served:
+        deadline = anyio.current_time() + seconds
+        async with anyio.create_task_group() as tasks:
+            for i in range(clients):
+                tasks.start_soon(client_loop, served.url, deadline, cancel, random.Random(i), tally)
+    episodes = sorted(out.glob("*/episodes/try-*.json"))  # every successful try of every session
+    replayed = [
+        subprocess.run([sys.executable, "-m", "faea.cli", "replay", str(p)], capture_output=True) for p in episodes
+    ]
+    failed = [str(p) for p, done in zip(episodes, replayed, strict=True) if done.returncode != 0]
+    return {
+        "seconds": seconds,
+        "clients": clients,
+        "cancel_fraction": cancel,
+        "tool_calls": tally.calls,
+        "step_calls_cancelled": tally.cancelled,
+        "mismatched_replies": tally.mismatched,
+        "stale_states": tally.stale,
+        "tool_errors": tally.errors,
+        "solved_tries": tally.solved,
+        "successful_episodes": len(episodes),
+        "episodes_that_replay": len(episodes) - len(failed),
+        "replay_failures": failed,
+        "problems": tally.problems,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=180.0)
+    parser.add_argument("--clients", type=int, default=4)
+    parser.add_argument("--cancel", type=float, default=0.1)
+    args = parser.parse_args()
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as out:
+        result = anyio.run(soak, args.seconds, args.clients, args.cancel, Path(out))
+    result["wall_s"] = round(time.perf_counter() - started, 1)
+    print(json.dumps({k: v for k, v in result.items() if k != "problems"}, indent=1))
+    for problem in result["problems"]:
+        print("  problem:", problem)
+    save("cancel_soak", result)
+    clean = not (result["mismatched_replies"] or result["stale_states"] or result["replay_failures"])
+    return 0 if clean else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

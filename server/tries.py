@@ -1,0 +1,32 @@
+"""A try: from one `reset` to the next, its control steps, the actions the simulator received, and
+the step where the benchmark's success first held."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from faea.adapters.driver import Segment, SegmentResult
+from faea.server.stepping import action_record
+
+
+@dataclass
+class Try:
+    index: int
+    seed: int
+    settle_steps: int = 0
+    steps: int = 0
+    actions: list[dict[str, Any]] = field(default_factory=list)
+    success_step: int | None = None
+    spoiled: str | None = None  # why the try cannot continue
+
+    def ran(self, segments: list[Segment], results: list[SegmentResult]) -> bool:
+        """Count the segments a step call ran (cancelled or not: every control step counts); True when
+        success first held in them."""
+        before = self.steps
+        for segment, result in zip(segments, results, strict=False):
+            self.actions.append(action_record(segment, result.steps))
+            if result.success_at is not None and self.success_step is None:
+                self.success_step = self.steps + result.success_at
+            self.steps += result.steps
+        return self.success_step is not None and self.success_step > before
