@@ -219,11 +219,23 @@ class Adapter(Protocol):
     def success(self) -> bool:
         """The benchmark's own success signal for the current episode."""
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        """An RGB image, uint8, shape (height, width, 3)."""
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        """An RGB image, uint8, shape (height, width, 3), upright (row 0 at the top), of the benchmark's own
+        visual geometry. `quality` ``"benchmark"``: lit, shadowed and antialiased as the benchmark's own
+        renderer draws it (dataset exports); ``"interactive"``: the same scene, faster where the
+        benchmark's settings cost much (`faea.adapters.mujoco_render`)."""
 
     def close(self) -> None:
         """Release the simulator."""
+
+
+@runtime_checkable
+class Proprioceptive(Protocol):
+    """An optional capability: the robot as the benchmark's own observation reports it (its key names,
+    frames and conventions, e.g. robosuite's ``robot0_eef_quat`` as [x, y, z, w]); what its datasets
+    store. The dataset export records it at every step when the adapter has it."""
+
+    def proprioception(self) -> dict[str, np.ndarray]: ...
 
 
 @runtime_checkable

@@ -235,7 +235,7 @@ class FakeAdapter:
         tracked = self._hand if self.task.id == "reach" else self._cube
         return bool(np.linalg.norm(tracked - self._goal) < _GOAL_RADIUS)
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
         """A top-down sketch: goal green, cube red, post grey, hand blue (brighter when closed)."""
         image = np.full((height, width, 3), 235, dtype=np.uint8)
         ys, xs = np.mgrid[0:height, 0:width]

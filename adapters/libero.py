@@ -217,6 +217,9 @@ class LiberoAdapter:
     def sim_state(self) -> np.ndarray:
         return self._arm.sim_state()
 
+    def proprioception(self) -> dict[str, np.ndarray]:
+        return self._arm.proprioception()
+
     def set_sim_state(self, state: Any) -> None:
         with quiet():
             self._control.set_init_state(self._arm.check_state_size(state))  # LIBERO's own way in
@@ -248,6 +251,7 @@ class LiberoAdapter:
                 "ignore_done": True,
                 "control_freq": float(self._env.control_freq),
             },
+            "controller_configs": import_robosuite().load_controller_config(default_controller="OSC_POSE"),
             "model_file": self._env.sim.model.get_xml(),
             "bddl_file_name": f"{bddl.parent.name}/{bddl.name}",
             "bddl": bddl.read_text(),
@@ -317,8 +321,8 @@ class LiberoAdapter:
     def success(self) -> bool:
         return self._success
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._arm.render(camera, width, height)
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        return self._arm.render(camera, width, height, quality)
 
     def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render_depth(camera, width, height)

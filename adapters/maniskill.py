@@ -330,7 +330,8 @@ class ManiSkillAdapter:
     def success(self) -> bool:
         return self._success
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        """ManiSkill's own cameras, as its renderer draws them (at any `quality`: there is only its own)."""
         sim = self._sim
         if camera in sim.scene.human_render_cameras:
             # Goal markers are hidden from the agent's sensors but belong in a picture for a reader.

@@ -322,8 +322,8 @@ class MetaWorldAdapter:
     def success(self) -> bool:
         return self._success
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        image = self._frames.render(self._env.data, camera, width, height)
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        image = self._frames.render(self._env.data, camera, width, height, quality)
         return np.ascontiguousarray(image[::-1, ::-1]) if camera in _INVERTED_CAMERAS else image
 
     def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:

@@ -1,8 +1,18 @@
 """Offscreen MuJoCo frames for any adapter built on MuJoCo (MetaWorld, robosuite, LIBERO).
 
-One `mujoco.Renderer` per frame size, created on first use. Shadows, reflections and MSAA are off:
-on Mesa's CPU renderer they cost about 10x (70-140 ms against ~10 ms a 224x224 frame), and
-nothing an agent needs to see depends on them. The caller sets MUJOCO_GL before importing MuJoCo.
+The geometry is always the benchmark's own: its renderer's visible geom groups (robosuite and
+LIBERO hide group 0, their collision meshes; MetaWorld's gymnasium renderer shows groups 0-2, as
+MuJoCo does by default), its cameras. Two qualities (`QUALITIES`):
+
+* ``"benchmark"``: the model's own lighting, shadows, reflections and multisampling, as the
+  benchmark's renderer draws them: what a dataset export writes, so its frames match the
+  benchmark's own camera observations of the same state (tests/adapters/test_render_parity.py);
+* ``"interactive"`` (what the agent's images and the videos use): the same scene with shadows,
+  reflections and MSAA off, which on Mesa's CPU renderer cost several times the rest.
+
+One `mujoco.Renderer` per frame size and quality, created on first use. Frames are upright (row 0 at
+the top, as `mujoco.Renderer` returns them); a dataset's own convention is the exporter's business
+(docs/data.md). The caller sets MUJOCO_GL before importing MuJoCo.
 
 Depth images come from the same renderer (`Renderer.enable_depth_rendering`: metres along the
 camera's optical axis), and `camera_model` gives the pinhole model of a camera's image from the
@@ -24,30 +34,48 @@ from faea.adapters.sensing import MAX_DEPTH, CameraModel
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
 
 
-class FrameRenderer:
-    def __init__(self, model: Any) -> None:
-        self._model = model
-        self._renderers: dict[tuple[int, int], Any] = {}
+QUALITIES = ("interactive", "benchmark")
 
-    def _renderer(self, data: Any, camera: str, width: int, height: int) -> Any:
+
+def check_quality(quality: str) -> None:
+    if quality not in QUALITIES:
+        raise SimulatorError(f"unknown render quality {quality!r}; valid: {', '.join(QUALITIES)}")
+
+
+class FrameRenderer:
+    """Frames of one model; `hidden_groups`: the geom groups the benchmark's own renderer hides."""
+
+    def __init__(self, model: Any, hidden_groups: tuple[int, ...] = ()) -> None:
         import mujoco
 
-        renderer = self._renderers.get((width, height))
+        self._model = model
+        self._samples = int(model.vis.quality.offsamples)  # the model's own MSAA: the benchmark's quality
+        self._option = mujoco.MjvOption()
+        for group in hidden_groups:
+            self._option.geomgroup[group] = 0
+        self._renderers: dict[tuple[int, int, str], Any] = {}
+
+    def _renderer(self, data: Any, camera: str, width: int, height: int, quality: str = "interactive") -> Any:
+        import mujoco
+
+        check_quality(quality)
+        renderer = self._renderers.get((width, height, quality))
         if renderer is None:
             model = self._model
             model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
             model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-            model.vis.quality.offsamples = 0
+            model.vis.quality.offsamples = self._samples if quality == "benchmark" else 0  # read at creation
             renderer = mujoco.Renderer(model, height=height, width=width)
-            self._renderers[(width, height)] = renderer
-        renderer.update_scene(data, camera=camera)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+            self._renderers[(width, height, quality)] = renderer
+        renderer.update_scene(data, camera=camera, scene_option=self._option)
+        if quality == "interactive":
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return renderer
 
-    def render(self, data: Any, camera: str, width: int, height: int) -> np.ndarray:
-        """An (height, width, 3) uint8 frame of `camera`, as MuJoCo draws it (row 0 at the top)."""
-        return np.ascontiguousarray(self._renderer(data, camera, width, height).render())
+    def render(self, data: Any, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        """An (height, width, 3) uint8 frame of `camera` (row 0 at the top) at `quality`."""
+        return np.ascontiguousarray(self._renderer(data, camera, width, height, quality).render())
 
     def depth(self, data: Any, camera: str, width: int, height: int) -> np.ndarray:
         """An (height, width) float32 depth image of `camera` (metres along its optical axis; 0: nothing)."""

@@ -23,6 +23,9 @@ import numpy as np
 from faea.adapters.base import Action
 from faea.adapters.errors import SimulatorError
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
+
+# robosuite's renderer (and so LIBERO's) hides geom group 0: the collision meshes.
+ROBOSUITE_HIDDEN_GROUPS = (0,)
 from faea.adapters.rotations import rotation_vector, rpy_to_matrix
 from faea.adapters.sensing import CameraModel, Contact
 
@@ -80,7 +83,7 @@ class OscArm:
 
         self.robot_bodies = set(subtree_bodies(model, int(model.body(robot.robot_model.root_body).id)))
         self._last_hand: np.ndarray | None = None
-        self._frames = FrameRenderer(model)
+        self._frames = FrameRenderer(model, hidden_groups=ROBOSUITE_HIDDEN_GROUPS)
 
     @property
     def model(self) -> Any:
@@ -103,6 +106,22 @@ class OscArm:
     def sim_state(self) -> np.ndarray:
         """robosuite's flattened MuJoCo state, ``[time, qpos, qvel]`` (robomimic's ``states``)."""
         return np.asarray(self.env.sim.get_state().flatten(), dtype=np.float64)
+
+    def proprioception(self) -> dict[str, np.ndarray]:
+        """The robot as robosuite's own observables report it (their names, frames and conventions:
+        ``robot0_eef_pos`` the grip site, ``robot0_eef_quat`` the hand body's [x, y, z, w], the finger
+        and arm joint positions, the arm joint velocities). What LIBERO's and robomimic's datasets store."""
+        data, robot = self.data, self.robot
+        quat = np.asarray(data.body(robot.robot_model.eef_name).xquat, dtype=np.float64)  # [w, x, y, z]
+        reading = {
+            "robot0_eef_pos": np.array(data.site_xpos[robot.eef_site_id], dtype=np.float64),
+            "robot0_eef_quat": quat[[1, 2, 3, 0]],
+            "robot0_joint_pos": np.array(data.qpos[robot._ref_joint_pos_indexes], dtype=np.float64),
+            "robot0_joint_vel": np.array(data.qvel[robot._ref_joint_vel_indexes], dtype=np.float64),
+        }
+        if self.has_gripper:
+            reading["robot0_gripper_qpos"] = np.array(data.qpos[robot._ref_gripper_joint_pos_indexes], dtype=np.float64)
+        return reading
 
     def check_state_size(self, state: np.ndarray) -> np.ndarray:
         state = np.asarray(state, dtype=np.float64).reshape(-1)
@@ -168,8 +187,8 @@ class OscArm:
 
         return robot_contact_forces(self.model, self.data, self.robot_bodies)
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._frames.render(self.data, camera, width, height)
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        return self._frames.render(self.data, camera, width, height, quality)
 
     def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._frames.depth(self.data, camera, width, height)

@@ -181,6 +181,9 @@ class RobosuiteAdapter:
     def sim_state(self) -> np.ndarray:
         return self._arm.sim_state()
 
+    def proprioception(self) -> dict[str, np.ndarray]:
+        return self._arm.proprioception()
+
     def set_sim_state(self, state: Any) -> None:
         self._env.sim.set_state_from_flattened(self._arm.check_state_size(state))
         self._env.sim.forward()
@@ -286,8 +289,8 @@ class RobosuiteAdapter:
     def success(self) -> bool:
         return bool(self._env._check_success())
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._arm.render(camera, width, height)
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        return self._arm.render(camera, width, height, quality)
 
     def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
         return self._arm.render_depth(camera, width, height)

@@ -39,6 +39,7 @@ class ExportOptions:
     size: tuple[int, int] = (128, 128)  # width, height
     fps: float | None = None  # LeRobot only; None: the control rate
     parallel: int = 1  # episodes re-run at a time (each in its own simulator process)
+    quality: str = "benchmark"  # the images' render quality (`Adapter.render`): the benchmark's own, or faster
 
 
 def faea_version() -> str:
@@ -110,6 +111,7 @@ class Exporter:
             size=self.options.size,
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
+            quality=self.options.quality,
             log=self.log,
         )
 

@@ -1,10 +1,13 @@
 """Which runs may become training data: successful, replay-verified, untampered episodes.
 
-`faea export` takes run folders and batch folders. A run qualifies when its meta.json says the
-run finished and succeeded (the server saw success *and* `faea replay` reproduced it), and its
-episode.json is a valid episode whose actions hash to the ``episode_digest`` meta.json claims
-success for. Every other run is refused with its reason; the trace that follows checks once more
-that success reproduces.
+`faea export` takes run folders (`faea run`, `faea batch`), session folders (`faea serve`, `faea
+solve`, `faea debug`: the server's own, without a launcher around it) and folders holding either.
+A run folder qualifies when its meta.json says the run finished and succeeded (the server saw
+success *and* `faea replay` reproduced it); a session folder when its server recorded a success.
+Either way its episode.json must be a valid episode whose actions hash to the ``episode_digest``
+meta.json claims success for. Every other folder is refused with its reason. The trace that
+follows re-runs the episode in a fresh simulator and refuses it unless success reproduces: for a
+session folder, that is the replay that verifies it.
 """
 
 from __future__ import annotations
@@ -70,14 +73,9 @@ def qualify(folder: Path) -> Candidate:
     def refuse(reason: str) -> Candidate:
         return Candidate(folder, meta, refusal=reason)
 
-    if not meta.get("finished"):
-        return refuse(f"the run did not finish (stop_reason: {meta.get('stop_reason', 'none recorded')})")
-    if not meta.get("server_success"):
-        return refuse(f"the task was not solved (stop_reason: {meta.get('stop_reason')})")
-    if not meta.get("replay_success"):
-        return refuse("the success was not confirmed by replay (replay_success is not true)")
-    if not meta.get("success"):
-        return refuse("meta.json does not record success")
+    reason = _session_refusal(meta) if is_session(meta) else _run_refusal(meta)
+    if reason is not None:
+        return refuse(reason)
     try:
         episode = load_episode(folder / "episode.json")
     except EpisodeFormatError as exc:
@@ -91,3 +89,29 @@ def qualify(folder: Path) -> Candidate:
         if key in meta and meta[key] != episode[key]:
             return refuse(f"episode.json's {key} ({episode[key]!r}) differs from meta.json's ({meta[key]!r})")
     return Candidate(folder, meta, episode)
+
+
+def is_session(meta: dict[str, Any]) -> bool:
+    """A server's own session folder (`faea serve`, `solve`, `debug`), not a launcher's run folder."""
+    return "num_tries" in meta and "finished" not in meta
+
+
+def _session_refusal(meta: dict[str, Any]) -> str | None:
+    if not meta.get("success"):
+        tries = meta.get("num_tries")
+        return (
+            f"no try of this session succeeded ({tries} {'try' if tries == 1 else 'tries'}; meta.json success: false)"
+        )
+    return None
+
+
+def _run_refusal(meta: dict[str, Any]) -> str | None:
+    if not meta.get("finished"):
+        return f"the run did not finish (stop_reason: {meta.get('stop_reason', 'none recorded')})"
+    if not meta.get("server_success"):
+        return f"the task was not solved (stop_reason: {meta.get('stop_reason')})"
+    if not meta.get("replay_success"):
+        return "the success was not confirmed by replay (replay_success is not true)"
+    if not meta.get("success"):
+        return "meta.json does not record success"
+    return None

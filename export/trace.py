@@ -48,6 +48,7 @@ class EpisodeTrace:
     success: np.ndarray  # (T,) bool, after each step
     sim_states: list[Any] = field(default_factory=list)  # T + 1 entries, when recorded
     joint_action: np.ndarray | None = None  # (T, J): the steps as joint targets, where the adapter gives them
+    proprio: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (T, n): `Proprioceptive`, where given
 
     @property
     def steps(self) -> int:
@@ -98,6 +99,8 @@ def _gather(steps: list[protocol.TracedStep], final: protocol.Observation | None
         "reward": None if any(r is None for r in rewards) else np.array(rewards, dtype=np.float64),
         "success": np.array([s.success for s in steps], dtype=bool),
     }
+    names = list(observations[0].proprio) if observations else []
+    gathered["proprio"] = {n: np.array([o.proprio[n] for o in observations], dtype=np.float64) for n in names}
     joints = [s.joint_action for s in steps]
     gathered["joint_action"] = None if not joints or None in joints else np.array(joints, dtype=np.float64)
     if observations and observations[0].sim_state is not None and final is not None:
@@ -113,14 +116,14 @@ async def trace_episode(
     size: tuple[int, int],
     restart: bool = False,
     sim_states: bool = False,
+    quality: str = "benchmark",
     log: Any = None,
 ) -> EpisodeTrace:
     """Re-run `episode` in a fresh worker; raises `TraceError` when it fails or does not succeed.
 
-    `cameras` None: `default_cameras`. `size`: (width, height) of every image. `log`: a file for
-    what the simulator prints (default: our stderr)."""
+    `cameras` None: `default_cameras`. `size`: (width, height) of every image; `quality`: their render
+    quality (`Adapter.render`). `log`: a file for what the simulator prints (default: our stderr)."""
     run_segments = segments(episode)
-    sum(s.max_steps for s in run_segments)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
     steps: list[protocol.TracedStep] = []
     final = None
@@ -129,7 +132,9 @@ async def trace_episode(
         try:
             assert worker.info is not None
             chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)
-            request = protocol.TraceStart(int(episode["seed"]), run_segments, chosen, *size, restart, sim_states)
+            request = protocol.TraceStart(
+                int(episode["seed"]), run_segments, chosen, *size, restart, sim_states, quality=quality
+            )
             head: protocol.TraceHead = await worker.call(request, timeout=START_TIMEOUT_S)
             while final is None:
                 chunk: protocol.TraceChunk = await worker.call(

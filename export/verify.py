@@ -36,7 +36,8 @@ async def replay_demo(path: Path, demo: str = "demo_0") -> dict[str, Any]:
         group = f["data"][demo]
         seed, limit = int(group.attrs["seed"]), int(group.attrs["max_episode_steps"])
         states, actions = np.asarray(group["states"]), np.asarray(group["actions"])
-        recorded_success = np.asarray(group["success"]).astype(bool)
+        # LIBERO's layout has no success column: its rewards are the benchmark's success (1 at the end).
+        recorded_success = np.asarray(group["success" if "success" in group else "rewards"]).astype(bool)
     start = protocol.Start(faea["benchmark"], faea["task"], limit)
     try:
         worker = await Worker.start(start, START_TIMEOUT_S)

@@ -143,6 +143,7 @@ class TraceStart:
     height: int = 128
     restart: bool = False
     sim_states: bool = False
+    quality: str = "benchmark"  # the images' render quality (`Adapter.render`)
 
 
 @dataclass(frozen=True)
@@ -273,6 +274,7 @@ class Observation:
     gripper: float  # the state's gripper field (opening, or 1.0/0.0 for closed/open)
     images: dict[str, Any]  # camera -> (H, W, 3) uint8
     sim_state: Any = None  # `Restorable.sim_state`, when asked for
+    proprio: dict[str, Any] = field(default_factory=dict)  # `Proprioceptive.proprioception`, where the adapter has it
 
 
 @dataclass(frozen=True)

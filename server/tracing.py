@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from faea.adapters import driver
-from faea.adapters.base import Adapter, Restorable, StepInfo
+from faea.adapters.base import Adapter, Proprioceptive, Restorable, StepInfo
 from faea.adapters.errors import SimulatorError
 from faea.adapters.rotations import matrix_to_quat, matrix_to_rpy
 from faea.server import protocol
@@ -89,8 +89,11 @@ class Tracer:
     def observe(self) -> protocol.Observation:
         adapter, request = self.adapter, self.request
         state = adapter.state()
-        images = {camera: adapter.render(camera, request.width, request.height) for camera in request.cameras}
+        images = {
+            camera: adapter.render(camera, request.width, request.height, request.quality) for camera in request.cameras
+        }
         sim_state = adapter.sim_state() if request.sim_states and isinstance(adapter, Restorable) else None
+        proprio = adapter.proprioception() if isinstance(adapter, Proprioceptive) else {}
         return protocol.Observation(
             state=state,
             hand_pos=tuple(float(v) for v in adapter.hand_position()),  # type: ignore[arg-type]
@@ -98,6 +101,7 @@ class Tracer:
             gripper=gripper_reading(state),
             images=images,
             sim_state=sim_state,
+            proprio=proprio,
         )
 
     def next(self, max_steps: int) -> protocol.TraceChunk:

@@ -15,6 +15,8 @@ def solve(root: Path, benchmark: str, task: str, seed: int = 0) -> Path:
     """A successful, replay-verified run folder of the scripted agent (as `faea run` leaves it)."""
     request = RunRequest(benchmark, task, seed, agent="scripted")
     folder = task_folder(root, request)
+    if (folder / "meta.json").exists():  # solved earlier in this module: the same run
+        return folder
     meta = anyio.run(lambda: run_task(request, folder, on_notice=lambda _: None))
     assert meta["success"] and meta["replay_success"], meta
     return folder

@@ -115,3 +115,66 @@ def test_export_options_are_checked(runs: Path, tmp_path: Path):
     assert (
         camera.returncode == 1 and "unknown camera(s) nope" in camera.stderr and "valid cameras: top" in camera.stderr
     )
+
+
+def _pick_place_lines(state: dict) -> str:
+    cube, goal = state["cube_pos"], state["goal_pos"]
+    return (
+        f"step {cube[0]} {cube[1]} {cube[2]} -1 100 0.001\nstep {cube[0]} {cube[1]} {cube[2]} 1 2\n"
+        f"step {goal[0]} {goal[1]} {goal[2]} 1 100 0.001\nsuccess\nquit\n"
+    )
+
+
+def test_solve_and_debug_sessions_with_a_verified_success_export(tmp_path: Path):
+    solved = subprocess.run(
+        faea_command("solve", "--benchmark", "fake", "--task", "pick-place", "--out", str(tmp_path / "solve")),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert solved.returncode == 0, solved.stderr
+    (solve_session,) = (tmp_path / "solve").iterdir()
+    # A person in the REPL: the fake's scene at seed 0 is the same in every process.
+    from faea.adapters.registry import get_benchmark
+
+    adapter = get_benchmark("fake").make("pick-place")
+    adapter.reset(0)
+    debug = subprocess.run(
+        faea_command("debug", "--benchmark", "fake", "--task", "pick-place", "--out", str(tmp_path / "debug")),
+        input="reset\n" + _pick_place_lines(adapter.state()),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert debug.returncode == 0 and '"success": true' in debug.stdout, debug.stdout + debug.stderr
+    (debug_session,) = (tmp_path / "debug").iterdir()
+    unsolved = subprocess.run(
+        faea_command("debug", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path / "unsolved")),
+        input="reset\nstep 0 0 0.1 -1 5\nquit\n",
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert unsolved.returncode == 0
+    (unsolved_session,) = (tmp_path / "unsolved").iterdir()
+    out = tmp_path / "data"
+    done = subprocess.run(
+        faea_command(
+            "export",
+            str(solve_session),
+            str(debug_session),
+            str(unsolved_session),
+            "--format",
+            "hdf5",
+            "--out",
+            str(out),
+        ),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    record = json.loads((out / "export.json").read_text())
+    assert sorted(Path(e["run"]).name for e in record["exported"]) == sorted([solve_session.name, debug_session.name])
+    (refused,) = record["refused"]
+    assert refused["run"] == str(unsolved_session) and "no try of this session succeeded (1 try" in refused["reason"]
