@@ -23,11 +23,11 @@ import numpy as np
 from faea.adapters.base import Action
 from faea.adapters.errors import SimulatorError
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
+from faea.adapters.rotations import rotation_vector, rpy_to_matrix
+from faea.adapters.sensing import CameraModel, Contact
 
 # robosuite's renderer (and so LIBERO's) hides geom group 0: the collision meshes.
 ROBOSUITE_HIDDEN_GROUPS = (0,)
-from faea.adapters.rotations import rotation_vector, rpy_to_matrix
-from faea.adapters.sensing import CameraModel, Contact
 
 # robosuite's Panda gripper moves its finger command by 0.01 per physics substep (0.25 per control
 # step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:

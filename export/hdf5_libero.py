@@ -59,7 +59,7 @@ def describe(data: Any, trace: EpisodeTrace, provenance: dict[str, Any]) -> None
         "camera_depths": False,
         "camera_names": ["robot0_eye_in_hand", "agentview"],
         "reward_shaping": True,
-        "control_freq": int(round(trace.head.control_hz)),
+        "control_freq": round(trace.head.control_hz),
         "camera_heights": height,
         "camera_widths": width,
         "camera_segmentations": None,
