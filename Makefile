@@ -11,7 +11,9 @@ SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx
 
 .PHONY: install install-lerobot system-deps demo test lint bench clean
 
-install: $(VENV)/.installed $(LEROBOT_VENV)/.installed
+# The main environment (about 4.3 GB); the LeRobot export's own one is built by `make install-lerobot`
+# (about 8.3 GB) or by `make test`, never by `make demo`.
+install: $(VENV)/.installed
 
 install-lerobot: $(LEROBOT_VENV)/.installed
 
@@ -23,6 +25,9 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet torch==2.13.0
 	$(BIN)/pip install --quiet -e ".[metaworld,libero,maniskill,agent,data,ray,dev]"
+	# robomimic's own HDF5 loader, for the export tests: without its dependencies, which would pull a
+	# CUDA torch and a CMake build (egl_probe); its dataset module needs only torch, h5py, tqdm, termcolor.
+	$(BIN)/pip install --quiet --no-deps robomimic==0.3.0 termcolor
 	@touch $@
 
 # lerobot 0.4.4 with the torch it supports: PyPI's torch 2.10 (a CUDA build that runs on the CPU,
@@ -48,7 +53,7 @@ system-deps:
 demo: install
 	$(BIN)/faea run --benchmark metaworld --task pick-place-v3 --out runs
 
-test: install
+test: install install-lerobot
 	$(BIN)/pytest
 
 lint: install

@@ -161,7 +161,12 @@ def cmd_debug(args: argparse.Namespace) -> int:
         args.benchmark, args.task, seed=args.seed, agent="human", session_dir=session_dir, allow_task_switch=True
     )
     print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
-    repl(StdioServerParameters(command=command, args=rest), session_dir)
+    from faea.adapters.registry import get_benchmark
+
+    def task_ids() -> list[str]:
+        return [t.id for t in get_benchmark(args.benchmark).tasks()]
+
+    repl(StdioServerParameters(command=command, args=rest), session_dir, tasks=task_ids)
     return 0
 
 

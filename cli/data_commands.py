@@ -37,6 +37,9 @@ class _Bar:
     def __call__(self, done: int, total: int) -> None:
         from tqdm import tqdm
 
+        if not total:
+            return
+
         if self.bar is None:
             self.bar = tqdm(total=total, desc=self.label, unit="episode", file=sys.stderr, dynamic_ncols=True)
         self.bar.update(done - self.bar.n)
@@ -53,7 +56,8 @@ def cmd_export(args: argparse.Namespace) -> int:
         cameras=tuple(args.cameras) if args.cameras else None,
         size=args.image_size,
         fps=args.fps,
-        parallel=args.parallel,
+        **({"parallel": args.parallel} if args.parallel else {}),
+        quality=args.render,
     )
     record = anyio.run(
         lambda: export_runs([Path(p) for p in args.runs], options, progress=_Bar(f"export {args.format}"))
@@ -96,10 +100,22 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
         "--out", required=True, help="folder for the datasets (new datasets only: nothing is overwritten)"
     )
     export.add_argument("--cameras", nargs="+", help="cameras to record (default: a scene camera and the wrist camera)")
-    export.add_argument("--image-size", type=image_size, default=(128, 128), help="128 or WIDTHxHEIGHT (default 128)")
+    export.add_argument(
+        "--image-size",
+        type=image_size,
+        help="128 or WIDTHxHEIGHT (default: the layout's own: 256 for LIBERO in LeRobot's community layout, else 128)",
+    )
+    export.add_argument(
+        "--render",
+        choices=["benchmark", "interactive"],
+        default="benchmark",
+        help="benchmark: lit, shadowed and antialiased as the benchmark renders (default); interactive: faster, same scene",
+    )
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")
     export.add_argument(
-        "--parallel", type=positive_int, default=1, help="episodes re-run at a time, one simulator each (default 1)"
+        "--parallel",
+        type=positive_int,
+        help="episodes re-run at a time, one simulator each (default: one per core, at most 4)",
     )
     export.set_defaults(func=cmd_export)
 

@@ -10,9 +10,10 @@ task, ``<out>/<benchmark>/<task>.hdf5``; ``maniskill``: one trajectory pair per 
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -23,8 +24,14 @@ from faea.adapters.errors import FaeaError
 from faea.export.sources import Candidate, find_runs, qualify
 from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json
+from faea.server.pool import WorkerPool
 
 FORMATS = ("lerobot", "hdf5", "maniskill")
+
+
+def default_parallel() -> int:
+    """Episodes re-run at a time by default: a simulator per core, at most 4 (a LIBERO one is 1.5-2 GB)."""
+    return max(1, min(4, os.cpu_count() or 1))
 
 
 class ExportOptionError(FaeaError):
@@ -36,9 +43,9 @@ class ExportOptions:
     format: str
     out: Path
     cameras: tuple[str, ...] | None = None  # None: a scene and a wrist camera (`trace.default_cameras`)
-    size: tuple[int, int] = (128, 128)  # width, height
+    size: tuple[int, int] | None = None  # width, height; None: the layout's own (`image_size`)
     fps: float | None = None  # LeRobot only; None: the control rate
-    parallel: int = 1  # episodes re-run at a time (each in its own simulator process)
+    parallel: int = field(default_factory=lambda: default_parallel())  # episodes re-run at a time, a simulator each
     quality: str = "benchmark"  # the images' render quality (`Adapter.render`): the benchmark's own, or faster
 
 
@@ -58,6 +65,21 @@ def _format_refusal(candidate: Candidate, fmt: str) -> str | None:
     if fmt == "hdf5" and benchmark == "maniskill":
         return "ManiSkill episodes go to ManiSkill's own trajectory format: use --format maniskill (or lerobot)"
     return None
+
+
+DEFAULT_SIZE = (128, 128)
+
+
+def image_size(options: ExportOptions, benchmark: str) -> tuple[int, int]:
+    """The images' (width, height): as asked, else the layout's own (the community LIBERO LeRobot
+    datasets' 256x256, 128x128 otherwise: LIBERO's own HDF5 files are 128x128)."""
+    if options.size is not None:
+        return options.size
+    if options.format == "lerobot" and benchmark == "libero":
+        from faea.export.lerobot_libero import SIZE
+
+        return SIZE
+    return DEFAULT_SIZE
 
 
 def frame_step(control_hz: float, fps: float | None) -> tuple[int, int]:
@@ -88,6 +110,9 @@ class Exporter:
         # What the simulators and the LeRobot writer print goes here, not over the progress bar.
         self.log = open(options.out / "export.log", "ab")  # noqa: SIM115 - closed in close()/abort()
         self._sinks: dict[str, Any] = {}
+        # Warm simulators: an episode's re-run starts from a process that keeps its imports, and its
+        # scene when the task is the same (reset, proven equal to a new one: `faea.server.pool`).
+        self.workers = WorkerPool(max(1, options.parallel), log=self.log)
         self._created: set[Path] = set()  # files and folders this export began: appended to, never others
 
     def _fresh(self, path: Path) -> Path:
@@ -108,11 +133,11 @@ class Exporter:
             candidate.folder,
             candidate.episode,
             cameras=self.options.cameras,
-            size=self.options.size,
+            size=image_size(self.options, candidate.episode["benchmark"]),
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
             quality=self.options.quality,
-            log=self.log,
+            workers=self.workers,
         )
 
     async def write(self, candidate: Candidate, trace: EpisodeTrace) -> None:
@@ -150,7 +175,12 @@ class Exporter:
     def _lerobot_sink(self, benchmark: str, control_hz: float) -> Any:
         from faea.export.lerobot_export import LeRobotSink
 
-        fps, every = frame_step(control_hz, self.options.fps)
+        if benchmark == "libero" and self.options.fps is None:  # the community layout's own declaration
+            from faea.export.lerobot_libero import FPS
+
+            fps, every = FPS, 1
+        else:
+            fps, every = frame_step(control_hz, self.options.fps)
         sink = LeRobotSink(
             self.options.out / benchmark,
             benchmark,
@@ -164,6 +194,7 @@ class Exporter:
 
     async def close(self) -> list[str]:
         datasets = []
+        await self.workers.close()
         for benchmark, sink in self._sinks.items():
             root = await sink.close(self.provenance(benchmark))
             if root is not None:
@@ -172,6 +203,7 @@ class Exporter:
         return datasets
 
     async def abort(self) -> None:
+        await self.workers.close()
         for sink in self._sinks.values():
             await sink.abort()
         self.log.close()
@@ -199,6 +231,7 @@ async def _trace_window(exporter: Exporter, window: list[Candidate]) -> list[Epi
 async def _export_all(exporter: Exporter, ready: list[Candidate], parallel: int, progress: Progress) -> list[str]:
     """Re-run `parallel` episodes at a time; write them in their order (demo and episode numbers follow it)."""
     done = 0
+    progress(done, len(ready))  # the bar's clock starts now, not when the first episode is written
     for start in range(0, len(ready), parallel):
         window = ready[start : start + parallel]
         traced = await _trace_window(exporter, window)

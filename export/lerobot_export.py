@@ -6,12 +6,14 @@ Python: lerobot 0.4.4 needs torch < 2.11 with its matching torchvision, faea's e
 torch 2.13 (see docs/data.md). Each traced episode is staged as one .npz of exactly the frames
 the writer adds, then handed over; at most one staged episode waits at a time.
 
-Features (per frame, at ``fps``): ``observation.images.image``, ``.image2``, ... (the chosen cameras
-in order: LeRobot's LIBERO names, agentview then the wrist camera), ``observation.state`` (hand
-position m, hand rotation vector rad, gripper reading), ``observation.environment_state`` (the
-named privileged state, when every exported run is of one task), ``action`` (native),
-``abstract_action`` (target m, orientation deg, gripper), ``next.reward``, ``next.success``,
-``next.done``, and the language instruction as the frame's task.
+LIBERO episodes are written in the community LIBERO layout that lerobot trains SmolVLA and π0 on
+(`faea.export.lerobot_libero`), so that they merge with those datasets. Other benchmarks get faea's
+general layout. Features (per frame, at ``fps``): ``observation.images.image``, ``.image2``, ...
+(the chosen cameras in order: LeRobot's LIBERO port's names, the scene camera then the wrist
+camera), ``observation.state`` (hand position m, hand rotation vector rad, gripper reading),
+``observation.environment_state`` (the named privileged state, when every exported run is of one
+task), ``action`` (native), ``abstract_action`` (target m, orientation deg, gripper),
+``next.reward``, ``next.success``, ``next.done``, and the language instruction as the frame's task.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from anyio.abc import Process
 
 from faea.adapters.errors import FaeaError, UnavailableError
 from faea.adapters.rotations import quat_to_matrix, rotation_vector
+from faea.export import lerobot_libero
 from faea.export.trace import EpisodeTrace
 
 WRITER = Path(__file__).with_name("lerobot_writer.py")
@@ -48,7 +51,8 @@ def lerobot_python() -> Path:
     if not python.exists():
         raise LeRobotUnavailableError(
             f"the LeRobot export runs in its own environment, and {python} does not exist: run `make install-lerobot` "
-            "(lerobot 0.4.4 with torch 2.10; see docs/data.md), or set FAEA_LEROBOT_PYTHON to a Python that has lerobot 0.4.x"
+            "(lerobot 0.4.4 with torch 2.10: about 8.3 GB and a few minutes; see docs/data.md), or set "
+            "FAEA_LEROBOT_PYTHON to a Python that has lerobot 0.4.x; --format hdf5 needs no extra environment"
         )
     return python
 
@@ -63,6 +67,8 @@ def frame_indices(steps: int, every: int) -> np.ndarray:
 
 def features(trace: EpisodeTrace, with_environment: bool) -> dict[str, Any]:
     """The dataset's features, from its first episode."""
+    if trace.episode["benchmark"] == "libero":
+        return lerobot_libero.features(trace)
     spec: dict[str, Any] = {}
     for index, (camera, frames) in enumerate(trace.images.items()):
         spec[image_key(index)] = {
@@ -98,6 +104,8 @@ def features(trace: EpisodeTrace, with_environment: bool) -> dict[str, Any]:
 def frames_of(trace: EpisodeTrace, spec: dict[str, Any], every: int) -> dict[str, np.ndarray]:
     """Exactly the arrays the writer adds, frame by frame (frame t: control step t * every)."""
     keep = frame_indices(trace.steps, every)
+    if trace.episode["benchmark"] == "libero":
+        return lerobot_libero.frames(trace, keep)
     rotation = np.array([rotation_vector(quat_to_matrix(q)) for q in trace.hand_quat])
     arrays: dict[str, np.ndarray] = {}
     for index, frames in enumerate(trace.images.values()):
@@ -228,6 +236,14 @@ class LeRobotSink:
                 self._process.kill()
             await self._process.wait()
         shutil.rmtree(self.staging, ignore_errors=True)
+
+
+async def merge(out: Path, roots: list[Path]) -> None:
+    """Merge LeRobot datasets with lerobot's own `aggregate_datasets` (in the LeRobot environment)."""
+    command = [str(lerobot_python()), str(WRITER), "merge", str(out), *map(str, roots)]
+    done = await anyio.run_process(command, check=False)
+    if done.returncode != 0:
+        raise FaeaError(f"lerobot could not merge {', '.join(map(str, roots))}: {done.stderr.decode()[-3000:]}")
 
 
 async def inspect(root: Path) -> dict[str, Any]:

@@ -5,6 +5,7 @@ supports; see docs/data.md), not in faea's, and imports nothing of faea. `faea e
 
     python lerobot_writer.py write SPEC.json     # then one staged episode (.npz) path per stdin line
     python lerobot_writer.py inspect ROOT        # load with LeRobotDataset, print a JSON summary
+    python lerobot_writer.py merge OUT ROOT...   # lerobot's own aggregate_datasets, into OUT
 
 ``write`` creates the dataset from the spec (``repo_id``, ``root``, ``fps``, ``robot_type``,
 ``features``), and for each staged episode adds its frames (``add_frame``), saves it
@@ -53,7 +54,7 @@ def write(spec_path: Path) -> int:
         features=features,
         root=spec["root"],
         robot_type=spec.get("robot_type"),
-        use_videos=True,
+        use_videos=any(feature["dtype"] == "video" for feature in features.values()),
         vcodec=spec.get("vcodec", "libsvtav1"),
     )
     try:
@@ -91,7 +92,7 @@ def inspect(root: Path) -> int:
                 "first_mean": float(first[key].float().mean()),
                 "last_mean": float(last[key].float().mean()),
             }
-            for key in dataset.meta.video_keys
+            for key in dataset.meta.camera_keys
         }
         episodes.append({"index": episode, "frames": end - start, "task": first["task"], "images": images})
     sample = dataset[0]
@@ -103,6 +104,8 @@ def inspect(root: Path) -> int:
         "features": {k: {"dtype": v["dtype"], "shape": list(v["shape"])} for k, v in dataset.features.items()},
         "sample_shapes": {k: list(v.shape) for k, v in sample.items() if isinstance(v, torch.Tensor)},
         "video_keys": list(dataset.meta.video_keys),
+        "image_keys": list(dataset.meta.image_keys),
+        "robot_type": meta_info.get("robot_type"),
         "tasks": sorted(dataset.meta.tasks.index.tolist()),
         "episodes": episodes,
     }
@@ -110,10 +113,27 @@ def inspect(root: Path) -> int:
     return 0
 
 
+def merge(out: Path, roots: list[Path]) -> int:
+    """Merge datasets with lerobot's own tool (it refuses datasets whose features, fps or robot differ)."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    repo_ids = [
+        json.loads((root / "meta" / "info.json").read_text()).get("repo_id", f"faea/{i}")
+        for i, root in enumerate(roots)
+    ]
+    aggregate_datasets(
+        repo_ids=[f"{r}-{i}" for i, r in enumerate(repo_ids)], aggr_repo_id="faea/merged", roots=roots, aggr_root=out
+    )
+    say("merged")
+    return 0
+
+
 def main(argv: list[str]) -> int:
-    if len(argv) != 3 or argv[1] not in ("write", "inspect"):
+    if len(argv) < 3 or argv[1] not in ("write", "inspect", "merge") or (argv[1] != "merge" and len(argv) != 3):
         print(__doc__, file=sys.stderr)
         return 2
+    if argv[1] == "merge":
+        return merge(Path(argv[2]), [Path(a) for a in argv[3:]])
     return write(Path(argv[2])) if argv[1] == "write" else inspect(Path(argv[2]))
 
 

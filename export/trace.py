@@ -16,6 +16,7 @@ import numpy as np
 
 from faea.adapters.errors import FaeaError
 from faea.server import protocol
+from faea.server.pool import WorkerSource
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments
 from faea.server.worker import Worker, WorkerError
 
@@ -117,18 +118,24 @@ async def trace_episode(
     restart: bool = False,
     sim_states: bool = False,
     quality: str = "benchmark",
+    workers: WorkerSource | None = None,
     log: Any = None,
 ) -> EpisodeTrace:
     """Re-run `episode` in a fresh worker; raises `TraceError` when it fails or does not succeed.
 
     `cameras` None: `default_cameras`. `size`: (width, height) of every image; `quality`: their render
-    quality (`Adapter.render`). `log`: a file for what the simulator prints (default: our stderr)."""
+    quality (`Adapter.render`). `workers`: where the simulator comes from (a warm pool keeps its
+    imports, and its scene for the same task, from one episode to the next; default: a fresh process).
+    `log`: a file for what a fresh process prints (default: our stderr)."""
     run_segments = segments(episode)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
     steps: list[protocol.TracedStep] = []
     final = None
+    source = workers
     try:
-        worker = await Worker.start(start, START_TIMEOUT_S, log=log)
+        worker = await (
+            Worker.start(start, START_TIMEOUT_S, log=log) if source is None else source.acquire(start, START_TIMEOUT_S)
+        )
         try:
             assert worker.info is not None
             chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)
@@ -143,7 +150,7 @@ async def trace_episode(
                 steps += chunk.steps
                 final = chunk.final
         finally:
-            await worker.close()
+            await (worker.close() if source is None else source.release(worker))
     except WorkerError as exc:
         raise TraceError(f"{run}: the episode could not be re-run: {exc}") from None
     trace = EpisodeTrace(run=Path(run), episode=episode, head=head, **_gather(steps, final))

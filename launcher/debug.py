@@ -13,25 +13,16 @@ from __future__ import annotations
 
 import base64
 import contextlib
-import difflib
 import json
-import shlex
 import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-HELP = """commands (the tools, over MCP):
-  reset [SEED]                          start a try
-  obs [CAMERA]                          get_obs (with CAMERA, the image is saved in the session folder)
-  step X Y Z GRIPPER [MAX_STEPS] [TOLERANCE] [yaw=DEG] [orientation=R,P,Y]
-  success                               check_success
-  record start [CAMERA] | record stop
-  call TOOL {JSON ARGUMENTS}            any tool with any arguments (waypoints, angle_tolerance, ...)
-  pretty on|off                         indented JSON (default: one line)
-  help | quit"""
-COMMANDS = ("reset", "obs", "step", "success", "record", "call", "pretty", "help", "quit")
-ALIASES = {"get_obs": "obs", "check_success": "success", "exit": "quit"}
+from faea.launcher.debug_commands import ALIASES, HELP, Completer, UsageError, help_text, parse
+
+__all__ = ["HELP", "UsageError", "parse", "repl"]
+
 HISTORY = Path.home() / ".faea_debug_history"
 INTERRUPTED = (
     "(interrupted: the call is cancelled; a running step stops at its next control step, what it ran counts, "
@@ -39,75 +30,15 @@ INTERRUPTED = (
 )
 
 
-class UsageError(ValueError):
-    pass
-
-
-def _step_arguments(args: list[str]) -> dict[str, Any]:
-    positional = [a for a in args if "=" not in a]
-    named = dict(a.split("=", 1) for a in args if "=" in a)
-    if len(positional) not in (4, 5, 6):
-        raise UsageError("usage: step X Y Z GRIPPER [MAX_STEPS] [TOLERANCE] [yaw=DEG] [orientation=R,P,Y]")
-    arguments: dict[str, Any] = {"target": [float(v) for v in positional[:3]], "gripper": float(positional[3])}
-    if len(positional) > 4:
-        arguments["max_steps"] = int(positional[4])
-    if len(positional) > 5:
-        arguments["tolerance"] = float(positional[5])
-    if "orientation" in named:
-        arguments["orientation"] = [float(v) for v in named.pop("orientation").split(",")]
-    if "yaw" in named:  # keep roll and pitch pointing down: the common case
-        arguments["orientation"] = [180.0, 0.0, float(named.pop("yaw"))]
-    if named:
-        raise UsageError(f"unknown option(s) {', '.join(named)}; step takes yaw= and orientation=")
-    return arguments
-
-
-def parse(line: str) -> tuple[str, dict[str, Any]] | None:
-    """A REPL line as (tool, arguments); None for an empty line. Raises UsageError with usage."""
-    if line.strip().startswith("call "):  # the JSON keeps its quotes: no shell-style splitting
-        _, tool, *rest = line.strip().split(None, 2)
-        try:
-            return tool, json.loads(rest[0] if rest else "{}")
-        except json.JSONDecodeError as exc:
-            raise UsageError(f"call {tool}: the arguments are not JSON ({exc})") from None
-    try:
-        words = shlex.split(line)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    if not words:
-        return None
-    command, args = ALIASES.get(words[0], words[0]), words[1:]
-    try:
-        if command == "reset":
-            return "reset", ({"seed": int(args[0])} if args else {})
-        if command == "obs":
-            return "get_obs", ({"camera": args[0]} if args else {})
-        if command == "step":
-            return "step", _step_arguments(args)
-        if command == "success":
-            return "check_success", {}
-        if command == "record" and args and args[0] in ("start", "stop"):
-            return "record", {"action": args[0], **({"camera": args[1]} if len(args) > 1 else {})}
-    except ValueError as exc:
-        raise UsageError(f"{exc}\n{HELP}") from None
-    close = difflib.get_close_matches(command, [*COMMANDS, *ALIASES], n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
-    raise UsageError(f"unknown command {command!r}{hint}\n{HELP}")
-
-
-def _completer(text: str, state: int) -> str | None:
-    matches = [c for c in (*COMMANDS, *ALIASES) if c.startswith(text)]
-    return matches[state] if state < len(matches) else None
-
-
-def _enable_line_editing() -> None:
+def _enable_line_editing(completer: Completer) -> None:
     try:
         import readline
     except ImportError:  # not on every platform: plain input() still works
         return
     with contextlib.suppress(OSError):
         readline.read_history_file(HISTORY)
-    readline.set_completer(_completer)
+    readline.set_completer(completer)
+    readline.set_completer_delims(" \t")  # task ids hold "/" and "-"
     readline.parse_and_bind("tab: complete")
 
 
@@ -119,13 +50,15 @@ def _save_history() -> None:
 
 
 class Printer:
-    """Tool results as the REPL shows them; images go to files in the session folder."""
+    """Tool results as the REPL shows them; images go to files in the session folder. A reset's
+    cameras become tab completions."""
 
-    def __init__(self, session_dir: Path, write: Callable[[str], None]) -> None:
+    def __init__(self, session_dir: Path, write: Callable[[str], None], completer: Completer | None = None) -> None:
         self.session_dir = session_dir
         self.write = write
         self.pretty = False
         self.images = 0
+        self.completer = completer
 
     def failed(self, tool: str, exc: BaseException) -> None:
         """One line for the user; the traceback in the session's debug.log."""
@@ -142,7 +75,14 @@ class Printer:
             if block.type == "text":
                 text = block.text
                 with contextlib.suppress(json.JSONDecodeError):
-                    text = json.dumps(json.loads(text), indent=1 if self.pretty else None)
+                    value = json.loads(text)
+                    if (
+                        self.completer is not None
+                        and isinstance(value, dict)
+                        and isinstance(value.get("cameras"), list)
+                    ):
+                        self.completer.cameras = [str(c) for c in value["cameras"]]
+                    text = json.dumps(value, indent=1 if self.pretty else None)
                 self.write(("ERROR: " if result.is_error else "") + text)
             elif block.type == "image":
                 self.images += 1
@@ -152,14 +92,22 @@ class Printer:
                 self.write(f"(image saved to {path})")
 
 
-def repl(server: Any, session_dir: Path, read_line: Callable[[str], str] = input, write: Any = print) -> None:
-    """Run the REPL against `faea serve` started from `server` (stdio parameters); blocks until quit."""
+def repl(
+    server: Any,
+    session_dir: Path,
+    read_line: Callable[[str], str] = input,
+    write: Any = print,
+    tasks: Callable[[], list[str]] = list,
+) -> None:
+    """Run the REPL against `faea serve` started from `server` (stdio parameters); blocks until quit.
+    `tasks` lists the task ids `reset task=` completes."""
     import anyio
     from anyio.from_thread import start_blocking_portal
     from mcp.client import Client
 
-    _enable_line_editing()
-    printer = Printer(session_dir, write)
+    completer = Completer(tasks=tasks)
+    _enable_line_editing(completer)
+    printer = Printer(session_dir, write, completer)
     with start_blocking_portal() as portal:
         connected: Any = portal.call(anyio.Event)
         done: Any = portal.call(anyio.Event)
@@ -195,7 +143,10 @@ def _loop(portal: Any, client: Any, printer: Printer, read_line: Callable[[str],
         if words and ALIASES.get(words[0], words[0]) == "quit":
             return
         if words and words[0] == "help":
-            printer.write(HELP)
+            try:
+                printer.write(help_text(words[1] if len(words) > 1 else None))
+            except UsageError as exc:
+                printer.write(str(exc))
             continue
         if words and words[0] == "pretty":
             printer.pretty = len(words) > 1 and words[1] == "on"

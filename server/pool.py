@@ -18,7 +18,7 @@ second or two every few dozen runs.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 import anyio
 
@@ -52,8 +52,9 @@ COLD = ColdWorkers()
 class WorkerPool:
     """Up to `size` warm worker processes, handed from one session to the next."""
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, log: Any = None) -> None:
         self.size = max(1, size)
+        self.log = log  # where its workers' output goes (default: our stderr)
         self._idle: list[Worker] = []  # least recently used first
         self._in_use = 0
         self._lock = anyio.Lock()
@@ -77,7 +78,7 @@ class WorkerPool:
                 self.handoffs += 1
                 self.reused += info.reused
                 return warm
-            worker = Worker(None)
+            worker = Worker(self.log)
             self.workers.append(worker)
             await worker.restart(start, timeout)
             return worker

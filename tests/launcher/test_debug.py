@@ -38,6 +38,9 @@ def _debug(tmp_path: Path, task: str) -> subprocess.Popen[str]:
             "step 0 0.1 0.2 1 20 0.005",
             ("step", {"target": [0.0, 0.1, 0.2], "gripper": 1.0, "max_steps": 20, "tolerance": 0.005}),
         ),
+        ("step 0 0.1 0.2 closed", ("step", {"target": [0.0, 0.1, 0.2], "gripper": 1.0, "max_steps": 100})),
+        ("step 0 0.1 0.2 open 50", ("step", {"target": [0.0, 0.1, 0.2], "gripper": -1.0, "max_steps": 50})),
+        ("reset 2 task=libero_goal/3", ("reset", {"seed": 2, "task": "libero_goal/3"})),
         ("success", ("check_success", {})),
         ("record start top", ("record", {"action": "start", "camera": "top"})),
         ("get_obs", ("get_obs", {})),
@@ -58,8 +61,36 @@ def test_debug_repl_parses_commands(line, expected):
 
 
 def test_debug_repl_suggests_the_command_meant():
-    with pytest.raises(UsageError, match="did you mean 'reset'"):
+    with pytest.raises(UsageError, match="did you mean 'reset'") as raised:
         parse("rest")
+    assert "\n" not in str(raised.value), "one line, not the whole help"
+
+
+@pytest.mark.parametrize(
+    ("line", "says"),
+    [
+        ("step 0 0 0.1 closed 50x", "step: MAX_STEPS must be a whole number, got '50x'"),
+        ("step 0 zero 0.1 -1", "step: Y (m) must be a number, got 'zero'"),
+        ("step 0 0 0.1 shut", "GRIPPER must be a number in -1..1 or one of open/opened/close/closed"),
+        ("record", "usage: record start [CAMERA] | record stop"),
+    ],
+)
+def test_debug_repl_names_what_was_wrong_in_one_line(line: str, says: str):
+    with pytest.raises(UsageError) as raised:
+        parse(line)
+    assert says in str(raised.value) and "\n" not in str(raised.value)
+
+
+def test_debug_repl_helps_with_one_command_and_completes_arguments():
+    from faea.launcher.debug_commands import Completer, help_text
+
+    assert "default 100" in help_text("step") and help_text("step").startswith("usage: step X Y Z GRIPPER")
+    completer = Completer(cameras=["agentview", "robot0_eye_in_hand"], tasks=lambda: ["libero_goal/3", "libero_10/1"])
+    assert completer.candidates("obs ", "") == ["agentview", "robot0_eye_in_hand"]
+    assert completer.candidates("record start a", "a") == ["agentview"]
+    assert completer.candidates("step 0 0 0.1 c", "c") == ["close", "closed"]
+    assert completer.candidates("reset task=libero_g", "task=libero_g") == ["task=libero_goal/3"]
+    assert completer.candidates("su", "su") == ["success"]
 
 
 def test_debug_repl_drives_the_tools(tmp_path: Path):
