@@ -186,7 +186,10 @@ def add_agent_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=positive_float, default=1800.0, help="seconds per task (default 1800)")
     p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
     p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
-    p.add_argument("--out", default="runs", help="output root (default runs/)")
+    if p.prog.endswith("batch"):
+        p.add_argument("--out", help="the batch's folder (default: a new runs/batch-<time>/); the same --out resumes")
+    else:
+        p.add_argument("--out", default="runs", help="output root (default runs/)")
     add_condition_args(p, grid=p.prog.endswith("batch"))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,20 @@ def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: st
     }
 
 
+def _warn_about_others(out: Path, benchmark: str, tasks: list, seeds: list[int]) -> None:
+    """Say so when the batch's folder holds runs this batch did not plan (its report leaves them out)."""
+    from faea.launcher.report import planned_runs, run_folders
+
+    planned = set(planned_runs({"benchmark": benchmark, "tasks": [t.id for t in tasks], "seeds": seeds}))
+    others = [key for key in run_folders(out) if key not in planned]
+    if others:
+        print(
+            f"faea: {out} already holds {len(others)} run(s) this batch does not plan (e.g. {'/'.join(map(str, others[0]))}); "
+            "its report counts only the runs it plans. Give --out a folder of its own to keep batches apart.",
+            file=sys.stderr,
+        )
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
     from faea.launcher.batch import select_tasks
     from faea.launcher.run import choose_agent
@@ -71,7 +86,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     engine = _engine(args)  # before anything is created: --engine ray without Ray stops here
-    out = check_out(args.out)
+    out = check_out(args.out or f"runs/batch-{time.strftime('%Y%m%d-%H%M%S')}")
+    _warn_about_others(out, args.benchmark, tasks, seeds)
     grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
     points = grid or [args.perturb[0] if args.perturb else None]
     agent, notice = choose_agent(args.agent)
@@ -90,10 +106,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(md.read_text(), end="")
         print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
     if interrupted:
-        print(
-            "faea: interrupted; finished tasks keep their results. Run the same command again to resume.",
-            file=sys.stderr,
-        )
+        again = "the same command" if args.out else f"the same command with --out {out}"
+        print(f"faea: interrupted; finished tasks keep their results. Run {again} to resume.", file=sys.stderr)
         return 130
     return 0
 

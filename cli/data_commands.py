@@ -76,11 +76,17 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from faea.launcher.report import write_report
+    from faea.launcher.report import MANIFEST, run_folders, write_report
 
     folder = Path(args.batch)
     if not folder.is_dir():
         return fail(f"{folder} is not a folder; give the --out folder of a `faea batch`")
+    if not (folder / MANIFEST).exists() and not run_folders(folder):
+        what = "a session or run folder" if (folder / "meta.json").exists() else "not a batch folder"
+        return fail(
+            f"{folder} is {what}: it holds no {MANIFEST} and no BENCHMARK/TASK/seed-N run folders. `faea report` "
+            "reads a batch (the --out of `faea batch`); for one run, `faea replay` and `faea audit` read it"
+        )
     written = write_report(folder)
     print(written["markdown"].read_text(), end="")
     print(

@@ -74,7 +74,7 @@ def _status(meta: dict[str, Any] | None) -> str:
     return "errored" if str(meta.get("stop_reason", "")).startswith("error") else "failed"
 
 
-def _run_folders(root: Path) -> dict[tuple[str, str, int], Path]:
+def run_folders(root: Path) -> dict[tuple[str, str, int], Path]:
     """(benchmark, task folder name, seed) -> the folder of the run that counts (the latest attempt)."""
     found: dict[tuple[str, str, int], Path] = {}
     for meta in sorted(root.glob("*/*/seed-*/meta.json")):
@@ -144,10 +144,10 @@ def _row(benchmark: str, task: str, category: str, seed: int, folder: Path | Non
 
 
 def collect_runs(root: Path, manifest: dict[str, Any] | None = None) -> list[dict[str, Any]]:
-    """One row per run: every task × seed the manifest asked for, plus any other run folder found."""
-    found = _run_folders(root)
-    wanted = planned_runs(manifest) if manifest else []
-    keys = list(dict.fromkeys([*wanted, *sorted(found)]))
+    """One row per run: exactly the tasks × seeds the manifest planned, whether they ran or not, and
+    nothing else the folder holds; without a manifest, every run folder found."""
+    found = run_folders(root)
+    keys = planned_runs(manifest) if manifest else sorted(found)
     catalogues: dict[str, dict[str, tuple[str, str]]] = {}
     rows = []
     for benchmark, task_name, seed in keys:

@@ -130,3 +130,19 @@ def test_a_hostile_batch_folder_makes_a_report_that_is_inert_and_bounded(tmp_pat
     rows = list(csv.DictReader(written["runs_csv"].open()))
     assert {r["agent"] for r in rows} == {'\'=HYPERLINK("http://example.com","click")'}, "no formula in the CSV"
     assert {r["tool_calls"] for r in rows} == {""} and {r["minutes"] for r in rows} == {""}
+
+
+def test_the_report_counts_exactly_the_runs_its_batch_planned(batch: Path, tmp_path: Path):
+    mixed = tmp_path / "mixed"
+    shutil.copytree(batch, mixed)
+    stray = mixed / "fake" / "pick-place" / "seed-7"  # another batch's run in the same folder
+    shutil.copytree(batch / "fake" / "pick-place" / "seed-0", stray)
+    shutil.copytree(batch / "fake" / "pick-place" / "seed-0", mixed / "metaworld" / "pick-place-v3" / "seed-0")
+    rows = list(csv.DictReader(write_report(mixed)["runs_csv"].open()))
+    assert len(rows) == 9 and {r["seed"] for r in rows} == {"0", "1", "2"} and {r["benchmark"] for r in rows} == {"fake"}
+
+
+def test_report_refuses_a_folder_that_is_not_a_batch(batch: Path):
+    run = batch / "fake" / "pick-place" / "seed-0"
+    done = subprocess.run(faea_command("report", str(run)), capture_output=True, text=True)
+    assert done.returncode == 2 and "is a session or run folder" in done.stderr and "faea replay" in done.stderr
