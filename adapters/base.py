@@ -290,12 +290,17 @@ def rounded(values: Any, decimals: int = STATE_DECIMALS) -> Any:
 
 
 def find_task(tasks: list[TaskInfo], task_id: str, benchmark: str) -> TaskInfo:
-    """Look a task up by id, or fail listing the valid ids."""
+    """Look a task up by id, or fail with the nearest ids and where the whole list is."""
+    import difflib
+
     for task in tasks:
         if task.id == task_id:
             return task
-    shown = ", ".join(t.id for t in tasks[:60])
-    more = f" (and {len(tasks) - 60} more; see `faea tasks --benchmark {benchmark}`)" if len(tasks) > 60 else ""
-    raise UnknownTaskError(
-        f"unknown task {str(task_id)[:200]!r} for benchmark {benchmark!r}; valid tasks: {shown}{more}"
-    )
+    ids = [t.id for t in tasks]
+    near = difflib.get_close_matches(str(task_id), ids, n=3, cutoff=0.5)
+    hint = f"did you mean {' or '.join(repr(n) for n in near)}? " if near else ""
+    if len(ids) <= 12:
+        listed = f"valid tasks: {', '.join(ids)}"
+    else:
+        listed = f"`faea tasks --benchmark {benchmark}` lists all {len(ids)}"
+    raise UnknownTaskError(f"unknown task {str(task_id)[:200]!r} for benchmark {benchmark!r}; {hint}{listed}")

@@ -20,7 +20,9 @@ from typing import Any
 SERVER_NAME = "sim"
 SIM_TOOLS = ("reset", "get_obs", "step", "check_success", "record")
 CODING_TOOLS = ("Bash", "Read", "Write", "Edit", "Glob", "Grep")
-DEFAULT_MODEL = "claude-sonnet-4-5"
+# None: the Claude Code CLI's own default model (a pinned name would go stale as models ship); the
+# model the CLI reports it used is recorded in each run's meta.json. `--model` pins one.
+DEFAULT_MODEL: str | None = None
 
 
 def serve_args(
@@ -80,7 +82,7 @@ def allowed_tool_names(coding_tools: bool = False) -> list[str]:
 class AgentSettings:
     """The knobs of one agent run; limits of None mean no limit."""
 
-    model: str = DEFAULT_MODEL
+    model: str | None = DEFAULT_MODEL  # None: the CLI's own default
     max_turns: int | None = 200
     max_tries: int | None = None
     time_limit_s: float | None = 1800.0

@@ -24,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -123,10 +124,14 @@ async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[s
             for i in range(clients):
                 tasks.start_soon(client_loop, served.url, deadline, cancel, random.Random(i), tally)
     episodes = sorted(out.glob("*/episodes/try-*.json"))  # every successful try of every session
-    replayed = [
-        subprocess.run([sys.executable, "-m", "faea.cli", "replay", str(p)], capture_output=True) for p in episodes
-    ]
-    failed = [str(p) for p, done in zip(episodes, replayed, strict=True) if done.returncode != 0]
+    print(f"soak over: {tally.calls} calls; replaying {len(episodes)} successful episodes", flush=True)
+
+    def replay(path: Path) -> int:
+        return subprocess.run([sys.executable, "-m", "faea.cli", "replay", str(path)], capture_output=True).returncode
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        codes = list(pool.map(replay, episodes))
+    failed = [str(p) for p, code in zip(episodes, codes, strict=True) if code != 0]
     return {
         "seconds": seconds,
         "clients": clients,

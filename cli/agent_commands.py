@@ -173,7 +173,11 @@ def cmd_debug(args: argparse.Namespace) -> int:
 def add_agent_args(p: argparse.ArgumentParser) -> None:
     """The options `faea run` and `faea batch` share: the agent, its limits, the output root."""
     p.add_argument("--prompt", choices=VARIANTS, default="baseline", help="prompt variant (default baseline)")
-    p.add_argument("--model", default=DEFAULT_MODEL)
+    p.add_argument(
+        "--model",
+        default=DEFAULT_MODEL,
+        help="pin the Claude model (default: the Claude Code CLI's own default; meta.json records the one used)",
+    )
     p.add_argument(
         "--agent",
         choices=["auto", "claude", "scripted"],

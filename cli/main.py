@@ -10,6 +10,7 @@ from faea.adapters.errors import FaeaError
 from faea.cli.agent_commands import add_agent_commands
 from faea.cli.arguments import fail
 from faea.cli.batch_commands import add_batch_command
+from faea.cli.claude_command import add_claude_command
 from faea.cli.data_commands import add_data_commands
 from faea.cli.server_commands import add_server_commands
 
@@ -31,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_agent_commands(sub)
     add_batch_command(sub)
     add_data_commands(sub)
+    add_claude_command(sub)
     return parser
 
 

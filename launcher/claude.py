@@ -83,13 +83,17 @@ async def run_claude(settings: AgentSettings, folder: Path, prompt: str, server_
             settings, server_argv, cwd=folder, hooks=hooks.matchers(), stderr=lambda line: stderr_log.write(line + "\n")
         )
         try:
-            result, stop_reason = await _converse(options, prompt, transcript, settings.time_limit_s)
+            result, stop_reason, model = await _converse(options, prompt, transcript, settings.time_limit_s)
         finally:
             hooks.log.close()
             transcript.close()
     usage = (result.usage or {}) if result is not None else {}
+    used = sorted((result.model_usage or {}).keys()) if result is not None else []
     return {
         "agent": "claude",
+        "model": model or (used[0] if used else settings.model),  # as the CLI reports it
+        "model_requested": settings.model,  # None: the CLI's own default
+        "models_used": used,
         "stop_reason": stop_reason,
         "turns": result.num_turns if result is not None else None,
         "tool_calls": hooks.calls,
@@ -102,12 +106,16 @@ async def run_claude(settings: AgentSettings, folder: Path, prompt: str, server_
     }
 
 
-async def _converse(options: Any, prompt: str, transcript: JsonLines, time_limit_s: float | None) -> tuple[Any, str]:
-    """Send the prompt and read the whole response; returns the result message and why it stopped."""
+async def _converse(
+    options: Any, prompt: str, transcript: JsonLines, time_limit_s: float | None
+) -> tuple[Any, str, str | None]:
+    """Send the prompt and read the whole response; returns the result message, why it stopped, and the
+    model the CLI says it runs (its init message)."""
     from claude_agent_sdk import ClaudeSDKClient, ResultError, ResultMessage, SystemMessage
 
     result: Any = None
     stop_reason = None
+    model = None
     with anyio.move_on_after(time_limit_s if time_limit_s is not None else float("inf")) as deadline:
         try:
             # The client, not `query()`: leaving its context always stops the CLI, also on break.
@@ -118,6 +126,7 @@ async def _converse(options: Any, prompt: str, transcript: JsonLines, time_limit
                     if isinstance(message, ResultMessage):
                         result = message
                     elif isinstance(message, SystemMessage) and message.subtype == "init":
+                        model = message.data.get("model") if isinstance(message.data, dict) else None
                         status = _server_status(message.data)
                         if status != "connected":  # an agent without its tools would only flail
                             stop_reason = f"server_failed_to_start ({status}; see server/ and cli_stderr.log)"
@@ -132,7 +141,7 @@ async def _converse(options: Any, prompt: str, transcript: JsonLines, time_limit
             stop_reason = "no_result"
         else:
             stop_reason = "finished" if result.subtype == "success" else stop_reason_of(result.subtype)
-    return result, stop_reason
+    return result, stop_reason, model
 
 
 def _server_status(init: dict[str, Any]) -> str:

@@ -28,6 +28,18 @@ def encode_depth_png(depth: np.ndarray, level: int = 6) -> bytes:
 
 def decode_depth_png(data: bytes) -> np.ndarray:
     """The (H, W) depth in metres of a PNG written by `encode_depth_png` (for clients and tests)."""
+    width, height, rows = _rows(data, bytes_per_pixel=2)
+    return rows.copy().view(">u2").astype(np.float64) / 1000.0
+
+
+def decode_png(data: bytes) -> np.ndarray:
+    """The (H, W, 3) uint8 image of a PNG written by `encode_png` (the Gymnasium env's frames, tests)."""
+    width, height, rows = _rows(data, bytes_per_pixel=3)
+    return rows.reshape(height, width, 3).copy()
+
+
+def _rows(data: bytes, bytes_per_pixel: int) -> tuple[int, int, np.ndarray]:
+    """Width, height and the pixel rows of one of our PNGs (unfiltered rows, one IDAT stream)."""
     width, height = struct.unpack(">II", data[16:24])
     payload, offset = b"", 8
     while offset < len(data):
@@ -36,10 +48,10 @@ def decode_depth_png(data: bytes) -> np.ndarray:
         if kind == b"IDAT":
             payload += data[offset + 8 : offset + 8 + length]
         offset += 12 + length
-    rows = np.frombuffer(zlib.decompress(payload), dtype=np.uint8).reshape(height, 1 + width * 2)
+    rows = np.frombuffer(zlib.decompress(payload), dtype=np.uint8).reshape(height, 1 + width * bytes_per_pixel)
     if np.any(rows[:, 0]):
-        raise ValueError("only unfiltered PNG rows (as encode_depth_png writes) can be decoded here")
-    return rows[:, 1:].copy().view(">u2").astype(np.float64) / 1000.0
+        raise ValueError("only unfiltered PNG rows (as faea writes them) can be decoded here")
+    return width, height, rows[:, 1:]
 
 
 def _png(

@@ -202,6 +202,8 @@ class WorkerInfo:
     depth_cameras: bool = False  # the adapter renders depth and gives camera models (`adapters.sensing`)
     reused: bool = False  # this Start kept the simulator the worker held (reset, not rebuilt)
     builds: int = 1  # simulators this process has built so far (the pool retires busy builders)
+    # The state's numeric fields and their sizes, as the tools return them (`Simulation.state_layout`).
+    state_layout: tuple[tuple[str, int], ...] = ()
 
 
 @dataclass(frozen=True)

@@ -133,7 +133,17 @@ class Simulation:
             depth_cameras=depth,
             reused=self.reused,
             builds=self.builds,
+            state_layout=self.state_layout(),
         )
+
+    def state_layout(self) -> tuple[tuple[str, int], ...]:
+        """The state's numeric fields (numbers, booleans, vectors) and their sizes; names lists are left out."""
+        layout = []
+        for name, value in self._state().items():
+            numbers = np.asarray(value)
+            if numbers.dtype.kind in "biuf":
+                layout.append((name, int(numbers.size)))
+        return tuple(layout)
 
     def handle(self, request: protocol.Request, stop: driver.StopCheck | None = None) -> Any:
         """Answer one request; `stop` says when a running `Step` was cancelled (checked per control step)."""

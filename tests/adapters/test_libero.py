@@ -43,8 +43,10 @@ def test_catalogue_has_the_papers_suites_and_the_perturbed_ones(libero):
     assert by_id["libero_object_lan/0"].instruction != by_id["libero_object/0"].instruction
 
 
-def test_unknown_task_lists_valid_ids(libero):
-    with pytest.raises(UnknownTaskError, match=r"valid tasks: libero_spatial/0, libero_spatial/1, .*faea tasks"):
+def test_unknown_task_names_the_nearest_ids_and_where_the_list_is(libero):
+    with pytest.raises(
+        UnknownTaskError, match=r"did you mean 'libero_object/1'.*`faea tasks --benchmark libero` lists all"
+    ):
         libero.make("libero_object/10")
 
 

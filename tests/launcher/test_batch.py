@@ -48,7 +48,9 @@ def test_an_unfinished_run_is_set_aside_and_run_again(tmp_path: Path):
 def _batch(cwd: Path, *args: str) -> subprocess.CompletedProcess[str]:
     env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
     command = faea_command("batch", "--benchmark", "fake", "--parallel", "1", *args)
-    return subprocess.run(command, capture_output=True, text=True, timeout=300, env=env, stdin=subprocess.DEVNULL, cwd=cwd)
+    return subprocess.run(
+        command, capture_output=True, text=True, timeout=300, env=env, stdin=subprocess.DEVNULL, cwd=cwd
+    )
 
 
 def test_a_batch_gets_its_own_folder_and_its_report_counts_only_its_runs(tmp_path: Path):
@@ -58,7 +60,10 @@ def test_a_batch_gets_its_own_folder_and_its_report_counts_only_its_runs(tmp_pat
     done = _batch(tmp_path, "--tasks", "reach", "--seeds", "0")
     assert done.returncode == 0, done.stderr
     (folder,) = (tmp_path / "runs").glob("batch-*")
-    assert re.fullmatch(r"batch-\d{8}-\d{6}", folder.name) and (folder / "fake" / "reach" / "seed-0" / "meta.json").exists()
+    assert (
+        re.fullmatch(r"batch-\d{8}-\d{6}", folder.name)
+        and (folder / "fake" / "reach" / "seed-0" / "meta.json").exists()
+    )
     # Into a folder that holds other runs: said, and the report counts only the planned ones.
     mixed = _batch(tmp_path, "--tasks", "reach", "--seeds", "0", "--out", str(tmp_path / "runs"))
     assert mixed.returncode == 0 and "already holds 1 run(s) this batch does not plan" in mixed.stderr, mixed.stderr

@@ -139,7 +139,9 @@ def test_the_report_counts_exactly_the_runs_its_batch_planned(batch: Path, tmp_p
     shutil.copytree(batch / "fake" / "pick-place" / "seed-0", stray)
     shutil.copytree(batch / "fake" / "pick-place" / "seed-0", mixed / "metaworld" / "pick-place-v3" / "seed-0")
     rows = list(csv.DictReader(write_report(mixed)["runs_csv"].open()))
-    assert len(rows) == 9 and {r["seed"] for r in rows} == {"0", "1", "2"} and {r["benchmark"] for r in rows} == {"fake"}
+    assert (
+        len(rows) == 9 and {r["seed"] for r in rows} == {"0", "1", "2"} and {r["benchmark"] for r in rows} == {"fake"}
+    )
 
 
 def test_report_refuses_a_folder_that_is_not_a_batch(batch: Path):

@@ -27,11 +27,10 @@ async def run_offline(
 ) -> tuple[dict, ScriptedModel, FakeMessagesAPI, RecordingProxy, Path]:
     model = ScriptedModel("metaworld", TASK, scenario)
     folder = tmp_path / "task"
+    settings.setdefault("model", "scripted-fake")
     with FakeMessagesAPI(model) as api, RecordingProxy() as proxy:
         env = offline_env(tmp_path / "home", api, proxy)
-        request = RunRequest(
-            "metaworld", TASK, agent="claude", settings=AgentSettings(model="scripted-fake", env=env, **settings)
-        )
+        request = RunRequest("metaworld", TASK, agent="claude", settings=AgentSettings(env=env, **settings))
         meta = await run_task(request, folder, on_notice=lambda _: None, workers=workers)
     return meta, model, api, proxy, folder
 
@@ -55,6 +54,7 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     assert on_disk == meta
     assert meta["audit"]["passed"] is True and meta["audit"]["counts"]["tool_calls"] == meta["server_tool_calls"]
     assert meta["safety_violations"] == 0 and meta["coding_tools"] is False
+    assert meta["model"] == meta["model_requested"] == "scripted-fake" and meta["models_used"] == ["scripted-fake"]
     assert (await replay(load_episode(folder / "episode.json")))["success"], "an independent replay confirms it"
     assert (folder / "video.mp4").stat().st_size > 0 and (folder / "prompt.md").read_text().count(
         "pick up the puck"
@@ -185,3 +185,10 @@ async def test_the_budget_limit_stops_the_run_cleanly(tmp_path: Path):
     on_disk = json.loads((folder / "meta.json").read_text())
     assert on_disk["stop_reason"] == "budget_limit" and on_disk["finished"]
     assert leftover_processes(folder) == []
+
+
+async def test_without_a_pinned_model_the_cli_chooses_and_meta_records_its_choice(tmp_path: Path):
+    meta, model, *_ = await run_offline(tmp_path, "solve", model=None)
+    asked = {body["model"] for body in model.requests}
+    assert meta["success"] and meta["model_requested"] is None
+    assert len(asked) == 1 and meta["model"] in asked and meta["model"], "the model the CLI used, as it reports it"
