@@ -28,7 +28,7 @@ def encode_depth_png(depth: np.ndarray, level: int = 6) -> bytes:
 
 def decode_depth_png(data: bytes) -> np.ndarray:
     """The (H, W) depth in metres of a PNG written by `encode_depth_png` (for clients and tests)."""
-    width, height, rows = _rows(data, bytes_per_pixel=2)
+    _, _, rows = _rows(data, bytes_per_pixel=2)
     return rows.copy().view(">u2").astype(np.float64) / 1000.0
 
 
