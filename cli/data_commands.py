@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -75,18 +76,40 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0 if record["episodes_exported"] else 1
 
 
-def cmd_report(args: argparse.Namespace) -> int:
-    from faea.launcher.report import MANIFEST, run_folders, write_report
+def _not_a_batch(folder: Path) -> str | None:
+    from faea.launcher.report import MANIFEST, run_folders
 
-    folder = Path(args.batch)
     if not folder.is_dir():
-        return fail(f"{folder} is not a folder; give the --out folder of a `faea batch`")
+        return f"{folder} is not a folder; give the --out folder of a `faea batch`"
     if not (folder / MANIFEST).exists() and not run_folders(folder):
         what = "a session or run folder" if (folder / "meta.json").exists() else "not a batch folder"
-        return fail(
+        return (
             f"{folder} is {what}: it holds no {MANIFEST} and no BENCHMARK/TASK/seed-N run folders. `faea report` "
             "reads a batch (the --out of `faea batch`); for one run, `faea replay` and `faea audit` read it"
         )
+    return None
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from faea.launcher.report import write_report
+
+    folders = [Path(b) for b in args.batches]
+    for folder in folders:
+        problem = _not_a_batch(folder)
+        if problem:
+            return fail(problem)
+    if len(folders) > 1:
+        from faea.launcher.compare import write_comparison
+
+        out = Path(args.out or f"runs/comparison-{time.strftime('%Y%m%d-%H%M%S')}")
+        compared = write_comparison(folders, out)
+        print(compared["markdown"].read_text(), end="")
+        print(
+            f"faea: comparison in {compared['html']} (open it in a browser), {compared['markdown']}, {compared['csv']}",
+            file=sys.stderr,
+        )
+        return 0
+    folder = folders[0]
     written = write_report(folder)
     print(written["markdown"].read_text(), end="")
     print(
@@ -125,6 +148,12 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     )
     export.set_defaults(func=cmd_export)
 
-    report = sub.add_parser("report", help="a batch's results: per-run CSV, per-category summary, plots, an HTML page")
-    report.add_argument("batch", help="the --out folder of a `faea batch`")
+    report = sub.add_parser(
+        "report",
+        help="a batch's results (per-run CSV, per-category summary, plots, an HTML page), or several batches compared",
+    )
+    report.add_argument(
+        "batches", nargs="+", metavar="BATCH", help="the --out folder of a `faea batch` (several: compared)"
+    )
+    report.add_argument("--out", help="several batches: where the comparison goes (default runs/comparison-<time>)")
     report.set_defaults(func=cmd_report)

@@ -78,10 +78,21 @@ def test_report_command_writes_a_page_with_every_image(batch: Path):
     assert "| all | 9 | 3 | 3 | 3 |" in done.stdout
     page = (batch / "report" / "report.html").read_text()
     images = re.findall(r"<img src='([^']+)'", page)
-    assert len(images) == 6
+    # The scripted agent has no turns or tokens: those plots are left out, not drawn empty.
+    assert images == [
+        "success_by_category.png",
+        "tries_to_success.png",
+        "tool_calls_per_task.png",
+        "minutes_per_task.png",
+    ]
     for name in images:
         data = (batch / "report" / name).read_bytes()
         assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 5000, name
+    # Readable column names; each row links its run, and shows the run's video.
+    assert "± 95 % CI (seeds)" in page and "success_rate_seed_ci95" not in page
+    links = re.findall(r"<a href='([^']+)'>seed-0</a>", page)
+    assert links and all((batch / "report" / link / "meta.json").exists() for link in links)
+    assert "<video src='../fake/pick-place/seed-0/video.mp4'" in page
 
 
 def test_the_page_renders_in_headless_chromium(batch: Path, tmp_path: Path):
@@ -148,3 +159,26 @@ def test_report_refuses_a_folder_that_is_not_a_batch(batch: Path):
     run = batch / "fake" / "pick-place" / "seed-0"
     done = subprocess.run(faea_command("report", str(run)), capture_output=True, text=True)
     assert done.returncode == 2 and "is a session or run folder" in done.stderr and "faea replay" in done.stderr
+
+
+def test_two_batches_compare_side_by_side(batch: Path, tmp_path: Path):
+    other = tmp_path / "coached"
+    shutil.copytree(batch, other)
+    manifest = json.loads((other / MANIFEST).read_text())
+    write_json(other / MANIFEST, {**manifest, "prompt": "coaching", "tools": "skills"})
+    (other / "fake" / "reach" / "seed-1").mkdir(parents=True, exist_ok=True)
+    meta = json.loads((other / "fake" / "reach" / "seed-0" / "meta.json").read_text())
+    write_json(other / "fake" / "reach" / "seed-1" / "meta.json", meta)  # one more solved run here
+    out = tmp_path / "compared"
+    done = subprocess.run(
+        faea_command("report", str(batch), str(other), "--out", str(out)), capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    markdown = (out / "comparison.md").read_text()
+    assert f"|  | {batch.name} | coached |" in markdown
+    assert "| prompt | baseline | coaching |" in markdown and "| tools | primitives | skills |" in markdown
+    assert "| all | 33.3 % [12–65] (3/9) | 44.4 % [19–73] (4/9) |" in markdown, "the rate, its Wilson interval, the counts"
+    rows = list(csv.DictReader((out / "comparison.csv").open()))
+    everything = {r["batch"]: r for r in rows if r["suite"] == "all"}
+    assert everything["coached"]["solved"] == "4" and float(everything[batch.name]["tool_calls_per_solved"]) > 0
+    assert "<table>" in (out / "comparison.html").read_text()
