@@ -106,8 +106,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(md.read_text(), end="")
         print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
     if interrupted:
-        again = "the same command" if args.out else f"the same command with --out {out}"
-        print(f"faea: interrupted; finished tasks keep their results. Run {again} to resume.", file=sys.stderr)
+        again = "" if args.out else f" with --out {out}"
+        print(
+            f"faea: interrupted; finished tasks keep their results. Run the same command again{again} to resume.",
+            file=sys.stderr,
+        )
         return 130
     return 0
 

@@ -177,7 +177,9 @@ def test_two_batches_compare_side_by_side(batch: Path, tmp_path: Path):
     markdown = (out / "comparison.md").read_text()
     assert f"|  | {batch.name} | coached |" in markdown
     assert "| prompt | baseline | coaching |" in markdown and "| tools | primitives | skills |" in markdown
-    assert "| all | 33.3 % [12–65] (3/9) | 44.4 % [19–73] (4/9) |" in markdown, "the rate, its Wilson interval, the counts"
+    assert "| all | 33.3 % [12–65] (3/9) | 44.4 % [19–73] (4/9) |" in markdown, (
+        "the rate, its Wilson interval, the counts"
+    )
     rows = list(csv.DictReader((out / "comparison.csv").open()))
     everything = {r["batch"]: r for r in rows if r["suite"] == "all"}
     assert everything["coached"]["solved"] == "4" and float(everything[batch.name]["tool_calls_per_solved"]) > 0
