@@ -24,10 +24,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from faea.adapters.errors import SimulatorError, UnknownNameError
-from faea.adapters.rotations import CONVENTION
+from faea.contract.action import ActionSpace as ActionSpec  # the action space is part of the tool contract
 
 __all__ = [
-    "GRIPPER_CONVENTION",
     "Action",
     "ActionSpec",
     "Adapter",
@@ -41,7 +40,6 @@ __all__ = [
     "rounded",
 ]
 
-GRIPPER_CONVENTION = "gripper in [-1, 1]: -1 fully open, +1 fully closed"
 
 # Privileged state is rounded for the reader (a model reading JSON): 1 mm is below what these
 # tasks need (the tightest, ManiSkill's peg insertion, has 3 mm of clearance; `distance` in step
@@ -61,87 +59,6 @@ class TaskInfo:
     instruction: str
     suite: str
     needs: str = ""  # what must be installed or downloaded first (e.g. a ManiSkill asset pack); "" = nothing
-
-
-@dataclass(frozen=True)
-class ActionSpec:
-    """What the shared action means for this simulator; shown to the model on `reset`.
-
-    The workspace is the box `position_low`..`position_high`, cut by the arm's reach: with
-    `reach_radii` set, also inside the ellipsoid with those semi-axes (x, y, z) around
-    `reach_center`. It is the region the hand actually reaches at its held orientation: the
-    conformance check drives to the box's corners and face centres (pulled into the reach) and
-    expects each within 1 cm. Targets outside it are clipped to it, and the step result says so.
-    """
-
-    frame: str
-    position_low: tuple[float, float, float]
-    position_high: tuple[float, float, float]
-    control_hz: float
-    max_episode_steps: int
-    reach_center: tuple[float, float, float] | None = None
-    reach_radii: tuple[float, float, float] | None = None
-    out_of_bounds: str = "clipped to the workspace; the step result says so"
-    gripper: str = GRIPPER_CONVENTION
-    orientation_control: bool = False
-    orientation: str = "not controllable: the hand keeps its orientation"  # convention and limits
-    # The axis of the hand's frame along which the fingers close (hand_rpy gives the frame): a grasp
-    # across an object's narrow side turns the hand until this axis lies along that side.
-    closing_axis: tuple[float, float, float] | None = None
-    notes: str = ""
-
-    def describe(self) -> dict[str, Any]:
-        """A compact description for the model (drops empty fields)."""
-        described = {
-            "target": "absolute end-effector position [x, y, z] in metres",
-            **{k: v for k, v in asdict(self).items() if v not in (None, "")},
-        }
-        described["position_low"] = list(self.position_low)
-        described["position_high"] = list(self.position_high)
-        if self.closing_axis is not None:
-            described["closing_axis"] = (
-                f"the fingers close along the hand frame's {_axis_name(self.closing_axis)} axis "
-                "(the frame hand_rpy describes)"
-            )
-        if self.reach_center is not None and self.reach_radii is not None:
-            described["reach_center"] = list(self.reach_center)
-            described["reach_radii"] = list(self.reach_radii)
-            described["workspace"] = (
-                "the box position_low..position_high, inside the arm's reach: the ellipsoid with semi-axes "
-                "reach_radii around reach_center; a target beyond the reach is pulled toward reach_center"
-            )
-        return described
-
-    def clip(self, position: np.ndarray) -> np.ndarray:
-        """A point of the workspace: `position` in the box, pulled toward the reach centre if beyond it."""
-        point = np.clip(np.asarray(position, dtype=np.float64), self.position_low, self.position_high)
-        if self.reach_center is None or self.reach_radii is None:
-            return point
-        center, radii = np.asarray(self.reach_center), np.asarray(self.reach_radii)
-        for _ in range(4):  # pulling in may leave the box, clipping may leave the ellipsoid: alternate
-            scale = float(np.linalg.norm((point - center) / radii))
-            if scale <= 1.0 + 1e-9:
-                break
-            point = np.clip(center + (point - center) / scale, self.position_low, self.position_high)
-        return point
-        center = np.asarray(self.reach_center, dtype=np.float64)
-        for _ in range(4):  # the two convex sets meet: alternating projections settle in a few rounds
-            offset = point - center
-            distance = float(np.linalg.norm(offset))
-            if distance <= self.reach_radius + 1e-9:
-                break
-            point = np.clip(center + offset * (self.reach_radius / distance), self.position_low, self.position_high)
-        return point
-
-
-def _axis_name(axis: tuple[float, float, float]) -> str:
-    names = {(1.0, 0.0, 0.0): "x", (0.0, 1.0, 0.0): "y", (0.0, 0.0, 1.0): "z"}
-    return names.get(tuple(float(v) for v in axis), str(list(axis)))  # type: ignore[arg-type]
-
-
-def orientation_description(limits: str) -> str:
-    """The `ActionSpec.orientation` text of an adapter whose hand orientation is controllable."""
-    return f"controllable: step(orientation=...) takes {CONVENTION}; {limits}"
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,6 @@ from faea.adapters.base import (
     StepInfo,
     TaskInfo,
     find_task,
-    orientation_description,
     rounded,
 )
 from faea.adapters.errors import SimulatorError
@@ -92,10 +91,12 @@ class FakeAdapter:
             position_high=_HIGH,
             control_hz=_CONTROL_HZ,
             max_episode_steps=max_episode_steps or 400,
+            max_step_m=_MAX_SPEED,
             orientation_control=True,
+            max_turn_deg_per_step=_MAX_TURN,
             closing_axis=(1.0, 0.0, 0.0),
-            orientation=orientation_description(f"any orientation; the hand turns at most {_MAX_TURN:g}° per step"),
-            notes=f"the hand moves at most {_MAX_SPEED} m per control step; a post stands in the workspace",
+            closing_steps=1,
+            notes="any orientation; a post stands in the workspace",
         )
         self.reset(0)
 
@@ -203,7 +204,7 @@ class FakeAdapter:
         thing = "the hand" if self.task.id == "reach" else "the cube"
         return {
             "geometry": {"objects": objects},
-            "goal": {"success": f"{thing} within {_GOAL_RADIUS} m of goal_pos"},
+            "goal": {"success": f"{thing} within {_GOAL_RADIUS} m of goal_pos", "thresholds": {"distance_m": _GOAL_RADIUS}},
         }
 
     def object_speeds(self) -> dict[str, float]:

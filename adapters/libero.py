@@ -31,7 +31,6 @@ from faea.adapters.base import (
     StepInfo,
     TaskInfo,
     find_task,
-    orientation_description,
     rounded,
 )
 from faea.adapters.errors import SimulatorError
@@ -48,7 +47,14 @@ from faea.adapters.libero_tasks import (
 )
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
-from faea.adapters.robosuite_suite import ORIENTATION_LIMITS, PANDA_REACH_CENTER, PANDA_REACH_RADIUS
+from faea.adapters.robosuite_suite import (
+    OSC_MAX_STEP,
+    PANDA_CLOSING_STEPS,
+    PANDA_MAX_TILT,
+    PANDA_REACH_CENTER,
+    PANDA_REACH_RADIUS,
+    PANDA_YAW_RANGE,
+)
 from faea.adapters.rotations import rpy
 from faea.adapters.sensing import CameraModel, Contact
 
@@ -147,26 +153,25 @@ class LiberoAdapter:
         low[2] = support + _ABOVE_SUPPORT
         articulated = ", ".join(self._joints) or "none"
         return ActionSpec(
-            frame=(
-                "LIBERO world frame (metres): x away from the robot base, y to the robot's left, z up; "
-                f"robot base at {rounded(base, 3)}"
-            ),
+            frame="LIBERO world frame (metres): x away from the robot base, y to the robot's left, z up",
+            base_position=tuple(round(float(v), 3) for v in base),
             position_low=tuple(round(float(v), 3) for v in low),
             position_high=tuple(round(float(v), 3) for v in high),
             reach_center=tuple(round(float(v), 3) for v in base + np.asarray(PANDA_REACH_CENTER)),
             reach_radii=(PANDA_REACH_RADIUS,) * 3,
             control_hz=float(env.control_freq),
             max_episode_steps=max_episode_steps or episode_steps(suite),
+            max_step_m=OSC_MAX_STEP,
             orientation_control=True,
+            yaw_range_deg=PANDA_YAW_RANGE,
+            max_tilt_deg=PANDA_MAX_TILT,
             closing_axis=(1.0, 0.0, 0.0),
-            orientation=orientation_description(ORIENTATION_LIMITS),
+            closing_steps=PANDA_CLOSING_STEPS,
             notes=(
                 f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}) and lets it settle; "
-                "robosuite OSC_POSE: the hand moves at most 5 cm per control step; <object>_pos/_rpy are body origins "
-                "(geometry.objects gives each object's box relative to its origin); gripper_opening is the finger gap "
-                "in metres (about 0.08 open), the fingers take about 8 control steps from open to closed; "
-                "<region>_pos are goal regions the task names; articulated joints "
-                f"(<joint>_qpos: metres for drawers, radians for hinges): {articulated}"
+                "<object>_pos/_rpy are body origins (geometry.objects gives each object's box relative to its origin); "
+                "gripper_opening is the finger gap in metres (about 0.08 open); <region>_pos are goal regions the task "
+                f"names; articulated joints (<joint>_qpos: metres for drawers, radians for hinges): {articulated}"
             ),
         )
 

@@ -29,7 +29,6 @@ from faea.adapters.base import (
     StepInfo,
     TaskInfo,
     find_task,
-    orientation_description,
     rounded,
 )
 from faea.adapters.errors import SimulatorError
@@ -50,10 +49,10 @@ MAX_STEP = 0.05
 # ... and the commanded rotation at most this many degrees: a 45° yaw is within 3° after 8 control
 # steps with the TCP drifting 0.5 mm (a sudden 45° command: 6 steps, but joint jumps of 0.3 rad).
 MAX_TURN_DEG = 10.0
-ORIENTATION_LIMITS = (
-    "pointing down, yaw from about -130° to +230° of the reset yaw (the wrist joint's range); "
-    "tilts beyond about 45° have no IK solution and stall"
-)
+# Pointing down, the wrist yaws from about -130° to +230° of the reset yaw (its joint's range);
+# tilts beyond about 45° have no IK solution and stall.
+YAW_RANGE = (-130.0, 230.0)
+MAX_TILT = 45.0
 
 # The workspace in the robot base frame (forward, left, up), in metres: this box, cut by a sphere
 # of radius _REACH_RADIUS around base + _REACH_CENTER. Pointing straight down, every corner, face
@@ -104,23 +103,24 @@ class ManiSkillAdapter:
         self.reset(0)
         low, high = self._workspace()
         self.action_spec = ActionSpec(
-            frame=(
-                "ManiSkill world frame (metres), z up, table top at z=0; the robot base stands at "
-                f"{rounded(self._base_p)} facing {rounded(self._base_r[:, 0])}"
-            ),
+            frame="ManiSkill world frame (metres), z up, table top at z=0",
+            base_position=tuple(rounded(self._base_p)),
+            base_facing=tuple(rounded(self._base_r[:, 0])),
             position_low=low,
             position_high=high,
             reach_center=self._reach_center(),
             reach_radii=(_REACH_RADIUS,) * 3,
             control_hz=float(self._sim.control_freq),
             max_episode_steps=max_episode_steps,
+            max_step_m=MAX_STEP,
             orientation_control=True,
+            yaw_range_deg=YAW_RANGE,
+            max_tilt_deg=MAX_TILT,
+            max_turn_deg_per_step=MAX_TURN_DEG,
             closing_axis=(0.0, 1.0, 0.0),
-            orientation=orientation_description(ORIENTATION_LIMITS),
             notes=(
-                f"the commanded point moves at most {MAX_STEP} m and {MAX_TURN_DEG:g}° per control step, in a "
-                "straight line; targets the arm cannot reach stop it short (stalled); gripper_opening is the finger "
-                "gap in metres (0.08 fully open); success is ManiSkill's evaluate()"
+                "the commanded point moves in a straight line; targets the arm cannot reach stop it short (stalled); "
+                "gripper_opening is the finger gap in metres (0.08 fully open); success is ManiSkill's evaluate()"
             ),
         )
 

@@ -46,6 +46,23 @@ SUCCESS: dict[str, str] = {
     "AssemblingKits-v1": "the shape in its slot: within 0.02 m and 4° of the slot's pose",
 }
 
+# The same conditions as numbers (`faea.contract.results.Thresholds`), ManiSkill's own values.
+THRESHOLDS: dict[str, dict[str, Any]] = {
+    "PickCube-v1": {"distance_m": 0.025, "at_rest": True},
+    "PushCube-v1": {"horizontal_m": 0.1, "below_m": 0.025},
+    "PullCube-v1": {"horizontal_m": 0.1},
+    "LiftPegUpright-v1": {"angle_rad": 0.08, "above_m": 0.12, "vertical_tolerance_m": 0.005},
+    "StackCube-v1": {"horizontal_m": 0.033, "above_m": 0.04, "vertical_tolerance_m": 0.005, "at_rest": True},
+    "PokeCube-v1": {"horizontal_m": 0.05, "at_rest": True},
+    "RollBall-v1": {"horizontal_m": 0.1},
+    "PlaceSphere-v1": {"horizontal_m": 0.005, "above_m": 0.0225, "vertical_tolerance_m": 0.005, "at_rest": True},
+    "StackPyramid-v1": {"horizontal_m": 0.062, "above_m": 0.02, "at_rest": True},
+    "PlugCharger-v1": {"distance_m": 0.005, "angle_rad": 0.2},
+    "PullCubeTool-v1": {"horizontal_m": 0.6},
+    "PickSingleYCB-v1": {"distance_m": 0.025, "at_rest": True},
+    "AssemblingKits-v1": {"distance_m": 0.02, "angle_rad": 0.0698},
+}
+
 # Scene actor names that the state knows by another name.
 _RENAMED = {"box_with_hole": "box"}
 # Actors whose size is no concern of the agent (markers, the table, the ground).
@@ -97,5 +114,5 @@ def task_scene(task_id: str, env: Any, object_name: str) -> dict[str, Any]:
             objects[name] = box
     scene: dict[str, Any] = {"geometry": {"objects": objects}}
     if task_id in SUCCESS:
-        scene["goal"] = {"success": SUCCESS[task_id]}
+        scene["goal"] = {"success": SUCCESS[task_id], **({"thresholds": THRESHOLDS[task_id]} if task_id in THRESHOLDS else {})}
     return scene

@@ -183,9 +183,9 @@ class MetaWorldAdapter:
             reach_radii=_REACH_RADII,
             control_hz=round(1.0 / (model.opt.timestep * env.frame_skip), 3),
             max_episode_steps=int(env.max_path_length),
-            orientation="not controllable: MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
+            max_step_m=0.01,
             notes=(
-                "the hand moves at most 1 cm per axis per control step; object_rpy is the object's rotation "
+                "the Sawyer hand is a position-only mocap, always pointing down; object_rpy is the object's rotation "
                 "([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's finger-distance reading (1 open, 0 closed)"
             ),
         )

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, orientation_description, rounded
+from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, rounded
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.rotations import quat_to_matrix, rpy
@@ -76,9 +76,21 @@ SUCCESS = {
     ),
 }
 
+# The same conditions as numbers (`faea.contract.results.Thresholds`), robosuite's own values.
+THRESHOLDS: dict[str, dict[str, Any]] = {
+    "Lift": {"lift_m": 0.04},
+    "NutAssembly": {"horizontal_m": 0.03, "at_rest": True},  # the nuts resting on their pegs
+    "NutAssemblySquare": {"horizontal_m": 0.03, "at_rest": True},
+    "NutAssemblyRound": {"horizontal_m": 0.03, "at_rest": True},
+    "Door": {"angle_rad": 0.3},
+}
+
 # The Panda, pointing down, at the robosuite table: the wrist turns about ±160° about the
 # vertical from its reset yaw (joint 7's range), and tilts tens of degrees.
-ORIENTATION_LIMITS = "yaw within about ±150° of the reset yaw (the wrist joint's range); tilts of up to about 45°"
+PANDA_YAW_RANGE = (-150.0, 150.0)
+PANDA_MAX_TILT = 45.0
+PANDA_CLOSING_STEPS = 8  # robosuite's Panda fingers, open to closed, in control steps
+OSC_MAX_STEP = 0.05  # OSC_POSE's output_max: the most the hand moves per axis in a control step (m)
 
 
 class RobosuiteAdapter:
@@ -117,12 +129,12 @@ class RobosuiteAdapter:
         else:
             table = np.asarray(self._env.table_offset, dtype=np.float64)
         low, high = self._workspace(table)
-        gripper = "" if self._arm.has_gripper else "; this task mounts a wiping tool: gripper is ignored"
         return ActionSpec(
             frame=(
                 "robosuite world frame (metres): x away from the robot base, y to the robot's left, z up; "
-                f"robot base at {rounded(self._arm.robot.base_pos, 3)}, table top centre at {rounded(table, 3)}"
+                f"table top centre at {rounded(table, 3)}"
             ),
+            base_position=tuple(round(float(v), 3) for v in self._arm.robot.base_pos),
             position_low=low,
             position_high=high,
             reach_center=tuple(
@@ -131,13 +143,14 @@ class RobosuiteAdapter:
             reach_radii=(PANDA_REACH_RADIUS,) * 3,
             control_hz=float(self._env.control_freq),
             max_episode_steps=max_episode_steps,
+            max_step_m=OSC_MAX_STEP,
             orientation_control=True,
-            closing_axis=(1.0, 0.0, 0.0),
-            orientation=orientation_description(ORIENTATION_LIMITS),
-            notes=(
-                "robosuite OSC_POSE: the hand moves at most 5 cm per control step; gripper_opening is the finger "
-                f"gap in metres (about 0.08 open); the fingers take about 8 control steps from open to closed{gripper}"
-            ),
+            yaw_range_deg=PANDA_YAW_RANGE,
+            max_tilt_deg=PANDA_MAX_TILT,
+            closing_axis=(1.0, 0.0, 0.0) if self._arm.has_gripper else None,
+            closing_steps=PANDA_CLOSING_STEPS if self._arm.has_gripper else None,
+            has_gripper=self._arm.has_gripper,
+            notes="gripper_opening is the finger gap in metres (about 0.08 open)" if self._arm.has_gripper else "",
         )
 
     def _workspace(self, table: np.ndarray) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -268,7 +281,10 @@ class RobosuiteAdapter:
         geometry: dict[str, Any] = {"objects": objects}
         if self.task.id == "Wipe":
             geometry["markers"] = self._marker_geometry()
-        return {"geometry": geometry, "goal": {"success": SUCCESS.get(self.task.id, "")}}
+        goal: dict[str, Any] = {"success": SUCCESS.get(self.task.id, "")}
+        if self.task.id in THRESHOLDS:
+            goal["thresholds"] = THRESHOLDS[self.task.id]
+        return {"geometry": geometry, "goal": goal}
 
     def object_speeds(self) -> dict[str, float]:
         model, data = self._arm.model, self._arm.data

@@ -20,7 +20,8 @@ is one request, one reply, in order:
 While a request runs, the server may send `Cancel` with that request's id (no reply of its own):
 a `Step` then stops after its current control step and answers as usual, its segments saying how
 far they got (`SegmentResult.cancelled`); any other request just finishes. A `Cancel` for a request
-already answered is ignored.
+already answered is ignored. A `Step` that runs for more than `FIRST_PROGRESS_S` also sends `Progress`
+frames (its id, then every `PROGRESS_EVERY_S`) before its reply: how many control steps it has run.
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
@@ -44,6 +45,8 @@ from faea.adapters.driver import Segment, SegmentResult
 from faea.adapters.safety import SafetyLimits
 
 HEADER = struct.Struct(">Q")
+FIRST_PROGRESS_S = 1.0
+PROGRESS_EVERY_S = 0.5
 
 
 # --- requests ----------------------------------------------------------------------------------
@@ -159,6 +162,14 @@ class ReplayNative:
     state: Any
     actions: Any  # (T, A) array
     expected: Any = None  # (T, S) array: the recorded states after steps 0..T-2 are expected[1:]
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Sent by the child during a long `Step` (not its reply): control steps run so far, of at most `total`."""
+
+    steps: int
+    total: int
 
 
 @dataclass(frozen=True)

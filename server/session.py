@@ -151,13 +151,13 @@ class SimSession:
         if self._worker is not None:
             self._worker.interrupt()
 
-    async def _call(self, request: protocol.Request) -> Any:
+    async def _call(self, request: protocol.Request, on_progress: Any = None) -> Any:
         """Call the worker; a crash or hang loses the simulator (and the try), never the session."""
         worker = self._worker
         if worker is None:
             raise SessionError("no simulator is running: call reset to start one")
         try:
-            return await worker.call(request, timeout=self.config.step_timeout)
+            return await worker.call(request, timeout=self.config.step_timeout, on_progress=on_progress)
         except (WorkerCrashed, WorkerHung) as exc:
             self._crashes += 1
             self._simulator_gone()
@@ -284,7 +284,8 @@ class SimSession:
         observation.update(view_fields(camera, view))
         return observation, [view.image] + ([view.depth] if view.depth is not None else [])
 
-    async def step(self, requests: list[SegmentRequest]) -> dict[str, Any]:
+    async def step(self, requests: list[SegmentRequest], on_progress: Any = None) -> dict[str, Any]:
+        """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
         current = self._current_try()
         spec = self.info.action_spec
         try:
@@ -299,7 +300,7 @@ class SimSession:
                 f"call check_success to confirm the outcome, then reset for a new try"
             )
         reply: protocol.StepReply = await self._call(
-            protocol.Step(tuple(s for s, _ in built), reach_radius=REACH_RADIUS, steps_left=remaining)
+            protocol.Step(tuple(s for s, _ in built), reach_radius=REACH_RADIUS, steps_left=remaining), on_progress
         )
         stopped_by = self._worker.stopped_by if self._worker is not None else None
         steps_before = current.steps

@@ -10,7 +10,7 @@ from typing import Any
 import anyio
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.exceptions import ToolError
-from mcp_types import ImageContent, TextContent
+from mcp_types import CallToolResult, ImageContent, TextContent
 
 from faea.adapters.errors import FaeaError
 from faea.server.auth import client_of
@@ -97,8 +97,9 @@ def _logged(result: Any) -> str:
     """A tool result as the call log keeps it: the whole text, an image by its size only."""
     if isinstance(result, str):
         return result
+    blocks = result.content if isinstance(result, CallToolResult) else result
     parts = []
-    for block in result:
+    for block in blocks:
         if isinstance(block, TextContent):
             parts.append(block.text)
         elif isinstance(block, ImageContent):

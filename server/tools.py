@@ -8,18 +8,21 @@ working after any of them.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import json
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from typing import Annotated, Any, Literal
 
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.utilities.types import Image
-from mcp_types import ImageContent, TextContent, ToolAnnotations
+from mcp_types import CallToolResult, ImageContent, ResourceLink, TextContent, ToolAnnotations
 from pydantic import BaseModel, ConfigDict, Field
 
+from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
 from faea.server.arguments import StrictServer
+from faea.server.host_features import add_prompts, add_resources, video_link
 from faea.server.lifespan import Lifespan
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import SegmentRequest, ServerConfig, SimSession
@@ -118,11 +121,10 @@ def _registrar(
     """`register(read_only=, states=)` for `app`'s tools."""
 
     def register(read_only: bool = False, states: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-        """Register a plain-text tool; its docstring, dedented, is what the model reads.
+        """Register a tool; its docstring, dedented, is what the model reads, and its return annotation
+        (``Annotated[CallToolResult, <a faea.contract model>]``) its output schema.
 
         Tools that return a state (`states`) also say how it is observed, when that is not exactly.
-        Plain text, not structured output: Claude Code would otherwise forward the structured
-        copy (`{"result": "..."}`) instead of our compact JSON.
         """
 
         def decorator(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -130,11 +132,24 @@ def _registrar(
             description = inspect.cleandoc(fn.__doc__ or "")
             if states and notes:
                 description += "\n\n" + " ".join(notes)
-            return app.tool(description=description, annotations=annotations, structured_output=False)(fn)
+            return app.tool(description=description, annotations=annotations)(fn)
 
         return decorator
 
     return register
+
+
+def typed(
+    model: type[BaseModel], payload: dict[str, Any], images: Sequence[Any] = (), links: Sequence[dict] = ()
+) -> CallToolResult:
+    """A tool's result: `payload` checked against its contract `model`, as structured content (for hosts
+    that read it) and as the same compact JSON in a text block (for hosts that read text), then any
+    images and resource links. The model reads one or the other, never both."""
+    data = model.model_validate(payload).model_dump(mode="json", exclude_none=True, by_alias=True)
+    content: list[Any] = [TextContent(type="text", text=_compact(data))]
+    content += [Image(data=image.data, format="png").to_image_content() for image in images]
+    content += [ResourceLink(**link) for link in links]
+    return CallToolResult(content=content, structured_content=data)
 
 
 def build_server(
@@ -177,7 +192,7 @@ def build_server(
             str | None,
             Field(max_length=200, description="switch to another task id; only if the server allows task switching"),
         ] = None,
-    ) -> str:
+    ) -> Annotated[CallToolResult, ResetResult]:
         """Start a new try of the task and return its instruction, the action space, the scene and the initial state.
 
         Call this first, and again whenever you want a fresh attempt (tries are counted). The result
@@ -188,7 +203,7 @@ def build_server(
         repeat these. Objects still moving after the reset settled are listed in the state as `moving`.
         """
         arguments = {"seed": seed, "task": task}
-        return await run_call(ctx, "reset", arguments, lambda s: _json(s.reset(seed, task)))
+        return await run_call(ctx, "reset", arguments, lambda s: _typed(ResetResult, s.reset(seed, task)))
 
     @register(read_only=True, states=True)
     async def get_obs(
@@ -214,7 +229,7 @@ def build_server(
                 "position [x, y, z] in metres to return",
             ),
         ] = None,
-    ) -> list[TextContent | ImageContent]:
+    ) -> Annotated[CallToolResult, Observation]:
         """Return the state of the current try as compact JSON (metres, degrees).
 
         `t` is the number of control steps run in this try. Positions are `<name>_pos`, rotations
@@ -225,11 +240,9 @@ def build_server(
         the pixels you name. Requires a running try: call reset first.
         """
 
-        async def body(session: SimSession) -> list[TextContent | ImageContent]:
+        async def body(session: SimSession) -> CallToolResult:
             observation, images = await session.get_obs(camera, width, height, depth, pixels)
-            content: list[TextContent | ImageContent] = [TextContent(type="text", text=_compact(observation))]
-            content += [Image(data=image.data, format="png").to_image_content() for image in images]
-            return content
+            return typed(Observation, observation, images)
 
         arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
         return await run_call(ctx, "get_obs", arguments, body)
@@ -251,7 +264,7 @@ def build_server(
                 "(target, gripper, max_steps, tolerance, orientation, angle_tolerance)",
             ),
         ] = None,
-    ) -> str:
+    ) -> Annotated[CallToolResult, StepResult]:
         """Move the end effector toward an absolute target while holding a gripper command.
 
         Runs up to `max_steps` control steps toward `target` (stopping early once within `tolerance`
@@ -278,16 +291,21 @@ def build_server(
             "angle_tolerance": angle_tolerance,
             "waypoints": [w.model_dump(exclude_none=True) for w in waypoints] if waypoints else None,
         }
-        return await run_call(ctx, "step", arguments, lambda s: _json(s.step(requests)))
+        async def progress(steps: int, total: int) -> None:
+            # The call runs on even when its client is gone: a notification that cannot go out is dropped.
+            with contextlib.suppress(Exception):
+                await ctx.report_progress(steps, total, f"{steps} of at most {total} control steps")
+
+        return await run_call(ctx, "step", arguments, lambda s: _typed(StepResult, s.step(requests, progress)))
 
     @register(read_only=True)
-    async def check_success(ctx: Context) -> str:
+    async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult]:
         """Ask the benchmark itself whether the current try has succeeded.
 
         This is the benchmark's own success signal (not a heuristic). `succeeded_at_step` is the first
         control step of this try at which success held, if any; a successful try is saved as an episode.
         """
-        return await run_call(ctx, "check_success", {}, lambda s: _json(s.check_success()))
+        return await run_call(ctx, "check_success", {}, lambda s: _typed(SuccessResult, s.check_success()))
 
     @register()
     async def record(
@@ -298,19 +316,28 @@ def build_server(
         ] = None,
         width: Annotated[int, Field(ge=16, le=1024, multiple_of=2, description="video width in pixels")] = 480,
         height: Annotated[int, Field(ge=16, le=1024, multiple_of=2, description="video height in pixels")] = 480,
-    ) -> str:
+    ) -> Annotated[CallToolResult, RecordResult]:
         """Start or stop recording the current try as an H.264 mp4 (browser-playable).
 
         While recording, frames are captured as `step` runs. The video is saved under the session's
         output folder and its path returned; a reset, or the end of the session, also stops and saves it.
         """
         arguments = {"action": action, "camera": camera, "width": width, "height": height}
-        return await run_call(ctx, "record", arguments, lambda s: _json(s.record(action, camera, width, height)))
+        async def body(session: SimSession) -> CallToolResult:
+            result = await session.record(action, camera, width, height)
+            if action == "stop" and result.get("path"):
+                link = video_link(result["path"])
+                return typed(RecordResult, {**result, "uri": link["uri"]}, links=[link])
+            return typed(RecordResult, result)
+
+        return await run_call(ctx, "record", arguments, body)
 
     app.on_refusal = refused_call
     app.seal_schemas()
+    add_prompts(app, config)
+    add_resources(app, config)
     return app
 
 
-async def _json(result: Awaitable[dict[str, Any]]) -> str:
-    return _compact(await result)
+async def _typed(model: type[BaseModel], result: Awaitable[dict[str, Any]]) -> CallToolResult:
+    return typed(model, await result)

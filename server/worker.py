@@ -89,6 +89,7 @@ class Worker:
         self._waiting: anyio.CancelScope | None = None  # the wait for its reply
         self._abandoned: int | None = None  # a request whose caller gave up before its reply came
         self.stopped_by: str | None = None  # why the last call was asked to stop: "interrupt", "timeout"
+        self._on_progress: Any = None
         self.info: protocol.WorkerInfo | None = None
         self.started_with: protocol.Start | None = None
         self.log_path: str | None = None  # where the simulator's output goes (a Start or Reset sets it)
@@ -139,7 +140,9 @@ class Worker:
             self._waiting.deadline = min(self._waiting.deadline, anyio.current_time() + CANCEL_GRACE_S)
         return True
 
-    async def call(self, request: protocol.Request, *, timeout: float, what: str | None = None) -> Any:
+    async def call(
+        self, request: protocol.Request, *, timeout: float, what: str | None = None, on_progress: Any = None
+    ) -> Any:
         """Send one request and await its reply within `timeout` seconds (the whole reply).
 
         At the timeout a running `Step` is asked to stop, and its reply (what it ran) is still taken
@@ -148,6 +151,7 @@ class Worker:
         handed to another call.
         """
         what = what or type(request).__name__.lower()
+        self._on_progress = on_progress  # async (steps, total) -> None, for a Step's `Progress` frames
         async with self._busy:
             began = time.perf_counter()
             self._last_id += 1
@@ -214,7 +218,12 @@ class Worker:
         raise self._hung(f"the simulator did not finish a cancelled request within {CANCEL_GRACE_S:g} s before {what}")
 
     async def _reply_to(self, request_id: int) -> Any:
-        reply_id, reply = protocol.decode(await self._receive_frame())
+        while True:
+            reply_id, reply = protocol.decode(await self._receive_frame())
+            if not isinstance(reply, protocol.Progress):
+                break
+            if reply_id == request_id and self._on_progress is not None and self._running == request_id:
+                await self._on_progress(reply.steps, reply.total)
         if reply_id != request_id:
             self.kill()
             raise WorkerCrashed(

@@ -61,6 +61,8 @@ class _Inbox:
         self._running: int | None = None
         self._stopped = False
         self._next_poll = 0.0
+        self._done = self._total = 0  # control steps of the running request, and at most how many
+        self._next_progress = 0.0
 
     def next_request(self) -> tuple[int, Any]:
         """The next request to answer (blocks); `Cancel` frames of finished requests are skipped."""
@@ -68,7 +70,20 @@ class _Inbox:
             request_id, message = self._queued.popleft() if self._queued else _read_frame(self.sock)
             if not isinstance(message, protocol.Cancel):
                 self._running, self._stopped = request_id, False
+                self._done, self._total = 0, _planned_steps(message)
+                self._next_progress = time.monotonic() + protocol.FIRST_PROGRESS_S
                 return request_id, message
+
+    def after_step(self) -> bool:
+        """After each control step of the running request: whether to stop it (a `Cancel` came); now
+        and then (`protocol.PROGRESS_EVERY_S`), a `Progress` frame saying how far it got."""
+        self._done += 1
+        clock = time.monotonic()
+        if clock >= self._next_progress and self._running is not None:
+            self._next_progress = clock + protocol.PROGRESS_EVERY_S
+            with contextlib.suppress(OSError):
+                self.sock.sendall(protocol.encode(self._running, protocol.Progress(self._done, self._total)))
+        return self.stop_requested()
 
     def stop_requested(self) -> bool:
         if self._stopped:
@@ -135,7 +150,7 @@ def serve(sock: socket.socket) -> None:
                 reply = Failed("internal", f"{type(request).__name__} before Start: no simulator is built")
             else:
                 try:
-                    reply = Ok(simulation.handle(request, inbox.stop_requested))
+                    reply = Ok(simulation.handle(request, inbox.after_step))
                 except Exception as exc:
                     reply = _failure(exc)
             try:
@@ -145,6 +160,13 @@ def serve(sock: socket.socket) -> None:
     finally:
         if simulation is not None:
             simulation.close()
+
+
+def _planned_steps(request: Any) -> int:
+    """The control steps a `Step` runs at most (0 for other requests)."""
+    if not isinstance(request, protocol.Step):
+        return 0
+    return min(sum(s.max_steps for s in request.segments), request.steps_left)
 
 
 def _die_with_parent() -> None:

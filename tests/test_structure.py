@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parents[1]
-PACKAGES = ["adapters", "server", "launcher", "cli", "agent_config", "prompts", "export"]
+PACKAGES = ["contract", "adapters", "server", "launcher", "cli", "agent_config", "prompts", "export"]
 SIMULATORS = {"metaworld", "robosuite", "libero", "mani_skill", "sapien", "mujoco"}
 
 # Which faea packages each package may pull in, directly or not. tool -> session -> worker ->
@@ -23,12 +23,15 @@ SIMULATORS = {"metaworld", "robosuite", "libero", "mani_skill", "sapien", "mujoc
 # imports the launcher (the agents), the adapters import no other faea package. Widening a row is
 # a design decision: make it here, on purpose, not by accident in an import.
 MAY_IMPORT = {
-    "faea.adapters": {"faea.adapters"},
+    "faea.contract": {"faea.contract"},  # the tool contract: everyone reads it, it reads no one
+    "faea.adapters": {"faea.adapters", "faea.contract"},
     "faea.agent_config": {"faea.agent_config"},
-    "faea.prompts": {"faea.prompts", "faea.adapters"},
-    "faea.server": {"faea.server", "faea.adapters"},
-    "faea.export": {"faea.export", "faea.server", "faea.adapters"},
-    "faea.launcher": {"faea.launcher", "faea.server", "faea.adapters", "faea.agent_config", "faea.prompts"},
+    "faea.prompts": {"faea.prompts", "faea.adapters", "faea.contract"},
+    "faea.server": {"faea.server", "faea.adapters", "faea.contract"},
+    "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract"},
+    "faea.launcher": {
+        "faea.launcher", "faea.server", "faea.adapters", "faea.agent_config", "faea.prompts", "faea.contract"
+    },  # fmt: skip
     "faea.cli": {f"faea.{p}" for p in PACKAGES},
 }
 

@@ -12,7 +12,6 @@ This module holds the shared rules (grasp planning, reach, clearance, timing), t
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -51,10 +50,10 @@ class Lessons:
 
 
 def close_steps(world: World) -> int:
-    """Control steps to close the fingers: what the action description says, else 3 (ManiSkill's
-    Panda closes on a 4 cm cube within one control step: measured through the tools)."""
-    found = re.search(r"about (\d+) control steps from open to closed", str(world.action.get("notes", "")))
-    return int(found[1]) + 2 if found else 3
+    """Control steps to close the fingers: the action space's closing_steps and a margin, else 3
+    (ManiSkill's Panda closes on a 4 cm cube within one control step: measured through the tools)."""
+    steps = world.action.get("closing_steps")
+    return int(steps) + 2 if isinstance(steps, int) else 3
 
 
 SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)

@@ -75,10 +75,9 @@ def success_text(world: World) -> str:
     return str(world.goal.get("success", ""))
 
 
-def number_before(text: str, pattern: str) -> float | None:
-    """The number (metres) right before `pattern` in the success condition."""
-    found = re.search(r"(\d*\.?\d+) m\b[^.;,]*?" + pattern, text)
-    return float(found[1]) if found else None
+def threshold(world: World, name: str) -> Any:
+    """One of the goal's success thresholds (`faea.contract.results.Thresholds`), or None."""
+    return (world.goal.get("thresholds") or {}).get(name)
 
 
 def goal_of(world: World, name: str) -> Callable[[World], np.ndarray]:
@@ -101,7 +100,7 @@ def resting_on(name: str, support: str) -> Callable[[World], np.ndarray]:
 
 def holding(kind: str, world: World) -> list[Any]:
     """A still hand at the end, where the benchmark wants the robot at rest."""
-    if "at rest" in success_text(world) or "rest" in success_text(world):
+    if threshold(world, "at_rest"):
         return [Hold(OPEN if kind in ("stack", "place", "pyramid") else CLOSED)]
     return []
 
@@ -135,14 +134,14 @@ def _pick(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     obj = names[0]
     if "goal_pos" in world.state or f"{obj}_goal_pos" in world.state:  # pick it up and bring it there
         return [Grab(obj, lessons=lessons), Carry(obj, goal_of(world, obj), tolerance=0.005, hold=3)]
-    rise = number_before(success_text(world), "above") or 0.04  # lift: higher than the condition says
+    rise = threshold(world, "lift_m") or 0.04  # lift: higher than the condition says
     start = world.pos(obj)
     return [Grab(obj, lessons=lessons), Carry(obj, lambda w: start + np.array([0.0, 0.0, rise + 0.03]), hold=3)]
 
 
 def _push(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     obj = names[0]
-    radius = number_before(success_text(world), "of goal_pos") or 0.02
+    radius = threshold(world, "horizontal_m") or threshold(world, "distance_m") or 0.02
     return [Push(obj, goal_of(world, obj), tolerance=radius / 2, lessons=lessons)]
 
 
@@ -158,12 +157,11 @@ def _place(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     if own:
         return [skill for n in own for skill in _into_own_place(world, n, lessons)]
     obj = names[0]
-    text = success_text(world)
     containers = [n for n in names[1:] if mention(world.instruction.lower(), n) is not None]
     if not containers:
         raise NoSkillError(f"no container named in {world.instruction!r} among {names}")
     container = containers[0]
-    above = number_before(text, r"above it")
+    above = threshold(world, "above_m")
 
     def where(w: World) -> np.ndarray:
         base = w.pos(container)

@@ -82,18 +82,17 @@ class World:
         self.reset_yaw = float(self.state.get("hand_rpy", [180, 0, 0])[2])
         self.base = self._robot_base()
         self.rotates = bool(self.action.get("orientation_control"))
-        # Which hand axis the fingers close along (the action description says; the Panda's OSC site: x).
-        axis = str(self.action.get("closing_axis", "x axis"))
-        self.closing_offset = 90.0 if "'s y axis" in axis or "frame's y" in axis else 0.0
+        # Which hand axis the fingers close along (the action space's closing_axis; default x, the
+        # Panda's OSC site): a y axis turns every grasp yaw by 90°.
+        axis = np.asarray(self.action.get("closing_axis") or (1.0, 0.0, 0.0), dtype=float)
+        self.closing_offset = 90.0 if abs(axis[1]) > abs(axis[0]) else 0.0
 
     def _robot_base(self) -> np.ndarray:
-        """The robot base, as the action frame states it ("robot base at [x, y, z]"), else the
-        workspace's near side (the arm reaches from there)."""
-        import re
-
-        found = re.search(r"base (?:at|stands at) \[([-\d., ]+)\]", str(self.action.get("frame", "")))
-        if found:
-            return np.array([float(v) for v in found[1].split(",")])
+        """The robot base, as the action space gives it (base_position), else the workspace's near
+        side (the arm reaches from there)."""
+        base = self.action.get("base_position")
+        if base is not None:
+            return np.asarray(base, dtype=float)
         return np.array([self.low[0] - 0.3, (self.low[1] + self.high[1]) / 2, self.low[2]])
 
     def update(self, state: dict[str, Any]) -> None:
