@@ -204,7 +204,10 @@ class FakeAdapter:
         thing = "the hand" if self.task.id == "reach" else "the cube"
         return {
             "geometry": {"objects": objects},
-            "goal": {"success": f"{thing} within {_GOAL_RADIUS} m of goal_pos", "thresholds": {"distance_m": _GOAL_RADIUS}},
+            "goal": {
+                "success": f"{thing} within {_GOAL_RADIUS} m of goal_pos",
+                "thresholds": {"distance_m": _GOAL_RADIUS},
+            },
         }
 
     def object_speeds(self) -> dict[str, float]:

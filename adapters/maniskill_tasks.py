@@ -114,5 +114,8 @@ def task_scene(task_id: str, env: Any, object_name: str) -> dict[str, Any]:
             objects[name] = box
     scene: dict[str, Any] = {"geometry": {"objects": objects}}
     if task_id in SUCCESS:
-        scene["goal"] = {"success": SUCCESS[task_id], **({"thresholds": THRESHOLDS[task_id]} if task_id in THRESHOLDS else {})}
+        scene["goal"] = {
+            "success": SUCCESS[task_id],
+            **({"thresholds": THRESHOLDS[task_id]} if task_id in THRESHOLDS else {}),
+        }
     return scene

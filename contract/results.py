@@ -21,8 +21,8 @@ class _Result(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     def dumped(self) -> dict[str, Any]:
-        """The result as JSON data for the model: unset fields (None) left out, the state's fields kept."""
-        return self.model_dump(mode="json", exclude_none=True, by_alias=True)
+        """The result as JSON data for the model: the fields that were given (a null included), no defaults."""
+        return self.model_dump(mode="json", exclude_unset=True, by_alias=True)
 
 
 class CancelledCall(BaseModel):
@@ -30,7 +30,7 @@ class CancelledCall(BaseModel):
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
-    tool: str
+    tool: str = Field(description="the tool that was cancelled")
     completed: bool = Field(description="false when the simulator had to be stopped (the try is lost)")
     steps_run: int | None = Field(None, description="control steps the cancelled step ran (they count)")
     t: int | None = Field(None, description="control steps of the try after it")
@@ -43,7 +43,9 @@ class Thresholds(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     distance_m: float | None = Field(None, description="the object's centre within this of goal_pos")
-    horizontal_m: float | None = Field(None, description="the object within this of goal_pos (or its support) horizontally")
+    horizontal_m: float | None = Field(
+        None, description="the object within this of goal_pos (or its support) horizontally"
+    )
     lift_m: float | None = Field(None, description="the object higher than this above the table top")
     above_m: float | None = Field(None, description="the object's centre this high above its support's")
     vertical_tolerance_m: float | None = Field(None, description="how far from `above_m` still counts")
@@ -58,8 +60,8 @@ class Goal(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    success: str | None = None
-    thresholds: Thresholds | None = None
+    success: str | None = Field(None, description="the condition in words")
+    thresholds: Thresholds | None = Field(None, description="the condition's numbers")
     predicates: list[list[str]] | None = Field(None, description="LIBERO's goal: [predicate, argument...] each")
     meaning: list[str] | None = Field(None, description="what each predicate used means")
 
@@ -79,18 +81,18 @@ class Geometry(BaseModel):
 
 class ResetResult(_Result):
     try_: int = Field(alias="try", description="this try's number in the session")
-    task: str
-    instruction: str
-    seed: int
-    action: ActionSpace
-    cameras: list[str]
-    tries_left: int | None = None
-    geometry: Geometry | None = None
-    goal: Goal | None = None
+    task: str = Field(description="the task id")
+    instruction: str = Field(description="the task in words")
+    seed: int = Field(description="the episode seed this try started from")
+    action: ActionSpace = Field(description="what step's arguments mean here")
+    cameras: list[str] = Field(description="the cameras get_obs and record take")
+    tries_left: int | None = Field(None, description="resets left, where the server caps them")
+    geometry: Geometry | None = Field(None, description="sizes, joints and regions of the scene")
+    goal: Goal | None = Field(None, description="the benchmark's success condition")
     observation: str | None = Field(None, description="vision mode: what the state holds instead of poses")
     settled_after_steps: int | None = Field(None, description="no-op control steps the reset ran for objects to rest")
-    state: State
-    cancelled_calls: list[CancelledCall] | None = None
+    state: State = Field(description="the initial state: hand_pos, <object>_pos, *_rpy, gripper, moving")
+    cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
@@ -123,21 +125,21 @@ class SegmentSummary(BaseModel):
 
 class StepResult(_Result):
     steps: int = Field(description="control steps this call ran")
-    reached: bool
-    distance: float
-    angle_error: float | None = None
-    stalled: bool | None = None
-    safety: SafetyStop | None = None
-    clipped_target: Vec3 | None = None
+    reached: bool = Field(description="whether the (last) target was reached: within tolerance, or 1 cm")
+    distance: float = Field(description="metres left to the (last) target")
+    angle_error: float | None = Field(None, description="degrees from a commanded orientation")
+    stalled: bool | None = Field(None, description="the hand stopped getting closer (blocked or out of reach)")
+    safety: SafetyStop | None = Field(None, description="the safety supervisor's stop, if it stopped the motion")
+    clipped_target: Vec3 | None = Field(None, description="the target as clipped to the workspace")
     segments: list[SegmentSummary] | None = Field(None, description="with waypoints: each segment that ran")
-    success: bool
-    t: int
-    steps_left: int
-    state: State
-    recorded_frames: int | None = None
-    stopped_by: Literal["timeout", "cancel"] | None = None
-    notes: list[str] | None = None
-    cancelled_calls: list[CancelledCall] | None = None
+    success: bool = Field(description="the benchmark's success after the last step")
+    t: int = Field(description="control steps of this try so far")
+    steps_left: int = Field(description="control steps left in this try's episode limit")
+    state: State = Field(description="the state after the last step")
+    recorded_frames: int | None = Field(None, description="frames a running recording took during the call")
+    stopped_by: Literal["timeout", "cancel"] | None = Field(None, description="why the call was stopped early")
+    notes: list[str] | None = Field(None, description="what else to know: clipping, the episode limit, a chain's stop")
+    cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
 
 
 class CameraView(BaseModel):
@@ -160,28 +162,28 @@ class Observation(_Result):
 
     model_config = ConfigDict(extra="allow")
 
-    t: int
-    camera: CameraView | None = None
-    pixels: list[dict[str, Any]] | None = None
-    cancelled_calls: list[CancelledCall] | None = None
+    t: int = Field(description="control steps of this try so far")
+    camera: CameraView | None = Field(None, description="with a depth camera: its pinhole model")
+    pixels: list[dict[str, Any]] | None = Field(None, description="the asked pixels: depth (m) and world point")
+    cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
 
 
 class SuccessResult(_Result):
     success: bool = Field(description="the benchmark's own check, now")
     try_: int = Field(alias="try")
-    t: int
+    t: int = Field(description="control steps of this try so far")
     succeeded_at_step: int | None = Field(None, description="the first control step of this try where it held")
-    cancelled_calls: list[CancelledCall] | None = None
+    cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
 
 class RecordResult(_Result):
-    recording: bool
-    path: str | None = None
+    recording: bool = Field(description="whether a recording runs now")
+    path: str | None = Field(None, description="the video file (H.264 mp4) under the session folder")
     uri: str | None = Field(None, description="the video as an MCP resource (record stop)")
-    camera: str | None = None
-    fps: float | None = None
-    frames: int | None = None
-    note: str | None = None
-    cancelled_calls: list[CancelledCall] | None = None
+    camera: str | None = Field(None, description="the camera it films")
+    fps: float | None = Field(None, description="frames per second of the video")
+    frames: int | None = Field(None, description="frames in the stopped video")
+    note: str | None = Field(None, description="what else to know (the frame cap)")
+    cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")

@@ -65,7 +65,9 @@ def add_prompts(app: StrictServer, config: ServerConfig) -> None:
 
 
 def add_resources(app: StrictServer, config: ServerConfig) -> None:
-    @app.resource("faea://tasks", name="tasks", description=f"every {config.benchmark} task", mime_type="application/json")
+    @app.resource(
+        "faea://tasks", name="tasks", description=f"every {config.benchmark} task", mime_type="application/json"
+    )
     def tasks() -> str:
         from faea.adapters.registry import get_benchmark
 

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.utilities.types import Image
-from mcp_types import CallToolResult, ImageContent, ResourceLink, TextContent, ToolAnnotations
+from mcp_types import CallToolResult, ResourceLink, TextContent, ToolAnnotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
@@ -145,7 +145,8 @@ def typed(
     """A tool's result: `payload` checked against its contract `model`, as structured content (for hosts
     that read it) and as the same compact JSON in a text block (for hosts that read text), then any
     images and resource links. The model reads one or the other, never both."""
-    data = model.model_validate(payload).model_dump(mode="json", exclude_none=True, by_alias=True)
+    # Exactly the fields the session gave (a null where it says "none yet"), none added as defaults.
+    data = model.model_validate(payload).model_dump(mode="json", exclude_unset=True, by_alias=True)
     content: list[Any] = [TextContent(type="text", text=_compact(data))]
     content += [Image(data=image.data, format="png").to_image_content() for image in images]
     content += [ResourceLink(**link) for link in links]
@@ -291,6 +292,7 @@ def build_server(
             "angle_tolerance": angle_tolerance,
             "waypoints": [w.model_dump(exclude_none=True) for w in waypoints] if waypoints else None,
         }
+
         async def progress(steps: int, total: int) -> None:
             # The call runs on even when its client is gone: a notification that cannot go out is dropped.
             with contextlib.suppress(Exception):
@@ -323,6 +325,7 @@ def build_server(
         output folder and its path returned; a reset, or the end of the session, also stops and saves it.
         """
         arguments = {"action": action, "camera": camera, "width": width, "height": height}
+
         async def body(session: SimSession) -> CallToolResult:
             result = await session.record(action, camera, width, height)
             if action == "stop" and result.get("path"):

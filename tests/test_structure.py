@@ -30,8 +30,13 @@ MAY_IMPORT = {
     "faea.server": {"faea.server", "faea.adapters", "faea.contract"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract"},
     "faea.launcher": {
-        "faea.launcher", "faea.server", "faea.adapters", "faea.agent_config", "faea.prompts", "faea.contract"
-    },  # fmt: skip
+        "faea.launcher",
+        "faea.server",
+        "faea.adapters",
+        "faea.agent_config",
+        "faea.prompts",
+        "faea.contract",
+    },
     "faea.cli": {f"faea.{p}" for p in PACKAGES},
 }
 

@@ -9,13 +9,22 @@ from faea.contract import ActionSpace
 
 
 def _space(**fields) -> ActionSpace:
-    base = {"frame": "world", "position_low": (0, 0, 0), "position_high": (1, 1, 1), "control_hz": 20, "max_episode_steps": 100}
+    base = {
+        "frame": "world",
+        "position_low": (0, 0, 0),
+        "position_high": (1, 1, 1),
+        "control_hz": 20,
+        "max_episode_steps": 100,
+    }
     return ActionSpace(**{**base, **fields})
 
 
 def test_the_sentences_come_from_the_fields():
     space = _space(orientation_control=True, yaw_range_deg=(-150, 150), closing_axis=(0, 1, 0), closing_steps=8)
-    assert space.gripper == "gripper in [-1, 1]: -1 fully open, +1 fully closed; the fingers close along the hand frame's y axis, in about 8 control steps"
+    assert (
+        space.gripper
+        == "gripper in [-1, 1]: -1 fully open, +1 fully closed; the fingers close along the hand frame's y axis, in about 8 control steps"
+    )
     assert "yaw from -150° to +150° of the reset yaw" in space.orientation
     described = space.describe()
     assert described["closing_axis"] == [0.0, 1.0, 0.0] and described["closing_steps"] == 8

@@ -79,7 +79,7 @@ def _opening(instruction: str, state: dict[str, Any], objects: dict[str, Any], s
         "position_low": [-0.3, -0.45, 0.01],
         "position_high": [0.24, 0.45, 0.6],
         "orientation_control": True,
-        "closing_axis": "the fingers close along the hand frame's y axis",
+        "closing_axis": [0.0, 1.0, 0.0],
     }
     return {
         "instruction": instruction,

@@ -26,7 +26,9 @@ NEEDS = {"metaworld": "metaworld", "libero": "libero", "robosuite": "robosuite"}
 
 
 @pytest.mark.parametrize(("benchmark", "task", "camera"), BENCHMARKS, ids=[b for b, _, _ in BENCHMARKS])
-async def test_every_result_is_structured_and_matches_its_schema(tmp_path: Path, benchmark: str, task: str, camera: str):
+async def test_every_result_is_structured_and_matches_its_schema(
+    tmp_path: Path, benchmark: str, task: str, camera: str
+):
     if benchmark == "maniskill":
         require_maniskill()
     elif benchmark in NEEDS:
@@ -80,7 +82,11 @@ async def test_resources_the_catalogue_the_contract_and_the_sessions_own_files(t
         video = (await client.read_resource(str(link.uri))).contents[0]
     assert {"faea://tasks", "faea://docs/tools"} <= listed
     assert {"faea://session/{name}", "faea://session/videos/{name}"} <= templates
-    assert {"id": "pick-place", "suite": "fake", "instruction": "pick up the cube and place it at the goal"} in catalogue
+    assert {
+        "id": "pick-place",
+        "suite": "fake",
+        "instruction": "pick up the cube and place it at the goal",
+    } in catalogue
     assert contract.startswith("# The tool contract")
     assert meta["num_tries"] == 1 and stopped.structured_content["uri"] == str(link.uri)
     assert base64.b64decode(video.blob)[4:8] == b"ftyp", "the video's own bytes (an mp4)"

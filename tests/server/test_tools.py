@@ -309,4 +309,4 @@ async def test_tool_descriptions_are_dedented_prose(client_factory):
         tools = (await client.list_tools()).tools
     for tool in tools:
         assert tool.description and not any(line.startswith(" ") for line in tool.description.splitlines()), tool.name
-        assert tool.output_schema is None, "plain-text tools: Claude Code then forwards our JSON text as is"
+        assert tool.output_schema and tool.output_schema["type"] == "object", "typed results (faea.contract)"
