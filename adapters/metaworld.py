@@ -184,9 +184,10 @@ class MetaWorldAdapter:
             control_hz=round(1.0 / (model.opt.timestep * env.frame_skip), 3),
             max_episode_steps=int(env.max_path_length),
             max_step_m=0.01,
+            orientation_note="MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
             notes=(
-                "the Sawyer hand is a position-only mocap, always pointing down; object_rpy is the object's rotation "
-                "([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's finger-distance reading (1 open, 0 closed)"
+                "object_rpy is the object's rotation ([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's "
+                "finger-distance reading (1 open, 0 closed)"
             ),
         )
         self._frames = FrameRenderer(model)

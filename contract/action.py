@@ -47,6 +47,7 @@ class ActionSpace(BaseModel):
     )
     closing_steps: int | None = Field(None, description="control steps the fingers take from open to closed")
     has_gripper: bool = Field(True, description="false where a tool is mounted instead (the gripper is ignored)")
+    orientation_note: str = Field("", description="what the orientation's numbers do not say (why it is fixed)")
     notes: str = Field("", description="what no other field says")
 
     @computed_field(description="what step's target is")  # type: ignore[prop-decorator]
@@ -70,7 +71,7 @@ class ActionSpace(BaseModel):
     @property
     def orientation(self) -> str:
         if not self.orientation_control:
-            return "not controllable: the hand keeps its orientation"
+            return f"not controllable: {self.orientation_note or 'the hand keeps its orientation'}"
         parts = [f"controllable: step(orientation=...) takes {CONVENTION}"]
         if self.yaw_range_deg is not None:
             low, high = self.yaw_range_deg

@@ -35,11 +35,12 @@ import gymnasium
 import numpy as np
 from anyio.from_thread import BlockingPortal, start_blocking_portal
 from gymnasium import spaces
+from pydantic import ValidationError
 
 from faea.adapters.errors import FaeaError
 from faea.server.config import ServerConfig
 from faea.server.files import jsonable
-from faea.server.session import SegmentRequest, SimSession
+from faea.server.session import Segment, SimSession
 
 ENV_ID = "faea/Sim-v0"
 
@@ -150,9 +151,14 @@ class FaeaSimEnv(gymnasium.Env):
         if action.shape != self.action_space.shape:
             raise ValueError(f"an action has {self.action_space.shape[0]} numbers, got {action.shape[0]}")
         orientation = [float(v) for v in action[3:6]] if self._orientation else None
-        request = SegmentRequest(
-            [float(v) for v in action[:3]], float(np.clip(action[-1], -1, 1)), 1, None, orientation
-        )
+        try:
+            request = Segment(
+                target=[float(v) for v in action[:3]],
+                gripper=float(np.clip(action[-1], -1, 1)),
+                orientation=orientation,
+            )
+        except ValidationError as exc:
+            raise ValueError(f"not a valid action {action.tolist()}: {exc.errors()[0]['msg']}") from None
         arguments = {"target": request.target, "gripper": request.gripper, "orientation": orientation}
         result = self._run("step", arguments, self._session.step, [request])
         self._last_state = result["state"]

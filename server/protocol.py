@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from faea.adapters.base import ActionSpec, TaskInfo
-from faea.adapters.driver import Segment, SegmentResult
+from faea.adapters.driver import REACH_RADIUS, Segment, SegmentResult
 from faea.adapters.safety import SafetyLimits
 
 HEADER = struct.Struct(">Q")
@@ -81,8 +81,8 @@ class Observe:
 @dataclass(frozen=True)
 class Step:
     segments: tuple[Segment, ...]
-    reach_radius: float
     steps_left: int
+    reach_radius: float = REACH_RADIUS  # `reached` without a tolerance: within this (the driver's rule)
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,8 @@ from typing import Any, Protocol
 
 import anyio
 
-from faea.adapters.driver import REACH_RADIUS
 from faea.adapters.errors import FaeaError
+from faea.contract.segment import Segment
 from faea.server import protocol
 from faea.server.calls import CallState
 from faea.server.config import ServerConfig
@@ -39,11 +39,11 @@ from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
 from faea.server.session_folder import SessionFolder
-from faea.server.stepping import SafetyTally, SegmentError, SegmentRequest, build_segment, step_result
+from faea.server.stepping import SafetyTally, SegmentError, build_segment, step_result
 from faea.server.tries import Try
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
 
-__all__ = ["SegmentRequest", "ServerConfig", "SessionError", "SimSession"]
+__all__ = ["Segment", "ServerConfig", "SessionError", "SimSession"]
 
 
 class SessionError(FaeaError):
@@ -284,7 +284,7 @@ class SimSession:
         observation.update(view_fields(camera, view))
         return observation, [view.image] + ([view.depth] if view.depth is not None else [])
 
-    async def step(self, requests: list[SegmentRequest], on_progress: Any = None) -> dict[str, Any]:
+    async def step(self, requests: list[Segment], on_progress: Any = None) -> dict[str, Any]:
         """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
         current = self._current_try()
         spec = self.info.action_spec
@@ -300,7 +300,7 @@ class SimSession:
                 f"call check_success to confirm the outcome, then reset for a new try"
             )
         reply: protocol.StepReply = await self._call(
-            protocol.Step(tuple(s for s, _ in built), reach_radius=REACH_RADIUS, steps_left=remaining), on_progress
+            protocol.Step(tuple(s for s, _ in built), steps_left=remaining), on_progress
         )
         stopped_by = self._worker.stopped_by if self._worker is not None else None
         steps_before = current.steps
@@ -356,8 +356,6 @@ class SimSession:
             )
         camera = camera or self.info.cameras[0]
         self._check_camera(camera)
-        if width % 2 or height % 2:
-            raise SessionError("width and height must be even numbers (H.264 yuv420p)")
         hz = self.info.action_spec.control_hz
         request = self._videos.start_request(current.index, current.steps, camera, width, height, hz)
         return self.call.told(self._videos.started(request, await self._call(request)))

@@ -7,7 +7,6 @@ per-segment summary, why a chain stopped, and the safety supervisor's record of 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +16,7 @@ from faea.adapters.base import ActionSpec
 from faea.adapters.driver import Segment, SegmentResult
 from faea.adapters.errors import FaeaError
 from faea.adapters.safety import SafetyLimits
+from faea.contract.segment import Segment as SegmentRequest
 
 MAX_SAFETY_EVENTS = 100  # meta.json lists at most this many violations (all are counted)
 
@@ -25,44 +25,19 @@ class SegmentError(FaeaError):
     """A segment the session cannot run; the message says what to send instead."""
 
 
-@dataclass(frozen=True)
-class SegmentRequest:
-    """One segment as a tool call asks for it (validated by `build_segment`)."""
-
-    target: list[float]
-    gripper: float
-    max_steps: int = 1
-    tolerance: float | None = None
-    orientation: list[float] | None = None
-    angle_tolerance: float | None = None
-
-
 def build_segment(
     request: SegmentRequest, index: int, total: int, spec: ActionSpec, benchmark: str
 ) -> tuple[Segment, list[float] | None]:
-    """A validated, clipped segment, and the clipped target when clipping changed it."""
+    """The segment the simulator runs, clipped to the workspace, and the clipped target when clipping
+    changed it. Lengths, ranges and finiteness were checked when `request` was made (`faea.contract.segment`);
+    what depends on the simulator is checked here."""
     where = f"segment {index + 1} of {total}: " if total > 1 else ""
-    if len(request.target) != 3:
-        raise SegmentError(
-            f"{where}target has {len(request.target)} numbers; give exactly 3, an absolute "
-            f"end-effector position [x, y, z] in metres (orientation goes in `orientation`)"
-        )
-    if not all(math.isfinite(v) for v in request.target):
-        raise SegmentError(f"{where}target {request.target} is not finite; give three real numbers in metres")
-    if not math.isfinite(request.gripper):
-        raise SegmentError(f"{where}gripper is not finite; give a number in [-1, 1] (-1 open, +1 closed)")
-    if request.tolerance is not None and not math.isfinite(request.tolerance):
-        raise SegmentError(f"{where}tolerance is not finite; give a distance in metres or leave it out")
     orientation = None
     if request.orientation is not None:
         if not spec.orientation_control:
             raise SegmentError(
                 f"{where}orientation is not controllable on {benchmark}: {spec.orientation}. "
                 "Call step again without `orientation`."
-            )
-        if len(request.orientation) != 3 or not all(math.isfinite(v) for v in request.orientation):
-            raise SegmentError(
-                f"{where}orientation must be 3 finite numbers [roll, pitch, yaw] in degrees, got {request.orientation}"
             )
         orientation = tuple(float(v) for v in request.orientation)
     requested = np.asarray(request.target, dtype=np.float64)

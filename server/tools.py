@@ -18,18 +18,18 @@ from typing import Annotated, Any, Literal
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.utilities.types import Image
 from mcp_types import CallToolResult, ResourceLink, TextContent, ToolAnnotations
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
+from faea.contract.segment import AngleTolerance, Gripper, MaxSteps, Orientation, Segment, Target, Tolerance
 from faea.server.arguments import StrictServer
 from faea.server.host_features import add_prompts, add_resources, video_link
 from faea.server.lifespan import Lifespan
 from faea.server.pool import COLD, WorkerSource
-from faea.server.session import SegmentRequest, ServerConfig, SimSession
+from faea.server.session import ServerConfig, SimSession
 from faea.server.sessions import SessionRegistry
 from faea.server.tool_calls import refused_call, run_call
 
-MAX_STEPS_PER_CALL = 500
 MAX_WAYPOINTS = 20
 MAX_PIXELS = 32
 INSTRUCTIONS = """\
@@ -47,50 +47,6 @@ VISION_NOTE = (
     "Vision-only: the state holds the hand, the gripper and the task's goal, not the objects; find them in "
     "camera images (get_obs with camera returns RGB, depth and the camera's intrinsics and extrinsics)."
 )
-
-Target = Annotated[
-    list[float],
-    Field(
-        min_length=3,
-        max_length=3,
-        description="absolute end-effector target [x, y, z] in metres, in the frame reset describes",
-    ),
-]
-Gripper = Annotated[float, Field(ge=-1.0, le=1.0, description="-1 fully open … +1 fully closed")]
-MaxSteps = Annotated[
-    int, Field(ge=1, le=MAX_STEPS_PER_CALL, description="control steps to run at most (1 = one raw step)")
-]
-Tolerance = Annotated[
-    float | None,
-    Field(gt=0.0, le=0.5, description="stop early once the hand is within this many metres of target"),
-]
-Orientation = Annotated[
-    list[float] | None,
-    Field(
-        min_length=3,
-        max_length=3,
-        description="absolute hand orientation [roll, pitch, yaw] in degrees, world frame, extrinsic XYZ "
-        "(as hand_rpy reports it); omit to hold the last commanded orientation. Only where reset says "
-        "orientation is controllable",
-    ),
-]
-AngleTolerance = Annotated[
-    float | None,
-    Field(gt=0.0, le=90.0, description="degrees within which the orientation counts as reached (default 3)"),
-]
-
-
-class Waypoint(BaseModel):
-    """One further motion segment of a `step` call."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    target: Target
-    gripper: Gripper
-    max_steps: MaxSteps = 1
-    tolerance: Tolerance = None
-    orientation: Orientation = None
-    angle_tolerance: AngleTolerance = None
 
 
 def _server_version() -> str:
@@ -258,7 +214,7 @@ def build_server(
         orientation: Orientation = None,
         angle_tolerance: AngleTolerance = None,
         waypoints: Annotated[
-            list[Waypoint] | None,
+            list[Segment] | None,
             Field(
                 max_length=MAX_WAYPOINTS,
                 description="further segments to run in order after this one, each with the same fields "
@@ -281,8 +237,15 @@ def build_server(
         run, whether the (last) target was reached (within `tolerance`, or 1 cm), the distance left, the
         angle error when an orientation was commanded, the new state and whether the task now succeeds.
         """
-        requests = [SegmentRequest(target, gripper, max_steps, tolerance, orientation, angle_tolerance)]
-        requests += [SegmentRequest(**w.model_dump()) for w in waypoints or []]
+        first = Segment(
+            target=target,
+            gripper=gripper,
+            max_steps=max_steps,
+            tolerance=tolerance,
+            orientation=orientation,
+            angle_tolerance=angle_tolerance,
+        )
+        requests = [first, *(waypoints or [])]
         arguments = {
             "target": target,
             "gripper": gripper,

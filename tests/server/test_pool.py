@@ -15,13 +15,14 @@ import anyio
 import pytest
 
 from faea.adapters.driver import Segment
+from faea.contract.segment import Segment as Move
 from faea.launcher.run import RunRequest, run_task
 from faea.server import pool as pool_module
 from faea.server import protocol
 from faea.server.episode import load_episode
 from faea.server.pool import WorkerPool
 from faea.server.replay import replay
-from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
+from faea.server.session import ServerConfig, SessionError, SimSession
 from faea.server.worker import Worker, WorkerCrashed
 from tests.conftest import skip_unless_installed
 from tests.server.video_probe import probe
@@ -141,7 +142,7 @@ async def test_a_spoiled_simulator_is_rebuilt_not_handed_on():
     try:
         await worker.call(protocol.Reset(0), timeout=TIMEOUT)
         with pytest.raises(Exception, match="physics diverged"):
-            await worker.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 2.0, 100), timeout=TIMEOUT)
+            await worker.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 100, 2.0), timeout=TIMEOUT)
         assert worker.reusable, "the process lives and is in step"
         assert (await worker.restart(protocol.Start("fake", "unstable"), TIMEOUT)).reused is False
     finally:
@@ -158,7 +159,7 @@ async def test_a_worker_is_reset_only_for_the_same_settings_and_forgets_its_sess
     try:
         reset = await worker.call(protocol.Reset(0), timeout=TIMEOUT)
         hand = reset.state["hand_pos"]
-        await worker.call(protocol.Step((Segment((hand[0] + 0.05, *hand[1:]), 0.0, 6),), 2.0, 100), timeout=TIMEOUT)
+        await worker.call(protocol.Step((Segment((hand[0] + 0.05, *hand[1:]), 0.0, 6),), 100, 2.0), timeout=TIMEOUT)
         assert (await worker.call(protocol.Observe(), timeout=TIMEOUT)).delayed is not None
         logged = protocol.Start("fake", "reach", latency=3, log_path=os.devnull)
         assert (await worker.restart(logged, TIMEOUT)).reused is True, "a log of its own is no new setting"
@@ -202,14 +203,14 @@ async def test_a_crashed_or_cut_off_worker_is_never_handed_on(tmp_path: Path):
         session = SimSession(ServerConfig(benchmark="fake", task="crash"), "crash", tmp_path / "crash", workers=pool)
         await session.reset(None, None)
         with pytest.raises(SessionError, match="SIGSEGV"):
-            await session.step([SegmentRequest(target=[0.2, 0.2, 0.1], gripper=0.0, max_steps=5)])
+            await session.step([Move(target=[0.2, 0.2, 0.1], gripper=0.0, max_steps=5)])
         await session.close()
         assert pool.idle_pids == [] and not pool.workers[0].alive
 
         hung = await pool.acquire(protocol.Start("fake", "hang"), TIMEOUT)
         await hung.call(protocol.Reset(0), timeout=TIMEOUT)
         with anyio.move_on_after(1.0):  # the caller gives up mid-call: the reply may still come
-            await hung.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 2.0, 100), timeout=TIMEOUT)
+            await hung.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 100, 2.0), timeout=TIMEOUT)
         assert not hung.reusable
         await pool.release(hung)
         assert pool.idle_pids == [] and not hung.alive

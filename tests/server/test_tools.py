@@ -277,23 +277,21 @@ async def test_task_switch_is_refused_unless_allowed(client_factory):
         assert (await call_ok(client, "reset"))["task"] == "reach", "a task that cannot start does not stick"
 
 
-async def test_non_finite_numbers_are_refused_by_the_session(tmp_path: Path):
-    """Non-finite values cannot cross JSON, but an in-process caller can pass them: still refused."""
-    from faea.server.session import SegmentRequest, ServerConfig, SessionError, SimSession
+def test_non_finite_numbers_are_refused_when_a_segment_is_made():
+    """Non-finite values cannot cross JSON, but an in-process caller can pass them: refused at the edge."""
+    from pydantic import ValidationError
 
-    session = SimSession(ServerConfig("fake", "pick-place"), "local", tmp_path)
-    try:
-        await session.reset(None, None)
-        for target, gripper, tolerance in [
-            ([0, float("nan"), 0.1], 0.0, None),
-            ([0, 0, 0.1], float("nan"), None),
-            ([0, 0, 0.1], 0.0, float("inf")),
-        ]:
-            with pytest.raises(SessionError, match="not finite"):
-                await session.step([SegmentRequest(target, gripper, 1, tolerance)])
-        assert (await session.step([SegmentRequest([0, 0, 0.1], 0.0)]))["steps"] == 1
-    finally:
-        await session.close()
+    from faea.contract.segment import Segment
+
+    for fields in (
+        {"target": [0, float("nan"), 0.1], "gripper": 0.0},
+        {"target": [0, 0, 0.1], "gripper": float("nan")},
+        {"target": [0, 0, 0.1], "gripper": 0.0, "tolerance": float("inf")},
+        {"target": [0, 0, 0.1], "gripper": 0.0, "orientation": [180, 0, float("nan")]},
+    ):
+        with pytest.raises(ValidationError, match="finite number"):
+            Segment(**fields)
+    assert Segment(target=[0, 0, 0.1], gripper=0.0).max_steps == 1
 
 
 async def test_try_limit_refuses_further_resets(client_factory):
