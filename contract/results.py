@@ -71,8 +71,10 @@ class Geometry(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    objects: dict[str, dict[str, Any]] = Field(
-        default_factory=dict, description="per object: size (half-extents, m), center (box centre from the origin)"
+    objects: dict[str, dict[str, Any]] | list[str] = Field(
+        default_factory=dict,
+        description="per object: size (half-extents, m), center (box centre from the origin); "
+        "in vision mode only the objects' names",
     )
     joints: dict[str, dict[str, Any]] | None = Field(None, description="articulated joints: ranges, handles")
     regions: dict[str, dict[str, Any]] | None = Field(None, description="goal regions the task names")

@@ -71,9 +71,10 @@ def _integral(value: Any) -> Any:
     return value
 
 
-def _registrar(
-    app: StrictServer, notes: list[str]
-) -> Callable[..., Callable[[Callable[..., Any]], Callable[..., Any]]]:
+Register = Callable[..., Callable[[Callable[..., Any]], Callable[..., Any]]]
+
+
+def _registrar(app: StrictServer, notes: list[str]) -> Register:
     """`register(read_only=, states=)` for `app`'s tools."""
 
     def register(read_only: bool = False, states: bool = False) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
@@ -132,6 +133,18 @@ def build_server(
         "faea", version=_server_version(), instructions=instructions, lifespan=lifespan, log_level="WARNING"
     )
     register = _registrar(app, notes)
+    for add_tool in (_add_reset, _add_get_obs, _add_step, _add_check_success, _add_record):
+        add_tool(register)
+
+    app.on_refusal = refused_call
+    app.seal_schemas()
+    add_prompts(app, config)
+    add_resources(app, config)
+    return app
+
+
+def _add_reset(register: Register) -> None:
+    """Register `reset`."""
 
     @register(states=True)
     async def reset(
@@ -161,6 +174,10 @@ def build_server(
         """
         arguments = {"seed": seed, "task": task}
         return await run_call(ctx, "reset", arguments, lambda s: _typed(ResetResult, s.reset(seed, task)))
+
+
+def _add_get_obs(register: Register) -> None:
+    """Register `get_obs`."""
 
     @register(read_only=True, states=True)
     async def get_obs(
@@ -203,6 +220,10 @@ def build_server(
 
         arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
         return await run_call(ctx, "get_obs", arguments, body)
+
+
+def _add_step(register: Register) -> None:
+    """Register `step`."""
 
     @register(states=True)
     async def step(
@@ -247,13 +268,8 @@ def build_server(
         )
         requests = [first, *(waypoints or [])]
         arguments = {
-            "target": target,
-            "gripper": gripper,
-            "max_steps": max_steps,
-            "tolerance": tolerance,
-            "orientation": orientation,
-            "angle_tolerance": angle_tolerance,
-            "waypoints": [w.model_dump(exclude_none=True) for w in waypoints] if waypoints else None,
+            **first.model_dump(mode="json"),
+            "waypoints": [w.model_dump(mode="json", exclude_none=True) for w in waypoints] if waypoints else None,
         }
 
         async def progress(steps: int, total: int) -> None:
@@ -263,6 +279,10 @@ def build_server(
 
         return await run_call(ctx, "step", arguments, lambda s: _typed(StepResult, s.step(requests, progress)))
 
+
+def _add_check_success(register: Register) -> None:
+    """Register `check_success`."""
+
     @register(read_only=True)
     async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult]:
         """Ask the benchmark itself whether the current try has succeeded.
@@ -271,6 +291,10 @@ def build_server(
         control step of this try at which success held, if any; a successful try is saved as an episode.
         """
         return await run_call(ctx, "check_success", {}, lambda s: _typed(SuccessResult, s.check_success()))
+
+
+def _add_record(register: Register) -> None:
+    """Register `record`."""
 
     @register()
     async def record(
@@ -297,12 +321,6 @@ def build_server(
             return typed(RecordResult, result)
 
         return await run_call(ctx, "record", arguments, body)
-
-    app.on_refusal = refused_call
-    app.seal_schemas()
-    add_prompts(app, config)
-    add_resources(app, config)
-    return app
 
 
 async def _typed(model: type[BaseModel], result: Awaitable[dict[str, Any]]) -> CallToolResult:

@@ -145,7 +145,6 @@ MODULE_ALLOWANCE = {
     "server/session.py": 445,  # one session: worker lifecycle, the five tools, its files
 }
 FUNCTION_ALLOWANCE = {
-    "server/tools.py::build_server": 173,  # the five tools: typed closures over one server, docstrings included
     "launcher/run.py::run_task": 67,
 }
 

@@ -118,7 +118,7 @@ def test_targets_are_world_frame_for_a_rotated_robot_base(benchmark):
     # RollBall's robot stands at (-0.1, 1.0) facing -y: the base-frame conversion must rotate.
     adapter = benchmark.make("RollBall-v1")
     try:
-        assert "facing [0.0, -1.0, 0.0]" in adapter.action_spec.frame
+        assert adapter.action_spec.base_facing == (0.0, -1.0, 0.0) and adapter.action_spec.base_position[1] == 1.0
         target = adapter.hand_position() + np.array([0.05, -0.06, -0.05])
         for _ in range(25):
             adapter.apply(Action(tuple(target), -1.0))

@@ -47,6 +47,7 @@ def test_wipe_has_no_gripper(robosuite):
     adapter = robosuite.make("Wipe")
     try:
         assert "gripper_opening" not in adapter.state()
-        assert "gripper is ignored" in adapter.action_spec.notes
+        assert adapter.action_spec.has_gripper is False
+        assert "gripper command is ignored" in adapter.action_spec.describe()["gripper"]
     finally:
         adapter.close()
