@@ -6,8 +6,8 @@ BIN    := $(VENV)/bin
 LEROBOT_VENV ?= $(VENV)-lerobot
 # Mesa's EGL/GL for MuJoCo's offscreen rendering on a machine without a GPU or a display;
 # tools/install-vulkan.sh adds Mesa 25's lavapipe Vulkan device for SAPIEN (ManiSkill). FFmpeg's
-# shared libraries let torchcodec decode LeRobot's videos; Chromium (with a font) renders the batch report in a test.
-SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 ffmpeg chromium fonts-dejavu-core
+# shared libraries let torchcodec decode LeRobot's videos; Chromium (with a font) renders the batch report in a test, and drives the live view in tests (chromium-driver).
+SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 ffmpeg chromium chromium-driver fonts-dejavu-core
 
 .PHONY: install install-lerobot system-deps demo test lint bench clean
 

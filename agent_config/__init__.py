@@ -41,6 +41,7 @@ def serve_args(
     perturb: str | None = None,
     observation: str | None = None,
     safety: str | None = None,
+    view_port: int | None = None,
 ) -> list[str]:
     """The command (argv) that starts `faea serve` over stdio for one task.
 
@@ -58,6 +59,7 @@ def serve_args(
         "--perturb": perturb,
         "--observation": observation,
         "--safety": safety,
+        "--view-port": view_port,
     }
     for flag, value in options.items():
         if value is not None:
@@ -94,13 +96,15 @@ class AgentSettings:
     perturb: str | None = None
     observation: str = "state"
     safety: str | None = None
+    view_port: int | None = None  # the session's live view (`faea serve --view-port`); None: none
 
-    def serve_options(self) -> dict[str, str | None]:
+    def serve_options(self) -> dict[str, Any]:
         """The serve_args keywords these settings imply."""
         return {
             "perturb": self.perturb,
             "observation": self.observation if self.observation != "state" else None,
             "safety": self.safety,
+            "view_port": self.view_port,
         }
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -14,10 +15,12 @@ from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
 from faea.cli.arguments import (
     add_condition_args,
+    add_view_args,
     episode_limit,
     non_negative_int,
     positive_float,
     positive_int,
+    view_port_of,
 )
 from faea.prompts import VARIANTS
 
@@ -65,7 +68,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_task(args.benchmark, args.task)
     if choose_agent(args.agent)[0] == "scripted":
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
-    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings_of(args), args.agent)
+    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True))
+    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
     try:
@@ -102,6 +106,7 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
         step_timeout=args.step_timeout,
         allow_task_switch=args.allow_task_switch,
         max_episode_steps=args.max_episode_steps,
+        view_port=view_port_of(args),
         **_settings_conditions(args),
     )
     text = json.dumps(config, indent=2) + "\n"
@@ -158,7 +163,13 @@ def cmd_debug(args: argparse.Namespace) -> int:
     slug = args.task.replace("/", "_")
     session_dir = check_out(args.out) / f"debug-{args.benchmark}-{slug}-{time.strftime('%Y%m%d-%H%M%S')}"
     command, *rest = serve_args(
-        args.benchmark, args.task, seed=args.seed, agent="human", session_dir=session_dir, allow_task_switch=True
+        args.benchmark,
+        args.task,
+        seed=args.seed,
+        agent="human",
+        session_dir=session_dir,
+        allow_task_switch=True,
+        view_port=view_port_of(args, fixed=True),
     )
     print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
     from faea.adapters.registry import get_benchmark
@@ -205,6 +216,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--task", required=True)
     run.add_argument("--seed", type=non_negative_int, default=0)
     add_agent_args(run)
+    add_view_args(run)
     run.set_defaults(func=cmd_run)
 
     config = sub.add_parser("mcp-config", help="write an MCP config for `claude --mcp-config` for one task")
@@ -217,6 +229,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     config.add_argument("--step-timeout", type=positive_float, help="seconds before a simulator call is a hang")
     config.add_argument("--allow-task-switch", action="store_true", help="let reset(task=...) switch tasks")
     add_condition_args(config)
+    add_view_args(config)
     config.add_argument("-o", "--output", help="file to write (default: stdout)")
     config.set_defaults(func=cmd_mcp_config)
 
@@ -233,4 +246,5 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     debug.add_argument("--task", required=True)
     debug.add_argument("--seed", type=non_negative_int, default=0)
     debug.add_argument("--out", default="runs")
+    add_view_args(debug)
     debug.set_defaults(func=cmd_debug)

@@ -125,3 +125,28 @@ def add_task_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="task id (see `faea tasks --benchmark B`)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="episode seed / init-state index (default 0)")
     parser.add_argument("--out", default="runs", help="root folder for session outputs (default runs/)")
+
+
+def add_view_args(parser: argparse.ArgumentParser) -> None:
+    """`--view` and `--view-port`: a live web view of the session (docs/view.md)."""
+    parser.add_argument(
+        "--view", action="store_true", help="serve a live web view to watch and steer the session (prints view: URL)"
+    )
+    parser.add_argument(
+        "--view-port", type=port, help="the view's loopback port (default: any free one); implies --view"
+    )
+
+
+def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
+    """The view's port the options ask for (0: any), None for no view; `fixed`: a free port chosen now, for
+    a server another program starts (its URL is printed here)."""
+    wanted = args.view_port if args.view_port is not None else (0 if args.view else None)
+    if wanted == 0 and fixed:
+        import socket
+
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            wanted = probe.getsockname()[1]
+    if fixed and wanted is not None:
+        print(f"view: http://127.0.0.1:{wanted}/", file=sys.stderr)
+    return wanted

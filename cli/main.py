@@ -13,6 +13,7 @@ from faea.cli.batch_commands import add_batch_command
 from faea.cli.claude_command import add_claude_command
 from faea.cli.data_commands import add_data_commands
 from faea.cli.server_commands import add_server_commands
+from faea.cli.view_commands import add_view_commands
 
 
 def _version() -> str:
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_batch_command(sub)
     add_data_commands(sub)
     add_claude_command(sub)
+    add_view_commands(sub)
     return parser
 
 

@@ -13,11 +13,13 @@ from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, c
 from faea.cli.arguments import (
     add_condition_args,
     add_task_args,
+    add_view_args,
     episode_limit,
     fail,
     port,
     positive_float,
     positive_int,
+    view_port_of,
 )
 
 
@@ -39,6 +41,7 @@ def server_config(args: argparse.Namespace) -> Any:
         observation=args.observation,
         perturbation=args.perturb,
         safety=args.safety,
+        view_port=view_port_of(args),
     )
 
 
@@ -216,6 +219,7 @@ def _add_serve_args(serve: argparse.ArgumentParser) -> None:
         help="control steps per try (default: the benchmark's own limit; see docs/launcher.md for the paper's)",
     )
     add_condition_args(serve)
+    add_view_args(serve)
     serve.add_argument("--session-dir", help="stdio: write the session's files into this folder (not under --out)")
     serve.add_argument(
         "--auth-token-file",

@@ -95,6 +95,9 @@ class ResetResult(_Result):
     settled_after_steps: int | None = Field(None, description="no-op control steps the reset ran for objects to rest")
     state: State = Field(description="the initial state: hand_pos, <object>_pos, *_rpy, gripper, moving")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
+    operator_notes: list[str] | None = Field(
+        None, description="notes from the person watching (the live view): read them, they steer this run"
+    )
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
@@ -142,6 +145,9 @@ class StepResult(_Result):
     stopped_by: Literal["timeout", "cancel"] | None = Field(None, description="why the call was stopped early")
     notes: list[str] | None = Field(None, description="what else to know: clipping, the episode limit, a chain's stop")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
+    operator_notes: list[str] | None = Field(
+        None, description="notes from the person watching (the live view): read them, they steer this run"
+    )
 
 
 class CameraView(BaseModel):
@@ -168,6 +174,9 @@ class Observation(_Result):
     camera: CameraView | None = Field(None, description="with a depth camera: its pinhole model")
     pixels: list[dict[str, Any]] | None = Field(None, description="the asked pixels: depth (m) and world point")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
+    operator_notes: list[str] | None = Field(
+        None, description="notes from the person watching (the live view): read them, they steer this run"
+    )
 
 
 class SuccessResult(_Result):
@@ -176,6 +185,9 @@ class SuccessResult(_Result):
     t: int = Field(description="control steps of this try so far")
     succeeded_at_step: int | None = Field(None, description="the first control step of this try where it held")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
+    operator_notes: list[str] | None = Field(
+        None, description="notes from the person watching (the live view): read them, they steer this run"
+    )
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
@@ -189,3 +201,6 @@ class RecordResult(_Result):
     frames: int | None = Field(None, description="frames in the stopped video")
     note: str | None = Field(None, description="what else to know (the frame cap)")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
+    operator_notes: list[str] | None = Field(
+        None, description="notes from the person watching (the live view): read them, they steer this run"
+    )

@@ -10,7 +10,7 @@ from faea.server.files import JsonLines, capped, capped_value, digest, now
 
 class CallLog:
     """``tool_calls.jsonl``: time, session (a digest, never the id), tool, arguments, result, duration, error,
-    and ``cancelled: true`` for a call its client cancelled.
+    ``cancelled: true`` for a call its client cancelled, and ``operator_notes`` for one that carried notes.
 
     Results are kept whole (text; an image is described by its size), so a log can grade a run.
     Arguments and errors echo what a client sent, capped (`faea.server.files.ECHO_LIMIT`).
@@ -51,8 +51,10 @@ class CallLog:
         duration_s: float,
         error: str | None,
         cancelled: bool = False,
+        notes: list[str] | None = None,
     ) -> None:
-        """One call; `cancelled`: its client gave up on it (it still ran to its end, and counts)."""
+        """One call; `cancelled`: its client gave up on it (it still ran to its end, and counts); `notes`:
+        the operator's notes its result carried (`faea.server.live`)."""
         self.count += 1
         record = {
             "time": now(),
@@ -65,6 +67,8 @@ class CallLog:
         }
         if cancelled:
             record["cancelled"] = True
+        if notes:
+            record["operator_notes"] = [capped(note, 2000) for note in notes]
         if self._lines is not None:
             self._lines.write(record)
         elif len(self._early) < self._keep:

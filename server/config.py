@@ -26,6 +26,7 @@ class ServerConfig:
     observation: str = "state"  # "vision": proprioception, the goal, and cameras (`faea.server.observation`)
     perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
     safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
+    view_port: int | None = None  # the live view's loopback port (0: any free one); None: no view
 
     def conditions(self) -> dict[str, Any]:
         """The observation mode, perturbation and safety limits, for meta.json and episode.json."""

@@ -1,4 +1,4 @@
-"""What runs beside the tools for the server's lifetime: the session registry, prewarm, signals."""
+"""What runs beside the tools for the server's lifetime: the session registry, prewarm, signals, the live view."""
 
 from __future__ import annotations
 
@@ -8,13 +8,16 @@ import signal
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import anyio
 
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError
 from faea.server.sessions import LOCAL_SESSION, SessionRegistry
+
+if TYPE_CHECKING:
+    from faea.server.live.web import ViewServer
 
 
 @dataclass(frozen=True)
@@ -45,14 +48,32 @@ class Lifespan:
                 self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout, workers=self.workers
             )
         async with registry.running(), anyio.create_task_group() as tasks:
+            view = _live_view(registry, self.config.view_port, tasks) if self.config.view_port is not None else None
             if self.prewarm:
                 tasks.start_soon(_prewarm, registry)
             if self.exit_on_signal:
-                tasks.start_soon(_exit_on_signal, registry)
+                tasks.start_soon(_exit_on_signal, registry, view)
             try:
                 yield registry
             finally:
+                if view is not None:
+                    with anyio.CancelScope(shield=True):
+                        await view.stop()
                 tasks.cancel_scope.cancel()
+
+
+def _live_view(registry: SessionRegistry, port: int, tasks: Any) -> ViewServer:
+    """The live view (`faea.server.live`) of this server's sessions, on a loopback port."""
+    from faea.server.live.hub import LiveHub
+    from faea.server.live.web import ViewServer, bind, view_app
+
+    listener = bind(port)
+    hub = registry.live = registry.live or LiveHub()
+    view = ViewServer(view_app(hub, lambda: listener.getsockname()[1]), listener, [hub])
+    hub.url = view.url
+    tasks.start_soon(view.serve)
+    tasks.start_soon(hub.refresh_forever)
+    return view
 
 
 async def _prewarm(registry: SessionRegistry) -> None:
@@ -63,8 +84,10 @@ async def _prewarm(registry: SessionRegistry) -> None:
             await session.start_worker()
 
 
-async def _exit_on_signal(registry: SessionRegistry) -> None:
+async def _exit_on_signal(registry: SessionRegistry, view: ViewServer | None) -> None:
     with anyio.open_signal_receiver(signal.SIGINT, signal.SIGTERM) as signals:
         async for received in signals:
             await registry.close_all()
+            if view is not None:
+                await view.stop(timeout=1.0)
             os._exit(128 + received)

@@ -23,6 +23,12 @@ far they got (`SegmentResult.cancelled`); any other request just finishes. A `Ca
 already answered is ignored. A `Step` that runs for more than `FIRST_PROGRESS_S` also sends `Progress`
 frames (its id, then every `PROGRESS_EVERY_S`) before its reply: how many control steps it has run.
 
+`Watch` (no reply; sent at any time between frames) asks the child for a live view's frames: while
+it is set, a running `Step` sends a `Frame` (a camera image, not its reply) now and then (every
+`Watch.every_s` at most, and so that rendering takes under `WATCH_SHARE` of the wall time), and a
+`Reset` or `Step` sends one more just before its reply. `Watch(None)` stops them; nothing is
+rendered for the view otherwise, and rendering never changes the simulation.
+
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
 stops answering is detected by the server, not reported.
@@ -47,6 +53,7 @@ from faea.adapters.safety import SafetyLimits
 HEADER = struct.Struct(">Q")
 FIRST_PROGRESS_S = 1.0
 PROGRESS_EVERY_S = 0.5
+WATCH_SHARE = 1 / 15  # the most of a step's wall time a live view's rendering may take
 
 
 # --- requests ----------------------------------------------------------------------------------
@@ -173,6 +180,24 @@ class Progress:
 
 
 @dataclass(frozen=True)
+class Watch:
+    """Live-view frames of `camera` (None: none) at `width` x `height`, at most one per `every_s` seconds."""
+
+    camera: str | None
+    width: int = 320
+    height: int = 240
+    every_s: float = 0.25
+
+
+@dataclass(frozen=True)
+class Frame:
+    """Sent by the child while `Watch` is set (not a reply): the live view's image at control step `t`."""
+
+    image: PngImage
+    t: int
+
+
+@dataclass(frozen=True)
 class Cancel:
     """Stop the running request (the frame's id names it) at its next control step; no reply."""
 
@@ -196,6 +221,7 @@ Request = (
     | TraceStart
     | TraceNext
     | ReplayNative
+    | Watch
     | Cancel
     | Close
 )

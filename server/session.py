@@ -138,6 +138,10 @@ class SimSession:
             self._slots.release(self)
 
     @property
+    def worker(self) -> Worker | None:
+        return self._worker
+
+    @property
     def info(self) -> protocol.WorkerInfo:
         assert self._info is not None, "no simulator has started"
         return self._info
@@ -328,14 +332,8 @@ class SimSession:
     async def check_success(self) -> dict[str, Any]:
         current = self._current_try()
         success = await self._call(protocol.CheckSuccess())
-        return self.call.told(
-            {
-                "success": success,
-                "try": current.index,
-                "t": current.steps,
-                "succeeded_at_step": current.success_step,
-            }
-        )
+        result = {"success": success, "try": current.index, "t": current.steps}
+        return self.call.told({**result, "succeeded_at_step": current.success_step})
 
     async def record(self, action: str, camera: str | None, width: int, height: int) -> dict[str, Any]:
         if action == "stop":
@@ -374,7 +372,8 @@ class SimSession:
         if self.closed:  # a call that was cut off by the session's end: its files are closed
             return
         self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
-        self.calls.write(tool, arguments, result, duration_s, error, cancelled=self.call.interrupted)
+        notes = self.call.delivered if not self.call.interrupted else []
+        self.calls.write(tool, arguments, result, duration_s, error, cancelled=self.call.interrupted, notes=notes)
         self.call.ended(tool, completed=error is None)
         self.write_meta()
 
@@ -411,6 +410,7 @@ class SimSession:
                 **self._videos.listed(),
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,
+                "operator_notes": self.call.notes_delivered,
                 **self._conditions(),
                 "safety_violations": self._safety.total,
                 "safety": self._safety.meta(),

@@ -31,6 +31,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import anyio
 from anyio.abc import TaskGroup
@@ -39,6 +40,9 @@ from faea.server.http_limits import CLIENT_SHARE, share_of
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
 from faea.server.worker import CANCEL_GRACE_S
+
+if TYPE_CHECKING:
+    from faea.server.live.hub import LiveHub
 
 LOCAL_SESSION = "local"
 SESSION_HEADER = "x-faea-session"
@@ -116,6 +120,7 @@ class SessionRegistry:
         # Ends the SDK's own session of a handshake key (the HTTP transport sets it): a session
         # ended here then answers 404, and an MCP client starts a new one, as the spec says.
         self.close_transport: Callable[[str], Awaitable[None]] | None = None
+        self.live: LiveHub | None = None  # what the live view shows of the sessions, when one is served
 
     def _out_dir(self) -> Path:
         if self.config.session_dir is not None:

@@ -236,6 +236,12 @@ class Simulation:
         image = self.adapter.render(request.camera, request.width, request.height)
         return protocol.PngImage(encode_png(image), request.width, request.height)
 
+    def live_frame(self, watch: protocol.Watch) -> protocol.Frame:
+        """The live view's image (`protocol.Watch`): read from the simulator, which it leaves as it was."""
+        assert watch.camera is not None
+        image = self.adapter.render(watch.camera, watch.width, watch.height)
+        return protocol.Frame(protocol.PngImage(encode_png(image), watch.width, watch.height), self.steps)
+
     def _view(self, request: protocol.View) -> protocol.ViewReply:
         """The image, and where the adapter has depth cameras its camera model, depth and asked points."""
         image = self.adapter.render(request.camera, request.width, request.height)

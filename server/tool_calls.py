@@ -14,6 +14,7 @@ from mcp_types import CallToolResult, ImageContent, TextContent
 
 from faea.adapters.errors import FaeaError
 from faea.server.auth import client_of
+from faea.server.live.hub import SessionLive
 from faea.server.session import SessionError, SimSession
 from faea.server.sessions import LOCAL_SESSION, SESSION_HEADER, SessionRegistry, mcp_key
 
@@ -27,10 +28,38 @@ async def run_call(
         session = await session_for(ctx, registry)
     except SessionError as exc:
         raise ToolError(str(exc)) from None
+    live = registry.live.of(session) if registry.live is not None else None
+    if live is not None:
+        await live.before_call(name)  # the operator may have paused the session, or ended its try
     async with session.lock:
         if session.closed:  # it ended while this call waited for the one before
             raise ToolError("this session has ended; open a new session")
-        return await _whole_call(session, name, arguments, body)
+        if live is None:
+            return await _whole_call(session, name, arguments, body)
+        return await _watched_call(live, session, name, arguments, body)
+
+
+async def _watched_call(
+    live: SessionLive,
+    session: SimSession,
+    name: str,
+    arguments: dict[str, Any],
+    body: Callable[[SimSession], Awaitable[Any]],
+) -> Any:
+    """`_whole_call`, shown on the live view as it starts and ends."""
+    entry = live.call_started(name, arguments)
+    started = time.perf_counter()
+    try:
+        result = await _whole_call(session, name, arguments, body)
+    except anyio.get_cancelled_exc_class():
+        live.call_ended(entry, None, "cancelled by its client (it ran to its end)", time.perf_counter() - started)
+        raise
+    except Exception as exc:
+        message = str(exc) if isinstance(exc, ToolError) else f"internal: {exc!r}"
+        live.call_ended(entry, None, message, time.perf_counter() - started)
+        raise
+    live.call_ended(entry, result, None, time.perf_counter() - started)
+    return result
 
 
 async def _whole_call(
@@ -91,6 +120,8 @@ async def refused_call(name: str, arguments: dict[str, Any], message: str, ctx: 
     except SessionError:
         return
     session.record_call(name, arguments, None, 0.0, message)
+    if registry.live is not None:
+        registry.live.of(session).refused(name, arguments, message)
 
 
 def _logged(result: Any) -> str:

@@ -90,6 +90,9 @@ class Worker:
         self._abandoned: int | None = None  # a request whose caller gave up before its reply came
         self.stopped_by: str | None = None  # why the last call was asked to stop: "interrupt", "timeout"
         self._on_progress: Any = None
+        self.watch: protocol.Watch | None = None  # the live view's frames asked of the child (`protocol.Watch`)
+        self._watch_unsent = False
+        self.on_frame: Any = None  # (protocol.Frame) -> None: where the child's live-view frames go
         self.info: protocol.WorkerInfo | None = None
         self.started_with: protocol.Start | None = None
         self.log_path: str | None = None  # where the simulator's output goes (a Start or Reset sets it)
@@ -140,6 +143,16 @@ class Worker:
             self._waiting.deadline = min(self._waiting.deadline, anyio.current_time() + CANCEL_GRACE_S)
         return True
 
+    def set_watch(self, watch: protocol.Watch | None) -> None:
+        """Ask the child for live-view frames (None: no more). Sent at once, or, while a request is still
+        being sent, right after it: a frame never goes out inside another."""
+        if watch == self.watch or not self.alive:
+            return
+        self.watch = watch
+        self._watch_unsent = self._running is not None and not self._sent
+        if not self._watch_unsent:
+            self._send_now(protocol.encode(0, watch or protocol.Watch(None)))
+
     async def call(
         self, request: protocol.Request, *, timeout: float, what: str | None = None, on_progress: Any = None
     ) -> Any:
@@ -185,6 +198,9 @@ class Worker:
         if sending.cancelled_caught:
             raise self._hung(f"the simulator did not take a request within {timeout:g} s during {what}")
         self._sent = True
+        if self._watch_unsent:
+            self._watch_unsent = False
+            self._send_now(protocol.encode(0, self.watch or protocol.Watch(None)))
         if self.stopped_by is not None:  # interrupted while it was being sent
             self._send_cancel(request_id)
         try:
@@ -220,6 +236,10 @@ class Worker:
     async def _reply_to(self, request_id: int) -> Any:
         while True:
             reply_id, reply = protocol.decode(await self._receive_frame())
+            if isinstance(reply, protocol.Frame):
+                if self.on_frame is not None:
+                    self.on_frame(reply)
+                continue
             if not isinstance(reply, protocol.Progress):
                 break
             if reply_id == request_id and self._on_progress is not None and self._running == request_id:
@@ -234,7 +254,9 @@ class Worker:
 
     def _send_cancel(self, request_id: int) -> None:
         """A `Cancel` frame, sent at once: it is small, and the child reads every frame it is sent."""
-        frame = protocol.encode(request_id, protocol.Cancel())
+        self._send_now(protocol.encode(request_id, protocol.Cancel()))
+
+    def _send_now(self, frame: bytes) -> None:
         with contextlib.suppress(OSError):
             self._socket.settimeout(1.0)
             try:

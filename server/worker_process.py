@@ -17,6 +17,7 @@ import sys
 import time
 import traceback
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 from faea.server import protocol
@@ -63,12 +64,17 @@ class _Inbox:
         self._next_poll = 0.0
         self._done = self._total = 0  # control steps of the running request, and at most how many
         self._next_progress = 0.0
+        self.watch: protocol.Watch | None = None  # the live view's frames (`protocol.Watch`)
+        self.render: Callable[[protocol.Watch], protocol.Frame] | None = None  # set once a simulator is built
+        self._next_frame = 0.0
 
     def next_request(self) -> tuple[int, Any]:
         """The next request to answer (blocks); `Cancel` frames of finished requests are skipped."""
         while True:
             request_id, message = self._queued.popleft() if self._queued else _read_frame(self.sock)
-            if not isinstance(message, protocol.Cancel):
+            if isinstance(message, protocol.Watch):
+                self._set_watch(message)
+            elif not isinstance(message, protocol.Cancel):
                 self._running, self._stopped = request_id, False
                 self._done, self._total = 0, _planned_steps(message)
                 self._next_progress = time.monotonic() + protocol.FIRST_PROGRESS_S
@@ -83,7 +89,32 @@ class _Inbox:
             self._next_progress = clock + protocol.PROGRESS_EVERY_S
             with contextlib.suppress(OSError):
                 self.sock.sendall(protocol.encode(self._running, protocol.Progress(self._done, self._total)))
+        self.send_frame(clock)
         return self.stop_requested()
+
+    def send_frame(self, clock: float | None = None) -> None:
+        """A live-view frame, when one is asked for and due: no sooner than `Watch.every_s` after the last,
+        and late enough that rendering takes at most `protocol.WATCH_SHARE` of the time."""
+        watch = self.watch
+        if watch is None or watch.camera is None or self.render is None or self._running is None:
+            return
+        if (time.monotonic() if clock is None else clock) < self._next_frame:
+            return
+        began = time.monotonic()
+        try:
+            frame = self.render(watch)
+        except Exception as exc:  # a camera the simulator lacks: the view goes dark, the request goes on
+            print(f"live view: no frame from camera {watch.camera!r}: {exc}", file=sys.stderr)
+            self.watch = None
+            return
+        cost = time.monotonic() - began
+        self._next_frame = began + max(watch.every_s, cost / protocol.WATCH_SHARE)
+        with contextlib.suppress(OSError):
+            self.sock.sendall(protocol.encode(self._running, frame))
+
+    def _set_watch(self, watch: protocol.Watch) -> None:
+        self.watch = watch if watch.camera is not None else None
+        self._next_frame = 0.0
 
     def stop_requested(self) -> bool:
         if self._stopped:
@@ -101,6 +132,8 @@ class _Inbox:
                 break
             if isinstance(message, protocol.Cancel):
                 self._stopped = self._stopped or request_id == self._running
+            elif isinstance(message, protocol.Watch):
+                self._set_watch(message)
             else:
                 self._stopped = self._stopped or isinstance(message, protocol.Close)
                 self._queued.append((request_id, message))
@@ -146,6 +179,7 @@ def serve(sock: socket.socket) -> None:
                     sock.sendall(protocol.encode(request_id, failed))
                     return  # the handle kills a worker that failed to start
                 reply: protocol.Reply = Ok(simulation.info())
+                inbox.render = simulation.live_frame
             elif simulation is None:
                 reply = Failed("internal", f"{type(request).__name__} before Start: no simulator is built")
             else:
@@ -153,6 +187,8 @@ def serve(sock: socket.socket) -> None:
                     reply = Ok(simulation.handle(request, inbox.after_step))
                 except Exception as exc:
                     reply = _failure(exc)
+                if isinstance(request, protocol.Reset | protocol.Step):
+                    inbox.send_frame()  # the scene as this request left it (when a frame is due)
             try:
                 sock.sendall(protocol.encode(request_id, reply))
             except (BrokenPipeError, ConnectionResetError):

@@ -1,0 +1,288 @@
+"""What a person watching a session sees and steers (`faea.server.live.web` serves it).
+
+Each session a call touches gets a `SessionLive`: its timeline of tool calls as they happen, the
+latest camera frame, the task, its goal, its tries and their outcomes, `t` and the steps left, and
+the operator's steering: notes (delivered once, in the agent's next tool result, as
+``operator_notes``), pause (the next call waits) and "end this try" (a running step stops at its next
+control step; further steps are refused until a reset).
+
+Frames are rendered only while somebody watches (an open event stream): the session's worker is
+then asked for them (`faea.server.protocol.Watch`); with nobody watching it is asked for none.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from typing import Any
+
+import anyio
+from mcp_types import CallToolResult
+
+from faea.server import protocol
+from faea.server.files import capped, digest
+from faea.server.session import SimSession
+from faea.server.worker import WorkerError
+
+MAX_TIMELINE = 5000  # calls a live session keeps for the page (its log on disk keeps them all)
+MAX_NOTE = 2000  # characters of one operator note
+FRAME_SIZE = (320, 240)
+SNAPSHOT_AFTER_S = 0.3  # an idle session's frame is brought up to date this long after its last call
+_SHORT = 300  # characters of a result the timeline shows
+
+
+class SteeringError(ValueError):
+    """A steering request the session cannot take; the message says what is valid."""
+
+
+class SessionLive:
+    """One session as the page shows it, and the operator's steering of it."""
+
+    def __init__(self, session: SimSession | None, title: dict[str, Any], key: str) -> None:
+        self.session = session
+        self.id = digest(key)[:12]  # public: the session id itself is a secret
+        self.status: dict[str, Any] = {**title, "tries": [], "paused": False, "try_ended": False}
+        self.timeline: list[dict[str, Any]] = []
+        self.dropped = 0
+        self.frame: protocol.Frame | None = None
+        self.frame_seq = 0
+        self.camera: str | None = None
+        self.watchers = 0
+        self._queues: set[asyncio.Queue[dict[str, Any]]] = set()
+        self._resumed = anyio.Event()
+        self._resumed.set()
+        self._snapshot_due = 0.0
+
+    # --- what the page reads -------------------------------------------------------------------
+
+    @property
+    def live(self) -> bool:
+        return self.session is not None and not self.session.closed
+
+    def summary(self) -> dict[str, Any]:
+        keys = ("benchmark", "task", "instruction", "t", "steps_left", "success", "paused")
+        return {"id": self.id, "live": self.live, "calls": len(self.timeline) + self.dropped} | {
+            k: self.status.get(k) for k in keys
+        }
+
+    def snapshot(self) -> dict[str, Any]:
+        notes = self.session.call.pending_notes if self.session is not None else []
+        status = {**self.status, "camera": self.camera, "notes_pending": notes, "live": self.live}
+        return {"id": self.id, "status": status, "timeline": self.timeline, "frame": self.frame_info()}
+
+    def frame_info(self) -> dict[str, Any] | None:
+        if self.frame is None:
+            return None
+        return {"seq": self.frame_seq, "t": self.frame.t, "camera": self.camera}
+
+    def subscribe(self) -> asyncio.Queue[dict[str, Any]]:
+        """An event stream opened: somebody watches, so frames are rendered from now on."""
+        queue: asyncio.Queue[dict[str, Any]] = asyncio.Queue(maxsize=256)
+        self._queues.add(queue)
+        self.watchers += 1
+        self.sync_worker()
+        self._snapshot_due = time.monotonic()
+        return queue
+
+    def unsubscribe(self, queue: asyncio.Queue[dict[str, Any]]) -> None:
+        self._queues.discard(queue)
+        self.watchers -= 1
+        self.sync_worker()
+
+    def close_streams(self) -> None:
+        """End every open event stream (the view is shutting down)."""
+        for queue in self._queues:
+            with contextlib.suppress(asyncio.QueueFull):
+                queue.put_nowait(None)  # type: ignore[arg-type]
+
+    def publish(self, event: dict[str, Any]) -> None:
+        for queue in self._queues:
+            with contextlib.suppress(asyncio.QueueFull):  # a page that stopped reading misses events
+                queue.put_nowait(event)
+
+    # --- the calls, as they happen -------------------------------------------------------------
+
+    async def before_call(self, tool: str) -> None:
+        """Wait while the operator has paused the session; refuse a step in a try the operator ended."""
+        if self.status["paused"]:
+            self.publish({"type": "waiting", "tool": tool})
+            await self._resumed.wait()
+        if tool == "step" and self.status["try_ended"]:
+            from mcp.server.mcpserver.exceptions import ToolError
+
+            raise ToolError(
+                "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
+            )
+
+    def call_started(self, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
+        self.sync_worker()
+        entry = {"index": len(self.timeline) + self.dropped + 1, "tool": tool, "arguments": arguments}
+        entry |= {"started": time.time(), "running": True}
+        self.timeline.append(entry)
+        if len(self.timeline) > MAX_TIMELINE:
+            self.timeline.pop(0)
+            self.dropped += 1
+        self.publish({"type": "call", "call": entry})
+        return entry
+
+    def call_ended(
+        self, entry: dict[str, Any], result: Any, error: str | None, duration_s: float, refused: bool = False
+    ) -> None:
+        structured = result.structured_content if isinstance(result, CallToolResult) else None
+        entry.update(running=False, duration_ms=round(duration_s * 1000, 1), error=error and capped(error, 2000))
+        if refused:
+            entry["refused"] = True
+        if structured:
+            entry["result"] = capped(_short(structured), _SHORT)
+            entry["t"] = structured.get("t", structured.get("state", {}).get("t"))
+            if structured.get("operator_notes"):
+                entry["notes"] = structured["operator_notes"]
+            self._absorb(entry["tool"], structured)
+            hand = (structured.get("state") or {}).get("hand_pos")
+            if hand is not None:
+                entry["hand"] = hand
+        entry["try"] = len(self.status["tries"]) or None
+        if self.session is not None and self.session.call.interrupted:
+            entry["cancelled"] = True
+        self.publish({"type": "call", "call": entry})
+        self.publish({"type": "status", "status": self.snapshot()["status"]})
+        self._snapshot_due = time.monotonic() + SNAPSHOT_AFTER_S
+
+    def refused(self, tool: str, arguments: dict[str, Any], message: str) -> None:
+        self.call_ended(self.call_started(tool, arguments), None, message, 0.0, refused=True)
+
+    def _absorb(self, tool: str, result: dict[str, Any]) -> None:
+        """The status the page shows, from a result's typed fields."""
+        status = self.status
+        if tool == "reset":
+            for key in ("task", "instruction", "goal", "cameras", "observation", "tries_left"):
+                if key in result:
+                    status[key] = result[key]
+            status["tries"].append({"try": result.get("try"), "seed": result.get("seed"), "success": False, "t": 0})
+            status.update(t=0, success=False, try_ended=False, steps_left=result["action"].get("max_episode_steps"))
+            if self.camera is None and result.get("cameras"):
+                self.camera = result["cameras"][0]
+                self.sync_worker()
+        for key in ("t", "steps_left", "success", "safety_violations"):
+            if key in result:
+                status[key] = result[key]
+        if "state" in result:
+            status["state"] = result["state"]
+        if status["tries"]:
+            current = status["tries"][-1]
+            current["t"] = status.get("t", current["t"])
+            current["success"] = bool(current["success"] or result.get("success"))
+
+    # --- frames --------------------------------------------------------------------------------
+
+    def sync_worker(self) -> None:
+        """Ask the session's simulator for frames exactly while somebody watches (and a camera is known)."""
+        worker = self.session.worker if self.session is not None else None
+        if worker is None:
+            return
+        wanted = self.camera is not None and self.watchers > 0
+        worker.on_frame = self.on_frame
+        worker.set_watch(protocol.Watch(self.camera, *FRAME_SIZE) if wanted else None)
+
+    def on_frame(self, frame: protocol.Frame) -> None:
+        self.frame, self.frame_seq = frame, self.frame_seq + 1
+        self.publish({"type": "frame", "frame": self.frame_info()})
+
+    async def refresh_frame(self) -> None:
+        """An idle, watched session's frame, brought up to date after its last call (or a new camera)."""
+        session = self.session
+        if session is None or not self.watchers or self.camera is None or time.monotonic() < self._snapshot_due:
+            return
+        self._snapshot_due = float("inf")
+        if session.lock.locked() or session.worker is None or session.closed or "t" not in self.status:
+            return
+        async with session.lock:
+            worker = session.worker
+            if worker is None or session.closed:
+                return
+            with contextlib.suppress(WorkerError):
+                image = await worker.call(protocol.Render(self.camera, *FRAME_SIZE), timeout=30)
+                self.on_frame(protocol.Frame(image, int(self.status.get("t") or 0)))
+
+    # --- steering ------------------------------------------------------------------------------
+
+    def note(self, text: str) -> None:
+        text = text.strip()
+        if not text or len(text) > MAX_NOTE:
+            raise SteeringError(f"a note is 1 to {MAX_NOTE} characters of text")
+        if self.session is None or not self.live:
+            raise SteeringError("this session has ended: a note can no longer reach its agent")
+        self.session.call.add_note(text)
+        self.publish({"type": "note", "text": text})
+
+    def pause(self) -> None:
+        self.status["paused"] = True
+        self._resumed = anyio.Event()
+        self.publish({"type": "status", "status": self.snapshot()["status"]})
+
+    def resume(self) -> None:
+        self.status["paused"] = False
+        self._resumed.set()
+        self.publish({"type": "status", "status": self.snapshot()["status"]})
+
+    def end_try(self) -> None:
+        if "t" not in self.status:
+            raise SteeringError("no try is running: the agent has not called reset yet")
+        self.status["try_ended"] = True
+        if self.session is not None:
+            self.session.interrupt()  # a running step stops at its next control step
+        self.publish({"type": "status", "status": self.snapshot()["status"]})
+
+    def set_camera(self, camera: str) -> None:
+        cameras = self.status.get("cameras") or []
+        if camera not in cameras:
+            raise SteeringError(f"unknown camera {capped(camera, 100)!r}; valid cameras: {', '.join(cameras)}")
+        self.camera = camera
+        self.sync_worker()
+        self._snapshot_due = time.monotonic()
+
+
+def _short(result: dict[str, Any]) -> str:
+    """A result in a line: its outcome fields, not the state."""
+    import json
+
+    keys = [k for k in result if k not in ("state", "action", "geometry", "goal", "instruction", "cameras")]
+    return json.dumps({k: result[k] for k in keys}, separators=(",", ":"), default=str)
+
+
+class LiveHub:
+    """Every session of this server process the view shows, live ones and those that ended."""
+
+    def __init__(self) -> None:
+        self.sessions: dict[str, SessionLive] = {}
+        self.url: str | None = None  # where the page is served, once it is
+        self._by_session: dict[int, SessionLive] = {}
+
+    def of(self, session: SimSession) -> SessionLive:
+        live = self._by_session.get(id(session))
+        if live is None or live.session is not session:
+            config = session.config
+            title = {"benchmark": config.benchmark, "task": session.task_id}
+            live = SessionLive(session, title, session.id)
+            self._by_session[id(session)] = live
+            self.sessions[live.id] = live
+        return live
+
+    def get(self, session_id: str | None) -> SessionLive:
+        if session_id is None:
+            live = [s for s in self.sessions.values() if s.live] or list(self.sessions.values())
+            if not live:
+                raise LookupError("no session has made a tool call yet")
+            return live[-1]
+        try:
+            return self.sessions[session_id]
+        except KeyError:
+            valid = ", ".join(self.sessions) or "none yet"
+            raise LookupError(f"no session {capped(session_id, 40)!r}; sessions: {valid}") from None
+
+    async def refresh_forever(self, interval: float = 0.1) -> None:
+        while True:
+            for live in list(self.sessions.values()):
+                await live.refresh_frame()
+            await anyio.sleep(interval)

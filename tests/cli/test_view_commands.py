@@ -1,0 +1,129 @@
+"""`faea note` against a served session's live view, and `faea view` over finished session and batch
+folders (the page in a real browser), as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import anyio
+import pytest
+from mcp.client import Client
+from mcp.client.stdio import StdioServerParameters
+
+from faea.agent_config import serve_args
+from tests.conftest import call_ok, faea_command, session_dir
+from tests.server.live.test_page import ROWS, Page, browser
+from tests.server.live.viewing import fetch, request
+
+pytestmark = pytest.mark.anyio
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def note(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(faea_command("note", *args), capture_output=True, text=True, timeout=60)
+
+
+async def _wait_for_view(url: str) -> None:
+    with anyio.fail_after(60):
+        while True:
+            try:
+                if (await fetch(url + "api/sessions"))[0] == 200:
+                    return
+            except OSError:
+                pass
+            await anyio.sleep(0.2)
+
+
+async def test_faea_note_reaches_the_agent_of_a_served_session(tmp_path: Path):
+    port = _free_port()
+    url = f"http://127.0.0.1:{port}/"
+    command, *args = serve_args("fake", "pick-place", session_dir=tmp_path / "session", view_port=port)
+    async with Client(StdioServerParameters(command=command, args=args)) as client:
+        await call_ok(client, "reset")
+        await _wait_for_view(url)
+        done = await anyio.to_thread.run_sync(lambda: note(url, "the", "cube", "is", "left"))
+        assert done.returncode == 0 and "note queued for session" in done.stdout, done.stderr
+        assert (await call_ok(client, "get_obs"))["operator_notes"] == ["the cube is left"]
+        refused = await anyio.to_thread.run_sync(lambda: note(url, "--session", "nope", "hello"))
+        assert refused.returncode == 2 and "no session 'nope'" in refused.stderr
+    gone = note(url, "anyone?")
+    assert gone.returncode == 2 and f"no view answers at http://127.0.0.1:{port}" in gone.stderr
+
+
+def _serve_folder(folder: Path) -> tuple[subprocess.Popen[str], str]:
+    process = subprocess.Popen(faea_command("view", str(folder)), stderr=subprocess.PIPE, text=True)
+    assert process.stderr is not None
+    for line in process.stderr:
+        if line.startswith("view: "):
+            return process, line.split()[1]
+    raise AssertionError(f"faea view printed no view: line (exit {process.wait()})")
+
+
+async def _recorded_session(out: Path) -> Path:
+    from tests.conftest import connect
+
+    async with connect(out) as client:
+        state = (await call_ok(client, "reset"))["state"]
+        await call_ok(client, "record", action="start")
+        await call_ok(client, "step", target=state["cube_pos"], gripper=-1, max_steps=60)
+        await call_ok(client, "record", action="stop")
+        await call_ok(client, "check_success")
+    return session_dir(out)
+
+
+async def test_faea_view_shows_a_finished_sessions_timeline_and_seeks_its_video(tmp_path: Path):
+    folder = await _recorded_session(tmp_path / "out")
+    process, url = _serve_folder(folder)
+    driver = await anyio.to_thread.run_sync(browser)
+    page = Page(driver)
+    try:
+        await page.run(lambda: driver.get(url))
+        logged = (folder / "tool_calls.jsonl").read_text().splitlines()
+        assert await page.until(f"{ROWS} === {len(logged)}"), "every logged call is on the timeline"
+        assert await page.value("document.getElementById('live-pill').textContent") == "finished"
+        assert await page.value("document.getElementById('steer').style.display") == "none"
+        await page.run(lambda: driver.find_elements("css selector", "#timeline tr")[2].click())  # the step
+        assert await page.until("document.getElementById('replay-video').style.display === 'block'")
+        assert await page.until("document.getElementById('replay-video').currentTime > 0"), "seeked to the step"
+        status, answer = await anyio.to_thread.run_sync(lambda: request(url + "api/sessions/current/note", {"text": "x"}))
+        assert status == 400 and "finished" in answer["error"]
+    finally:
+        await anyio.to_thread.run_sync(driver.quit)
+        process.terminate()
+        process.wait(timeout=30)
+
+
+async def test_faea_view_gives_a_batchs_overview_and_links_its_runs(tmp_path: Path):
+    session = await _recorded_session(tmp_path / "out")
+    batch = tmp_path / "batch"
+    run = batch / "fake" / "pick-place" / "seed-0"
+    shutil.copytree(session, run / "server")
+    (run / "meta.json").write_text(json.dumps({"finished": True, "success": False, "stop_reason": "gave up", "wall_s": 60}))
+    manifest = {"benchmark": "fake", "tasks": ["pick-place", "reach"], "seeds": [0], "agent": "scripted"}
+    (batch / "batch.json").write_text(json.dumps(manifest))
+    process, url = _serve_folder(batch)
+    try:
+        status, listing = await fetch(url + "api/sessions")
+        assert status == 200 and listing["batch"]["planned"] == 2 and listing["batch"]["done"] == 1
+        assert listing["batch"]["solved"] == 0 and listing["batch"]["eta_min"] == 1.0
+        (only,) = listing["sessions"]
+        assert only["id"] == "fake-pick-place-seed-0" and only["calls"] == 5
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def test_faea_view_refuses_a_folder_without_sessions(tmp_path: Path):
+    done = subprocess.run(faea_command("view", str(tmp_path)), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "holds no session" in done.stderr
+    assert sys.executable

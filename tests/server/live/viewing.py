@@ -1,0 +1,101 @@
+"""Helpers for the live view's tests: a served session with its view, HTTP requests and an event stream
+read the way a browser would (in a thread, so the server's event loop keeps serving)."""
+
+from __future__ import annotations
+
+import contextlib
+import http.client
+import json
+import queue
+import socket
+import threading
+import urllib.error
+import urllib.parse
+import urllib.request
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+import anyio
+from mcp.client import Client
+
+from faea.server.session import ServerConfig
+from faea.server.sessions import SessionRegistry
+from faea.server.tools import build_server
+
+
+@asynccontextmanager
+async def viewed(out: Path, benchmark: str = "fake", task: str = "pick-place", **config: Any) -> AsyncIterator[Any]:
+    """The real MCP server with its live view, behind the official client: yields (client, view URL, registry)."""
+    server_config = ServerConfig(benchmark=benchmark, task=task, out_root=out, view_port=0, **config)
+    registry = SessionRegistry(server_config, max_sessions=1, idle_timeout=None)
+    async with Client(build_server(server_config, registry=registry)) as client:
+        assert registry.live is not None and registry.live.url is not None
+        yield client, registry.live.url, registry
+
+
+def request(url: str, body: Any = None, headers: dict[str, str] | None = None) -> tuple[int, Any]:
+    """GET (or POST `body` as JSON); the status and the decoded answer (bytes when it is not JSON)."""
+    data = None if body is None else json.dumps(body).encode()
+    sent = {"content-type": "application/json"} if body is not None else {}
+    sent.update(headers or {})
+    prepared = urllib.request.Request(url, data=data, headers=sent, method="GET" if body is None else "POST")
+    try:
+        with urllib.request.urlopen(prepared, timeout=20) as response:
+            status, raw = response.status, response.read()
+    except urllib.error.HTTPError as exc:
+        status, raw = exc.code, exc.read()
+    try:
+        return status, json.loads(raw)
+    except ValueError:
+        return status, raw
+
+
+async def fetch(url: str, body: Any = None, headers: dict[str, str] | None = None) -> tuple[int, Any]:
+    return await anyio.to_thread.run_sync(lambda: request(url, body, headers))
+
+
+class EventStream:
+    """The session's server-sent events, read in a thread into a queue (what an open page does)."""
+
+    def __init__(self, url: str) -> None:
+        self.events: queue.Queue[dict[str, Any]] = queue.Queue()
+        parts = urllib.parse.urlsplit(url)
+        self._connection = http.client.HTTPConnection(parts.hostname, parts.port, timeout=60)
+        self._connection.request("GET", parts.path)
+        self._response = self._connection.getresponse()
+        assert self._response.status == 200, self._response.read()
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self) -> None:
+        try:
+            for line in self._response:
+                if line.startswith(b"data:"):
+                    self.events.put(json.loads(line[5:]))
+        except (OSError, ValueError, AttributeError):  # the page left (`close`)
+            return
+
+    async def next(self, kind: str, timeout: float = 30.0) -> dict[str, Any]:
+        """The next event of `kind` (others are skipped)."""
+        with anyio.fail_after(timeout):
+            while True:
+                try:
+                    event = self.events.get_nowait()
+                except queue.Empty:
+                    await anyio.sleep(0.02)
+                    continue
+                if event["type"] == kind:
+                    return event
+
+    def close(self) -> None:
+        """Leave the page: the connection goes at once (a blocked read is woken, not waited for)."""
+        with contextlib.suppress(OSError):
+            self._connection.sock.shutdown(socket.SHUT_RDWR)
+        self._connection.close()
+
+
+async def watch(url: str) -> EventStream:
+    stream = await anyio.to_thread.run_sync(lambda: EventStream(url + "api/sessions/current/events"))
+    await stream.next("snapshot")
+    return stream
