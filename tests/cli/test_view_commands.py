@@ -95,7 +95,9 @@ async def test_faea_view_shows_a_finished_sessions_timeline_and_seeks_its_video(
         await page.run(lambda: driver.find_elements("css selector", "#timeline tr")[2].click())  # the step
         assert await page.until("document.getElementById('replay-video').style.display === 'block'")
         assert await page.until("document.getElementById('replay-video').currentTime > 0"), "seeked to the step"
-        status, answer = await anyio.to_thread.run_sync(lambda: request(url + "api/sessions/current/note", {"text": "x"}))
+        status, answer = await anyio.to_thread.run_sync(
+            lambda: request(url + "api/sessions/current/note", {"text": "x"})
+        )
         assert status == 400 and "finished" in answer["error"]
     finally:
         await anyio.to_thread.run_sync(driver.quit)
@@ -108,7 +110,9 @@ async def test_faea_view_gives_a_batchs_overview_and_links_its_runs(tmp_path: Pa
     batch = tmp_path / "batch"
     run = batch / "fake" / "pick-place" / "seed-0"
     shutil.copytree(session, run / "server")
-    (run / "meta.json").write_text(json.dumps({"finished": True, "success": False, "stop_reason": "gave up", "wall_s": 60}))
+    (run / "meta.json").write_text(
+        json.dumps({"finished": True, "success": False, "stop_reason": "gave up", "wall_s": 60})
+    )
     manifest = {"benchmark": "fake", "tasks": ["pick-place", "reach"], "seeds": [0], "agent": "scripted"}
     (batch / "batch.json").write_text(json.dumps(manifest))
     process, url = _serve_folder(batch)
