@@ -26,6 +26,8 @@ from faea.adapters.errors import FaeaError
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 
 MANIFEST = "batch.json"
+# The paper's distinction: runs an operator steered with notes (the live view) apart from the rest.
+COACHED, UNCOACHED = "all, coached (operator notes)", "all, uncoached"
 # Two-sided 95 % Student t quantiles by degrees of freedom (n - 1 seeds); beyond 30, the normal's.
 _T95 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131]
 _T95 += [2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
@@ -34,7 +36,7 @@ TEXT_LIMIT = 300  # characters of any text from a run's meta.json that a report 
 _FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 RUN_COLUMNS = [
     "benchmark", "task", "category", "seed", "status", "success", "stop_reason", "tries", "tries_to_success",
-    "tool_calls", "tool_errors", "turns", "input_tokens", "output_tokens", "cost_usd", "minutes", "agent",
+    "tool_calls", "tool_errors", "operator_notes", "turns", "input_tokens", "output_tokens", "cost_usd", "minutes", "agent",
     "model", "prompt", "folder",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
@@ -130,6 +132,7 @@ def _row(benchmark: str, task: str, category: str, seed: int, folder: Path | Non
         "tries": _number(meta.get("num_tries")),
         "tries_to_success": _number(meta.get("tries_to_success")) if status == "solved" else None,
         "tool_calls": _number(meta.get("tool_calls")),
+        "operator_notes": _number(meta.get("operator_notes")),
         "tool_errors": _number(meta.get("tool_errors")),
         "turns": _number(meta.get("turns")),
         "input_tokens": _number(meta.get("input_tokens")),
@@ -195,7 +198,9 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for row in rows:
         by_category[row["category"]].append(row)
     summary = []
-    for category, group in [*sorted(by_category.items()), ("all", rows)]:
+    coached = [r for r in rows if (r.get("operator_notes") or 0) > 0]
+    apart = [(COACHED, coached), (UNCOACHED, [r for r in rows if r not in coached])] if coached else []
+    for category, group in [*sorted(by_category.items()), ("all", rows), *apart]:
         if not group:
             continue
         per_seed: dict[int, list[int]] = defaultdict(list)

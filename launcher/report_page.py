@@ -100,7 +100,7 @@ def _task_bars(path: Path, rows: list[dict[str, Any]], key: str, label: str, tit
 def plots(folder: Path, rows: list[dict[str, Any]], summary: list[dict[str, Any]]) -> dict[str, Path]:
     """Every plot of the report that has something to show, by title."""
     made: dict[str, Path] = {}
-    categories = [s for s in summary if s["category"] != "all"] or summary
+    categories = [s for s in summary if not str(s["category"]).startswith("all")] or summary
     plt, figure, axes = _figure(max(5.0, 1.0 * len(categories) + 2), 4.0)
     names = [_plain(str(s["category"])) for s in categories]
     rates = [s["success_rate"] for s in categories]

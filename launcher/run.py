@@ -263,6 +263,7 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
         "server_tool_calls": server_meta["tool_calls"],
         "simulator_crashes": server_meta["simulator_crashes"],
         "safety_violations": server_meta.get("safety_violations", 0),
+        "operator_notes": server_meta.get("operator_notes", 0),  # a coached run (the live view's notes)
         "episode_digest": server_meta.get("episode_digest"),
         "replay_success": None,
     }

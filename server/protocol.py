@@ -24,10 +24,10 @@ already answered is ignored. A `Step` that runs for more than `FIRST_PROGRESS_S`
 frames (its id, then every `PROGRESS_EVERY_S`) before its reply: how many control steps it has run.
 
 `Watch` (no reply; sent at any time between frames) asks the child for a live view's frames: while
-it is set, a running `Step` sends a `Frame` (a camera image, not its reply) now and then (every
-`Watch.every_s` at most, and so that rendering takes under `WATCH_SHARE` of the wall time), and a
-`Reset` or `Step` sends one more just before its reply. `Watch(None)` stops them; nothing is
-rendered for the view otherwise, and rendering never changes the simulation.
+it is set, a running `Step` sends a `Frame` (a camera image, not its reply) now and then: after
+`Watch.every_s` seconds of stepping, and so that rendering takes at most `WATCH_SHARE` of the stepping
+time. `Watch(None)` stops them; nothing is rendered for the view otherwise, and rendering never
+changes the simulation. (An idle session's frame is brought up to date with a `Render`.)
 
 Failure kinds: ``simulator`` (the simulator refused or diverged: the try is spoiled, the process
 lives), ``internal`` (a bug; the traceback goes to the child's stderr). A child that dies or
@@ -53,7 +53,7 @@ from faea.adapters.safety import SafetyLimits
 HEADER = struct.Struct(">Q")
 FIRST_PROGRESS_S = 1.0
 PROGRESS_EVERY_S = 0.5
-WATCH_SHARE = 1 / 15  # the most of a step's wall time a live view's rendering may take
+WATCH_SHARE = 1 / 20  # the most of a step's time a live view's rendering may take
 
 
 # --- requests ----------------------------------------------------------------------------------

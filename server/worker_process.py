@@ -66,7 +66,9 @@ class _Inbox:
         self._next_progress = 0.0
         self.watch: protocol.Watch | None = None  # the live view's frames (`protocol.Watch`)
         self.render: Callable[[protocol.Watch], protocol.Frame] | None = None  # set once a simulator is built
-        self._next_frame = 0.0
+        self._busy = 0.0  # seconds spent stepping since the last live-view frame
+        self._frame_after = 0.0  # ... that the next frame waits for
+        self._tick = 0.0
 
     def next_request(self) -> tuple[int, Any]:
         """The next request to answer (blocks); `Cancel` frames of finished requests are skipped."""
@@ -77,7 +79,8 @@ class _Inbox:
             elif not isinstance(message, protocol.Cancel):
                 self._running, self._stopped = request_id, False
                 self._done, self._total = 0, _planned_steps(message)
-                self._next_progress = time.monotonic() + protocol.FIRST_PROGRESS_S
+                self._tick = time.monotonic()
+                self._next_progress = self._tick + protocol.FIRST_PROGRESS_S
                 return request_id, message
 
     def after_step(self) -> bool:
@@ -89,16 +92,18 @@ class _Inbox:
             self._next_progress = clock + protocol.PROGRESS_EVERY_S
             with contextlib.suppress(OSError):
                 self.sock.sendall(protocol.encode(self._running, protocol.Progress(self._done, self._total)))
-        self.send_frame(clock)
+        self._busy += clock - self._tick
+        self._tick = clock
+        if self.watch is not None and self._busy >= self._frame_after:
+            self._send_frame()
         return self.stop_requested()
 
-    def send_frame(self, clock: float | None = None) -> None:
-        """A live-view frame, when one is asked for and due: no sooner than `Watch.every_s` after the last,
-        and late enough that rendering takes at most `protocol.WATCH_SHARE` of the time."""
+    def _send_frame(self) -> None:
+        """A live-view frame; the next after `Watch.every_s` more seconds of stepping, and late enough that
+        rendering takes at most `protocol.WATCH_SHARE` of the stepping time (the requests' own time, so
+        the agent's calls slow by at most that share however they are spaced)."""
         watch = self.watch
         if watch is None or watch.camera is None or self.render is None or self._running is None:
-            return
-        if (time.monotonic() if clock is None else clock) < self._next_frame:
             return
         began = time.monotonic()
         try:
@@ -107,14 +112,14 @@ class _Inbox:
             print(f"live view: no frame from camera {watch.camera!r}: {exc}", file=sys.stderr)
             self.watch = None
             return
-        cost = time.monotonic() - began
-        self._next_frame = began + max(watch.every_s, cost / protocol.WATCH_SHARE)
         with contextlib.suppress(OSError):
             self.sock.sendall(protocol.encode(self._running, frame))
+        self._tick = time.monotonic()
+        self._busy, self._frame_after = 0.0, max(watch.every_s, (self._tick - began) / protocol.WATCH_SHARE)
 
     def _set_watch(self, watch: protocol.Watch) -> None:
         self.watch = watch if watch.camera is not None else None
-        self._next_frame = 0.0
+        self._busy, self._frame_after = 0.0, 0.0
 
     def stop_requested(self) -> bool:
         if self._stopped:
@@ -187,8 +192,6 @@ def serve(sock: socket.socket) -> None:
                     reply = Ok(simulation.handle(request, inbox.after_step))
                 except Exception as exc:
                     reply = _failure(exc)
-                if isinstance(request, protocol.Reset | protocol.Step):
-                    inbox.send_frame()  # the scene as this request left it (when a frame is due)
             try:
                 sock.sendall(protocol.encode(request_id, reply))
             except (BrokenPipeError, ConnectionResetError):

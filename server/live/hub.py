@@ -28,7 +28,7 @@ from faea.server.worker import WorkerError
 MAX_TIMELINE = 5000  # calls a live session keeps for the page (its log on disk keeps them all)
 MAX_NOTE = 2000  # characters of one operator note
 FRAME_SIZE = (320, 240)
-SNAPSHOT_AFTER_S = 0.3  # an idle session's frame is brought up to date this long after its last call
+SNAPSHOT_AFTER_S = 2.0  # an idle session's frame is brought up to date this long after its last call
 _SHORT = 300  # characters of a result the timeline shows
 
 

@@ -184,3 +184,22 @@ def test_two_batches_compare_side_by_side(batch: Path, tmp_path: Path):
     everything = {r["batch"]: r for r in rows if r["suite"] == "all"}
     assert everything["coached"]["solved"] == "4" and float(everything[batch.name]["tool_calls_per_solved"]) > 0
     assert "<table>" in (out / "comparison.html").read_text()
+
+
+def test_coached_runs_are_reported_apart_from_uncoached_ones(batch: Path, tmp_path: Path):
+    # A run an operator steered with notes (the live view) is the paper's "coaching", not its baseline.
+    copy = tmp_path / "coached"
+    shutil.copytree(batch, copy)
+    run = copy / "fake" / "pick-place" / "seed-1"
+    write_json(run / "meta.json", {**json.loads((run / "meta.json").read_text()), "operator_notes": 2})
+    write_report(copy)
+    with (copy / "report" / "summary.csv").open() as handle:
+        summary = {row["category"]: row for row in csv.DictReader(handle)}
+    coached, uncoached = summary["all, coached (operator notes)"], summary["all, uncoached"]
+    assert (coached["runs"], coached["solved"]) == ("1", "1")
+    assert int(uncoached["runs"]) == int(summary["all"]["runs"]) - 1
+    with (copy / "report" / "runs.csv").open() as handle:
+        notes = {row["folder"]: row["operator_notes"] for row in csv.DictReader(handle)}
+    assert notes[str(run)] == "2"
+    write_report(batch)
+    assert "coached" not in (batch / "report" / "summary.csv").read_text(), "no notes: no split"
