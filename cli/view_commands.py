@@ -25,11 +25,20 @@ def cmd_view(args: argparse.Namespace) -> int:
         return fail(f"{folder} is not a folder; give a session, run or batch folder")
     view = FolderView(folder)
     listener = bind(args.port)
-    app = view_app(view, lambda: listener.getsockname()[1], overview=view.overview, files=view.file)
+    port_of = lambda: listener.getsockname()[1]  # noqa: E731
+    app = view_app(view, port_of, overview=view.overview, files=view.file, replay=view.replay_frame)
     server = ViewServer(app, listener, [view])
     print(f"faea: {len(view.sessions)} session(s) from {folder}; Ctrl-C stops the view", file=sys.stderr)
+
+    async def serve() -> None:
+        try:
+            await server.serve()
+        finally:
+            with anyio.CancelScope(shield=True):
+                await view.replays.close()
+
     with contextlib.suppress(KeyboardInterrupt):
-        anyio.run(server.serve)
+        anyio.run(serve)
     return 0
 
 

@@ -32,6 +32,7 @@ from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
 from faea.launcher.strategies import NoSkillError
 from faea.prompts import PILOT_MAX_TRIES, render
+from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import COLD, WorkerSource
 
@@ -122,18 +123,24 @@ def check_scripted(benchmark: str, task: str) -> None:
         )
 
 
-def in_process_server(server_argv: list[str], workers: WorkerSource) -> Any:
-    """The server `faea serve` would run for `server_argv` (`serve_args`), built in this process.
+def server_config_for(benchmark: str, task: str, **serve: Any) -> ServerConfig:
+    """The `ServerConfig` that ``faea serve`` builds from `serve_args(benchmark, task, **serve)`, built here
+    without the command line (tests/launcher/test_run.py checks that the two agree)."""
+    from faea.adapters.safety import parse_limits
+    from faea.server.perturb import parse_perturbation
 
-    It is read from the same command line by the same parser, so it can never drift from the
-    server a stdio run gets.
-    """
-    from faea.cli.main import build_parser
-    from faea.cli.server_commands import server_config
-    from faea.server.tools import build_server
-
-    module = server_argv.index("faea.cli")  # [python, -m, faea.cli, serve, ...]
-    return build_server(server_config(build_parser().parse_args(server_argv[module + 1 :])), workers=workers)
+    perturb, safety = serve.pop("perturb", None), serve.pop("safety", None)
+    observation = serve.pop("observation", None) or "state"
+    out = serve.pop("out", None)
+    return ServerConfig(
+        benchmark=benchmark,
+        task=task,
+        out_root=Path(out) if out is not None else ServerConfig.out_root,
+        observation=observation,
+        perturbation=parse_perturbation(perturb) if perturb else None,
+        safety=parse_limits(safety) if safety else None,
+        **{k: v for k, v in serve.items() if v is not None},
+    )
 
 
 def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dict[str, Any]:
@@ -188,16 +195,15 @@ async def run_task(
     )
     (folder / "prompt.md").write_text(prompt)
     server_dir = folder / "server"
-    server_argv = serve_args(
-        request.benchmark,
-        request.task,
-        seed=request.seed,
-        session_dir=server_dir,
-        max_tries=max_tries,
-        max_episode_steps=settings.max_episode_steps,
-        agent=agent,
+    serve = {
+        "seed": request.seed,
+        "session_dir": server_dir,
+        "max_tries": max_tries,
+        "max_episode_steps": settings.max_episode_steps,
+        "agent": agent,
         **settings.serve_options(),
-    )
+    }
+    server_argv = serve_args(request.benchmark, request.task, **serve)
     meta = _initial_meta(request, agent, max_tries)
     write_json(folder / "meta.json", meta)
     wall = time.perf_counter()
@@ -207,7 +213,12 @@ async def run_task(
 
             outcome = await run_claude(settings, folder, prompt, server_argv)
         else:
-            server = server_argv if workers is None else in_process_server(server_argv, workers)
+            if workers is None:
+                server: Any = server_argv
+            else:
+                from faea.server.tools import build_server
+
+                server = build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers)
             outcome = await _run_scripted(request, server)
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
             shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")

@@ -1,7 +1,8 @@
 """`faea view FOLDER`: a finished session, run or batch folder on the live view's page (docs/view.md).
 
 A session's timeline comes from its server log (``tool_calls.jsonl``: the server's own, whole results),
-its frames from its recordings (choose a call: the video of that try seeks to the call's step), and
+its frames from its recordings (choose a call: the video of that try seeks to the call's step) or,
+for a successful try without one, by deterministic replay of its episode (`faea.launcher.view_replay`), and
 a batch's overview (planned, done, solved, errored, an ETA while it runs) from its manifest and
 meta.json files, read again at every request, so a running batch's page keeps up.
 """
@@ -17,6 +18,7 @@ from mcp_types import CallToolResult
 
 from faea.adapters.errors import FaeaError
 from faea.launcher.report import MANIFEST, collect_runs
+from faea.launcher.view_replay import ReplayFrames, episodes_of
 from faea.server.files import MAX_LOG_BYTES, read_bounded, read_json_object
 from faea.server.live.hub import SessionLive
 
@@ -44,6 +46,8 @@ class FolderView:
         self.root = root.resolve()
         self.sessions: dict[str, SessionLive] = {}
         self._folders: dict[str, Path] = {}
+        self._episodes: dict[str, dict[int, dict[str, Any]]] = {}
+        self.replays = ReplayFrames()
         self.manifest = self._manifest()
         folders = self._run_folders() if self.manifest is not None else [self.root]
         for folder in folders:
@@ -79,6 +83,8 @@ class FolderView:
             if record.get("operator_notes"):
                 entry["notes"] = record["operator_notes"]
         live.status["success"] = bool(meta.get("success"))
+        self._episodes[key] = episodes_of(server)
+        live.status["replayable"] = sorted(self._episodes[key])
         live.status["videos"] = self._videos(key, server, meta)
         if live.status.get("cameras"):
             live.camera = live.status["cameras"][0]
@@ -113,6 +119,14 @@ class FolderView:
             return None
         path = (folder / relative).resolve()
         return path if path.is_file() and path.is_relative_to(folder) else None
+
+    async def replay_frame(self, session_id: str, try_index: int, t: int, camera: str | None) -> tuple[bytes, int]:
+        """The scene of a session's successful try after control step `t`, by deterministic replay."""
+        episode = self._episodes.get(self.get(session_id).id, {}).get(try_index)
+        if episode is None:
+            tries = ", ".join(map(str, self._episodes.get(session_id, {}))) or "none"
+            raise LookupError(f"try {try_index} of this session has no episode to replay; tries with one: {tries}")
+        return await self.replays.frame(episode, t, camera)
 
     def overview(self) -> dict[str, Any] | None:
         """A batch's counts (planned, done, solved, errored), an ETA while runs remain, and its report."""

@@ -27,7 +27,8 @@ MAY_IMPORT = {
     "faea.adapters": {"faea.adapters", "faea.contract"},
     "faea.agent_config": {"faea.agent_config"},
     "faea.prompts": {"faea.prompts", "faea.adapters", "faea.contract"},
-    "faea.server": {"faea.server", "faea.adapters", "faea.contract"},
+    # The server serves the prompt templates as MCP prompts (`faea.server.host_features`).
+    "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract"},
     "faea.launcher": {
         "faea.launcher",
@@ -83,6 +84,32 @@ def test_each_package_imports_alone_and_only_what_it_may(package: str, tmp_path:
     assert not forbidden, f"{package} imports packages it must not (package: first imported by): {forbidden}"
     simulators = {top: by for top, by in report["first"].items() if top in SIMULATORS}
     assert not simulators, f"importing {package} imports simulators (only adapters, when used, may): {simulators}"
+
+
+def _faea_imports(path: Path) -> set[str]:
+    """The faea packages a module's source names in an import, anywhere in it (functions included)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        else:
+            continue
+        found |= {".".join(name.split(".")[:2]) for name in names if name.startswith("faea.")}
+    return found
+
+
+def test_no_module_imports_what_its_package_may_not_even_inside_a_function():
+    # The import test above sees what importing a module brings; an import inside a function runs
+    # only when called, so the source is read too: no arrow runs back up, deferred or not.
+    problems = []
+    for package in PACKAGES:
+        allowed = MAY_IMPORT[f"faea.{package}"]
+        for path in sorted((ROOT / package).rglob("*.py")):
+            if forbidden := _faea_imports(path) - allowed:
+                problems.append(f"{path.relative_to(ROOT)} imports {sorted(forbidden)}")
+    assert not problems, "imports against the package table (MAY_IMPORT):\n" + "\n".join(problems)
 
 
 # Only the scripted agent's MetaWorld strategy needs a simulator package outside a worker: it runs

@@ -27,6 +27,7 @@ from faea.server.worker import WorkerError
 
 MAX_TIMELINE = 5000  # calls a live session keeps for the page (its log on disk keeps them all)
 MAX_NOTE = 2000  # characters of one operator note
+MAX_SESSIONS = 200  # sessions the page lists (beyond it, the oldest that ended are dropped)
 FRAME_SIZE = (320, 240)
 SNAPSHOT_AFTER_S = 2.0  # an idle session's frame is brought up to date this long after its last call
 _SHORT = 300  # characters of a result the timeline shows
@@ -230,8 +231,9 @@ class SessionLive:
         if "t" not in self.status:
             raise SteeringError("no try is running: the agent has not called reset yet")
         self.status["try_ended"] = True
-        if self.session is not None:
-            self.session.interrupt()  # a running step stops at its next control step
+        worker = self.session.worker if self.session is not None else None
+        if worker is not None and self.session is not None and self.session.lock.locked():
+            worker.interrupt()  # a running step stops at its next control step; its client still reads it
         self.publish({"type": "status", "status": self.snapshot()["status"]})
 
     def set_camera(self, camera: str) -> None:
@@ -267,6 +269,10 @@ class LiveHub:
             live = SessionLive(session, title, session.id)
             self._by_session[id(session)] = live
             self.sessions[live.id] = live
+            ended = [key for key, other in self.sessions.items() if not other.live]
+            for key in ended[: max(0, len(self.sessions) - MAX_SESSIONS)]:  # the oldest ended ones go first
+                del self.sessions[key]
+            self._by_session = {k: v for k, v in self._by_session.items() if v.id in self.sessions}
         return live
 
     def get(self, session_id: str | None) -> SessionLive:

@@ -46,10 +46,11 @@ class Sessions(Protocol):
     def get(self, session_id: str | None) -> SessionLive: ...
 
 
-def view_app(hub: Sessions, port_of: Any, overview: Any = None, files: Any = None) -> Starlette:
+def view_app(hub: Sessions, port_of: Any, overview: Any = None, files: Any = None, replay: Any = None) -> Starlette:
     """The page's app over `hub`; `port_of()` is the bound port (for the Host check); `overview()` a batch's
-    overview; `files(session, path)` the file of a finished session a page may load (None: refused)."""
-    routes = _Routes(hub, port_of, overview, files)
+    overview; `files(session, path)` the file of a finished session a page may load (None: refused);
+    `replay(session, try, t, camera)` (async) a finished try's frame at step t, by deterministic replay."""
+    routes = _Routes(hub, port_of, overview, files, replay)
     return Starlette(
         routes=[
             Route("/", routes.guarded(routes.page)),
@@ -57,6 +58,7 @@ def view_app(hub: Sessions, port_of: Any, overview: Any = None, files: Any = Non
             Route("/api/sessions/{sid}", routes.guarded(routes.one)),
             Route("/api/sessions/{sid}/frame.png", routes.guarded(routes.frame)),
             Route("/api/sessions/{sid}/events", routes.guarded(routes.events)),
+            Route("/api/sessions/{sid}/replay.png", routes.guarded(routes.replayed)),
             Route("/api/sessions/{sid}/{action}", routes.guarded(routes.steer), methods=["POST"]),
             Route("/files/{sid}/{path:path}", routes.guarded(routes.file)),
         ]
@@ -64,8 +66,8 @@ def view_app(hub: Sessions, port_of: Any, overview: Any = None, files: Any = Non
 
 
 class _Routes:
-    def __init__(self, hub: Sessions, port_of: Any, overview: Any, files: Any) -> None:
-        self.hub, self.port_of, self.overview, self.files = hub, port_of, overview, files
+    def __init__(self, hub: Sessions, port_of: Any, overview: Any, files: Any, replay: Any) -> None:
+        self.hub, self.port_of, self.overview, self.files, self.replay = hub, port_of, overview, files, replay
 
     def guarded(self, endpoint: Any) -> Any:
         """`endpoint` behind the Host and Origin rules, its lookups and refusals answered as JSON errors."""
@@ -116,6 +118,17 @@ class _Routes:
         if live.frame is None:
             raise LookupError("no frame yet: frames come once the session has reset and is watched")
         return Response(live.frame.image.data, media_type="image/png", headers=NO_STORE)
+
+    async def replayed(self, request: Request) -> Response:
+        if self.replay is None:
+            raise LookupError("a live session's frames are its own: replayed frames are for finished folders")
+        query = request.query_params
+        try:
+            try_index, t = int(query["try"]), int(query["t"])
+        except (KeyError, ValueError):
+            raise SteeringError("give try=<try number>&t=<control step> (integers)") from None
+        png, at = await self.replay(request.path_params["sid"], try_index, t, query.get("camera"))
+        return Response(png, media_type="image/png", headers={**NO_STORE, "x-faea-step": str(at)})
 
     async def events(self, request: Request) -> Response:
         stream = _stream(self.session_of(request))

@@ -127,6 +127,40 @@ async def test_faea_view_gives_a_batchs_overview_and_links_its_runs(tmp_path: Pa
         process.wait(timeout=30)
 
 
+async def test_faea_view_replays_a_successful_try_without_a_recording(tmp_path: Path):
+    from tests.conftest import connect
+    from tests.server.test_replay import _solve_fake
+
+    async with connect(tmp_path / "out") as client:
+        await _solve_fake(client)  # no recording: its frames come by replay
+    folder = session_dir(tmp_path / "out")
+    process, url = _serve_folder(folder)
+    driver = await anyio.to_thread.run_sync(browser)
+    page = Page(driver)
+    try:
+        frames = {}
+        for t in (60, 20, 60, 10_000):
+            status, png = await fetch(f"{url}api/sessions/current/replay.png?try=1&t={t}")
+            assert status == 200 and png[:4] == b"\x89PNG", png
+            frames.setdefault(t, png)
+        assert frames[20] != frames[60], "the scene moved between steps 20 and 60"
+        status, again = await fetch(f"{url}api/sessions/current/replay.png?try=1&t=60")
+        assert again == frames[60], "going back and forth replays to the same scene"
+        status, answer = await fetch(f"{url}api/sessions/current/replay.png?try=2&t=5")
+        assert status == 404 and "no episode to replay" in answer["error"]
+        await page.run(lambda: driver.get(url))
+        assert await page.until(f"{ROWS} === 4")
+        await page.run(lambda: driver.find_elements("css selector", "#timeline tr")[1].click())  # the first step
+        assert await page.until(
+            "document.getElementById('frame').dataset.replayed === '1:' + document.querySelectorAll('#timeline tr')[1].children[2].textContent"
+        )
+        assert await page.until("document.getElementById('frame').naturalWidth === 320"), "the replayed frame shows"
+    finally:
+        await anyio.to_thread.run_sync(driver.quit)
+        process.terminate()
+        process.wait(timeout=30)
+
+
 def test_faea_view_refuses_a_folder_without_sessions(tmp_path: Path):
     done = subprocess.run(faea_command("view", str(tmp_path)), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "holds no session" in done.stderr

@@ -145,3 +145,42 @@ async def test_watching_never_changes_the_simulation(tmp_path: Path):
     episode = json.loads((session_dir(tmp_path / "True") / "episode.json").read_text())
     report = await replay(episode)
     assert report["success"] and report["success_step"] == episode["steps"]
+
+
+async def test_an_http_servers_view_lists_its_sessions_and_steers_each_apart(tmp_path: Path):
+    import re
+
+    from tests.server.http_server import connect, ok, serve_http
+
+    with serve_http(tmp_path, "--view") as served:
+        async with connect(served.url) as first, connect(served.url) as second:
+            await ok(first, "reset")
+            await ok(second, "reset", seed=1)
+            url = re.search(r"view: (http://\S+/)", served.stderr()).group(1)
+            _, listing = await fetch(url + "api/sessions")
+            sessions = listing["sessions"]
+            assert len(sessions) == 2 and len({s["id"] for s in sessions}) == 2 and all(s["live"] for s in sessions)
+            status, _ = await fetch(f"{url}api/sessions/{sessions[0]['id']}/note", {"text": "only you"})
+            assert status == 200
+            notes = [(await ok(client, "get_obs")).get("operator_notes") for client in (first, second)]
+            assert sorted(notes, key=str) == sorted([["only you"], None], key=str), "one session's note is its own"
+
+
+async def test_ending_a_try_stops_a_running_step_which_its_client_still_reads(tmp_path: Path):
+    async with viewed(tmp_path, task="slow") as (client, url, _):  # 20 ms a control step
+        state = (await call_ok(client, "reset"))["state"]
+        outcome = {}
+
+        async def long_step() -> None:
+            outcome["step"] = await call_ok(client, "step", target=state["goal_pos"], gripper=-1, max_steps=300)
+
+        async with anyio.create_task_group() as tasks:
+            tasks.start_soon(long_step)
+            await anyio.sleep(1.0)
+            assert (await fetch(url + "api/sessions/current/end-try", {}))[0] == 200
+        step = outcome["step"]
+        assert step["stopped_by"] == "cancel" and 0 < step["t"] < 300, "it stopped at a control step, and said so"
+        following = await call_ok(client, "get_obs")
+        assert following["t"] == step["t"] and "cancelled_calls" not in following, "its client saw that result"
+        refusal = await call_error(client, "step", target=state["goal_pos"], gripper=-1)
+        assert "operator ended this try" in refusal
