@@ -123,6 +123,15 @@ def check_scripted(benchmark: str, task: str) -> None:
         )
 
 
+def _scripted_server(request: RunRequest, serve: dict[str, Any], argv: list[str], workers: WorkerSource | None) -> Any:
+    """The scripted agent's server: `faea serve` over stdio (`argv`), or, on a warm pool, built in this process."""
+    if workers is None:
+        return argv
+    from faea.server.tools import build_server
+
+    return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers)
+
+
 def server_config_for(benchmark: str, task: str, **serve: Any) -> ServerConfig:
     """The `ServerConfig` that ``faea serve`` builds from `serve_args(benchmark, task, **serve)`, built here
     without the command line (tests/launcher/test_run.py checks that the two agree)."""
@@ -213,13 +222,7 @@ async def run_task(
 
             outcome = await run_claude(settings, folder, prompt, server_argv)
         else:
-            if workers is None:
-                server: Any = server_argv
-            else:
-                from faea.server.tools import build_server
-
-                server = build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers)
-            outcome = await _run_scripted(request, server)
+            outcome = await _run_scripted(request, _scripted_server(request, serve, server_argv, workers))
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
             shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")
     except BaseException as exc:  # interrupted or failed: say so, keep what exists

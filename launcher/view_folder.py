@@ -122,9 +122,10 @@ class FolderView:
 
     async def replay_frame(self, session_id: str, try_index: int, t: int, camera: str | None) -> tuple[bytes, int]:
         """The scene of a session's successful try after control step `t`, by deterministic replay."""
-        episode = self._episodes.get(self.get(session_id).id, {}).get(try_index)
+        episodes = self._episodes.get(self.get(session_id).id, {})
+        episode = episodes.get(try_index)
         if episode is None:
-            tries = ", ".join(map(str, self._episodes.get(session_id, {}))) or "none"
+            tries = ", ".join(map(str, episodes)) or "none"
             raise LookupError(f"try {try_index} of this session has no episode to replay; tries with one: {tries}")
         return await self.replays.frame(episode, t, camera)
 

@@ -127,7 +127,7 @@ class _Routes:
             try_index, t = int(query["try"]), int(query["t"])
         except (KeyError, ValueError):
             raise SteeringError("give try=<try number>&t=<control step> (integers)") from None
-        png, at = await self.replay(request.path_params["sid"], try_index, t, query.get("camera"))
+        png, at = await self.replay(self.session_of(request).id, try_index, t, query.get("camera"))
         return Response(png, media_type="image/png", headers={**NO_STORE, "x-faea-step": str(at)})
 
     async def events(self, request: Request) -> Response:

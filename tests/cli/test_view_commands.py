@@ -138,14 +138,16 @@ async def test_faea_view_replays_a_successful_try_without_a_recording(tmp_path: 
     driver = await anyio.to_thread.run_sync(browser)
     page = Page(driver)
     try:
+        last = json.loads((folder / "episode.json").read_text())["steps"]
         frames = {}
-        for t in (60, 20, 60, 10_000):
+        for t in (last, 2, last, 10_000):
             status, png = await fetch(f"{url}api/sessions/current/replay.png?try=1&t={t}")
             assert status == 200 and png[:4] == b"\x89PNG", png
             frames.setdefault(t, png)
-        assert frames[20] != frames[60], "the scene moved between steps 20 and 60"
-        status, again = await fetch(f"{url}api/sessions/current/replay.png?try=1&t=60")
-        assert again == frames[60], "going back and forth replays to the same scene"
+        assert frames[2] != frames[last], "the scene moved between step 2 and the last"
+        assert frames[10_000] == frames[last], "a step past the episode shows its last"
+        status, again = await fetch(f"{url}api/sessions/current/replay.png?try=1&t={last}")
+        assert again == frames[last], "going back and forth replays to the same scene"
         status, answer = await fetch(f"{url}api/sessions/current/replay.png?try=2&t=5")
         assert status == 404 and "no episode to replay" in answer["error"]
         await page.run(lambda: driver.get(url))
