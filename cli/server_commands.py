@@ -61,6 +61,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
     elif args.auth_token_file or args.allowed_host or args.allowed_origin:
         return fail("--auth-token-file, --allowed-host and --allowed-origin are for --transport http")
     config = server_config(args)
+    if config.view_port:  # a fixed port that is taken is refused here, before anything is served
+        from faea.server.live.web import bind
+
+        try:
+            bind(config.view_port).close()
+        except OSError as exc:
+            return fail(str(exc))
     session_dir = config.session_dir
     if session_dir is not None:
         if args.transport != "stdio":

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import sys
 import time
 from typing import Any
 
@@ -215,7 +216,7 @@ class SessionLive:
         if self.session is None or not self.live:
             raise SteeringError("this session has ended: a note can no longer reach its agent")
         self.session.call.add_note(text)
-        self.publish({"type": "note", "text": text})
+        self.publish({"type": "note", "text": text, "pending": len(self.session.call.pending_notes)})
 
     def pause(self) -> None:
         self.status["paused"] = True
@@ -288,7 +289,12 @@ class LiveHub:
             raise LookupError(f"no session {capped(session_id, 40)!r}; sessions: {valid}") from None
 
     async def refresh_forever(self, interval: float = 0.1) -> None:
+        """Bring idle, watched sessions' frames up to date, for the server's lifetime (a failure costs a
+        frame, never the server)."""
         while True:
             for live in list(self.sessions.values()):
-                await live.refresh_frame()
+                try:
+                    await live.refresh_frame()
+                except Exception as exc:
+                    print(f"live view: no frame for session {live.id}: {exc!r}", file=sys.stderr)
             await anyio.sleep(interval)

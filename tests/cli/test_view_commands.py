@@ -167,3 +167,19 @@ def test_faea_view_refuses_a_folder_without_sessions(tmp_path: Path):
     done = subprocess.run(faea_command("view", str(tmp_path)), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "holds no session" in done.stderr
     assert sys.executable
+
+
+def test_a_taken_view_port_is_refused_before_serving():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        done = subprocess.run(
+            faea_command("serve", "--benchmark", "fake", "--task", "reach", "--view-port", port),
+            capture_output=True,
+            text=True,
+            timeout=60,
+            stdin=subprocess.DEVNULL,
+        )
+    assert done.returncode == 2 and f"cannot listen on 127.0.0.1:{port}" in done.stderr and "--view-port" in done.stderr
+    assert done.stdout == "", "nothing on the MCP channel"

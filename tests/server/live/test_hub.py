@@ -137,7 +137,8 @@ async def test_watching_never_changes_the_simulation(tmp_path: Path):
             await call_ok(client, "step", target=above, gripper=-1, max_steps=150)
             result = await call_ok(client, "step", target=state["goal_pos"], gripper=-1, max_steps=150)
             if stream is not None:
-                assert (await stream.next("frame"))["frame"]["t"] > 0
+                while (await stream.next("frame"))["frame"]["t"] == 0:  # the idle frame of the reset's scene
+                    pass
                 stream.close()
             finals.append(result["state"])
             assert result["success"]
