@@ -83,7 +83,7 @@ async def test_the_page_follows_the_session_and_steers_it(tmp_path: Path):
             await call_ok(client, "step", target=state["cube_pos"], gripper=-1, max_steps=40)
             assert await page.until(f"{ROWS} === 2"), "the step is on the timeline"
             assert await page.until(f"{FRAME_SEQ} > {first}"), "the frame changed after the step"
-            assert await page.value("document.getElementById('t').textContent") == "40"
+            assert await page.until("document.getElementById('t').textContent === '40'")
 
             await page.type("note-text", "close the gripper before lifting")
             await page.click("note-send")
@@ -104,7 +104,7 @@ async def test_the_page_follows_the_session_and_steers_it(tmp_path: Path):
                 tasks.start_soon(check)
                 await anyio.sleep(1.0)
                 assert not done.is_set(), "pause holds the next call"
-                assert "waiting" in await page.value("document.getElementById('banner').textContent")
+                assert await page.until("document.getElementById('banner').textContent.includes('waiting')")
                 await page.click("resume")
                 with anyio.fail_after(10):
                     await done.wait()
