@@ -13,7 +13,14 @@ import anyio
 from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names
 from faea.cli.agent_commands import add_agent_args, check_out, settings_of
-from faea.cli.arguments import non_negative_float, non_negative_int, positive_float, positive_int
+from faea.cli.arguments import (
+    add_view_args,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    view_port_of,
+)
 
 
 def _engine(args: argparse.Namespace) -> Any:
@@ -86,6 +93,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
     engine = _engine(args)  # before anything is created: --engine ray without Ray stops here
+    if view_port_of(args) is not None and engine.name != "local":
+        raise FaeaError(
+            "--view is for the local engine (its runs share this process); view a Ray batch's "
+            "folder with `faea view FOLDER`"
+        )
     out = check_out(args.out or f"runs/batch-{time.strftime('%Y%m%d-%H%M%S')}")
     _warn_about_others(out, args.benchmark, tasks, seeds)
     grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
@@ -128,6 +140,7 @@ class _Sweep:
         self._prepared: dict[int, tuple[Path, dict[str, Any]]] = {}
         self._reported: set[int] = set()
         self.finished: list[tuple[Any, list[dict[str, Any]]]] = []  # (setting, its runs), in grid order
+        self.current = 0  # the setting that runs
 
     def prepare(self, index: int) -> tuple[Path, dict[str, Any]]:
         """Setting `index`'s folder, with its manifest written (once, when the setting is first reached)."""
@@ -148,23 +161,60 @@ class _Sweep:
         return self._prepared[index]
 
     async def run(self, engine: Any) -> None:
-        from faea.launcher.batch import Progress, run_batch
-        from faea.launcher.run import RunRequest
-
-        args, tasks, seeds = self.args, self.tasks, self.seeds
-        async with engine:
+        tasks, seeds = self.tasks, self.seeds
+        async with engine, anyio.create_task_group() as background:
             sweep = f" at {len(self.points)} perturbation settings" if self.grid else ""
             print(
                 f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {engine.capacity} at a time "
                 f"({engine.name} engine), into {self.out}",
                 file=sys.stderr,
             )
-            for index, point in enumerate(self.points):
-                folder, _ = self.prepare(index)
-                template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, point), args.agent)
-                progress = Progress(len(tasks) * len(seeds))
-                await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
-                self.report(index)
+            view = self._live_view(engine, background)
+            try:
+                for index in range(len(self.points)):
+                    await self._run_point(index, engine)
+            finally:
+                if view is not None:
+                    with anyio.CancelScope(shield=True):
+                        await view.stop()
+                background.cancel_scope.cancel()
+
+    async def _run_point(self, index: int, engine: Any) -> None:
+        from faea.launcher.batch import Progress, run_batch
+        from faea.launcher.run import RunRequest
+
+        args, tasks, seeds = self.args, self.tasks, self.seeds
+        folder, _ = self.prepare(index)
+        self.current = index
+        template = RunRequest(
+            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, self.points[index]), args.agent
+        )
+        progress = Progress(len(tasks) * len(seeds))
+        await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
+        self.report(index)
+
+    def _live_view(self, engine: Any, background: Any) -> Any:
+        """With --view, one page for the whole batch: every in-process run's session, live, and the
+        overview of the setting that runs (docs/view.md)."""
+        port = view_port_of(self.args)
+        if port is None:
+            return None
+        from faea.launcher.view_folder import batch_overview
+        from faea.server.live.hub import LiveHub
+        from faea.server.live.web import ViewServer, bind, view_app
+
+        engine.live = LiveHub()
+        listener = bind(port)
+
+        def overview() -> dict[str, Any]:
+            folder, manifest = self.prepare(self.current)
+            return batch_overview(folder, manifest, engine.capacity)
+
+        view = ViewServer(
+            view_app(engine.live, lambda: listener.getsockname()[1], overview=overview), listener, [engine.live]
+        )
+        background.start_soon(view.serve)
+        return view
 
     def report(self, index: int) -> None:
         """Write setting `index`'s report (once) and print its summary; add its runs to the sweep."""
@@ -218,4 +268,5 @@ def add_batch_command(sub: argparse._SubParsersAction) -> None:
         "--gpus-per-run", type=non_negative_float, help="GPU share per run (default: ManiSkill 0.25 where GPUs exist)"
     )
     add_agent_args(batch)
+    add_view_args(batch)
     batch.set_defaults(func=cmd_batch)

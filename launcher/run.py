@@ -123,13 +123,16 @@ def check_scripted(benchmark: str, task: str) -> None:
         )
 
 
-def _scripted_server(request: RunRequest, serve: dict[str, Any], argv: list[str], workers: WorkerSource | None) -> Any:
-    """The scripted agent's server: `faea serve` over stdio (`argv`), or, on a warm pool, built in this process."""
+def _scripted_server(
+    request: RunRequest, serve: dict[str, Any], argv: list[str], workers: WorkerSource | None, live: Any
+) -> Any:
+    """The scripted agent's server: `faea serve` over stdio (`argv`), or, on a warm pool, built in this
+    process (its session on the batch's live view, with `live`)."""
     if workers is None:
         return argv
     from faea.server.tools import build_server
 
-    return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers)
+    return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers, live=live)
 
 
 def server_config_for(benchmark: str, task: str, **serve: Any) -> ServerConfig:
@@ -180,12 +183,12 @@ def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dic
 
 
 async def run_task(
-    request: RunRequest, folder: Path, on_notice: Any = print, workers: WorkerSource | None = None
+    request: RunRequest, folder: Path, on_notice: Any = print, workers: WorkerSource | None = None, live: Any = None
 ) -> dict[str, Any]:
     """Run one agent session on one task into `folder` (empty or new); returns meta.json's content.
 
     `workers`: a warm pool to take simulators from (see the module docstring); None runs everything
-    in fresh processes, as `faea run` does.
+    in fresh processes, as `faea run` does. `live`: the batch's live-view hub (scripted runs on a pool).
     """
     agent, notice = choose_agent(request.agent)
     if agent == "scripted":
@@ -222,7 +225,7 @@ async def run_task(
 
             outcome = await run_claude(settings, folder, prompt, server_argv)
         else:
-            outcome = await _run_scripted(request, _scripted_server(request, serve, server_argv, workers))
+            outcome = await _run_scripted(request, _scripted_server(request, serve, server_argv, workers, live))
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
             shutil.copyfile(server_dir / "tool_calls.jsonl", folder / "tool_calls.jsonl")
     except BaseException as exc:  # interrupted or failed: say so, keep what exists

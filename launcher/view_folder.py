@@ -72,7 +72,6 @@ class FolderView:
         name = str(folder.relative_to(self.root)) if folder != self.root else folder.name
         key = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "session"
         live = SessionLive(None, {"benchmark": meta.get("benchmark"), "task": meta.get("task")}, key)
-        live.id = key
         for record in _records(server / "tool_calls.jsonl"):
             entry = live.call_started(str(record["tool"]), record.get("arguments") or {})
             structured = _structured(record.get("result"))
@@ -130,28 +129,33 @@ class FolderView:
         return await self.replays.frame(episode, t, camera)
 
     def overview(self) -> dict[str, Any] | None:
-        """A batch's counts (planned, done, solved, errored), an ETA while runs remain, and its report."""
+        """A batch's overview (`batch_overview`), with the runs that started since the page opened."""
         if self.manifest is None:
             return None
-        rows = collect_runs(self.root, self.manifest)
-        for row in rows:  # runs that started since the page opened
-            server = _server_folder(Path(row["folder"])) if row["folder"] else None
+        for folder in self._run_folders():
+            server = _server_folder(folder)
             if server is not None and server not in self._folders.values():
-                self._add(Path(row["folder"]), server)
-        done = [r for r in rows if r["status"] in ("solved", "failed", "errored")]
-        minutes = [r["minutes"] for r in done if r["minutes"] is not None]
-        left = len(rows) - len(done)
-        parallel = max(1, int(self.manifest.get("parallel") or 1))
-        eta = round(sum(minutes) / len(minutes) * left / parallel, 1) if minutes and left else None
-        report = self.root / "report" / "report.html"
-        return {
-            "planned": len(rows),
-            "done": len(done),
-            "solved": sum(r["status"] == "solved" for r in rows),
-            "errored": sum(r["status"] == "errored" for r in rows),
-            "eta_min": eta,
-            "report": f"/files/{BATCH}/report/report.html" if report.is_file() else None,
-        }
+                self._add(folder, server)
+        return batch_overview(self.root, self.manifest)
+
+
+def batch_overview(root: Path, manifest: dict[str, Any], parallel: int | None = None) -> dict[str, Any]:
+    """A batch's counts (planned, done, solved, errored), an ETA while runs remain (`parallel` at a
+    time), and its report."""
+    rows = collect_runs(root, manifest)
+    done = [r for r in rows if r["status"] in ("solved", "failed", "errored")]
+    minutes = [r["minutes"] for r in done if r["minutes"] is not None]
+    left = len(rows) - len(done)
+    parallel = max(1, int(parallel or manifest.get("parallel") or 1))
+    eta = round(sum(minutes) / len(minutes) * left / parallel, 1) if minutes and left else None
+    return {
+        "planned": len(rows),
+        "done": len(done),
+        "solved": sum(r["status"] == "solved" for r in rows),
+        "errored": sum(r["status"] == "errored" for r in rows),
+        "eta_min": eta,
+        "report": f"/files/{BATCH}/report/report.html" if (root / "report" / "report.html").is_file() else None,
+    }
 
 
 def _records(path: Path) -> list[dict[str, Any]]:

@@ -29,7 +29,8 @@ class Lifespan:
     exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
     would kill the process mid-recording. `registry`: the HTTP transport's, shared with its routes.
     `workers` gives the sessions of a registry made here their simulator processes
-    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool).
+    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool,
+    and, with `live`, the hub its one live view shows every run's session on).
     """
 
     config: ServerConfig
@@ -39,6 +40,7 @@ class Lifespan:
     exit_on_signal: bool = False
     registry: SessionRegistry | None = None
     workers: WorkerSource = COLD
+    live: Any = None  # a `faea.server.live.hub.LiveHub` that another's view serves (a batch's), shared here
 
     @asynccontextmanager
     async def __call__(self, _: Any) -> AsyncIterator[SessionRegistry]:
@@ -47,6 +49,8 @@ class Lifespan:
             registry = SessionRegistry(
                 self.config, max_sessions=self.max_sessions, idle_timeout=self.idle_timeout, workers=self.workers
             )
+        if self.live is not None:
+            registry.live = self.live
         async with registry.running(), anyio.create_task_group() as tasks:
             view = _live_view(registry, self.config.view_port, tasks) if self.config.view_port is not None else None
             if self.prewarm:

@@ -119,10 +119,11 @@ def build_server(
     exit_on_signal: bool = False,
     registry: SessionRegistry | None = None,
     workers: WorkerSource = COLD,
+    live: Any = None,
 ) -> StrictServer:
     """An MCP server for one benchmark task (see `Lifespan` for `prewarm`, `exit_on_signal`, `registry`,
-    `workers`)."""
-    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry, workers)
+    `workers`, `live`)."""
+    lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry, workers, live)
     vision = config.observation == "vision"
     source = "camera images and the robot's own sensing" if vision else "privileged state"
     instructions = INSTRUCTIONS.format(source=source)

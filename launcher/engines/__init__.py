@@ -48,6 +48,7 @@ class LocalEngine:
         self.warm = warm and runner is None
         self.runner = runner
         self.pool: WorkerPool | None = None
+        self.live: Any = None  # the batch's live-view hub (`faea batch --view`): in-process runs show on it
 
     async def __aenter__(self) -> LocalEngine:
         if self.warm:
@@ -63,4 +64,4 @@ class LocalEngine:
     async def run(self, request: RunRequest, folder: Path) -> dict[str, Any]:
         if self.runner is not None:
             return await self.runner(request, folder, on_notice=lambda _: None)
-        return await run_task(request, folder, on_notice=lambda _: None, workers=self.pool)
+        return await run_task(request, folder, on_notice=lambda _: None, workers=self.pool, live=self.live)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import secrets
 import sys
 import time
 from typing import Any
@@ -22,7 +23,7 @@ import anyio
 from mcp_types import CallToolResult
 
 from faea.server import protocol
-from faea.server.files import capped, digest
+from faea.server.files import capped
 from faea.server.session import SimSession
 from faea.server.worker import WorkerError
 
@@ -41,9 +42,9 @@ class SteeringError(ValueError):
 class SessionLive:
     """One session as the page shows it, and the operator's steering of it."""
 
-    def __init__(self, session: SimSession | None, title: dict[str, Any], key: str) -> None:
+    def __init__(self, session: SimSession | None, title: dict[str, Any], public_id: str | None = None) -> None:
         self.session = session
-        self.id = digest(key)[:12]  # public: the session id itself is a secret
+        self.id = public_id or secrets.token_hex(6)  # never derived from the session id (a secret)
         self.status: dict[str, Any] = {**title, "tries": [], "paused": False, "try_ended": False}
         self.timeline: list[dict[str, Any]] = []
         self.dropped = 0
@@ -63,7 +64,7 @@ class SessionLive:
         return self.session is not None and not self.session.closed
 
     def summary(self) -> dict[str, Any]:
-        keys = ("benchmark", "task", "instruction", "t", "steps_left", "success", "paused")
+        keys = ("benchmark", "task", "seed", "instruction", "t", "steps_left", "success", "paused")
         return {"id": self.id, "live": self.live, "calls": len(self.timeline) + self.dropped} | {
             k: self.status.get(k) for k in keys
         }
@@ -266,8 +267,8 @@ class LiveHub:
         live = self._by_session.get(id(session))
         if live is None or live.session is not session:
             config = session.config
-            title = {"benchmark": config.benchmark, "task": session.task_id}
-            live = SessionLive(session, title, session.id)
+            title = {"benchmark": config.benchmark, "task": session.task_id, "seed": config.seed}
+            live = SessionLive(session, title)
             self._by_session[id(session)] = live
             self.sessions[live.id] = live
             ended = [key for key, other in self.sessions.items() if not other.live]

@@ -183,3 +183,31 @@ def test_a_taken_view_port_is_refused_before_serving():
         )
     assert done.returncode == 2 and f"cannot listen on 127.0.0.1:{port}" in done.stderr and "--view-port" in done.stderr
     assert done.stdout == "", "nothing on the MCP channel"
+
+
+async def test_a_batchs_in_process_runs_show_on_one_live_view(tmp_path: Path):
+    from faea.launcher.batch import run_batch, select_tasks
+    from faea.launcher.engines import LocalEngine
+    from faea.launcher.run import RunRequest
+    from faea.server.live.hub import LiveHub
+
+    hub = LiveHub()
+    tasks = select_tasks("fake", ["pick-place", "reach"])
+    async with LocalEngine(2) as engine:
+        engine.live = hub
+        await run_batch(RunRequest("fake", "reach", agent="scripted"), tasks, [0, 1], tmp_path, 2, engine=engine)
+    shown = sorted((s["task"], s["seed"], s["success"]) for s in (live.summary() for live in hub.sessions.values()))
+    assert shown == [("pick-place", 0, True), ("pick-place", 1, True), ("reach", 0, True), ("reach", 1, True)]
+    assert all(live.timeline[0]["tool"] == "reset" and not live.live for live in hub.sessions.values())
+
+
+def test_faea_batch_view_serves_its_page_and_refuses_ray(tmp_path: Path):
+    command = ("batch", "--benchmark", "fake", "--tasks", "reach", "--seeds", "0", "--agent", "scripted")
+    done = subprocess.run(
+        faea_command(*command, "--out", str(tmp_path / "b"), "--view"), capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0 and "view: http://127.0.0.1:" in done.stderr, done.stderr[-2000:]
+    ray = subprocess.run(
+        faea_command(*command, "--engine", "ray", "--view"), capture_output=True, text=True, timeout=120
+    )
+    assert ray.returncode == 2 and "--view is for the local engine" in ray.stderr
