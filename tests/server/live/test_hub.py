@@ -11,7 +11,7 @@ import pytest
 
 from faea.server.replay import replay
 from tests.conftest import call_error, call_ok, session_dir
-from tests.server.live.viewing import fetch, viewed, watch
+from tests.server.live.viewing import fetch, held_until_resumed, viewed, watch
 
 pytestmark = pytest.mark.anyio
 
@@ -81,19 +81,11 @@ async def test_pause_holds_the_next_call_until_resume(tmp_path: Path):
     async with viewed(tmp_path) as (client, url, _):
         await call_ok(client, "reset")
         assert (await fetch(url + "api/sessions/current/pause", {}))[0] == 200
-        done = anyio.Event()
 
-        async def observe() -> None:
-            await call_ok(client, "get_obs")
-            done.set()
-
-        async with anyio.create_task_group() as tasks:
-            tasks.start_soon(observe)
-            await anyio.sleep(1.0)
-            assert not done.is_set(), "a paused session's next call waits"
+        async def resume() -> None:
             assert (await fetch(url + "api/sessions/current/resume", {}))[0] == 200
-            with anyio.fail_after(10):
-                await done.wait()
+
+        await held_until_resumed(client, "get_obs", resume)
 
 
 async def test_ending_a_try_refuses_its_steps_until_a_reset(tmp_path: Path):

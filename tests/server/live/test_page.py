@@ -13,7 +13,7 @@ import anyio
 import pytest
 
 from tests.conftest import call_ok, import_or_skip, session_dir, skip_unless_installed
-from tests.server.live.viewing import viewed
+from tests.server.live.viewing import held_until_resumed, viewed
 
 pytestmark = pytest.mark.anyio
 import_or_skip("selenium", "the live view's browser tests drive Chromium with selenium (pip install -e '.[dev]')")
@@ -94,20 +94,11 @@ async def test_the_page_follows_the_session_and_steers_it(tmp_path: Path):
 
             await page.click("pause")
             assert await page.until("document.getElementById('banner').style.display === 'block'")
-            done = anyio.Event()
 
-            async def check() -> None:
-                await call_ok(client, "check_success")
-                done.set()
-
-            async with anyio.create_task_group() as tasks:
-                tasks.start_soon(check)
-                await anyio.sleep(1.0)
-                assert not done.is_set(), "pause holds the next call"
+            async def banner_says_waiting() -> None:
                 assert await page.until("document.getElementById('banner').textContent.includes('waiting')")
-                await page.click("resume")
-                with anyio.fail_after(10):
-                    await done.wait()
+
+            await held_until_resumed(client, "check_success", lambda: page.click("resume"), banner_says_waiting)
             assert await page.until(f"{ROWS} === 5")
         logged = (session_dir(tmp_path) / "tool_calls.jsonl").read_text().splitlines()
         assert sum("operator_notes" in json.loads(line) for line in logged) == 1

@@ -99,3 +99,24 @@ async def watch(url: str) -> EventStream:
     stream = await anyio.to_thread.run_sync(lambda: EventStream(url + "api/sessions/current/events"))
     await stream.next("snapshot")
     return stream
+
+
+async def held_until_resumed(client: Client, tool: str, resume: Any, while_held: Any = None) -> None:
+    """Call `tool` on a paused session: it must still wait after a second (`while_held()` checks more
+    then), and finish within 10 s of `resume()`."""
+    done = anyio.Event()
+
+    async def call() -> None:
+        result = await client.call_tool(tool, {})
+        assert not result.is_error, result.content[0].text
+        done.set()
+
+    async with anyio.create_task_group() as tasks:
+        tasks.start_soon(call)
+        await anyio.sleep(1.0)
+        assert not done.is_set(), "a paused session's next call waits"
+        if while_held is not None:
+            await while_held()
+        await resume()
+        with anyio.fail_after(10):
+            await done.wait()
