@@ -1,7 +1,6 @@
 """Simulator adapters behind one contract; see `faea.adapters.base`."""
 
 from faea.adapters.base import Action, ActionSpec, Adapter, Benchmark, StepInfo, TaskInfo
-from faea.adapters.errors import FaeaError, SimulatorError, UnavailableError, UnknownNameError
 from faea.adapters.registry import (
     BenchmarkUnavailableError,
     UnknownBenchmarkError,
@@ -9,6 +8,7 @@ from faea.adapters.registry import (
     check_task,
     get_benchmark,
 )
+from faea.contract.errors import FaeaError, SimulatorError, UnavailableError, UnknownNameError
 
 __all__ = [
     "Action",

@@ -7,7 +7,7 @@ worker process and speaks the shared action abstraction:
 * an absolute end-effector target ``[x, y, z]`` in metres, in the frame the adapter's
   `ActionSpec` states;
 * optionally an absolute hand orientation ``[roll, pitch, yaw]`` in degrees, world frame,
-  extrinsic XYZ (`faea.adapters.rotations`), where the arm allows it; omitted, the hand holds the
+  extrinsic XYZ (`faea.contract.rotations`), where the arm allows it; omitted, the hand holds the
   orientation it was last commanded (initially its orientation after reset);
 * ``gripper`` in [-1, 1]: -1 fully open, +1 fully closed, for every simulator.
 
@@ -23,8 +23,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from faea.adapters.errors import SimulatorError, UnknownNameError
 from faea.contract.action import ActionSpace as ActionSpec  # the action space is part of the tool contract
+from faea.contract.errors import SimulatorError, UnknownNameError
 
 __all__ = [
     "Action",

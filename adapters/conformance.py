@@ -16,9 +16,9 @@ import numpy as np
 
 from faea.adapters import driver
 from faea.adapters.base import Action, ActionSpec, Adapter
-from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import BenchmarkUnavailableError, get_benchmark
-from faea.adapters.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
 
 # A task whose simulator or assets are missing here is reported with this prefix, not as broken.
 UNAVAILABLE = "unavailable here: "

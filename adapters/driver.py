@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import Action, Adapter, StepInfo
-from faea.adapters.errors import SimulatorError
-from faea.adapters.rotations import angle_between, rpy_to_matrix
 from faea.adapters.safety import SafetyViolation, Supervisor
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import angle_between, rpy_to_matrix
 
 # A reset is settled once no object moves more than this per control step and none is faster
 # than MOVING_SPEED (so that a settled state lists nothing as moving) ...

@@ -33,9 +33,9 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
-from faea.adapters.errors import SimulatorError
-from faea.adapters.rotations import rpy, rpy_to_matrix, step_toward
 from faea.adapters.sensing import Contact
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import rpy, rpy_to_matrix, step_toward
 
 _LOW = (-0.3, -0.3, 0.0)
 _HIGH = (0.3, 0.3, 0.4)

@@ -33,7 +33,6 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
-from faea.adapters.errors import SimulatorError
 from faea.adapters.libero_scene import joint_description, region_description
 from faea.adapters.libero_tasks import (
     PREDICATE_MEANING,
@@ -55,8 +54,9 @@ from faea.adapters.robosuite_suite import (
     PANDA_REACH_RADIUS,
     PANDA_YAW_RANGE,
 )
-from faea.adapters.rotations import rpy
 from faea.adapters.sensing import CameraModel, Contact
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import rpy
 
 # Workspace: the box around everything the task names (objects, fixtures, goal regions) over all
 # of its init states, grown by this much sideways and upward; from 1 cm above the surface the

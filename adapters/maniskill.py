@@ -3,7 +3,7 @@
 The native controller is ``pd_ee_pose``: an absolute TCP pose ``[x, y, z, rx, ry, rz]`` in the
 robot *base* frame, its rotation as ManiSkill's intrinsic Euler XYZ. We expose absolute positions
 and orientations in the ManiSkill *world* frame instead (the frame every object pose is reported
-in; orientations as extrinsic XYZ degrees, `faea.adapters.rotations`) and convert them here. The
+in; orientations as extrinsic XYZ degrees, `faea.contract.rotations`) and convert them here. The
 commanded point moves toward the target at most `MAX_STEP` metres per control step and the
 commanded rotation at most `MAX_TURN_DEG`, so the TCP follows a straight line instead of a
 joint-space jump that sweeps objects off the table. Without a commanded orientation the TCP holds
@@ -31,7 +31,6 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
-from faea.adapters.errors import SimulatorError
 from faea.adapters.maniskill_setup import (  # noqa: F401  (re-exported: this adapter's error and checks)
     TASKS,
     ManiSkillUnavailableError,
@@ -40,8 +39,9 @@ from faea.adapters.maniskill_setup import (  # noqa: F401  (re-exported: this ad
     needs,
     vulkan_device_summary,
 )
-from faea.adapters.rotations import quat_to_matrix, rpy, rpy_to_matrix, step_toward
 from faea.adapters.sensing import CameraModel, Contact
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import quat_to_matrix, rpy, rpy_to_matrix, step_toward
 
 # The commanded TCP point moves at most this far per control step (1 m/s at 20 Hz): fast enough
 # for ManiSkill's 50-step episodes, slow enough that the IK stays local and the path straight.

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.errors import SimulatorError
 from faea.adapters.sensing import MAX_DEPTH, CameraModel, Contact
+from faea.contract.errors import SimulatorError
 
 
 def _numpy(value: Any) -> np.ndarray:

@@ -32,11 +32,11 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
-from faea.adapters.errors import SimulatorError
 from faea.adapters.mujoco_geometry import body_box, robot_contact_forces, robot_contacts, subtree_bodies
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
-from faea.adapters.rotations import quat_to_matrix, rpy
 from faea.adapters.sensing import CameraModel, Contact, flipped
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import quat_to_matrix, rpy
 
 # These fixed cameras are mounted upside down in MetaWorld's XML: their images are turned 180°.
 _INVERTED_CAMERAS = frozenset({"corner", "corner2", "corner3", "corner4"})
@@ -184,6 +184,7 @@ class MetaWorldAdapter:
             control_hz=round(1.0 / (model.opt.timestep * env.frame_skip), 3),
             max_episode_steps=int(env.max_path_length),
             max_step_m=0.01,
+            position_gain=POSITION_GAIN,
             orientation_note="MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
             notes=(
                 "object_rpy is the object's rotation ([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's "

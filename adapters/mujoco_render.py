@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.errors import SimulatorError
 from faea.adapters.sensing import MAX_DEPTH, CameraModel
+from faea.contract.errors import SimulatorError
 
 # MuJoCo camera axes (x right, y up, looking along -z) to OpenCV's (x right, y down, z forward).
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])

@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import Action
-from faea.adapters.errors import SimulatorError
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
-from faea.adapters.rotations import rotation_vector, rpy_to_matrix
 from faea.adapters.sensing import CameraModel, Contact
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import rotation_vector, rpy_to_matrix
 
 # robosuite's renderer (and so LIBERO's) hides geom group 0: the collision meshes.
 ROBOSUITE_HIDDEN_GROUPS = (0,)

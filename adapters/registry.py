@@ -10,7 +10,7 @@ import importlib
 from dataclasses import dataclass
 
 from faea.adapters.base import Benchmark, TaskInfo, find_task
-from faea.adapters.errors import UnavailableError, UnknownNameError
+from faea.contract.errors import UnavailableError, UnknownNameError
 
 
 class UnknownBenchmarkError(UnknownNameError):

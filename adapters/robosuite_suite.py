@@ -19,8 +19,8 @@ import numpy as np
 from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, rounded
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
-from faea.adapters.rotations import quat_to_matrix, rpy
 from faea.adapters.sensing import CameraModel, Contact
+from faea.contract.rotations import quat_to_matrix, rpy
 
 # name: (instruction, per-try step limit)
 TASKS: dict[str, tuple[str, int]] = {

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import Adapter
-from faea.adapters.errors import FaeaError
 from faea.adapters.sensing import contact_sensing
+from faea.contract.errors import FaeaError
 
 UNITS = {"speed": "m/s", "force": "N", "collision": "N"}
 WHAT = {

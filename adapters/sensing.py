@@ -21,7 +21,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 
 # Depth beyond this is "nothing there" (the sky of a MuJoCo scene, a far plane).
 MAX_DEPTH = 10.0

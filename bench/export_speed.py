@@ -29,7 +29,7 @@ import anyio
 sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
-from faea.adapters.errors import UnavailableError
+from faea.contract.errors import UnavailableError
 from faea.export import ExportOptions, default_parallel, export_runs
 from faea.export.lerobot_export import lerobot_python
 from faea.launcher.run import RunRequest, run_task, task_folder

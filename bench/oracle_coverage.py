@@ -99,8 +99,9 @@ def failure_class(reason: str) -> str:
 
 
 async def run_one(benchmark: str, task: str, seed: int) -> dict[str, Any]:
-    from faea.launcher.scripted import found_in, solve_over_stdio
-    from faea.launcher.strategies import NoSkillError
+    from faea.launcher.scripted import solve_over_stdio
+    from faea.skills import NoSkillError
+    from faea.skills.agent import found_in
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:

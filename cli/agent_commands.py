@@ -10,7 +10,6 @@ from pathlib import Path
 
 import anyio
 
-from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names, check_task
 from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
 from faea.cli.arguments import (
@@ -22,6 +21,7 @@ from faea.cli.arguments import (
     positive_int,
     view_port_of,
 )
+from faea.contract.errors import FaeaError
 from faea.prompts import VARIANTS
 
 

@@ -10,7 +10,6 @@ from typing import Any
 
 import anyio
 
-from faea.adapters.errors import FaeaError
 from faea.adapters.registry import benchmark_names
 from faea.cli.agent_commands import add_agent_args, check_out, settings_of
 from faea.cli.arguments import (
@@ -21,6 +20,7 @@ from faea.cli.arguments import (
     positive_int,
     view_port_of,
 )
+from faea.contract.errors import FaeaError
 
 
 def _engine(args: argparse.Namespace) -> Any:

@@ -6,7 +6,6 @@ import argparse
 import os
 import sys
 
-from faea.adapters.errors import FaeaError
 from faea.cli.agent_commands import add_agent_commands
 from faea.cli.arguments import fail
 from faea.cli.batch_commands import add_batch_command
@@ -14,6 +13,7 @@ from faea.cli.claude_command import add_claude_command
 from faea.cli.data_commands import add_data_commands
 from faea.cli.server_commands import add_server_commands
 from faea.cli.view_commands import add_view_commands
+from faea.contract.errors import FaeaError
 
 
 def _version() -> str:

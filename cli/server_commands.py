@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from faea.adapters.errors import UnknownNameError
 from faea.adapters.registry import BenchmarkUnavailableError, benchmark_names, check_task, get_benchmark
 from faea.cli.arguments import (
     add_condition_args,
@@ -21,6 +20,7 @@ from faea.cli.arguments import (
     positive_int,
     view_port_of,
 )
+from faea.contract.errors import UnknownNameError
 
 
 def server_config(args: argparse.Namespace) -> Any:
@@ -82,18 +82,18 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 def cmd_tasks(args: argparse.Namespace) -> int:
-    from faea.launcher.strategies import covers
+    from faea.skills import covers
 
     tasks = get_benchmark(args.benchmark).tasks()
     if args.json:
-        rows = [{**task.__dict__, "scripted": covers(args.benchmark, task.id)} for task in tasks]
+        rows = [{**task.__dict__, "scripted": covers(args.benchmark, task.id, task.instruction)} for task in tasks]
         print(json.dumps(rows, indent=2))
         return 0
     width = max(len("task"), *(len(t.id) for t in tasks))
     suite_width = max(len("suite"), *(len(t.suite) for t in tasks))
     print(f"{'task':<{width}}  {'suite':<{suite_width}}  scripted  instruction")
     for task in tasks:
-        scripted = "yes" if covers(args.benchmark, task.id) else "-"
+        scripted = "yes" if covers(args.benchmark, task.id, task.instruction) else "-"
         needs = f"  [needs {task.needs}]" if task.needs else ""
         print(f"{task.id:<{width}}  {task.suite:<{suite_width}}  {scripted:<8}  {task.instruction}{needs}")
     return 0

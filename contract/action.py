@@ -36,6 +36,11 @@ class ActionSpace(BaseModel):
     control_hz: float = Field(description="control steps per second")
     max_episode_steps: int = Field(description="control steps a try may run (the episode limit)")
     max_step_m: float | None = Field(None, description="the most the hand moves in one control step (m)")
+    position_gain: float | None = Field(
+        None,
+        description="the position controller's gain (1/m): each control step commands the simulator's native "
+        "action gain × (target − hand), less damping, clipped to ±1 per axis",
+    )
     orientation_control: bool = Field(False, description="whether step(orientation=...) sets the hand's orientation")
     yaw_range_deg: tuple[float, float] | None = Field(
         None, description="the hand yaws this far below and above its yaw after reset (deg; the wrist's range)"

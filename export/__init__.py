@@ -20,7 +20,7 @@ from typing import Any
 
 import anyio
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.export.sources import Candidate, find_runs, qualify
 from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json

@@ -31,8 +31,8 @@ import anyio
 import numpy as np
 from anyio.abc import Process
 
-from faea.adapters.errors import FaeaError, UnavailableError
-from faea.adapters.rotations import quat_to_matrix, rotation_vector
+from faea.contract.errors import FaeaError, UnavailableError
+from faea.contract.rotations import quat_to_matrix, rotation_vector
 from faea.export import lerobot_libero
 from faea.export.trace import EpisodeTrace
 

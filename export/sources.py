@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.episode import EpisodeFormatError, actions_digest, load_episode
 from faea.server.files import RefusedFileError, UnreadableFileError, read_json_object
 

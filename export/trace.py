@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server import protocol
 from faea.server.pool import WorkerSource
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments

@@ -25,8 +25,8 @@ from typing import Any
 import anyio
 
 from faea.adapters.base import TaskInfo
-from faea.adapters.errors import FaeaError
 from faea.adapters.registry import get_benchmark
+from faea.contract.errors import FaeaError
 from faea.launcher.engines import Engine, LocalEngine
 from faea.launcher.run import RunRequest, describe_error, task_folder
 from faea.server.files import RefusedFileError, UnreadableFileError, read_json_object

@@ -22,7 +22,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 
 MANIFEST = "batch.json"

@@ -30,11 +30,11 @@ import anyio
 
 from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
-from faea.launcher.strategies import NoSkillError
 from faea.prompts import PILOT_MAX_TRIES, render
 from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import COLD, WorkerSource
+from faea.skills import NoSkillError
 
 AgentChoice = Literal["auto", "claude", "scripted"]
 API_KEY_VARIABLES = ("ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "CLAUDE_CODE_OAUTH_TOKEN")
@@ -81,7 +81,8 @@ async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[st
     """The scripted agent against `server`: a `faea serve` command line (stdio) or a server object."""
     from mcp.client import Client
 
-    from faea.launcher.scripted import found_in, server_parameters, solve
+    from faea.launcher.scripted import server_parameters
+    from faea.skills.agent import found_in, solve
 
     target = server_parameters(server) if isinstance(server, list) else server
     try:
@@ -115,9 +116,11 @@ def choose_agent(choice: AgentChoice) -> tuple[str, str | None]:
 
 def check_scripted(benchmark: str, task: str) -> None:
     """Fail before starting anything when the scripted agent has no skill for the task."""
-    from faea.launcher.strategies import covers
+    from faea.adapters.registry import get_benchmark
+    from faea.skills import covers
 
-    if not covers(benchmark, task):
+    instruction = next((t.instruction for t in get_benchmark(benchmark).tasks() if t.id == task), "")
+    if not covers(benchmark, task, instruction):
         raise NoSkillError(
             f"no scripted skill for {benchmark} task {task!r}; set ANTHROPIC_API_KEY to run Claude on it"
         )

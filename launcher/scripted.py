@@ -1,171 +1,17 @@
-"""The embedded default agent: an MCP client that solves tasks from tool results alone.
-
-It connects exactly as an agent would (the official `mcp` client, over stdio to `faea serve`),
-and plays the FAEA loop with a scripted strategy: reset, observe, step, check success, and on
-failure reflect (the strategy reads how the try went) and try again, up to `MAX_TRIES`. Under
-perturbed observations an object can be missing from a state (a missed detection): the agent
-then keeps the object's last seen pose (`remembered`), as a tracker would.
-"""
+"""The scripted agent over stdio: `faea serve` started as a subprocess, the agent (`faea.skills.agent`)
+its MCP client, exactly as an agent host would connect."""
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
 from faea.agent_config import serve_args
-from faea.launcher.strategies import Strategy, TryReport, strategy_for
-
-MAX_TRIES = 3
-E = TypeVar("E", bound=BaseException)
-LOOKS = 20  # get_obs calls to find an object that no state has shown yet
-
-
-def found_in(error: BaseException, kind: type[E]) -> E | None:
-    """The first `kind` error in `error` or in the exception groups around it (an MCP client's task
-    group wraps what a strategy raises), or None."""
-    if isinstance(error, kind):
-        return error
-    for inner in getattr(error, "exceptions", ()):
-        found = found_in(inner, kind)
-        if found is not None:
-            return found
-    return None
-
-
-class ToolCallFailed(RuntimeError):
-    pass
-
-
-def remembered(previous: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:
-    """`state`, with each pose field it lacks (a missed detection) taken from `previous`."""
-    kept = {k: v for k, v in previous.items() if k.endswith(("_pos", "_rpy")) and k not in state}
-    return {**state, **kept}
-
-
-class ScriptedClient:
-    """The tool calls of one scripted run, counted (calls and errors) as a model's would be."""
-
-    def __init__(self, client: Client) -> None:
-        self.client = client
-        self.calls = 0
-        self.errors = 0
-
-    async def call(self, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
-        self.calls += 1
-        result = await self.client.call_tool(tool, arguments)
-        text = result.content[0].text if result.content else ""
-        if result.is_error:
-            self.errors += 1
-            raise ToolCallFailed(f"{tool} failed: {text}")
-        return json.loads(text)
-
-
-async def play_try(
-    tools: ScriptedClient, strategy: Strategy, attempt: int, previous: TryReport | None, film: bool = False
-) -> tuple[TryReport, str | None]:
-    """One try: reset, then the strategy's moves until success, the episode limit, or it stops.
-
-    Returns how it went and, when filmed, the session folder the video went to.
-    """
-    opening = await tools.call("reset", {})
-    output_dir = None
-    if film:
-        started = await tools.call("record", {"action": "start"})
-        output_dir = str(Path(started["path"]).parent.parent)
-    strategy.start(opening, attempt, previous)
-    state, steps_left, success, steps = opening["state"], opening["action"]["max_episode_steps"], False, 0
-    reason = "episode limit reached"
-    while steps_left > 0 and not success:
-        move, state = await _next_move(tools, strategy, state)
-        if move is None:
-            reason = getattr(strategy, "failure", None) or "the plan ran to its end without success"
-            break
-        try:
-            result = await tools.call("step", move.arguments())
-        except ToolCallFailed as exc:
-            reason = str(exc)
-            break
-        state = remembered(state, result["state"])
-        steps_left, success, steps = result["steps_left"], result["success"], result["t"]
-    verdict = await tools.call("check_success", {})
-    if film:
-        await tools.call("record", {"action": "stop"})
-    success = bool(verdict["success"])
-    report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"])
-    return report, output_dir
-
-
-async def _next_move(tools: ScriptedClient, strategy: Strategy, state: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """The strategy's move; while an object it needs has never been seen (missed detections), look again."""
-    for _ in range(LOOKS):
-        try:
-            return strategy.next_move(state), state
-        except KeyError:
-            state = remembered(state, await tools.call("get_obs", {}))
-    return strategy.next_move(state), state
-
-
-async def solve(
-    client: Client,
-    benchmark: str,
-    task: str,
-    *,
-    video: bool = True,
-    max_tries: int = MAX_TRIES,
-    strategy: Strategy | None = None,
-) -> dict[str, Any]:
-    """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome,
-    with why each failed try failed (`failed_tries`) and what the strategy learnt (`lessons`)."""
-    tools = ScriptedClient(client)
-    strategy = strategy or strategy_for(benchmark, task)
-    report: TryReport | None = None
-    output_dir = None
-    failed: list[str] = []
-
-    def outcome(success: bool, tries: int, stop_reason: str, steps: int | None) -> dict[str, Any]:
-        lessons = getattr(getattr(strategy, "lessons", None), "notes", [])
-        return {**_outcome(benchmark, task, success, tries, tools, stop_reason, steps, output_dir),
-                "failed_tries": failed, "lessons": list(lessons)}  # fmt: skip
-
-    for attempt in range(1, max_tries + 1):
-        try:
-            report, filmed_in = await play_try(tools, strategy, attempt, report, film=video)
-        except ToolCallFailed as exc:
-            return outcome(False, attempt, f"error: {exc}", None)
-        output_dir = output_dir or filmed_in
-        if report.success:
-            return outcome(True, attempt, "solved", report.success_step)
-        failed.append(report.reason)
-    why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
-    return outcome(False, max_tries, why, None)
-
-
-def _outcome(
-    benchmark: str,
-    task: str,
-    success: bool,
-    tries: int,
-    tools: ScriptedClient,
-    stop_reason: str,
-    steps: int | None,
-    output_dir: str | None,
-) -> dict[str, Any]:
-    return {
-        "benchmark": benchmark,
-        "task": task,
-        "success": success,
-        "tries": tries,
-        "tool_calls": tools.calls,
-        "tool_errors": tools.errors,
-        "stop_reason": stop_reason,
-        "steps": steps,
-        "output_dir": output_dir,
-    }
+from faea.skills.agent import solve
 
 
 def server_parameters(argv: list[str]) -> StdioServerParameters:

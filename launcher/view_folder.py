@@ -16,7 +16,7 @@ from typing import Any
 
 from mcp_types import CallToolResult
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.launcher.report import MANIFEST, collect_runs
 from faea.launcher.view_replay import ReplayFrames, episodes_of
 from faea.server.files import MAX_LOG_BYTES, read_bounded, read_json_object

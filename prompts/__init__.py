@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from importlib import resources
 
-from faea.adapters.errors import UnknownNameError
+from faea.contract.errors import UnknownNameError
 
 VARIANTS = ("baseline", "coaching", "pilot")
 PILOT_MAX_TRIES = 10

@@ -33,7 +33,7 @@ from mcp.server.auth.middleware.bearer_auth import AuthenticatedUser
 from mcp.server.auth.provider import AccessToken
 from mcp.server.transport_security import TransportSecuritySettings
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.files import capped, digest
 
 TOKEN_ENV = "FAEA_AUTH_TOKEN"

@@ -21,7 +21,7 @@ from typing import Any
 
 from faea.adapters.base import ActionSpec
 from faea.adapters.driver import SETTLE_CAP
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.files import UnreadableFileError, capped, now, read_json
 
 EPISODE_FORMAT = "faea.episode/2"

@@ -23,7 +23,7 @@ from typing import Any
 
 from pydantic_core import to_jsonable_python
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 
 # Values echoed back in errors and logs are cut to this many characters: a client that sends a
 # 64 MB camera name gets a short error, and the log does not grow by 64 MB.

@@ -37,7 +37,7 @@ from anyio.from_thread import BlockingPortal, start_blocking_portal
 from gymnasium import spaces
 from pydantic import ValidationError
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.config import ServerConfig
 from faea.server.files import jsonable
 from faea.server.session import Segment, SimSession

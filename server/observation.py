@@ -22,7 +22,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from faea.adapters.base import Adapter
-from faea.adapters.rotations import rpy
+from faea.contract.rotations import rpy
 
 ObservationMode = Literal["state", "vision"]
 MODES: tuple[str, ...] = ("state", "vision")

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import STATE_DECIMALS
-from faea.adapters.errors import FaeaError
-from faea.adapters.rotations import axis_angle_matrix, rpy, rpy_to_matrix
+from faea.contract.errors import FaeaError
+from faea.contract.rotations import axis_angle_matrix, rpy, rpy_to_matrix
 from faea.server.observation import is_goal, is_proprioception, object_of
 
 UNITS = {"noise": "m", "rot": "deg", "yaw": "deg", "bias": "m", "latency": "control steps", "drop": "probability"}

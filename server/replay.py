@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.driver import Segment
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server import protocol
 from faea.server.episode import EpisodeFormatError, actions_digest
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object

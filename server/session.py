@@ -27,7 +27,7 @@ from typing import Any, Protocol
 
 import anyio
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment
 from faea.server import protocol
 from faea.server.calls import CallState

@@ -30,10 +30,10 @@ import numpy as np
 
 from faea.adapters import driver
 from faea.adapters.base import Adapter, StepInfo
-from faea.adapters.errors import SimulatorError
 from faea.adapters.registry import get_benchmark
 from faea.adapters.safety import Supervisor
 from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
+from faea.contract.errors import SimulatorError
 from faea.server import protocol
 from faea.server.images import encode_depth_png, encode_png
 from faea.server.observation import vision_scene, vision_state

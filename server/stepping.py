@@ -14,8 +14,8 @@ import numpy as np
 
 from faea.adapters.base import ActionSpec
 from faea.adapters.driver import Segment, SegmentResult
-from faea.adapters.errors import FaeaError
 from faea.adapters.safety import SafetyLimits
+from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment as SegmentRequest
 
 MAX_SAFETY_EVENTS = 100  # meta.json lists at most this many violations (all are counted)

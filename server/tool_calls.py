@@ -12,7 +12,7 @@ from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.exceptions import ToolError
 from mcp_types import CallToolResult, ImageContent, TextContent
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.server.auth import client_of
 from faea.server.live.hub import SessionLive
 from faea.server.session import SessionError, SimSession

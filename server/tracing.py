@@ -18,8 +18,8 @@ import numpy as np
 
 from faea.adapters import driver
 from faea.adapters.base import Adapter, Proprioceptive, Restorable, StepInfo
-from faea.adapters.errors import SimulatorError
-from faea.adapters.rotations import matrix_to_quat, matrix_to_rpy
+from faea.contract.errors import SimulatorError
+from faea.contract.rotations import matrix_to_quat, matrix_to_rpy
 from faea.server import protocol
 
 # The state fields that hold the gripper, in the order they are looked for.

@@ -236,7 +236,7 @@ def _redirect_output(log_path: str | None, console: tuple[int, int]) -> None:
 
 def _failure(exc: Exception) -> Failed:
     """A failed request's reply: its message capped (`MAX_MESSAGE`), the whole traceback in the log."""
-    from faea.adapters.errors import SimulatorError
+    from faea.contract.errors import SimulatorError
 
     if isinstance(exc, SimulatorError):
         print(capped(f"simulator error: {exc}", MAX_LOGGED), file=sys.stderr)

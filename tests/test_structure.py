@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).parents[1]
-PACKAGES = ["contract", "adapters", "server", "launcher", "cli", "agent_config", "prompts", "export"]
+PACKAGES = ["contract", "adapters", "skills", "server", "launcher", "cli", "agent_config", "prompts", "export"]
 SIMULATORS = {"metaworld", "robosuite", "libero", "mani_skill", "sapien", "mujoco"}
 
 # Which faea packages each package may pull in, directly or not. tool -> session -> worker ->
@@ -25,13 +25,17 @@ SIMULATORS = {"metaworld", "robosuite", "libero", "mani_skill", "sapien", "mujoc
 MAY_IMPORT = {
     "faea.contract": {"faea.contract"},  # the tool contract: everyone reads it, it reads no one
     "faea.adapters": {"faea.adapters", "faea.contract"},
+    # The skill library and the scripted agent: an MCP client of the tools, over the contract alone
+    # (`faea.skills.tools` is its seam: over MCP for the agent, in-process for the server's skill tier).
+    "faea.skills": {"faea.skills", "faea.contract"},
     "faea.agent_config": {"faea.agent_config"},
     "faea.prompts": {"faea.prompts", "faea.adapters", "faea.contract"},
     # The server serves the prompt templates as MCP prompts (`faea.server.host_features`).
-    "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts"},
-    "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract"},
+    "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
+    "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
     "faea.launcher": {
         "faea.launcher",
+        "faea.skills",
         "faea.server",
         "faea.adapters",
         "faea.agent_config",
@@ -126,13 +130,13 @@ STRATEGY_TASKS = {
 _BUILD_STRATEGY = textwrap.dedent(
     """
     import importlib, json, pkgutil, sys
-    import faea.launcher.strategies as strategies
+    import faea.skills as strategies
 
     SIMULATORS = set(sys.argv[3].split(","))
     def simulators():
         return sorted({n.split(".")[0] for n in sys.modules} & SIMULATORS)
 
-    for module in pkgutil.iter_modules(strategies.__path__, "faea.launcher.strategies."):
+    for module in pkgutil.iter_modules(strategies.__path__, "faea.skills."):
         importlib.import_module(module.name)
     at_import = simulators()
     strategy = strategies.strategy_for(sys.argv[1], sys.argv[2])
@@ -143,7 +147,7 @@ _BUILD_STRATEGY = textwrap.dedent(
 
 @pytest.mark.parametrize("benchmark", sorted(STRATEGY_TASKS))
 def test_strategies_import_no_simulator_but_the_metaworld_expert(benchmark: str):
-    from faea.launcher.strategies import STRATEGIES
+    from faea.skills import STRATEGIES
 
     assert set(STRATEGY_TASKS) == set(STRATEGIES), "a new strategy needs its row in STRATEGY_TASKS"
     done = subprocess.run(

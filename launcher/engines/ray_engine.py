@@ -36,7 +36,7 @@ from typing import Any, Literal
 
 import anyio
 
-from faea.adapters.errors import FaeaError
+from faea.contract.errors import FaeaError
 from faea.launcher.batch import _set_aside
 from faea.launcher.run import RunRequest, describe_error, run_task
 from faea.server.pool import WorkerPool

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from faea.adapters.registry import get_benchmark
-from faea.adapters.rotations import rpy_to_matrix
 from faea.adapters.sensing import DepthCameras
+from faea.contract.rotations import rpy_to_matrix
 from tests.conftest import import_or_skip
 
 CASES = [

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from faea.adapters.registry import get_benchmark
-from faea.adapters.rotations import (
+from faea.contract.rotations import (
     angle_between,
     matrix_to_quat,
     matrix_to_rpy,

@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from faea.adapters.errors import UnavailableError
+from faea.contract.errors import UnavailableError
 from faea.export import ExportOptions, export_runs
 from faea.export.lerobot_export import inspect, lerobot_python, merge
 from tests.conftest import skip_unless_installed

@@ -21,7 +21,7 @@ from typing import Any
 
 from typing_extensions import Self
 
-from faea.launcher.strategies import strategy_for
+from faea.skills import strategy_for
 
 TOOL_PREFIX = "mcp__sim__"
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from faea.launcher.audit import audit_run, positive_claims
-from faea.launcher.scripted import solve
 from faea.server.files import write_json
+from faea.skills.agent import solve
 from tests.conftest import call_error, call_ok, connect, faea_command, session_dir
 
 pytestmark = pytest.mark.anyio

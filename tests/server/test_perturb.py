@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from faea.adapters.fake import FakeBenchmark
-from faea.adapters.rotations import angle_between, rpy_to_matrix
+from faea.contract.rotations import angle_between, rpy_to_matrix
 from faea.server.episode import load_episode
 from faea.server.perturb import PROFILES, Perturbation, PerturbationError, parse_grid, parse_perturbation
 from faea.server.replay import replay

@@ -270,14 +270,13 @@ async def test_a_run_on_warm_workers_matches_a_cold_run(tmp_path: Path):
 
 async def test_a_goal_without_a_skill_is_named_on_warm_workers_too(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     """The in-process server's client raises what the strategy raised, not the task group around it."""
-    from faea.launcher import scripted
-    from faea.launcher.strategies import NoSkillError
+    from faea.skills import NoSkillError, agent
 
     class NoPlan:  # as a goal strategy does when the reset's goal has a predicate it has no skill for
         def start(self, opening: dict, attempt: int, previous: object) -> None:
             raise NoSkillError("no scripted skill for the goal ['Stack', 'a', 'b']; set ANTHROPIC_API_KEY")
 
-    monkeypatch.setattr(scripted, "strategy_for", lambda benchmark, task: NoPlan())
+    monkeypatch.setattr(agent, "strategy_for", lambda benchmark, task: NoPlan())
     pool = WorkerPool(1)
     folder = tmp_path / "run"
     try:

@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from faea.adapters.safety import DEFAULT_LIMITS, SafetyLimitError, SafetyLimits, parse_limits
-from faea.launcher.scripted import solve
 from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.skills.agent import solve
 from tests.conftest import call_ok, connect, session_dir
 
 pytestmark = pytest.mark.anyio

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from faea.adapters.rotations import rpy_to_matrix
+from faea.contract.rotations import rpy_to_matrix
 from faea.server.images import decode_depth_png
 from tests.conftest import call_error, call_ok, connect, faea_command
 

@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move, TryReport
+from faea.skills import Move, TryReport
 
 
-def covers(task: str) -> bool:
+def covers(task: str, instruction: str) -> bool:
     return True  # every fake task has a cube (or a goal) to move to; the fault tasks fail on their own
 
 
@@ -18,6 +18,8 @@ class FakePickPlace:
 
     def __init__(self, task: str) -> None:
         self.task = task
+        self.failure: str | None = None
+        self.notes: list[str] = []
 
     def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
         pass

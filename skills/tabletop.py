@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move, NoSkillError, TryReport
-from faea.launcher.strategies.carrying import Carry
-from faea.launcher.strategies.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw
-from faea.launcher.strategies.insertion import ToolPush, plan_insertion
-from faea.launcher.strategies.motions import Push, StandUp, Strike
-from faea.launcher.strategies.skills import CLOSED, OPEN, Sequence
-from faea.launcher.strategies.world import World, reach_along, wrap
+from faea.skills import Move, NoSkillError, TryReport
+from faea.skills.carrying import Carry
+from faea.skills.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw
+from faea.skills.insertion import ToolPush, plan_insertion
+from faea.skills.motions import Push, StandUp, Strike
+from faea.skills.pick_place import CLOSED, OPEN, Sequence
+from faea.skills.world import World, reach_along, wrap
 
 # The instruction's words -> the skill that does it (the first that matches).
 KINDS: tuple[tuple[str, str], ...] = (
@@ -125,7 +125,7 @@ def plan(world: World, lessons: Lessons) -> list[Any]:
 
 def builders() -> dict[str, Callable[[World, list[str], Lessons], list[Any]]]:
     """Every skill builder: the tabletop ones here, the door and wiping ones in `robosuite`."""
-    from faea.launcher.strategies.robosuite import BUILDERS as MORE
+    from faea.skills.robosuite import BUILDERS as MORE
 
     return {**BUILDERS, **MORE}
 
@@ -354,6 +354,10 @@ class TabletopStrategy:
     @property
     def failure(self) -> str | None:
         return self.sequence.failed if self.sequence is not None else None
+
+    @property
+    def notes(self) -> list[str]:
+        return self.lessons.notes
 
     def next_move(self, state: dict[str, Any]) -> Move | None:
         assert self.world is not None and self.sequence is not None

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.clearing import UNDER_RISE, way_out
-from faea.launcher.strategies.grasping import Grasp, plan_grasp
-from faea.launcher.strategies.world import World, wrap, yaw_of
+from faea.skills import Move
+from faea.skills.clearing import UNDER_RISE, way_out
+from faea.skills.grasping import Grasp, plan_grasp
+from faea.skills.world import World, wrap, yaw_of
 
 OPEN, CLOSED = -1.0, 1.0
 CLOSE_STEPS = 12  # the Panda's fingers go from open to closed in about 8 control steps

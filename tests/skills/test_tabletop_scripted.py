@@ -10,13 +10,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from faea.launcher.scripted import ScriptedClient, play_try, solve
-from faea.launcher.strategies import NoSkillError, TryReport, covers
-from faea.launcher.strategies.handling import Lessons, plan_grasp
-from faea.launcher.strategies.tabletop import TabletopStrategy, kind_of, plan, things
-from faea.launcher.strategies.world import World
 from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.skills import NoSkillError, TryReport, covers
+from faea.skills.agent import play_try, solve
+from faea.skills.handling import Lessons, plan_grasp
+from faea.skills.mcp_tools import McpTools
+from faea.skills.tabletop import TabletopStrategy, kind_of, plan, things
+from faea.skills.world import World
 from tests.conftest import import_or_skip, session_dir
 
 pytestmark = pytest.mark.anyio
@@ -59,7 +60,7 @@ async def test_a_bad_first_grasp_is_corrected_on_the_next_try(client_factory, tm
     strategy = TabletopStrategy("PickCube-v1", Lessons(grasp_along=0.06))
     reports: list[TryReport] = []
     async with client_factory(benchmark="maniskill", task="PickCube-v1", seed=1) as client:
-        tools = ScriptedClient(client)
+        tools = McpTools(client)
         previous = None
         for attempt in (1, 2):
             previous, _ = await play_try(tools, strategy, attempt, previous)
@@ -112,12 +113,18 @@ def test_a_task_without_a_skill_names_its_goal_and_the_way_out():
     opening = _opening("turn the faucet handle to the target angle", {"handle_qpos": 0.1}, {}, "the handle turned")
     with pytest.raises(NoSkillError, match=r"no scripted skill for 'turn the faucet.*ANTHROPIC_API_KEY"):
         TabletopStrategy("TurnFaucet-v1").start(opening, 1, None)
-    assert not covers("maniskill", "TurnFaucet-v1") and not covers("maniskill", "PullCubeTool-v1")
+    from faea.adapters.registry import get_benchmark
+
+    def covered(benchmark: str, task: str) -> bool:
+        instruction = next(t.instruction for t in get_benchmark(benchmark).tasks() if t.id == task)
+        return covers(benchmark, task, instruction)
+
+    assert not covered("maniskill", "TurnFaucet-v1") and not covered("maniskill", "PullCubeTool-v1")
     offline = ["PickCube-v1", "PushCube-v1", "PullCube-v1", "LiftPegUpright-v1", "StackCube-v1", "PokeCube-v1"]
     offline += ["RollBall-v1", "PlaceSphere-v1", "StackPyramid-v1", "PegInsertionSide-v1", "PlugCharger-v1"]
-    assert all(covers("maniskill", task) for task in offline)
+    assert all(covered("maniskill", task) for task in offline)
     robosuite = ["Lift", "Stack", "PickPlace", "PickPlaceCan", "NutAssembly", "NutAssemblyRound", "Door", "Wipe"]
-    assert all(covers("robosuite", task) for task in robosuite)
+    assert all(covered("robosuite", task) for task in robosuite)
 
 
 def test_a_grasp_keeps_its_open_fingers_off_a_neighbour():

@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.articulation import MoveJoint, Turn
-from faea.launcher.strategies.goals import place_target, plan
-from faea.launcher.strategies.grasping import plan_grasp
-from faea.launcher.strategies.pushing import DRAG_PACE, Push
-from faea.launcher.strategies.skills import CLOSED, OPEN, Pick, Place
-from faea.launcher.strategies.world import World, wrap
+from faea.skills import Move
+from faea.skills.articulation import MoveJoint, Turn
+from faea.skills.goals import place_target, plan
+from faea.skills.grasping import plan_grasp
+from faea.skills.pick_place import CLOSED, OPEN, Pick, Place
+from faea.skills.pushing import DRAG_PACE, Push
+from faea.skills.world import World, wrap
 
 WRIST_RANGE = 150.0  # degrees either side of the reset yaw the action description promises
 

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from faea.launcher.scripted import solve
-from faea.launcher.strategies import NoSkillError
-from faea.launcher.strategies.goals import GoalStrategy, plan
-from faea.launcher.strategies.reflection import Lessons
-from faea.launcher.strategies.world import World
 from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.skills import NoSkillError
+from faea.skills.agent import solve
+from faea.skills.goals import GoalStrategy, plan
+from faea.skills.reflection import Lessons
+from faea.skills.world import World
 from tests.conftest import call_ok, session_dir
 
 pytestmark = pytest.mark.anyio

@@ -11,11 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move, NoSkillError, TryReport
-from faea.launcher.strategies.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
-from faea.launcher.strategies.pushing import Push
-from faea.launcher.strategies.reflection import Lessons
-from faea.launcher.strategies.skills import (
+from faea.skills import Move, NoSkillError, TryReport
+from faea.skills.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
+from faea.skills.pick_place import (
     ELONGATED,
     REACH_SLACK,
     Pick,
@@ -24,7 +22,9 @@ from faea.launcher.strategies.skills import (
     Where,
     reach_miss,
 )
-from faea.launcher.strategies.world import World
+from faea.skills.pushing import Push
+from faea.skills.reflection import Lessons
+from faea.skills.world import World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
 SNUG = 0.8  # an object whose long side takes this share of a region's longer side barely fits in it
@@ -218,6 +218,10 @@ class GoalStrategy:
     def failure(self) -> str | None:
         return self.sequence.failed if self.sequence is not None else None
 
+    @property
+    def notes(self) -> list[str]:
+        return self.lessons.notes
+
     def next_move(self, state: dict[str, Any]) -> Move | None:
         assert self.world is not None and self.sequence is not None
         self.world.update(state)
@@ -230,5 +234,5 @@ class GoalStrategy:
         return None
 
 
-def covers(task: str) -> bool:
+def covers(task: str, instruction: str) -> bool:
     return True  # whether every predicate has a skill is known at reset, from the goal

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from faea.launcher.scripted import solve
 from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.skills.agent import solve
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe
 

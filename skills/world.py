@@ -14,7 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.rotations import rpy_to_matrix
+from faea.contract.rotations import rpy_to_matrix
+
+
+class NotSeen(KeyError):
+    """A state field the plan needs that no state has shown yet (a missed detection): look again."""
+
+
+class Observed(dict):
+    """A state as the agent holds it: a missing field is `NotSeen`, not any `KeyError`."""
+
+    def __missing__(self, key: str) -> Any:
+        raise NotSeen(key)
+
 
 # The Panda's fingers open to 8 cm: an object this wide or less, across its narrow side, fits.
 GRIP_WIDTH = 0.068
@@ -109,7 +121,10 @@ class World:
     def pos(self, name: str) -> np.ndarray:
         if f"{name}_pos" in self.state:
             return np.asarray(self.state[f"{name}_pos"], dtype=float)
-        return np.asarray(self.objects()[name]["pos"], dtype=float)
+        fixed = self.objects().get(name, {}).get("pos")
+        if fixed is None:
+            raise NotSeen(f"{name}_pos")
+        return np.asarray(fixed, dtype=float)
 
     def rotation(self, name: str) -> np.ndarray:
         rpy = self.state.get(f"{name}_rpy", self.objects().get(name, {}).get("rpy", [0, 0, 0]))

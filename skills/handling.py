@@ -17,10 +17,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from faea.adapters.rotations import axis_angle_matrix
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.skills import CLOSED, OPEN, chain
-from faea.launcher.strategies.world import GRIP_WIDTH, World, wrap, yaw_of
+from faea.contract.rotations import axis_angle_matrix
+from faea.skills import Move
+from faea.skills.pick_place import CLOSED, OPEN, chain
+from faea.skills.world import GRIP_WIDTH, World, wrap, yaw_of
 
 FINGER_DEPTH = 0.03  # the finger pads reach this far below an object's top without the palm touching it
 ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object's top

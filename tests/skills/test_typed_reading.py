@@ -11,7 +11,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
-AGENT = [ROOT / "launcher" / "scripted.py", *sorted((ROOT / "launcher" / "strategies").glob("*.py"))]
+AGENT = [ROOT / "launcher" / "scripted.py", *sorted((ROOT / "skills").glob("*.py"))]
 PROSE = {"action", "goal", "geometry", "notes", "frame", "success", "success_text", "opening", "scene", "closing_axis"}
 
 

@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from faea.adapters.rotations import axis_angle_matrix, rpy_to_matrix
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.handling import (
+from faea.contract.rotations import axis_angle_matrix, rpy_to_matrix
+from faea.skills import Move
+from faea.skills.handling import (
     CLOSED,
     LOOSE,
     OPEN,
@@ -28,8 +28,8 @@ from faea.launcher.strategies.handling import (
     turned,
     unit,
 )
-from faea.launcher.strategies.skills import chain
-from faea.launcher.strategies.world import World, reach_along, wrap, yaw_of
+from faea.skills.pick_place import chain
+from faea.skills.world import World, reach_along, wrap, yaw_of
 
 
 @dataclass
@@ -148,7 +148,7 @@ class Strike:
 
 def tilted_down(world: World, yaw: float, axis: np.ndarray, degrees: float) -> list[float]:
     """Pointing down at `yaw`, then turned `degrees` about the world axis `axis`."""
-    from faea.adapters.rotations import rpy
+    from faea.contract.rotations import rpy
 
     return rpy(axis_angle_matrix(unit(axis) * math.radians(degrees)) @ rpy_to_matrix([180.0, 0.0, yaw]))
 

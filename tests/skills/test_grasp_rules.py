@@ -1,4 +1,4 @@
-"""Grasp and lift rules of the scripted agent (launcher/strategies/grasping.py, clearing.py) on
+"""Grasp and lift rules of the scripted agent (skills/grasping.py, clearing.py) on
 hand-built LIBERO worlds, with no simulator: a can too wide to hold across is held on a chord, and an
 object under an open drawer is lifted out from under it before it goes up."""
 
@@ -9,11 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from faea.launcher.strategies.clearing import UNDER_RISE, way_out
-from faea.launcher.strategies.grasping import CHORD_GAP, PAD_HALF, plan_grasp
-from faea.launcher.strategies.skills import CLOSED, Pick
-from faea.launcher.strategies.world import World
-from tests.launcher.test_strategy_rules import libero_world
+from faea.skills.clearing import UNDER_RISE, way_out
+from faea.skills.grasping import CHORD_GAP, PAD_HALF, plan_grasp
+from faea.skills.pick_place import CLOSED, Pick
+from faea.skills.world import World
+from tests.skills.test_strategy_rules import libero_world
 
 BASE = np.array([-0.66, 0.0])  # the robot base the action frame of `libero_world` states
 

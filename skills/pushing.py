@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.grasping import palm_clear, unit_vector
-from faea.launcher.strategies.skills import CLOSED, TRANSIT_ANGLE, Where, chain
-from faea.launcher.strategies.world import World, reach_along, wrap
+from faea.skills import Move
+from faea.skills.grasping import palm_clear, unit_vector
+from faea.skills.pick_place import CLOSED, TRANSIT_ANGLE, Where, chain
+from faea.skills.world import World, reach_along, wrap
 
 DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
 DRAG_PIECES = 16  # ... in at most this many waypoints: with the approach, one step call (20 waypoints at most)

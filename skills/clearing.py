@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from faea.launcher.strategies.world import World
+from faea.skills.world import World
 
 DRAWER_WALL = 0.02  # a drawer's sides and front stand this far outside the region inside it
 UNDER_RISE = 0.04  # a lift from under a drawer first rises this much ...

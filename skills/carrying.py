@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.adapters.rotations import rpy_to_matrix
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.handling import (
+from faea.contract.rotations import rpy_to_matrix
+from faea.skills import Move
+from faea.skills.handling import (
     CLOSED,
     OPEN,
     TRANSIT_ANGLE,
@@ -25,8 +25,8 @@ from faea.launcher.strategies.handling import (
     rise_first,
     timed,
 )
-from faea.launcher.strategies.skills import chain
-from faea.launcher.strategies.world import World, wrap
+from faea.skills.pick_place import chain
+from faea.skills.world import World, wrap
 
 
 @dataclass

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.rotations import axis_angle_matrix
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.skills import CLOSE_STEPS, CLOSED, OPEN
-from faea.launcher.strategies.world import World, wrap
+from faea.contract.rotations import axis_angle_matrix
+from faea.skills import Move
+from faea.skills.pick_place import CLOSE_STEPS, CLOSED, OPEN
+from faea.skills.world import World, wrap
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
 PUSH_TILT = 1.0  # a slide's push points the fingers this much down per unit along the push (45°)
@@ -127,7 +127,7 @@ def facing(world: World, approach: np.ndarray, closing: np.ndarray, other: bool 
     """
     if not world.rotates:
         return None
-    from faea.adapters.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
+    from faea.contract.rotations import angle_between, matrix_to_rpy, rpy_to_matrix
 
     z = approach / np.linalg.norm(approach)
     c = closing - np.dot(closing, z) * z

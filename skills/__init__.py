@@ -12,7 +12,7 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from faea.adapters.errors import UnknownNameError
+from faea.contract.errors import UnknownNameError
 
 
 class NoSkillError(UnknownNameError):
@@ -67,22 +67,30 @@ class Strategy(Protocol):
     def next_move(self, state: dict[str, Any]) -> Move | None:
         """The next step call, or None when this try has nothing more to do."""
 
+    @property
+    def failure(self) -> str | None:
+        """Why this try's plan gave up, once it has (None while it runs, or when it ran to its end)."""
+
+    @property
+    def notes(self) -> list[str]:
+        """What reflection changed between tries, one line per lesson (the run's record keeps them)."""
+
 
 # benchmark -> "module:factory"; a factory takes the task id and returns a Strategy.
 STRATEGIES: dict[str, str] = {
-    "metaworld": "faea.launcher.strategies.metaworld:MetaWorldExpert",
-    "fake": "faea.launcher.strategies.fake:FakePickPlace",
-    "maniskill": "faea.launcher.strategies.maniskill:maniskill_strategy",
-    "libero": "faea.launcher.strategies.goals:GoalStrategy",
-    "robosuite": "faea.launcher.strategies.robosuite:robosuite_strategy",
+    "metaworld": "faea.skills.metaworld:MetaWorldExpert",
+    "fake": "faea.skills.fake:FakePickPlace",
+    "maniskill": "faea.skills.maniskill:maniskill_strategy",
+    "libero": "faea.skills.goals:GoalStrategy",
+    "robosuite": "faea.skills.robosuite:robosuite_strategy",
 }
 # benchmark -> "module:function"; the function tells whether a task id is covered.
 COVERAGE: dict[str, str] = {
-    "metaworld": "faea.launcher.strategies.metaworld:covers",
-    "fake": "faea.launcher.strategies.fake:covers",
-    "maniskill": "faea.launcher.strategies.maniskill:covers",
-    "libero": "faea.launcher.strategies.goals:covers",
-    "robosuite": "faea.launcher.strategies.robosuite:covers",
+    "metaworld": "faea.skills.metaworld:covers",
+    "fake": "faea.skills.fake:covers",
+    "maniskill": "faea.skills.maniskill:covers",
+    "libero": "faea.skills.goals:covers",
+    "robosuite": "faea.skills.robosuite:covers",
 }
 
 
@@ -101,9 +109,10 @@ def strategy_for(benchmark: str, task: str) -> Strategy:
     return _load(STRATEGIES, benchmark)(task)
 
 
-def covers(benchmark: str, task: str) -> bool:
-    """Whether the scripted agent has a strategy for this task (as far as its id tells)."""
+def covers(benchmark: str, task: str, instruction: str) -> bool:
+    """Whether the scripted agent has a strategy for this task, as far as its id and its catalogued
+    instruction tell (the plan itself is made at reset, from the structured goal and the state)."""
     try:
-        return bool(_load(COVERAGE, benchmark)(task))
+        return bool(_load(COVERAGE, benchmark)(task, instruction))
     except NoSkillError:
         return False

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.rotations import angle_between, rpy, rpy_to_matrix
-from faea.launcher.strategies import Move, NoSkillError
-from faea.launcher.strategies.handling import CLOSED, Grab, Lessons, flat, paced, unit
-from faea.launcher.strategies.skills import chain
-from faea.launcher.strategies.world import World, reach_along, wrap, yaw_of
+from faea.contract.rotations import angle_between, rpy, rpy_to_matrix
+from faea.skills import Move, NoSkillError
+from faea.skills.handling import CLOSED, Grab, Lessons, flat, paced, unit
+from faea.skills.pick_place import chain
+from faea.skills.world import World, reach_along, wrap, yaw_of
 
 Frame = Callable[[World], tuple[np.ndarray, np.ndarray]]  # (origin, rotation: columns are its axes)
 STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in

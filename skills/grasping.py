@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.launcher.strategies.world import GRIP_WIDTH, World
+from faea.skills.world import GRIP_WIDTH, World
 
 FINGER_DEPTH = 0.03  # how far below an object's top the finger pads reach without the palm touching it
 RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)

@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import Move
-from faea.launcher.strategies.handling import Lessons, flat, hand_yaw, rise_first, timed
-from faea.launcher.strategies.skills import CLOSED, OPEN, chain
-from faea.launcher.strategies.tabletop import TabletopStrategy
-from faea.launcher.strategies.tabletop import covers as covers_instruction
-from faea.launcher.strategies.world import World, wrap, yaw_of
+from faea.skills import Move
+from faea.skills.handling import Lessons, flat, hand_yaw, rise_first, timed
+from faea.skills.pick_place import CLOSED, OPEN, chain
+from faea.skills.tabletop import TabletopStrategy
+from faea.skills.tabletop import covers as covers_instruction
+from faea.skills.world import World, wrap, yaw_of
 
 PRESS = 0.04  # the probe presses the lever's tip down this far
 FINGER_BELOW = 0.011  # the closed fingers reach this far below the hand point
@@ -219,7 +219,7 @@ def thin(route: list[np.ndarray], spacing: float) -> list[np.ndarray]:
 
 def _wipe(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     if "markers" not in world.geometry:
-        from faea.launcher.strategies import NoSkillError
+        from faea.skills import NoSkillError
 
         raise NoSkillError("the wiping skill needs the markings' positions (geometry.markers) at reset")
     return [Wipe(lessons=lessons)]
@@ -228,7 +228,7 @@ def _wipe(world: World, names: list[str], lessons: Lessons) -> list[Any]:
 def _door(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     missing = [f for f in ("handle_pos", "handle_qpos", "hinge_qpos") if f not in world.state]
     if missing:
-        from faea.launcher.strategies import NoSkillError
+        from faea.skills import NoSkillError
 
         raise NoSkillError(f"the door skill needs {', '.join(missing)} in the state; have {', '.join(world.state)}")
     return [OpenDoor(lessons=lessons)]
@@ -237,15 +237,8 @@ def _door(world: World, names: list[str], lessons: Lessons) -> list[Any]:
 BUILDERS: dict[str, Callable[[World, list[str], Lessons], list[Any]]] = {"door": _door, "wipe": _wipe}
 
 
-def _instruction(task: str) -> str | None:
-    from faea.adapters.registry import get_benchmark
-
-    return next((t.instruction for t in get_benchmark("robosuite").tasks() if t.id == task), None)
-
-
-def covers(task: str) -> bool:
-    instruction = _instruction(task)
-    return instruction is not None and covers_instruction(instruction)
+def covers(task: str, instruction: str) -> bool:
+    return covers_instruction(instruction)
 
 
 def robosuite_strategy(task: str) -> TabletopStrategy:

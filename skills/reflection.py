@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.launcher.strategies import TryReport
+from faea.skills import TryReport
 
 MAX_SHIFT = 0.05  # metres: a larger miss is not a placement error but a different failure
 

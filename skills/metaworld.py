@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any
 
 import numpy as np
 
-from faea.adapters.rotations import matrix_to_quat, rpy_to_matrix
-from faea.launcher.strategies import Move, TryReport
+from faea.contract.rotations import matrix_to_quat, rpy_to_matrix
+from faea.skills import Move, TryReport
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
 
 
-def covers(task: str) -> bool:
+def covers(task: str, instruction: str) -> bool:
     return task.endswith("-v3")
 
 
@@ -28,18 +29,20 @@ class MetaWorldExpert:
     """
 
     def __init__(self, task: str, steps_per_call: int = 5) -> None:
-        from faea.adapters.metaworld import POSITION_GAIN, import_metaworld
-
-        import_metaworld()  # sets MuJoCo's GL backend before metaworld pulls mujoco in
+        # MuJoCo picks its GL backend at import; the agent renders nothing, but metaworld pulls mujoco in.
+        os.environ.setdefault("MUJOCO_GL", "egl")
         from metaworld.policies import ENV_POLICY_MAP
 
         self.policy = ENV_POLICY_MAP[task]()
-        self.gain = POSITION_GAIN
+        self.gain = 0.0  # the controller's gain, from reset's action space
         self.steps_per_call = steps_per_call
+        self.failure: str | None = None
+        self.notes: list[str] = []
         self._desired = getattr(self.policy, "_desired_pos", None) or getattr(self.policy, "_desired_xyz", None)
 
     def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
         """Re-plan more often on each retry: the expert's targets are then closer to its own loop."""
+        self.gain = float(opening["action"]["position_gain"])
         self.steps_per_call = STEPS_PER_CALL_SCHEDULE[min(attempt, len(STEPS_PER_CALL_SCHEDULE)) - 1]
 
     @staticmethod
