@@ -15,8 +15,8 @@ import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix
 from faea.skills import Move
-from faea.skills.pick_place import CLOSE_STEPS, CLOSED, OPEN
-from faea.skills.world import World, wrap
+from faea.skills.constants import CLOSE_STEPS, CLOSED, OPEN, TRANSIT_ANGLE
+from faea.skills.world import World, unit, wrap
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
 PUSH_TILT = 1.0  # a slide's push points the fingers this much down per unit along the push (45°)
@@ -106,8 +106,7 @@ def direction_now(world: World, name: str, toward: str) -> np.ndarray:
     else:
         direction = sign * np.cross(axis, handle_now(world, name) - np.asarray(entry["anchor"], dtype=float))
     direction[2] = 0.0
-    norm = float(np.linalg.norm(direction))
-    return direction / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+    return unit(direction)
 
 
 def reached(world: World, name: str, toward: str) -> bool:
@@ -320,7 +319,7 @@ class MoveJoint:
         front = handle + direction * 0.10
         hover = max(float(world.hand[2]), float(handle[2]) + 0.08)
         return Move(
-            world.clip(np.array([front[0], front[1], hover])), OPEN, 80, 0.015, orientation, angle_tolerance=10.0,
+            world.clip(np.array([front[0], front[1], hover])), OPEN, 80, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE,
             waypoints=[
                 Move(world.clip(front), OPEN, 60, 0.008, orientation),
                 Move(world.clip(handle), OPEN, 60, 0.004, orientation),
@@ -340,7 +339,7 @@ class MoveJoint:
             world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02,
             waypoints=[
                 Move(world.clip(np.array([start[0], start[1], hover])), CLOSED, 80, 0.01, orientation,
-                     angle_tolerance=10.0),
+                     angle_tolerance=TRANSIT_ANGLE),
                 Move(world.clip(start), CLOSED, 60, 0.006, orientation),
             ],
         )  # fmt: skip

@@ -12,14 +12,11 @@ import numpy as np
 
 from faea.contract.rotations import rpy_to_matrix
 from faea.skills import Move
+from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS, close_steps
 from faea.skills.handling import (
-    CLOSED,
-    OPEN,
-    TRANSIT_ANGLE,
     Orientation,
     Point,
     clearance_top,
-    close_steps,
     fixed_down,
     hand_yaw,
     rise_first,
@@ -60,7 +57,7 @@ class Carry:
             self.phase = "done"
             here = world.clip(world.hand)
             up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
-            return chain([Move(here, OPEN, close_steps(world) - 1, None), Move(up, OPEN, 30, 0.015)])
+            return chain([Move(here, OPEN, close_steps(world.action) - 1, None), Move(up, OPEN, 30, 0.015)])
         if self.phase not in ("carry", "lower"):
             return None
         # The object's offset from the hand as it hangs now (it may have swung in the fingers).
@@ -90,7 +87,7 @@ class Carry:
             if transit > float(over[2]) + 0.005:
                 cross = np.array([*over[:2], transit])
                 segments.append(
-                    Move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE)
+                    Move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS)
                 )
             # Square over the goal before coming down: a corner swinging in would nudge what is there.
             segments.append(Move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))

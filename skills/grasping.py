@@ -16,13 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.skills.world import GRIP_WIDTH, World
+from faea.skills.constants import FINGER_DEPTH, FINGER_REACH, GRIP_WIDTH
+from faea.skills.world import World, unit
 
-FINGER_DEPTH = 0.03  # how far below an object's top the finger pads reach without the palm touching it
 RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
 HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the origin holds a handle
 HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
-FINGER_REACH = 0.045  # open, each finger sits this far from the grasp point along the closing direction
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
 # The Panda hand above its fingers: its underside is PALM_ABOVE over the grasp point, and it reaches
 # PALM_ALONG either side of it along the closing direction and PALM_ACROSS across (libero_10_object/1:
@@ -37,11 +36,6 @@ CHORD_ANGLE = 45.0  # ... where the side meets the closing line at no more than 
 PAD_HALF = 0.005  # a finger pad's inner edge touches a curved side first: the pad centre lies this further out
 SLIDE_STEP = 0.005  # a grasp whose palm would land on a neighbour slides along the object's long side ...
 END_INSET = 0.012  # ... by up to its half-length less this (the fingers stay on the object)
-
-
-def unit_vector(vector: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 @dataclass
@@ -83,7 +77,7 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
         candidates.append(handle)
         center[:2] = world.pos(name)[:2]  # the body (and its rim) is centred on the origin
     # The side facing the robot first: reached without the arm crossing the object, at a natural yaw.
-    toward = unit_vector(np.array([*(world.base[:2] - center[:2]), 0.0]))
+    toward = unit(np.array([*(world.base[:2] - center[:2]), 0.0]))
     for quarter in range(4):
         angle = math.radians(90.0 * quarter)
         radial = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
@@ -110,7 +104,7 @@ def _chord_grasps(world: World, name: str, long_half: float, short_half: float) 
     contact = math.sqrt(radius**2 - (CHORD_GAP / 2) ** 2)
     if contact / radius > math.sin(math.radians(CHORD_ANGLE)):
         return []
-    closing = unit_vector(np.array([*(world.base[:2] - box.center[:2]), 0.0]))
+    closing = unit(np.array([*(world.base[:2] - box.center[:2]), 0.0]))
     across = np.array([-closing[1], closing[0], 0.0])
     z = max(box.top - FINGER_DEPTH, world.support_height() + 0.005, box.bottom + 0.01)
     grasps = []

@@ -19,19 +19,25 @@ import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix
 from faea.skills import Move
-from faea.skills.pick_place import CLOSED, OPEN, chain
-from faea.skills.world import GRIP_WIDTH, World, wrap, yaw_of
+from faea.skills.constants import (
+    CLOSED,
+    FINGER_DEPTH,
+    FINGER_REACH,
+    GRIP_WIDTH,
+    HELD_RISE_SHORT_LIFT,
+    OPEN,
+    SHORT_LIFT,
+    TRANSIT_ANGLE_FEW_STEPS,
+    close_steps,
+)
+from faea.skills.pick_place import chain
+from faea.skills.world import World, unit, wrap, yaw_of
 
-FINGER_DEPTH = 0.03  # the finger pads reach this far below an object's top without the palm touching it
 ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object's top
 ABOVE_TOLERANCE = 0.006  # ... square over it within this (coming down slantwise lands a finger on it)
-LIFT = 0.03  # after closing, rise this much: enough to tell a held object from one left behind
-HELD_RISE = 0.6 * LIFT  # ... and an object whose top rose this much with the hand is held
 EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
-RELEASE_GAP = 0.004  # a carried object's bottom this far above its support when the fingers open
 PUSH_CLEAR = 0.025  # a push starts with the fingers this far behind the object's back face
 LOOSE = 0.6  # a loose grip (ManiSkill's own peg-lifting solution: the peg turns in the fingers)
-TRANSIT_ANGLE = 12.0  # degrees: while travelling, the hand may still be turning
 
 
 @dataclass
@@ -49,13 +55,6 @@ class Lessons:
     notes: list[str] = field(default_factory=list)
 
 
-def close_steps(world: World) -> int:
-    """Control steps to close the fingers: the action space's closing_steps and a margin, else 3
-    (ManiSkill's Panda closes on a 4 cm cube within one control step: measured through the tools)."""
-    steps = world.action.get("closing_steps")
-    return int(steps) + 2 if isinstance(steps, int) else 3
-
-
 SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)
 
 
@@ -70,11 +69,6 @@ def timed(world: World, segments: list[Move]) -> Move:
         out.append(move)
         start = target
     return chain(out)
-
-
-def unit(vector: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 def flat(vector: np.ndarray) -> np.ndarray:
@@ -158,8 +152,7 @@ def paced(
     return [*moves, Move(world.clip(points[-1]), gripper, 20, 0.005, orientation, angle_tolerance=5.0)]
 
 
-FINGER_REACH = 0.045  # an open finger's middle is this far from the grasp point along the closing axis
-FINGER_HALF = 0.012  # ... and it is this thick (half), with a margin
+FINGER_HALF = 0.012  # an open finger is this thick (half), with a margin
 
 
 def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> int:
@@ -207,7 +200,7 @@ def rise_first(world: World, height: float, gripper: float) -> list[Move]:
 
 @dataclass
 class Grab:
-    """Take hold of an object: come down onto the grasp, close, rise `LIFT`; retry lower if it slips."""
+    """Take hold of an object: come down onto the grasp, close, rise `SHORT_LIFT`; retry lower if it slips."""
 
     name: str
     along: float = 0.0
@@ -240,16 +233,23 @@ class Grab:
         plan = plan_grasp(world, self.name, self.along + self.lessons.grasp_along, dz, toward, self.final_yaw)
         self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
         down = world.down(plan.yaw)
-        lift = plan.point + np.array([0.0, 0.0, LIFT])
+        lift = plan.point + np.array([0.0, 0.0, SHORT_LIFT])
         self.phase = "check"
         careful = self.lessons.slow
         return timed(
             world,
             [
                 *rise_first(world, float(plan.above[2]), OPEN),
-                Move(world.clip(plan.above), OPEN, 40, ABOVE_TOLERANCE * careful, down, angle_tolerance=TRANSIT_ANGLE),
+                Move(
+                    world.clip(plan.above),
+                    OPEN,
+                    40,
+                    ABOVE_TOLERANCE * careful,
+                    down,
+                    angle_tolerance=TRANSIT_ANGLE_FEW_STEPS,
+                ),
                 Move(world.clip(plan.point), OPEN, 30, 0.005 * careful, down, angle_tolerance=4.0),
-                Move(world.clip(plan.point), self.grip, close_steps(world), None, down),
+                Move(world.clip(plan.point), self.grip, close_steps(world.action), None, down),
                 Move(world.clip(lift), self.grip, 20, 0.012, down),
             ],
         )
@@ -266,7 +266,7 @@ class Grab:
     def held(self, world: World) -> bool:
         if "is_grasped" in world.state:  # the benchmark says (ManiSkill's PickCube, PlaceSphere)
             return bool(world.state["is_grasped"])
-        rose = world.box(self.name).top - self.start_z > HELD_RISE
+        rose = world.box(self.name).top - self.start_z > HELD_RISE_SHORT_LIFT
         return rose and world.gripper_gap() > EMPTY_GAP
 
 

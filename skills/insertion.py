@@ -19,9 +19,10 @@ import numpy as np
 
 from faea.contract.rotations import angle_between, rpy, rpy_to_matrix
 from faea.skills import Move, NoSkillError
-from faea.skills.handling import CLOSED, Grab, Lessons, flat, paced, unit
+from faea.skills.constants import CLOSED
+from faea.skills.handling import Grab, Lessons, flat, paced
 from faea.skills.pick_place import chain
-from faea.skills.world import World, reach_along, wrap, yaw_of
+from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
 Frame = Callable[[World], tuple[np.ndarray, np.ndarray]]  # (origin, rotation: columns are its axes)
 STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in

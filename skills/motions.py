@@ -11,12 +11,10 @@ import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix, rpy_to_matrix
 from faea.skills import Move
+from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS
 from faea.skills.handling import (
-    CLOSED,
     LOOSE,
-    OPEN,
     PUSH_CLEAR,
-    TRANSIT_ANGLE,
     Grab,
     Lessons,
     Point,
@@ -26,10 +24,9 @@ from faea.skills.handling import (
     rise_first,
     timed,
     turned,
-    unit,
 )
 from faea.skills.pick_place import chain
-from faea.skills.world import World, reach_along, wrap, yaw_of
+from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
 
 @dataclass
@@ -119,7 +116,7 @@ class Strike:
             return chain(
                 [
                     *rise_first(world, float(hover[2]), CLOSED),
-                    Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE),
+                    Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS),
                     Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
                     Move(world.clip(through), CLOSED, 12, 0.01, orientation),
                 ]

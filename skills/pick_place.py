@@ -16,18 +16,21 @@ import numpy as np
 
 from faea.skills import Move
 from faea.skills.clearing import UNDER_RISE, way_out
+from faea.skills.constants import (
+    CLOSE_STEPS,
+    CLOSED,
+    HELD_RISE_FULL_LIFT,
+    OPEN,
+    RELEASE_GAP_MESH_SUPPORT,
+    TRANSIT_ANGLE,
+)
 from faea.skills.grasping import Grasp, plan_grasp
 from faea.skills.world import World, wrap, yaw_of
 
-OPEN, CLOSED = -1.0, 1.0
-CLOSE_STEPS = 12  # the Panda's fingers go from open to closed in about 8 control steps
 CLEARANCE = 0.08  # transit this far above the tallest thing around
-HELD_RISE = 0.02  # an object that rose this much with the hand is held
-RELEASE_GAP = 0.015  # a carried object's bottom this far above where it goes, when the fingers open
 ELONGATED = 1.5  # a footprint this many times longer than wide has a long side to line up
 SHORT_DESCENT = 0.02  # a hand this far above the grasp point never got down to it
 SPLIT_CLOSE = 0.005  # ... this far above, a close aimed at it may end unreached (the server's 1 cm)
-TRANSIT_ANGLE = 10.0  # degrees: in transit the hand is still turning to its grasp orientation
 REACH_SLACK = 0.005  # a hand target the reach pulls in by less than this is reached
 
 
@@ -144,7 +147,7 @@ class Pick:
         return Move(world.clip(np.array([*world.hand[:2], clear])), OPEN, 30, 0.01)
 
     def held(self, world: World) -> bool:
-        risen = float(world.pos(self.name)[2]) - self.start_z > HELD_RISE
+        risen = float(world.pos(self.name)[2]) - self.start_z > HELD_RISE_FULL_LIFT
         return risen and world.gripper_gap() > 0.002
 
 
@@ -190,7 +193,7 @@ class Place:
                 goal[:2] += self.shift[:2]
             self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
             bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
-            release_z = floor + RELEASE_GAP + bottom_below_hand
+            release_z = floor + RELEASE_GAP_MESH_SUPPORT + bottom_below_hand
             carry_z = max(
                 float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
             )

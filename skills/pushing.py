@@ -8,9 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from faea.skills import Move
-from faea.skills.grasping import palm_clear, unit_vector
-from faea.skills.pick_place import CLOSED, TRANSIT_ANGLE, Where, chain
-from faea.skills.world import World, reach_along, wrap
+from faea.skills.constants import CLOSED, TRANSIT_ANGLE
+from faea.skills.grasping import palm_clear
+from faea.skills.pick_place import Where, chain
+from faea.skills.world import World, reach_along, unit, wrap
 
 DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
 DRAG_PIECES = 16  # ... in at most this many waypoints: with the approach, one step call (20 waypoints at most)
@@ -45,7 +46,7 @@ class Push:
         return [goal]
 
     def _start_blocked(self, world: World, center: np.ndarray, goal: np.ndarray) -> bool:
-        direction = unit_vector(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
+        direction = unit(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
         start = center[:2] - direction[:2] * (reach_along(world, self.name, direction) + 0.025)
         return world.fixture_at(start)
 
@@ -67,7 +68,7 @@ class Push:
             )
             return None
         self.done += 1
-        direction = unit_vector(offset)
+        direction = unit(offset)
         if self._start_blocked(world, center, goal):
             return self._drag(world, center, goal)
         reach = reach_along(world, self.name, direction)

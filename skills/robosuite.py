@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 
 from faea.skills import Move
+from faea.skills.constants import CLOSED, OPEN
 from faea.skills.handling import Lessons, flat, hand_yaw, rise_first, timed
-from faea.skills.pick_place import CLOSED, OPEN, chain
+from faea.skills.pick_place import chain
 from faea.skills.tabletop import TabletopStrategy
 from faea.skills.tabletop import covers as covers_instruction
 from faea.skills.world import World, wrap, yaw_of

@@ -20,10 +20,11 @@ import numpy as np
 
 from faea.skills import Move, NoSkillError, TryReport
 from faea.skills.carrying import Carry
-from faea.skills.handling import RELEASE_GAP, Grab, Hold, Lessons, hand_yaw
+from faea.skills.constants import CLOSED, OPEN, RELEASE_GAP_BOX_SUPPORT
+from faea.skills.handling import Grab, Hold, Lessons, hand_yaw
 from faea.skills.insertion import ToolPush, plan_insertion
 from faea.skills.motions import Push, StandUp, Strike
-from faea.skills.pick_place import CLOSED, OPEN, Sequence
+from faea.skills.pick_place import Sequence
 from faea.skills.world import World, reach_along, wrap
 
 # The instruction's words -> the skill that does it (the first that matches).
@@ -89,11 +90,11 @@ def goal_of(world: World, name: str) -> Callable[[World], np.ndarray]:
 
 
 def resting_on(name: str, support: str) -> Callable[[World], np.ndarray]:
-    """The origin of `name` with its bottom `RELEASE_GAP` above the top of `support`."""
+    """The origin of `name` with its bottom `RELEASE_GAP_BOX_SUPPORT` above the top of `support`."""
 
     def where(w: World) -> np.ndarray:
         below = float(w.pos(name)[2]) - w.box(name).bottom
-        return np.array([*w.pos(support)[:2], w.box(support).top + below + RELEASE_GAP])
+        return np.array([*w.pos(support)[:2], w.box(support).top + below + RELEASE_GAP_BOX_SUPPORT])
 
     return where
 
@@ -166,7 +167,7 @@ def _place(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     def where(w: World) -> np.ndarray:
         base = w.pos(container)
         height = above if above is not None else w.box(container).top - base[2] + w.box(obj).half[2]
-        return base + np.array([0.0, 0.0, height + RELEASE_GAP + lessons.release_dz])
+        return base + np.array([0.0, 0.0, height + RELEASE_GAP_BOX_SUPPORT + lessons.release_dz])
 
     return [Grab(obj, lessons=lessons), Carry(obj, where, approach=0.03, tolerance=0.003, release=True)]
 
@@ -255,12 +256,14 @@ def _pyramid(world: World, names: list[str], lessons: Lessons) -> list[Any]:
     def beside(w: World) -> np.ndarray:
         spacing = reach_along(w, anchor, face) + reach_along(w, base, face) + gap
         below = float(w.pos(base)[2]) - w.box(base).bottom
-        return np.array([*(w.pos(anchor)[:2] + face[:2] * spacing), w.box(anchor).bottom + below + RELEASE_GAP])
+        return np.array(
+            [*(w.pos(anchor)[:2] + face[:2] * spacing), w.box(anchor).bottom + below + RELEASE_GAP_BOX_SUPPORT]
+        )
 
     def on_both(w: World) -> np.ndarray:
         below = float(w.pos(top)[2]) - w.box(top).bottom
         middle = (w.pos(base) + w.pos(anchor)) / 2
-        return np.array([*middle[:2], max(w.box(base).top, w.box(anchor).top) + below + RELEASE_GAP])
+        return np.array([*middle[:2], max(w.box(base).top, w.box(anchor).top) + below + RELEASE_GAP_BOX_SUPPORT])
 
     return [
         Grab(base, lessons=lessons),

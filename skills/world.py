@@ -28,10 +28,6 @@ class Observed(dict):
         raise NotSeen(key)
 
 
-# The Panda's fingers open to 8 cm: an object this wide or less, across its narrow side, fits.
-GRIP_WIDTH = 0.068
-
-
 @dataclass(frozen=True)
 class Box:
     """An object's collision box in the world: centre, axes (columns) and half-extents."""
@@ -77,6 +73,12 @@ def yaw_of(direction: np.ndarray) -> float:
 
 def wrap(angle: float) -> float:
     return (angle + 180.0) % 360.0 - 180.0
+
+
+def unit(vector: np.ndarray) -> np.ndarray:
+    """`vector` scaled to length 1 (the x axis for a vector too short to have a direction)."""
+    norm = float(np.linalg.norm(vector))
+    return vector / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 class World:
