@@ -19,6 +19,7 @@ from typing import Any
 
 SERVER_NAME = "sim"
 SIM_TOOLS = ("reset", "get_obs", "step", "check_success", "record")
+SKILL_TOOLS = ("pick", "place", "push", "open", "close", "turn_on", "turn_off")  # `faea serve --tools skills`
 CODING_TOOLS = ("Bash", "Read", "Write", "Edit", "Glob", "Grep")
 # None: the Claude Code CLI's own default model (a pinned name would go stale as models ship); the
 # model the CLI reports it used is recorded in each run's meta.json. `--model` pins one.
@@ -42,6 +43,7 @@ def serve_args(
     observation: str | None = None,
     safety: str | None = None,
     view_port: int | None = None,
+    tools: str | None = None,
 ) -> list[str]:
     """The command (argv) that starts `faea serve` over stdio for one task.
 
@@ -60,6 +62,7 @@ def serve_args(
         "--observation": observation,
         "--safety": safety,
         "--view-port": view_port,
+        "--tools": tools,
     }
     for flag, value in options.items():
         if value is not None:
@@ -75,8 +78,10 @@ def mcp_config(benchmark: str, task: str, **kwargs: Any) -> dict[str, Any]:
     return {"mcpServers": {SERVER_NAME: {"type": "stdio", "command": command, "args": args}}}
 
 
-def allowed_tool_names(coding_tools: bool = False) -> list[str]:
-    names = [f"mcp__{SERVER_NAME}__{tool}" for tool in SIM_TOOLS]
+def allowed_tool_names(coding_tools: bool = False, tools: str = "primitives") -> list[str]:
+    """The tools an agent may call: the server's (with `tools` "skills", the skill tier's too), and
+    the coding tools when asked for."""
+    names = [f"mcp__{SERVER_NAME}__{tool}" for tool in SIM_TOOLS + (SKILL_TOOLS if tools == "skills" else ())]
     return names + list(CODING_TOOLS) if coding_tools else names
 
 
@@ -97,6 +102,7 @@ class AgentSettings:
     observation: str = "state"
     safety: str | None = None
     view_port: int | None = None  # the session's live view (`faea serve --view-port`); None: none
+    tools: str = "primitives"  # the server's tool tier (`faea serve --tools`)
 
     def serve_options(self) -> dict[str, Any]:
         """The serve_args keywords these settings imply."""
@@ -105,6 +111,7 @@ class AgentSettings:
             "observation": self.observation if self.observation != "state" else None,
             "safety": self.safety,
             "view_port": self.view_port,
+            "tools": self.tools if self.tools != "primitives" else None,
         }
 
 
@@ -123,7 +130,7 @@ def sdk_options(
     return ClaudeAgentOptions(
         mcp_servers={SERVER_NAME: {"type": "stdio", "command": command, "args": args}},
         strict_mcp_config=True,  # ignore any MCP servers configured on the machine
-        allowed_tools=allowed_tool_names(settings.coding_tools),
+        allowed_tools=allowed_tool_names(settings.coding_tools, settings.tools),
         tools=list(CODING_TOOLS) if settings.coding_tools else [],  # built-in tools offered at all
         permission_mode="default",  # `bypassPermissions` is refused as root; allowed_tools suffices
         setting_sources=[],  # no user/project settings leak into a benchmark run

@@ -25,9 +25,10 @@ from faea.contract.errors import FaeaError
 from faea.prompts import VARIANTS
 
 
-def settings_of(args: argparse.Namespace, perturb: object = None) -> AgentSettings:
-    """The run's settings; `perturb` is one point of a batch's --perturb grid (run: args.perturb)."""
+def settings_of(args: argparse.Namespace, perturb: object = None, tools: str | None = None) -> AgentSettings:
+    """The run's settings; `perturb` and `tools` are one point of a batch's grid (run: args.perturb, args.tools)."""
     perturb = args.perturb if perturb is None else perturb
+    tools = tools or (args.tools if isinstance(args.tools, str) else args.tools[0])
     return AgentSettings(
         model=args.model,
         max_turns=args.max_turns,
@@ -39,6 +40,7 @@ def settings_of(args: argparse.Namespace, perturb: object = None) -> AgentSettin
         perturb=perturb.label() if perturb is not None and perturb.active else None,  # type: ignore[attr-defined]
         observation=args.observation,
         safety=args.safety.label() if args.safety is not None and args.safety.active else None,
+        tools=tools,
     )
 
 
@@ -149,6 +151,7 @@ def _settings_conditions(args: argparse.Namespace) -> dict[str, str | None]:
         "perturb": args.perturb.label() if args.perturb is not None and args.perturb.active else None,
         "observation": args.observation if args.observation != "state" else None,
         "safety": args.safety.label() if args.safety is not None and args.safety.active else None,
+        "tools": args.tools if args.tools != "primitives" else None,
     }
 
 

@@ -95,8 +95,25 @@ def safety_limits(text: str) -> object:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers (`faea.server.skill_tools`)
+
+
+def tool_tier(text: str) -> str:
+    if text not in TIERS:
+        raise argparse.ArgumentTypeError(f"unknown tool tier {text!r}; valid: {', '.join(TIERS)}")
+    return text
+
+
+def tool_tiers(text: str) -> list[str]:
+    tiers = [tool_tier(t) for t in text.split("/")]
+    if len(set(tiers)) != len(tiers):
+        raise argparse.ArgumentTypeError(f"a tier is named twice in {text!r}")
+    return tiers
+
+
 def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> None:
-    """--perturb, --observation, --safety (docs/robustness.md); `grid`: --perturb may span a sweep."""
+    """--perturb, --observation, --tools, --safety (docs/robustness.md); `grid`: --perturb and --tools
+    may span a grid."""
     from faea.server.observation import MODES
     from faea.server.perturb import PROFILES
 
@@ -112,6 +129,13 @@ def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> N
         choices=MODES,
         default="state",
         help="state: privileged poses (default); vision: proprioception + camera RGB, depth and matrices",
+    )
+    parser.add_argument(
+        "--tools",
+        type=tool_tiers if grid else tool_tier,
+        default=["primitives"] if grid else "primitives",
+        help="primitives: the five tools, the paper's setting (default); skills: also pick, place, push, open, "
+        "close, turn_on, turn_off" + (" ('/' between tiers compares them: primitives/skills)" if grid else ""),
     )
     parser.add_argument(
         "--safety",

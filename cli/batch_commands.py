@@ -105,18 +105,27 @@ def cmd_batch(args: argparse.Namespace) -> int:
     agent, notice = choose_agent(args.agent)
     if notice:
         print(f"faea: {notice}", file=sys.stderr)
-    sweep = _Sweep(args, tasks, seeds, agent, out, points, grid is not None)
+    settings = [(point, tier) for point in points for tier in args.tools]
+    sweep = _Sweep(args, tasks, seeds, agent, out, settings, grid is not None)
     interrupted = False
     try:
         anyio.run(sweep.run, engine)
     except KeyboardInterrupt:
         interrupted = True
-    for index in range(len(points)):  # settings an interrupt left unreported: their reports show what is on disk
+    for index in range(len(settings)):  # settings an interrupt left unreported: their reports show what is on disk
         sweep.report(index)
-    if grid:
-        md, csv_path, svg = write_sweep(sweep.finished, out, f"robustness-{args.benchmark}")
+    for tier in args.tools if grid else ():
+        finished = [(point, metas) for (point, at), metas in sweep.finished if at == tier]
+        name = f"robustness-{args.benchmark}" + (f"-{tier}" if len(args.tools) > 1 else "")
+        md, csv_path, svg = write_sweep(finished, out, name)
         print(md.read_text(), end="")
         print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
+    if len(args.tools) > 1:
+        from faea.launcher.compare import write_comparison
+
+        compared = write_comparison([sweep.prepare(i)[0] for i in range(len(settings))], out)
+        print(compared["markdown"].read_text(), end="")
+        print(f"faea: the tool tiers compared in {compared['html']} and {compared['markdown']}", file=sys.stderr)
     if interrupted:
         again = "" if args.out else f" with --out {out}"
         print(
@@ -128,15 +137,16 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 class _Sweep:
-    """`faea batch`'s runs: one batch per perturbation setting (one setting without a --perturb
-    grid), each into its own folder with its manifest and report, all on one engine (entered once,
-    so a local engine's warm workers serve every setting)."""
+    """`faea batch`'s runs: one batch per setting (a perturbation and a tool tier; one setting without a
+    --perturb or --tools grid), each into its own folder with its manifest and report, all on one engine
+    (entered once, so a local engine's warm workers serve every setting)."""
 
     def __init__(
         self, args: argparse.Namespace, tasks: list, seeds: list[int], agent: str, out: Path, points: list, grid: bool
     ) -> None:
         self.args, self.tasks, self.seeds, self.agent, self.out = args, tasks, seeds, agent, out
-        self.points, self.grid = points, grid
+        self.points, self.grid = points, grid  # (perturbation, tool tier) per setting; grid: over perturbations
+        self.tiers = len({tier for _, tier in points}) > 1
         self._prepared: dict[int, tuple[Path, dict[str, Any]]] = {}
         self._reported: set[int] = set()
         self.finished: list[tuple[Any, list[dict[str, Any]]]] = []  # (setting, its runs), in grid order
@@ -148,13 +158,15 @@ class _Sweep:
         from faea.launcher.sweep import point_folder
         from faea.server.files import write_json
 
-        point = self.points[index]
+        point, tier = self.points[index]
         if index not in self._prepared:
             folder = point_folder(self.out, point) if self.grid else self.out
+            folder = folder / f"tools-{tier}" if self.tiers else folder
             folder.mkdir(parents=True, exist_ok=True)
             manifest = {
                 **_manifest(self.args, self.tasks, self.seeds, self.agent),
                 "perturbation": point.label() if point is not None else None,
+                "tools": tier,
             }
             write_json(folder / MANIFEST, manifest)
             self._prepared[index] = (folder, manifest)
@@ -163,7 +175,7 @@ class _Sweep:
     async def run(self, engine: Any) -> None:
         tasks, seeds = self.tasks, self.seeds
         async with engine, anyio.create_task_group() as background:
-            sweep = f" at {len(self.points)} perturbation settings" if self.grid else ""
+            sweep = f" at {len(self.points)} settings" if self.grid or self.tiers else ""
             print(
                 f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {engine.capacity} at a time "
                 f"({engine.name} engine), into {self.out}",
@@ -187,7 +199,7 @@ class _Sweep:
         folder, _ = self.prepare(index)
         self.current = index
         template = RunRequest(
-            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, self.points[index]), args.agent
+            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, *self.points[index]), args.agent
         )
         progress = Progress(len(tasks) * len(seeds))
         await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)

@@ -42,6 +42,7 @@ def server_config(args: argparse.Namespace) -> Any:
         perturbation=args.perturb,
         safety=args.safety,
         view_port=view_port_of(args),
+        tools=args.tools,
     )
 
 
@@ -55,6 +56,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             f"{args.benchmark} has no depth cameras, so it cannot serve --observation vision; "
             "metaworld, libero, robosuite and maniskill can"
         )
+    if args.tools == "skills" and args.observation == "vision":
+        return fail("the skill tier plans from privileged state: serve --tools skills with --observation state")
     security = None
     if args.transport == "http":  # refused here, before anything listens, when it would not be safe
         security = http_security(args.host, args.auth_token_file, args.allowed_host, args.allowed_origin)

@@ -9,7 +9,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from faea.contract.results import CancelledCall, State, _Result
+from faea.contract.results import CancelledCall, SegmentSummary, State, _Result
 
 
 class FailureReason(str, Enum):
@@ -54,6 +54,7 @@ class SkillResult(_Result):
     next: str | None = Field(None, description="what to try next, when it failed")
     step_calls: int = Field(description="primitive step calls the skill made (each logged inside this call)")
     steps: int = Field(description="control steps this call ran")
+    segments: list[SegmentSummary] = Field(description="each motion segment the skill's step calls ran, in order")
     success: bool = Field(description="the benchmark's success after the last step")
     t: int = Field(description="control steps of this try so far")
     steps_left: int = Field(description="control steps left in this try's episode limit")

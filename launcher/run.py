@@ -87,7 +87,7 @@ async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[st
     target = server_parameters(server) if isinstance(server, list) else server
     try:
         async with Client(target) as client:
-            report = await solve(client, request.benchmark, request.task, video=False)
+            report = await solve(client, request.benchmark, request.task, video=False, tier=request.settings.tools)
     except BaseException as exc:  # a goal without a skill, found at reset: say which, without the task group
         missing = found_in(exc, NoSkillError)
         if missing is None:
@@ -178,6 +178,7 @@ def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dic
             "max_tries": max_tries,
         },
         "observation": settings.observation,
+        "tools": settings.tools,
         "perturbation": settings.perturb,
         "safety_limits": settings.safety,
         "finished": False,

@@ -27,10 +27,13 @@ class ServerConfig:
     perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
     safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
     view_port: int | None = None  # the live view's loopback port (0: any free one); None: no view
+    tools: str = "primitives"  # "skills": the skill tier beside the five primitives (`faea.server.skill_tools`)
 
     def conditions(self) -> dict[str, Any]:
         """The observation mode, perturbation and safety limits, for meta.json and episode.json."""
         conditions: dict[str, Any] = {"observation": self.observation}
+        if self.tools != "primitives":
+            conditions["tools"] = self.tools
         if self.perturbation is not None and self.perturbation.active:
             conditions["perturbation"] = {**self.perturbation.describe(), "seed": self.perturbation_seed}
         if self.safety is not None and self.safety.active:

@@ -95,6 +95,7 @@ class SimSession:
         self._safety = SafetyTally(config.safety)
         self._started_at = now()
         self.call = CallState()
+        self.skill_memory: Any = None  # what the skill tier's calls taught, across tries (`faea.skills.tier`)
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------
@@ -225,6 +226,7 @@ class SimSession:
         if reply.settle_steps:
             opening["settled_after_steps"] = reply.settle_steps
         self.call.summary = {"try": self._tries}
+        self._try.opening = opening
         return self.call.told(opening)
 
     def _seen(self, state: dict[str, Any], delayed: dict[str, Any] | None) -> dict[str, Any]:
@@ -245,7 +247,7 @@ class SimSession:
         self.task_id = task
         self._try = None
 
-    def _current_try(self) -> Try:
+    def current_try(self) -> Try:
         if self._try is None:
             raise SessionError("no try is running: call reset first (the server does not reset on its own)")
         if self._try.spoiled:
@@ -265,7 +267,7 @@ class SimSession:
         pixels: list[list[int]] | None = None,
     ) -> tuple[dict[str, Any], list[protocol.PngImage]]:
         """The state (and, with `camera`, its image; with depth cameras, their depth and matrices)."""
-        current = self._current_try()
+        current = self.current_try()
         if camera is not None:
             self._check_camera(camera)
         elif depth or pixels:
@@ -290,7 +292,7 @@ class SimSession:
 
     async def step(self, requests: list[Segment], on_progress: Any = None) -> dict[str, Any]:
         """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
-        current = self._current_try()
+        current = self.current_try()
         spec = self.info.action_spec
         try:
             built = [build_segment(r, i, len(requests), spec, self.config.benchmark) for i, r in enumerate(requests)]
@@ -330,7 +332,7 @@ class SimSession:
         return self.call.told(result)
 
     async def check_success(self) -> dict[str, Any]:
-        current = self._current_try()
+        current = self.current_try()
         success = await self._call(protocol.CheckSuccess())
         result = {"success": success, "try": current.index, "t": current.steps}
         return self.call.told({**result, "succeeded_at_step": current.success_step})
@@ -347,7 +349,7 @@ class SimSession:
                     f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
                 )
             return self.call.told(result)
-        current = self._current_try()
+        current = self.current_try()
         if self._videos.running is not None:
             raise SessionError(
                 f"a recording is already running ({self._videos.running.path}); call record with action='stop' first"

@@ -38,6 +38,10 @@ reset → get_obs → step (absolute end-effector targets + gripper, optionally 
 waypoints) → check_success; reflect and reset for another try. Every try starts from the same
 initial state unless you pass a new seed.
 """
+SKILLS_NOTE = """\
+Skill tools (pick, place, push, open, close, turn_on, turn_off) run whole motions as step calls in the
+same try: name objects, regions and fixtures as reset's geometry and goal name them.
+"""
 # Appended to the descriptions of the tools that return a state, when the server perturbs them.
 NOISY_NOTE = (
     "Object poses in the state come from a simulated perception stack: they may be noisy, biased, a few "
@@ -126,7 +130,7 @@ def build_server(
     lifespan = Lifespan(config, max_sessions, idle_timeout, prewarm, exit_on_signal, registry, workers, live)
     vision = config.observation == "vision"
     source = "camera images and the robot's own sensing" if vision else "privileged state"
-    instructions = INSTRUCTIONS.format(source=source)
+    instructions = INSTRUCTIONS.format(source=source) + (SKILLS_NOTE if config.tools == "skills" else "")
     notes = [VISION_NOTE] if vision else []
     if config.perturbation is not None and config.perturbation.active:
         notes.append(NOISY_NOTE)
@@ -136,6 +140,10 @@ def build_server(
     register = _registrar(app, notes)
     for add_tool in (_add_reset, _add_get_obs, _add_step, _add_check_success, _add_record):
         add_tool(register)
+    if config.tools == "skills":
+        from faea.server.skill_tools import add_skill_tools
+
+        add_skill_tools(register, typed)
 
     app.on_refusal = refused_call
     app.seal_schemas()

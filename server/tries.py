@@ -19,6 +19,7 @@ class Try:
     actions: list[dict[str, Any]] = field(default_factory=list)
     success_step: int | None = None
     spoiled: str | None = None  # why the try cannot continue
+    opening: dict[str, Any] = field(default_factory=dict)  # reset's result (the skill tier plans from it)
 
     def ran(self, segments: list[Segment], results: list[SegmentResult]) -> bool:
         """Count the segments a step call ran (cancelled or not: every control step counts); True when

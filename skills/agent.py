@@ -15,11 +15,13 @@ from typing import Any, TypeVar
 from mcp.client import Client
 
 from faea.skills import Strategy, TryReport, strategy_for
+from faea.skills.goal_client import solve_goal
 from faea.skills.mcp_tools import McpTools
 from faea.skills.tools import ToolCallFailed
 from faea.skills.world import NotSeen, Observed
 
 MAX_TRIES = 3
+GOAL_BENCHMARKS = frozenset({"libero"})  # whose reset gives the structured goal the skill tier plans from
 E = TypeVar("E", bound=BaseException)
 LOOKS = 20  # get_obs calls to find an object that no state has shown yet
 
@@ -60,7 +62,7 @@ async def play_try(
     while steps_left > 0 and not success:
         move, state = await _next_move(tools, strategy, state)
         if move is None:
-            reason = strategy.failure or "the plan ran to its end without success"
+            reason = str(strategy.failure) if strategy.failure else "the plan ran to its end without success"
             break
         try:
             result = await tools.step(move.arguments())
@@ -73,7 +75,8 @@ async def play_try(
     if film:
         await tools.record("stop")
     success = bool(verdict["success"])
-    report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"])
+    failure = None if success else strategy.failure
+    report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"], failure)
     return report, output_dir
 
 
@@ -95,10 +98,16 @@ async def solve(
     video: bool = True,
     max_tries: int = MAX_TRIES,
     strategy: Strategy | None = None,
+    tier: str = "primitives",
 ) -> dict[str, Any]:
     """Play tries until one succeeds or `max_tries` are spent; returns the run's real outcome,
-    with why each failed try failed (`failed_tries`) and what the strategy learnt (`lessons`)."""
+    with why each failed try failed (`failed_tries`) and what the strategy learnt (`lessons`).
+
+    With `tier` "skills" (a server started with --tools skills) on a benchmark whose reset gives a
+    structured goal (`GOAL_BENCHMARKS`), the agent plans over the skill tools (`goal_client`)."""
     tools = McpTools(client)
+    if tier == "skills" and strategy is None and benchmark in GOAL_BENCHMARKS:
+        return await _solve_with_skills(tools, benchmark, task, video, max_tries)
     strategy = strategy or strategy_for(benchmark, task)
     report: TryReport | None = None
     output_dir = None
@@ -119,6 +128,20 @@ async def solve(
         failed.append(report.reason)
     why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
     return outcome(False, max_tries, why, None)
+
+
+async def _solve_with_skills(tools: McpTools, benchmark: str, task: str, video: bool, max_tries: int) -> dict[str, Any]:
+    try:
+        run = await solve_goal(tools, max_tries, film=video)
+    except ToolCallFailed as exc:
+        return {**_outcome(benchmark, task, False, 0, tools, f"error: {exc}", None, None), "failed_tries": []}
+    why = (
+        "solved"
+        if run.success
+        else f"tries_exhausted: {run.failures[-1] if run.failures else 'the goal does not hold'}"
+    )
+    return {**_outcome(benchmark, task, run.success, run.tries, tools, why, run.success_step, run.output_dir),
+            "failed_tries": run.failures, "lessons": [], "skill_calls": run.calls}  # fmt: skip
 
 
 def _outcome(
