@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from faea.contract.errors import UnknownNameError
+from faea.skills.failure import Failure
 
 
 class NoSkillError(UnknownNameError):
@@ -58,6 +59,7 @@ class TryReport:
     last_state: dict[str, Any]
     reason: str = ""  # why it failed, as far as the agent can tell
     success_step: int | None = None
+    failure: Failure | None = None  # the typed reason, where the plan gave up (None: another cause, or success)
 
 
 class Strategy(Protocol):
@@ -68,8 +70,9 @@ class Strategy(Protocol):
         """The next step call, or None when this try has nothing more to do."""
 
     @property
-    def failure(self) -> str | None:
-        """Why this try's plan gave up, once it has (None while it runs, or when it ran to its end)."""
+    def failure(self) -> Failure | None:
+        """Why this try's plan gave up, once it has: a typed reason (`Failure.reason`), the object or
+        joint it is about, and the words (`str()` of it); None while it runs, or when it ran to its end."""
 
     @property
     def notes(self) -> list[str]:

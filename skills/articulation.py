@@ -14,8 +14,10 @@ from typing import Any
 import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import CLOSE_STEPS, CLOSED, OPEN, TRANSIT_ANGLE
+from faea.skills.failure import Failure
 from faea.skills.world import World, unit, wrap
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
@@ -161,7 +163,7 @@ class Turn:
 
     name: str
     toward: str
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "grip"
     yaw: float = 0.0
     pieces: int = 0
@@ -220,7 +222,8 @@ class Turn:
                 ],
             )  # fmt: skip
         if self.pieces >= self.max_pieces:
-            self.failed = f"{self.name} did not turn into its {self.toward} range (at {now:.3f})"
+            detail = f"{self.name} did not turn into its {self.toward} range (at {now:.3f})"
+            self.failed = Failure(FailureReason.JOINT_SHORT, detail, self.name)
             return None
         self.pieces += 1
         self.last_qpos = now
@@ -241,7 +244,7 @@ class MoveJoint:
 
     name: str
     toward: str  # "open" | "closed" | "on" | "off"
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "approach"
     pieces: int = 0
     max_pieces: int = 14
@@ -272,7 +275,8 @@ class MoveJoint:
                 Move(world.clip(clear), OPEN, 50, 0.02, world.down(), angle_tolerance=15.0),  # pointing down again
             ])  # fmt: skip
         if self.pieces >= self.max_pieces:
-            self.failed = f"{self.name} did not reach its {self.toward} range (at {qpos(world, self.name):.3f})"
+            detail = f"{self.name} did not reach its {self.toward} range (at {qpos(world, self.name):.3f})"
+            self.failed = Failure(FailureReason.JOINT_SHORT, detail, self.name)
             return None
         pull = self.toward in ("open", "on") and not is_knob(world, self.name)
         direction = self.last_direction = direction_now(world, self.name, self.toward)
@@ -284,7 +288,8 @@ class MoveJoint:
             self.approaches += 1  # the hand never got behind the handle: push from nowhere does nothing
             self.reapproached += 1
             if self.reapproached > 2:
-                self.failed = f"the hand could not get behind {self.name}'s handle to push it"
+                detail = f"the hand could not get behind {self.name}'s handle to push it"
+                self.failed = Failure(FailureReason.BLOCKED, detail, self.name)
                 return None
             return self._contact(world, handle, direction)
         self.pieces += 1

@@ -13,6 +13,7 @@ import numpy as np
 from faea.contract.rotations import rpy_to_matrix
 from faea.skills import Move
 from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS, close_steps
+from faea.skills.failure import Failure
 from faea.skills.handling import (
     Orientation,
     Point,
@@ -46,7 +47,7 @@ class Carry:
     transit: float | None = None  # cross at this hand height (over walls the geometry does not list)
     far_side: bool = False  # turn the hand so that an object held off-centre hangs beyond it (reach)
     guided: bool = False  # lower in pieces, re-aimed from where the object hangs (onto a post)
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "carry"
     pieces: int = 0
     blocked: int = 0

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from faea.skills import Move, TryReport
+from faea.skills.failure import Failure
 
 
 def covers(task: str, instruction: str) -> bool:
@@ -18,7 +19,7 @@ class FakePickPlace:
 
     def __init__(self, task: str) -> None:
         self.task = task
-        self.failure: str | None = None
+        self.failure: Failure | None = None  # never: the plan has no skill that gives up
         self.notes: list[str] = []
 
     def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:

@@ -13,6 +13,8 @@ import numpy as np
 
 from faea.skills import Move, NoSkillError, TryReport
 from faea.skills.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
+from faea.skills.failure import Failure
+from faea.skills.lessons import Lessons
 from faea.skills.pick_place import (
     ELONGATED,
     REACH_SLACK,
@@ -23,7 +25,6 @@ from faea.skills.pick_place import (
     reach_miss,
 )
 from faea.skills.pushing import Push
-from faea.skills.reflection import Lessons
 from faea.skills.world import World
 
 ORDER = {"Open": 0, "TurnOn": 1, "TurnOff": 1, "On": 2, "In": 2, "Close": 3}
@@ -215,7 +216,7 @@ class GoalStrategy:
         self.settle = 0
 
     @property
-    def failure(self) -> str | None:
+    def failure(self) -> Failure | None:
         return self.sequence.failed if self.sequence is not None else None
 
     @property

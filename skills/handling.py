@@ -3,8 +3,8 @@
 Each skill is a small phase machine over tool results, like `skills.py`'s: `next_move(world)`
 gives the next `step` call or None once done, and `failed` says why it gave up. The skills here
 chain a whole motion into one call (approach, grasp and lift; carry, lower, release and back off),
-come down diagonally instead of stopping above things, and read a `Lessons` object that earlier
-tries filled in (`reflect`). Every value comes from the tool results or a rule stated here.
+come down diagonally instead of stopping above things, and read the `Lessons` (`faea.skills.lessons`)
+earlier tries filled in (`reflect`). Every value comes from the tool results or a rule stated here.
 This module holds the shared rules (grasp planning, reach, clearance, timing), taking hold
 (`Grab`) and holding still (`Hold`); `carrying` and `motions` hold the rest.
 """
@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import (
     CLOSED,
@@ -30,6 +31,8 @@ from faea.skills.constants import (
     TRANSIT_ANGLE_FEW_STEPS,
     close_steps,
 )
+from faea.skills.failure import Failure
+from faea.skills.lessons import Lessons
 from faea.skills.pick_place import chain
 from faea.skills.world import World, unit, wrap, yaw_of
 
@@ -38,21 +41,6 @@ ABOVE_TOLERANCE = 0.006  # ... square over it within this (coming down slantwise
 EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
 PUSH_CLEAR = 0.025  # a push starts with the fingers this far behind the object's back face
 LOOSE = 0.6  # a loose grip (ManiSkill's own peg-lifting solution: the peg turns in the fingers)
-
-
-@dataclass
-class Lessons:
-    """What failed tries taught; each skill reads the fields it uses when the next try is planned."""
-
-    grasp_dz: float = 0.0  # grasp this much higher (+) or lower (-) than the rule says
-    grasp_along: float = 0.0  # ... and this much further along the object's long axis
-    aim_deg: float = 0.0  # turn a push or a strike by this much about the vertical
-    reach: float = 0.0  # push or strike this much further
-    release_dz: float = 0.0  # let go this much higher (+) or lower (-)
-    tilt_deg: float = 0.0  # tilt the hand this much more when standing a peg up
-    press: float = 0.0  # press this much further into a lever
-    slow: float = 1.0  # approach tolerances and steps are scaled by this (< 1: more careful)
-    notes: list[str] = field(default_factory=list)
 
 
 SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)
@@ -209,7 +197,7 @@ class Grab:
     toward: Callable[[World], np.ndarray] | None = None
     final_yaw: float | None = None
     attempts: int = 2
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "plan"
     tried: int = 0
     start_z: float = 0.0
@@ -223,7 +211,8 @@ class Grab:
             self.tried += 1
             self.missed = not over(world, self.name, world.hand)
             if self.tried >= self.attempts:
-                self.failed = f"could not grasp {self.name}: it did not rise with the hand ({self.tried} grasps)"
+                detail = f"could not grasp {self.name}: it did not rise with the hand ({self.tried} grasps)"
+                self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
                 return None
             self.phase = "plan"
         if self.phase == "done":
@@ -294,7 +283,7 @@ class Hold:
 
     gripper: float = OPEN
     times: int = 3
-    failed: str | None = None
+    failed: Failure | None = None
     held: int = 0
 
     def next_move(self, world: World) -> Move | None:

@@ -18,9 +18,12 @@ from typing import Any
 import numpy as np
 
 from faea.contract.rotations import angle_between, rpy, rpy_to_matrix
+from faea.contract.skills import FailureReason
 from faea.skills import Move, NoSkillError
 from faea.skills.constants import CLOSED
-from faea.skills.handling import Grab, Lessons, flat, paced
+from faea.skills.failure import Failure
+from faea.skills.handling import Grab, flat, paced
+from faea.skills.lessons import Lessons
 from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
@@ -69,7 +72,7 @@ class Insert:
     gate: float
     lessons: Lessons = field(default_factory=Lessons)
     steps: int = 2
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "lift"
     command: np.ndarray | None = None
     loops: int = 0
@@ -169,7 +172,8 @@ class Insert:
                                  self.orientation), Move(world.clip(end), CLOSED, 5, None, self.orientation)])  # fmt: skip
         if not self.offsets:
             self.phase = "in"
-            self.failed = f"{self.name} did not go in at any of the lateral offsets tried"
+            detail = f"{self.name} did not go in at any of the lateral offsets tried"
+            self.failed = Failure(FailureReason.BLOCKED, detail, self.name)
             return None
         y, z = self.tried_at = self.offsets.pop(0)
         back = self.command_for(world, self.entry - 0.002, y, z)
@@ -192,7 +196,7 @@ class ToolPush:
     name: str
     goal: Callable[[World], np.ndarray]
     lessons: Lessons = field(default_factory=Lessons)
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "place"
 
     def tip(self, world: World) -> np.ndarray:

@@ -10,6 +10,7 @@ import numpy as np
 
 from faea.contract.rotations import matrix_to_quat, rpy_to_matrix
 from faea.skills import Move, TryReport
+from faea.skills.failure import Failure
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
@@ -36,7 +37,7 @@ class MetaWorldExpert:
         self.policy = ENV_POLICY_MAP[task]()
         self.gain = 0.0  # the controller's gain, from reset's action space
         self.steps_per_call = steps_per_call
-        self.failure: str | None = None
+        self.failure: Failure | None = None  # never: the plan has no skill that gives up
         self.notes: list[str] = []
         self._desired = getattr(self.policy, "_desired_pos", None) or getattr(self.policy, "_desired_xyz", None)
 

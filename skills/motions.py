@@ -10,13 +10,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix, rpy_to_matrix
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS
+from faea.skills.failure import Failure
 from faea.skills.handling import (
     LOOSE,
     PUSH_CLEAR,
     Grab,
-    Lessons,
     Point,
     face_yaw,
     flat,
@@ -25,6 +26,7 @@ from faea.skills.handling import (
     timed,
     turned,
 )
+from faea.skills.lessons import Lessons
 from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
@@ -40,7 +42,7 @@ class Push:
     tolerance: float = 0.02
     lessons: Lessons = field(default_factory=Lessons)
     pushes: int = 3
-    failed: str | None = None
+    failed: Failure | None = None
     done: int = 0
     start: np.ndarray | None = None
 
@@ -51,7 +53,8 @@ class Push:
         if float(np.linalg.norm(offset)) <= self.tolerance:
             return None
         if self.done >= self.pushes:
-            self.failed = f"{self.name} ended {np.linalg.norm(offset):.3f} m from its goal after {self.done} pushes"
+            detail = f"{self.name} ended {np.linalg.norm(offset):.3f} m from its goal after {self.done} pushes"
+            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
             return None
         if self.start is None:
             self.start = box.center.copy()
@@ -96,7 +99,7 @@ class Strike:
     goal: Point
     lessons: Lessons = field(default_factory=Lessons)
     follow: float = 0.15  # drive this far past the ball's centre
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "strike"
     start: np.ndarray | None = None
     watched: int = 0
@@ -160,7 +163,7 @@ class StandUp:
     name: str
     lessons: Lessons = field(default_factory=Lessons)
     tilt: float = 36.0
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "grab"
     grab: Grab | None = None
     along: float = 0.0

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.clearing import UNDER_RISE, way_out
 from faea.skills.constants import (
@@ -24,6 +25,7 @@ from faea.skills.constants import (
     RELEASE_GAP_MESH_SUPPORT,
     TRANSIT_ANGLE,
 )
+from faea.skills.failure import Failure
 from faea.skills.grasping import Grasp, plan_grasp
 from faea.skills.world import World, wrap, yaw_of
 
@@ -54,7 +56,7 @@ class Pick:
     attempts: int = 3
     attempt: int = 0  # the grasp candidate to start from (a lesson from an earlier try can raise it)
     offset: np.ndarray | None = None  # a horizontal correction to every grasp point (a lesson)
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "plan"
     grasp: Grasp | None = None
     start_z: float = 0.0
@@ -140,7 +142,8 @@ class Pick:
         self.tried += 1
         if self.tried >= self.attempts:
             closed = " (the fingers closed fully)" if world.gripper_gap() <= 0.002 else ""
-            self.failed = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
+            detail = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
+            self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
             return None
         self.phase = "plan"
         clear = max(world.box(self.name).top + 0.06, float(world.hand[2]))  # just clear of it, for the next approach
@@ -169,7 +172,7 @@ class Place:
     shift: np.ndarray | None = None  # a horizontal correction to the goal point (a lesson from an earlier try)
     snug: bool = False  # the goal barely holds the object: measure it over the goal before going down
     room: Callable[[World], Room] | None = None  # the xy box the origin may end in (a region's inside)
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "carry"
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _goal: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where the origin goes (set by the carry)
@@ -303,7 +306,7 @@ class Sequence:
     """Skills one after the other; fails with the first that fails."""
 
     skills: list
-    failed: str | None = None
+    failed: Failure | None = None
     index: int = 0
     placements: list = field(default_factory=list)  # (object, where) for each object the plan places
 
@@ -313,7 +316,7 @@ class Sequence:
             move = skill.next_move(world)
             if move is not None:
                 return move
-            if skill.failed:
+            if skill.failed is not None:
                 self.failed = skill.failed
                 return None
             self.index += 1

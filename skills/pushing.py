@@ -7,8 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import CLOSED, TRANSIT_ANGLE
+from faea.skills.failure import Failure
 from faea.skills.grasping import palm_clear
 from faea.skills.pick_place import Where, chain
 from faea.skills.world import World, reach_along, unit, wrap
@@ -30,7 +32,7 @@ class Push:
     where: Where
     tolerance: float = 0.015
     pushes: int = 5
-    failed: str | None = None
+    failed: Failure | None = None
     done: int = 0
     legs: list[np.ndarray] | None = None
 
@@ -63,9 +65,10 @@ class Push:
                 return self.next_move(world)
             return None
         if self.done >= self.pushes:
-            self.failed = (
+            detail = (
                 f"{self.name} ended {np.linalg.norm(offset):.3f} m from where it should go after {self.done} pushes"
             )
+            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
             return None
         self.done += 1
         direction = unit(offset)

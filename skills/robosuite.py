@@ -18,9 +18,12 @@ from typing import Any
 
 import numpy as np
 
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import CLOSED, OPEN
-from faea.skills.handling import Lessons, flat, hand_yaw, rise_first, timed
+from faea.skills.failure import Failure
+from faea.skills.handling import flat, hand_yaw, rise_first, timed
+from faea.skills.lessons import Lessons
 from faea.skills.pick_place import chain
 from faea.skills.tabletop import TabletopStrategy
 from faea.skills.tabletop import covers as covers_instruction
@@ -43,7 +46,7 @@ class OpenDoor:
     """Turn a latched door's lever down, then pull the door open (see the module docstring)."""
 
     lessons: Lessons = field(default_factory=Lessons)
-    failed: str | None = None
+    failed: Failure | None = None
     phase: str = "probe"
     start: np.ndarray | None = None
     shaft: np.ndarray | None = None
@@ -85,7 +88,8 @@ class OpenDoor:
         turn = float(world.state["handle_qpos"])
         moved = self.handle(world) - self.start
         if abs(turn) < math.radians(5.0) or moved[2] > -0.005:
-            self.failed = f"the handle did not turn when pressed (turned {math.degrees(turn):.1f}°)"
+            detail = f"the handle did not turn when pressed (turned {math.degrees(turn):.1f}°)"
+            self.failed = Failure(FailureReason.JOINT_SHORT, detail, "handle")
             return None
         self.radius = -float(moved[2]) / math.sin(abs(turn))
         self.lever = -flat(moved)  # the tip swings in toward the shaft as it goes down
@@ -131,7 +135,8 @@ class OpenDoor:
             self.direction = flat(moved)
         direction = self.direction if self.direction is not None else self.normal
         if self.pulls >= 12:
-            self.failed = f"the door opened only to {float(world.state['hinge_qpos']):.2f} rad"
+            detail = f"the door opened only to {float(world.state['hinge_qpos']):.2f} rad"
+            self.failed = Failure(FailureReason.JOINT_SHORT, detail, "hinge")
             return None
         self.pulls += 1
         target = world.hand + direction * PULL - self.lever_now(world) * (0.01 + self.lessons.press)  # on it
@@ -169,7 +174,7 @@ class Wipe:
     waypoints; each pass re-plans over the markings the state says are left."""
 
     lessons: Lessons = field(default_factory=Lessons)
-    failed: str | None = None
+    failed: Failure | None = None
     passes: int = 0
     last_left: int = 10**6
     stuck: int = 0
@@ -182,7 +187,8 @@ class Wipe:
         self.stuck = self.stuck + 1 if len(left) >= self.last_left else 0
         self.last_left = len(left)
         if self.passes >= 40 or self.stuck >= 4:
-            self.failed = f"{len(left)} markings were left after {self.passes} wiping passes"
+            detail = f"{len(left)} markings were left after {self.passes} wiping passes"
+            self.failed = Failure(FailureReason.OFF_TARGET, detail, "markers")
             return None
         self.passes += 1
         route = nearest_first(world.hand, markers[left])

@@ -21,8 +21,10 @@ import numpy as np
 from faea.skills import Move, NoSkillError, TryReport
 from faea.skills.carrying import Carry
 from faea.skills.constants import CLOSED, OPEN, RELEASE_GAP_BOX_SUPPORT
-from faea.skills.handling import Grab, Hold, Lessons, hand_yaw
+from faea.skills.failure import Failure
+from faea.skills.handling import Grab, Hold, hand_yaw
 from faea.skills.insertion import ToolPush, plan_insertion
+from faea.skills.lessons import Lessons, Reflects
 from faea.skills.motions import Push, StandUp, Strike
 from faea.skills.pick_place import Sequence
 from faea.skills.world import World, reach_along, wrap
@@ -347,15 +349,13 @@ class TabletopStrategy:
         skill = skills[min(self.sequence.index, len(skills) - 1)]
         if isinstance(skill, Hold) and self.sequence.index > 0:
             skill = skills[self.sequence.index - 1]
-        reflect = getattr(skill, "reflect", None)
-        if reflect is not None:
-            reflect(end, self.lessons)
+        if isinstance(skill, Reflects):
+            skill.reflect(end, self.lessons)
         else:
-            self.lessons.slow = max(0.5, self.lessons.slow * 0.8)
-            self.lessons.notes.append(f"{type(skill).__name__}: {previous.reason}; next try more carefully")
+            self.lessons.careful(previous, type(skill).__name__)
 
     @property
-    def failure(self) -> str | None:
+    def failure(self) -> Failure | None:
         return self.sequence.failed if self.sequence is not None else None
 
     @property

@@ -17,7 +17,7 @@ from faea.server.replay import replay
 from faea.skills import NoSkillError
 from faea.skills.agent import solve
 from faea.skills.goals import GoalStrategy, plan
-from faea.skills.reflection import Lessons
+from faea.skills.lessons import Lessons
 from faea.skills.world import World
 from tests.conftest import call_ok, session_dir
 

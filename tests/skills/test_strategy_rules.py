@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.articulation import MoveJoint, Turn
 from faea.skills.goals import place_target, plan
@@ -94,7 +95,8 @@ def test_a_turn_that_stops_moving_the_knob_lets_go_and_grips_again_then_gives_up
         moves.append(move)
     regrips = [m for m in moves if m.gripper == OPEN and m.waypoints and m.waypoints[0].target[2] > m.target[2]]
     assert len(regrips) == turn.max_regrips, "each stalled piece up to the limit lets go and rises"
-    assert turn.failed is not None and "did not turn into its off range (at 1.860)" in turn.failed
+    assert turn.failed is not None and turn.failed.reason is FailureReason.JOINT_SHORT
+    assert turn.failed.subject == "stove_1_button" and "did not turn into its off range (at 1.860)" in str(turn.failed)
 
 
 def test_a_turn_that_moves_the_knob_keeps_turning_without_regripping():

@@ -14,7 +14,8 @@ from faea.server.episode import load_episode
 from faea.server.replay import replay
 from faea.skills import NoSkillError, TryReport, covers
 from faea.skills.agent import play_try, solve
-from faea.skills.handling import Lessons, plan_grasp
+from faea.skills.handling import plan_grasp
+from faea.skills.lessons import Lessons
 from faea.skills.mcp_tools import McpTools
 from faea.skills.tabletop import TabletopStrategy, kind_of, plan, things
 from faea.skills.world import World

@@ -2,7 +2,7 @@
 
 No regular expression in it may read what a tool returned (the action space, the goal, the geometry,
 notes): those carry numbers as fields (`faea.contract`). Its only regular expressions read the task's
-instruction and the state's names, and faea's own failure messages (`reflection`).
+instruction and the state's names; reflection reads a failure's typed reason (`faea.skills.lessons`).
 """
 
 from __future__ import annotations
