@@ -18,6 +18,7 @@ from faea.contract.skills import FailureReason
 from faea.skills import Move
 from faea.skills.constants import CLOSE_STEPS, CLOSED, OPEN, TRANSIT_ANGLE
 from faea.skills.failure import Failure
+from faea.skills.phases import JointPhase, Step, TurnPhase, idle
 from faea.skills.world import World, unit, wrap
 
 PUSH_BEHIND = 0.05  # a push starts this far behind a drawer's or door's handle, on its path
@@ -164,7 +165,7 @@ class Turn:
     name: str
     toward: str
     failed: Failure | None = None
-    phase: str = "grip"
+    phase: TurnPhase = TurnPhase.GRIP
     yaw: float = 0.0
     pieces: int = 0
     max_pieces: int = 14
@@ -190,37 +191,47 @@ class Turn:
         return min((nearest, wrap(nearest + 180.0)), key=lambda y: abs(wrap(y + turn / 2.0 - world.reset_yaw)))
 
     def next_move(self, world: World) -> Move | None:
-        entry = joint(world, self.name)
-        if self.phase == "grip" and self.regrips == 0 and reached(world, self.name, self.toward):
-            self.phase = "done"  # already in its range when the skill starts (a stove left on): left alone
-        if self.phase == "done":
-            return None
+        steps: dict[TurnPhase, Step] = {TurnPhase.GRIP: self._grip, TurnPhase.TURN: self._turn, TurnPhase.DONE: idle}
+        return steps[self.phase](world)
+
+    @staticmethod
+    def _let_go(world: World) -> Move:
         up = world.clip(world.hand + np.array([0.0, 0.0, 0.08]))
-        if self.phase == "turn" and reached(world, self.name, self.toward):
-            self.phase = "done"
-            return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
-        now = qpos(world, self.name)
-        stalled = self.last_qpos is not None and abs(now - self.last_qpos) < TURN_STALL
-        if self.phase == "turn" and stalled and self.regrips < self.max_regrips:
-            self.regrips += 1
-            self.phase, self.last_qpos = "grip", None
-            return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
+        return Move(world.clip(world.hand), OPEN, 8, waypoints=[Move(up, OPEN, 30, 0.01)])
+
+    def _grip(self, world: World) -> Move | None:
+        """Grip the knob across its bar, at its axis, from above."""
+        if self.regrips == 0 and reached(world, self.name, self.toward):
+            self.phase = TurnPhase.DONE  # already in its range when the skill starts (a stove left on): left alone
+            return None
+        entry = joint(world, self.name)
         anchor = np.asarray(entry["anchor"], dtype=float)
         top = float(entry.get("top", anchor[2]))
-        if self.phase == "grip":
-            self.yaw = self._grip_yaw(world)
-            grip = np.array([anchor[0], anchor[1], top - KNOB_GRIP_DEPTH])
-            orientation = world.down(self.yaw)
-            self.phase = "turn"
-            return Move(
-                world.clip(np.array([*world.hand[:2], max(top + 0.08, float(world.hand[2]))])), OPEN, 80, 0.02, orientation,
-                angle_tolerance=15.0,  # turning a half-turn in the air; the descent below aligns it to 10°
-                waypoints=[
-                    Move(world.clip(np.array([grip[0], grip[1], top + 0.06])), OPEN, 80, 0.01, orientation),
-                    Move(world.clip(grip), OPEN, 40, 0.004, orientation),
-                    Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation),
-                ],
-            )  # fmt: skip
+        self.yaw = self._grip_yaw(world)
+        grip = np.array([anchor[0], anchor[1], top - KNOB_GRIP_DEPTH])
+        orientation = world.down(self.yaw)
+        self.phase = TurnPhase.TURN
+        return Move(
+            world.clip(np.array([*world.hand[:2], max(top + 0.08, float(world.hand[2]))])), OPEN, 80, 0.02, orientation,
+            angle_tolerance=15.0,  # turning a half-turn in the air; the descent below aligns it to 10°
+            waypoints=[
+                Move(world.clip(np.array([grip[0], grip[1], top + 0.06])), OPEN, 80, 0.01, orientation),
+                Move(world.clip(grip), OPEN, 40, 0.004, orientation),
+                Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation),
+            ],
+        )  # fmt: skip
+
+    def _turn(self, world: World) -> Move | None:
+        """A piece of the turn; let go once in the range; let go and grip again where a piece stalled."""
+        if reached(world, self.name, self.toward):
+            self.phase = TurnPhase.DONE
+            return self._let_go(world)
+        now = qpos(world, self.name)
+        stalled = self.last_qpos is not None and abs(now - self.last_qpos) < TURN_STALL
+        if stalled and self.regrips < self.max_regrips:
+            self.regrips += 1
+            self.phase, self.last_qpos = TurnPhase.GRIP, None
+            return self._let_go(world)
         if self.pieces >= self.max_pieces:
             detail = f"{self.name} did not turn into its {self.toward} range (at {now:.3f})"
             self.failed = Failure(FailureReason.JOINT_SHORT, detail, self.name)
@@ -245,7 +256,7 @@ class MoveJoint:
     name: str
     toward: str  # "open" | "closed" | "on" | "off"
     failed: Failure | None = None
-    phase: str = "approach"
+    phase: JointPhase = JointPhase.APPROACH
     pieces: int = 0
     max_pieces: int = 14
     last_direction: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
@@ -260,13 +271,35 @@ class MoveJoint:
         return float(np.linalg.norm(offset)) > 0.03
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "done":
+        steps: dict[JointPhase, Step] = {
+            JointPhase.APPROACH: self._approach,
+            JointPhase.MOVE: self._move,
+            JointPhase.DONE: idle,
+        }
+        return steps[self.phase](world)
+
+    def _approach(self, world: World) -> Move | None:
+        """Take hold of the handle (to pull), or set the closed fingers behind it (to push)."""
+        if self.pieces == 0 and reached(world, self.name, self.toward):
+            self.phase = JointPhase.DONE  # already there (opened by an earlier skill, or at reset)
             return None
-        if self.phase == "approach" and self.pieces == 0 and reached(world, self.name, self.toward):
-            self.phase = "done"  # already there (opened by an earlier skill, or at reset)
-            return None
-        if reached(world, self.name, self.toward) and self.phase != "approach":
-            self.phase = "done"  # let go and back off the way the hand came, then up
+        if self.pieces >= self.max_pieces:
+            return self._short(world)
+        pull = self.toward in ("open", "on") and not is_knob(world, self.name)
+        direction = self.last_direction = direction_now(world, self.name, self.toward)
+        handle = handle_now(world, self.name)
+        self.phase = JointPhase.MOVE
+        return self._grasp(world, handle, direction) if pull else self._contact(world, handle, direction)
+
+    def _short(self, world: World) -> None:
+        detail = f"{self.name} did not reach its {self.toward} range (at {qpos(world, self.name):.3f})"
+        self.failed = Failure(FailureReason.JOINT_SHORT, detail, self.name)
+        return None
+
+    def _move(self, world: World) -> Move | None:
+        """A piece along the handle's path; once in the range, let go and back off."""
+        if reached(world, self.name, self.toward):
+            self.phase = JointPhase.DONE  # let go and back off the way the hand came, then up
             away = self.last_direction if self.toward in ("open", "on") else -self.last_direction
             back = world.hand + away * 0.10
             clear = back + np.array([0.0, 0.0, 0.12])
@@ -275,15 +308,10 @@ class MoveJoint:
                 Move(world.clip(clear), OPEN, 50, 0.02, world.down(), angle_tolerance=15.0),  # pointing down again
             ])  # fmt: skip
         if self.pieces >= self.max_pieces:
-            detail = f"{self.name} did not reach its {self.toward} range (at {qpos(world, self.name):.3f})"
-            self.failed = Failure(FailureReason.JOINT_SHORT, detail, self.name)
-            return None
+            return self._short(world)
         pull = self.toward in ("open", "on") and not is_knob(world, self.name)
         direction = self.last_direction = direction_now(world, self.name, self.toward)
         handle = handle_now(world, self.name)
-        if self.phase == "approach":
-            self.phase = "move"
-            return self._grasp(world, handle, direction) if pull else self._contact(world, handle, direction)
         if not pull and joint(world, self.name)["type"] == "slide" and self._off_path(world, handle, direction):
             self.approaches += 1  # the hand never got behind the handle: push from nowhere does nothing
             self.reapproached += 1

@@ -23,6 +23,7 @@ from faea.skills.handling import (
     rise_first,
     timed,
 )
+from faea.skills.phases import CarryPhase, Step, idle
 from faea.skills.pick_place import chain
 from faea.skills.world import World, wrap
 
@@ -48,27 +49,41 @@ class Carry:
     far_side: bool = False  # turn the hand so that an object held off-centre hangs beyond it (reach)
     guided: bool = False  # lower in pieces, re-aimed from where the object hangs (onto a post)
     failed: Failure | None = None
-    phase: str = "carry"
+    phase: CarryPhase = CarryPhase.CARRY
     pieces: int = 0
     blocked: int = 0
     last_z: float = math.inf
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "release":  # where the hand got to: a lowering the arm cannot finish still lets go
-            self.phase = "done"
-            here = world.clip(world.hand)
-            up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
-            return chain([Move(here, OPEN, close_steps(world.action) - 1, None), Move(up, OPEN, 30, 0.015)])
-        if self.phase not in ("carry", "lower"):
-            return None
+        steps: dict[CarryPhase, Step] = {
+            CarryPhase.CARRY: self._travel,
+            CarryPhase.LOWER: self._travel,
+            CarryPhase.RELEASE: self._release,
+            CarryPhase.DONE: idle,
+        }
+        return steps[self.phase](world)
+
+    def _release(self, world: World) -> Move:
+        """Where the hand got to: a lowering the arm cannot finish still lets go."""
+        self.phase = CarryPhase.DONE
+        here = world.clip(world.hand)
+        up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
+        return chain([Move(here, OPEN, close_steps(world.action) - 1, None), Move(up, OPEN, 30, 0.015)])
+
+    def _travel(self, world: World) -> Move | None:
+        """To the goal (over it first, where there is an approach), then down onto it."""
         # The object's offset from the hand as it hangs now (it may have swung in the fingers).
         offset = world.pos(self.name) - world.hand
         orientation = self.orientation(world) if self.orientation is not None else None
-        if orientation is not None and self.phase == "lower" and abs(wrap(orientation[2] - hand_yaw(world))) > 8.0:
+        if (
+            orientation is not None
+            and self.phase is CarryPhase.LOWER
+            and abs(wrap(orientation[2] - hand_yaw(world))) > 8.0
+        ):
             # The wrist did not get there (its range is narrower here than described): stop forcing it.
             self.orientation = fixed_down(hand_yaw(world))
             orientation = self.orientation(world)
-        if self.far_side and self.phase == "carry":
+        if self.far_side and self.phase is CarryPhase.CARRY:
             height = max(self.transit or -math.inf, float(self.where(world)[2] - offset[2]) + self.approach)
             turn = far_side_turn(world, offset, self.where(world), height)
             offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
@@ -76,8 +91,8 @@ class Carry:
             orientation = self.orientation(world)
         goal = world.reachable(self.where(world) - offset)
         segments: list[Move] = []
-        if self.phase == "carry" and self.approach > 0:  # over the goal first; re-aimed from there
-            self.phase = "lower"
+        if self.phase is CarryPhase.CARRY and self.approach > 0:  # over the goal first; re-aimed from there
+            self.phase = CarryPhase.LOWER
             over = goal + np.array([0.0, 0.0, self.approach])
             if self.transit is not None:  # unseen things below (a post, walls): re-aim up there
                 over[2] = max(float(over[2]), self.transit)
@@ -95,7 +110,7 @@ class Carry:
             return timed(world, segments)
         if self.guided:
             return guided_piece(self, world, goal, orientation)
-        self.phase = "release" if self.release else "done"
+        self.phase = CarryPhase.RELEASE if self.release else CarryPhase.DONE
         segments.append(Move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
         if self.hold:
             segments += [Move(world.clip(goal), self.grip, self.hold, None) for _ in range(2)]
@@ -113,7 +128,7 @@ def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list
     stuck = carry.last_z - z < 0.004
     carry.last_z = z
     if z <= target_z + 0.01 or carry.blocked >= GUIDE_TRIES or carry.pieces > 20:
-        carry.phase = "release" if carry.release else "done"
+        carry.phase = CarryPhase.RELEASE if carry.release else CarryPhase.DONE
         return carry.next_move(world)
     carry.pieces += 1
     if stuck and carry.pieces > 1:  # resting on something: up a little, re-aimed, and down again

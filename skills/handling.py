@@ -33,6 +33,7 @@ from faea.skills.constants import (
 )
 from faea.skills.failure import Failure
 from faea.skills.lessons import Lessons
+from faea.skills.phases import GrabPhase, Step, idle
 from faea.skills.pick_place import chain
 from faea.skills.world import World, unit, wrap, yaw_of
 
@@ -198,32 +199,38 @@ class Grab:
     final_yaw: float | None = None
     attempts: int = 2
     failed: Failure | None = None
-    phase: str = "plan"
+    phase: GrabPhase = GrabPhase.PLAN
     tried: int = 0
     start_z: float = 0.0
     missed: bool = False
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "check":
-            if self.held(world):
-                self.phase = "done"
-                return None
-            self.tried += 1
-            self.missed = not over(world, self.name, world.hand)
-            if self.tried >= self.attempts:
-                detail = f"could not grasp {self.name}: it did not rise with the hand ({self.tried} grasps)"
-                self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
-                return None
-            self.phase = "plan"
-        if self.phase == "done":
+        steps: dict[GrabPhase, Step] = {GrabPhase.PLAN: self._grasp, GrabPhase.CHECK: self._check, GrabPhase.DONE: idle}
+        return steps[self.phase](world)
+
+    def _check(self, world: World) -> Move | None:
+        """Risen: held, or grasp again (lower), or give up."""
+        if self.held(world):
+            self.phase = GrabPhase.DONE
             return None
+        self.tried += 1
+        self.missed = not over(world, self.name, world.hand)
+        if self.tried >= self.attempts:
+            detail = f"could not grasp {self.name}: it did not rise with the hand ({self.tried} grasps)"
+            self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
+            return None
+        self.phase = GrabPhase.PLAN
+        return self._grasp(world)
+
+    def _grasp(self, world: World) -> Move:
+        """Down onto the grasp, close and rise `SHORT_LIFT`, in one call."""
         dz = self.lessons.grasp_dz - 0.005 * self.tried
         toward = self.toward(world) if self.toward is not None else None
         plan = plan_grasp(world, self.name, self.along + self.lessons.grasp_along, dz, toward, self.final_yaw)
         self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
         down = world.down(plan.yaw)
         lift = plan.point + np.array([0.0, 0.0, SHORT_LIFT])
-        self.phase = "check"
+        self.phase = GrabPhase.CHECK
         careful = self.lessons.slow
         return timed(
             world,

@@ -24,6 +24,7 @@ from faea.skills.constants import CLOSED
 from faea.skills.failure import Failure
 from faea.skills.handling import Grab, flat, paced
 from faea.skills.lessons import Lessons
+from faea.skills.phases import InsertPhase, Step, ToolPushPhase, idle
 from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
@@ -73,7 +74,7 @@ class Insert:
     lessons: Lessons = field(default_factory=Lessons)
     steps: int = 2
     failed: Failure | None = None
-    phase: str = "lift"
+    phase: InsertPhase = InsertPhase.LIFT
     command: np.ndarray | None = None
     loops: int = 0
     best: float = -1.0
@@ -99,31 +100,39 @@ class Insert:
         return object_p + axes @ grip_p, axes @ grip_r
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "lift":  # clear of the table and of the receptacle's height before turning
-            self.phase = "pre"
-            origin, _ = self.frame(world)
-            z = max(
-                float(world.hand[2]) + 0.05, float(origin[2]) + (float(world.hand[2]) - float(world.pos(self.name)[2]))
-            )
-            return Move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)
-        if self.phase == "pre":
-            self.phase = "loop" if self.gate >= RESOLUTION else "dither"
-            target, rotation = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
-            self.command = target
-            self.orientation = orientation = rpy(rotation)
-            return chain([Move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
-                          Move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
+        steps: dict[InsertPhase, Step] = {
+            InsertPhase.LIFT: self._lift,
+            InsertPhase.PRE: self._pre,
+            InsertPhase.LOOP: self._loop,
+            InsertPhase.DITHER: self.dither,
+            InsertPhase.PROBE: self.search,
+            InsertPhase.IN: idle,
+        }
+        return steps[self.phase](world)
+
+    def _lift(self, world: World) -> Move:
+        """Clear of the table and of the receptacle's height before turning."""
+        self.phase = InsertPhase.PRE
+        origin, _ = self.frame(world)
+        z = max(float(world.hand[2]) + 0.05, float(origin[2]) + (float(world.hand[2]) - float(world.pos(self.name)[2])))
+        return Move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)
+
+    def _pre(self, world: World) -> Move:
+        """The lead point `STANDOFF` in front of the entry face, the object's axes on the frame's."""
+        self.phase = InsertPhase.LOOP if self.gate >= RESOLUTION else InsertPhase.DITHER
+        target, rotation = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
+        self.command = target
+        self.orientation = orientation = rpy(rotation)
+        return chain([Move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
+                      Move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
+
+    def _loop(self, world: World) -> Move:
+        """Take the measured lateral error off the command; advance along the axis while aligned."""
         assert self.command is not None
-        if self.phase == "dither":
-            return self.dither(world)
-        if self.phase == "probe":
-            return self.search(world)
-        if self.phase == "in":
-            return None
         self.loops += 1
         error = self.lead_in_frame(world)
         self.best = max(self.best, float(error[0]))
-        origin, axes = self.frame(world)
+        _, axes = self.frame(world)
         lateral = axes @ np.array([0.0, error[1], error[2]])
         aligned = float(np.hypot(error[1], error[2])) <= self.gate
         self.command = self.command - GAIN * lateral
@@ -145,6 +154,7 @@ class Insert:
         """Finer than the state's 1 mm: hold the hand at targets spread over a millimetre and average
         where the lead point reads against where the hand was sent (the rounding averages out): the
         lead point is then known to about 0.1 mm relative to the command."""
+        assert self.command is not None
         if self.probe is not None:
             self.samples.append(self.lead_world(world) - self.probe)
         if len(self.samples) < DITHER:
@@ -153,7 +163,7 @@ class Insert:
             self.probe = self.command + spread * RESOLUTION
             return Move(world.clip(self.probe), CLOSED, 2, None, self.orientation)
         self.offset = np.mean(self.samples[2:], axis=0)  # the lead point minus the command
-        self.phase = "probe"
+        self.phase = InsertPhase.PROBE
         return self.search(world)
 
     def command_for(self, world: World, x: float, y: float = 0.0, z: float = 0.0) -> np.ndarray:
@@ -165,13 +175,13 @@ class Insert:
         """The goal itself is known only to the state's 1 mm: press the lead point against the face at
         lateral offsets spread over that millimetre until it goes in (it then reads past the face)."""
         if self.tried_at is not None and float(self.lead_in_frame(world)[0]) > self.entry + PRESS / 2:
-            self.phase = "in"  # in the hole: push home from where it went in
+            self.phase = InsertPhase.IN  # in the hole: push home from where it went in
             y, z = self.tried_at
             end = self.command_for(world, self.depth, y, z)
             return chain([*paced(world, self.command_for(world, self.entry + 0.002, y, z), end, 0.003, CLOSED,
                                  self.orientation), Move(world.clip(end), CLOSED, 5, None, self.orientation)])  # fmt: skip
         if not self.offsets:
-            self.phase = "in"
+            self.phase = InsertPhase.IN
             detail = f"{self.name} did not go in at any of the lateral offsets tried"
             self.failed = Failure(FailureReason.BLOCKED, detail, self.name)
             return None
@@ -197,7 +207,7 @@ class ToolPush:
     goal: Callable[[World], np.ndarray]
     lessons: Lessons = field(default_factory=Lessons)
     failed: Failure | None = None
-    phase: str = "place"
+    phase: ToolPushPhase = ToolPushPhase.PUSH
 
     def tip(self, world: World) -> np.ndarray:
         """The tool's end nearer the object (along its long axis)."""
@@ -208,8 +218,10 @@ class ToolPush:
         return box.center + long_dir * long_half
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "done":
-            return None
+        steps: dict[ToolPushPhase, Step] = {ToolPushPhase.PUSH: self._push, ToolPushPhase.DONE: idle}
+        return steps[self.phase](world)
+
+    def _push(self, world: World) -> Move:
         target = world.box(self.name)
         goal = self.goal(world)
         direction = flat(goal - target.center)
@@ -230,7 +242,7 @@ class ToolPush:
         start = start_tip - tip_from_hand
         end = end_tip - tip_from_hand
         start[2] = end[2] = max(low, world.support_height())
-        self.phase = "done"
+        self.phase = ToolPushPhase.DONE
         over = np.array([*start[:2], max(float(world.hand[2]), start[2] + 0.02)])
         return chain([
             Move(world.clip(over), CLOSED, 30, 0.012, orientation, angle_tolerance=3.0),

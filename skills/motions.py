@@ -27,6 +27,7 @@ from faea.skills.handling import (
     turned,
 )
 from faea.skills.lessons import Lessons
+from faea.skills.phases import StandPhase, Step, StrikePhase, idle
 from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
@@ -100,31 +101,36 @@ class Strike:
     lessons: Lessons = field(default_factory=Lessons)
     follow: float = 0.15  # drive this far past the ball's centre
     failed: Failure | None = None
-    phase: str = "strike"
+    phase: StrikePhase = StrikePhase.STRIKE
     start: np.ndarray | None = None
     watched: int = 0
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "strike":
-            self.phase = "watch"
-            box = world.box(self.name)
-            self.start = box.center.copy()
-            direction = turned(flat(self.goal(world) - box.center), self.lessons.aim_deg)
-            radius = reach_along(world, self.name, direction)
-            z = max(world.support_height(), float(box.center[2]))
-            behind = np.array([*(box.center[:2] - direction[:2] * (radius + 0.03)), z])
-            through = np.array([*(box.center[:2] + direction[:2] * (self.follow + self.lessons.reach)), z])
-            orientation = world.down(face_yaw(world, direction))
-            hover = np.array([*behind[:2], box.top + 0.03])
-            return chain(
-                [
-                    *rise_first(world, float(hover[2]), CLOSED),
-                    Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS),
-                    Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
-                    Move(world.clip(through), CLOSED, 12, 0.01, orientation),
-                ]
-            )
-        if self.phase == "watch" and self.watched < 6:
+        steps: dict[StrikePhase, Step] = {StrikePhase.STRIKE: self._strike, StrikePhase.WATCH: self._watch}
+        return steps[self.phase](world)
+
+    def _strike(self, world: World) -> Move:
+        self.phase = StrikePhase.WATCH
+        box = world.box(self.name)
+        self.start = box.center.copy()
+        direction = turned(flat(self.goal(world) - box.center), self.lessons.aim_deg)
+        radius = reach_along(world, self.name, direction)
+        z = max(world.support_height(), float(box.center[2]))
+        behind = np.array([*(box.center[:2] - direction[:2] * (radius + 0.03)), z])
+        through = np.array([*(box.center[:2] + direction[:2] * (self.follow + self.lessons.reach)), z])
+        orientation = world.down(face_yaw(world, direction))
+        hover = np.array([*behind[:2], box.top + 0.03])
+        return chain(
+            [
+                *rise_first(world, float(hover[2]), CLOSED),
+                Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS),
+                Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
+                Move(world.clip(through), CLOSED, 12, 0.01, orientation),
+            ]
+        )
+
+    def _watch(self, world: World) -> Move | None:
+        if self.watched < 6:
             self.watched += 1
             rest = world.clip(world.hand + np.array([0.0, 0.0, 0.03]))
             return chain([Move(rest, CLOSED, 5, None), Move(rest, CLOSED, 5, None)])
@@ -164,7 +170,7 @@ class StandUp:
     lessons: Lessons = field(default_factory=Lessons)
     tilt: float = 36.0
     failed: Failure | None = None
-    phase: str = "grab"
+    phase: StandPhase = StandPhase.GRAB
     grab: Grab | None = None
     along: float = 0.0
     half: float = 0.0
@@ -178,38 +184,50 @@ class StandUp:
         return math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
 
     def next_move(self, world: World) -> Move | None:
-        box = world.box(self.name)
+        box = world.box(self.name)  # every phase reads the bar (NotSeen until a state has shown it)
         if self.grab is None:
             _, self.half, _, _ = box.horizontal_extents()
             self.along = self.half - 0.02
             self.grab = Grab(self.name, along=self.along, grip=LOOSE, lessons=self.lessons)
-        if self.phase == "grab":
-            move = self.grab.next_move(world)
-            if move is not None or self.grab.failed:
-                self.failed = self.grab.failed
-                return move
-            self.phase = "tilt"
-        if self.phase == "tilt":
-            self.phase = "swing"
-            # Hanging from the grip, the far end is `along + half` below it: rise until that clears.
-            high = np.array([*world.hand[:2], self.along + self.half + 0.04 + world.support_height()])
-            free = flat(box.center - world.hand)
-            orientation = tilted_down(world, hand_yaw(world), np.cross(free, [0.0, 0.0, -1.0]),
-                                      self.tilt + self.lessons.tilt_deg)  # fmt: skip
-            return chain([Move(world.clip(high), LOOSE, 20, 0.015),
-                          Move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
-        if self.phase == "swing":
-            off = self.off_vertical(world)
-            if off > 3.0 and self.waited < 10 and self.last_off - off > 0.5:
-                self.last_off = off
-                self.waited += 2
-                return Move(world.clip(world.hand), LOOSE, 2, None)
-            self.phase = "done"
-            hang = float(world.hand[2] - world.pos(self.name)[2])  # the grip above the bar's centre
-            stand = np.array([*world.hand[:2], self.half + hang + 0.003 + self.lessons.release_dz])
-            return chain([Move(world.clip(stand), LOOSE, 20, 0.005), Move(world.clip(stand), OPEN, 3, None),
-                          Move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
-        return None
+        steps: dict[StandPhase, Step] = {
+            StandPhase.GRAB: self._grab,
+            StandPhase.TILT: self._tilt,
+            StandPhase.SWING: self._swing,
+            StandPhase.DONE: idle,
+        }
+        return steps[self.phase](world)
+
+    def _grab(self, world: World) -> Move | None:
+        assert self.grab is not None
+        move = self.grab.next_move(world)
+        if move is not None or self.grab.failed:
+            self.failed = self.grab.failed
+            return move
+        self.phase = StandPhase.TILT
+        return self._tilt(world)
+
+    def _tilt(self, world: World) -> Move:
+        box = world.box(self.name)
+        self.phase = StandPhase.SWING
+        # Hanging from the grip, the far end is `along + half` below it: rise until that clears.
+        high = np.array([*world.hand[:2], self.along + self.half + 0.04 + world.support_height()])
+        free = flat(box.center - world.hand)
+        orientation = tilted_down(world, hand_yaw(world), np.cross(free, [0.0, 0.0, -1.0]),
+                                  self.tilt + self.lessons.tilt_deg)  # fmt: skip
+        return chain([Move(world.clip(high), LOOSE, 20, 0.015),
+                      Move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
+
+    def _swing(self, world: World) -> Move:
+        off = self.off_vertical(world)
+        if off > 3.0 and self.waited < 10 and self.last_off - off > 0.5:
+            self.last_off = off
+            self.waited += 2
+            return Move(world.clip(world.hand), LOOSE, 2, None)
+        self.phase = StandPhase.DONE
+        hang = float(world.hand[2] - world.pos(self.name)[2])  # the grip above the bar's centre
+        stand = np.array([*world.hand[:2], self.half + hang + 0.003 + self.lessons.release_dz])
+        return chain([Move(world.clip(stand), LOOSE, 20, 0.005), Move(world.clip(stand), OPEN, 3, None),
+                      Move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """It did not hang vertical: tilt more; it did, but did not stand: let go lower."""

@@ -27,6 +27,7 @@ from faea.skills.constants import (
 )
 from faea.skills.failure import Failure
 from faea.skills.grasping import Grasp, plan_grasp
+from faea.skills.phases import PickPhase, PlacePhase, Step, idle
 from faea.skills.world import World, wrap, yaw_of
 
 CLEARANCE = 0.08  # transit this far above the tallest thing around
@@ -57,7 +58,7 @@ class Pick:
     attempt: int = 0  # the grasp candidate to start from (a lesson from an earlier try can raise it)
     offset: np.ndarray | None = None  # a horizontal correction to every grasp point (a lesson)
     failed: Failure | None = None
-    phase: str = "plan"
+    phase: PickPhase = PickPhase.PLAN
     grasp: Grasp | None = None
     start_z: float = 0.0
     lift_z: float = 0.0
@@ -65,39 +66,48 @@ class Pick:
     descended: bool = False  # the descent to this grasp was made again once
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "plan":
-            return self._approach(world)
+        steps: dict[PickPhase, Step] = {
+            PickPhase.PLAN: self._approach,
+            PickPhase.APPROACH: self._close,
+            PickPhase.CLOSED: self._lift_closed,
+            PickPhase.LIFT: self._check,
+            PickPhase.DONE: idle,
+        }
+        return steps[self.phase](world)
+
+    def _close(self, world: World) -> Move | None:
+        """Over the grasp point: close there (and lift in the same call where the hand got down)."""
         assert self.grasp is not None
-        if self.phase == "approach":
-            # A rim grasp closes across the wall with the fingers 4 cm either side: it takes a larger miss.
-            if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
-                return self._retry(world, "the hand did not get over the grasp point")
-            orientation = world.down(self.grasp.yaw)
-            above = float(world.hand[2]) - float(self.grasp.point[2])
-            if above > SHORT_DESCENT and not self.descended:
-                # The call ended before the descent did (a turn still under way stalls a segment
-                # early): go down once more before closing.
-                self.descended = True
-                return Move(world.clip(self.grasp.point), OPEN, 60, 0.005, orientation)
-            # Close toward the grasp point: where the hand stopped above it (on a bowl's rim, the palm
-            # on a tall object), the fingers press on down as they close.
-            grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
-            close = Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
-            if above > SPLIT_CLOSE:
-                # A close that ends short of its target stops the call there: the lift in its own call.
-                self.phase = "closed"
-                return close
-            self.phase = "lift"
-            return chain([close, self._lift(world)])
-        if self.phase == "closed":
-            self.phase = "lift"
-            return self._lift(world)
-        if self.phase == "lift":
-            if self.held(world):
-                self.phase = "done"
-                return None
-            return self._retry(world, "the object did not rise with the hand")
-        return None
+        # A rim grasp closes across the wall with the fingers 4 cm either side: it takes a larger miss.
+        if float(np.linalg.norm(world.hand[:2] - self.grasp.point[:2])) > (0.025 if self.grasp.rim else 0.015):
+            return self._retry(world, "the hand did not get over the grasp point")
+        orientation = world.down(self.grasp.yaw)
+        above = float(world.hand[2]) - float(self.grasp.point[2])
+        if above > SHORT_DESCENT and not self.descended:
+            # The call ended before the descent did (a turn still under way stalls a segment
+            # early): go down once more before closing.
+            self.descended = True
+            return Move(world.clip(self.grasp.point), OPEN, 60, 0.005, orientation)
+        # Close toward the grasp point: where the hand stopped above it (on a bowl's rim, the palm
+        # on a tall object), the fingers press on down as they close.
+        grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
+        close = Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
+        if above > SPLIT_CLOSE:
+            # A close that ends short of its target stops the call there: the lift in its own call.
+            self.phase = PickPhase.CLOSED
+            return close
+        self.phase = PickPhase.LIFT
+        return chain([close, self._lift(world)])
+
+    def _lift_closed(self, world: World) -> Move:
+        self.phase = PickPhase.LIFT
+        return self._lift(world)
+
+    def _check(self, world: World) -> Move | None:
+        if self.held(world):
+            self.phase = PickPhase.DONE
+            return None
+        return self._retry(world, "the object did not rise with the hand")
 
     def _lift(self, world: World) -> Move:
         assert self.grasp is not None
@@ -125,7 +135,7 @@ class Pick:
         above = np.array([*grasp.point[:2], max(top + 0.05, float(grasp.point[2]) + 0.08)])
         travel_z = max(float(world.hand[2]), float(above[2]))
         orientation = world.down(grasp.yaw)
-        self.phase = "approach"
+        self.phase = PickPhase.APPROACH
         segments = [
             Move(
                 world.clip(np.array([*above[:2], travel_z])), OPEN, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE
@@ -145,7 +155,7 @@ class Pick:
             detail = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
             self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
             return None
-        self.phase = "plan"
+        self.phase = PickPhase.PLAN
         clear = max(world.box(self.name).top + 0.06, float(world.hand[2]))  # just clear of it, for the next approach
         return Move(world.clip(np.array([*world.hand[:2], clear])), OPEN, 30, 0.01)
 
@@ -173,7 +183,7 @@ class Place:
     snug: bool = False  # the goal barely holds the object: measure it over the goal before going down
     room: Callable[[World], Room] | None = None  # the xy box the origin may end in (a region's inside)
     failed: Failure | None = None
-    phase: str = "carry"
+    phase: PlacePhase = PlacePhase.CARRY
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _goal: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where the origin goes (set by the carry)
     _release_z: float = 0.0
@@ -189,46 +199,53 @@ class Place:
         return wrap(yaw_of(direction) - yaw_of(long_dir) + 90.0) % 180.0 - 90.0
 
     def next_move(self, world: World) -> Move | None:
-        if self.phase == "carry":
-            goal, floor = self.where(world)
-            if self.shift is not None:
-                goal = goal.copy()
-                goal[:2] += self.shift[:2]
-            self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
-            bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
-            release_z = floor + RELEASE_GAP_MESH_SUPPORT + bottom_below_hand
-            carry_z = max(
-                float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05
-            )
-            # Where the object is let go must be reached; above it the server pulls the carry in.
-            room = self.room(world) if self.room is not None else None
-            turn, offset, goal = carry_turn(world, goal, self.offset, self._alignment(world), release_z, room)
-            hand_goal = goal[:2] - offset[:2]
-            orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
-            lift = world.clip(np.array([*world.hand[:2], carry_z]))
-            over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
-            down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
-            if self.snug or (turn and self._alignment(world) is not None):
-                # Into a slot, or a region the object barely fits (an elongated object along an
-                # elongated region; a book in a caddy's compartment): the object turns and swings
-                # in the hand, so it is measured over the goal and the hand corrected before it goes
-                # down (`correct`): its body centred, not its origin (a book's origin is off its
-                # middle; the origin stays well inside the region).
-                self.phase, self._goal, self._release_z = "correct", goal, release_z
-                return Move(lift, CLOSED, 40, 0.02, waypoints=[over])
-            self.phase = "release"
-            return Move(lift, CLOSED, 40, 0.02, waypoints=[over, down])
-        if self.phase == "correct":
-            self.phase = "release"
-            hand_goal = world.hand[:2] + (self._goal[:2] - world.box(self.name).center[:2])
-            above = world.clip(np.array([*hand_goal, world.hand[2]]))
-            down = Move(world.clip(np.array([*hand_goal, self._release_z])), CLOSED, 80, 0.006)
-            return Move(above, CLOSED, 40, 0.004, waypoints=[down])
-        if self.phase == "release":
-            self.phase = "done"
-            up = world.clip(world.hand + np.array([0, 0, 0.1]))
-            return Move(world.clip(world.hand), OPEN, CLOSE_STEPS, waypoints=[Move(up, OPEN, 40, 0.01)])
-        return None
+        steps: dict[PlacePhase, Step] = {
+            PlacePhase.CARRY: self._carry,
+            PlacePhase.CORRECT: self._correct,
+            PlacePhase.RELEASE: self._release,
+            PlacePhase.DONE: idle,
+        }
+        return steps[self.phase](world)
+
+    def _carry(self, world: World) -> Move | None:
+        goal, floor = self.where(world)
+        if self.shift is not None:
+            goal = goal.copy()
+            goal[:2] += self.shift[:2]
+        self.offset = world.pos(self.name) - world.hand  # the object relative to the hand, as held
+        bottom_below_hand = float(world.hand[2] - world.box(self.name).bottom)
+        release_z = floor + RELEASE_GAP_MESH_SUPPORT + bottom_below_hand
+        carry_z = max(float(world.hand[2]), world.tallest_top() + CLEARANCE + bottom_below_hand * 0.5, release_z + 0.05)
+        # Where the object is let go must be reached; above it the server pulls the carry in.
+        room = self.room(world) if self.room is not None else None
+        turn, offset, goal = carry_turn(world, goal, self.offset, self._alignment(world), release_z, room)
+        hand_goal = goal[:2] - offset[:2]
+        orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
+        lift = world.clip(np.array([*world.hand[:2], carry_z]))
+        over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
+        down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
+        if self.snug or (turn and self._alignment(world) is not None):
+            # Into a slot, or a region the object barely fits (an elongated object along an
+            # elongated region; a book in a caddy's compartment): the object turns and swings
+            # in the hand, so it is measured over the goal and the hand corrected before it goes
+            # down (`correct`): its body centred, not its origin (a book's origin is off its
+            # middle; the origin stays well inside the region).
+            self.phase, self._goal, self._release_z = PlacePhase.CORRECT, goal, release_z
+            return Move(lift, CLOSED, 40, 0.02, waypoints=[over])
+        self.phase = PlacePhase.RELEASE
+        return Move(lift, CLOSED, 40, 0.02, waypoints=[over, down])
+
+    def _correct(self, world: World) -> Move | None:
+        self.phase = PlacePhase.RELEASE
+        hand_goal = world.hand[:2] + (self._goal[:2] - world.box(self.name).center[:2])
+        above = world.clip(np.array([*hand_goal, world.hand[2]]))
+        down = Move(world.clip(np.array([*hand_goal, self._release_z])), CLOSED, 80, 0.006)
+        return Move(above, CLOSED, 40, 0.004, waypoints=[down])
+
+    def _release(self, world: World) -> Move | None:
+        self.phase = PlacePhase.DONE
+        up = world.clip(world.hand + np.array([0, 0, 0.1]))
+        return Move(world.clip(world.hand), OPEN, CLOSE_STEPS, waypoints=[Move(up, OPEN, 40, 0.01)])
 
 
 def reach_miss(world: World, hand_xy: np.ndarray, z: float | None) -> np.ndarray:

@@ -24,6 +24,7 @@ from faea.skills.constants import CLOSED, OPEN
 from faea.skills.failure import Failure
 from faea.skills.handling import flat, hand_yaw, rise_first, timed
 from faea.skills.lessons import Lessons
+from faea.skills.phases import DoorPhase, Step
 from faea.skills.pick_place import chain
 from faea.skills.tabletop import TabletopStrategy
 from faea.skills.tabletop import covers as covers_instruction
@@ -47,7 +48,7 @@ class OpenDoor:
 
     lessons: Lessons = field(default_factory=Lessons)
     failed: Failure | None = None
-    phase: str = "probe"
+    phase: DoorPhase = DoorPhase.PROBE
     start: np.ndarray | None = None
     shaft: np.ndarray | None = None
     lever: np.ndarray | None = None  # horizontal unit vector from the shaft to the tip
@@ -63,7 +64,13 @@ class OpenDoor:
         return np.asarray(world.state["handle_pos"], dtype=float)
 
     def next_move(self, world: World) -> Move | None:
-        return getattr(self, f"_{self.phase}")(world)
+        steps: dict[DoorPhase, Step] = {
+            DoorPhase.PROBE: self._probe,
+            DoorPhase.MEASURE: self._measure,
+            DoorPhase.TURN: self._turn,
+            DoorPhase.PULL: self._pull,
+        }
+        return steps[self.phase](world)
 
     def _probe(self, world: World) -> Move:
         """Press the lever down at the handle point, the hand's wide side along the door (its fingers
@@ -74,7 +81,7 @@ class OpenDoor:
         top = self.start + np.array([0.0, 0.0, 0.02 + FINGER_BELOW])  # fingers resting on the lever
         above = world.clip(top + np.array([0.0, 0.0, 0.06]))
         down = world.down(self.yaw)
-        self.phase = "measure"
+        self.phase = DoorPhase.MEASURE
         return timed(world, [
             *rise_first(world, float(above[2]), CLOSED),  # up first: the lever stands out from the door
             Move(above, CLOSED, 40, 0.01, down, angle_tolerance=5.0),
@@ -99,7 +106,7 @@ class OpenDoor:
         # The hand's wide side along the door, of the two such yaws the one it is nearer now.
         yaw = world.closing_yaw(self.lever)
         self.yaw = min((yaw, wrap(yaw + 180.0)), key=lambda y: abs(wrap(y - hand_yaw(world))))
-        self.phase = "turn"
+        self.phase = DoorPhase.TURN
         return self._turn(world)
 
     def arc(self, angle: float, into: float = 0.0) -> np.ndarray:
@@ -116,7 +123,7 @@ class OpenDoor:
         goal = _unlatch_angle(world)
         down = world.down(self.yaw)
         if now >= goal - math.radians(10.0) or self.turns >= 3:
-            self.phase = "pull"
+            self.phase = DoorPhase.PULL
             self.last_handle = self.handle(world)
             return self._pull(world)
         self.turns += 1
@@ -150,9 +157,6 @@ class OpenDoor:
         sense = 1.0 if float(np.cross(self.lever, self.normal)[2]) < 0 else -1.0
         c, s = math.cos(sense * opened), math.sin(sense * opened)
         return np.array([c * self.lever[0] - s * self.lever[1], s * self.lever[0] + c * self.lever[1], 0.0])
-
-    def _done(self, world: World) -> None:
-        return None
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """The lever slipped from under the fingers (or the door did not come): press harder on it."""

@@ -17,6 +17,7 @@ from faea.skills import Move
 from faea.skills.articulation import MoveJoint, Turn
 from faea.skills.goals import place_target, plan
 from faea.skills.grasping import plan_grasp
+from faea.skills.phases import JointPhase
 from faea.skills.pick_place import CLOSED, OPEN, Pick, Place
 from faea.skills.pushing import DRAG_PACE, Push
 from faea.skills.world import World, wrap
@@ -216,7 +217,7 @@ def test_opening_a_drawer_that_is_already_open_does_nothing(reading: float):
 
 def test_a_drawer_that_reads_its_open_bound_itself_is_pulled():
     (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
-    assert opening.next_move(drawer_world(-0.14)) is not None and opening.phase == "move"
+    assert opening.next_move(drawer_world(-0.14)) is not None and opening.phase is JointPhase.MOVE
 
 
 def test_a_knob_already_in_its_range_when_the_skill_starts_is_left_alone():
@@ -316,14 +317,16 @@ def test_a_door_pressed_past_its_limit_counts_as_closed_and_the_hand_lets_go():
     closing = MoveJoint("microwave_1_microjoint", "closed")
     assert closing.next_move(microwave_world(-1.579)) is not None  # the first push
     release = closing.next_move(microwave_world(0.04))  # past its 0 limit: closed in LIBERO's check
-    assert release is not None and release.gripper == OPEN and closing.phase == "done" and closing.failed is None
+    assert (
+        release is not None and release.gripper == OPEN and closing.phase is JointPhase.DONE and closing.failed is None
+    )
 
 
 def test_a_door_short_of_its_closed_threshold_is_pushed_on():
     closing = MoveJoint("microwave_1_microjoint", "closed")
     closing.next_move(microwave_world(-1.579))
     push = closing.next_move(microwave_world(-0.02))
-    assert push is not None and push.gripper == CLOSED and closing.phase == "move"
+    assert push is not None and push.gripper == CLOSED and closing.phase is JointPhase.MOVE
 
 
 def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few_centimetres_a_call():
