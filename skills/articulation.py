@@ -114,8 +114,9 @@ def direction_now(world: World, name: str, toward: str) -> np.ndarray:
 
 def reached(world: World, name: str, toward: str) -> bool:
     """Surely inside the range LIBERO checks for `toward`, whatever the state's rounding hides (it
-    reports 1 mrad, 1 mm): LIBERO's checks are strict (a stove is off below 0 rad, not at it), and a
-    knob that reads 0 may be a hair past 0; a drawer that reads -0.141 is open below -0.14."""
+    reports 1 mrad, 1 mm): LIBERO's checks are strict (off below 0 rad is not off at 0), so a
+    reading equal to a bound may lie a hair outside it and counts as not there yet, while a reading
+    a rounding step inside a bound is inside whichever way it was rounded."""
     low, high = checked_range(joint(world, name), toward)
     return low + STATE_ROUNDING / 2 < qpos(world, name) < high - STATE_ROUNDING / 2
 

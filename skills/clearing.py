@@ -2,8 +2,8 @@
 
 A drawer slides out over the table in front of its cabinet. An object standing there, below it, is
 still reached from above, but lifted straight up it meets the drawer's bottom and is wiped out of
-the fingers (libero_goal/3: a bowl under the end of the opened top drawer, its rim 7 cm below the
-drawer). So a lift that starts under a drawer first rises `UNDER_RISE`, clear of the table and of
+the fingers (a bowl under the end of an opened drawer, its rim a few centimetres below the drawer's
+floor, was knocked out of the hand so). So a lift that starts under a drawer first rises `UNDER_RISE`, clear of the table and of
 anything flat, slides out the shortest way from under it, then goes up.
 
 Where a drawer reaches follows from the tools: the goal region inside it (its box, from the geometry,

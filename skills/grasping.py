@@ -24,8 +24,9 @@ HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the 
 HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
 # The Panda hand above its fingers: its underside is PALM_ABOVE over the grasp point, and it reaches
-# PALM_ALONG either side of it along the closing direction and PALM_ACROSS across (libero_10_object/1:
-# the palm came down on a milk carton's top 7 cm above the grasp point and pushed the hand 4 cm off).
+# PALM_ALONG either side of it along the closing direction and PALM_ACROSS across. A neighbour taller
+# than the palm's underside, inside that footprint, meets the palm before the fingers reach the grasp
+# (and pushes the hand off it): such a grasp slides along the object until the palm clears (`palm_slide`).
 PALM_ABOVE = 0.06
 PALM_ALONG = 0.10
 PALM_ACROSS = 0.035

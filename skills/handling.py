@@ -41,7 +41,7 @@ ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object
 ABOVE_TOLERANCE = 0.006  # ... square over it within this (coming down slantwise lands a finger on it)
 EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
 PUSH_CLEAR = 0.025  # a push starts with the fingers this far behind the object's back face
-LOOSE = 0.6  # a loose grip (ManiSkill's own peg-lifting solution: the peg turns in the fingers)
+LOOSE = 0.6  # a loose grip: a held bar turns in the fingers as it swings (standing a peg up)
 
 
 SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)
@@ -260,7 +260,7 @@ class Grab:
             lessons.notes.append(f"grab: {self.name} slipped; grasp {-lessons.grasp_dz * 1000:.0f} mm lower")
 
     def held(self, world: World) -> bool:
-        if "is_grasped" in world.state:  # the benchmark says (ManiSkill's PickCube, PlaceSphere)
+        if "is_grasped" in world.state:  # the benchmark says, where its state has the field
             return bool(world.state["is_grasped"])
         rose = world.box(self.name).top - self.start_z > HELD_RISE_SHORT_LIFT
         return rose and world.gripper_gap() > EMPTY_GAP

@@ -163,8 +163,9 @@ def tilted_down(world: World, yaw: float, axis: np.ndarray, degrees: float) -> l
 class StandUp:
     """Stand a lying bar on its end: grip it loosely one finger-width inside one end, lift it clear,
     tilt the hand about the finger-closing axis so that the free end swings down, wait (watching its
-    axis) until it hangs vertical, lower it onto the table and let go. (ManiSkill's own solution:
-    grip 0.10 of 0.12 m out, tilt 36°; here the grip point is the end less the pads' half-width.)"""
+    axis) until it hangs vertical, lower it onto the table and let go. The tilt is ManiSkill's own
+    solution's (36°, gripping 0.10 of a 0.12 m half-length out); here the grip point is the end less
+    the pads' half-width."""
 
     name: str
     lessons: Lessons = field(default_factory=Lessons)

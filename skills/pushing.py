@@ -1,5 +1,5 @@
 """Pushing an object along the table to a goal point: from behind it, or, where a fixture stands
-behind it, pressed down into it and dragged (LIBERO's "push the plate to the front of the stove")."""
+behind it, pressed down into it and dragged (a plate pushed toward a cabinet's side)."""
 
 from __future__ import annotations
 
@@ -96,15 +96,16 @@ class Push:
         """Where nothing can get behind it: press the closed fingers down into it as low as the
         workspace lets them (onto a plate's floor, inside its rim) and drag it along `DRAG_PACE` per
         waypoint. Pressed on its top and dragged at the controller's full speed, the fingers ride up
-        over the rim (libero_goal/5: 1.3 cm of plate moved per drag)."""
+        over a low rim and leave the object behind (a plate moved about a centimetre per drag so)."""
         box = world.box(self.name)
         press = np.array([center[0], center[1], max(world.support_height(), box.bottom + 0.003)])
         hover = max(float(world.hand[2]), box.top + 0.06)
         end = np.array([goal[0], goal[1], press[2]])
         pieces = min(DRAG_PIECES, max(1, int(np.ceil(float(np.linalg.norm(end - press)) / DRAG_PACE))))
         drag = [Move(world.clip(press + (end - press) * (k + 1) / pieces), CLOSED, 15, 0.01) for k in range(pieces)]
-        # The hand turned so that its palm comes down clear of the fixture that blocks the push
-        # (libero_goal/5: a cabinet 9 cm from the plate, under the palm's long side at the reset yaw).
+        # The hand turned so that its palm comes down clear of the fixture that blocks the push (the
+        # palm reaches `PALM_ALONG` either side along the closing direction: a fixture a few
+        # centimetres beyond the object's edge lies under it at the reset yaw, not a quarter turn off).
         yaws = [wrap(world.reset_yaw + turn) for turn in (0.0, 90.0, -90.0)]
         yaw = next((y for y in yaws if palm_clear(world, self.name, press, world.closing_direction(y))), yaws[0])
         orientation = world.down(yaw)

@@ -36,10 +36,11 @@ TURN_STEP = 15.0  # degrees of lever turn per waypoint round the arc
 PULL = 0.04  # metres per pull
 
 
-def _unlatch_angle(world: World) -> float:
-    """How far to turn the lever: a little short of its range's end (90°), well past where latches
-    free (robosuite's frees at 75°); the state gives no range, so a quarter turn less 5°."""
-    return math.radians(85.0)
+# How far to turn a latched door's lever before pulling: a lever turns down through a quarter turn to
+# its stop, and its latch frees well before the stop (robosuite's at 75°). The state gives neither
+# the range nor the latch, so the skill aims 5° short of the quarter turn: past any latch that frees
+# by then, without pressing the lever into its stop.
+UNLATCH_TURN = math.radians(90.0 - 5.0)
 
 
 @dataclass
@@ -120,7 +121,7 @@ class OpenDoor:
     def _turn(self, world: World) -> Move | None:
         """Press the lever round its circle, a waypoint each `TURN_STEP`, pressing 1 cm into it."""
         now = float(world.state["handle_qpos"])
-        goal = _unlatch_angle(world)
+        goal = UNLATCH_TURN
         down = world.down(self.yaw)
         if now >= goal - math.radians(10.0) or self.turns >= 3:
             self.phase = DoorPhase.PULL
