@@ -19,6 +19,7 @@ from faea.cli.arguments import (
     non_negative_int,
     positive_float,
     positive_int,
+    tool_tier,
     view_port_of,
 )
 from faea.contract.errors import FaeaError
@@ -173,6 +174,7 @@ def cmd_debug(args: argparse.Namespace) -> int:
         session_dir=session_dir,
         allow_task_switch=True,
         view_port=view_port_of(args, fixed=True),
+        tools=args.tools if args.tools != "primitives" else None,
     )
     print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
     from faea.adapters.registry import get_benchmark
@@ -249,5 +251,8 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     debug.add_argument("--task", required=True)
     debug.add_argument("--seed", type=non_negative_int, default=0)
     debug.add_argument("--out", default="runs")
+    debug.add_argument(
+        "--tools", type=tool_tier, default="primitives", help="skills: also the skill tools (the `skill` command)"
+    )
     add_view_args(debug)
     debug.set_defaults(func=cmd_debug)

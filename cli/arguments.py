@@ -99,6 +99,8 @@ TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers 
 
 
 def tool_tier(text: str) -> str:
+    if "/" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: a grid of tiers ('/' between them) is for faea batch")
     if text not in TIERS:
         raise argparse.ArgumentTypeError(f"unknown tool tier {text!r}; valid: {', '.join(TIERS)}")
     return text

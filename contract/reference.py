@@ -22,6 +22,7 @@ from faea.contract.results import (
     SuccessResult,
     Thresholds,
 )
+from faea.contract.skills import SkillResult
 
 BEGIN, END = "<!-- contract:begin -->", "<!-- contract:end -->"
 SECTIONS: list[tuple[str, type[BaseModel]]] = [
@@ -35,6 +36,7 @@ SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("check_success", SuccessResult),
     ("record", RecordResult),
     ("`cancelled_calls[]` (any result)", CancelledCall),
+    ("skill tools (`--tools skills`): pick, place, push, open, close, turn_on, turn_off", SkillResult),
 ]
 
 

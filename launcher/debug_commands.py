@@ -42,12 +42,25 @@ COMMANDS: dict[str, Command] = {
         "any tool with any arguments (waypoints, angle_tolerance, ...)",
         'e.g. call step {"target": [0, 0, 0.2], "gripper": -1, "max_steps": 50}',
     ),
+    "skill": Command(
+        "skill NAME ARG...",
+        "a skill tool (faea debug --tools skills): pick OBJ | place OBJ TARGET [on|in] | push OBJ TARGET | "
+        "open/close/turn_on/turn_off FIXTURE",
+        "Names as reset's geometry and goal give them. The skill runs as steps of this try; its result says "
+        "done, or failed with a reason and what to try next.",
+    ),
     "pretty": Command("pretty on|off", "indented JSON (default: one line)"),
     "help": Command("help [COMMAND]", "this list, or one command's details"),
     "quit": Command("quit", "leave (Ctrl-D too)"),
 }
 ALIASES = {"get_obs": "obs", "check_success": "success", "exit": "quit"}
 TOOLS = ("reset", "get_obs", "step", "check_success", "record")
+SKILL_PARAMETERS = {  # each skill tool's positional arguments, in order (`faea.server.skill_tools`)
+    "pick": ("object",),
+    "place": ("object", "target", "relation"),
+    "push": ("object", "target"),
+    **{name: ("fixture",) for name in ("open", "close", "turn_on", "turn_off")},
+}
 STEP_OPTIONS = ("yaw=", "orientation=")
 HELP = "commands (the tools, over MCP):\n" + "\n".join(f"  {c.usage:<38}{c.summary}" for c in COMMANDS.values())
 
@@ -149,11 +162,24 @@ def parse(line: str) -> tuple[str, dict[str, Any]] | None:
         return "step", _step_arguments(args)
     if command == "success":
         return "check_success", {}
+    if command == "skill":
+        return _skill_call(args)
     if command == "record":
         if not args or args[0] not in ("start", "stop"):
             raise UsageError(f"usage: {COMMANDS['record'].usage}")
         return "record", {"action": args[0], **({"camera": args[1]} if len(args) > 1 else {})}
     raise UsageError(_unknown(command))
+
+
+def _skill_call(args: list[str]) -> tuple[str, dict[str, Any]]:
+    if not args or args[0] not in SKILL_PARAMETERS:
+        raise UsageError(f"usage: {COMMANDS['skill'].usage}; skills: {', '.join(SKILL_PARAMETERS)}")
+    name, values = args[0], args[1:]
+    names = SKILL_PARAMETERS[name]
+    required = names[:2] if name == "place" else names
+    if not len(required) <= len(values) <= len(names):
+        raise UsageError(f"usage: skill {name} {' '.join(n.upper() for n in names)}")
+    return name, dict(zip(names, values, strict=False))
 
 
 @dataclass
@@ -179,8 +205,10 @@ class Completer:
             if text.startswith("task="):
                 return [f"task={t}" for t in self.task_names() if t.startswith(text.removeprefix("task="))]
             options = ["task="]
+        elif command == "skill":
+            options = list(SKILL_PARAMETERS) if len(words) == 1 or (len(words) == 2 and not line.endswith(" ")) else []
         elif command in ("call", "help"):
-            options = list(TOOLS if command == "call" else COMMANDS)
+            options = list((*TOOLS, *SKILL_PARAMETERS) if command == "call" else COMMANDS)
         return [o for o in options if o.startswith(text)]
 
     def task_names(self) -> list[str]:

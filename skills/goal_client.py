@@ -57,8 +57,8 @@ def skill_calls(opening: dict[str, Any]) -> list[tuple[str, str, dict[str, str]]
             opened.update([args[0]] if head == "Open" else [])
         elif head in PLACEMENTS and len(args) == 2:
             obj, target = args
-            for fixture in _closed_containers(world, target) - opened:
-                calls.append((label, "open", {"fixture": fixture}))
+            for fixture in sorted(_closed_containers(world, target) - opened):  # a predicate the goal implies
+                calls.append((str(["Open", fixture]), "open", {"fixture": fixture}))
                 opened.add(fixture)
             if pushing:
                 calls.append((label, "push", {"object": obj, "target": target}))

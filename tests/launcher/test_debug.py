@@ -17,10 +17,10 @@ from faea.launcher.run import API_KEY_VARIABLES
 from tests.conftest import faea_command
 
 
-def _debug(tmp_path: Path, task: str) -> subprocess.Popen[str]:
+def _debug(tmp_path: Path, task: str, *options: str) -> subprocess.Popen[str]:
     env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
     return subprocess.Popen(
-        faea_command("debug", "--benchmark", "fake", "--task", task, "--out", str(tmp_path)),
+        faea_command("debug", "--benchmark", "fake", "--task", task, "--out", str(tmp_path), *options),
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -53,6 +53,13 @@ def _debug(tmp_path: Path, task: str) -> subprocess.Popen[str]:
             'call step {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}',
             ("step", {"target": [0, 0, 0.2], "gripper": -1, "waypoints": []}),
         ),
+        ("skill pick bowl_1", ("pick", {"object": "bowl_1"})),
+        ("skill place bowl_1 plate_1", ("place", {"object": "bowl_1", "target": "plate_1"})),
+        (
+            "skill place bowl_1 basket_region in",
+            ("place", {"object": "bowl_1", "target": "basket_region", "relation": "in"}),
+        ),
+        ("skill turn_on stove_1", ("turn_on", {"fixture": "stove_1"})),
         ("", None),
     ],
 )
@@ -73,6 +80,8 @@ def test_debug_repl_suggests_the_command_meant():
         ("step 0 zero 0.1 -1", "step: Y (m) must be a number, got 'zero'"),
         ("step 0 0 0.1 shut", "GRIPPER must be a number in -1..1 or one of open/opened/close/closed"),
         ("record", "usage: record start [CAMERA] | record stop"),
+        ("skill fly bowl_1", "skills: pick, place, push, open, close, turn_on, turn_off"),
+        ("skill place bowl_1", "usage: skill place OBJECT TARGET RELATION"),
     ],
 )
 def test_debug_repl_names_what_was_wrong_in_one_line(line: str, says: str):
@@ -91,6 +100,7 @@ def test_debug_repl_helps_with_one_command_and_completes_arguments():
     assert completer.candidates("step 0 0 0.1 c", "c") == ["close", "closed"]
     assert completer.candidates("reset task=libero_g", "task=libero_g") == ["task=libero_goal/3"]
     assert completer.candidates("su", "su") == ["success"]
+    assert completer.candidates("skill turn", "turn") == ["turn_on", "turn_off"]
 
 
 def test_debug_repl_drives_the_tools(tmp_path: Path):
@@ -104,6 +114,16 @@ def test_debug_repl_drives_the_tools(tmp_path: Path):
     (session,) = tmp_path.glob("debug-fake-reach-*")
     assert sorted(p.name for p in (session / "images").iterdir()) == ["obs-001.png", "obs-002.png"]
     assert (session / "meta.json").exists(), "the session's own files are beside the images"
+
+
+def test_debug_with_the_skill_tier_runs_skills_by_name(tmp_path: Path):
+    script = "reset\nskill pick mug\nskill open drawer\nquit\n"
+    process = _debug(tmp_path, "pick-place", "--tools", "skills")
+    out, err = process.communicate(script, timeout=120)
+    assert process.returncode == 0, err
+    picked, opened = _results(out)[1:]
+    assert picked["skill"] == "pick" and picked["reason"] == "unknown_name" and "valid: cube" in picked["detail"]
+    assert opened["skill"] == "open" and opened["reason"] == "no_such_fixture"
 
 
 def _results(out: str) -> list[dict]:

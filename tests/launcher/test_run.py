@@ -28,6 +28,7 @@ from faea.launcher.run import server_config_for
             "safety": "on",
             "view_port": 8765,
         },
+        {"seed": 1, "agent": "scripted", "tools": "skills"},
     ],
 )
 def test_the_in_process_server_is_the_one_faea_serve_builds_from_the_same_options(serve: dict[str, Any]):
