@@ -31,7 +31,9 @@ def test_bad_tiers_are_refused_with_the_valid_ones():
     assert unknown.returncode == 2 and "unknown tool tier 'macros'; valid: primitives, skills" in unknown.stderr
     grid = faea("run", "--benchmark", "fake", "--task", "reach", "--tools", "primitives/skills")
     assert grid.returncode == 2 and "a grid of tiers ('/' between them) is for faea batch" in grid.stderr
-    vision = faea("serve", "--benchmark", "metaworld", "--task", "reach-v3", "--tools", "skills", "--observation", "vision")
+    vision = faea(
+        "serve", "--benchmark", "metaworld", "--task", "reach-v3", "--tools", "skills", "--observation", "vision"
+    )
     assert vision.returncode == 2 and "the skill tier plans from privileged state" in vision.stderr
 
 

@@ -40,7 +40,9 @@ class GoalModel(ScriptedModel):
         if tool == "check_success":
             if payload.get("success"):
                 return DONE
-            return self._reset() if self.resets < self.tries else ([{"type": "text", "text": "Out of tries."}], "end_turn")
+            return (
+                self._reset() if self.resets < self.tries else ([{"type": "text", "text": "Out of tries."}], "end_turn")
+            )
         if tool == "reset":
             self._start(payload)
         elif is_error or payload.get("success") or payload.get("outcome") == "failed":

@@ -52,7 +52,9 @@ async def test_a_skill_runs_as_the_sessions_own_steps_in_one_logged_call(client_
         picked = await call_ok(client, "pick", object="cube")
         assert picked["step_calls"] >= 1 and picked["steps"] == picked["t"] > 0
         assert sum(s["steps"] for s in picked["segments"]) == picked["steps"]
-        assert picked["outcome"] in ("done", "failed") and (picked["outcome"] == "done") == (picked.get("reason") is None)
+        assert picked["outcome"] in ("done", "failed") and (picked["outcome"] == "done") == (
+            picked.get("reason") is None
+        )
         after = await call_ok(client, "get_obs")
         assert after["t"] == picked["t"] and picked["steps_left"] == limit - picked["t"]
     logged = [json.loads(line) for line in (session_dir(tmp_path) / "tool_calls.jsonl").read_text().splitlines()]
