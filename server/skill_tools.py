@@ -9,6 +9,7 @@ re-runs them), the task judged by the benchmark as after any step. It returns a 
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from typing import Annotated, Any, Literal
 
 from mcp.server.mcpserver import Context
@@ -83,6 +84,9 @@ async def play(session: SimSession, skill: str, arguments: dict[str, str]) -> di
     return {**payload, **tools.notices}
 
 
+SkillCall = Callable[[Context, str, dict[str, str]], Awaitable[CallToolResult]]
+
+
 def add_skill_tools(register: Any, typed: Any) -> None:
     """Register the skill tools (`register` and `typed` as `faea.server.tools` defines them)."""
 
@@ -91,6 +95,13 @@ def add_skill_tools(register: Any, typed: Any) -> None:
             return typed(SkillResult, await play(session, skill, arguments))
 
         return await run_call(ctx, skill, arguments, body)
+
+    _add_object_skills(register, skill_call)
+    _add_fixture_skills(register, skill_call)
+
+
+def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
+    """Register pick, place and push."""
 
     @register(states=True)
     async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
@@ -129,6 +140,10 @@ def add_skill_tools(register: Any, typed: Any) -> None:
         and `next`, and the state.
         """
         return await skill_call(ctx, "push", {"object": object, "target": target})
+
+
+def _add_fixture_skills(register: Any, skill_call: SkillCall) -> None:
+    """Register open, close, turn_on and turn_off: one tool each, on a fixture's joints."""
 
     def fixture_tool(skill: str, doc: str) -> None:
         async def tool(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
