@@ -161,19 +161,6 @@ def _fixture(world: World, skill: str, fixture: str, memory: Memory) -> Any:
     )
 
 
-def failure_of(skill: Any) -> Failure | None:
-    """The skill's failure as a `Failure` (a skill that reports words only gets the nearest reason)."""
-    failed = skill.failed
-    if failed is None or isinstance(failed, Failure):
-        return failed
-    text = str(failed)
-    if "could not grasp" in text:
-        return Failure(FailureReason.GRASP_MISSED, text)
-    if "did not reach" in text or "did not turn into" in text:
-        return Failure(FailureReason.JOINT_SHORT, text, getattr(skill, "name", ""))
-    return Failure(FailureReason.BLOCKED, text)
-
-
 @dataclass
 class SkillRun:
     """One skill call as it ran: its failure (None: done), and each step call's result."""
@@ -197,7 +184,7 @@ async def run_skill(tools: Tools, world: World, skill: Any, limit: int = MAX_STE
             world.update(remembered(world.state, await tools.get_obs()))
             continue
         if move is None:
-            run.failure = failure_of(skill)
+            run.failure = skill.failed  # None: it ran to its end
             return run
         result = await tools.step(move.arguments())
         run.results.append(result)
