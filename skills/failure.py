@@ -1,6 +1,6 @@
 """A skill's failure: a typed reason (`faea.contract.skills.FailureReason`) and what it saw.
 
-Reflection (`faea.skills.reflection`) reads the reason and the object or joint it names; the words
+Reflection (`faea.skills.lessons`) reads the reason and the object or joint it names; the words
 (`detail`) are for people and models. `str(failure)` is the detail, so a failure reads as before.
 """
 
