@@ -99,6 +99,8 @@ def _pick(world: World, name: str, memory: Memory) -> Any:
 def _target_failure(world: World, name: str, target: str) -> Failure | None:
     if name not in movable(world):
         return _unknown("movable object", name, movable(world))
+    if target == name:
+        return Failure(FailureReason.UNKNOWN_NAME, f"{name} cannot go on or in itself: name another target", name)
     if target not in regions(world) and target not in world.objects():
         return _unknown("region or object", target, sorted({*regions(world), *world.objects()} - {name}))
     return None

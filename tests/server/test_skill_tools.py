@@ -41,9 +41,11 @@ async def test_bad_names_and_missing_fixtures_are_typed_failures_that_say_what_i
         assert no_fixture["reason"] == "no_such_fixture" and "no articulated fixture" in no_fixture["detail"]
         not_held = await call_ok(client, "place", object="cube", target="post")
         assert not_held["reason"] == "not_held" and "pick" in not_held["next"]
+        itself = await call_ok(client, "push", object="cube", target="cube")
+        assert itself["reason"] == "unknown_name" and "cannot go on or in itself" in itself["detail"]
         assert (await call_ok(client, "get_obs"))["t"] == 0, "a refused skill runs no step"
     logged = [json.loads(line) for line in (session_dir(tmp_path) / "tool_calls.jsonl").read_text().splitlines()]
-    assert [c["tool"] for c in logged] == ["reset", "pick", "open", "place", "get_obs"]
+    assert [c["tool"] for c in logged] == ["reset", "pick", "open", "place", "push", "get_obs"]
 
 
 async def test_a_skill_runs_as_the_sessions_own_steps_in_one_logged_call(client_factory, tmp_path: Path):
