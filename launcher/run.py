@@ -30,7 +30,7 @@ import anyio
 
 from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
-from faea.prompts import PILOT_MAX_TRIES, render
+from faea.prompts import PILOT_MAX_TRIES, render, skill_tier
 from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import COLD, WorkerSource
@@ -208,6 +208,7 @@ async def run_task(
         benchmark=request.benchmark,
         task_id=request.task,
         max_tries=max_tries,
+        skill_tier=skill_tier(settings.tools),
     )
     (folder / "prompt.md").write_text(prompt)
     server_dir = folder / "server"

@@ -40,6 +40,11 @@ def _included(text: str) -> str:
     return _INCLUDE.sub(lambda m: _included(_read(m.group(1)).rstrip("\n")), text)
 
 
+def skill_tier(tools: str) -> str:
+    """The prompt's section on the skill tools (`faea serve --tools skills`); empty for the five primitives."""
+    return _read("_skills").rstrip("\n") if tools == "skills" else ""
+
+
 def render(variant: str, **values: object) -> str:
     """Fill a template; every placeholder must be given (names are upper-case in the template)."""
     text = template(variant)

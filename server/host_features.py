@@ -36,7 +36,7 @@ def _instruction(config: ServerConfig) -> str:
 
 
 def add_prompts(app: StrictServer, config: ServerConfig) -> None:
-    from faea.prompts import PILOT_MAX_TRIES, render
+    from faea.prompts import PILOT_MAX_TRIES, render, skill_tier
 
     def filled(variant: str, max_tries: int | None) -> str:
         return render(
@@ -45,6 +45,7 @@ def add_prompts(app: StrictServer, config: ServerConfig) -> None:
             benchmark=config.benchmark,
             task_id=config.task,
             max_tries=max_tries if max_tries is not None else "no limit",
+            skill_tier=skill_tier(config.tools),
         )
 
     @app.prompt(name="baseline", description=f"Solve {config.benchmark} task {config.task}: the FAEA paper's prompt")
