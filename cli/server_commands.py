@@ -18,6 +18,7 @@ from faea.cli.arguments import (
     port,
     positive_float,
     positive_int,
+    tool_tier,
     view_port_of,
 )
 from faea.contract.errors import UnknownNameError
@@ -185,7 +186,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     check_task(args.benchmark, args.task)
     report = anyio.run(
-        lambda: solve_over_stdio(args.benchmark, args.task, seed=args.seed, out=Path(args.out), video=not args.no_video)
+        lambda: solve_over_stdio(
+            args.benchmark, args.task, seed=args.seed, out=Path(args.out), video=not args.no_video, tools=args.tools
+        )
     )
     print(json.dumps(report))
     return 0 if report["success"] else 1
@@ -273,4 +276,7 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     solve = sub.add_parser("solve", help="run the scripted agent on one task through `faea serve` over stdio")
     add_task_args(solve)
     solve.add_argument("--no-video", action="store_true")
+    solve.add_argument(
+        "--tools", type=tool_tier, default="primitives", help="skills: serve the skill tier, and plan over it (LIBERO)"
+    )
     solve.set_defaults(func=cmd_solve)

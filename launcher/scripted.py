@@ -30,8 +30,18 @@ def server_parameters(argv: list[str]) -> StdioServerParameters:
 
 
 async def solve_over_stdio(
-    benchmark: str, task: str, *, seed: int = 0, out: Path = Path("runs"), video: bool = True, **serve: Any
+    benchmark: str,
+    task: str,
+    *,
+    seed: int = 0,
+    out: Path = Path("runs"),
+    video: bool = True,
+    tools: str = "primitives",
+    **serve: Any,
 ) -> dict[str, Any]:
-    argv = serve_args(benchmark, task, seed=seed, out=out, agent="scripted", **serve)
+    """The scripted agent on one task, `faea serve` its stdio server (`tools`: the server's tool tier,
+    which the agent then plans over)."""
+    tier = tools if tools != "primitives" else None
+    argv = serve_args(benchmark, task, seed=seed, out=out, agent="scripted", tools=tier, **serve)
     async with Client(server_parameters(argv)) as client:
-        return await solve(client, benchmark, task, video=video)
+        return await solve(client, benchmark, task, video=video, tier=tools)

@@ -51,3 +51,14 @@ def test_a_batch_compares_the_tool_tiers(tmp_path: Path):
     comparison = (tmp_path / "comparison.md").read_text()
     (row,) = [line for line in comparison.splitlines() if line.startswith("| tools")]
     assert "primitives" in row and "skills" in row
+
+
+def test_faea_solve_with_the_skill_tier_plans_over_the_skill_tools(tmp_path: Path):
+    done = faea(
+        "solve", "--benchmark", "libero", "--task", "libero_goal/7", "--seed", "7", "--tools", "skills",
+        "--no-video", "--out", str(tmp_path),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.splitlines()[-1])
+    assert report["success"] and [c["tool"] for c in report["skill_calls"]] == ["turn_on"]
+    assert report["tool_calls"] == 3, "reset, turn_on, check_success"
