@@ -48,6 +48,7 @@ class SessionTools:
     def __init__(self, session: SimSession) -> None:
         self.session = session
         self.notices: dict[str, list[Any]] = {}
+        self.steps = 0  # control steps the skill's step calls ran so far
 
     def _told(self, result: dict[str, Any]) -> dict[str, Any]:
         for key in NOTICES:
@@ -67,7 +68,11 @@ class SessionTools:
             raise SessionError("the skill was cancelled by its client")
         waypoints = arguments.pop("waypoints", None) or []
         requests = [Segment(**arguments), *(Segment(**w) for w in waypoints)]
-        return self._told(await self.session.step(requests))
+        result = self._told(await self.session.step(requests))
+        self.steps += result["steps"]
+        # What the skill call did so far, for its notice if its client cancels it (not one step's share).
+        self.session.call.summary = {"steps_run": self.steps, "t": result["t"]}
+        return result
 
     async def check_success(self) -> dict[str, Any]:
         return self._told(await self.session.check_success())
@@ -80,7 +85,6 @@ async def play(session: SimSession, skill: str, arguments: dict[str, str]) -> di
         session.skill_memory = Memory()
     tools = SessionTools(session)
     payload = await call_skill(tools, current.opening, skill, dict(arguments), session.skill_memory)
-    session.call.summary = {"steps_run": payload["steps"], "t": payload["t"]}
     return {**payload, **tools.notices}
 
 

@@ -172,3 +172,20 @@ def test_a_client_that_leaves_mid_step_leaves_the_step_logged_with_what_it_ran(t
     assert logged["tool"] == "step" and logged["cancelled"] is True
     assert 0 < json.loads(logged["result"])["steps"] < 300, "the step stopped when its client left, and is logged"
     assert json.loads((folder / "meta.json").read_text())["tool_calls"] == 2
+
+
+async def test_a_cancelled_skill_stops_at_its_next_control_step_and_counts(tmp_path: Path):
+    async with stdio(tmp_path, "fake", "slow", "--tools", "skills") as client:  # 20 ms per control step
+        await ok(client, "reset")
+        with anyio.move_on_after(1.0) as waited:
+            await client.call_tool("pick", {"object": "cube"})
+        assert waited.cancelled_caught, "the skill finished before it could be cancelled"
+        obs = await ok(client, "get_obs")
+        (cancelled,) = obs["cancelled_calls"]
+        assert cancelled["tool"] == "pick" and cancelled["completed"]
+        assert obs["t"] == cancelled["t"] == cancelled["steps_run"] > 0, "t counts exactly the steps that ran"
+        again = await ok(client, "pick", object="cube")
+        assert again["t"] == obs["t"] + again["steps"] and "cancelled_calls" not in again
+    (folder,) = tmp_path.iterdir()
+    assert [c["tool"] for c in logged_calls(folder)] == ["reset", "pick", "get_obs", "pick"]
+    assert logged_calls(folder)[1]["cancelled"] is True
