@@ -10,6 +10,7 @@ scipy and robosuite's observations ``[x, y, z, w]``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -135,3 +136,32 @@ def rpy(matrix: np.ndarray) -> list[float]:
     """A rotation as the model reads it: ``[roll, pitch, yaw]`` degrees, 1 decimal, no ``-0.0``."""
     angles = np.round(matrix_to_rpy(matrix), RPY_DECIMALS) + 0.0
     return [180.0 if v == -180.0 else float(v) for v in angles]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid transform (SE(3)): where a frame is (`position`, metres) and how it is turned (`rotation`,
+    whose columns are the frame's axes), both in the parent frame.
+
+    `a @ b` is `b` (given in `a`'s frame) in `a`'s parent; `a.inverse() @ b` is `b` seen from `a`;
+    `a.point(p)` is the point `p` of `a`'s frame in the parent.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray
+
+    @classmethod
+    def at(cls, position: Sequence[float], rpy_deg: Sequence[float] | None = None) -> Pose:
+        """A pose from a position and, optionally, [roll, pitch, yaw] degrees (the state's `_rpy`)."""
+        rotation = rpy_to_matrix(rpy_deg) if rpy_deg is not None else np.eye(3)
+        return cls(np.asarray(position, dtype=float), rotation)
+
+    def __matmul__(self, other: Pose) -> Pose:
+        return Pose(self.position + self.rotation @ other.position, self.rotation @ other.rotation)
+
+    def inverse(self) -> Pose:
+        turned_back = self.rotation.T
+        return Pose(-turned_back @ self.position, turned_back)
+
+    def point(self, local: Sequence[float]) -> np.ndarray:
+        return self.position + self.rotation @ np.asarray(local, dtype=float)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.contract.rotations import angle_between, rpy, rpy_to_matrix
+from faea.contract.rotations import Pose, angle_between, rpy, rpy_to_matrix
 from faea.contract.skills import FailureReason
 from faea.skills import Move, NoSkillError
 from faea.skills.constants import CLOSED
@@ -28,7 +28,7 @@ from faea.skills.phases import InsertPhase, Step, ToolPushPhase, idle
 from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
-Frame = Callable[[World], tuple[np.ndarray, np.ndarray]]  # (origin, rotation: columns are its axes)
+Frame = Callable[[World], Pose]  # a target frame, as the state has it now
 STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in
 ADVANCE = 0.02  # ... and goes in this far per aligned call (2 control steps)
 GAIN = 0.6  # of the measured lateral error taken off the command per step
@@ -46,15 +46,15 @@ PUSH_PACE = 0.02  # a tool push moves about this far per control step (0.4 m/s):
 
 def state_frame(prefix: str) -> Frame:
     """The frame of `<prefix>_pos` and `<prefix>_rpy` in the state."""
-    return lambda w: (np.asarray(w.state[f"{prefix}_pos"], float), rpy_to_matrix(w.state[f"{prefix}_rpy"]))
+    return lambda w: Pose.at(w.state[f"{prefix}_pos"], w.state[f"{prefix}_rpy"])
 
 
-def pose(world: World, name: str) -> tuple[np.ndarray, np.ndarray]:
-    return world.pos(name), world.rotation(name)
+def pose(world: World, name: str) -> Pose:
+    return Pose(world.pos(name), world.rotation(name))
 
 
-def hand_pose(world: World) -> tuple[np.ndarray, np.ndarray]:
-    return world.hand, rpy_to_matrix(world.state["hand_rpy"])
+def hand_pose(world: World) -> Pose:
+    return Pose.at(world.hand, world.state["hand_rpy"])
 
 
 @dataclass
@@ -86,18 +86,13 @@ class Insert:
     tried_at: tuple[float, float] | None = None
 
     def lead_in_frame(self, world: World) -> np.ndarray:
-        origin, axes = self.frame(world)
-        position, rotation = pose(world, self.name)
-        return axes.T @ (position + rotation @ self.lead - origin)
+        return (self.frame(world).inverse() @ pose(world, self.name)).point(self.lead)
 
-    def hand_goal(self, world: World, lead_x: float) -> tuple[np.ndarray, np.ndarray]:
+    def hand_goal(self, world: World, lead_x: float) -> Pose:
         """The hand pose that puts the lead point at frame-x `lead_x` on the axis, axes aligned."""
-        origin, axes = self.frame(world)
-        position, rotation = pose(world, self.name)
-        hand_p, hand_r = hand_pose(world)
-        grip_p, grip_r = rotation.T @ (hand_p - position), rotation.T @ hand_r  # the hand in the object
-        object_p = origin + axes @ np.array([lead_x, 0.0, 0.0]) - axes @ self.lead
-        return object_p + axes @ grip_p, axes @ grip_r
+        grip = pose(world, self.name).inverse() @ hand_pose(world)  # the hand in the object, as held
+        placed = self.frame(world) @ Pose(np.array([lead_x, 0.0, 0.0]) - self.lead, np.eye(3))  # the object there
+        return placed @ grip
 
     def next_move(self, world: World) -> Move | None:
         steps: dict[InsertPhase, Step] = {
@@ -113,16 +108,16 @@ class Insert:
     def _lift(self, world: World) -> Move:
         """Clear of the table and of the receptacle's height before turning."""
         self.phase = InsertPhase.PRE
-        origin, _ = self.frame(world)
+        origin = self.frame(world).position
         z = max(float(world.hand[2]) + 0.05, float(origin[2]) + (float(world.hand[2]) - float(world.pos(self.name)[2])))
         return Move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)
 
     def _pre(self, world: World) -> Move:
         """The lead point `STANDOFF` in front of the entry face, the object's axes on the frame's."""
         self.phase = InsertPhase.LOOP if self.gate >= RESOLUTION else InsertPhase.DITHER
-        target, rotation = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
-        self.command = target
-        self.orientation = orientation = rpy(rotation)
+        goal = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
+        self.command = target = goal.position
+        self.orientation = orientation = rpy(goal.rotation)
         return chain([Move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
                       Move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
 
@@ -132,7 +127,7 @@ class Insert:
         self.loops += 1
         error = self.lead_in_frame(world)
         self.best = max(self.best, float(error[0]))
-        _, axes = self.frame(world)
+        axes = self.frame(world).rotation
         lateral = axes @ np.array([0.0, error[1], error[2]])
         aligned = float(np.hypot(error[1], error[2])) <= self.gate
         self.command = self.command - GAIN * lateral
@@ -142,13 +137,12 @@ class Insert:
             goal_x = min(max(float(error[0]), self.entry - STANDOFF) + step, self.depth)
             self.command = self.command + axes[:, 0] * (goal_x - float(error[0]))
         # Re-aim the hand so that the object (as it sits in the fingers now) lines up with the frame.
-        _, rotation = self.hand_goal(world, float(error[0]))
+        rotation = self.hand_goal(world, float(error[0])).rotation
         return chain([Move(world.clip(self.command), CLOSED, self.steps, None, rpy(rotation)),
                       Move(world.clip(self.command), CLOSED, 1, None, rpy(rotation))])  # fmt: skip
 
     def lead_world(self, world: World) -> np.ndarray:
-        position, rotation = pose(world, self.name)
-        return position + rotation @ self.lead
+        return pose(world, self.name).point(self.lead)
 
     def dither(self, world: World) -> Move | None:
         """Finer than the state's 1 mm: hold the hand at targets spread over a millimetre and average
@@ -168,8 +162,7 @@ class Insert:
 
     def command_for(self, world: World, x: float, y: float = 0.0, z: float = 0.0) -> np.ndarray:
         """The hand command that puts the lead point at (x, y, z) in the frame."""
-        origin, axes = self.frame(world)
-        return origin + axes @ np.array([x, y, z]) - self.offset
+        return self.frame(world).point([x, y, z]) - self.offset
 
     def search(self, world: World) -> Move | None:
         """The goal itself is known only to the state's 1 mm: press the lead point against the face at
@@ -304,7 +297,8 @@ def plan_insertion(world: World, names: list[str], lessons: Lessons) -> list[Any
     else:
         raise NoSkillError(f"no hole or goal pose in the state for {world.instruction!r}")
     toward = lambda w: w.pos(obj) + w.rotation(obj)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
-    frame_yaw = float(np.degrees(np.arctan2(frame(world)[1][1, 0], frame(world)[1][0, 0])))
+    way_in = frame(world).rotation[:, 0]
+    frame_yaw = float(np.degrees(np.arctan2(way_in[1], way_in[0])))
     grab = Grab(obj, along=-size[0] / 2, toward=toward, lessons=lessons, final_yaw=frame_yaw)  # mid tail half
     gate = max(0.6 * clearance, 0.0008)
     return [grab, Insert(obj, frame, lead, entry, depth, gate, lessons=lessons)]
@@ -312,9 +306,8 @@ def plan_insertion(world: World, names: list[str], lessons: Lessons) -> list[Any
 
 def receptacle_face(world: World, names: list[str], frame: Any) -> float:
     """The frame-x of the receptacle's face toward the incoming object (its nearest corner)."""
-    origin, axes = frame(world)
+    seen_from = frame(world).inverse()
     faces = []
     for name in names[1:]:
-        corners = world.box(name).corners()
-        faces.append(float(((corners - origin) @ axes[:, 0]).min()))
+        faces.append(min(float(seen_from.point(corner)[0]) for corner in world.box(name).corners()))
     return min(faces, key=abs) if faces else 0.0

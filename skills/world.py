@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from faea.contract.rotations import rpy_to_matrix
+from faea.contract.rotations import Pose, rpy_to_matrix
 
 
 class NotSeen(KeyError):
@@ -134,9 +134,10 @@ class World:
 
     def box(self, name: str) -> Box:
         entry = self.objects().get(name, {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]})
-        rotation = self.rotation(name)
-        center = self.pos(name) + rotation @ np.asarray(entry.get("center", [0, 0, 0]), dtype=float)
-        return Box(center, rotation, np.asarray(entry["size"], dtype=float))
+        placed = Pose(self.pos(name), self.rotation(name))  # the object's frame; its box centre is in it
+        return Box(
+            placed.point(entry.get("center", [0, 0, 0])), placed.rotation, np.asarray(entry["size"], dtype=float)
+        )
 
     # --- the hand --------------------------------------------------------------------------------
 

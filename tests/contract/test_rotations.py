@@ -146,3 +146,18 @@ def test_maniskill_object_rotation_reads_back():
         adapter.close()
     assert angle_between(rpy_to_matrix(read), KNOWN) < 1.0, read
     assert angle_between(rpy_to_matrix(hand), rpy_to_matrix([180, 0, 0])) < 5.0, "the TCP points down at reset"
+
+
+def test_poses_compose_as_rigid_transforms():
+    from faea.contract.rotations import Pose
+
+    rng = np.random.default_rng(3)
+    a = Pose.at(rng.normal(size=3), rng.uniform(-180, 180, 3))
+    b = Pose.at(rng.normal(size=3), rng.uniform(-180, 180, 3))
+    local = rng.normal(size=3)
+    assert np.allclose((a @ b).point(local), a.point(b.point(local))), "composition applies the inner pose first"
+    seen = a.inverse() @ (a @ b)
+    assert np.allclose(seen.position, b.position) and np.allclose(seen.rotation, b.rotation)
+    assert np.allclose(a.inverse().point(a.point(local)), local)
+    turned = Pose.at([1.0, 0.0, 0.0], [0.0, 0.0, 90.0])
+    assert np.allclose(turned.point([1.0, 0.0, 0.0]), [1.0, 1.0, 0.0]), "a frame's x axis turned onto world y"
