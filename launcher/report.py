@@ -250,6 +250,7 @@ def header(rows: list[dict[str, Any]], manifest: dict[str, Any] | None, root: Pa
         "agent": seen("agent"),
         "model": seen("model"),
         "prompt": seen("prompt"),
+        "tools": str(manifest.get("tools") or "primitives"),  # the server's tool tier (`--tools`)
         "limits": {_text(k): _text(v) for k, v in limits.items()} if isinstance(limits, dict) else {},
         "started": started[0] if started else manifest.get("started_at", "–"),
         "finished": finished[-1] if finished else "–",

@@ -209,6 +209,7 @@ def _header_lines(head: dict[str, Any]) -> list[tuple[str, str]]:
         ("agent", head["agent"]),
         ("model", head["model"]),
         ("prompt", head["prompt"]),
+        ("tools", head["tools"]),
         ("limits", limits),
         ("seeds", ", ".join(map(str, head["seeds"]))),
         ("date", f"{head['started']} to {head['finished']}"),

@@ -48,6 +48,7 @@ def test_a_batch_compares_the_tool_tiers(tmp_path: Path):
         assert json.loads((folder / "batch.json").read_text())["tools"] == tier
         meta = json.loads((folder / "fake" / "pick-place" / "seed-0" / "meta.json").read_text())
         assert meta["tools"] == tier and meta["success"]
+        assert f"- **tools**: {tier}" in (folder / "report" / "report.md").read_text()
     comparison = (tmp_path / "comparison.md").read_text()
     (row,) = [line for line in comparison.splitlines() if line.startswith("| tools")]
     assert "primitives" in row and "skills" in row
