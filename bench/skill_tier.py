@@ -34,20 +34,26 @@ SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10")
 INIT_STATES = (4, 5)
 
 
-async def goal_run(task: str, seed: int) -> dict[str, Any]:
+async def goal_run(task: str, seed: int, tier: str = "skills") -> dict[str, Any]:
     from mcp.client import Client
 
     from faea.server.session import ServerConfig
     from faea.server.tools import build_server
-    from faea.skills.goal_client import solve_goal
+    from faea.skills.agent import solve
+    from faea.skills.goal_client import GoalRun, solve_goal
     from faea.skills.mcp_tools import McpTools
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
-        config = ServerConfig(benchmark="libero", task=task, seed=seed, out_root=Path(out), tools="skills")
+        config = ServerConfig(benchmark="libero", task=task, seed=seed, out_root=Path(out), tools=tier)
         async with Client(build_server(config)) as client:
             tools = McpTools(client)
-            run = await solve_goal(tools)
+            if tier == "skills":
+                run = await solve_goal(tools)
+            else:  # the same library's plan over the five primitives: the scripted agent
+                report = await solve(client, "libero", task, video=False)
+                run = GoalRun(report["success"], report["tries"], failures=report["failed_tries"])
+                tools.calls = report["tool_calls"]
     per_predicate = run.calls_per_predicate(run.tries)
     return {
         "task": task,
@@ -62,16 +68,16 @@ async def goal_run(task: str, seed: int) -> dict[str, Any]:
     }
 
 
-async def bench_goal(suites: list[str], seeds: tuple[int, ...]) -> dict[str, Any]:
+async def bench_goal(suites: list[str], seeds: tuple[int, ...], tier: str) -> dict[str, Any]:
     from faea.adapters.registry import get_benchmark
 
     catalogue = get_benchmark("libero").tasks()
-    summary: dict[str, Any] = {"init_states": list(seeds), "suites": {}}
+    summary: dict[str, Any] = {"init_states": list(seeds), "tier": tier, "suites": {}}
     for suite in suites:
         rows = []
         for task in [t.id for t in catalogue if t.id.startswith(f"{suite}/") and not t.needs]:
             for seed in seeds:
-                rows.append(await goal_run(task, seed))
+                rows.append(await goal_run(task, seed, tier))
                 row = rows[-1]
                 print(f"  {task} init {seed}: {'solved' if row['success'] else 'FAILED'} in {row['tries']} tries, "
                       f"{row['max_calls_per_predicate']} calls/predicate max {row['failures'][-1:]}", flush=True)  # fmt: skip
@@ -91,7 +97,7 @@ async def bench_goal(suites: list[str], seeds: tuple[int, ...]) -> dict[str, Any
         print(f"{suite}: {s['solved']}/{s['runs']} solved; skill calls per predicate (solved at the first try): "
               f"max {s['max_calls_per_predicate']}, mean {s['mean_calls_per_predicate']}; "
               f"tool calls per solved task {s['tool_calls_per_solved']}", flush=True)  # fmt: skip
-    save("skill_tier_goal", summary)
+    save("skill_tier_goal" if tier == "skills" else "skill_tier_goal_primitives", summary)
     return summary
 
 
@@ -153,12 +159,16 @@ def main() -> None:
     goal = sub.add_parser("goal", help="the goal client over LIBERO suites at untuned init states")
     goal.add_argument("--suites", nargs="+", default=list(SUITES), choices=SUITES)
     goal.add_argument("--init-states", nargs="+", type=int, default=list(INIT_STATES))
+    goal.add_argument(
+        "--tier", choices=["skills", "primitives"], default="skills",
+        help="primitives: the scripted agent (the same library's plan over the five tools), for comparison",
+    )  # fmt: skip
     cli = sub.add_parser("cli", help="the real CLI offline: skills against primitives")
     cli.add_argument("--tasks", nargs="+", default=[f"libero_goal/{i}" for i in range(10)])
     cli.add_argument("--seed", type=int, default=4)
     args = parser.parse_args()
     if args.part == "goal":
-        anyio.run(bench_goal, args.suites, tuple(args.init_states))
+        anyio.run(bench_goal, args.suites, tuple(args.init_states), args.tier)
     else:
         anyio.run(bench_cli, args.tasks, args.seed)
 
