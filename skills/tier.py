@@ -10,11 +10,12 @@ it in-process: one logged call, its control steps counted in the try and recorde
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from faea.contract.skills import FailureReason
+from faea.skills import Move
 from faea.skills.agent import LOOKS, remembered
 from faea.skills.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
 from faea.skills.failure import Failure
@@ -30,6 +31,14 @@ GRASPS_PER_PICK = 3  # grasp candidates one pick call tries; the next call start
 MAX_STEP_CALLS = 60  # step calls one skill call may make (a pick makes 2-6, a drawer 10-15)
 HELD_REACH = 0.05  # a held object's box centre lies within its largest half-extent plus this of the hand
 HELD_RAISED = 0.01  # ... and its bottom at least this above where it rested at reset
+
+
+class Skill(Protocol):
+    """A skill of the library: the next step call from the world, until None; `failed` once it gives up."""
+
+    failed: Failure | None
+
+    def next_move(self, world: World) -> Move | None: ...
 
 
 @dataclass
@@ -79,7 +88,7 @@ def _unknown(kind: str, name: str, valid: list[str]) -> Failure:
     return Failure(FailureReason.UNKNOWN_NAME, f"no {kind} named {name!r} in this scene; valid: {listed}", name)
 
 
-def skill_for(world: World, skill: str, arguments: dict[str, str], memory: Memory) -> Any:
+def skill_for(world: World, skill: str, arguments: dict[str, str], memory: Memory) -> Skill | Failure:
     """The library skill for one call, or the `Failure` that says why there is none."""
     if skill == "pick":
         return _pick(world, arguments["object"], memory)
@@ -90,7 +99,7 @@ def skill_for(world: World, skill: str, arguments: dict[str, str], memory: Memor
     return _fixture(world, skill, arguments["fixture"], memory)
 
 
-def _pick(world: World, name: str, memory: Memory) -> Any:
+def _pick(world: World, name: str, memory: Memory) -> Skill | Failure:
     if name not in movable(world):
         return _unknown("movable object", name, movable(world))
     return Pick(name, GRASPS_PER_PICK, attempt=memory.grasp_start.get(name, 0))
@@ -106,7 +115,7 @@ def _target_failure(world: World, name: str, target: str) -> Failure | None:
     return None
 
 
-def _place(world: World, name: str, target: str, relation: str) -> Any:
+def _place(world: World, name: str, target: str, relation: str) -> Skill | Failure:
     failure = _target_failure(world, name, target)
     if failure is not None:
         return failure
@@ -134,14 +143,14 @@ def _spot(world: World, name: str, target: str) -> tuple[int, int]:
     return (sharing.index(name), len(sharing)) if name in sharing else (0, 1)
 
 
-def _push(world: World, name: str, target: str) -> Any:
+def _push(world: World, name: str, target: str) -> Skill | Failure:
     failure = _target_failure(world, name, target)
     if failure is not None:
         return failure
     return Push(name, lambda w: place_target(w, "On", target, name))
 
 
-def _fixture(world: World, skill: str, fixture: str, memory: Memory) -> Any:
+def _fixture(world: World, skill: str, fixture: str, memory: Memory) -> Skill | Failure:
     toward = TOWARD[skill]
     if not fixtures(world):
         return Failure(FailureReason.NO_SUCH_FIXTURE, "this scene has no articulated fixture (reset lists no joints)")
@@ -171,7 +180,7 @@ class SkillRun:
     results: list[dict[str, Any]] = field(default_factory=list)
 
 
-async def run_skill(tools: Tools, world: World, skill: Any, limit: int = MAX_STEP_CALLS) -> SkillRun:
+async def run_skill(tools: Tools, world: World, skill: Skill, limit: int = MAX_STEP_CALLS) -> SkillRun:
     """Play `skill` over `tools` from `world` (reset's result and the state now) until it ends, the task
     succeeds, the try's steps run out, the call is stopped, or `limit` step calls are made."""
     run, looks = SkillRun(), 0
