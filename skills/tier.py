@@ -122,10 +122,9 @@ def _place(world: World, name: str, target: str, relation: str) -> Skill | Failu
     if not held(world, name):
         return Failure(FailureReason.NOT_HELD, f"{name} is not in the hand: pick it first", name)
     in_region = target in regions(world)
-    for j in joints_of(world, target) if in_region else []:
-        if "open" in joint(world, j) and not reached(world, j, "open"):
-            owner = joint(world, j).get("of", target)
-            return Failure(FailureReason.BLOCKED, f"{target} is closed ({j}): open({owner!r}) first", j)
+    for j in joints_of(world, target) if in_region else []:  # a region inside a shut drawer or door
+        if "closed" in joint(world, j) and reached(world, j, "closed"):
+            return Failure(FailureReason.BLOCKED, f"{target} is closed ({j}): open({target!r}) first", j)
     head = "In" if relation == "in" else "On"
     spot = _spot(world, name, target)
     align = (lambda w: region_long_side(w, target)) if in_region else None
