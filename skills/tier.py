@@ -20,7 +20,7 @@ from faea.skills.agent import LOOKS, remembered
 from faea.skills.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
 from faea.skills.failure import Failure
 from faea.skills.goals import fills, place_target, region_long_side, region_room, regions
-from faea.skills.pick_place import Pick, Place, Sequence
+from faea.skills.pick_place import OPEN, Pick, Place, Sequence
 from faea.skills.pushing import Push
 from faea.skills.tools import Tools
 from faea.skills.world import NotSeen, World
@@ -31,6 +31,10 @@ GRASPS_PER_PICK = 3  # grasp candidates one pick call tries; the next call start
 MAX_STEP_CALLS = 60  # step calls one skill call may make (a pick makes 2-6, a drawer 10-15)
 HELD_REACH = 0.05  # a held object's box centre lies within its largest half-extent plus this of the hand
 HELD_RAISED = 0.01  # ... and its bottom at least this above where it rested at reset
+SETTLE_HOLDS = (
+    3  # after letting go, the hand holds still this many times at most while the state lists anything `moving`
+)
+SETTLE_STEPS = 10  # ... this many control steps each
 
 
 class Skill(Protocol):
@@ -195,6 +199,8 @@ async def run_skill(tools: Tools, world: World, skill: Skill, limit: int = MAX_S
             continue
         if move is None:
             run.failure = skill.failed  # None: it ran to its end
+            if run.failure is None and isinstance(skill, Place | Push):
+                await _settle(tools, world, run)
             return run
         result = await tools.step(move.arguments())
         run.results.append(result)
@@ -209,6 +215,18 @@ async def run_skill(tools: Tools, world: World, skill: Skill, limit: int = MAX_S
             return run
     run.failure = Failure(FailureReason.BLOCKED, f"the skill made {limit} step calls without finishing")
     return run
+
+
+async def _settle(tools: Tools, world: World, run: SkillRun) -> None:
+    """A skill that let an object go ends once nothing moves: the check that follows sees the scene at rest."""
+    for _ in range(SETTLE_HOLDS):
+        if not world.state.get("moving") or (
+            run.results and (run.results[-1]["success"] or run.results[-1]["steps_left"] <= 0)
+        ):
+            return
+        result = await tools.step(Move(world.clip(world.hand), OPEN, SETTLE_STEPS).arguments())
+        run.results.append(result)
+        world.update(remembered(world.state, result["state"]))
 
 
 async def call_skill(
