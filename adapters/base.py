@@ -18,6 +18,7 @@ in the same convention, never quaternions.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from faea.contract.action import ActionSpace as ActionSpec  # the action space is part of the tool contract
 from faea.contract.errors import SimulatorError, UnknownNameError
+from faea.contract.results import STATE_RESOLUTION
 
 __all__ = [
     "Action",
@@ -37,14 +39,13 @@ __all__ = [
     "TaskInfo",
     "UnknownTaskError",
     "find_task",
+    "outside_workspace",
     "rounded",
 ]
 
 
-# Privileged state is rounded for the reader (a model reading JSON): 1 mm is below what these
-# tasks need (the tightest, ManiSkill's peg insertion, has 3 mm of clearance; `distance` in step
-# results keeps 0.1 mm), and it keeps a 7-object LIBERO scene near 150 tokens.
-STATE_DECIMALS = 3
+# Privileged state is rounded for the reader (a model reading JSON) to the contract's resolution.
+STATE_DECIMALS = round(-math.log10(STATE_RESOLUTION))
 
 
 class UnknownTaskError(UnknownNameError):
@@ -198,6 +199,13 @@ class Benchmark(Protocol):
 
         `max_episode_steps` replaces the benchmark's own per-try limit (None keeps it).
         """
+
+
+def outside_workspace(spec: ActionSpec, point: Any, slack: float = 0.02) -> bool:
+    """Whether a point lies more than `slack` metres outside the workspace (the box cut by the reach):
+    the hand cannot get there, to take an object or to set one down."""
+    point = np.asarray(point, dtype=np.float64)
+    return bool(np.linalg.norm(spec.clip(point) - point) > slack)
 
 
 def rounded(values: Any, decimals: int = STATE_DECIMALS) -> Any:

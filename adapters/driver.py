@@ -4,7 +4,8 @@ This is the one place that turns the shared action into control steps. The serve
 `faea replay` and the dataset export all run episodes through it, so a replay reproduces exactly
 what a session did: the same settle steps after reset, the same step-by-step actions.
 
-A *segment* holds one target (position, optional orientation, gripper) for up to ``max_steps``
+A *segment* (the contract's `Segment`, the type every caller builds: the step tool, the skills, replay)
+holds one target (position, optional orientation, gripper) for up to ``max_steps``
 control steps. It ends early when the hand is within ``tolerance`` (and the orientation within
 ``angle_tolerance``), or when the hand has *stalled*: less than `STALL_PROGRESS` metres closer to
 the target over the last `STALL_WINDOW` steps while still farther than the reach radius, and
@@ -28,6 +29,7 @@ from faea.adapters.base import Action, Adapter, StepInfo
 from faea.adapters.safety import SafetyViolation, Supervisor
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import angle_between, rpy_to_matrix
+from faea.contract.segment import Segment  # the one motion segment: what step's caller asks for, clipped
 
 # A reset is settled once no object moves more than this per control step and none is faster
 # than MOVING_SPEED (so that a settled state lists nothing as moving) ...
@@ -47,19 +49,11 @@ REACH_RADIUS = 0.01
 ANGLE_TOLERANCE = 3.0
 
 
-@dataclass(frozen=True)
-class Segment:
-    """One motion segment of the shared action (positions in metres, angles in degrees)."""
-
-    target: tuple[float, float, float]
-    gripper: float
-    max_steps: int
-    tolerance: float | None = None
-    orientation: tuple[float, float, float] | None = None
-    angle_tolerance: float | None = None
-
-    def action(self) -> Action:
-        return Action(position=self.target, gripper=self.gripper, orientation=self.orientation)
+def action_of(segment: Segment) -> Action:
+    """The shared action a segment holds (its target already clipped to the workspace)."""
+    position = (float(segment.target[0]), float(segment.target[1]), float(segment.target[2]))
+    orientation = None if segment.orientation is None else tuple(float(v) for v in segment.orientation)
+    return Action(position=position, gripper=segment.gripper, orientation=orientation)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -164,7 +158,7 @@ def run_segment(
     """
     target = np.asarray(segment.target, dtype=np.float64)
     angle_limit = ANGLE_TOLERANCE if segment.angle_tolerance is None else segment.angle_tolerance
-    action = segment.action()
+    action = action_of(segment)
     progress = _Progress()
     success_at = None
     stalled = False
@@ -246,7 +240,7 @@ def run_segments(
             if budget <= 0:
                 break
             if segment.max_steps > budget:
-                segment = Segment(**{**segment.__dict__, "max_steps": budget})
+                segment = segment.model_copy(update={"max_steps": budget})
         result = run_segment(
             adapter,
             segment,

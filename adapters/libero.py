@@ -35,7 +35,6 @@ from faea.adapters.base import (
 )
 from faea.adapters.libero_scene import joint_description, region_description
 from faea.adapters.libero_tasks import (
-    PREDICATE_MEANING,
     TaskFiles,
     catalogue,
     episode_steps,
@@ -43,11 +42,13 @@ from faea.adapters.libero_tasks import (
     goal_terms,
     init_states,
     quiet,
+    stated_goal,
 )
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.robosuite_suite import (
     OSC_MAX_STEP,
+    PANDA_CLOSED_EMPTY,
     PANDA_CLOSING_STEPS,
     PANDA_MAX_TILT,
     PANDA_REACH_CENTER,
@@ -167,6 +168,7 @@ class LiberoAdapter:
             max_tilt_deg=PANDA_MAX_TILT,
             closing_axis=(1.0, 0.0, 0.0),
             closing_steps=PANDA_CLOSING_STEPS,
+            gripper_closed_empty=PANDA_CLOSED_EMPTY,
             notes=(
                 f"reset(seed) loads fixed init state number seed (0..{len(self._states) - 1}) and lets it settle; "
                 "<object>_pos/_rpy are body origins (geometry.objects gives each object's box relative to its origin); "
@@ -298,14 +300,7 @@ class LiberoAdapter:
             geometry["joints"] = {n: joint_description(self._env, model, data, owners, n) for n in self._joints}
         if self._goal_sites:
             geometry["regions"] = {site: region_description(self._env, site) for site in self._goal_sites}
-        used = sorted({p[0] for p in self._goal})
-        return {
-            "geometry": geometry,
-            "goal": {
-                "predicates": self._goal,
-                "meaning": [PREDICATE_MEANING[p] for p in used if p in PREDICATE_MEANING],
-            },
-        }
+        return {"geometry": geometry, "goal": stated_goal(self._goal)}
 
     def object_speeds(self) -> dict[str, float]:
         model, data = self._arm.model, self._arm.data

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import TaskInfo
+from faea.contract.goals import Predicate
 
 _log = logging.getLogger(__name__)
 
@@ -100,7 +101,8 @@ _PREDICATES = {"on": "On", "in": "In", "open": "Open", "close": "Close", "turnon
 
 
 def goal_predicates(goal_state: Any) -> list[list[str]]:
-    """LIBERO's parsed BDDL goal as a list of predicates, e.g. ``[["On", "akita_black_bowl_1", "plate_1"]]``."""
+    """LIBERO's parsed BDDL goal as a list of predicates, e.g. ``[["On", "akita_black_bowl_1", "plate_1"]]``
+    (BDDL's own names, before they are stated in faea's vocabulary: `stated_goal`)."""
     if isinstance(goal_state, list) and goal_state and isinstance(goal_state[0], str):
         goal_state = [goal_state]  # a single predicate
     predicates = []
@@ -113,6 +115,20 @@ def goal_predicates(goal_state: Any) -> list[list[str]]:
         else:
             predicates.append([_PREDICATES.get(str(head).lower(), str(head)), *(str(a) for a in goal_terms(args))])
     return predicates
+
+
+def stated_goal(predicates: list[list[str]]) -> dict[str, Any]:
+    """The BDDL goal in faea's goal vocabulary (`faea.contract.goals`) with what each predicate means in
+    LIBERO's check; a goal with a predicate the vocabulary has not (none of LIBERO's suites has one)
+    says which (`unstated`)."""
+    stated = []
+    for head, *arguments in predicates:
+        try:
+            stated.append(Predicate.of(head, *arguments).model_dump(mode="json", exclude_none=True))
+        except ValueError as exc:
+            return {"unstated": f"BDDL's {[head, *arguments]} is not in faea's goal vocabulary ({exc})"}
+    used = sorted({p[0] for p in predicates})
+    return {"predicates": stated, "meaning": [PREDICATE_MEANING[p] for p in used if p in PREDICATE_MEANING]}
 
 
 # What each predicate means in LIBERO's own check (libero/envs/predicates, object_states).

@@ -118,6 +118,7 @@ class ManiSkillAdapter:
             max_tilt_deg=MAX_TILT,
             max_turn_deg_per_step=MAX_TURN_DEG,
             closing_axis=(0.0, 1.0, 0.0),
+            gripper_closed_empty=0.0,  # the finger gap closed on nothing (measured)
             notes=(
                 "the commanded point moves in a straight line; targets the arm cannot reach stop it short (stalled); "
                 "gripper_opening is the finger gap in metres (0.08 fully open); success is ManiSkill's evaluate()"
@@ -299,7 +300,7 @@ class ManiSkillAdapter:
     def scene(self) -> dict[str, Any]:
         from faea.adapters.maniskill_tasks import task_scene
 
-        return task_scene(self.task.id, self._sim, self._object_name)
+        return task_scene(self.task.id, self._sim, self._object_name, self.state(), self.action_spec)
 
     def object_speeds(self) -> dict[str, float]:
         return dict(self._speeds)

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from faea.adapters.base import rounded
+from faea.adapters.base import ActionSpec, rounded
+from faea.adapters.maniskill_goals import goal_regions, mark_unreachable, stated_goal
 
 SUCCESS: dict[str, str] = {
     "PickCube-v1": "the cube's centre within 0.025 m of goal_pos, and the robot at rest (joint speeds <= 0.2 rad/s)",
@@ -102,8 +103,9 @@ def _actors(env: Any, object_name: str) -> dict[str, Any]:
     return actors
 
 
-def task_scene(task_id: str, env: Any, object_name: str) -> dict[str, Any]:
-    """``{"geometry": {"objects": ...}, "goal": {"success": ...}}`` for a live ManiSkill env (after its reset)."""
+def task_scene(task_id: str, env: Any, object_name: str, state: dict[str, Any], spec: ActionSpec) -> dict[str, Any]:
+    """``{"geometry": ..., "goal": ...}`` for a live ManiSkill env (after its reset): the actors' boxes, the
+    goal regions, and the goal in faea's vocabulary with ManiSkill's condition in words and numbers."""
     objects = {}
     for name, actor in _actors(env, object_name).items():
         try:
@@ -112,10 +114,14 @@ def task_scene(task_id: str, env: Any, object_name: str) -> dict[str, Any]:
             box = None
         if box is not None:
             objects[name] = box
-    scene: dict[str, Any] = {"geometry": {"objects": objects}}
+    mark_unreachable(objects, state, spec)
+    geometry: dict[str, Any] = {"objects": objects}
+    regions = goal_regions(task_id, state, spec)
+    if regions:
+        geometry["regions"] = regions
+    goal: dict[str, Any] = stated_goal(task_id, object_name)
     if task_id in SUCCESS:
-        scene["goal"] = {
-            "success": SUCCESS[task_id],
-            **({"thresholds": THRESHOLDS[task_id]} if task_id in THRESHOLDS else {}),
-        }
-    return scene
+        goal["success"] = SUCCESS[task_id]
+    if task_id in THRESHOLDS:
+        goal["thresholds"] = THRESHOLDS[task_id]
+    return {"geometry": geometry, "goal": goal}

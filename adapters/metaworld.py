@@ -32,6 +32,7 @@ from faea.adapters.base import (
     find_task,
     rounded,
 )
+from faea.adapters.metaworld_goals import goal_region, loose, stated_goal
 from faea.adapters.mujoco_geometry import body_box, robot_contact_forces, robot_contacts, subtree_bodies
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.sensing import CameraModel, Contact, flipped
@@ -293,12 +294,19 @@ class MetaWorldAdapter:
         return state
 
     def scene(self) -> dict[str, Any]:
-        return {"geometry": {"objects": {"object": body_box(self._env.model, self._object_body(), self._env.data)}}}
+        """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
+        model, data = self._env.model, self._env.data
+        objects = {"object": body_box(model, self._nearest_body(self._obs[4:7]), data)}
+        if not loose(self.task.id):
+            objects["object"]["graspable"] = False
+        if self._has_second_object():
+            objects["object2"] = {**body_box(model, self._nearest_body(self._obs[11:14]), data), "graspable": False}
+        geometry = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
+        return {"geometry": geometry, "goal": stated_goal(self.task.id)}
 
-    def _object_body(self) -> int:
-        """The body whose position the observation reports as the object (the nearest body origin)."""
-        data = self._env.data
-        offsets = np.linalg.norm(data.xpos - self._obs[4:7], axis=1)
+    def _nearest_body(self, point: np.ndarray) -> int:
+        """The body whose origin is nearest the point the observation reports (the object's)."""
+        offsets = np.linalg.norm(self._env.data.xpos - point, axis=1)
         return int(np.argmin(offsets))
 
     def object_speeds(self) -> dict[str, float]:

@@ -19,6 +19,7 @@ import numpy as np
 from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, rounded
 from faea.adapters.mujoco_geometry import body_box, body_speed
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
+from faea.adapters.robosuite_goals import compartments, door_joints, pegs, stated_goal
 from faea.adapters.sensing import CameraModel, Contact
 from faea.contract.rotations import quat_to_matrix, rpy
 
@@ -90,6 +91,7 @@ THRESHOLDS: dict[str, dict[str, Any]] = {
 PANDA_YAW_RANGE = (-150.0, 150.0)
 PANDA_MAX_TILT = 45.0
 PANDA_CLOSING_STEPS = 8  # robosuite's Panda fingers, open to closed, in control steps
+PANDA_CLOSED_EMPTY = 0.002  # the finger gap (m) the state reads with the fingers closed on nothing (measured)
 OSC_MAX_STEP = 0.05  # OSC_POSE's output_max: the most the hand moves per axis in a control step (m)
 
 
@@ -149,6 +151,7 @@ class RobosuiteAdapter:
             max_tilt_deg=PANDA_MAX_TILT,
             closing_axis=(1.0, 0.0, 0.0) if self._arm.has_gripper else None,
             closing_steps=PANDA_CLOSING_STEPS if self._arm.has_gripper else None,
+            gripper_closed_empty=PANDA_CLOSED_EMPTY if self._arm.has_gripper else None,
             has_gripper=self._arm.has_gripper,
             notes="gripper_opening is the finger gap in metres (about 0.08 open)" if self._arm.has_gripper else "",
         )
@@ -276,12 +279,21 @@ class RobosuiteAdapter:
         return goals
 
     def scene(self) -> dict[str, Any]:
+        """The objects' boxes, the fixtures and regions the goal names, and the goal (`robosuite_goals`)."""
         model, data = self._arm.model, self._arm.data
         objects = {name: body_box(model, body, data) for name, body in self._bodies.items()}
         geometry: dict[str, Any] = {"objects": objects}
+        goals = self._goals()
+        placed = [field.removesuffix("_goal_pos") for field in goals]
         if self.task.id == "Wipe":
             geometry["markers"] = self._marker_geometry()
-        goal: dict[str, Any] = {"success": SUCCESS.get(self.task.id, "")}
+        elif self.task.id.startswith("PickPlace"):
+            geometry["regions"] = compartments(self._env, goals)
+        elif self.task.id.startswith("NutAssembly"):
+            objects.update(pegs(self._env, body_box))
+        elif self.task.id == "Door":
+            geometry["joints"] = door_joints(self._env)
+        goal: dict[str, Any] = {**stated_goal(self.task.id, placed), "success": SUCCESS.get(self.task.id, "")}
         if self.task.id in THRESHOLDS:
             goal["thresholds"] = THRESHOLDS[self.task.id]
         return {"geometry": geometry, "goal": goal}

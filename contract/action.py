@@ -51,6 +51,9 @@ class ActionSpace(BaseModel):
         None, description="the hand-frame axis along which the fingers close (the frame hand_rpy describes)"
     )
     closing_steps: int | None = Field(None, description="control steps the fingers take from open to closed")
+    gripper_closed_empty: float | None = Field(
+        None, description="the state's gripper_opening with the fingers closed on nothing"
+    )
     has_gripper: bool = Field(True, description="false where a tool is mounted instead (the gripper is ignored)")
     orientation_note: str = Field("", description="what the orientation's numbers do not say (why it is fixed)")
     notes: str = Field("", description="what no other field says")

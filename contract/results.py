@@ -10,11 +10,16 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from faea.contract.action import ActionSpace, Vec3
+from faea.contract.goals import Predicate
 
 State = dict[str, Any]
+# The state's positions (m) and joint positions (m, rad) are rounded to this: 1 mm is below what the
+# tasks need (the tightest, ManiSkill's peg insertion, has 3 mm of clearance; `distance` in step
+# results keeps 0.1 mm), and it keeps a 7-object LIBERO scene near 150 tokens.
+STATE_RESOLUTION = 0.001
 
 
 class _Result(BaseModel):
@@ -55,15 +60,83 @@ class Thresholds(BaseModel):
 
 
 class Goal(BaseModel):
-    """The task's success condition: in words (`success`), as numbers (`thresholds`), and for LIBERO as
-    BDDL predicates with their meaning."""
+    """The task's success condition: as predicates of faea's goal vocabulary (`predicates`, the same on
+    every benchmark), in words (`success`), as numbers (`thresholds`); or why the vocabulary cannot state it."""
 
     model_config = ConfigDict(extra="forbid")
 
+    predicates: list[Predicate] | None = Field(
+        None, description="what must hold at the end, all of it (docs/skills.md's table turns each into skill calls)"
+    )
+    unstated: str | None = Field(None, description="why the goal vocabulary cannot state this task's goal")
     success: str | None = Field(None, description="the condition in words")
     thresholds: Thresholds | None = Field(None, description="the condition's numbers")
-    predicates: list[list[str]] | None = Field(None, description="LIBERO's goal: [predicate, argument...] each")
-    meaning: list[str] | None = Field(None, description="what each predicate used means")
+    meaning: list[str] | None = Field(None, description="what each predicate used means in the benchmark's own check")
+
+    @model_validator(mode="after")
+    def _stated_or_not(self) -> Goal:
+        if self.predicates and self.unstated:
+            raise ValueError("a goal is either stated (predicates) or unstated (why not), not both")
+        return self
+
+
+class ObjectGeometry(BaseModel):
+    """One object's collision box (in its own frame) and, for a fixture, its fixed pose."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    size: Vec3 = Field(description="half-extents in the object's frame (m)")
+    center: Vec3 = Field((0.0, 0.0, 0.0), description="the box centre relative to the object's origin, its frame (m)")
+    pos: Vec3 | None = Field(None, description="a fixture's position: it never moves, the state leaves it out")
+    rpy: Vec3 | None = Field(None, description="a fixture's rotation (deg)")
+    graspable: bool | None = Field(
+        None, description="false where the gripper cannot lift it (fixed to a joint, or too flat or wide): push it"
+    )
+
+
+class JointGeometry(BaseModel):
+    """An articulated joint: its kind, range, the ranges a goal tests, and where its handle is."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    of: str = Field(description="the object or fixture the joint belongs to")
+    type: Literal["slide", "hinge"]
+    unit: Literal["m", "rad"]
+    range: tuple[float, float] | None = Field(None, description="the joint's limits")
+    open: tuple[float | None, float | None] | None = Field(None, description="its open range (null: unbounded)")
+    closed: tuple[float | None, float | None] | None = Field(None, description="its closed range")
+    on: tuple[float | None, float | None] | None = Field(None, description="its on range")
+    off: tuple[float | None, float | None] | None = Field(None, description="its off range")
+    axis: Vec3 | None = Field(None, description="slide: +qpos moves along it; hinge: +qpos turns about it")
+    anchor: Vec3 | None = Field(None, description="a point of a hinge's axis (m)")
+    top: float | None = Field(None, description="a knob's top height (m)")
+    bar: Vec3 | None = Field(None, description="a knob's bar direction at reset")
+    handle_pos: Vec3 | None = Field(None, description="its handle at reset (m)")
+    open_direction: Vec3 | None = Field(None, description="where the handle goes as the joint opens")
+    on_direction: Vec3 | None = Field(None, description="where the handle goes as the joint turns on")
+    latch: str | None = Field(None, description="a joint that must be turned first, before this one moves (a lever)")
+
+
+class RegionGeometry(BaseModel):
+    """A goal region or point: where it is (the state's `<name>_pos`, or `pos` where it is fixed) and its size."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    size: Vec3 | None = Field(None, description="half-extents in the world frame (m)")
+    radius: float | None = Field(None, description="a goal point: within this (m) counts")
+    pos: Vec3 | None = Field(None, description="where it is, when it never moves (else the state's <name>_pos)")
+    reachable: bool | None = Field(None, description="false where it lies outside the hand's workspace: push to it")
+    of: str | None = Field(None, description="the object or fixture it belongs to")
+    joints: list[str] | None = Field(None, description="the joints Open/Close on this region test")
+
+
+class Markers(BaseModel):
+    """Markings to wipe off (robosuite Wipe): where each lies, and their radius."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    pos: list[Vec3]
+    radius: float
 
 
 class Geometry(BaseModel):
@@ -71,14 +144,19 @@ class Geometry(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    objects: dict[str, dict[str, Any]] | list[str] = Field(
-        default_factory=dict,
-        description="per object: size (half-extents, m), center (box centre from the origin); "
-        "in vision mode only the objects' names",
+    objects: dict[str, ObjectGeometry] | list[str] = Field(
+        default_factory=dict, description="per object its box and, for fixtures, its pose; in vision mode only names"
     )
-    joints: dict[str, dict[str, Any]] | None = Field(None, description="articulated joints: ranges, handles")
-    regions: dict[str, dict[str, Any]] | None = Field(None, description="goal regions the task names")
-    markers: dict[str, Any] | None = Field(None, description="robosuite Wipe's markings")
+    joints: dict[str, JointGeometry] | None = Field(None, description="articulated joints: ranges, handles")
+    regions: dict[str, RegionGeometry] | None = Field(None, description="goal regions and points the task names")
+    markers: Markers | None = Field(None, description="markings to wipe off")
+
+    def names(self) -> set[str]:
+        """Every name a goal may use: objects, regions, the owners of joints, and the markings."""
+        found = set(self.objects)
+        found |= set(self.regions or {})
+        found |= {joint.of for joint in (self.joints or {}).values()}
+        return found | ({"markers"} if self.markers is not None else set())
 
 
 class ResetResult(_Result):
@@ -100,6 +178,17 @@ class ResetResult(_Result):
     )
 
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    @model_validator(mode="after")
+    def _goal_names_the_scene(self) -> ResetResult:
+        """A predicate names only what the geometry lists (a typo would send a client after nothing)."""
+        if self.goal is None or not self.goal.predicates or self.geometry is None:
+            return self
+        known = self.geometry.names()
+        unknown = sorted({n for p in self.goal.predicates for n in p.names()} - known)
+        if unknown:
+            raise ValueError(f"the goal names {', '.join(unknown)}, which the geometry does not list")
+        return self
 
 
 class SafetyStop(BaseModel):

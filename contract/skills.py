@@ -1,15 +1,97 @@
-"""The skill tier's contract: why a skill failed (`FailureReason`) and what a skill tool returns
-(`SkillResult`). The skill library (`faea.skills`) reports its failures with these reasons; the
-server's skill tools (`faea serve --tools skills`) return them to the model."""
+"""The skill tier's contract: the skill table (which skill calls bring each goal predicate about), why a
+skill failed (`FailureReason`) and what a skill tool returns (`SkillResult`).
+
+The skill library (`faea.skills`) reports its failures with these reasons; the server's skill tools
+(`faea serve --tools skills`) return them to the model, and serve the table as a resource
+(``faea://skills/table``); docs/skills.md shows it (`table_markdown`, checked by a test).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import Enum
 from typing import Literal
 
 from pydantic import Field
 
-from faea.contract.results import CancelledCall, SegmentSummary, State, _Result
+from faea.contract.goals import SIGNATURES, Predicate, PredicateName
+from faea.contract.results import CancelledCall, State, _Result
+
+P = PredicateName
+Relation = Literal["on", "in", "at", "beside", "above"]
+PLACEMENTS: tuple[PredicateName, ...] = (P.ON, P.IN, P.AT, P.BESIDE, P.ABOVE)  # pick, then place with a relation
+FIXTURE_SKILLS: dict[PredicateName, str] = {
+    P.OPEN: "open",
+    P.CLOSE: "close",
+    P.TURN_ON: "turn_on",
+    P.TURN_OFF: "turn_off",
+    P.PRESS: "press",
+}
+SKILLS: tuple[str, ...] = (
+    "pick", "place", "push", "insert", "upright", *FIXTURE_SKILLS.values(), "reach", "wipe",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SkillCall:
+    """One skill tool call: the tool and its arguments (names as the goal's predicate gives them)."""
+
+    tool: str
+    arguments: dict[str, str | list[str]]
+
+
+def snake_case(name: str) -> str:
+    """``TurnOn`` -> ``turn_on``: the skill a predicate without a row of its own maps to."""
+    return "".join(f"_{c.lower()}" if c.isupper() and i else c.lower() for i, c in enumerate(name))
+
+
+def skill_calls(predicate: Predicate, graspable: bool = True, reachable: bool = True) -> list[SkillCall]:
+    """The skill table: the calls that bring `predicate` about. `graspable`: whether reset's geometry lets
+    the gripper take its object (not ``graspable: false``); `reachable`: whether the hand reaches its
+    target (not ``reachable: false``); either false turns a placement into one push.
+
+    - On, In, At, Beside, Above(o, t): pick(o), then place(o, t, relation = the predicate's name in
+      lower case); push(o, t) where o is not graspable or t not reachable;
+    - Inserted(o, t): pick(o), then insert(o, t);
+    - Lift(o), Holding(o): pick(o) (it lifts the object clear and keeps it in the hand);
+    - Open, Close, TurnOn, TurnOff, Press(f): the fixture skill open, close, turn_on, turn_off, press(f);
+    - HandAt(t): reach(t);
+    - any other predicate P(args): the skill named P in snake case, with the same arguments
+      (Upright(o): upright(o); Wipe(t): wipe(t)).
+    """
+    args = predicate.arguments()
+    name = predicate.name
+    if name in PLACEMENTS:
+        if not graspable or not reachable:
+            return [SkillCall("push", {"object": args["object"], "target": args["target"]})]
+        relation = name.value.lower()
+        return [SkillCall("pick", {"object": args["object"]}),
+                SkillCall("place", {"object": args["object"], "target": args["target"], "relation": relation})]  # fmt: skip
+    if name is P.INSERTED:
+        return [SkillCall("pick", {"object": args["object"]}), SkillCall("insert", dict(args))]
+    if name in (P.LIFT, P.HOLDING):
+        return [SkillCall("pick", {"object": args["object"]})]
+    if name in FIXTURE_SKILLS:
+        return [SkillCall(FIXTURE_SKILLS[name], dict(args))]
+    if name is P.HAND_AT:
+        return [SkillCall("reach", dict(args))]
+    return [SkillCall(snake_case(name.value), dict(args))]
+
+
+def _row(name: PredicateName) -> str:
+    roles = SIGNATURES[name]
+    example = Predicate.of(name, *(["o", "t", "f"][("object", "target", "fixture").index(r)] for r in roles))
+    calls = "; ".join(f"{c.tool}({', '.join(f'{v}' for v in c.arguments.values())})" for c in skill_calls(example))
+    pushed = skill_calls(example, graspable=False)
+    if name in PLACEMENTS:
+        calls += f"; o not graspable or t not reachable: {pushed[0].tool}(o, t)"
+    return f"| {example} | {calls} |"
+
+
+def table_markdown() -> str:
+    """The skill table as docs/skills.md and the ``faea://skills/table`` resource show it."""
+    lines = ["| predicate | skill calls |", "| --- | --- |", *(_row(name) for name in PredicateName)]
+    return "\n".join(lines) + "\n"
 
 
 class FailureReason(str, Enum):
@@ -45,16 +127,17 @@ class SkillResult(_Result):
     """What a skill tool returns: its outcome, the control steps it ran, and the state after them."""
 
     skill: str = Field(description="the skill that ran")
-    arguments: dict[str, str] = Field(description="its arguments")
+    arguments: dict[str, str | list[str]] = Field(description="its arguments")
     outcome: Literal["done", "failed"] = Field(
         description="done: the skill ran to its end (check_success is the judge of the task); failed: it gave up"
     )
     reason: FailureReason | None = Field(None, description="why it failed (a fixed set of reasons)")
     detail: str | None = Field(None, description="what it saw when it failed, in words")
+    subject: str | None = Field(None, description="the object or joint the failure is about")
     next: str | None = Field(None, description="what to try next, when it failed")
     step_calls: int = Field(description="primitive step calls the skill made (each logged inside this call)")
     steps: int = Field(description="control steps this call ran")
-    segments: list[SegmentSummary] = Field(description="each motion segment the skill's step calls ran, in order")
+    stalled: int | None = Field(None, description="segments that stalled (the hand blocked on the way), when any did")
     success: bool = Field(description="the benchmark's success after the last step")
     t: int = Field(description="control steps of this try so far")
     steps_left: int = Field(description="control steps left in this try's episode limit")

@@ -8,7 +8,6 @@ replay goes forward from where the last frame left it, and starts over only to g
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +41,7 @@ def steps_between(run: tuple[Segment, ...], start: int, stop: int) -> tuple[Segm
     for segment in run:
         begin, end = max(start, position), min(stop, position + segment.max_steps)
         if end > begin:
-            part.append(replace(segment, max_steps=end - begin))
+            part.append(segment.model_copy(update={"max_steps": end - begin}))
         position += segment.max_steps
     return tuple(part)
 

@@ -95,7 +95,7 @@ class SimSession:
         self._safety = SafetyTally(config.safety)
         self._started_at = now()
         self.call = CallState()
-        self.skill_memory: Any = None  # what the skill tier's calls taught, across tries (`faea.skills.tier`)
+        self.skill_memory: Any = None  # the skill tier's `Lessons`, across tries
         self.write_meta()
 
     # --- worker lifecycle ----------------------------------------------------------------------

@@ -1,42 +1,41 @@
 """The skill tier (`faea serve --tools skills`): skill tools beside the five primitives.
 
-Each skill tool runs a skill of the library (`faea.skills.tier`) in-process, as primitive `step`
-calls on the caller's own session (`SessionTools`): one logged call whose result lists its
-segments, its control steps counted in the try's limit and recorded in the episode (so replay
-re-runs them), the task judged by the benchmark as after any step. It returns a typed outcome
-(`faea.contract.skills.SkillResult`): done, or failed with a reason and what to try next.
+Each skill tool runs a skill of the library (`faea.skills.runner`) in-process, as primitive `step`
+calls on the caller's own session (`SessionTools`): one logged call, its control steps counted in the
+try's limit and recorded in the episode (so replay re-runs them), the task judged by the benchmark as
+after any step. It returns a typed outcome (`faea.contract.skills.SkillResult`): done, or failed with
+a reason and what to try next. The skill table (which calls bring each goal predicate about) is the
+resource ``faea://skills/table``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Awaitable, Callable
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from mcp.server.mcpserver import Context
 from mcp_types import CallToolResult
 from pydantic import Field
 
+from faea.contract import Observation, ResetResult, StepResult, SuccessResult
 from faea.contract.segment import Segment
-from faea.contract.skills import SkillResult
+from faea.contract.skills import Relation, SkillResult, table_markdown
 from faea.server.session import SessionError, SimSession
 from faea.server.tool_calls import run_call
-from faea.skills.tier import Memory, call_skill
+from faea.skills.lessons import Lessons
+from faea.skills.runner import call_skill
 
 NOTICES = ("cancelled_calls", "operator_notes")  # what a result tells once: gathered for the skill's result
+TABLE_URI = "faea://skills/table"
 
-ObjectName = Annotated[
-    str, Field(min_length=1, max_length=200, description="a movable object, as reset's geometry names it")
-]
+Name = Annotated[str, Field(min_length=1, max_length=200)]
+ObjectName = Annotated[str, Field(min_length=1, max_length=200, description="an object, as reset's geometry names it")]
 Target = Annotated[
-    str, Field(min_length=1, max_length=200, description="a goal region or an object, as reset's geometry names it")
+    Name | Annotated[list[Name], Field(min_length=1, max_length=4)],
+    Field(description="a region, goal point or object as reset names it (on: a list, to rest on all of them)"),
 ]
 Fixture = Annotated[
-    str,
-    Field(
-        min_length=1,
-        max_length=200,
-        description="an articulated fixture (a cabinet, a drawer's region, a stove), as reset's geometry and goal name it",
-    ),
+    str, Field(min_length=1, max_length=200, description="a fixture (or its region) as reset's goal names it")
 ]
 
 
@@ -56,45 +55,45 @@ class SessionTools:
                 self.notices.setdefault(key, []).extend(result.pop(key))
         return result
 
-    async def reset(self, seed: int | None = None) -> dict[str, Any]:
+    async def reset(self, seed: int | None = None) -> Any:
         raise SessionError("a skill does not reset the try: call reset yourself")
 
-    async def get_obs(self) -> dict[str, Any]:
+    async def get_obs(self) -> Observation:
         observation, _ = await self.session.get_obs(None, 16, 16)
-        return self._told(observation)
+        return Observation.model_validate(self._told(observation))
 
-    async def step(self, arguments: dict[str, Any]) -> dict[str, Any]:
+    async def step(self, segments: list[Segment]) -> StepResult:
         if self.session.call.interrupted:  # cancelled between two of the skill's steps: run no more
             raise SessionError("the skill was cancelled by its client")
-        waypoints = arguments.pop("waypoints", None) or []
-        requests = [Segment(**arguments), *(Segment(**w) for w in waypoints)]
-        result = self._told(await self.session.step(requests))
+        result = self._told(await self.session.step(list(segments)))
         self.steps += result["steps"]
         # What the skill call did so far, for its notice if its client cancels it (not one step's share).
         self.session.call.summary = {"steps_run": self.steps, "t": result["t"]}
-        return result
+        return StepResult.model_validate(result)
 
-    async def check_success(self) -> dict[str, Any]:
-        return self._told(await self.session.check_success())
+    async def check_success(self) -> SuccessResult:
+        return SuccessResult.model_validate(self._told(await self.session.check_success()))
 
 
-async def play(session: SimSession, skill: str, arguments: dict[str, str]) -> dict[str, Any]:
+async def play(session: SimSession, skill: str, arguments: dict[str, Any]) -> dict[str, Any]:
     """One skill call on the session's running try: the `SkillResult` payload."""
     current = session.current_try()
     if session.skill_memory is None:
-        session.skill_memory = Memory()
+        session.skill_memory = Lessons()  # what the tier's calls taught, across this session's tries
     tools = SessionTools(session)
-    payload = await call_skill(tools, current.opening, skill, dict(arguments), session.skill_memory)
-    return {**payload, **tools.notices}
+    opening = ResetResult.model_validate(current.opening)
+    result = await call_skill(tools, opening, skill, dict(arguments), session.skill_memory)
+    return {**result.dumped(), **tools.notices}
 
 
-SkillCall = Callable[[Context, str, dict[str, str]], Awaitable[CallToolResult]]
+SkillCall = Callable[[Context, str, dict[str, Any]], Awaitable[CallToolResult]]
+DONE = "Returns outcome done, or failed with reason, detail and next."  # what each skill tool says it returns
 
 
 def add_skill_tools(register: Any, typed: Any) -> None:
     """Register the skill tools (`register` and `typed` as `faea.server.tools` defines them)."""
 
-    async def skill_call(ctx: Context, skill: str, arguments: dict[str, str]) -> CallToolResult:
+    async def skill_call(ctx: Context, skill: str, arguments: dict[str, Any]) -> CallToolResult:
         async def body(session: SimSession) -> CallToolResult:
             return typed(SkillResult, await play(session, skill, arguments))
 
@@ -105,17 +104,12 @@ def add_skill_tools(register: Any, typed: Any) -> None:
 
 
 def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register pick, place and push."""
+    """Register pick, place, push, insert, upright, reach and wipe."""
 
     @register(states=True)
     async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Grasp a movable object and lift it clear of everything around it.
-
-        Plans a grasp from the object's size and pose (across its narrow side when it fits between the
-        fingers, else on its rim), approaches from above, closes and lifts; tries up to 3 grasps, and a
-        further call starts from the next one. Runs as step calls in this try (they count in its
-        control steps). Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
-        """
+        """Grasp an object and lift it clear (a further call tries the next grasp). Returns outcome done, or
+        failed with reason, detail and next."""
         return await skill_call(ctx, "pick", {"object": object})
 
     @register(states=True)
@@ -123,50 +117,63 @@ def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
         ctx: Context,
         object: ObjectName,
         target: Target,
-        relation: Annotated[
-            Literal["on", "in"], Field(description="on: rest on the target's top; in: inside a region's box")
-        ] = "on",
+        relation: Annotated[Relation, Field(description="the goal predicate's name in lower case")] = "on",
     ) -> Annotated[CallToolResult, SkillResult]:
-        """Carry the object held in the hand to a target and let it go there (call pick first).
-
-        The object's origin goes over the target (a region's centre, an object's top), lined up with a
-        long region, and is released just above where it rests; the hand then rises. A region inside a
-        closed drawer or cabinet fails with reason `blocked`: open it first. Check the task with
-        check_success. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
-        """
+        """Carry the held object to the target and set it there (at a point in the air, or above: held
+        there); pick it first. Returns outcome done, or failed with reason, detail and next."""
         return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
 
     @register(states=True)
-    async def push(ctx: Context, object: ObjectName, target: Target) -> Annotated[CallToolResult, SkillResult]:
-        """Slide an object along the table until it is on the target, pushing it with the closed fingers.
-
-        For what is too wide or flat to lift. Returns `outcome` done, or failed with `reason`, `detail`
-        and `next`, and the state.
-        """
+    async def push(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
+        """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target.
+        Returns outcome done, or failed with reason, detail and next."""
         return await skill_call(ctx, "push", {"object": object, "target": target})
+
+    @register(states=True)
+    async def insert(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
+        """Insert the held object into the target hole or pose, or fit it (a ring) around the target post.
+        Returns outcome done, or failed with reason, detail and next."""
+        return await skill_call(ctx, "insert", {"object": object, "target": target})
+
+    @register(states=True)
+    async def upright(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
+        """Stand a lying object on its end. Returns outcome done, or failed with reason, detail and next."""
+        return await skill_call(ctx, "upright", {"object": object})
+
+    @register(states=True)
+    async def reach(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
+        """Bring the hand to the target point and hold it there. Returns outcome done, or failed with reason,
+        detail and next."""
+        return await skill_call(ctx, "reach", {"target": target})
+
+    @register(states=True)
+    async def wipe(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
+        """Wipe every marking of the target (geometry.markers) off with the mounted tool. Returns outcome
+        done, or failed with reason, detail and next."""
+        return await skill_call(ctx, "wipe", {"target": target})
 
 
 def _add_fixture_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register open, close, turn_on and turn_off: one tool each, on a fixture's joints."""
+    """Register open, close, turn_on, turn_off and press: one tool each, on a fixture's joints."""
 
     def fixture_tool(skill: str, doc: str) -> None:
         async def tool(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
             return await skill_call(ctx, skill, {"fixture": fixture})
 
         tool.__name__ = tool.__qualname__ = skill
-        tool.__doc__ = doc
+        tool.__doc__ = f"{doc} {DONE}"
         register(states=True)(tool)
 
-    ending = (
-        " Where the scene has no such fixture, it fails with reason `no_such_fixture` and lists the fixtures"
-        " there are. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state."
-    )
-    fixture_tool(
-        "open",
-        "Open an articulated fixture: pull a drawer or a door by its handle until it is in its open range." + ending,
-    )
-    fixture_tool(
-        "close", "Close an articulated fixture: push a drawer or door into its closed range (every joint)." + ending
-    )
-    fixture_tool("turn_on", "Turn a fixture on: grip its knob and turn it into its on range (a stove)." + ending)
-    fixture_tool("turn_off", "Turn a fixture off: turn every knob of it into its off range." + ending)
+    fixture_tool("open", "Open a fixture: a drawer or door by its handle into its open range (a latch turned first).")
+    fixture_tool("close", "Close a fixture: every joint of it into its closed range.")
+    fixture_tool("turn_on", "Turn a fixture on: grip its knob and turn it into its on range.")
+    fixture_tool("turn_off", "Turn a fixture off: every knob of it into its off range.")
+    fixture_tool("press", "Press a fixture (a button, a handle) in along its joint to its end.")
+
+
+def add_skill_table(app: Any) -> None:
+    """Serve the skill table (predicate to skill calls) as the resource ``faea://skills/table``."""
+
+    @app.resource(TABLE_URI, name="skill table", description="goal predicate to skill calls", mime_type="text/markdown")
+    def skill_table() -> str:
+        return table_markdown()

@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import ActionSpec
-from faea.adapters.driver import Segment, SegmentResult
+from faea.adapters.driver import SegmentResult
 from faea.adapters.safety import SafetyLimits
 from faea.contract.errors import FaeaError
-from faea.contract.segment import Segment as SegmentRequest
+from faea.contract.segment import Segment
 
 MAX_SAFETY_EVENTS = 100  # meta.json lists at most this many violations (all are counted)
 
@@ -26,7 +26,7 @@ class SegmentError(FaeaError):
 
 
 def build_segment(
-    request: SegmentRequest, index: int, total: int, spec: ActionSpec, benchmark: str
+    request: Segment, index: int, total: int, spec: ActionSpec, benchmark: str
 ) -> tuple[Segment, list[float] | None]:
     """The segment the simulator runs, clipped to the workspace, and the clipped target when clipping
     changed it. Lengths, ranges and finiteness were checked when `request` was made (`faea.contract.segment`);
@@ -39,17 +39,11 @@ def build_segment(
                 f"{where}orientation is not controllable on {benchmark}: {spec.orientation}. "
                 "Call step again without `orientation`."
             )
-        orientation = tuple(float(v) for v in request.orientation)
+        orientation = [float(v) for v in request.orientation]
     requested = np.asarray(request.target, dtype=np.float64)
     clipped = spec.clip(requested)
-    segment = Segment(
-        target=(float(clipped[0]), float(clipped[1]), float(clipped[2])),
-        gripper=float(request.gripper),
-        max_steps=int(request.max_steps),
-        tolerance=request.tolerance,
-        orientation=orientation,  # type: ignore[arg-type]
-        angle_tolerance=request.angle_tolerance,
-    )
+    # The same segment, its target clipped to the workspace (its fields were checked when it was made).
+    segment = request.model_copy(update={"target": [float(v) for v in clipped], "orientation": orientation})
     changed = None if np.array_equal(clipped, requested) else [round(float(v), 4) for v in clipped]
     return segment, changed
 

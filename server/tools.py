@@ -39,8 +39,9 @@ waypoints) → check_success; reflect and reset for another try. Every try start
 initial state unless you pass a new seed.
 """
 SKILLS_NOTE = """\
-Skill tools (pick, place, push, open, close, turn_on, turn_off) run whole motions as step calls in the
-same try: name objects, regions and fixtures as reset's geometry and goal name them.
+Skill tools (pick, place, push, insert, upright, reach, wipe, open, close, turn_on, turn_off, press) run
+whole motions as step calls in the same try: name objects, regions and fixtures as reset's geometry and
+goal name them. Resource faea://skills/table says which calls bring each goal predicate about.
 """
 # Appended to the descriptions of the tools that return a state, when the server perturbs them.
 NOISY_NOTE = (
@@ -141,9 +142,10 @@ def build_server(
     for add_tool in (_add_reset, _add_get_obs, _add_step, _add_check_success, _add_record):
         add_tool(register)
     if config.tools == "skills":
-        from faea.server.skill_tools import add_skill_tools
+        from faea.server.skill_tools import add_skill_table, add_skill_tools
 
         add_skill_tools(register, typed)
+        add_skill_table(app)
 
     app.on_refusal = refused_call
     app.seal_schemas()

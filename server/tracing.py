@@ -20,6 +20,7 @@ from faea.adapters import driver
 from faea.adapters.base import Adapter, Proprioceptive, Restorable, StepInfo
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import matrix_to_quat, matrix_to_rpy
+from faea.contract.segment import Segment
 from faea.server import protocol
 
 # The state fields that hold the gripper, in the order they are looked for.
@@ -122,12 +123,12 @@ class Tracer:
             final = self.observe()
         return protocol.TraceChunk(steps, final)
 
-    def _one_step(self, segment: driver.Segment) -> protocol.TracedStep:
+    def _one_step(self, segment: Segment) -> protocol.TracedStep:
         observation = self.observe()
         if segment.orientation is not None:
             self._held = tuple(float(v) for v in segment.orientation)  # type: ignore[assignment]
         seen: list[StepInfo] = []
-        one = driver.Segment(segment.target, segment.gripper, 1, orientation=segment.orientation)
+        one = segment.model_copy(update={"max_steps": 1, "tolerance": None, "angle_tolerance": None})
         driver.run_segment(self.adapter, one, detect_stall=False, on_step=seen.append)
         (info,) = seen
         action = tuple(float(v) for v in (*segment.target, *self._held, segment.gripper))

@@ -1,7 +1,7 @@
 """Scripted strategies: from what the tools returned to the next `step` call.
 
 A strategy sees only what the tools return: the reset result (instruction, action space, scene
-geometry, goal, state) and then each state `step` returns. It answers one `Move` at a time. It is
+geometry, goal, state) and then each state `step` returns. It answers one step call (a `Chain` of segments) at a time. It is
 the embedded default agent, and a check that the tools are sufficient and the action conversion
 faithful. One module per benchmark, imported when first asked for.
 """
@@ -9,10 +9,12 @@ faithful. One module per benchmark, imported when first asked for.
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
+from faea.contract import ResetResult
 from faea.contract.errors import UnknownNameError
+from faea.contract.segment import Segment
 from faea.skills.failure import Failure
 
 
@@ -20,33 +22,44 @@ class NoSkillError(UnknownNameError):
     """The scripted agent has no skill for this task's goal; the message names the goal."""
 
 
-@dataclass(frozen=True)
-class Move:
-    """One `step` call: a segment, optionally followed by waypoints (further segments)."""
+Chain = list[Segment]  # one `step` call: its segments in order (the first is step's own arguments, the rest waypoints)
 
-    target: list[float]
-    gripper: float
-    max_steps: int
-    tolerance: float | None = None
-    orientation: list[float] | None = None
-    waypoints: list[Move] = field(default_factory=list)
-    angle_tolerance: float | None = None
 
-    def segment(self) -> dict[str, Any]:
-        arguments: dict[str, Any] = {"target": self.target, "gripper": self.gripper, "max_steps": self.max_steps}
-        if self.tolerance is not None:
-            arguments["tolerance"] = self.tolerance
-        if self.orientation is not None:
-            arguments["orientation"] = self.orientation
-            if self.angle_tolerance is not None:
-                arguments["angle_tolerance"] = self.angle_tolerance
-        return arguments
+def move(
+    target: Any,
+    gripper: float,
+    max_steps: int,
+    tolerance: float | None = None,
+    orientation: list[float] | None = None,
+    angle_tolerance: float | None = None,
+) -> Segment:
+    """One motion segment (the contract's `Segment`, checked as it is made): hold `target` with `gripper`
+    for up to `max_steps` control steps, ending within `tolerance` (and `angle_tolerance` of `orientation`)."""
+    return Segment(
+        target=[float(v) for v in target],
+        gripper=float(gripper),
+        max_steps=int(max_steps),
+        tolerance=tolerance,
+        orientation=orientation,
+        angle_tolerance=angle_tolerance if orientation is not None else None,
+    )
 
-    def arguments(self) -> dict[str, Any]:
-        arguments = self.segment()
-        if self.waypoints:
-            arguments["waypoints"] = [w.segment() for w in self.waypoints]
-        return arguments
+
+def chain(*parts: Segment | list[Any]) -> Chain:
+    """One step call running the segments of `parts` in order (lists of segments, nested or not, flattened)."""
+    out: Chain = []
+    for part in parts:
+        if isinstance(part, Segment):
+            out.append(part)
+        else:
+            out += chain(*part)
+    return out
+
+
+def step_arguments(segments: Chain) -> dict[str, Any]:
+    """`step`'s arguments for a chain: the first segment's fields, the rest as its waypoints."""
+    first, *rest = (s.model_dump(mode="json", exclude_none=True) for s in segments)
+    return {**first, "waypoints": rest} if rest else first
 
 
 @dataclass(frozen=True)
@@ -63,10 +76,10 @@ class TryReport:
 
 
 class Strategy(Protocol):
-    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+    def start(self, opening: ResetResult, attempt: int, previous: TryReport | None) -> None:
         """A new try has begun (`opening` is reset's result); `previous` is the try before, if any."""
 
-    def next_move(self, state: dict[str, Any]) -> Move | None:
+    def next_move(self, state: dict[str, Any]) -> Chain | None:
         """The next step call, or None when this try has nothing more to do."""
 
     @property
@@ -83,17 +96,17 @@ class Strategy(Protocol):
 STRATEGIES: dict[str, str] = {
     "metaworld": "faea.skills.metaworld:MetaWorldExpert",
     "fake": "faea.skills.fake:FakePickPlace",
-    "maniskill": "faea.skills.maniskill:maniskill_strategy",
+    "maniskill": "faea.skills.goals:GoalStrategy",
     "libero": "faea.skills.goals:GoalStrategy",
-    "robosuite": "faea.skills.robosuite:robosuite_strategy",
+    "robosuite": "faea.skills.goals:GoalStrategy",
 }
 # benchmark -> "module:function"; the function tells whether a task id is covered.
 COVERAGE: dict[str, str] = {
     "metaworld": "faea.skills.metaworld:covers",
     "fake": "faea.skills.fake:covers",
-    "maniskill": "faea.skills.maniskill:covers",
+    "maniskill": "faea.skills.goals:covers",
     "libero": "faea.skills.goals:covers",
-    "robosuite": "faea.skills.robosuite:covers",
+    "robosuite": "faea.skills.goals:covers",
 }
 
 

@@ -14,16 +14,16 @@ from typing import Any, TypeVar
 
 from mcp.client import Client
 
-from faea.skills import Strategy, TryReport, strategy_for
+from faea.skills import Chain, Strategy, TryReport, strategy_for
 from faea.skills.goal_client import solve_goal
 from faea.skills.mcp_tools import McpTools
-from faea.skills.tools import ToolCallFailed
-from faea.skills.world import NotSeen, Observed
+from faea.skills.tools import ToolCallFailed, state_of
+from faea.skills.world import LOOKS, NotSeen, Observed, remembered
 
 MAX_TRIES = 3
-GOAL_BENCHMARKS = frozenset({"libero"})  # whose reset gives the structured goal the skill tier plans from
+# Whose reset states the goal in faea's vocabulary: with the skill tier, the scripted agent is the goal client.
+GOAL_BENCHMARKS = frozenset({"libero", "maniskill", "robosuite", "metaworld"})
 E = TypeVar("E", bound=BaseException)
-LOOKS = 20  # get_obs calls to find an object that no state has shown yet
 
 
 def found_in(error: BaseException, kind: type[E]) -> E | None:
@@ -38,12 +38,6 @@ def found_in(error: BaseException, kind: type[E]) -> E | None:
     return None
 
 
-def remembered(previous: dict[str, Any], state: dict[str, Any]) -> Observed:
-    """`state`, with each pose field it lacks (a missed detection) taken from `previous`."""
-    kept = {k: v for k, v in previous.items() if k.endswith(("_pos", "_rpy")) and k not in state}
-    return Observed({**state, **kept})
-
-
 async def play_try(
     tools: McpTools, strategy: Strategy, attempt: int, previous: TryReport | None, film: bool = False
 ) -> tuple[TryReport, str | None]:
@@ -55,38 +49,38 @@ async def play_try(
     output_dir = None
     if film:
         started = await tools.record("start")
-        output_dir = str(Path(started["path"]).parent.parent)
+        output_dir = str(Path(str(started.path)).parent.parent)
     strategy.start(opening, attempt, previous)
-    state, steps_left, success, steps = Observed(opening["state"]), opening["action"]["max_episode_steps"], False, 0
+    state, steps_left, success, steps = Observed(opening.state), opening.action.max_episode_steps, False, 0
     reason = "episode limit reached"
     while steps_left > 0 and not success:
-        move, state = await _next_move(tools, strategy, state)
-        if move is None:
+        segments, state = await _next_move(tools, strategy, state)
+        if segments is None:
             reason = str(strategy.failure) if strategy.failure else "the plan ran to its end without success"
             break
         try:
-            result = await tools.step(move.arguments())
+            result = await tools.step(segments)
         except ToolCallFailed as exc:
             reason = str(exc)
             break
-        state = remembered(state, result["state"])
-        steps_left, success, steps = result["steps_left"], result["success"], result["t"]
+        state = remembered(state, result.state)
+        steps_left, success, steps = result.steps_left, result.success, result.t
     verdict = await tools.check_success()
     if film:
         await tools.record("stop")
-    success = bool(verdict["success"])
-    failure = None if success else strategy.failure
-    report = TryReport(attempt, success, steps, state, "" if success else reason, verdict["succeeded_at_step"], failure)
+    failure = None if verdict.success else strategy.failure
+    reason = "" if verdict.success else reason
+    report = TryReport(attempt, verdict.success, steps, state, reason, verdict.succeeded_at_step, failure)
     return report, output_dir
 
 
-async def _next_move(tools: McpTools, strategy: Strategy, state: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+async def _next_move(tools: McpTools, strategy: Strategy, state: dict[str, Any]) -> tuple[Chain | None, dict[str, Any]]:
     """The strategy's move; while an object it needs has never been seen (missed detections), look again."""
     for _ in range(LOOKS):
         try:
             return strategy.next_move(state), state
         except NotSeen:
-            state = remembered(state, await tools.get_obs())
+            state = remembered(state, state_of(await tools.get_obs()))
     return strategy.next_move(state), state
 
 

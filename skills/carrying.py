@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from faea.contract.rotations import rpy_to_matrix
-from faea.skills import Move
+from faea.skills import Chain, chain, move
 from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS, close_steps
 from faea.skills.failure import Failure
 from faea.skills.handling import (
@@ -19,12 +19,10 @@ from faea.skills.handling import (
     Point,
     clearance_top,
     fixed_down,
-    hand_yaw,
     rise_first,
     timed,
 )
 from faea.skills.phases import CarryPhase, Step, idle
-from faea.skills.pick_place import chain
 from faea.skills.world import World, wrap
 
 
@@ -54,7 +52,7 @@ class Carry:
     blocked: int = 0
     last_z: float = math.inf
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[CarryPhase, Step] = {
             CarryPhase.CARRY: self._travel,
             CarryPhase.LOWER: self._travel,
@@ -63,14 +61,14 @@ class Carry:
         }
         return steps[self.phase](world)
 
-    def _release(self, world: World) -> Move:
+    def _release(self, world: World) -> Chain:
         """Where the hand got to: a lowering the arm cannot finish still lets go."""
         self.phase = CarryPhase.DONE
         here = world.clip(world.hand)
         up = world.clip(world.hand + np.array([0.0, 0.0, self.retreat]))
-        return chain([Move(here, OPEN, close_steps(world.action) - 1, None), Move(up, OPEN, 30, 0.015)])
+        return chain([move(here, OPEN, close_steps(world.action) - 1, None), move(up, OPEN, 30, 0.015)])
 
-    def _travel(self, world: World) -> Move | None:
+    def _travel(self, world: World) -> Chain | None:
         """To the goal (over it first, where there is an approach), then down onto it."""
         # The object's offset from the hand as it hangs now (it may have swung in the fingers).
         offset = world.pos(self.name) - world.hand
@@ -78,19 +76,19 @@ class Carry:
         if (
             orientation is not None
             and self.phase is CarryPhase.LOWER
-            and abs(wrap(orientation[2] - hand_yaw(world))) > 8.0
+            and abs(wrap(orientation[2] - world.hand_yaw())) > 8.0
         ):
             # The wrist did not get there (its range is narrower here than described): stop forcing it.
-            self.orientation = fixed_down(hand_yaw(world))
+            self.orientation = fixed_down(world.hand_yaw())
             orientation = self.orientation(world)
         if self.far_side and self.phase is CarryPhase.CARRY:
             height = max(self.transit or -math.inf, float(self.where(world)[2] - offset[2]) + self.approach)
             turn = far_side_turn(world, offset, self.where(world), height)
             offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
-            self.orientation = fixed_down(wrap(hand_yaw(world) + turn))
+            self.orientation = fixed_down(wrap(world.hand_yaw() + turn))
             orientation = self.orientation(world)
         goal = world.reachable(self.where(world) - offset)
-        segments: list[Move] = []
+        segments: Chain = []
         if self.phase is CarryPhase.CARRY and self.approach > 0:  # over the goal first; re-aimed from there
             self.phase = CarryPhase.LOWER
             over = goal + np.array([0.0, 0.0, self.approach])
@@ -103,17 +101,17 @@ class Carry:
             if transit > float(over[2]) + 0.005:
                 cross = np.array([*over[:2], transit])
                 segments.append(
-                    Move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS)
+                    move(world.clip(cross), self.grip, 40, 0.012, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS)
                 )
             # Square over the goal before coming down: a corner swinging in would nudge what is there.
-            segments.append(Move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))
+            segments.append(move(world.clip(over), self.grip, 40, 0.005, orientation, angle_tolerance=3.0))
             return timed(world, segments)
         if self.guided:
             return guided_piece(self, world, goal, orientation)
         self.phase = CarryPhase.RELEASE if self.release else CarryPhase.DONE
-        segments.append(Move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
+        segments.append(move(world.clip(goal), self.grip, 40, self.tolerance, orientation, angle_tolerance=5.0))
         if self.hold:
-            segments += [Move(world.clip(goal), self.grip, self.hold, None) for _ in range(2)]
+            segments += [move(world.clip(goal), self.grip, self.hold, None) for _ in range(2)]
         return timed(world, segments)
 
 
@@ -121,7 +119,7 @@ GUIDE_PIECE = 0.03  # a guided lowering goes down this far per call ...
 GUIDE_TRIES = 5  # ... and, blocked, lifts, re-aims and tries again this often
 
 
-def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list[float] | None) -> Move | None:
+def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list[float] | None) -> Chain | None:
     """One piece of a guided lowering (see `Carry.guided`)."""
     z = float(world.pos(carry.name)[2])
     target_z = float(carry.where(world)[2])
@@ -134,9 +132,9 @@ def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list
     if stuck and carry.pieces > 1:  # resting on something: up a little, re-aimed, and down again
         carry.blocked += 1
         up = np.array([goal[0], goal[1], float(world.hand[2]) + 0.015])
-        return chain([Move(world.clip(up), carry.grip, 15, 0.005, orientation)])
+        return chain([move(world.clip(up), carry.grip, 15, 0.005, orientation)])
     down = np.array([goal[0], goal[1], max(float(goal[2]), float(world.hand[2]) - GUIDE_PIECE)])
-    return Move(world.clip(down), carry.grip, 25, 0.004, orientation)
+    return [move(world.clip(down), carry.grip, 25, 0.004, orientation)]
 
 
 def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: float) -> float:
@@ -145,7 +143,7 @@ def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: fl
     else the one that gets nearest. Within 150° of the reset yaw (the action description's range)."""
     if float(np.linalg.norm(offset[:2])) < 0.02:
         return 0.0
-    now = wrap(hand_yaw(world) - world.reset_yaw)
+    now = wrap(world.hand_yaw() - world.reset_yaw)
 
     def miss(turn: float) -> float:
         hand = goal - rpy_to_matrix([0.0, 0.0, turn]) @ offset

@@ -28,17 +28,18 @@ def drawers_overhead(world: World) -> list[tuple[Footprint, float]]:
     """Each drawer's footprint over the table as it stands now, and the height of its floor: from every
     slide joint whose region the geometry describes."""
     found = []
-    joints = world.geometry.get("joints", {})
-    for region, entry in world.geometry.get("regions", {}).items():
-        for name in entry.get("joints", []):
-            slide = joints.get(name, {})
-            known = "handle_pos" in slide and f"{region}_pos" in world.state and f"{name}_qpos" in world.state
-            if slide.get("type") != "slide" or not known:
+    joints = world.joints()
+    for region, entry in world.regions().items():
+        for name in entry.joints or []:
+            slide = joints.get(name)
+            if slide is None or slide.type != "slide" or slide.handle_pos is None or slide.axis is None:
+                continue
+            if f"{region}_pos" not in world.state or f"{name}_qpos" not in world.state:
                 continue
             center = np.asarray(world.state[f"{region}_pos"], dtype=float)
-            half = np.asarray(entry.get("size", [0.02, 0.02, 0.02]), dtype=float)
-            travel = float(world.state[f"{name}_qpos"]) - float(world.opening["state"][f"{name}_qpos"])
-            handle = np.asarray(slide["handle_pos"], dtype=float) + travel * np.asarray(slide["axis"], dtype=float)
+            half = np.asarray(entry.size or (0.02, 0.02, 0.02), dtype=float)
+            travel = float(world.state[f"{name}_qpos"]) - float(world.opening.state[f"{name}_qpos"])
+            handle = np.asarray(slide.handle_pos, dtype=float) + travel * np.asarray(slide.axis, dtype=float)
             low = np.minimum(center[:2] - half[:2], handle[:2]) - DRAWER_WALL
             high = np.maximum(center[:2] + half[:2], handle[:2]) + DRAWER_WALL
             found.append(((low, high), float(center[2] - half[2])))

@@ -1,13 +1,14 @@
 """The robot and skill constants both skill stacks share, each defined once with the rule it encodes.
 
-The LIBERO skills (`pick_place`, `pushing`, `articulation`) and the tabletop ones (`handling`,
-`carrying`, `motions`, for ManiSkill's and robosuite's short tries) read these. Where the two need
-different values, the two names say what differs; no name is defined twice.
+The careful skills (`pick_place`, `pushing`, `articulation`, for tries long enough to plan around a
+cluttered scene) and the direct ones (`handling`, `carrying`, `motions`, for tight step budgets) read
+these. Where the two need different values, the two names say what differs; no name is defined twice.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from faea.contract.action import ActionSpace
+from faea.contract.results import STATE_RESOLUTION
 
 OPEN, CLOSED = -1.0, 1.0  # the gripper command: fingers apart, fingers together
 
@@ -25,19 +26,24 @@ CLOSE_MARGIN = 2  # the tabletop skills close for the action space's closing_ste
 CLOSE_STEPS_UNSTATED = 3  # ... or, where it states none, this (the Panda closes on a 4 cm cube in one step)
 
 
-def close_steps(action: dict[str, Any]) -> int:
+def close_steps(action: ActionSpace) -> int:
     """Control steps a tabletop grasp closes for: the action space's closing_steps and `CLOSE_MARGIN`,
     else `CLOSE_STEPS_UNSTATED`."""
-    steps = action.get("closing_steps")
-    return int(steps) + CLOSE_MARGIN if isinstance(steps, int) else CLOSE_STEPS_UNSTATED
+    steps = action.closing_steps
+    return steps + CLOSE_MARGIN if steps is not None else CLOSE_STEPS_UNSTATED
 
 
-# --- telling a held object -------------------------------------------------------------------
-# A pick that lifts all the way to its carry height (10 cm and more) checks the object's origin:
+# --- telling a held object (`grasping.held`) --------------------------------------------------
+# The fingers closed on nothing read the action space's `gripper_closed_empty` (the Panda: 2 mm, or 0);
+# a reading one state resolution above it has something between the fingers.
+EMPTY_MARGIN = STATE_RESOLUTION
+# A pick that lifts all the way to its carry height (10 cm and more) checks the object's top:
 # one that rose this much went up with the hand.
 HELD_RISE_FULL_LIFT = 0.02
 SHORT_LIFT = 0.03  # a grab checks its hold after rising only this much (a tight step budget) ...
 HELD_RISE_SHORT_LIFT = 0.6 * SHORT_LIFT  # ... and an object whose top rose this much with the hand is held
+HELD_RAISED = 0.01  # an object raised this much off where it rested at reset, at the hand, is in it
+HELD_REACH = 0.05  # ... at the hand: its box centre within its largest half-extent plus this of the hand
 
 # --- letting go ------------------------------------------------------------------------------
 # The fingers open with the carried object's bottom this far above where it goes. Onto a support

@@ -1,5 +1,5 @@
-"""Where the scripted agent grasps an object on LIBERO: across its narrow side, on a chord, its
-handle, or its rim.
+"""Where a skill grasps an object: across its narrow side, on a chord, its handle, or its rim (the one
+grasp planner every skill that takes hold of something uses).
 
 The rules, from the scene geometry reset returns: an object that fits between the open fingers
 is held across its narrow side; a tall round one a little too wide on a chord off its centre; a
@@ -16,13 +16,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.skills.constants import FINGER_DEPTH, FINGER_REACH, GRIP_WIDTH
-from faea.skills.world import World, unit
+from faea.skills.constants import EMPTY_MARGIN, FINGER_DEPTH, FINGER_REACH, GRIP_WIDTH, HELD_REACH
+from faea.skills.world import World, unit, wrap, yaw_of
 
 RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
 HANDLE_OFFSET = 0.2  # a box reaching this fraction of its half-length past the origin holds a handle
 HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
+FINGER_HALF = 0.012  # an open finger is this thick (half), with a margin
+SUPPORT_CLEARANCE = 0.005  # a grasp point stays this far above the lowest the hand may go
 # The Panda hand above its fingers: its underside is PALM_ABOVE over the grasp point, and it reaches
 # PALM_ALONG either side of it along the closing direction and PALM_ACROSS across. A neighbour taller
 # than the palm's underside, inside that footprint, meets the palm before the fingers reach the grasp
@@ -47,7 +49,16 @@ class Grasp:
     closing: np.ndarray  # the horizontal direction the fingers close along
 
 
-def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
+def plan_grasp(
+    world: World,
+    name: str,
+    attempt: int = 0,
+    *,
+    along: float = 0.0,
+    dz: float = 0.0,
+    toward: np.ndarray | None = None,
+    final_yaw: float | None = None,
+) -> Grasp:
     """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
 
     Candidates, best first: across the narrow side where it fits between the fingers (a retry
@@ -55,23 +66,61 @@ def plan_grasp(world: World, name: str, attempt: int = 0) -> Grasp:
     side of its centre; then on the handle, where the object has one, then on the rim, starting
     from the side facing the robot and going a quarter turn at a time. A candidate whose open
     fingers would come down on another object is passed over while a clear one remains.
+
+    A grasp for what comes next asks for it: `along` metres from the box centre along the long
+    axis (toward the point `toward`, when given: a tool held by its tail, a ring by its handle),
+    `dz` higher or lower, and, for an object that will be turned to yaw `final_yaw` while held
+    (an insertion), a hand yaw that stays in the wrist's range then too.
     """
-    candidates = grasp_candidates(world, name, attempt)
+    if 2 * world.box(name).horizontal_extents()[3] <= GRIP_WIDTH:
+        return narrow_grasp(world, name, attempt, along, dz, toward, final_yaw)
+    candidates = grasp_candidates(world, name)
     clear = [grasp for grasp in candidates if fingers_clear(world, name, grasp)]
     pool = clear or candidates
     return pool[attempt % len(pool)] if len(pool) > 1 else pool[0]
 
 
-def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
+def narrow_grasp(
+    world: World,
+    name: str,
+    attempt: int = 0,
+    along: float = 0.0,
+    dz: float = 0.0,
+    toward: np.ndarray | None = None,
+    final_yaw: float | None = None,
+) -> Grasp:
+    """Across the narrow side (the object fits between the fingers), the pads `FINGER_DEPTH` below its
+    top (at its centre when it is lower), a retry 1 cm lower; slid along the long side where the palm
+    would come down on a taller neighbour. Of the yaws that close across it (or, for an object small
+    both ways, along it), the one nearest the reset yaw (the wrist's range is centred there) whose
+    fingers land on nothing, counting the yaw the hand will have once the object is turned to `final_yaw`."""
     box = world.box(name)
-    long_dir, long_half, short_dir, short_half = box.horizontal_extents()
-    center = box.center.copy()
-    if 2 * short_half <= GRIP_WIDTH:
-        z = max(center[2], box.top - FINGER_DEPTH) - 0.01 * (attempt % 3)
-        z = max(z, world.support_height() + 0.005, box.bottom + 0.01)
-        point = np.array([center[0], center[1], z])
+    long_dir, long_half, short_dir, _ = box.horizontal_extents()
+    if toward is not None and float(np.dot(long_dir[:2], (toward - box.center)[:2])) < 0:
+        long_dir = -long_dir
+    point = box.center + long_dir * along
+    point[2] = max(float(box.center[2]), box.top - FINGER_DEPTH) + dz - 0.01 * (attempt % 3)
+    point[2] = max(float(point[2]), world.support_height() + SUPPORT_CLEARANCE, box.bottom + 0.01)
+    if along == 0.0:
         point[:2] += palm_slide(world, name, point, short_dir, long_dir, long_half) * long_dir[:2]
-        return [Grasp(point, world.closing_yaw(short_dir), False, short_dir)]
+    sides = [short_dir] + ([long_dir] if 2 * long_half <= GRIP_WIDTH else [])
+    object_yaw = yaw_of(box.axes[:, 0])
+
+    def cost(yaw: float, side: np.ndarray) -> float:
+        later = 0.0 if final_yaw is None else abs(wrap(final_yaw + yaw - object_yaw - world.reset_yaw))
+        narrow = 0.0 if side is short_dir else 30.0  # across the long side only when it must
+        return abs(wrap(yaw - world.reset_yaw)) + later + narrow + 180.0 * fingers_blocked(world, name, point, yaw)
+
+    options = [(wrap(yaw_of(d) - world.closing_offset + k * 180.0), d) for d in sides for k in (0, 1)]
+    yaw, side = min(options, key=lambda option: cost(*option))
+    return Grasp(point, yaw, False, side)
+
+
+def grasp_candidates(world: World, name: str) -> list[Grasp]:
+    """The grasps of an object too wide to hold across: on chords, by its handle, on its rim."""
+    box = world.box(name)
+    long_dir, long_half, _, short_half = box.horizontal_extents()
+    center = box.center.copy()
     candidates = _chord_grasps(world, name, long_half, short_half)
     handle = _handle_grasp(world, name, long_dir, long_half)
     if handle is not None:
@@ -84,7 +133,7 @@ def grasp_candidates(world: World, name: str, attempt: int) -> list[Grasp]:
         radial = np.array([toward[0] * math.cos(angle) - toward[1] * math.sin(angle),
                            toward[0] * math.sin(angle) + toward[1] * math.cos(angle), 0.0])  # fmt: skip
         point = center + radial * (short_half - RIM_INSET)
-        point[2] = max(box.top - 0.015, world.support_height() + 0.005)
+        point[2] = max(box.top - 0.015, world.support_height() + SUPPORT_CLEARANCE)
         candidates.append(Grasp(point, world.closing_yaw(radial), True, radial))
     return candidates
 
@@ -107,7 +156,7 @@ def _chord_grasps(world: World, name: str, long_half: float, short_half: float) 
         return []
     closing = unit(np.array([*(world.base[:2] - box.center[:2]), 0.0]))
     across = np.array([-closing[1], closing[0], 0.0])
-    z = max(box.top - FINGER_DEPTH, world.support_height() + 0.005, box.bottom + 0.01)
+    z = max(box.top - FINGER_DEPTH, world.support_height() + SUPPORT_CLEARANCE, box.bottom + 0.01)
     grasps = []
     for side in (1.0, -1.0):
         point = box.center + side * across * (contact + PAD_HALF)
@@ -130,7 +179,7 @@ def _handle_grasp(world: World, name: str, long_dir: np.ndarray, long_half: floa
         return None
     outward = long_dir * math.copysign(1.0, reach)
     point = box.center + outward * (long_half - HANDLE_INSET)
-    point[2] = max(box.top - 0.015, world.support_height() + 0.005)
+    point[2] = max(box.top - 0.015, world.support_height() + SUPPORT_CLEARANCE)
     across = np.array([-outward[1], outward[0], 0.0])
     return Grasp(point, world.closing_yaw(across), False, across)
 
@@ -193,3 +242,42 @@ def palm_slide(
             if palm_clear(world, name, moved, closing):
                 return slide
     return 0.0
+
+
+def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> int:
+    """How many of the two open fingers, coming down at `point` with the hand at `yaw`, would land on
+    another object (its box, grown by a finger's half-thickness, at the fingers' heights)."""
+    along = world.closing_direction(yaw)
+    blocked = 0
+    for sign in (1.0, -1.0):
+        finger = point + sign * along * FINGER_REACH
+        for other in world.objects():
+            if other == name or not world.has(other):
+                continue
+            box = world.box(other)
+            if box.bottom > float(point[2]) + 0.05 or box.top < float(point[2]) - 0.01:
+                continue  # above the fingers (they are about 5 cm long) or below them
+            local = box.axes.T @ (np.array([finger[0], finger[1], box.center[2]]) - box.center)
+            if np.all(np.abs(local[:2]) <= box.half[:2] + FINGER_HALF):
+                blocked += 1
+                break
+    return blocked
+
+
+def held(world: World, name: str, rested_top: float, rise: float) -> bool:
+    """Whether the hand holds the object: what the state says, where it says it (``is_grasped``); else
+    the fingers stopped on something (a reading `EMPTY_MARGIN` over the closed-empty one), the object's
+    box is at the hand, and its top rose more than `rise` above `rested_top` (a bar held by one end
+    rises only there)."""
+    if "is_grasped" in world.state:
+        return bool(world.state["is_grasped"])
+    if closed_on_nothing(world):
+        return False
+    box = world.box(name)
+    near = float(np.linalg.norm(box.center - world.hand)) <= float(np.max(box.half)) + HELD_REACH
+    return near and box.top - rested_top > rise
+
+
+def closed_on_nothing(world: World) -> bool:
+    """Whether the fingers read closed on nothing (within `EMPTY_MARGIN` of the closed-empty reading)."""
+    return world.gripper_gap() <= (world.action.gripper_closed_empty or 0.0) + EMPTY_MARGIN

@@ -1,45 +1,35 @@
 """Direct skills for tight step budgets (ManiSkill's 50-step tries): few, straight segments per call.
 
-Each skill is a small phase machine over tool results, like `skills.py`'s: `next_move(world)`
+Each skill is a small phase machine over tool results, like `pick_place`'s: `next_move(world)`
 gives the next `step` call or None once done, and `failed` says why it gave up. The skills here
 chain a whole motion into one call (approach, grasp and lift; carry, lower, release and back off),
 come down diagonally instead of stopping above things, and read the `Lessons` (`faea.skills.lessons`)
 earlier tries filled in (`reflect`). Every value comes from the tool results or a rule stated here.
-This module holds the shared rules (grasp planning, reach, clearance, timing), taking hold
-(`Grab`) and holding still (`Hold`); `carrying` and `motions` hold the rest.
+This module holds the shared rules (reach, clearance, timing), taking hold (`Grab`, with the one grasp
+planner, `grasping.plan_grasp`) and holding still (`Hold`); `carrying` and `motions` hold the rest.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix
+from faea.contract.segment import MAX_STEPS_PER_CALL
 from faea.contract.skills import FailureReason
-from faea.skills import Move
-from faea.skills.constants import (
-    CLOSED,
-    FINGER_DEPTH,
-    FINGER_REACH,
-    GRIP_WIDTH,
-    HELD_RISE_SHORT_LIFT,
-    OPEN,
-    SHORT_LIFT,
-    TRANSIT_ANGLE_FEW_STEPS,
-    close_steps,
-)
+from faea.skills import Chain, move
+from faea.skills.constants import CLOSED, HELD_RISE_SHORT_LIFT, OPEN, SHORT_LIFT, TRANSIT_ANGLE_FEW_STEPS, close_steps
 from faea.skills.failure import Failure
+from faea.skills.grasping import held, plan_grasp
 from faea.skills.lessons import Lessons
 from faea.skills.phases import GrabPhase, Step, idle
-from faea.skills.pick_place import chain
 from faea.skills.world import World, unit, wrap, yaw_of
 
 ABOVE = 0.025  # the hand comes down onto a grasp from this far above the object's top
 ABOVE_TOLERANCE = 0.006  # ... square over it within this (coming down slantwise lands a finger on it)
-EMPTY_GAP = 0.004  # a finger gap below this, with the gripper closed, holds nothing
 PUSH_CLEAR = 0.025  # a push starts with the fingers this far behind the object's back face
 LOOSE = 0.6  # a loose grip: a held bar turns in the fingers as it swings (standing a peg up)
 
@@ -47,17 +37,17 @@ LOOSE = 0.6  # a loose grip: a held bar turns in the fingers as it swings (stand
 SLOWEST = 0.01  # metres per control step: the slowest a hand travels (robosuite's OSC, carrying)
 
 
-def timed(world: World, segments: list[Move]) -> Move:
-    """`chain`, with each segment that must reach its target given steps for its length at `SLOWEST`."""
+def timed(world: World, segments: Chain) -> Chain:
+    """The segments, each that must reach its target given steps for its length at `SLOWEST`."""
     out, start = [], world.hand
-    for move in segments:
-        target = np.asarray(move.target, dtype=float)
-        if move.tolerance is not None:
+    for segment in segments:
+        target = np.asarray(segment.target, dtype=float)
+        if segment.tolerance is not None:
             need = 20 + int(float(np.linalg.norm(target - start)) / SLOWEST)
-            move = replace(move, max_steps=min(500, max(move.max_steps, need)))
-        out.append(move)
+            segment = segment.model_copy(update={"max_steps": min(MAX_STEPS_PER_CALL, max(segment.max_steps, need))})
+        out.append(segment)
         start = target
-    return chain(out)
+    return out
 
 
 def flat(vector: np.ndarray) -> np.ndarray:
@@ -68,60 +58,11 @@ def turned(direction: np.ndarray, degrees: float) -> np.ndarray:
     return axis_angle_matrix(np.array([0.0, 0.0, math.radians(degrees)])) @ direction
 
 
-def hand_yaw(world: World) -> float:
-    return float(world.state.get("hand_rpy", [180.0, 0.0, world.reset_yaw])[2])
-
-
 def face_yaw(world: World, direction: np.ndarray) -> float:
     """A yaw that puts a face of the closed fingers square to `direction` (every 90°: the nearest to
     the hand's yaw now, so the hand turns little)."""
     base = yaw_of(direction)
-    return min((wrap(base + k * 90.0) for k in range(4)), key=lambda y: abs(wrap(y - hand_yaw(world))))
-
-
-@dataclass
-class GraspPlan:
-    point: np.ndarray  # where the hand closes (world)
-    yaw: float  # the hand's yaw, pointing down
-    above: np.ndarray  # where it comes down from
-
-
-def plan_grasp(
-    world: World,
-    name: str,
-    along: float = 0.0,
-    dz: float = 0.0,
-    toward: np.ndarray | None = None,
-    final_yaw: float | None = None,
-) -> GraspPlan:
-    """Across the narrowest side that fits between the fingers, `along` metres from the box centre
-    along its long axis (toward the point `toward`, when given), the pads `FINGER_DEPTH` below its
-    top (at its centre when it is lower).
-
-    Of the yaws that close across it, the one nearest the reset yaw (the wrist's range is centred
-    there); when the object will be turned to a frame of yaw `final_yaw` while held, the hand's
-    yaw then counts too.
-    """
-    box = world.box(name)
-    long_dir, long_half, short_dir, _short_half = box.horizontal_extents()
-    if toward is not None and float(np.dot(long_dir[:2], (toward - box.center)[:2])) < 0:
-        long_dir = -long_dir
-    sides = [short_dir] + ([long_dir] if 2 * long_half <= GRIP_WIDTH else [])
-    object_yaw = yaw_of(box.axes[:, 0])
-
-    point = box.center + long_dir * along
-    point[2] = max(float(box.center[2]), box.top - FINGER_DEPTH) + dz
-    point[2] = max(float(point[2]), world.support_height())
-
-    def cost(yaw: float, side: np.ndarray) -> float:
-        later = 0.0 if final_yaw is None else abs(wrap(final_yaw + yaw - object_yaw - world.reset_yaw))
-        narrow = 0.0 if side is short_dir else 30.0  # across the long side only when it must
-        return abs(wrap(yaw - world.reset_yaw)) + later + narrow + 180.0 * fingers_blocked(world, name, point, yaw)
-
-    options = [(wrap(yaw_of(d) - world.closing_offset + k * 180.0), d) for d in sides for k in (0, 1)]
-    yaw = min(options, key=lambda option: cost(*option))[0]
-    above = np.array([point[0], point[1], max(box.top + ABOVE, float(point[2]) + ABOVE)])
-    return GraspPlan(point, yaw, above)
+    return min((wrap(base + k * 90.0) for k in range(4)), key=lambda y: abs(wrap(y - world.hand_yaw())))
 
 
 def paced(
@@ -131,37 +72,14 @@ def paced(
     pace: float,
     gripper: float,
     orientation: list[float] | None = None,
-) -> list[Move]:
+) -> Chain:
     """A straight line as waypoints `pace` metres apart, each ended when the hand is within most of a
     pace of it: the hand moves about `pace` per control step instead of at the controller's full
     speed (a pushed object then stops where the hand does instead of sliding on)."""
     pieces = max(1, math.ceil(float(np.linalg.norm(end - start)) / pace))
     points = [start + (end - start) * (i + 1) / pieces for i in range(pieces)]
-    moves = [Move(world.clip(p), gripper, 6, 0.7 * pace, orientation, angle_tolerance=5.0) for p in points[:-1]]
-    return [*moves, Move(world.clip(points[-1]), gripper, 20, 0.005, orientation, angle_tolerance=5.0)]
-
-
-FINGER_HALF = 0.012  # an open finger is this thick (half), with a margin
-
-
-def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> int:
-    """How many of the two open fingers, coming down at `point` with the hand at `yaw`, would land on
-    another object (its box, grown by a finger's half-thickness, at the fingers' heights)."""
-    along = world.closing_direction(yaw)
-    blocked = 0
-    for sign in (1.0, -1.0):
-        finger = point + sign * along * FINGER_REACH
-        for other in world.objects():
-            if other == name or not world.has(other):
-                continue
-            box = world.box(other)
-            if box.bottom > float(point[2]) + 0.05 or box.top < float(point[2]) - 0.01:
-                continue  # above the fingers (they are about 5 cm long) or below them
-            local = box.axes.T @ (np.array([finger[0], finger[1], box.center[2]]) - box.center)
-            if np.all(np.abs(local[:2]) <= box.half[:2] + FINGER_HALF):
-                blocked += 1
-                break
-    return blocked
+    moves = [move(world.clip(p), gripper, 6, 0.7 * pace, orientation, angle_tolerance=5.0) for p in points[:-1]]
+    return [*moves, move(world.clip(points[-1]), gripper, 20, 0.005, orientation, angle_tolerance=5.0)]
 
 
 def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, margin: float = 0.02) -> float:
@@ -180,10 +98,10 @@ def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, m
     return top
 
 
-def rise_first(world: World, height: float, gripper: float) -> list[Move]:
+def rise_first(world: World, height: float, gripper: float) -> Chain:
     """A straight rise to `height` before crossing over, when the hand is well below it."""
     if float(world.hand[2]) < height - 0.02:
-        return [Move(world.clip(np.array([*world.hand[:2], height])), gripper, 30, 0.02)]
+        return [move(world.clip(np.array([*world.hand[:2], height])), gripper, 30, 0.02)]
     return []
 
 
@@ -204,11 +122,11 @@ class Grab:
     start_z: float = 0.0
     missed: bool = False
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[GrabPhase, Step] = {GrabPhase.PLAN: self._grasp, GrabPhase.CHECK: self._check, GrabPhase.DONE: idle}
         return steps[self.phase](world)
 
-    def _check(self, world: World) -> Move | None:
+    def _check(self, world: World) -> Chain | None:
         """Risen: held, or grasp again (lower), or give up."""
         if self.held(world):
             self.phase = GrabPhase.DONE
@@ -222,33 +140,25 @@ class Grab:
         self.phase = GrabPhase.PLAN
         return self._grasp(world)
 
-    def _grasp(self, world: World) -> Move:
+    def _grasp(self, world: World) -> Chain:
         """Down onto the grasp, close and rise `SHORT_LIFT`, in one call."""
         dz = self.lessons.grasp_dz - 0.005 * self.tried
         toward = self.toward(world) if self.toward is not None else None
-        plan = plan_grasp(world, self.name, self.along + self.lessons.grasp_along, dz, toward, self.final_yaw)
+        along = self.along + self.lessons.grasp_along
+        grasp = plan_grasp(world, self.name, along=along, dz=dz, toward=toward, final_yaw=self.final_yaw)
         self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
-        down = world.down(plan.yaw)
-        lift = plan.point + np.array([0.0, 0.0, SHORT_LIFT])
+        down = world.down(grasp.yaw)
+        above = np.array([*grasp.point[:2], max(world.box(self.name).top, float(grasp.point[2])) + ABOVE])
+        lift = grasp.point + np.array([0.0, 0.0, SHORT_LIFT])
         self.phase = GrabPhase.CHECK
         careful = self.lessons.slow
-        return timed(
-            world,
-            [
-                *rise_first(world, float(plan.above[2]), OPEN),
-                Move(
-                    world.clip(plan.above),
-                    OPEN,
-                    40,
-                    ABOVE_TOLERANCE * careful,
-                    down,
-                    angle_tolerance=TRANSIT_ANGLE_FEW_STEPS,
-                ),
-                Move(world.clip(plan.point), OPEN, 30, 0.005 * careful, down, angle_tolerance=4.0),
-                Move(world.clip(plan.point), self.grip, close_steps(world.action), None, down),
-                Move(world.clip(lift), self.grip, 20, 0.012, down),
-            ],
-        )
+        return timed(world, [
+            *rise_first(world, float(above[2]), OPEN),
+            move(world.clip(above), OPEN, 40, ABOVE_TOLERANCE * careful, down, TRANSIT_ANGLE_FEW_STEPS),
+            move(world.clip(grasp.point), OPEN, 30, 0.005 * careful, down, angle_tolerance=4.0),
+            move(world.clip(grasp.point), self.grip, close_steps(world.action), None, down),
+            move(world.clip(lift), self.grip, 20, 0.012, down),
+        ])  # fmt: skip
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """Closed beside the object: back to the rule's grasp point; closed over it: grasp lower."""
@@ -260,10 +170,7 @@ class Grab:
             lessons.notes.append(f"grab: {self.name} slipped; grasp {-lessons.grasp_dz * 1000:.0f} mm lower")
 
     def held(self, world: World) -> bool:
-        if "is_grasped" in world.state:  # the benchmark says, where its state has the field
-            return bool(world.state["is_grasped"])
-        rose = world.box(self.name).top - self.start_z > HELD_RISE_SHORT_LIFT
-        return rose and world.gripper_gap() > EMPTY_GAP
+        return held(world, self.name, self.start_z, HELD_RISE_SHORT_LIFT)
 
 
 def over(world: World, name: str, point: np.ndarray, margin: float = 0.005) -> bool:
@@ -293,9 +200,9 @@ class Hold:
     failed: Failure | None = None
     held: int = 0
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         if self.held >= self.times:
             return None
         self.held += 1
         here = world.clip(world.hand)
-        return chain([Move(here, self.gripper, 3, None), Move(here, self.gripper, 3, None)])
+        return [move(here, self.gripper, 3), move(here, self.gripper, 3)]

@@ -17,22 +17,23 @@ from typing import Any
 
 import numpy as np
 
-from faea.contract.rotations import Pose, angle_between, rpy, rpy_to_matrix
+from faea.contract.results import STATE_RESOLUTION
+from faea.contract.rotations import Pose, rpy, rpy_to_matrix
 from faea.contract.skills import FailureReason
-from faea.skills import Move, NoSkillError
+from faea.skills import Chain, chain, move
+from faea.skills.carrying import Carry
 from faea.skills.constants import CLOSED
 from faea.skills.failure import Failure
 from faea.skills.handling import Grab, flat, paced
 from faea.skills.lessons import Lessons
 from faea.skills.phases import InsertPhase, Step, ToolPushPhase, idle
-from faea.skills.pick_place import chain
-from faea.skills.world import World, reach_along, unit, wrap, yaw_of
+from faea.skills.world import World, reach_along, wrap, yaw_of
 
 Frame = Callable[[World], Pose]  # a target frame, as the state has it now
 STANDOFF = 0.02  # the leading point waits this far in front of the entry face before going in
 ADVANCE = 0.02  # ... and goes in this far per aligned call (2 control steps)
 GAIN = 0.6  # of the measured lateral error taken off the command per step
-RESOLUTION = 0.001  # the state reports positions to 1 mm (docs/tools.md)
+RESOLUTION = STATE_RESOLUTION  # the state's positions are known to this
 PRESS = 0.002  # a probe presses the lead point this far past the face (more lets the grip slip)
 DITHER = 10  # readings averaged when the clearance is finer than that (the first two are dropped)
 # Lateral offsets (frame y, z; metres) tried at the face, spread over the goal's own 1 mm rounding.
@@ -94,7 +95,7 @@ class Insert:
         placed = self.frame(world) @ Pose(np.array([lead_x, 0.0, 0.0]) - self.lead, np.eye(3))  # the object there
         return placed @ grip
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[InsertPhase, Step] = {
             InsertPhase.LIFT: self._lift,
             InsertPhase.PRE: self._pre,
@@ -105,23 +106,23 @@ class Insert:
         }
         return steps[self.phase](world)
 
-    def _lift(self, world: World) -> Move:
+    def _lift(self, world: World) -> Chain:
         """Clear of the table and of the receptacle's height before turning."""
         self.phase = InsertPhase.PRE
         origin = self.frame(world).position
         z = max(float(world.hand[2]) + 0.05, float(origin[2]) + (float(world.hand[2]) - float(world.pos(self.name)[2])))
-        return Move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)
+        return [move(world.clip(np.array([*world.hand[:2], z])), CLOSED, 20, 0.015)]
 
-    def _pre(self, world: World) -> Move:
+    def _pre(self, world: World) -> Chain:
         """The lead point `STANDOFF` in front of the entry face, the object's axes on the frame's."""
         self.phase = InsertPhase.LOOP if self.gate >= RESOLUTION else InsertPhase.DITHER
         goal = self.hand_goal(world, self.entry - STANDOFF * (2.0 - self.lessons.slow))
         self.command = target = goal.position
         self.orientation = orientation = rpy(goal.rotation)
-        return chain([Move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
-                      Move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
+        return chain([move(world.clip(target), CLOSED, 40, 0.004, orientation, angle_tolerance=1.0),
+                      move(world.clip(target), CLOSED, 3, None, orientation)])  # fmt: skip
 
-    def _loop(self, world: World) -> Move:
+    def _loop(self, world: World) -> Chain:
         """Take the measured lateral error off the command; advance along the axis while aligned."""
         assert self.command is not None
         self.loops += 1
@@ -138,13 +139,13 @@ class Insert:
             self.command = self.command + axes[:, 0] * (goal_x - float(error[0]))
         # Re-aim the hand so that the object (as it sits in the fingers now) lines up with the frame.
         rotation = self.hand_goal(world, float(error[0])).rotation
-        return chain([Move(world.clip(self.command), CLOSED, self.steps, None, rpy(rotation)),
-                      Move(world.clip(self.command), CLOSED, 1, None, rpy(rotation))])  # fmt: skip
+        return chain([move(world.clip(self.command), CLOSED, self.steps, None, rpy(rotation)),
+                      move(world.clip(self.command), CLOSED, 1, None, rpy(rotation))])  # fmt: skip
 
     def lead_world(self, world: World) -> np.ndarray:
         return pose(world, self.name).point(self.lead)
 
-    def dither(self, world: World) -> Move | None:
+    def dither(self, world: World) -> Chain | None:
         """Finer than the state's 1 mm: hold the hand at targets spread over a millimetre and average
         where the lead point reads against where the hand was sent (the rounding averages out): the
         lead point is then known to about 0.1 mm relative to the command."""
@@ -155,7 +156,7 @@ class Insert:
             k = len(self.samples) + 1
             spread = np.array([(k * 0.6180339) % 1.0, (k * 0.4142136) % 1.0, (k * 0.7320508) % 1.0]) - 0.5
             self.probe = self.command + spread * RESOLUTION
-            return Move(world.clip(self.probe), CLOSED, 2, None, self.orientation)
+            return [move(world.clip(self.probe), CLOSED, 2, None, self.orientation)]
         self.offset = np.mean(self.samples[2:], axis=0)  # the lead point minus the command
         self.phase = InsertPhase.PROBE
         return self.search(world)
@@ -164,7 +165,7 @@ class Insert:
         """The hand command that puts the lead point at (x, y, z) in the frame."""
         return self.frame(world).point([x, y, z]) - self.offset
 
-    def search(self, world: World) -> Move | None:
+    def search(self, world: World) -> Chain | None:
         """The goal itself is known only to the state's 1 mm: press the lead point against the face at
         lateral offsets spread over that millimetre until it goes in (it then reads past the face)."""
         if self.tried_at is not None and float(self.lead_in_frame(world)[0]) > self.entry + PRESS / 2:
@@ -172,7 +173,7 @@ class Insert:
             y, z = self.tried_at
             end = self.command_for(world, self.depth, y, z)
             return chain([*paced(world, self.command_for(world, self.entry + 0.002, y, z), end, 0.003, CLOSED,
-                                 self.orientation), Move(world.clip(end), CLOSED, 5, None, self.orientation)])  # fmt: skip
+                                 self.orientation), move(world.clip(end), CLOSED, 5, None, self.orientation)])  # fmt: skip
         if not self.offsets:
             self.phase = InsertPhase.IN
             detail = f"{self.name} did not go in at any of the lateral offsets tried"
@@ -181,8 +182,8 @@ class Insert:
         y, z = self.tried_at = self.offsets.pop(0)
         back = self.command_for(world, self.entry - 0.002, y, z)
         press = self.command_for(world, self.entry + PRESS, y, z)
-        return chain([Move(world.clip(back), CLOSED, 2, None, self.orientation),
-                      Move(world.clip(press), CLOSED, 6, None, self.orientation)])  # fmt: skip
+        return chain([move(world.clip(back), CLOSED, 2, None, self.orientation),
+                      move(world.clip(press), CLOSED, 6, None, self.orientation)])  # fmt: skip
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """Stuck at the face or too slow: come in slower and more carefully next time."""
@@ -210,11 +211,11 @@ class ToolPush:
             long_dir = -long_dir
         return box.center + long_dir * long_half
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[ToolPushPhase, Step] = {ToolPushPhase.PUSH: self._push, ToolPushPhase.DONE: idle}
         return steps[self.phase](world)
 
-    def _push(self, world: World) -> Move:
+    def _push(self, world: World) -> Chain:
         target = world.box(self.name)
         goal = self.goal(world)
         direction = flat(goal - target.center)
@@ -238,18 +239,20 @@ class ToolPush:
         self.phase = ToolPushPhase.DONE
         over = np.array([*start[:2], max(float(world.hand[2]), start[2] + 0.02)])
         return chain([
-            Move(world.clip(over), CLOSED, 30, 0.012, orientation, angle_tolerance=3.0),
-            Move(world.clip(start), CLOSED, 15, 0.006, orientation),
+            move(world.clip(over), CLOSED, 30, 0.012, orientation, angle_tolerance=3.0),
+            move(world.clip(start), CLOSED, 15, 0.006, orientation),
             *paced(world, start, end, PUSH_PACE, CLOSED, orientation),
-            Move(world.clip(end), CLOSED, 4, None, orientation),
-            Move(world.clip(end), CLOSED, 4, None, orientation),
+            move(world.clip(end), CLOSED, 4, None, orientation),
+            move(world.clip(end), CLOSED, 4, None, orientation),
         ])  # fmt: skip
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """Pushed past the goal or short of it: next time stop the tip that much earlier (later)."""
         goal = self.goal(world)
         box = world.box(self.name)
-        direction = flat(goal - world.opening["state"][f"{self.name}_pos"] * np.array([1.0, 1.0, 0.0]))
+        direction = flat(
+            goal - np.asarray(world.opening.state[f"{self.name}_pos"], dtype=float) * np.array([1.0, 1.0, 0.0])
+        )
         past = float(np.dot((box.center - goal)[:2], direction[:2]))
         lessons.reach -= float(np.clip(past, -0.05, 0.05))
         lessons.notes.append(f"tool push: the object ended {past:+.3f} m past the goal; reach {lessons.reach:+.3f} m")
@@ -257,57 +260,82 @@ class ToolPush:
 
 def table_height(world: World) -> float:
     """The table top: the lowest bottom of the objects at reset (they all rest on it then)."""
-    at_reset = World(world.opening)
+    at_reset = world.at_reset()
     bottoms = [at_reset.box(name).bottom for name in at_reset.objects() if f"{name}_pos" in at_reset.state]
     return min(bottoms) if bottoms else world.support_height()
 
 
-def angle_off(world: World, name: str, axes: np.ndarray) -> float:
-    """Degrees between the object's rotation and `axes` (for reports)."""
-    return angle_between(world.rotation(name), axes)
-
-
-def along_axis(world: World, name: str) -> np.ndarray:
-    """The object's +x axis, flattened (an insertion's leading end points this way)."""
-    return unit(flat(world.rotation(name)[:, 0]))
-
-
-def plan_insertion(world: World, names: list[str], lessons: Lessons) -> list[Any]:
-    """Into a hole (``<x>_hole_pos``/``_rpy``/``_radius``) or onto a goal pose (``goal_pos``/``goal_rpy``)."""
-    obj = names[0]
-    size = np.asarray(world.objects()[obj]["size"], dtype=float)
-    center = np.asarray(world.objects()[obj].get("center", [0, 0, 0]), dtype=float)
-    holes = [f.removesuffix("_pos") for f in world.state if f.endswith("_hole_pos")]
-    if holes:
-        hole = holes[0]
-        frame = state_frame(hole)
-        lead = center + np.array([size[0], 0.0, 0.0])  # the head: the +x end, as the condition names it
-        receptacle = hole.removesuffix("_hole")
-        depth_half = float(np.asarray(world.objects().get(receptacle, {"size": [0.05]})["size"])[0])
-        entry = -depth_half  # the hole runs through its box along x
-        clearance = float(world.state.get(f"{hole}_radius", size[1] + 0.002)) - float(size[1])
+def insertion(world: World, name: str, target: str, lessons: Lessons) -> Insert | None:
+    """The insertion of held `name` into `target`, where the target is a frame the state gives
+    (``<target>_pos``/``_rpy``): a hole through its receptacle's box along x (a region with a radius,
+    of its receptacle), or a pose the object must take (its leading face against the receptacle's).
+    None where the target is no frame."""
+    region = world.regions().get(target)
+    if region is None or f"{target}_rpy" not in world.state or f"{target}_pos" not in world.state:
+        return None
+    entry_geometry = world.objects()[name]
+    size, center = np.asarray(entry_geometry.size, dtype=float), np.asarray(entry_geometry.center, dtype=float)
+    frame = state_frame(target)
+    receptacle = region.of
+    if region.radius is not None and receptacle in world.objects() and region.radius > float(size[1]):
+        lead = center + np.array([size[0], 0.0, 0.0])  # the head: the +x end
+        entry = -float(world.objects()[receptacle].size[0])  # the hole runs through its box along x
+        clearance = float(region.radius) - float(size[1])
         depth = 0.005
-    elif "goal_pos" in world.state and "goal_rpy" in world.state:
-        frame = state_frame("goal")
-        lead = np.zeros(3)  # the origin goes to goal_pos
-        ahead = float(center[0] + size[0])  # how far the object reaches ahead of its origin (its pins)
-        entry = receptacle_face(world, names, frame) - ahead
-        clearance = 0.001  # not in the state: as closely as the state's 1 mm tells
-        depth = 0.0
     else:
-        raise NoSkillError(f"no hole or goal pose in the state for {world.instruction!r}")
-    toward = lambda w: w.pos(obj) + w.rotation(obj)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
-    way_in = frame(world).rotation[:, 0]
-    frame_yaw = float(np.degrees(np.arctan2(way_in[1], way_in[0])))
-    grab = Grab(obj, along=-size[0] / 2, toward=toward, lessons=lessons, final_yaw=frame_yaw)  # mid tail half
+        lead = np.zeros(3)  # the origin goes to the frame's origin
+        ahead = float(center[0] + size[0])  # how far the object reaches ahead of its origin (its pins)
+        entry = receptacle_face(world, [receptacle] if receptacle else [], frame) - ahead
+        clearance = STATE_RESOLUTION  # not in the state: as closely as the state tells
+        depth = 0.0
     gate = max(0.6 * clearance, 0.0008)
-    return [grab, Insert(obj, frame, lead, entry, depth, gate, lessons=lessons)]
+    return Insert(name, frame, lead, entry, depth, gate, lessons=lessons)
+
+
+def insertion_grasp(world: World, name: str, target: str, lessons: Lessons) -> Grab:
+    """The grasp an insertion needs: for a hole or a pose, mid tail half, the head kept ahead and the
+    hand's yaw in range once turned onto the frame; for a post, the ring by its handle."""
+    if is_post(world, target):
+        half = world.box(name).horizontal_extents()[1]
+        handle_side = lambda w: 2 * w.box(name).center - w.pos(name)  # noqa: E731 - beyond the box centre
+        return Grab(name, along=half - HANDLE_PAD, toward=handle_side, lessons=lessons)
+    size = world.objects()[name].size
+    toward = lambda w: w.pos(name) + w.rotation(name)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
+    final_yaw = None
+    if f"{target}_rpy" in world.state:
+        way_in = rpy_to_matrix(world.state[f"{target}_rpy"])[:, 0]
+        final_yaw = float(np.degrees(np.arctan2(way_in[1], way_in[0])))
+    return Grab(name, along=-float(size[0]) / 2, toward=toward, lessons=lessons, final_yaw=final_yaw)
+
+
+HANDLE_PAD = 0.025  # a ring's handle is gripped this far inside its end (a finger pad's width)
+
+
+def is_post(world: World, target: str) -> bool:
+    """Whether a target is a post to fit a ring around: a fixture (an object with a fixed pose), or a
+    goal point with no frame of its own."""
+    entry = world.objects().get(target)
+    if entry is not None:
+        return entry.pos is not None
+    region = world.regions().get(target)
+    return region is not None and f"{target}_rpy" not in world.state
+
+
+def ring_fit(world: World, ring: str, post: str) -> Carry:
+    """The ring over its post and down onto the table around it. The post's height is not in the state:
+    the ring crosses at the top of the workspace and is lowered, in guided pieces re-aimed from where
+    it hangs, to the height it rested at, which only a ring around the post reaches."""
+    rest_z = float(world.at_reset().pos(ring)[2])
+    where = lambda w: np.array([*w.pos(post)[:2], rest_z + 0.005])  # noqa: E731
+    top = float(world.high[2]) - 0.01
+    return Carry(ring, where, approach=0.05, tolerance=0.01, release=True, retreat=0.1, transit=top,
+                 far_side=True, guided=True)  # fmt: skip
 
 
 def receptacle_face(world: World, names: list[str], frame: Any) -> float:
     """The frame-x of the receptacle's face toward the incoming object (its nearest corner)."""
     seen_from = frame(world).inverse()
     faces = []
-    for name in names[1:]:
+    for name in names:
         faces.append(min(float(seen_from.point(corner)[0]) for corner in world.box(name).corners()))
     return min(faces, key=abs) if faces else 0.0

@@ -1,9 +1,10 @@
 """Reflection between tries: what failed tries taught, and the changes it makes to the next plan.
 
-The scripted agent's counterpart of the paper's "reflect, try again". One `Lessons` serves both
-skill stacks; each skill reads the fields it uses when the next try is planned.
+The scripted agent's counterpart of the paper's "reflect, try again". One `Lessons` serves every
+skill and both tiers (the skill tier keeps one per session; the scripted agent one per run); each
+skill reads the fields it uses when it is built.
 
-The LIBERO plan (`faea.skills.goals`) learns from the typed failure the try ended with
+The goal plan (`faea.skills.goals`, and the skill tier after a failed call) learns from the typed failure
 (`Failure.reason`, and the object or joint it names, `Failure.subject`) and from the last state:
 
 - a grasp that missed (the fingers closed on air, or the object did not rise): drop any
@@ -29,6 +30,7 @@ import numpy as np
 
 from faea.contract.skills import FailureReason
 from faea.skills import TryReport
+from faea.skills.failure import Failure
 
 if TYPE_CHECKING:
     from faea.skills.world import World
@@ -50,6 +52,7 @@ class Lessons:
     grasp_offset: dict[str, np.ndarray] = field(default_factory=dict)  # object -> grasp point correction
     place_shift: dict[str, np.ndarray] = field(default_factory=dict)  # object -> goal point correction
     joint_approach: dict[str, int] = field(default_factory=dict)  # joint -> approaches already made
+    push_instead: set[str] = field(default_factory=set)  # objects the hand could not take: pushed next time
     # The tabletop skills' (`Reflects`): for the task's one plan.
     grasp_dz: float = 0.0  # grasp this much higher (+) or lower (-) than the rule says
     grasp_along: float = 0.0  # ... and this much further along the object's long axis
@@ -61,21 +64,29 @@ class Lessons:
     slow: float = 1.0  # approach tolerances and steps are scaled by this (< 1: more careful)
     notes: list[str] = field(default_factory=list)
 
-    def learn(self, previous: TryReport, attempts_per_grasp: int, placements: Placements) -> None:
-        """Take the lessons of a failed try from its typed failure. `placements(state)` lists, for
-        that state, each object that had to be placed: (name, where it is, where it should be)."""
-        failure = previous.failure
-        if failure is not None and failure.reason is FailureReason.GRASP_MISSED:
-            name = failure.subject
+    def after_failure(self, failure: Failure, attempts_per_grasp: int, when: str = "") -> bool:
+        """What a skill's typed failure teaches the next call of that skill (the skill tier's next call
+        in a session, the next try's plan): True when it taught something."""
+        name = failure.subject
+        if failure.reason is FailureReason.GRASP_MISSED and name:
             self.grasp_offset.pop(name, None)
             self.grasp_start[name] = self.grasp_start.get(name, 0) + attempts_per_grasp
-            self.notes.append(f"try {previous.attempt}: the grasp of {name} missed; next: another grasp candidate")
-            return
-        if failure is not None and failure.reason is FailureReason.JOINT_SHORT:
-            name = failure.subject
+            self.notes.append(f"{when}the grasp of {name} missed; next: another grasp candidate")
+            return True
+        if failure.reason is FailureReason.JOINT_SHORT and name:
             self.joint_approach[name] = self.joint_approach.get(name, 0) + 1
-            self.notes.append(f"try {previous.attempt}: {name} fell short; next: the other hand orientation")
-            return
+            self.notes.append(f"{when}{name} fell short; next: the other hand orientation")
+            return True
+        return False
+
+    def learn(self, previous: TryReport, attempts_per_grasp: int, placements: Placements) -> bool:
+        """Take the lessons of a failed try from its typed failure. `placements(state)` lists, for
+        that state, each object that had to be placed: (name, where it is, where it should be).
+        True when it taught something."""
+        failure = previous.failure
+        if failure is not None and self.after_failure(failure, attempts_per_grasp, f"try {previous.attempt}: "):
+            return True
+        taught = False
         for name, now, goal in placements(previous.last_state):
             error = goal[:2] - now[:2]
             if MIN_SHIFT < float(np.linalg.norm(error)) <= MAX_SHIFT:
@@ -84,6 +95,8 @@ class Lessons:
                     f"try {previous.attempt}: {name} ended {np.linalg.norm(error) * 100:.1f} cm off its goal; "
                     "next: aim that much the other way"
                 )
+                taught = True
+        return taught
 
     def careful(self, previous: TryReport, skill: str) -> None:
         """A try that ended in a skill with no reflection of its own: the next one more carefully."""

@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from faea.contract import ResetResult
 from faea.contract.rotations import matrix_to_quat, rpy_to_matrix
-from faea.skills import Move, TryReport
+from faea.skills import Chain, TryReport, move
 from faea.skills.failure import Failure
 
 # Control steps between re-plans, per try: coarse first (few tool calls), finer on a retry.
@@ -41,9 +42,9 @@ class MetaWorldExpert:
         self.notes: list[str] = []
         self._desired = getattr(self.policy, "_desired_pos", None) or getattr(self.policy, "_desired_xyz", None)
 
-    def start(self, opening: dict[str, Any], attempt: int, previous: TryReport | None) -> None:
+    def start(self, opening: ResetResult, attempt: int, previous: TryReport | None) -> None:
         """Re-plan more often on each retry: the expert's targets are then closer to its own loop."""
-        self.gain = float(opening["action"]["position_gain"])
+        self.gain = float(opening.action.position_gain or 0.0)
         self.steps_per_call = STEPS_PER_CALL_SCHEDULE[min(attempt, len(STEPS_PER_CALL_SCHEDULE)) - 1]
 
     @staticmethod
@@ -65,7 +66,7 @@ class MetaWorldExpert:
         )
         return np.concatenate([current, current, state["goal_pos"]])
 
-    def next_move(self, state: dict[str, Any]) -> Move:
+    def next_move(self, state: dict[str, Any]) -> Chain:
         obs = self.observation(state)
         with warnings.catch_warnings():  # the experts warn whenever their delta exceeds the clip
             warnings.simplefilter("ignore", UserWarning)
@@ -75,6 +76,6 @@ class MetaWorldExpert:
         if self._desired is not None:
             target = np.asarray(self._desired(self.policy._parse_obs(obs)), dtype=np.float64)
             if target.shape == (3,):
-                return Move([round(float(v), 4) for v in target], gripper, self.steps_per_call)
+                return [move([round(float(v), 4) for v in target], gripper, self.steps_per_call)]
         target = hand + np.clip(native[:3], -1.0, 1.0) / self.gain
-        return Move([float(v) for v in target], gripper, 1)
+        return [move([float(v) for v in target], gripper, 1)]

@@ -1,5 +1,5 @@
-"""Moving things without holding them, and turning held things: push (or pull) an object along the
-table, strike a ball so that it rolls, stand a lying bar on its end.
+"""Moving things without holding them, and turning held things: strike a ball so that it rolls, stand
+a lying bar on its end (pushing along the table is `pushing.Push`).
 """
 
 from __future__ import annotations
@@ -10,84 +10,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.contract.rotations import axis_angle_matrix, rpy_to_matrix
-from faea.contract.skills import FailureReason
-from faea.skills import Move
+from faea.skills import Chain, chain, move
 from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE_FEW_STEPS
 from faea.skills.failure import Failure
 from faea.skills.handling import (
     LOOSE,
-    PUSH_CLEAR,
     Grab,
     Point,
     face_yaw,
     flat,
-    hand_yaw,
     rise_first,
-    timed,
     turned,
 )
 from faea.skills.lessons import Lessons
 from faea.skills.phases import StandPhase, Step, StrikePhase, idle
-from faea.skills.pick_place import chain
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
-
-
-@dataclass
-class Push:
-    """Slide an object along the table until its centre is at `where(world)`: the closed fingers start
-    behind it on the line to the goal, low, and push straight through; re-aimed from where it got to.
-    A pull is a push from the far side."""
-
-    name: str
-    where: Point
-    tolerance: float = 0.02
-    lessons: Lessons = field(default_factory=Lessons)
-    pushes: int = 3
-    failed: Failure | None = None
-    done: int = 0
-    start: np.ndarray | None = None
-
-    def next_move(self, world: World) -> Move | None:
-        goal = self.where(world)
-        box = world.box(self.name)
-        offset = np.array([goal[0] - box.center[0], goal[1] - box.center[1], 0.0])
-        if float(np.linalg.norm(offset)) <= self.tolerance:
-            return None
-        if self.done >= self.pushes:
-            detail = f"{self.name} ended {np.linalg.norm(offset):.3f} m from its goal after {self.done} pushes"
-            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
-            return None
-        if self.start is None:
-            self.start = box.center.copy()
-        self.done += 1
-        direction = turned(flat(offset), self.lessons.aim_deg if self.done == 1 else 0.0)
-        back = reach_along(world, self.name, direction) + PUSH_CLEAR
-        z = max(world.support_height(), box.bottom + 0.75 * (box.center[2] - box.bottom))
-        behind = np.array([*(box.center[:2] - direction[:2] * back), z])
-        end = np.array([*(goal[:2] - direction[:2] * (back - PUSH_CLEAR - self.lessons.reach)), z])
-        hover = np.array([*behind[:2], box.top + 0.02])
-        return timed(
-            world,
-            [
-                *rise_first(world, float(hover[2]), CLOSED),
-                Move(world.clip(hover), CLOSED, 40, 0.015),
-                Move(world.clip(behind), CLOSED, 20, 0.008),
-                Move(world.clip(end), CLOSED, 40, 0.01),
-            ],
-        )
-
-    def reflect(self, world: World, lessons: Lessons) -> None:
-        """The object went off the line or stopped short: turn the aim by the miss, reach further."""
-        if self.start is None:
-            return
-        goal = self.where(world)
-        wanted, got = goal - self.start, world.box(self.name).center - self.start
-        miss = wrap(yaw_of(wanted) - yaw_of(got)) if float(np.linalg.norm(got[:2])) > 0.02 else 0.0
-        lessons.aim_deg += float(np.clip(miss, -15.0, 15.0))
-        short = float(np.linalg.norm(wanted[:2])) - float(np.dot(got[:2], flat(wanted)[:2]))
-        if short > 0:
-            lessons.reach += min(short, 0.05)
-        lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
 
 
 @dataclass
@@ -105,11 +42,11 @@ class Strike:
     start: np.ndarray | None = None
     watched: int = 0
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[StrikePhase, Step] = {StrikePhase.STRIKE: self._strike, StrikePhase.WATCH: self._watch}
         return steps[self.phase](world)
 
-    def _strike(self, world: World) -> Move:
+    def _strike(self, world: World) -> Chain:
         self.phase = StrikePhase.WATCH
         box = world.box(self.name)
         self.start = box.center.copy()
@@ -123,17 +60,17 @@ class Strike:
         return chain(
             [
                 *rise_first(world, float(hover[2]), CLOSED),
-                Move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS),
-                Move(world.clip(behind), CLOSED, 20, 0.006, orientation),
-                Move(world.clip(through), CLOSED, 12, 0.01, orientation),
+                move(world.clip(hover), CLOSED, 40, 0.015, orientation, angle_tolerance=TRANSIT_ANGLE_FEW_STEPS),
+                move(world.clip(behind), CLOSED, 20, 0.006, orientation),
+                move(world.clip(through), CLOSED, 12, 0.01, orientation),
             ]
         )
 
-    def _watch(self, world: World) -> Move | None:
+    def _watch(self, world: World) -> Chain | None:
         if self.watched < 6:
             self.watched += 1
             rest = world.clip(world.hand + np.array([0.0, 0.0, 0.03]))
-            return chain([Move(rest, CLOSED, 5, None), Move(rest, CLOSED, 5, None)])
+            return chain([move(rest, CLOSED, 5, None), move(rest, CLOSED, 5, None)])
         return None
 
     def reflect(self, world: World, lessons: Lessons) -> None:
@@ -180,11 +117,11 @@ class StandUp:
 
     def off_vertical(self, world: World) -> float:
         """Degrees between the bar's long axis and the vertical."""
-        size = np.asarray(world.objects()[self.name]["size"], dtype=float)
+        size = np.asarray(world.objects()[self.name].size, dtype=float)
         axis = world.rotation(self.name)[:, int(np.argmax(size))]
         return math.degrees(math.acos(min(1.0, abs(float(axis[2])))))
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         box = world.box(self.name)  # every phase reads the bar (NotSeen until a state has shown it)
         if self.grab is None:
             _, self.half, _, _ = box.horizontal_extents()
@@ -198,7 +135,7 @@ class StandUp:
         }
         return steps[self.phase](world)
 
-    def _grab(self, world: World) -> Move | None:
+    def _grab(self, world: World) -> Chain | None:
         assert self.grab is not None
         move = self.grab.next_move(world)
         if move is not None or self.grab.failed:
@@ -207,28 +144,28 @@ class StandUp:
         self.phase = StandPhase.TILT
         return self._tilt(world)
 
-    def _tilt(self, world: World) -> Move:
+    def _tilt(self, world: World) -> Chain:
         box = world.box(self.name)
         self.phase = StandPhase.SWING
         # Hanging from the grip, the far end is `along + half` below it: rise until that clears.
         high = np.array([*world.hand[:2], self.along + self.half + 0.04 + world.support_height()])
         free = flat(box.center - world.hand)
-        orientation = tilted_down(world, hand_yaw(world), np.cross(free, [0.0, 0.0, -1.0]),
+        orientation = tilted_down(world, world.hand_yaw(), np.cross(free, [0.0, 0.0, -1.0]),
                                   self.tilt + self.lessons.tilt_deg)  # fmt: skip
-        return chain([Move(world.clip(high), LOOSE, 20, 0.015),
-                      Move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
+        return chain([move(world.clip(high), LOOSE, 20, 0.015),
+                      move(world.clip(high), LOOSE, 12, None, orientation, angle_tolerance=3.0)])  # fmt: skip
 
-    def _swing(self, world: World) -> Move:
+    def _swing(self, world: World) -> Chain:
         off = self.off_vertical(world)
         if off > 3.0 and self.waited < 10 and self.last_off - off > 0.5:
             self.last_off = off
             self.waited += 2
-            return Move(world.clip(world.hand), LOOSE, 2, None)
+            return [move(world.clip(world.hand), LOOSE, 2, None)]
         self.phase = StandPhase.DONE
         hang = float(world.hand[2] - world.pos(self.name)[2])  # the grip above the bar's centre
         stand = np.array([*world.hand[:2], self.half + hang + 0.003 + self.lessons.release_dz])
-        return chain([Move(world.clip(stand), LOOSE, 20, 0.005), Move(world.clip(stand), OPEN, 3, None),
-                      Move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
+        return chain([move(world.clip(stand), LOOSE, 20, 0.005), move(world.clip(stand), OPEN, 3, None),
+                      move(world.clip(stand), OPEN, 4, None)])  # fmt: skip
 
     def reflect(self, world: World, lessons: Lessons) -> None:
         """It did not hang vertical: tilt more; it did, but did not stand: let go lower."""

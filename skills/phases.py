@@ -12,10 +12,10 @@ from enum import Enum
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from faea.skills import Move
+    from faea.skills import Chain
     from faea.skills.world import World
 
-Step = Callable[["World"], "Move | None"]
+Step = Callable[["World"], "Chain | None"]
 
 
 def idle(world: World) -> None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from faea.contract.skills import FailureReason
-from faea.skills import Move
+from faea.skills import Chain, chain, move
 from faea.skills.clearing import UNDER_RISE, way_out
 from faea.skills.constants import (
     CLOSE_STEPS,
@@ -26,27 +26,14 @@ from faea.skills.constants import (
     TRANSIT_ANGLE,
 )
 from faea.skills.failure import Failure
-from faea.skills.grasping import Grasp, plan_grasp
+from faea.skills.grasping import Grasp, closed_on_nothing, held, plan_grasp
 from faea.skills.phases import PickPhase, PlacePhase, Step, idle
+from faea.skills.targets import ELONGATED, REACH_SLACK, reach_miss
 from faea.skills.world import World, wrap, yaw_of
 
 CLEARANCE = 0.08  # transit this far above the tallest thing around
-ELONGATED = 1.5  # a footprint this many times longer than wide has a long side to line up
 SHORT_DESCENT = 0.02  # a hand this far above the grasp point never got down to it
 SPLIT_CLOSE = 0.005  # ... this far above, a close aimed at it may end unreached (the server's 1 cm)
-REACH_SLACK = 0.005  # a hand target the reach pulls in by less than this is reached
-
-
-def chain(segments: list[Move]) -> Move:
-    """One step call running `segments` in order (the first, with the rest as its waypoints); a
-    segment that has waypoints of its own runs them where it stands."""
-    flat = [
-        Move(m.target, m.gripper, m.max_steps, m.tolerance, m.orientation, angle_tolerance=m.angle_tolerance)
-        for move in segments for m in (move, *move.waypoints)
-    ]  # fmt: skip
-    first, *rest = flat
-    return Move(first.target, first.gripper, first.max_steps, first.tolerance, first.orientation, rest,
-                first.angle_tolerance)  # fmt: skip
 
 
 @dataclass
@@ -65,7 +52,7 @@ class Pick:
     tried: int = 0
     descended: bool = False  # the descent to this grasp was made again once
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[PickPhase, Step] = {
             PickPhase.PLAN: self._approach,
             PickPhase.APPROACH: self._close,
@@ -75,7 +62,7 @@ class Pick:
         }
         return steps[self.phase](world)
 
-    def _close(self, world: World) -> Move | None:
+    def _close(self, world: World) -> Chain | None:
         """Over the grasp point: close there (and lift in the same call where the hand got down)."""
         assert self.grasp is not None
         # A rim grasp closes across the wall with the fingers 4 cm either side: it takes a larger miss.
@@ -87,49 +74,49 @@ class Pick:
             # The call ended before the descent did (a turn still under way stalls a segment
             # early): go down once more before closing.
             self.descended = True
-            return Move(world.clip(self.grasp.point), OPEN, 60, 0.005, orientation)
+            return [move(world.clip(self.grasp.point), OPEN, 60, 0.005, orientation)]
         # Close toward the grasp point: where the hand stopped above it (on a bowl's rim, the palm
         # on a tall object), the fingers press on down as they close.
         grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
-        close = Move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
+        close = move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
         if above > SPLIT_CLOSE:
             # A close that ends short of its target stops the call there: the lift in its own call.
             self.phase = PickPhase.CLOSED
-            return close
+            return [close]
         self.phase = PickPhase.LIFT
-        return chain([close, self._lift(world)])
+        return chain(close, self._lift(world))
 
-    def _lift_closed(self, world: World) -> Move:
+    def _lift_closed(self, world: World) -> Chain:
         self.phase = PickPhase.LIFT
         return self._lift(world)
 
-    def _check(self, world: World) -> Move | None:
+    def _check(self, world: World) -> Chain | None:
         if self.held(world):
             self.phase = PickPhase.DONE
             return None
         return self._retry(world, "the object did not rise with the hand")
 
-    def _lift(self, world: World) -> Move:
+    def _lift(self, world: World) -> Chain:
         assert self.grasp is not None
         orientation = world.down(self.grasp.yaw)
         lift = np.array([*world.hand[:2], self.lift_z])
         out = way_out(world, self.name)
         if out is None:
-            return Move(world.clip(lift), CLOSED, 60, 0.01, orientation)
+            return [move(world.clip(lift), CLOSED, 60, 0.01, orientation)]
         # Under an open drawer: a little up, out from under it, then up (`clearing`).
         risen = world.hand + np.array([0.0, 0.0, UNDER_RISE])
         return chain([
-            Move(world.clip(risen), CLOSED, 30, 0.01, orientation),
-            Move(world.clip(risen + out), CLOSED, 40, 0.01, orientation),
-            Move(world.clip(lift + out), CLOSED, 60, 0.01, orientation),
+            move(world.clip(risen), CLOSED, 30, 0.01, orientation),
+            move(world.clip(risen + out), CLOSED, 40, 0.01, orientation),
+            move(world.clip(lift + out), CLOSED, 60, 0.01, orientation),
         ])  # fmt: skip
 
-    def _approach(self, world: World) -> Move:
+    def _approach(self, world: World) -> Chain:
         grasp = self.grasp = plan_grasp(world, self.name, self.attempt)
         self.descended = False
         if self.offset is not None:
             grasp.point[:2] += self.offset[:2]
-        self.start_z = float(world.pos(self.name)[2])
+        self.start_z = world.box(self.name).top
         self.lift_z = max(world.tallest_top() + CLEARANCE, float(grasp.point[2]) + 0.12)
         top = world.box(self.name).top
         above = np.array([*grasp.point[:2], max(top + 0.05, float(grasp.point[2]) + 0.08)])
@@ -137,31 +124,30 @@ class Pick:
         orientation = world.down(grasp.yaw)
         self.phase = PickPhase.APPROACH
         segments = [
-            Move(
+            move(
                 world.clip(np.array([*above[:2], travel_z])), OPEN, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE
             ),
-            Move(world.clip(above), OPEN, 60, 0.01, orientation),
-            Move(world.clip(grasp.point), OPEN, 60, 0.005, orientation),
+            move(world.clip(above), OPEN, 60, 0.01, orientation),
+            move(world.clip(grasp.point), OPEN, 60, 0.005, orientation),
         ]
         if travel_z > float(world.hand[2]) + 0.02:  # rise first, then cross over
-            segments.insert(0, Move(world.clip(np.array([*world.hand[:2], travel_z])), OPEN, 40, 0.02))
+            segments.insert(0, move(world.clip(np.array([*world.hand[:2], travel_z])), OPEN, 40, 0.02))
         return chain(segments)
 
-    def _retry(self, world: World, why: str) -> Move | None:
+    def _retry(self, world: World, why: str) -> Chain | None:
         self.attempt += 1
         self.tried += 1
         if self.tried >= self.attempts:
-            closed = " (the fingers closed fully)" if world.gripper_gap() <= 0.002 else ""
+            closed = " (the fingers closed fully)" if closed_on_nothing(world) else ""
             detail = f"could not grasp {self.name}: {why}{closed} ({self.tried} attempts)"
             self.failed = Failure(FailureReason.GRASP_MISSED, detail, self.name)
             return None
         self.phase = PickPhase.PLAN
         clear = max(world.box(self.name).top + 0.06, float(world.hand[2]))  # just clear of it, for the next approach
-        return Move(world.clip(np.array([*world.hand[:2], clear])), OPEN, 30, 0.01)
+        return [move(world.clip(np.array([*world.hand[:2], clear])), OPEN, 30, 0.01)]
 
     def held(self, world: World) -> bool:
-        risen = float(world.pos(self.name)[2]) - self.start_z > HELD_RISE_FULL_LIFT
-        return risen and world.gripper_gap() > 0.002
+        return held(world, self.name, self.start_z, HELD_RISE_FULL_LIFT)
 
 
 Where = Callable[[World], tuple[np.ndarray, float]]
@@ -198,7 +184,7 @@ class Place:
             return None
         return wrap(yaw_of(direction) - yaw_of(long_dir) + 90.0) % 180.0 - 90.0
 
-    def next_move(self, world: World) -> Move | None:
+    def next_move(self, world: World) -> Chain | None:
         steps: dict[PlacePhase, Step] = {
             PlacePhase.CARRY: self._carry,
             PlacePhase.CORRECT: self._correct,
@@ -207,7 +193,7 @@ class Place:
         }
         return steps[self.phase](world)
 
-    def _carry(self, world: World) -> Move | None:
+    def _carry(self, world: World) -> Chain | None:
         goal, floor = self.where(world)
         if self.shift is not None:
             goal = goal.copy()
@@ -222,8 +208,8 @@ class Place:
         hand_goal = goal[:2] - offset[:2]
         orientation = world.down(wrap(world.hand_yaw() + turn)) if turn else None
         lift = world.clip(np.array([*world.hand[:2], carry_z]))
-        over = Move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
-        down = Move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
+        over = move(world.clip(np.array([*hand_goal, carry_z])), CLOSED, 100, 0.008, orientation)
+        down = move(world.clip(np.array([*hand_goal, release_z])), CLOSED, 60, 0.006, orientation)
         if self.snug or (turn and self._alignment(world) is not None):
             # Into a slot, or a region the object barely fits (an elongated object along an
             # elongated region; a book in a caddy's compartment): the object turns and swings
@@ -231,28 +217,21 @@ class Place:
             # down (`correct`): its body centred, not its origin (a book's origin is off its
             # middle; the origin stays well inside the region).
             self.phase, self._goal, self._release_z = PlacePhase.CORRECT, goal, release_z
-            return Move(lift, CLOSED, 40, 0.02, waypoints=[over])
+            return [move(lift, CLOSED, 40, 0.02), over]
         self.phase = PlacePhase.RELEASE
-        return Move(lift, CLOSED, 40, 0.02, waypoints=[over, down])
+        return [move(lift, CLOSED, 40, 0.02), over, down]
 
-    def _correct(self, world: World) -> Move | None:
+    def _correct(self, world: World) -> Chain | None:
         self.phase = PlacePhase.RELEASE
         hand_goal = world.hand[:2] + (self._goal[:2] - world.box(self.name).center[:2])
         above = world.clip(np.array([*hand_goal, world.hand[2]]))
-        down = Move(world.clip(np.array([*hand_goal, self._release_z])), CLOSED, 80, 0.006)
-        return Move(above, CLOSED, 40, 0.004, waypoints=[down])
+        down = move(world.clip(np.array([*hand_goal, self._release_z])), CLOSED, 80, 0.006)
+        return [move(above, CLOSED, 40, 0.004), down]
 
-    def _release(self, world: World) -> Move | None:
+    def _release(self, world: World) -> Chain | None:
         self.phase = PlacePhase.DONE
         up = world.clip(world.hand + np.array([0, 0, 0.1]))
-        return Move(world.clip(world.hand), OPEN, CLOSE_STEPS, waypoints=[Move(up, OPEN, 40, 0.01)])
-
-
-def reach_miss(world: World, hand_xy: np.ndarray, z: float | None) -> np.ndarray:
-    """How far (xy) the reach pulls a hand target at `hand_xy`, height `z`, in (nothing without a height)."""
-    if z is None:
-        return np.zeros(2)
-    return world.reachable(np.array([*hand_xy[:2], z]))[:2] - hand_xy[:2]
+        return [move(world.clip(world.hand), OPEN, CLOSE_STEPS), move(up, OPEN, 40, 0.01)]
 
 
 def into_room(
@@ -316,25 +295,3 @@ def carry_turn(
         _, turn, turned, moved = min(fits, key=lambda fit: fit[0])
         return turn, turned, moved
     return 0.0, offset, goal
-
-
-@dataclass
-class Sequence:
-    """Skills one after the other; fails with the first that fails."""
-
-    skills: list
-    failed: Failure | None = None
-    index: int = 0
-    placements: list = field(default_factory=list)  # (object, where) for each object the plan places
-
-    def next_move(self, world: World) -> Move | None:
-        while self.index < len(self.skills):
-            skill = self.skills[self.index]
-            move = skill.next_move(world)
-            if move is not None:
-                return move
-            if skill.failed is not None:
-                self.failed = skill.failed
-                return None
-            self.index += 1
-        return None

@@ -1,40 +1,48 @@
-"""Pushing an object along the table to a goal point: from behind it, or, where a fixture stands
-behind it, pressed down into it and dragged (a plate pushed toward a cabinet's side)."""
+"""Pushing an object along the table to a goal point: the one push of the library.
+
+The closed fingers start just behind the object on the line from it to the goal, low enough to
+meet its side, and push it through; each push is re-aimed from where the object got to (a pull is
+a push from the far side). Where a fixture stands behind the object, the push goes in two legs
+along the world axes, or, where nothing can get behind it, presses down into it and drags it (a
+plate pushed toward a cabinet's side). A push under a tight step budget (`direct`) is one straight
+stroke per call, aimed by what earlier tries taught (`Lessons.aim_deg`, `reach`).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from faea.contract.skills import FailureReason
-from faea.skills import Move
+from faea.skills import Chain, move
 from faea.skills.constants import CLOSED, TRANSIT_ANGLE
 from faea.skills.failure import Failure
 from faea.skills.grasping import palm_clear
-from faea.skills.pick_place import Where, chain
-from faea.skills.world import World, reach_along, unit, wrap
+from faea.skills.handling import PUSH_CLEAR, flat, rise_first, timed, turned
+from faea.skills.lessons import Lessons
+from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
 DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
 DRAG_PIECES = 16  # ... in at most this many waypoints: with the approach, one step call (20 waypoints at most)
+Point = Callable[[World], np.ndarray]
 
 
 @dataclass
 class Push:
-    """Slide an object along the table until its centre is within `tolerance` of a goal point.
-
-    The closed fingers, side by side across the push, start just behind the object on the line
-    from it to the goal, low enough to meet its side; each push is re-aimed from where the object
-    got to.
-    """
+    """Slide an object along the table until its centre is within `tolerance` of `where(world)`."""
 
     name: str
-    where: Where
+    where: Point
     tolerance: float = 0.015
     pushes: int = 5
+    direct: bool = False  # one straight stroke per call (a tight step budget), aimed by the lessons
+    lessons: Lessons = field(default_factory=Lessons)
     failed: Failure | None = None
     done: int = 0
     legs: list[np.ndarray] | None = None
+    start: np.ndarray | None = None
 
     def _legs(self, world: World, goal: np.ndarray) -> list[np.ndarray]:
         """Straight to the goal, or (where the hand could not get behind the object because a fixture
@@ -49,14 +57,13 @@ class Push:
 
     def _start_blocked(self, world: World, center: np.ndarray, goal: np.ndarray) -> bool:
         direction = unit(np.array([goal[0] - center[0], goal[1] - center[1], 0.0]))
-        start = center[:2] - direction[:2] * (reach_along(world, self.name, direction) + 0.025)
+        start = center[:2] - direction[:2] * (reach_along(world, self.name, direction) + PUSH_CLEAR)
         return world.fixture_at(start)
 
-    def next_move(self, world: World) -> Move | None:
-        final, _ = self.where(world)
+    def next_move(self, world: World) -> Chain | None:
         if self.legs is None:
-            self.legs = self._legs(world, final)
-        goal = self.legs[0]
+            self.legs = self._legs(world, self.where(world))
+        goal = self.legs[0] if len(self.legs) > 1 else self.where(world)
         center = world.box(self.name).center
         offset = np.array([goal[0] - center[0], goal[1] - center[1], 0.0])
         if float(np.linalg.norm(offset)) <= self.tolerance:
@@ -70,29 +77,50 @@ class Push:
             )
             self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
             return None
+        if self.start is None:
+            self.start = center.copy()
         self.done += 1
-        direction = unit(offset)
+        if self.direct:
+            return self._stroke(world, goal)
         if self._start_blocked(world, center, goal):
             return self._drag(world, center, goal)
+        return self._push(world, center, goal, unit(offset))
+
+    def _push(self, world: World, center: np.ndarray, goal: np.ndarray, direction: np.ndarray) -> Chain:
+        """Over the start, down beside the object, through to just short of the goal, and up."""
         reach = reach_along(world, self.name, direction)
         box = world.box(self.name)
         z = max(world.support_height(), box.bottom + min(0.02, (box.top - box.bottom) / 2))
-        start = np.array([*(center[:2] - direction[:2] * (reach + 0.025)), z])
+        start = np.array([*(center[:2] - direction[:2] * (reach + PUSH_CLEAR)), z])
         end = np.array([*(goal[:2] - direction[:2] * (reach + 0.012)), z])
         hover = max(float(world.hand[2]), box.top + 0.06)
         orientation = world.down(world.closing_yaw(np.cross([0.0, 0.0, 1.0], direction)))
-        segments = [
-            Move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
-            Move(
-                world.clip(np.array([*start[:2], hover])), CLOSED, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE
-            ),
-            Move(world.clip(start), CLOSED, 60, 0.006, orientation),
-            Move(world.clip(end), CLOSED, 120, 0.005, orientation),
-            Move(world.clip(end + np.array([0.0, 0.0, 0.05])), CLOSED, 30, 0.01, orientation),
+        return [
+            move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
+            move(world.clip(np.array([*start[:2], hover])), CLOSED, 80, 0.01, orientation, TRANSIT_ANGLE),
+            move(world.clip(start), CLOSED, 60, 0.006, orientation),
+            move(world.clip(end), CLOSED, 120, 0.005, orientation),
+            move(world.clip(end + np.array([0.0, 0.0, 0.05])), CLOSED, 30, 0.01, orientation),
         ]
-        return chain(segments)
 
-    def _drag(self, world: World, center: np.ndarray, goal: np.ndarray) -> Move:
+    def _stroke(self, world: World, goal: np.ndarray) -> Chain:
+        """One straight stroke (a tight step budget): behind it, low at three quarters of its centre's
+        height, through to where its centre meets the goal, turned and lengthened by the lessons."""
+        box = world.box(self.name)
+        direction = turned(flat(goal - box.center), self.lessons.aim_deg if self.done == 1 else 0.0)
+        back = reach_along(world, self.name, direction) + PUSH_CLEAR
+        z = max(world.support_height(), box.bottom + 0.75 * (box.center[2] - box.bottom))
+        behind = np.array([*(box.center[:2] - direction[:2] * back), z])
+        end = np.array([*(goal[:2] - direction[:2] * (back - PUSH_CLEAR - self.lessons.reach)), z])
+        hover = np.array([*behind[:2], box.top + 0.02])
+        return timed(world, [
+            *rise_first(world, float(hover[2]), CLOSED),
+            move(world.clip(hover), CLOSED, 40, 0.015),
+            move(world.clip(behind), CLOSED, 20, 0.008),
+            move(world.clip(end), CLOSED, 40, 0.01),
+        ])  # fmt: skip
+
+    def _drag(self, world: World, center: np.ndarray, goal: np.ndarray) -> Chain:
         """Where nothing can get behind it: press the closed fingers down into it as low as the
         workspace lets them (onto a plate's floor, inside its rim) and drag it along `DRAG_PACE` per
         waypoint. Pressed on its top and dragged at the controller's full speed, the fingers ride up
@@ -102,17 +130,30 @@ class Push:
         hover = max(float(world.hand[2]), box.top + 0.06)
         end = np.array([goal[0], goal[1], press[2]])
         pieces = min(DRAG_PIECES, max(1, int(np.ceil(float(np.linalg.norm(end - press)) / DRAG_PACE))))
-        drag = [Move(world.clip(press + (end - press) * (k + 1) / pieces), CLOSED, 15, 0.01) for k in range(pieces)]
+        drag = [move(world.clip(press + (end - press) * (k + 1) / pieces), CLOSED, 15, 0.01) for k in range(pieces)]
         # The hand turned so that its palm comes down clear of the fixture that blocks the push (the
         # palm reaches `PALM_ALONG` either side along the closing direction: a fixture a few
         # centimetres beyond the object's edge lies under it at the reset yaw, not a quarter turn off).
         yaws = [wrap(world.reset_yaw + turn) for turn in (0.0, 90.0, -90.0)]
         yaw = next((y for y in yaws if palm_clear(world, self.name, press, world.closing_direction(y))), yaws[0])
         orientation = world.down(yaw)
-        return chain([
-            Move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
-            Move(world.clip(np.array([*press[:2], hover])), CLOSED, 80, 0.01, orientation, angle_tolerance=TRANSIT_ANGLE),
-            Move(world.clip(press), CLOSED, 40, None, orientation),
+        return [
+            move(world.clip(np.array([*world.hand[:2], hover])), CLOSED, 40, 0.02),
+            move(world.clip(np.array([*press[:2], hover])), CLOSED, 80, 0.01, orientation, TRANSIT_ANGLE),
+            move(world.clip(press), CLOSED, 40, None, orientation),
             *drag,
-            Move(world.clip(end + np.array([0.0, 0.0, 0.06])), CLOSED, 30, 0.01),
-        ])  # fmt: skip
+            move(world.clip(end + np.array([0.0, 0.0, 0.06])), CLOSED, 30, 0.01),
+        ]
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """The object went off the line or stopped short: turn the aim by the miss, reach further."""
+        if self.start is None:
+            return
+        goal = self.where(world)
+        wanted, got = goal - self.start, world.box(self.name).center - self.start
+        miss = wrap(yaw_of(wanted) - yaw_of(got)) if float(np.linalg.norm(got[:2])) > 0.02 else 0.0
+        lessons.aim_deg += float(np.clip(miss, -15.0, 15.0))
+        short = float(np.linalg.norm(wanted[:2])) - float(np.dot(got[:2], flat(wanted)[:2]))
+        if short > 0:
+            lessons.reach += min(short, 0.05)
+        lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")

@@ -1,6 +1,7 @@
 """What the scripted agent knows of the world: only what `reset` and `step` returned.
 
-`World` wraps the reset result (action space, geometry, goal) and the latest state, and answers
+`World` wraps the reset result (`faea.contract.ResetResult`: action space, geometry, goal) and the
+latest state, and answers
 geometric questions with documented rules: an object's box in the world (from its size, box
 centre and pose), its top and footprint, the hand yaw that closes the fingers across a given
 direction, a hand orientation pointing straight down.
@@ -14,6 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from faea.contract.action import ActionSpace
+from faea.contract.goals import Predicate
+from faea.contract.results import Geometry, Goal, JointGeometry, ObjectGeometry, RegionGeometry, ResetResult
 from faea.contract.rotations import Pose, rpy_to_matrix
 
 
@@ -26,6 +30,15 @@ class Observed(dict):
 
     def __missing__(self, key: str) -> Any:
         raise NotSeen(key)
+
+
+LOOKS = 20  # get_obs calls to find an object that no state has shown yet
+
+
+def remembered(previous: dict[str, Any], state: dict[str, Any]) -> Observed:
+    """`state`, with each pose field it lacks (a missed detection) taken from `previous`."""
+    kept = {k: v for k, v in previous.items() if k.endswith(("_pos", "_rpy")) and k not in state}
+    return Observed({**state, **kept})
 
 
 @dataclass(frozen=True)
@@ -82,62 +95,84 @@ def unit(vector: np.ndarray) -> np.ndarray:
 
 
 class World:
-    """The reset result plus the latest state."""
+    """The reset result (`ResetResult`: action space, geometry, goal) plus the latest state."""
 
-    def __init__(self, opening: dict[str, Any]) -> None:
+    def __init__(self, opening: ResetResult) -> None:
         self.opening = opening
-        self.action = opening.get("action", {})
-        self.geometry = opening.get("geometry", {})
-        self.goal = opening.get("goal", {})
-        self.instruction = opening.get("instruction", "")
-        self.state: dict[str, Any] = opening.get("state", {})
-        self.low = np.asarray(self.action.get("position_low", [-9, -9, -9]), dtype=float)
-        self.high = np.asarray(self.action.get("position_high", [9, 9, 9]), dtype=float)
-        self.reset_yaw = float(self.state.get("hand_rpy", [180, 0, 0])[2])
+        self.action: ActionSpace = opening.action
+        self.geometry: Geometry = opening.geometry or Geometry()
+        self.goal: Goal = opening.goal or Goal()
+        self.instruction = opening.instruction
+        self.state: dict[str, Any] = dict(opening.state)
+        self.low = np.asarray(self.action.position_low, dtype=float)
+        self.high = np.asarray(self.action.position_high, dtype=float)
+        self.reset_yaw = float(opening.state.get("hand_rpy", [180, 0, 0])[2])
         self.base = self._robot_base()
-        self.rotates = bool(self.action.get("orientation_control"))
+        self.rotates = self.action.orientation_control
         # Which hand axis the fingers close along (the action space's closing_axis; default x, the
         # Panda's OSC site): a y axis turns every grasp yaw by 90°.
-        axis = np.asarray(self.action.get("closing_axis") or (1.0, 0.0, 0.0), dtype=float)
+        axis = np.asarray(self.action.closing_axis or (1.0, 0.0, 0.0), dtype=float)
         self.closing_offset = 90.0 if abs(axis[1]) > abs(axis[0]) else 0.0
 
     def _robot_base(self) -> np.ndarray:
         """The robot base, as the action space gives it (base_position), else the workspace's near
         side (the arm reaches from there)."""
-        base = self.action.get("base_position")
-        if base is not None:
-            return np.asarray(base, dtype=float)
+        if self.action.base_position is not None:
+            return np.asarray(self.action.base_position, dtype=float)
         return np.array([self.low[0] - 0.3, (self.low[1] + self.high[1]) / 2, self.low[2]])
+
+    @property
+    def predicates(self) -> list[Predicate]:
+        """The goal's predicates (none where the goal is unstated)."""
+        return list(self.goal.predicates or [])
+
+    def at_reset(self) -> World:
+        """The world as reset left it."""
+        return World(self.opening)
 
     def update(self, state: dict[str, Any]) -> None:
         self.state = state
 
     # --- objects ---------------------------------------------------------------------------------
 
-    def objects(self) -> dict[str, Any]:
-        return self.geometry.get("objects", {})
+    def objects(self) -> dict[str, ObjectGeometry]:
+        """Each object's geometry (none in vision mode, where the geometry lists only names)."""
+        objects = self.geometry.objects
+        return objects if isinstance(objects, dict) else {}
+
+    def joints(self) -> dict[str, JointGeometry]:
+        return self.geometry.joints or {}
+
+    def regions(self) -> dict[str, RegionGeometry]:
+        return self.geometry.regions or {}
+
+    def graspable(self, name: str) -> bool:
+        """Whether the geometry lets the gripper take the object (not marked `graspable: false`)."""
+        entry = self.objects().get(name)
+        return entry is None or entry.graspable is not False
 
     def has(self, name: str) -> bool:
-        return f"{name}_pos" in self.state or "pos" in self.objects().get(name, {})
+        entry = self.objects().get(name)
+        return f"{name}_pos" in self.state or (entry is not None and entry.pos is not None)
 
     def pos(self, name: str) -> np.ndarray:
+        """Where an object, a fixture or a region is: the state's `<name>_pos`, else its fixed pose."""
         if f"{name}_pos" in self.state:
             return np.asarray(self.state[f"{name}_pos"], dtype=float)
-        fixed = self.objects().get(name, {}).get("pos")
-        if fixed is None:
+        entry = self.objects().get(name) or self.regions().get(name)
+        if entry is None or entry.pos is None:
             raise NotSeen(f"{name}_pos")
-        return np.asarray(fixed, dtype=float)
+        return np.asarray(entry.pos, dtype=float)
 
     def rotation(self, name: str) -> np.ndarray:
-        rpy = self.state.get(f"{name}_rpy", self.objects().get(name, {}).get("rpy", [0, 0, 0]))
-        return rpy_to_matrix(rpy)
+        entry = self.objects().get(name)
+        fixed = entry.rpy if entry is not None and entry.rpy is not None else (0, 0, 0)
+        return rpy_to_matrix(self.state.get(f"{name}_rpy", fixed))
 
     def box(self, name: str) -> Box:
-        entry = self.objects().get(name, {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]})
+        entry = self.objects().get(name) or ObjectGeometry(size=(0.02, 0.02, 0.02))
         placed = Pose(self.pos(name), self.rotation(name))  # the object's frame; its box centre is in it
-        return Box(
-            placed.point(entry.get("center", [0, 0, 0])), placed.rotation, np.asarray(entry["size"], dtype=float)
-        )
+        return Box(placed.point(entry.center), placed.rotation, np.asarray(entry.size, dtype=float))
 
     # --- the hand --------------------------------------------------------------------------------
 
@@ -178,10 +213,12 @@ class World:
         """Where a target ends up (the action description's rule): in the workspace box, then pulled
         toward `reach_center` until inside the reach ellipsoid, alternating a few times."""
         clipped = np.clip(np.asarray(point, dtype=float), self.low, self.high)
-        center, radii = self.action.get("reach_center"), self.action.get("reach_radii")
-        if center is None or radii is None:
+        if self.action.reach_center is None or self.action.reach_radii is None:
             return clipped
-        center, radii = np.asarray(center, dtype=float), np.asarray(radii, dtype=float)
+        center, radii = (
+            np.asarray(self.action.reach_center, dtype=float),
+            np.asarray(self.action.reach_radii, dtype=float),
+        )
         for _ in range(4):
             scale = float(np.linalg.norm((clipped - center) / radii))
             if scale <= 1.0:
@@ -196,7 +233,7 @@ class World:
     def fixture_at(self, point: np.ndarray, margin: float = 0.03) -> bool:
         """Whether a fixture (a cabinet, a stove: an object with a fixed pose) stands at this xy."""
         for name, entry in self.objects().items():
-            if "pos" not in entry or f"{name}_pos" in self.state:
+            if entry.pos is None or f"{name}_pos" in self.state:
                 continue
             box = self.box(name)
             local = box.axes.T @ (np.array([point[0], point[1], box.center[2]]) - box.center)
