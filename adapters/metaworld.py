@@ -296,13 +296,17 @@ class MetaWorldAdapter:
     def scene(self) -> dict[str, Any]:
         """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
         model, data = self._env.model, self._env.data
-        objects = {"object": body_box(model, self._nearest_body(self._obs[4:7]), data)}
+        objects = {"object": body_box(model, self._object_body(), data)}
         if not loose(self.task.id):
             objects["object"]["graspable"] = False
         if self._has_second_object():
             objects["object2"] = {**body_box(model, self._nearest_body(self._obs[11:14]), data), "graspable": False}
         geometry = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
         return {"geometry": geometry, "goal": stated_goal(self.task.id)}
+
+    def _object_body(self) -> int:
+        """The body whose position the observation reports as the object."""
+        return self._nearest_body(self._obs[4:7])
 
     def _nearest_body(self, point: np.ndarray) -> int:
         """The body whose origin is nearest the point the observation reports (the object's)."""

@@ -19,7 +19,21 @@ from typing import Any
 
 SERVER_NAME = "sim"
 SIM_TOOLS = ("reset", "get_obs", "step", "check_success", "record")
-SKILL_TOOLS = ("pick", "place", "push", "open", "close", "turn_on", "turn_off")  # `faea serve --tools skills`
+# `faea serve --tools skills` (the same as `faea.contract.skills.SKILLS`, which this package may not import)
+SKILL_TOOLS = (
+    "pick",
+    "place",
+    "push",
+    "insert",
+    "upright",
+    "open",
+    "close",
+    "turn_on",
+    "turn_off",
+    "press",
+    "reach",
+    "wipe",
+)
 CODING_TOOLS = ("Bash", "Read", "Write", "Edit", "Glob", "Grep")
 # None: the Claude Code CLI's own default model (a pinned name would go stale as models ship); the
 # model the CLI reports it used is recorded in each run's meta.json. `--model` pins one.

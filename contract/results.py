@@ -101,7 +101,7 @@ class JointGeometry(BaseModel):
 
     of: str = Field(description="the object or fixture the joint belongs to")
     type: Literal["slide", "hinge"]
-    unit: Literal["m", "rad"]
+    unit: Literal["m", "rad"] | None = Field(None, description="what its positions are in: metres (slide), radians")
     range: tuple[float, float] | None = Field(None, description="the joint's limits")
     open: tuple[float | None, float | None] | None = Field(None, description="its open range (null: unbounded)")
     closed: tuple[float | None, float | None] | None = Field(None, description="its closed range")

@@ -1,7 +1,7 @@
 """Scripted strategies: from what the tools returned to the next `step` call.
 
-A strategy sees only what the tools return: the reset result (instruction, action space, scene
-geometry, goal, state) and then each state `step` returns. It answers one step call (a `Chain` of segments) at a time. It is
+A strategy sees only what the tools return: the reset result (action space, scene geometry, goal,
+state) and then each state `step` returns. It answers one step call (a `Chain` of segments) at a time. It is
 the embedded default agent, and a check that the tools are sufficient and the action conversion
 faithful. One module per benchmark, imported when first asked for.
 """
@@ -100,7 +100,7 @@ STRATEGIES: dict[str, str] = {
     "libero": "faea.skills.goals:GoalStrategy",
     "robosuite": "faea.skills.goals:GoalStrategy",
 }
-# benchmark -> "module:function"; the function tells whether a task id is covered.
+# benchmark -> "module:function"; the function tells from the task id whether it is covered.
 COVERAGE: dict[str, str] = {
     "metaworld": "faea.skills.metaworld:covers",
     "fake": "faea.skills.fake:covers",
@@ -125,10 +125,10 @@ def strategy_for(benchmark: str, task: str) -> Strategy:
     return _load(STRATEGIES, benchmark)(task)
 
 
-def covers(benchmark: str, task: str, instruction: str) -> bool:
-    """Whether the scripted agent has a strategy for this task, as far as its id and its catalogued
-    instruction tell (the plan itself is made at reset, from the structured goal and the state)."""
+def covers(benchmark: str, task: str, _instruction: str = "") -> bool:
+    """Whether the scripted agent has a strategy for this task, as far as its id tells (the instruction is
+    not read: the plan is made at reset, from the structured goal and the state)."""
     try:
-        return bool(_load(COVERAGE, benchmark)(task, instruction))
+        return bool(_load(COVERAGE, benchmark)(task))
     except NoSkillError:
         return False

@@ -11,7 +11,7 @@ from faea.skills import Chain, TryReport, move
 from faea.skills.failure import Failure
 
 
-def covers(task: str, instruction: str) -> bool:
+def covers(task: str) -> bool:
     return True  # every fake task has a cube (or a goal) to move to; the fault tasks fail on their own
 
 

@@ -130,5 +130,5 @@ class GoalStrategy:
             self.lessons.careful(previous, type(running).__name__)
 
 
-def covers(task: str, instruction: str) -> bool:
+def covers(task: str) -> bool:
     return True  # whether every predicate has a skill is known at reset, from the goal

@@ -17,7 +17,7 @@ from faea.skills.failure import Failure
 STEPS_PER_CALL_SCHEDULE = (5, 2, 1)
 
 
-def covers(task: str, instruction: str) -> bool:
+def covers(task: str) -> bool:
     return task.endswith("-v3")
 
 

@@ -165,6 +165,28 @@ def test_strategies_import_no_simulator_but_the_metaworld_expert(benchmark: str)
         assert "metaworld.policies" in report["modules"]
 
 
+# What the skill library imports besides the standard library and the faea packages of its row: the
+# contract's pydantic, numpy, the MCP client, and (in the MetaWorld expert alone, as above) metaworld.
+SKILLS_THIRD_PARTY = {"numpy", "pydantic", "mcp", "typing_extensions"}
+
+
+def test_the_skill_library_imports_only_the_contract_the_mcp_client_and_numpy():
+    stdlib = set(sys.stdlib_module_names)
+    problems = []
+    for path in sorted((ROOT / "skills").glob("*.py")):
+        allowed = SKILLS_THIRD_PARTY | ({"metaworld"} if path.name == "metaworld.py" else set())
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            for name in names:
+                top = name.split(".")[0]
+                faea = ".".join(name.split(".")[:2]) in MAY_IMPORT["faea.skills"]
+                if top not in stdlib and top not in allowed and not faea:
+                    problems.append(f"skills/{path.name} imports {name}")
+    assert not problems, "\n".join(problems)
+
+
 # --- size --------------------------------------------------------------------------------------
 
 MAX_MODULE_LINES = 400

@@ -21,7 +21,7 @@ from typing import Any
 
 from typing_extensions import Self
 
-from faea.skills import strategy_for
+from faea.skills import step_arguments, strategy_for
 
 TOOL_PREFIX = "mcp__sim__"
 
@@ -60,7 +60,7 @@ class ScriptedModel:
             if self.scenario == "wander":
                 return self._use("step", {"target": self._state["hand_pos"], "gripper": -1, "max_steps": 1})
             move = self.strategy.next_move(self._state)
-            return self._use("step", move.arguments())
+            return self._use("step", step_arguments(move))
 
     def _use(self, tool: str, arguments: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
         block = {

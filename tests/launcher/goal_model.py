@@ -1,7 +1,7 @@
 """A generic fake model for the real Claude Code CLI offline: it knows no task, only what the tools return.
 
 It reads `reset`'s structured goal and plays it, either over the skill tier (`GoalModel("skills")`: the
-skill calls `faea.skills.goal_client.skill_calls` derives from the goal, one tool call each) or over the
+skill calls `faea.skills.plan.plan` derives from the goal, one tool call each) or over the
 five primitives (`GoalModel("primitives")`: the library's goal plan, `GoalStrategy`, as one `step` call
 per move). Then `check_success`; solved: done; not: reset and play again, up to `tries`. It counts the
 characters of every request body (what a model would read: each request resends the conversation).
@@ -12,10 +12,11 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from faea.skills import TryReport
-from faea.skills.goal_client import skill_calls
+from faea.contract import ResetResult
+from faea.skills import TryReport, step_arguments
 from faea.skills.goals import GoalStrategy
-from faea.skills.world import Observed
+from faea.skills.plan import plan
+from faea.skills.world import Observed, World
 from tests.launcher.fake_anthropic import ScriptedModel
 
 DONE = [{"type": "text", "text": "The task is solved."}], "end_turn"
@@ -53,9 +54,10 @@ class GoalModel(ScriptedModel):
         self.resets += 1
         return self._use("reset", {})
 
-    def _start(self, opening: dict[str, Any]) -> None:
+    def _start(self, payload: dict[str, Any]) -> None:
+        opening = ResetResult.model_validate(payload)
         if self.tier == "skills":
-            self._pending = [(tool, arguments) for _, tool, arguments in skill_calls(opening)]
+            self._pending = [(c.call.tool, dict(c.call.arguments)) for c in plan(World(opening))]
         else:
             previous = None if self._plan is None else TryReport(self.resets - 1, False, 0, {})
             self._plan = self._plan or GoalStrategy("")
@@ -69,4 +71,4 @@ class GoalModel(ScriptedModel):
             return self._use(tool, arguments)
         assert self._plan is not None
         move = self._plan.next_move(Observed(payload["state"]))
-        return self._use("check_success", {}) if move is None else self._use("step", move.arguments())
+        return self._use("check_success", {}) if move is None else self._use("step", step_arguments(move))

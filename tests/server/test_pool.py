@@ -48,9 +48,12 @@ async def trajectory(worker: Worker, seed: int) -> list[bytes]:
     hand = reset.state["hand_pos"]
     thing = _an_object(reset.state) or (hand[0] + 0.05, hand[1], hand[2] - 0.04)
     moves = [
-        (Segment((hand[0] + 0.05, hand[1], hand[2] - 0.04), gripper=-1.0, max_steps=12),),
-        (Segment((thing[0], thing[1], thing[2] + 0.01), gripper=-1.0, max_steps=30),),
-        (Segment((thing[0], thing[1], thing[2]), gripper=1.0, max_steps=10), Segment(tuple(hand), 1.0, 10)),
+        (Segment(target=[hand[0] + 0.05, hand[1], hand[2] - 0.04], gripper=-1.0, max_steps=12),),
+        (Segment(target=[thing[0], thing[1], thing[2] + 0.01], gripper=-1.0, max_steps=30),),
+        (
+            Segment(target=[thing[0], thing[1], thing[2]], gripper=1.0, max_steps=10),
+            Segment(target=list(hand), gripper=1.0, max_steps=10),
+        ),  # fmt: skip
     ]
     replies = [reset]
     for segments in moves:
@@ -142,7 +145,9 @@ async def test_a_spoiled_simulator_is_rebuilt_not_handed_on():
     try:
         await worker.call(protocol.Reset(0), timeout=TIMEOUT)
         with pytest.raises(Exception, match="physics diverged"):
-            await worker.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 100, 2.0), timeout=TIMEOUT)
+            await worker.call(
+                protocol.Step((Segment(target=[0, 0, 0.1], gripper=0.0, max_steps=5),), 100, 2.0), timeout=TIMEOUT
+            )
         assert worker.reusable, "the process lives and is in step"
         assert (await worker.restart(protocol.Start("fake", "unstable"), TIMEOUT)).reused is False
     finally:
@@ -159,7 +164,10 @@ async def test_a_worker_is_reset_only_for_the_same_settings_and_forgets_its_sess
     try:
         reset = await worker.call(protocol.Reset(0), timeout=TIMEOUT)
         hand = reset.state["hand_pos"]
-        await worker.call(protocol.Step((Segment((hand[0] + 0.05, *hand[1:]), 0.0, 6),), 100, 2.0), timeout=TIMEOUT)
+        await worker.call(
+            protocol.Step((Segment(target=[hand[0] + 0.05, *hand[1:]], gripper=0.0, max_steps=6),), 100, 2.0),
+            timeout=TIMEOUT,
+        )
         assert (await worker.call(protocol.Observe(), timeout=TIMEOUT)).delayed is not None
         logged = protocol.Start("fake", "reach", latency=3, log_path=os.devnull)
         assert (await worker.restart(logged, TIMEOUT)).reused is True, "a log of its own is no new setting"
@@ -210,7 +218,9 @@ async def test_a_crashed_or_cut_off_worker_is_never_handed_on(tmp_path: Path):
         hung = await pool.acquire(protocol.Start("fake", "hang"), TIMEOUT)
         await hung.call(protocol.Reset(0), timeout=TIMEOUT)
         with anyio.move_on_after(1.0):  # the caller gives up mid-call: the reply may still come
-            await hung.call(protocol.Step((Segment((0, 0, 0.1), 0.0, 5),), 100, 2.0), timeout=TIMEOUT)
+            await hung.call(
+                protocol.Step((Segment(target=[0, 0, 0.1], gripper=0.0, max_steps=5),), 100, 2.0), timeout=TIMEOUT
+            )
         assert not hung.reusable
         await pool.release(hung)
         assert pool.idle_pids == [] and not hung.alive

@@ -9,10 +9,9 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import SIM_TOOLS, SKILL_TOOLS
-from faea.contract.skills import NEXT_MOVES, FailureReason
+from faea.contract.skills import NEXT_MOVES, SKILLS, FailureReason
 from faea.server.episode import load_episode
 from faea.server.replay import replay
-from faea.skills.tier import SKILLS
 from tests.conftest import call_ok, session_dir
 
 pytestmark = pytest.mark.anyio
@@ -25,9 +24,9 @@ async def test_the_primitive_tier_serves_five_tools_and_the_skill_tier_the_skill
         listed = {t.name: t for t in (await client.list_tools()).tools}
     assert set(listed) == {*SIM_TOOLS, *SKILL_TOOLS} and set(SKILL_TOOLS) == set(SKILLS)
     place = listed["place"]
-    assert place.input_schema["properties"]["relation"]["enum"] == ["on", "in"]
+    assert place.input_schema["properties"]["relation"]["enum"] == ["on", "in", "at", "beside", "above"]
     assert set(place.input_schema["required"]) == {"object", "target"}
-    assert "pick first" in place.description and place.output_schema["properties"]["reason"]
+    assert "pick it first" in place.description and place.output_schema["properties"]["reason"]
 
 
 async def test_bad_names_and_missing_fixtures_are_typed_failures_that_say_what_is_valid(client_factory, tmp_path: Path):
@@ -53,7 +52,6 @@ async def test_a_skill_runs_as_the_sessions_own_steps_in_one_logged_call(client_
         limit = (await call_ok(client, "reset"))["action"]["max_episode_steps"]
         picked = await call_ok(client, "pick", object="cube")
         assert picked["step_calls"] >= 1 and picked["steps"] == picked["t"] > 0
-        assert sum(s["steps"] for s in picked["segments"]) == picked["steps"]
         assert picked["outcome"] in ("done", "failed") and (picked["outcome"] == "done") == (
             picked.get("reason") is None
         )
@@ -75,5 +73,5 @@ async def test_libero_pick_and_place_through_the_skill_tier_is_recorded_and_repl
         verdict = await call_ok(client, "check_success")
     assert verdict["success"]
     episode = load_episode(session_dir(tmp_path) / "episode.json")
-    assert len(episode["actions"]) == len(picked["segments"]) + len(placed["segments"])
+    assert sum(a["steps"] for a in episode["actions"]) == placed["t"], "every control step the skills ran is recorded"
     assert (await replay(episode))["success"], "replay re-runs the skills' steps and confirms the success"

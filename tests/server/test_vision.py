@@ -51,7 +51,8 @@ async def test_vision_mode_hides_poses_and_keeps_the_hand_and_goal(tmp_path: Pat
     for state in (opening["state"], stepped["state"]):
         assert set(state) == {"hand_pos", "hand_rpy", "gripper_opening", "goal_pos"}, state
     assert set(observed) == {"t", "hand_pos", "hand_rpy", "gripper_opening", "goal_pos"}
-    assert opening["geometry"] == {"objects": ["object"]}, "names stay, sizes go"
+    assert opening["geometry"] == {"objects": ["object"], "regions": {"goal": {}}}, "names stay, sizes go"
+    assert opening["goal"]["predicates"] == [{"name": "At", "object": "object", "target": "goal"}]
     assert "vision-only" in opening["observation"] and "Vision-only" in descriptions["get_obs"]
 
 

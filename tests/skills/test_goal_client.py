@@ -11,29 +11,33 @@ from mcp.client import Client
 
 from faea.server.session import ServerConfig
 from faea.server.tools import build_server
-from faea.skills import NoSkillError
-from faea.skills.goal_client import skill_calls, solve_goal
+from faea.skills.goal_client import solve_goal
 from faea.skills.mcp_tools import McpTools
+from faea.skills.plan import plan
+from faea.skills.world import World
+from tests.skills.worlds import world
 
 
-def opening(predicates: list[list[str]], instruction: str = "", drawer_open: bool = False) -> dict[str, Any]:
+def opening(predicates: list[tuple[Any, ...]], drawer_open: bool = False, graspable: bool = True) -> World:
     cube = {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]}
     joint = {"of": "cabinet_1", "type": "slide", "range": [-0.16, 0.0], "open": [None, -0.1], "closed": [-0.005, None]}
-    return {
-        "instruction": instruction,
-        "action": {"position_low": [-0.4, -0.4, 0.9], "position_high": [0.2, 0.4, 1.4]},
-        "geometry": {
-            "objects": {"bowl_1": cube, "plate_1": cube},
-            "regions": {"cabinet_1_top_region": {"size": [0.1, 0.1, 0.05], "joints": ["cabinet_1_top"]}},
-            "joints": {"cabinet_1_top": joint},
-        },
-        "goal": {"predicates": predicates},
-        "state": {"hand_pos": [0, 0, 1.2], "cabinet_1_top_qpos": -0.15 if drawer_open else 0.0},
+    knob = {"of": "stove_1", "type": "hinge", "on": [0.5, None], "off": [None, 0.0]}
+    geometry = {
+        "objects": {"bowl_1": cube, "plate_1": {**cube, **({} if graspable else {"graspable": False})}},
+        "regions": {"cabinet_1_top_region": {"size": [0.1, 0.1, 0.05], "joints": ["cabinet_1_top"]}},
+        "joints": {"cabinet_1_top": joint, "stove_1_knob": knob},
     }
+    state = {"hand_pos": [0, 0, 1.2], "cabinet_1_top_qpos": -0.15 if drawer_open else 0.0, "stove_1_knob_qpos": 0.0}
+    action = {"position_low": [-0.4, -0.4, 0.9], "position_high": [0.2, 0.4, 1.4]}
+    return world(action, geometry, state, goal=predicates)
+
+
+def calls_for(w: World) -> list[tuple[str, str, dict[str, Any]]]:
+    return [(c.predicate, c.call.tool, c.call.arguments) for c in plan(w)]
 
 
 def test_each_predicate_becomes_its_skill_calls_in_the_goals_order():
-    calls = skill_calls(opening([["On", "bowl_1", "plate_1"], ["TurnOn", "stove_1"], ["Close", "cabinet_1"]]))
+    calls = calls_for(opening([("On", "bowl_1", "plate_1"), ("TurnOn", "stove_1"), ("Close", "cabinet_1")]))
     assert [(tool, arguments) for _, tool, arguments in calls] == [
         ("turn_on", {"fixture": "stove_1"}),
         ("pick", {"object": "bowl_1"}),
@@ -43,23 +47,23 @@ def test_each_predicate_becomes_its_skill_calls_in_the_goals_order():
 
 
 def test_a_closed_container_is_opened_first_once_and_counted_as_its_own_predicate():
-    calls = skill_calls(opening([["In", "bowl_1", "cabinet_1_top_region"]]))
+    calls = calls_for(opening([("In", "bowl_1", "cabinet_1_top_region")]))
     assert [(label, tool) for label, tool, _ in calls] == [
-        ("['Open', 'cabinet_1_top_region']", "open"),
-        ("['In', 'bowl_1', 'cabinet_1_top_region']", "pick"),
-        ("['In', 'bowl_1', 'cabinet_1_top_region']", "place"),
+        ("Open(cabinet_1_top_region)", "open"),
+        ("In(bowl_1, cabinet_1_top_region)", "pick"),
+        ("In(bowl_1, cabinet_1_top_region)", "place"),
     ]
-    already = skill_calls(opening([["In", "bowl_1", "cabinet_1_top_region"]], drawer_open=True))
+    already = calls_for(opening([("In", "bowl_1", "cabinet_1_top_region")], drawer_open=True))
     assert [tool for _, tool, _ in already] == ["pick", "place"]
-    opened = skill_calls(opening([["Open", "cabinet_1_top_region"], ["In", "bowl_1", "cabinet_1_top_region"]]))
+    opened = calls_for(opening([("Open", "cabinet_1_top_region"), ("In", "bowl_1", "cabinet_1_top_region")]))
     assert [tool for _, tool, _ in opened] == ["open", "pick", "place"]
 
 
-def test_push_where_the_instruction_says_push_and_no_skill_for_an_unknown_predicate():
-    pushed = skill_calls(opening([["On", "plate_1", "cabinet_1_top_region"]], "push the plate to the front", True))
+def test_an_object_the_geometry_marks_not_graspable_is_pushed_and_a_held_tool_is_not_picked_twice():
+    pushed = calls_for(opening([("On", "plate_1", "cabinet_1_top_region")], drawer_open=True, graspable=False))
     assert [tool for _, tool, _ in pushed] == ["push"]
-    with pytest.raises(NoSkillError, match=r"no skill tool brings about the goal \['Stack', 'bowl_1'\]"):
-        skill_calls(opening([["Stack", "bowl_1"]]))
+    held = calls_for(opening([("Holding", "bowl_1"), ("Inserted", "bowl_1", "plate_1")]))
+    assert [tool for _, tool, _ in held] == ["pick", "insert"], "the tool picked for Holding is still in the hand"
 
 
 @pytest.mark.anyio

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from faea.skills.clearing import UNDER_RISE, way_out
+from faea.skills.constants import CLOSED
 from faea.skills.grasping import CHORD_GAP, PAD_HALF, plan_grasp
-from faea.skills.pick_place import CLOSED, Pick
+from faea.skills.pick_place import Pick
 from faea.skills.world import World
 from tests.skills.test_strategy_rules import libero_world
 
@@ -100,8 +101,8 @@ def test_the_pick_of_a_bowl_under_a_drawer_rises_a_little_slides_out_then_lifts(
     assert pick.grasp is not None
     world.update({**world.state, "hand_pos": pick.grasp.point.tolist()})  # down at the grasp point
     close = pick.next_move(world)
-    assert close is not None and close.gripper == CLOSED
-    rise, slide, lift = (np.asarray(m.target) for m in close.waypoints)
+    assert close is not None and close[0].gripper == CLOSED
+    rise, slide, lift = (np.asarray(m.target) for m in close[1:])
     start = pick.grasp.point
     assert rise[2] == pytest.approx(start[2] + UNDER_RISE, abs=1e-3) and np.allclose(rise[:2], start[:2], atol=1e-3)
     assert slide[2] == pytest.approx(rise[2], abs=1e-3) and slide[0] < start[0] - 0.05

@@ -12,14 +12,15 @@ import pytest
 from faea.skills.articulation import Turn, reached
 from faea.skills.clearing import UNDER_RISE, drawers_overhead, footprint, overlap
 from faea.skills.constants import CLOSED
+from faea.skills.doors import UNLATCH_TURN, OpenDoor
 from faea.skills.grasping import palm_clear, plan_grasp
 from faea.skills.phases import DoorPhase
 from faea.skills.pick_place import Pick
 from faea.skills.pushing import DRAG_PACE, Push
-from faea.skills.robosuite import UNLATCH_TURN, OpenDoor
 from faea.skills.world import World
 from tests.skills.test_grasp_rules import drawer_world as drawer_over_bowl
 from tests.skills.test_strategy_rules import cheese_world, drawer_world, libero_world, stove
+from tests.skills.worlds import world as built_world
 
 
 def test_a_lift_from_under_an_open_drawer_does_not_meet_the_drawers_floor():
@@ -29,7 +30,7 @@ def test_a_lift_from_under_an_open_drawer_does_not_meet_the_drawers_floor():
     pick.next_move(world)
     assert pick.grasp is not None
     world.update({**world.state, "hand_pos": pick.grasp.point.tolist()})
-    rise, slide, _ = (np.asarray(m.target) for m in pick.next_move(world).waypoints)
+    rise, slide, _ = (np.asarray(m.target) for m in pick.next_move(world)[1:])
     (area, floor), *_ = drawers_overhead(world)
     bowl = world.box("bowl_1")
     assert bowl.top + UNDER_RISE < floor, "the first rise stays below the drawer"
@@ -65,9 +66,9 @@ GOAL = np.array([-0.05, 0.21, 0.895])
 def test_a_drag_does_not_ride_over_the_rim_of_the_plate_it_pushes():
     # Pressed on its top and dragged at full speed, the fingers rode over the rim, moving the plate ~1 cm.
     world = plate_by_cabinet()
-    move = Push("plate_1", lambda w: (GOAL, 0.9)).next_move(world)
+    move = Push("plate_1", lambda w: GOAL).next_move(world)
     assert move is not None
-    press, *drag = (np.asarray(m.target) for m in move.waypoints[1:-1])
+    press, *drag = (np.asarray(m.target) for m in move[2:-1])
     assert press[2] < world.box("plate_1").top, "the fingers press inside the rim, below its top"
     steps = np.linalg.norm(np.diff(np.array([press, *drag])[:, :2], axis=0), axis=1)
     assert len(drag) > 1 and np.all(steps <= DRAG_PACE + 1e-9), "the drag goes a few centimetres a waypoint"
@@ -76,9 +77,9 @@ def test_a_drag_does_not_ride_over_the_rim_of_the_plate_it_pushes():
 def test_a_drag_does_not_press_the_palm_into_the_fixture_behind_the_plate():
     # At the reset yaw the palm's long side came down on the cabinet beside the plate.
     world = plate_by_cabinet()
-    move = Push("plate_1", lambda w: (GOAL, 0.9)).next_move(world)
+    move = Push("plate_1", lambda w: GOAL).next_move(world)
     assert move is not None
-    press, orientation = np.asarray(move.waypoints[1].target), move.waypoints[1].orientation
+    press, orientation = np.asarray(move[2].target), move[2].orientation
     assert orientation is not None
     at_reset = world.closing_direction(world.reset_yaw)
     assert not palm_clear(world, "plate_1", press, at_reset), "at the reset yaw the palm meets the cabinet"
@@ -97,20 +98,19 @@ def test_a_knob_reading_its_off_bound_is_still_turned_off():
     world = libero_world(state, geometry, "turn off the stove")
     assert not reached(world, "stove_1_button", "off")
     grip = Turn("stove_1_button", "off").next_move(world)
-    assert grip is not None and grip.waypoints[-1].gripper == CLOSED
+    assert grip is not None and grip[-1].gripper == CLOSED
 
 
 def test_a_latched_lever_is_turned_past_its_latch_and_short_of_its_stop():
     # The lever turns down through a quarter turn to its stop; the latch frees by 75°.
     assert math.radians(75.0) < UNLATCH_TURN < math.radians(90.0)
-    opening = {
-        "action": {"position_low": [-0.5, -0.5, 0.8], "position_high": [0.5, 0.5, 1.5], "orientation_control": True},
-        "state": {"hand_pos": [0.0, 0.0, 1.1], "hand_rpy": [180.0, 0.0, 0.0], "handle_qpos": 0.3,
-                  "handle_pos": [0.1, 0.0, 1.0], "hinge_qpos": 0.0},
-    }  # fmt: skip
-    door = OpenDoor(phase=DoorPhase.TURN, shaft=np.array([0.1, 0.1, 1.0]), lever=np.array([0.0, -1.0, 0.0]))
+    action = {"position_low": [-0.5, -0.5, 0.8], "position_high": [0.5, 0.5, 1.5], "orientation_control": True}
+    state = {"hand_pos": [0.0, 0.0, 1.1], "hand_rpy": [180.0, 0.0, 0.0], "handle_qpos": 0.3,
+             "handle_pos": [0.1, 0.0, 1.0], "hinge_qpos": 0.0}  # fmt: skip
+    door = OpenDoor("hinge", "handle", phase=DoorPhase.TURN, shaft=np.array([0.1, 0.1, 1.0]),
+                    lever=np.array([0.0, -1.0, 0.0]))  # fmt: skip
     door.normal, door.radius = np.array([-1.0, 0.0, 0.0]), 0.1
-    move = door.next_move(World(opening))
+    move = door.next_move(built_world(action, state=state))
     assert move is not None
-    last = np.asarray((move.waypoints or [move])[-1].target)
+    last = np.asarray(move[-1].target)
     assert last == pytest.approx(door.arc(UNLATCH_TURN, 0.01), abs=1e-6), "the last waypoint is at the unlatch turn"

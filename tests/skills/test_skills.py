@@ -12,12 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from faea.contract import ResetResult
 from faea.server.episode import load_episode
 from faea.server.replay import replay
 from faea.skills import NoSkillError
 from faea.skills.agent import solve
-from faea.skills.goals import GoalStrategy, plan
+from faea.skills.goals import GoalStrategy
 from faea.skills.lessons import Lessons
+from faea.skills.plan import plan
 from faea.skills.world import World
 from tests.conftest import call_ok, session_dir
 
@@ -48,7 +50,7 @@ async def test_a_bad_first_grasp_is_corrected_on_the_second_try(client_factory, 
     # on air. Reflection reads why, drops the correction and plans a fresh grasp.
     task, can = "libero_object/0", "alphabet_soup_1"
     lessons = Lessons(grasp_offset={can: np.array([0.06, 0.0])})
-    strategy = GoalStrategy(task, lessons=lessons, grasp_attempts=1)
+    strategy = GoalStrategy(task, lessons=lessons)
     async with client_factory(benchmark="libero", task=task) as client:
         report = await solve(client, "libero", task, video=False, strategy=strategy)
     assert report["success"] and report["tries"] == 2, report
@@ -58,9 +60,9 @@ async def test_a_bad_first_grasp_is_corrected_on_the_second_try(client_factory, 
     assert (await replay(load_episode(session_dir(tmp_path) / "episode.json")))["success"]
 
 
-async def test_a_goal_without_a_skill_names_it(client_factory):
+async def test_a_goal_the_vocabulary_cannot_state_is_no_plan_and_says_why(client_factory):
     async with client_factory(benchmark="libero", task="libero_object/0") as client:
         opening = await call_ok(client, "reset")
-    opening["goal"] = {"predicates": [["Stack", "alphabet_soup_1", "basket_1"]]}
-    with pytest.raises(NoSkillError, match=r"no scripted skill for the goal \['Stack'.*ANTHROPIC_API_KEY"):
-        plan(World(opening))
+    opening["goal"] = {"unstated": "the task's check is not in the vocabulary"}
+    with pytest.raises(NoSkillError, match=r"the task's check is not in the vocabulary.*ANTHROPIC_API_KEY"):
+        plan(World(ResetResult.model_validate(opening)))

@@ -13,32 +13,46 @@ import numpy as np
 import pytest
 
 from faea.contract.skills import FailureReason
-from faea.skills import Move
+from faea.skills import Chain
 from faea.skills.articulation import MoveJoint, Turn
-from faea.skills.goals import place_target, plan
+from faea.skills.constants import CLOSED, OPEN
 from faea.skills.grasping import plan_grasp
+from faea.skills.lessons import Lessons
+from faea.skills.library import build
 from faea.skills.phases import JointPhase
-from faea.skills.pick_place import CLOSED, OPEN, Pick, Place
+from faea.skills.pick_place import Pick, Place
+from faea.skills.plan import plan
 from faea.skills.pushing import DRAG_PACE, Push
+from faea.skills.targets import place_target, region_room
 from faea.skills.world import World, wrap
+from tests.skills.worlds import world as built_world
 
 WRIST_RANGE = 150.0  # degrees either side of the reset yaw the action description promises
 
 
-def libero_world(state: dict[str, Any], geometry: dict[str, Any], instruction: str = "") -> World:
-    opening = {
-        "instruction": instruction,
-        "action": {
-            "position_low": [-0.4, -0.4, 0.91],
-            "position_high": [0.2, 0.4, 1.5],
-            "orientation_control": True,
-            "closing_axis": [1.0, 0.0, 0.0],
-            "base_position": [-0.66, 0.0, 0.912],
-        },
-        "geometry": geometry,
-        "state": {"hand_pos": [-0.2, 0.0, 1.17], "hand_rpy": [180.0, 0.0, 90.0], "gripper_opening": 0.08, **state},
-    }
-    return World(opening)
+LIBERO_ACTION = {
+    "position_low": [-0.4, -0.4, 0.91],
+    "position_high": [0.2, 0.4, 1.5],
+    "orientation_control": True,
+    "closing_axis": [1.0, 0.0, 0.0],
+    "base_position": [-0.66, 0.0, 0.912],
+}
+
+
+def libero_world(
+    state: dict[str, Any],
+    geometry: dict[str, Any],
+    instruction: str = "",
+    goal: list[tuple[Any, ...]] | None = None,
+    **action: Any,
+) -> World:
+    hand = {"hand_pos": [-0.2, 0.0, 1.17], "hand_rpy": [180.0, 0.0, 90.0], "gripper_opening": 0.08}
+    return built_world({**LIBERO_ACTION, **action}, geometry, {**hand, **state}, instruction, goal)
+
+
+def built(world: World, tool: str, **arguments: Any) -> Any:
+    """The library's skill for one call in `world` (or the failure that says why there is none)."""
+    return build(world, tool, arguments, Lessons())
 
 
 def stove(qpos: float, bar: list[float]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -62,8 +76,8 @@ def test_a_knob_is_gripped_across_its_bar_and_the_whole_turn_stays_within_the_wr
     world = libero_world(state, geometry, "turn off the stove")
     turn = Turn("stove_1_button", "off")
     grip = turn.next_move(world)
-    assert grip is not None and grip.orientation is not None
-    yaw = grip.orientation[2]
+    assert grip is not None and grip[0].orientation is not None
+    yaw = grip[0].orientation[2]
     across = abs(float(np.dot(closing_direction(yaw), [-0.28, 0.96, 0.0])))
     assert across < 0.05, f"the fingers close at yaw {yaw}, not across the bar"
     sweep = -np.degrees(1.86)
@@ -71,7 +85,7 @@ def test_a_knob_is_gripped_across_its_bar_and_the_whole_turn_stays_within_the_wr
         assert abs(wrap(end - world.reset_yaw)) <= WRIST_RANGE, (
             f"a turn from {yaw}° by {sweep:.0f}° leaves the wrist range"
         )
-    assert grip.waypoints[-1].gripper == CLOSED and grip.waypoints[-1].target[2] < 0.955  # closes below the top
+    assert grip[-1].gripper == CLOSED and grip[-1].target[2] < 0.955  # closes below the top
 
 
 def test_a_knob_turned_since_reset_is_gripped_across_its_bar_as_it_now_lies():
@@ -79,22 +93,22 @@ def test_a_knob_turned_since_reset_is_gripped_across_its_bar_as_it_now_lies():
     world = libero_world(state, geometry, "turn off the stove")
     world.update({**world.state, "stove_1_button_qpos": 2.0 - np.pi / 2})  # a quarter-turn since reset, still on
     grip = Turn("stove_1_button", "off").next_move(world)
-    assert grip is not None and grip.orientation is not None
+    assert grip is not None and grip[0].orientation is not None
     bar_now = np.array([0.0, -1.0, 0.0])  # [1, 0, 0] turned -90° about z
-    assert abs(float(np.dot(closing_direction(grip.orientation[2]), bar_now))) < 0.05
+    assert abs(float(np.dot(closing_direction(grip[0].orientation[2]), bar_now))) < 0.05
 
 
 def test_a_turn_that_stops_moving_the_knob_lets_go_and_grips_again_then_gives_up_with_the_reason():
     state, geometry = stove(1.86, [-0.28, 0.96, 0.0])
     world = libero_world(state, geometry, "turn off the stove")
     turn = Turn("stove_1_button", "off")
-    moves: list[Move] = []
+    moves: list[Chain] = []
     for _ in range(40):  # the knob never moves: every piece stalls
         move = turn.next_move(world)
         if move is None:
             break
         moves.append(move)
-    regrips = [m for m in moves if m.gripper == OPEN and m.waypoints and m.waypoints[0].target[2] > m.target[2]]
+    regrips = [m for m in moves if m[0].gripper == OPEN and len(m) > 1 and m[1].target[2] > m[0].target[2]]
     assert len(regrips) == turn.max_regrips, "each stalled piece up to the limit lets go and rises"
     assert turn.failed is not None and turn.failed.reason is FailureReason.JOINT_SHORT
     assert turn.failed.subject == "stove_1_button" and "did not turn into its off range (at 1.860)" in str(turn.failed)
@@ -108,7 +122,7 @@ def test_a_turn_that_moves_the_knob_keeps_turning_without_regripping():
     turn.next_move(world)  # the grip
     for _ in range(6):
         move = turn.next_move(world)
-        assert move is not None and move.gripper == CLOSED, "a piece that turned the knob is followed by another"
+        assert move is not None and move[0].gripper == CLOSED, "a piece that turned the knob is followed by another"
         qpos -= 0.26  # each 15° piece turns the knob 15°
         world.update({**world.state, "stove_1_button_qpos": qpos})
     assert turn.regrips == 0
@@ -137,31 +151,32 @@ def pick_after_approach(rise: float) -> tuple[World, Pick, np.ndarray, list[floa
 def test_a_pick_whose_hand_stopped_above_the_grasp_point_closes_then_lifts_in_a_call_of_its_own():
     world, pick, grasp, stopped = pick_after_approach(0.015)  # 1.5 cm short: blocked
     close = pick.next_move(world)
-    assert close is not None and close.gripper == CLOSED and close.target[2] == pytest.approx(grasp[2])
-    assert not close.waypoints, "a close that may end unreached would stop a chained lift from running"
+    assert close is not None and close[0].gripper == CLOSED and close[0].target[2] == pytest.approx(grasp[2])
+    assert len(close) == 1, "a close that may end unreached would stop a chained lift from running"
     lift = pick.next_move(world)
-    assert lift is not None and lift.gripper == CLOSED and lift.target[2] > stopped[2] + 0.05
+    assert lift is not None and lift[0].gripper == CLOSED and lift[0].target[2] > stopped[2] + 0.05
 
 
 def test_a_pick_that_got_down_to_the_grasp_point_closes_and_lifts_in_one_call():
     world, pick, _, _ = pick_after_approach(0.002)
     close = pick.next_move(world)
-    assert close is not None and close.gripper == CLOSED and len(close.waypoints) == 1
-    assert close.waypoints[0].target[2] > close.target[2] + 0.05
+    assert close is not None and close[0].gripper == CLOSED and len(close) == 2
+    assert close[1].target[2] > close[0].target[2] + 0.05
 
 
 def test_a_pick_whose_call_ended_before_the_descent_goes_down_once_more_before_closing():
     world, pick, grasp, hovering = pick_after_approach(0.06)  # still at the hover point
     descent = pick.next_move(world)
-    assert descent is not None and descent.gripper == OPEN and descent.target == pytest.approx(grasp.tolist())
+    assert descent is not None and descent[0].gripper == OPEN and descent[0].target == pytest.approx(grasp.tolist())
     world.update({**world.state, "hand_pos": hovering})  # blocked there: now it closes
     close = pick.next_move(world)
-    assert close is not None and close.gripper == CLOSED
+    assert close is not None and close[0].gripper == CLOSED
 
 
-def plate_world(instruction: str) -> World:
+def plate_world(graspable: bool = True) -> World:
+    plate = {"size": [0.069, 0.069, 0.009], "center": [0.0, 0.0, 0.007], **({} if graspable else {"graspable": False})}
     geometry = {
-        "objects": {"plate_1": {"size": [0.069, 0.069, 0.009], "center": [0.0, 0.0, 0.007]}},
+        "objects": {"plate_1": plate},
         "regions": {"stove_1_cook_region": {"size": [0.075, 0.075, 0.002], "of": "stove_1"}},
     }
     state = {
@@ -169,18 +184,15 @@ def plate_world(instruction: str) -> World:
         "plate_1_rpy": [0.0, 0.0, 0.0],
         "stove_1_cook_region_pos": [-0.25, 0.2, 0.905],
     }
-    world = libero_world(state, geometry, instruction)
-    world.goal = {"predicates": [["On", "plate_1", "stove_1_cook_region"]]}
-    return world
+    return libero_world(state, geometry, "push the plate onto the stove", [("On", "plate_1", "stove_1_cook_region")])
 
 
-def test_a_plate_is_lifted_by_its_rim_unless_the_instruction_says_push():
-    lifted = plan(plate_world("put the plate on the stove")).skills
-    assert [type(skill) for skill in lifted] == [Pick, Place]
-    world = plate_world("put the plate on the stove")
+def test_a_plate_is_lifted_by_its_rim_whatever_the_instruction_says_and_pushed_only_when_not_graspable():
+    world = plate_world()
+    assert [c.call.tool for c in plan(world)] == ["pick", "place"], "the goal says what to do, not the words"
     assert plan_grasp(world, "plate_1").rim, "13.8 cm across: too wide to hold across, held by the rim"
-    pushed = plan(plate_world("push the plate to the front of the stove")).skills
-    assert [type(skill) for skill in pushed] == [Push]
+    assert isinstance(built(world, "pick", object="plate_1"), Pick)
+    assert [c.call.tool for c in plan(plate_world(graspable=False))] == ["push"]
 
 
 def drawer_world(qpos: float) -> World:
@@ -198,25 +210,28 @@ def drawer_world(qpos: float) -> World:
         "bowl_1_pos": [0.0, 0.1, 0.9], "bowl_1_rpy": [0.0, 0.0, 0.0], "cabinet_1_top_level_qpos": qpos,
         "cabinet_1_top_region_pos": [0.0, -0.25, 1.05],
     }  # fmt: skip
-    world = libero_world(state, geometry, "open the top drawer of the cabinet and put the bowl in it")
-    world.goal = {"predicates": [["Open", "cabinet_1_top_region"], ["In", "bowl_1", "cabinet_1_top_region"]]}
-    return world
+    goal = [("Open", "cabinet_1_top_region"), ("In", "bowl_1", "cabinet_1_top_region")]
+    return libero_world(state, geometry, "open the top drawer of the cabinet and put the bowl in it", goal)
 
 
 def test_a_drawer_the_goal_opens_and_then_fills_is_opened_once():
-    skills = plan(drawer_world(0.0)).skills
-    assert [type(skill).__name__ for skill in skills] == ["MoveJoint", "Pick", "Place"]
+    assert [c.call.tool for c in plan(drawer_world(0.0))] == ["open", "pick", "place"]
+
+
+def drawer_opening() -> MoveJoint:
+    (opening,) = built(drawer_world(0.0), "open", fixture="cabinet_1_top_region").skills
+    assert isinstance(opening, MoveJoint)
+    return opening
 
 
 @pytest.mark.parametrize("reading", [-0.15, -0.141])  # LIBERO: open below -0.14; -0.141 is below it, rounded or not
 def test_opening_a_drawer_that_is_already_open_does_nothing(reading: float):
-    world = drawer_world(reading)
-    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
-    assert opening.next_move(world) is None and opening.failed is None
+    opening = drawer_opening()
+    assert opening.next_move(drawer_world(reading)) is None and opening.failed is None
 
 
 def test_a_drawer_that_reads_its_open_bound_itself_is_pulled():
-    (opening,) = [skill for skill in plan(drawer_world(0.0)).skills if type(skill).__name__ == "MoveJoint"]
+    opening = drawer_opening()
     assert opening.next_move(drawer_world(-0.14)) is not None and opening.phase is JointPhase.MOVE
 
 
@@ -230,7 +245,7 @@ def test_a_knob_already_in_its_range_when_the_skill_starts_is_left_alone():
 def stove_edge_world(pots: int) -> World:
     """Moka pots held by the handle (6 cm from the body's origin) for a cook region whose middle
     lies past the Panda's reach (the sphere 0.815 m around base + (-0.04, 0, 0.08): x ≤ 0.115 here)."""
-    world = libero_world(
+    return libero_world(
         {
             "hand_pos": [-0.06, 0.2, 1.15], "hand_rpy": [180.0, 0.0, 180.0],
             **{f"pot_{i}_pos": [-0.06, 0.26 - 0.3 * i, 1.08] for i in range(1, pots + 1)},
@@ -241,21 +256,26 @@ def stove_edge_world(pots: int) -> World:
             "objects": {f"pot_{i}": {"size": [0.041, 0.074, 0.076], "center": [0.0, 0.017, 0.01]} for i in range(1, pots + 1)},
             "regions": {"stove_1_cook_region": {"size": [0.075, 0.075, 0.002], "of": "stove_1"}},
         },
+        goal=[("On", f"pot_{i}", "stove_1_cook_region") for i in range(1, pots + 1)],
+        reach_center=[-0.7, 0.0, 0.992],
+        reach_radii=[0.815, 0.815, 0.815],
     )  # fmt: skip
-    world.action.update({"reach_center": [-0.7, 0.0, 0.992], "reach_radii": [0.815, 0.815, 0.815]})
-    world.goal = {"predicates": [["On", f"pot_{i}", "stove_1_cook_region"] for i in range(1, pots + 1)]}
-    return world
 
 
 def test_an_object_for_a_region_past_the_reach_is_let_go_where_the_hand_reaches_inside_the_region():
     world = stove_edge_world(1)
-    place = next(skill for skill in plan(world).skills if isinstance(skill, Place))
+    # The pot hangs in the hand from the start, so the place is built as the library builds it for a region.
+    place = Place(
+        "pot_1",
+        lambda w: place_target(w, "on", "stove_1_cook_region", "pot_1"),
+        room=lambda w: region_room(w, "stove_1_cook_region"),
+    )
     carry = place.next_move(world)
-    assert carry is not None and carry.waypoints
-    hand = np.asarray(carry.waypoints[-1].target)
+    assert carry is not None and len(carry) > 1
+    hand = np.asarray(carry[-1].target)
     assert np.linalg.norm(world.reachable(hand) - hand) < 0.005, f"the hand is sent out of reach, to {hand}"
-    assert carry.waypoints[-1].orientation is not None, "held by its handle, the pot is swung out beyond the hand"
-    turn = np.radians(carry.waypoints[-1].orientation[2] - world.hand_yaw())
+    assert carry[-1].orientation is not None, "held by its handle, the pot is swung out beyond the hand"
+    turn = np.radians(carry[-1].orientation[2] - world.hand_yaw())
     rz = np.array([[np.cos(turn), -np.sin(turn), 0.0], [np.sin(turn), np.cos(turn), 0.0], [0.0, 0.0, 1.0]])
     origin = hand + rz @ place.offset  # the pot's origin below the hand, after the carry's turn
     region, half = np.array([0.19, 0.065]), np.array([0.075, 0.075])
@@ -264,7 +284,7 @@ def test_an_object_for_a_region_past_the_reach_is_let_go_where_the_hand_reaches_
 
 def test_objects_sharing_a_region_past_the_reach_go_side_by_side_along_its_near_side():
     world = stove_edge_world(2)
-    first, second = (place_target(world, "On", "stove_1_cook_region", f"pot_{i}", (i - 1, 2)) for i in (1, 2))
+    first, second = (place_target(world, "on", "stove_1_cook_region", f"pot_{i}") for i in (1, 2))
     # Across the pots' narrow side (x) they would go one behind the other, the second out of reach.
     assert abs(first[0][1] - second[0][1]) > 0.05 and first[0][0] == pytest.approx(second[0][0])
 
@@ -297,7 +317,7 @@ def test_a_knob_that_reads_at_the_end_of_its_range_is_still_turned():
     # Off is [-0.005, 0]; a reading of 0 (3 decimals) may be a hair past 0, which LIBERO does not count as off.
     state, geometry = stove(0.0, [1.0, 0.0, 0.0])
     grip = Turn("stove_1_button", "off").next_move(libero_world(state, geometry, "turn off the stove"))
-    assert grip is not None and grip.waypoints[-1].gripper == CLOSED
+    assert grip is not None and grip[-1].gripper == CLOSED
 
 
 def microwave_world(door: float) -> World:
@@ -318,7 +338,10 @@ def test_a_door_pressed_past_its_limit_counts_as_closed_and_the_hand_lets_go():
     assert closing.next_move(microwave_world(-1.579)) is not None  # the first push
     release = closing.next_move(microwave_world(0.04))  # past its 0 limit: closed in LIBERO's check
     assert (
-        release is not None and release.gripper == OPEN and closing.phase is JointPhase.DONE and closing.failed is None
+        release is not None
+        and release[0].gripper == OPEN
+        and closing.phase is JointPhase.DONE
+        and closing.failed is None
     )
 
 
@@ -326,7 +349,7 @@ def test_a_door_short_of_its_closed_threshold_is_pushed_on():
     closing = MoveJoint("microwave_1_microjoint", "closed")
     closing.next_move(microwave_world(-1.579))
     push = closing.next_move(microwave_world(-0.02))
-    assert push is not None and push.gripper == CLOSED and closing.phase is JointPhase.MOVE
+    assert push is not None and push[0].gripper == CLOSED and closing.phase is JointPhase.MOVE
 
 
 def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few_centimetres_a_call():
@@ -340,19 +363,19 @@ def test_a_plate_that_cannot_be_pushed_from_behind_is_dragged_by_its_floor_a_few
     }  # fmt: skip
     world = libero_world({"plate_1_pos": [0.052, -0.028, 0.902], "plate_1_rpy": [0.0, 0.0, 90.0]}, geometry, "push it")
     goal = np.array([-0.05, 0.21, 0.895])
-    move = Push("plate_1", lambda w: (goal, 0.9)).next_move(world)
+    move = Push("plate_1", lambda w: goal).next_move(world)
     assert move is not None
-    path = [np.asarray(m.target) for m in move.waypoints]
+    path = [np.asarray(m.target) for m in move[1:]]
     press = path[1]
     drag = path[2:-1]
     assert press[2] == pytest.approx(0.91) and np.allclose(press[:2], [0.053, -0.028], atol=0.003)  # on its floor
     assert all(point[2] == pytest.approx(0.91) for point in drag)
     steps = np.linalg.norm(np.diff(np.array([press, *drag])[:, :2], axis=0), axis=1)
     assert np.all(steps <= DRAG_PACE + 1e-9) and np.allclose(drag[-1][:2], goal[:2], atol=1e-3)
-    assert len(move.waypoints) < 20  # the step tool takes at most 20 waypoints
+    assert len(move) - 1 < 20  # the step tool takes at most 20 waypoints
     # At the reset yaw the palm's long side (along the closing fingers, here y) would come down on
     # the cabinet 9 cm behind the plate: the hand turns to close along x.
-    pressing = move.waypoints[1].orientation
+    pressing = move[2].orientation
     assert pressing is not None and abs(float(closing_direction(pressing[2])[0])) == pytest.approx(1.0, abs=1e-3)
 
 
@@ -366,7 +389,7 @@ def test_a_long_drag_still_fits_in_one_step_call():
     }  # fmt: skip
     world = libero_world({"plate_1_pos": [0.052, -0.028, 0.902], "plate_1_rpy": [0.0, 0.0, 90.0]}, geometry, "push it")
     goal = np.array([-0.35, 0.38, 0.895])  # 0.57 m away: more than 16 pieces at DRAG_PACE
-    push = Push("plate_1", lambda w: (goal, 0.9))
+    push = Push("plate_1", lambda w: goal)
     move = push._drag(world, world.box("plate_1").center, goal)
-    assert len(move.waypoints) <= 20  # the step tool takes at most 20 waypoints
-    assert np.allclose(move.waypoints[-2].target[:2], goal[:2], atol=1e-3)  # and the drag still ends at the goal
+    assert len(move) - 1 <= 20  # the step tool takes at most 20 waypoints
+    assert np.allclose(move[-2].target[:2], goal[:2], atol=1e-3)  # and the drag still ends at the goal

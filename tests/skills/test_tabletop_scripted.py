@@ -14,12 +14,15 @@ from faea.server.episode import load_episode
 from faea.server.replay import replay
 from faea.skills import NoSkillError, TryReport, covers
 from faea.skills.agent import play_try, solve
-from faea.skills.handling import plan_grasp
+from faea.skills.goals import GoalStrategy
+from faea.skills.grasping import plan_grasp
 from faea.skills.lessons import Lessons
+from faea.skills.library import Sequence, build
 from faea.skills.mcp_tools import McpTools
-from faea.skills.tabletop import TabletopStrategy, kind_of, plan, things
+from faea.skills.plan import plan
 from faea.skills.world import World
 from tests.conftest import import_or_skip, session_dir
+from tests.skills.worlds import world as built_world
 
 pytestmark = pytest.mark.anyio
 
@@ -58,7 +61,7 @@ async def test_a_bad_first_grasp_is_corrected_on_the_next_try(client_factory, tm
     """The first try grasps 6 cm beside the cube (a planted lesson); the fingers close on nothing, the
     try fails, and the grab reflects: it closed beside the object, so the next try grasps by the rule."""
     import_or_skip("mani_skill", "ManiSkill is an extra: pip install faea[maniskill]")
-    strategy = TabletopStrategy("PickCube-v1", Lessons(grasp_along=0.06))
+    strategy = GoalStrategy("PickCube-v1", Lessons(grasp_along=0.06))
     reports: list[TryReport] = []
     async with client_factory(benchmark="maniskill", task="PickCube-v1", seed=1) as client:
         tools = McpTools(client)
@@ -76,56 +79,62 @@ async def test_a_bad_first_grasp_is_corrected_on_the_next_try(client_factory, tm
     assert (await replay(load_episode(folder / "episode.json")))["success"]
 
 
-def _opening(instruction: str, state: dict[str, Any], objects: dict[str, Any], success: str = "") -> dict[str, Any]:
-    action = {
-        "position_low": [-0.3, -0.45, 0.01],
-        "position_high": [0.24, 0.45, 0.6],
-        "orientation_control": True,
-        "closing_axis": [0.0, 1.0, 0.0],
-    }
-    return {
-        "instruction": instruction,
-        "action": action,
-        "geometry": {"objects": objects},
-        "goal": {"success": success},
-        "state": {"hand_pos": [0.0, 0.0, 0.18], "hand_rpy": [180.0, 0.0, 0.0], **state},
-    }
+TABLETOP = {
+    "position_low": [-0.3, -0.45, 0.01],
+    "position_high": [0.24, 0.45, 0.6],
+    "orientation_control": True,
+    "closing_axis": [0.0, 1.0, 0.0],
+    "max_episode_steps": 50,
+}
 
 
-def test_skills_are_chosen_from_the_instruction_not_the_task_id():
-    assert kind_of("push the cube into the goal region in front of it") == "push"
-    assert kind_of("pull the cube back into the goal region behind it") == "push"
-    assert kind_of("push the ball so that it rolls into the goal region") == "strike"
-    assert kind_of("grasp the peg and use it to poke the cube into the goal region") == "tool-push"
-    assert kind_of("pick up the charger and plug it into the receptacle") == "insert"
-    assert kind_of("fit the square nut onto the square peg") == "fit"
-    assert kind_of("turn the faucet handle to the target angle") is None
-    cube = {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]}
-    opening = _opening(
-        "pick up cube A and stack it on top of cube B",
-        {"cubeB_pos": [0.1, 0.1, 0.02], "cubeB_rpy": [0, 0, 0], "cubeA_pos": [0.0, 0.0, 0.02], "cubeA_rpy": [0, 0, 0]},
-        {"cubeB": cube, "cubeA": cube},
+def tabletop(state: dict[str, Any], objects: dict[str, Any], goal: Any, **geometry: Any) -> World:
+    hand = {"hand_pos": [0.0, 0.0, 0.18], "hand_rpy": [180.0, 0.0, 0.0], "gripper_opening": 0.08}
+    return built_world(TABLETOP, {"objects": objects, **geometry}, {**hand, **state}, goal=goal)
+
+
+CUBE = {"size": [0.02, 0.02, 0.02], "center": [0, 0, 0]}
+TWO_CUBES = {
+    "cubeB_pos": [0.1, 0.1, 0.02],
+    "cubeB_rpy": [0, 0, 0],
+    "cubeA_pos": [0.0, 0.0, 0.02],
+    "cubeA_rpy": [0, 0, 0],
+}
+
+
+def test_skills_are_chosen_from_the_goal_and_the_step_budget_not_the_words_or_the_task_id():
+    stack = tabletop(TWO_CUBES, {"cubeB": CUBE, "cubeA": CUBE}, [("On", "cubeA", "cubeB")])
+    assert [c.call.tool for c in plan(stack)] == ["pick", "place"]
+    assert type(build(stack, "pick", {"object": "cubeA"}, Lessons())).__name__ == "Grab"  # 50 steps: the direct grab
+    goal = {"goal_pos": [0.3, 0.0, 0.001], "cube_pos": [0.0, 0.0, 0.02], "cube_rpy": [0, 0, 0]}
+    regions = {"goal": {"radius": 0.1, "reachable": False}}
+    push = tabletop(goal, {"cube": CUBE}, [("At", "cube", "goal")], regions=regions)
+    assert [c.call.tool for c in plan(push)] == ["push"], "a goal beyond the hand's reach: pushed there"
+    ball = tabletop(
+        {"ball_pos": [0.0, 0.0, 0.035], "goal_pos": [0.9, 0.0, 0.001]},
+        {"ball": {"size": [0.035, 0.035, 0.035]}},
+        [("At", "ball", "goal")],
+        regions={"goal": {"radius": 0.1, "reachable": False}},
     )
-    assert things(World(opening)) == ["cubeA", "cubeB"]  # named first first, whatever the state's order
-    assert [type(s).__name__ for s in plan(World(opening), Lessons())] == ["Grab", "Carry"]
+    strike = build(ball, "push", {"object": "ball", "target": "goal"}, Lessons())
+    assert type(strike).__name__ == "Strike", "a ball is struck so that it rolls on to a target beyond the reach"
+    peg = {"size": [0.12, 0.025, 0.025]}
+    poke = tabletop(
+        {"cube_pos": [0.3, 0.0, 0.02], "peg_pos": [0.0, -0.1, 0.025], "goal_pos": [0.4, 0.0, 0.001]},
+        {"cube": {**CUBE, "graspable": False}, "peg": peg},
+        [("At", "cube", "goal")],
+        regions={"goal": {"radius": 0.05, "reachable": False}},
+    )
+    tool = build(poke, "push", {"object": "cube", "target": "goal"}, Lessons())
+    assert isinstance(tool, Sequence) and [type(s).__name__ for s in tool.skills] == ["Grab", "ToolPush"]
 
 
-def test_a_task_without_a_skill_names_its_goal_and_the_way_out():
-    opening = _opening("turn the faucet handle to the target angle", {"handle_qpos": 0.1}, {}, "the handle turned")
-    with pytest.raises(NoSkillError, match=r"no scripted skill for 'turn the faucet.*ANTHROPIC_API_KEY"):
-        TabletopStrategy("TurnFaucet-v1").start(opening, 1, None)
-    from faea.adapters.registry import get_benchmark
-
-    def covered(benchmark: str, task: str) -> bool:
-        instruction = next(t.instruction for t in get_benchmark(benchmark).tasks() if t.id == task)
-        return covers(benchmark, task, instruction)
-
-    assert not covered("maniskill", "TurnFaucet-v1") and not covered("maniskill", "PullCubeTool-v1")
-    offline = ["PickCube-v1", "PushCube-v1", "PullCube-v1", "LiftPegUpright-v1", "StackCube-v1", "PokeCube-v1"]
-    offline += ["RollBall-v1", "PlaceSphere-v1", "StackPyramid-v1", "PegInsertionSide-v1", "PlugCharger-v1"]
-    assert all(covered("maniskill", task) for task in offline)
+def test_a_goal_the_vocabulary_cannot_state_names_why_and_the_way_out():
+    unstated = built_world(TABLETOP, {}, {"hand_pos": [0.0, 0.0, 0.18]}, goal={"unstated": "no joints are described"})
+    with pytest.raises(NoSkillError, match=r"no joints are described.*ANTHROPIC_API_KEY"):
+        GoalStrategy("TurnFaucet-v1").start(unstated.opening, 1, None)
     robosuite = ["Lift", "Stack", "PickPlace", "PickPlaceCan", "NutAssembly", "NutAssemblyRound", "Door", "Wipe"]
-    assert all(covered("robosuite", task) for task in robosuite)
+    assert all(covers("robosuite", task) for task in robosuite) and covers("maniskill", "PickCube-v1")
 
 
 def test_a_grasp_keeps_its_open_fingers_off_a_neighbour():
@@ -137,7 +146,7 @@ def test_a_grasp_keeps_its_open_fingers_off_a_neighbour():
         "cubeB_pos": [0.0, 0.05, 0.02],
         "cubeB_rpy": [0, 0, 0],
     }
-    world = World(_opening("pick up cube A", state, {"cubeA": cube, "cubeB": cube}))
+    world = tabletop(state, {"cubeA": cube, "cubeB": cube}, [("Lift", "cubeA")])
     yaw = plan_grasp(world, "cubeA").yaw
     closing = np.radians(yaw + world.closing_offset)  # the fingers travel along this direction
     assert abs(np.sin(closing)) < 0.1, yaw  # along x, not toward cube B (along y)

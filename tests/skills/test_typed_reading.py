@@ -1,8 +1,9 @@
-"""The scripted agent reads the tool results' typed fields, never the sentences beside them.
+"""The skill library reads the tool results' typed fields, never the sentences beside them, and never the
+instruction: the goal's predicates say what to do (`faea.contract.goals`).
 
-No regular expression in it may read what a tool returned (the action space, the goal, the geometry,
-notes): those carry numbers as fields (`faea.contract`). Its only regular expressions read the task's
-instruction and the state's names; reflection reads a failure's typed reason (`faea.skills.lessons`).
+No module of `skills/` imports `re`, and none reads the instruction (only `World` keeps it, for the
+record): a word test over it (``"push" in world.instruction.split()``) or a regex over any tool result
+would be caught here. Reflection reads a failure's typed reason (`faea.skills.lessons`).
 """
 
 from __future__ import annotations
@@ -11,45 +12,49 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
-AGENT = [ROOT / "launcher" / "scripted.py", *sorted((ROOT / "skills").glob("*.py"))]
-PROSE = {"action", "goal", "geometry", "notes", "frame", "success", "success_text", "opening", "scene", "closing_axis"}
+LIBRARY = sorted((ROOT / "skills").glob("*.py"))
+AGENT = [ROOT / "launcher" / "scripted.py", *LIBRARY]
+KEEPS_THE_INSTRUCTION = ROOT / "skills" / "world.py"
 
 
-def _regex_calls(tree: ast.AST) -> list[ast.Call]:
-    calls = []
+def regex_imports(tree: ast.AST) -> list[int]:
+    """Lines that import the `re` module (or anything from it)."""
+    lines = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
-            owner = node.func.value
-            if isinstance(owner, ast.Name) and owner.id == "re":
-                calls.append(node)
-            elif node.func.attr in ("search", "match", "fullmatch", "findall", "finditer", "sub"):
-                calls.append(node)  # a compiled pattern's methods
-    return calls
+        if (isinstance(node, ast.Import) and any(alias.name == "re" for alias in node.names)) or (
+            isinstance(node, ast.ImportFrom) and node.module == "re"
+        ):
+            lines.append(node.lineno)
+    return lines
 
 
-def _names(node: ast.AST) -> set[str]:
-    found = set()
-    for part in ast.walk(node):
-        if isinstance(part, ast.Name):
-            found.add(part.id)
-        elif isinstance(part, ast.Attribute):
-            found.add(part.attr)
-        elif isinstance(part, ast.Constant) and isinstance(part.value, str):
-            found.add(part.value)
-    return found
+def instruction_reads(tree: ast.AST) -> list[int]:
+    """Lines that read an `instruction` (an attribute, a key or a name), other than assigning it."""
+    lines = []
+    for node in ast.walk(tree):
+        named = (isinstance(node, ast.Attribute) and node.attr == "instruction") or (
+            isinstance(node, ast.Name) and node.id == "instruction"
+        )
+        if (named and isinstance(node.ctx, ast.Load)) or (
+            isinstance(node, ast.Constant) and node.value == "instruction"
+        ):
+            lines.append(node.lineno)
+    return lines
 
 
-def test_no_regex_reads_tool_result_prose():
+def test_no_module_of_the_library_uses_a_regex_or_reads_the_instruction():
     offending = []
     for path in AGENT:
         tree = ast.parse(path.read_text())
-        for call in _regex_calls(tree):
-            read = set().union(*(_names(arg) for arg in call.args)) & PROSE
-            if read:
-                offending.append(f"{path.relative_to(ROOT)}:{call.lineno} reads {sorted(read)} with a regex")
-    assert not offending, "read the typed field instead (faea.contract):\n" + "\n".join(offending)
+        offending += [f"{path.relative_to(ROOT)}:{line} imports re" for line in regex_imports(tree)]
+        if path != KEEPS_THE_INSTRUCTION:
+            offending += [f"{path.relative_to(ROOT)}:{line} reads the instruction" for line in instruction_reads(tree)]
+    assert not offending, "plan from the goal's predicates and the typed fields instead:\n" + "\n".join(offending)
 
 
-def test_the_check_sees_a_regex_over_the_action_space():
-    planted = ast.parse('import re\nre.search(r"base at (\\\\S+)", str(world.action.get("frame")))')
-    assert _regex_calls(planted) and _names(planted.body[1].value.args[1]) & PROSE
+def test_the_check_sees_a_word_test_over_the_instruction_and_a_regex():
+    planted = ast.parse('import re\npushing = "push" in world.instruction.lower().split()\nre.search("x", "y")')
+    assert regex_imports(planted) == [1] and instruction_reads(planted) == [2]
+    assert instruction_reads(ast.parse('text = opening["instruction"]')) == [1]
+    assert instruction_reads(ast.parse("if 'push' in instruction: pass")) == [1]
+    assert not instruction_reads(ast.parse("self.instruction = text"))
