@@ -78,13 +78,21 @@ def skill_calls(predicate: Predicate, graspable: bool = True, reachable: bool = 
     return [SkillCall(snake_case(name.value), dict(args))]
 
 
+def _shown(call: SkillCall, placeholders: set[str]) -> str:
+    """A call as the table writes it: the predicate's arguments by their letters, the rest by name."""
+    parts = [str(v) if v in placeholders else f'{k}="{v}"' for k, v in call.arguments.items()]
+    return f"{call.tool}({', '.join(parts)})"
+
+
 def _row(name: PredicateName) -> str:
-    roles = SIGNATURES[name]
-    example = Predicate.of(name, *(["o", "t", "f"][("object", "target", "fixture").index(r)] for r in roles))
-    calls = "; ".join(f"{c.tool}({', '.join(f'{v}' for v in c.arguments.values())})" for c in skill_calls(example))
-    pushed = skill_calls(example, graspable=False)
+    letters = {"object": "o", "target": "t", "fixture": "f"}
+    example = Predicate.of(name, *(letters[role] for role in SIGNATURES[name]))
+    placeholders = set(letters.values())
+    calls = ", then ".join(_shown(c, placeholders) for c in skill_calls(example))
     if name in PLACEMENTS:
-        calls += f"; o not graspable or t not reachable: {pushed[0].tool}(o, t)"
+        calls += "; where o is not graspable or t not reachable: " + _shown(
+            skill_calls(example, graspable=False)[0], placeholders
+        )
     return f"| {example} | {calls} |"
 
 
@@ -146,3 +154,7 @@ class SkillResult(_Result):
     operator_notes: list[str] | None = Field(
         None, description="notes from the person watching (the live view): read them, they steer this run"
     )
+
+
+if __name__ == "__main__":
+    print(table_markdown(), end="")

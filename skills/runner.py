@@ -16,8 +16,8 @@ from faea.contract.skills import FailureReason, SkillResult
 from faea.skills import move
 from faea.skills.constants import OPEN
 from faea.skills.failure import Failure
-from faea.skills.lessons import Lessons
-from faea.skills.library import GRASPS_PER_PICK, Skill, build
+from faea.skills.lessons import Lessons, Reflects
+from faea.skills.library import GRASPS_PER_PICK, Sequence, Skill, build
 from faea.skills.plan import LET_GO
 from faea.skills.tools import Tools, state_of
 from faea.skills.world import LOOKS, NotSeen, World, remembered
@@ -100,7 +100,21 @@ async def call_skill(
             await settle(tools, world, run)
     if run.failure is not None:
         lessons.after_failure(run.failure, GRASPS_PER_PICK)
+        if not isinstance(built, Failure):
+            reflect(built, world, lessons)
     return await result_of(tools, world, skill, arguments, run, observation.t)
+
+
+def reflect(skill: Skill, world: World, lessons: Lessons) -> None:
+    """A skill that gave up reads the state it ended in and leaves its own lesson (`Reflects`), for the
+    next call of it in this session."""
+    while isinstance(skill, Sequence):
+        running = skill.running
+        if running is None:
+            return
+        skill = running
+    if isinstance(skill, Reflects):
+        skill.reflect(world, lessons)
 
 
 async def result_of(

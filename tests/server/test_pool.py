@@ -53,7 +53,7 @@ async def trajectory(worker: Worker, seed: int) -> list[bytes]:
         (
             Segment(target=[thing[0], thing[1], thing[2]], gripper=1.0, max_steps=10),
             Segment(target=list(hand), gripper=1.0, max_steps=10),
-        ),  # fmt: skip
+        ),
     ]
     replies = [reset]
     for segments in moves:
