@@ -202,9 +202,12 @@ class Benchmark(Protocol):
 
 
 def outside_workspace(spec: ActionSpec, point: Any, slack: float = 0.02) -> bool:
-    """Whether a point lies more than `slack` metres outside the workspace (the box cut by the reach):
-    the hand cannot get there, to take an object or to set one down."""
+    """Whether a point lies more than `slack` metres outside the workspace (the box cut by the reach),
+    its height taken into the box (what lies low is reached from above): the hand cannot get there, to
+    take an object or to set one down."""
     point = np.asarray(point, dtype=np.float64)
+    # Below the lowest the hand goes is reached from above (an object lying on the table).
+    point[2] = min(max(point[2], spec.position_low[2]), spec.position_high[2])
     return bool(np.linalg.norm(spec.clip(point) - point) > slack)
 
 

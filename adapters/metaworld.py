@@ -33,7 +33,7 @@ from faea.adapters.base import (
     rounded,
 )
 from faea.adapters.metaworld_goals import goal_region, loose, stated_goal
-from faea.adapters.mujoco_geometry import body_box, robot_contact_forces, robot_contacts, subtree_bodies
+from faea.adapters.mujoco_geometry import body_box, part_box, robot_contact_forces, robot_contacts, subtree_bodies
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.sensing import CameraModel, Contact, flipped
 from faea.contract.errors import SimulatorError
@@ -56,6 +56,10 @@ _REACH_Y = 0.92
 # experts: 247/250; a plain gain of 10, as most experts use: 232/250, slow and laggy).
 POSITION_GAIN = 25.0
 VELOCITY_DAMPING = 50.0
+# The Sawyer's fingers close in about 15 control steps (measured on pick-place-v3). Closed, its
+# finger-distance reading is about 0.3 with nothing between them and much the same on a thin puck, so
+# the action space states no closed-empty reading.
+SAWYER_CLOSING_STEPS = 15
 
 # Difficulty categories of Seo et al. (2022), which the FAEA paper reports MetaWorld by.
 _CATEGORIES = {
@@ -143,6 +147,15 @@ def _catalogue() -> list[TaskInfo]:
     return [TaskInfo(name, instruction, CATEGORY_OF[name]) for name, instruction in sorted(INSTRUCTIONS.items())]
 
 
+def _base_position(env: Any) -> tuple[float, float, float]:
+    """Where the Sawyer's arm is based (its base link, once the model is forwarded)."""
+    import mujoco
+
+    mujoco.mj_forward(env.model, env.data)
+    x, y, z = (round(float(v), 3) for v in env.data.body("right_arm_base_link").xpos)
+    return x, y, z
+
+
 def _quaternion_order(env: Any) -> str:
     """The order of the object quaternions in this task's observation.
 
@@ -178,6 +191,7 @@ class MetaWorldAdapter:
         self.cameras = tuple(sorted(names, key=lambda name: name != "corner"))
         self.action_spec = ActionSpec(
             frame="MetaWorld world frame (metres): x to the robot's right, y away from the robot base, z up",
+            base_position=_base_position(env),
             position_low=tuple(float(v) for v in env.mocap_low),
             position_high=(float(env.mocap_high[0]), min(float(env.mocap_high[1]), _REACH_Y), float(env.mocap_high[2])),
             reach_center=_REACH_CENTER,
@@ -186,6 +200,7 @@ class MetaWorldAdapter:
             max_episode_steps=int(env.max_path_length),
             max_step_m=0.01,
             position_gain=POSITION_GAIN,
+            closing_steps=SAWYER_CLOSING_STEPS,
             orientation_note="MetaWorld's Sawyer hand is a position-only mocap, always pointing down",
             notes=(
                 "object_rpy is the object's rotation ([roll, pitch, yaw] degrees); gripper_opening is MetaWorld's "
@@ -201,9 +216,14 @@ class MetaWorldAdapter:
         self.reset(0)
 
     def reset(self, seed: int) -> None:
+        import mujoco
+
         self._env.seed(seed)
-        obs, _ = self._env.reset()
-        self._obs = np.asarray(obs, dtype=np.float64)
+        self._env.reset()
+        # MetaWorld's reset moves some fixtures by their model's body positions (a drawer, a plate's
+        # cabinet), which the observation it returns does not show yet: read it again once forwarded.
+        mujoco.mj_forward(self._env.model, self._env.data)
+        self._obs = np.asarray(self._env._get_obs(), dtype=np.float64)
         self._previous = self._obs  # at rest: no motion yet
         self._last_hand = self._obs[:3].copy()
         self._success = False
@@ -296,13 +316,25 @@ class MetaWorldAdapter:
     def scene(self) -> dict[str, Any]:
         """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
         model, data = self._env.model, self._env.data
-        objects = {"object": body_box(model, self._object_body(), data)}
-        if not loose(self.task.id):
-            objects["object"]["graspable"] = False
+        # A loose object is its body; a point on a fixture (a handle, a button, a plate) is not a body's
+        # origin: it is given as the box of the part it lies on.
+        if loose(self.task.id):
+            objects = {"object": body_box(model, self._object_body(), data)}
+        else:
+            objects = {"object": {**self._part_box(self._obs[4:7], self._obs[7:11]), "graspable": False}}
         if self._has_second_object():
-            objects["object2"] = {**body_box(model, self._nearest_body(self._obs[11:14]), data), "graspable": False}
+            objects["object2"] = {**self._part_box(self._obs[11:14], self._obs[14:18]), "graspable": False}
+        for body in range(model.nbody):  # the wall some tasks put in the way: a fixture the hand must pass over
+            if model.body(body).name == "wall":
+                objects["wall"] = {**body_box(model, body, data), "pos": rounded(data.xpos[body]),
+                                   "rpy": rpy(data.xmat[body].reshape(3, 3))}  # fmt: skip
         geometry = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
         return {"geometry": geometry, "goal": stated_goal(self.task.id)}
+
+    def _part_box(self, point: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
+        """The box of the part a reported point lies on, in the frame the state's `*_rpy` gives it."""
+        rotation = quat_to_matrix(quat, self._quat_order) if np.any(quat) else np.eye(3)
+        return part_box(self._env.model, self._env.data, point, rotation, self._robot)
 
     def _object_body(self) -> int:
         """The body whose position the observation reports as the object."""

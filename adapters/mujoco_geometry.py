@@ -58,6 +58,29 @@ def body_box(model: Any, root: int, data: Any = None) -> dict[str, Any]:
     return {"size": rounded((high - low) / 2), "center": rounded((high + low) / 2)}
 
 
+def part_box(model: Any, data: Any, point: Any, rotation: Any, skip: set[int]) -> dict[str, Any]:
+    """``{"size", "center"}`` of the part a point lies on (a handle, a button, a plate: the geom nearest the
+    point, of a body not in `skip`), in the frame at `point` with `rotation` (metres)."""
+    point = np.asarray(point, dtype=np.float64)
+    best: tuple[float, float, np.ndarray] | None = None
+    for geom in range(model.ngeom):
+        if int(model.geom_bodyid[geom]) in skip or (
+            model.geom_contype[geom] == 0 and model.geom_conaffinity[geom] == 0
+        ):
+            continue
+        corners = _geom_corners_world(model, data, geom)
+        low, high = corners.min(axis=0), corners.max(axis=0)
+        gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(low - point, point - high))))
+        volume = float(np.prod(high - low))
+        if best is None or (gap, volume) < (best[0], best[1]):
+            best = (gap, volume, corners)
+    if best is None:
+        return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
+    local = (best[2] - point) @ np.asarray(rotation, dtype=np.float64)
+    low, high = local.min(axis=0), local.max(axis=0)
+    return {"size": rounded((high - low) / 2), "center": rounded((high + low) / 2)}
+
+
 def _geom_box(model: Any, geom: int) -> tuple[np.ndarray, np.ndarray]:
     aabb = np.asarray(model.geom_aabb[geom], dtype=np.float64)
     return aabb[:3], aabb[3:]

@@ -51,7 +51,7 @@ WORKSPACES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[floa
         (-0.37, 0.37),
         (0.012, 0.28),
     ),  # low enough to grip a nut handle (2 cm thick) at its middle
-    "PickPlace": ((0.30, 0.85), (-0.25, 0.65), (0.03, 0.32)),  # both bins; the far one reached from above
+    "PickPlace": ((0.30, 0.85), (-0.40, 0.65), (0.03, 0.32)),  # both bins, all of the left one; the far one from above
     "Door": ((0.309, 0.567), (-0.316, 0.06), (0.033, 0.33)),  # up to the door
     "Wipe": ((0.29, 0.85), (-0.37, 0.37), (-0.012, 0.25)),  # the tool presses 1 cm into the table to wipe
 }

@@ -18,7 +18,8 @@ from faea.contract.goals import SIGNATURES, Predicate, PredicateName
 from faea.contract.results import CancelledCall, State, _Result
 
 P = PredicateName
-Relation = Literal["on", "in", "at", "beside", "above"]
+# The predicate's name in lower case; "aside": down on the table out of the target's way (a plan's own call).
+Relation = Literal["on", "in", "at", "beside", "above", "aside"]
 PLACEMENTS: tuple[PredicateName, ...] = (P.ON, P.IN, P.AT, P.BESIDE, P.ABOVE)  # pick, then place with a relation
 FIXTURE_SKILLS: dict[PredicateName, str] = {
     P.OPEN: "open",

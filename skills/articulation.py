@@ -16,7 +16,7 @@ from faea.contract.results import STATE_RESOLUTION, JointGeometry
 from faea.contract.rotations import axis_angle_matrix
 from faea.contract.skills import FailureReason
 from faea.skills import Chain, move
-from faea.skills.constants import CLOSE_STEPS, CLOSED, OPEN, TRANSIT_ANGLE
+from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE, careful_close_steps
 from faea.skills.failure import Failure
 from faea.skills.phases import JointPhase, Step, TurnPhase, idle
 from faea.skills.world import World, unit, wrap
@@ -215,7 +215,7 @@ class Turn:
                  orientation, angle_tolerance=15.0),  # turning a half-turn in the air; the descent aligns it to 10°
             move(world.clip(np.array([grip[0], grip[1], top + 0.06])), OPEN, 80, 0.01, orientation),
             move(world.clip(grip), OPEN, 40, 0.004, orientation),
-            move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation),
+            move(world.clip(grip), CLOSED, careful_close_steps(world.action), None, orientation),
         ]  # fmt: skip
 
     def _turn(self, world: World) -> Chain | None:
@@ -353,7 +353,7 @@ class MoveJoint:
             move(world.clip(np.array([front[0], front[1], hover])), OPEN, 80, 0.015, orientation, TRANSIT_ANGLE),
             move(world.clip(front), OPEN, 60, 0.008, orientation),
             move(world.clip(handle), OPEN, 60, 0.004, orientation),
-            move(world.clip(handle), CLOSED, CLOSE_STEPS, None, orientation),
+            move(world.clip(handle), CLOSED, careful_close_steps(world.action), None, orientation),
         ]
 
     def _contact(self, world: World, handle: np.ndarray, direction: np.ndarray) -> Chain:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from faea.skills.constants import GRIP_WIDTH
 from faea.skills.world import World
 
 DRAWER_WALL = 0.02  # a drawer's sides and front stand this far outside the region inside it
@@ -24,12 +25,14 @@ OUT_MARGIN = 0.015  # ... then slides until the object is this far out from unde
 Footprint = tuple[np.ndarray, np.ndarray]  # an xy box: low corner, high corner
 
 
-def drawers_overhead(world: World) -> list[tuple[Footprint, float]]:
-    """Each drawer's footprint over the table as it stands now, and the height of its floor: from every
-    slide joint whose region the geometry describes."""
+def drawers_overhead(world: World, only: str | None = None) -> list[tuple[Footprint, float, str]]:
+    """Each drawer's footprint over the table as it stands now, the height of its floor and its joint:
+    from every slide joint whose region the geometry describes (`only`: that region's)."""
     found = []
     joints = world.joints()
     for region, entry in world.regions().items():
+        if only is not None and region != only:
+            continue
         for name in entry.joints or []:
             slide = joints.get(name)
             if slide is None or slide.type != "slide" or slide.handle_pos is None or slide.axis is None:
@@ -42,7 +45,7 @@ def drawers_overhead(world: World) -> list[tuple[Footprint, float]]:
             handle = np.asarray(slide.handle_pos, dtype=float) + travel * np.asarray(slide.axis, dtype=float)
             low = np.minimum(center[:2] - half[:2], handle[:2]) - DRAWER_WALL
             high = np.maximum(center[:2] + half[:2], handle[:2]) + DRAWER_WALL
-            found.append(((low, high), float(center[2] - half[2])))
+            found.append(((low, high), float(center[2] - half[2]), name))
     return found
 
 
@@ -61,7 +64,7 @@ def way_out(world: World, name: str) -> np.ndarray | None:
     standing taller than its raised bottom; None where no drawer is above it (or no way is free)."""
     box = world.box(name)
     own = footprint(world, name)
-    above = [area for area, floor in drawers_overhead(world) if box.top < floor and overlap(own, area)]
+    above = [area for area, floor, _ in drawers_overhead(world) if box.top < floor and overlap(own, area)]
     if not above:
         return None
     raised_bottom = box.bottom + UNDER_RISE
@@ -83,3 +86,38 @@ def way_out(world: World, name: str) -> np.ndarray | None:
         if inside and not any(overlap(moved, other) for other in blocking + above):
             return np.array([*offset, 0.0])
     return None
+
+
+def opened_footprint(world: World, region: str) -> tuple[Footprint, float] | None:
+    """Where a drawer whose region the goal names will reach over the table once opened (its footprint
+    moved along its slide to the middle of its open range) and its floor; None for no such drawer."""
+    from faea.skills.articulation import target_qpos  # `articulation` builds on this module's skills
+
+    found = drawers_overhead(world, only=region)
+    if not found:
+        return None
+    (low, high), floor, name = found[0]
+    entry = world.joints()[name]
+    now = float(world.state[f"{name}_qpos"])
+    shift = (target_qpos(entry, "open", now) - now) * np.asarray(entry.axis, dtype=float)[:2]
+    return (low + shift, high + shift), floor
+
+
+HAND_CLEAR = 0.02  # a grasp point this far out from under a drawer's footprint still lets the hand down to it
+
+
+def in_the_way(world: World, name: str, region: str) -> bool:
+    """Whether object `name` stands where the drawer of `region`, opened, will reach over it so far that
+    the hand could no longer get down to any of its grasps (each lies under the drawer, or within
+    `HAND_CLEAR` of its edge); one it can still get down to is lifted out from under it (`way_out`)."""
+    from faea.skills.grasping import grasp_candidates, narrow_grasp  # `grasping` reads the world only
+
+    opened = opened_footprint(world, region)
+    if opened is None or not world.has(name):
+        return False
+    (low, high), floor = opened
+    if world.box(name).top >= floor or not overlap(footprint(world, name), (low, high)):
+        return False
+    grasps = grasp_candidates(world, name) if world.box(name).horizontal_extents()[3] * 2 > GRIP_WIDTH else []
+    points = [g.point[:2] for g in grasps] or [narrow_grasp(world, name).point[:2]]
+    return all(np.all(p > low - HAND_CLEAR) and np.all(p < high + HAND_CLEAR) for p in points)

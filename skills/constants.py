@@ -26,6 +26,12 @@ CLOSE_MARGIN = 2  # the tabletop skills close for the action space's closing_ste
 CLOSE_STEPS_UNSTATED = 3  # ... or, where it states none, this (the Panda closes on a 4 cm cube in one step)
 
 
+def careful_close_steps(action: ActionSpace) -> int:
+    """Control steps a careful skill closes (or opens) for: `CLOSE_STEPS`, or longer where the action
+    space's fingers take longer (MetaWorld's Sawyer)."""
+    return max(CLOSE_STEPS, close_steps(action))
+
+
 def close_steps(action: ActionSpace) -> int:
     """Control steps a tabletop grasp closes for: the action space's closing_steps and `CLOSE_MARGIN`,
     else `CLOSE_STEPS_UNSTATED`."""

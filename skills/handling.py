@@ -83,18 +83,20 @@ def paced(
 
 
 def clearance_top(world: World, name: str, start: np.ndarray, end: np.ndarray, margin: float = 0.02) -> float:
-    """The highest top of the other objects near the straight path start-end (xy) of the object
-    `name`: a carried object's bottom must pass above it."""
-    radius = max(float(v) for v in world.box(name).half[:2]) * 1.5 + margin
+    """The highest top of the other objects and fixtures (a wall) that the straight path start-end (xy)
+    of the object `name` passes over, its footprint grown by its own reach: its bottom must pass above."""
+    radius = max(float(v) for v in world.box(name).half[:2]) + margin
+    path = [start[:2] + (end[:2] - start[:2]) * t for t in np.linspace(0.0, 1.0, 21)]
     top = -math.inf
     for other in world.objects():
-        if other == name or f"{other}_pos" not in world.state:
+        if other == name or not world.has(other):
             continue
         box = world.box(other)
-        a, b, p = start[:2], end[:2], box.center[:2]
-        t = float(np.clip(np.dot(p - a, b - a) / max(float(np.dot(b - a, b - a)), 1e-9), 0.0, 1.0))
-        if float(np.linalg.norm(p - (a + t * (b - a)))) < radius + max(float(v) for v in box.half[:2]) * 1.5:
-            top = max(top, box.top)
+        for point in path:
+            local = box.axes.T @ (np.array([point[0], point[1], box.center[2]]) - box.center)
+            if np.all(np.abs(local[:2]) <= box.half[:2] + radius):
+                top = max(top, box.top)
+                break
     return top
 
 

@@ -55,7 +55,7 @@ def pose(world: World, name: str) -> Pose:
 
 
 def hand_pose(world: World) -> Pose:
-    return Pose.at(world.hand, world.state["hand_rpy"])
+    return Pose.at(world.hand, world.state.get("hand_rpy", [180.0, 0.0, world.hand_yaw()]))
 
 
 @dataclass
@@ -222,8 +222,7 @@ class ToolPush:
         tool = world.box(self.tool)
         tip = self.tip(world)
         turn = wrap(yaw_of(direction) - yaw_of(flat(tip - tool.center)))
-        hand_rpy = world.state["hand_rpy"]
-        yaw = wrap(float(hand_rpy[2]) + turn)
+        yaw = wrap(world.hand_yaw() + turn)
         # The tip relative to the hand, once the hand has turned by `turn` about the vertical.
         spin = rpy_to_matrix([0.0, 0.0, turn])
         tip_from_hand = spin @ (tip - world.hand)

@@ -32,23 +32,26 @@ from faea.contract.skills import PLACEMENTS, FailureReason
 from faea.skills import Chain
 from faea.skills.articulation import MoveJoint, Turn, is_knob, joint, joints_of, reached
 from faea.skills.carrying import Carry
+from faea.skills.clearing import opened_footprint
 from faea.skills.constants import CLOSED, HELD_RAISED, OPEN, RELEASE_GAP_BOX_SUPPORT
 from faea.skills.doors import OpenDoor, Wipe
 from faea.skills.failure import Failure
-from faea.skills.grasping import held
-from faea.skills.handling import Grab, Hold
+from faea.skills.grasping import held, palm_clear
+from faea.skills.handling import PUSH_CLEAR, Grab, Hold
 from faea.skills.insertion import HANDLE_PAD, ToolPush, insertion, insertion_grasp, is_post, ring_fit
 from faea.skills.lessons import Lessons
 from faea.skills.motions import StandUp, Strike
 from faea.skills.pick_place import Pick, Place
-from faea.skills.pushing import Push
+from faea.skills.pushing import Drive, Pull, Push
 from faea.skills.reaching import Reach
 from faea.skills.targets import (
     AlignYaw,
     Point,
     aside_face,
     beside,
+    clear_spot,
     fills,
+    free_at,
     inside,
     is_point,
     place_target,
@@ -56,13 +59,15 @@ from faea.skills.targets import (
     region_room,
     resting_on,
 )
-from faea.skills.world import World
+from faea.skills.world import World, reach_along, unit
 
 CAREFUL_STEPS = 160  # control steps a careful pick-and-place takes (LIBERO's median, 135-155, and a margin)
 GRASPS_PER_PICK = 3  # grasp candidates one careful pick tries; the next pick of that object starts from the next
 TOWARD = {"open": "open", "close": "closed", "turn_on": "on", "turn_off": "off"}  # a fixture skill's range
 BALL = 1.15  # an object no longer this many times than its shortest side, every way, is a ball (it rolls)
 TOOL = 2.5  # an object this many times longer than wide can push what the hand does not reach
+PULLED = 0.7  # a goal this much toward the robot from an object fixed to a joint: it is gripped and pulled
+VERTICAL = 0.7  # a goal this steeply above or below an object held up by a joint: pressed or lifted to it
 
 
 class Skill(Protocol):
@@ -121,7 +126,10 @@ def fixtures(world: World, toward: str | None = None) -> list[str]:
 
 
 def out_of_reach(world: World, point: np.ndarray, slack: float = 0.02) -> bool:
-    """Whether a point lies more than `slack` outside the workspace (the box cut by the reach)."""
+    """Whether a point lies more than `slack` outside the workspace (the box cut by the reach), its height
+    taken into the box (what lies low is reached from above)."""
+    point = np.asarray(point, dtype=float).copy()
+    point[2] = float(np.clip(point[2], world.low[2], world.high[2]))
     return float(np.linalg.norm(world.reachable(point) - point)) > slack
 
 
@@ -169,6 +177,8 @@ def _place(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     failure = _target_failure(world, name, target)
     if failure is not None:
         return failure
+    if relation == "aside" and isinstance(target, str):
+        return _aside(world, name, target, lessons)
     if not held(world, name, world.at_reset().box(name).top, HELD_RAISED):
         return Failure(FailureReason.NOT_HELD, f"{name} is not in the hand: pick it first", name)
     if isinstance(target, list):  # on several at once: over their middle, on the highest
@@ -193,6 +203,31 @@ def _place(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     snug = relation == "in" and in_region and fills(world, name, target)
     where = lambda w: place_target(w, relation, target, name)  # noqa: E731 - the goal where the carry starts
     return Place(name, where, align, lessons.place_shift.get(name), snug=snug, room=room)
+
+
+def _aside(world: World, name: str, target: str, lessons: Lessons) -> Skill | Failure:
+    """The object out of the way of `target` (a drawer that will open over it), to the nearest free spot
+    on the table: set down there when held, else pushed there along the table."""
+    opened = opened_footprint(world, target)
+    avoid = opened[0] if opened is not None else (world.pos(target)[:2], world.pos(target)[:2])
+    here = world.box(name).center
+
+    def start_free(spot: np.ndarray) -> bool:  # a push there starts behind it, where the hand must get down
+        direction = unit(np.array([*(spot[:2] - world.pos(name)[:2]), 0.0]))
+        start = here - direction * (reach_along(world, name, direction) + PUSH_CLEAR)
+        start[2] = world.box(name).bottom
+        across = np.cross([0.0, 0.0, 1.0], direction)  # the fingers close across the push
+        return free_at(world, name, start) and palm_clear(world, name, start, across)
+
+    held_now = held(world, name, world.at_reset().box(name).top, HELD_RAISED)
+    spot = clear_spot(world, name, avoid, None if held_now else start_free)
+    if spot is None:
+        return Failure(FailureReason.BLOCKED, f"no free spot on the table to set {name} down clear of {target}", name)
+    if held_now:
+        floor = world.at_reset().box(name).bottom
+        return Place(name, lambda w: (spot, floor))
+    center = spot + (world.box(name).center - world.pos(name))  # the push moves the box centre there
+    return Push(name, lambda w: center, tolerance=0.01, direct=tight(world), lessons=lessons)
 
 
 def _to_point(world: World, name: str, target: str, relation: str) -> Skill:
@@ -240,11 +275,26 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     size = np.asarray(world.objects()[name].size, dtype=float)
     if float(size.max()) <= BALL * float(size.min()) and out_of_reach(world, goal(world)):
         return _at_rest(world, Strike(name, goal, lessons=lessons), CLOSED)  # a ball rolls on to it
+    if _held_up(world, name) and abs(float(unit(goal(world) - world.pos(name))[2])) > VERTICAL:
+        radius = world.regions()[target].radius if target in world.regions() else None
+        return Drive(name, goal, tolerance=min(radius or 0.02, 0.02) / 2)  # a button, a handle: up or down
     radius = _threshold(world, "horizontal_m") or _threshold(world, "distance_m")
+    if not world.graspable(name) and target in world.regions():
+        radius = world.regions()[target].radius or radius  # fixed to a joint: as close as the goal's radius asks
+        toward = unit(np.array([*(world.base[:2] - world.pos(name)[:2]), 0.0]))
+        if float(np.dot(unit(goal(world) - world.pos(name)), toward)) > PULLED:
+            return Pull(name, goal, tolerance=min(radius or 0.02, 0.04) / 2)  # toward the robot: gripped, dragged
+        if not tight(world):
+            return Push(name, goal, tolerance=min(radius or 0.03, 0.04) / 2, lessons=lessons)
     if tight(world):
         push = Push(name, goal, tolerance=(radius or 0.04) / 2, pushes=3, direct=True, lessons=lessons)
         return _at_rest(world, push, CLOSED)
     return Push(name, goal, lessons=lessons)
+
+
+def _held_up(world: World, name: str) -> bool:
+    """Whether a not graspable object is held up by a joint: its bottom well above the lowest the hand goes."""
+    return not world.graspable(name) and world.box(name).bottom > world.support_height() + 0.02
 
 
 def _tool_push(world: World, name: str, goal: Point, lessons: Lessons) -> Skill | Failure:

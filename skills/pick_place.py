@@ -18,12 +18,12 @@ from faea.contract.skills import FailureReason
 from faea.skills import Chain, chain, move
 from faea.skills.clearing import UNDER_RISE, way_out
 from faea.skills.constants import (
-    CLOSE_STEPS,
     CLOSED,
     HELD_RISE_FULL_LIFT,
     OPEN,
     RELEASE_GAP_MESH_SUPPORT,
     TRANSIT_ANGLE,
+    careful_close_steps,
 )
 from faea.skills.failure import Failure
 from faea.skills.grasping import Grasp, closed_on_nothing, held, plan_grasp
@@ -78,7 +78,7 @@ class Pick:
         # Close toward the grasp point: where the hand stopped above it (on a bowl's rim, the palm
         # on a tall object), the fingers press on down as they close.
         grip = np.array([*self.grasp.point[:2], min(float(world.hand[2]), float(self.grasp.point[2]))])
-        close = move(world.clip(grip), CLOSED, CLOSE_STEPS, None, orientation)
+        close = move(world.clip(grip), CLOSED, careful_close_steps(world.action), None, orientation)
         if above > SPLIT_CLOSE:
             # A close that ends short of its target stops the call there: the lift in its own call.
             self.phase = PickPhase.CLOSED
@@ -231,7 +231,7 @@ class Place:
     def _release(self, world: World) -> Chain | None:
         self.phase = PlacePhase.DONE
         up = world.clip(world.hand + np.array([0, 0, 0.1]))
-        return [move(world.clip(world.hand), OPEN, CLOSE_STEPS), move(up, OPEN, 40, 0.01)]
+        return [move(world.clip(world.hand), OPEN, careful_close_steps(world.action)), move(up, OPEN, 40, 0.01)]
 
 
 def into_room(

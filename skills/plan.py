@@ -5,7 +5,8 @@ the predicates, the geometry and the state.
 - Order: a tool to hold first, then switches and opening, the placements, closing last; an object
   goes onto another only once that other is where it goes (stack bottom up, a lintel on its posts).
 - Implied: a container a placement needs open, and that no predicate opens, is opened first (the
-  call is counted as its own predicate); a pick of what the hand already holds is left out.
+  call is counted as its own predicate); what stands where that container, opened, will reach over
+  it (a bowl under a drawer) is first set down clear of it; a pick of what the hand holds is left out.
 - Lessons (`Lessons.push_instead`): an object the hand could not take on an earlier try is pushed.
 """
 
@@ -17,6 +18,7 @@ from faea.contract.goals import Predicate, PredicateName
 from faea.contract.skills import PLACEMENTS, SkillCall, skill_calls
 from faea.skills import NoSkillError
 from faea.skills.articulation import joint, joints_of, reached
+from faea.skills.clearing import in_the_way
 from faea.skills.lessons import Lessons
 from faea.skills.world import World
 
@@ -76,9 +78,11 @@ def plan(world: World, lessons: Lessons | None = None) -> list[PlannedCall]:
     for predicate in ordered(world.predicates):
         label = str(predicate)
         if predicate.name is P.OPEN and predicate.fixture:
+            calls += _set_aside(world, predicate.fixture)
             opened.add(predicate.fixture)
         if predicate.name in PLACEMENTS:
             for fixture in [f for f in closed_containers(world, predicate.target) if f not in opened]:
+                calls += _set_aside(world, fixture)
                 calls.append(
                     PlannedCall(str(Predicate.of(P.OPEN, fixture)), SkillCall("open", {"fixture": fixture}), True)
                 )
@@ -93,4 +97,16 @@ def plan(world: World, lessons: Lessons | None = None) -> list[PlannedCall]:
                 holding = str(call.arguments["object"])
             elif call.tool in LET_GO and call.arguments.get("object") == holding:
                 holding = None
+    return calls
+
+
+def _set_aside(world: World, fixture: str) -> list[PlannedCall]:
+    """Before a container opens: what the goal puts in it and that stands where it will reach over, moved
+    clear of it (one call, counted as a predicate of its own: the object pushed along the table)."""
+    calls = []
+    for predicate in world.predicates:
+        obj = predicate.object
+        if predicate.name in PLACEMENTS and predicate.target == fixture and obj and in_the_way(world, obj, fixture):
+            aside = SkillCall("place", {"object": obj, "target": fixture, "relation": "aside"})  # pushed clear
+            calls.append(PlannedCall(f"Aside({obj}, {fixture})", aside, True))
     return calls

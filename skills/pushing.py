@@ -17,7 +17,7 @@ import numpy as np
 
 from faea.contract.skills import FailureReason
 from faea.skills import Chain, move
-from faea.skills.constants import CLOSED, TRANSIT_ANGLE
+from faea.skills.constants import CLOSED, OPEN, TRANSIT_ANGLE, careful_close_steps
 from faea.skills.failure import Failure
 from faea.skills.grasping import palm_clear
 from faea.skills.handling import PUSH_CLEAR, flat, rise_first, timed, turned
@@ -157,3 +157,113 @@ class Push:
         if short > 0:
             lessons.reach += min(short, 0.05)
         lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
+
+
+DRIVE_PIECE = 0.04  # a drive moves the object this far along the line to its goal per call
+FIST = 0.012  # the closed fingers press from this far beyond the object's face (their half-thickness)
+FRONT = 0.06  # a drive from below comes in from this far in front of the object (toward the robot)
+
+
+@dataclass
+class Drive:
+    """Press an object held up by a joint (a button, a handle, a lever) up or down to a goal point: the
+    closed fingers set against it on the line to the goal (above it to press it down; below it, come
+    at from the robot's side, to lift it), pushed on in pieces, each re-aimed from where it got to
+    (a lever's path bends)."""
+
+    name: str
+    where: Point
+    tolerance: float = 0.01
+    pieces: int = 12
+    failed: Failure | None = None
+    done: int = 0
+    last: np.ndarray | None = None
+
+    def next_move(self, world: World) -> Chain | None:
+        goal, point = self.where(world), world.pos(self.name)
+        offset = goal - point
+        distance = float(np.linalg.norm(offset))
+        if distance <= self.tolerance:
+            return None
+        if self.done >= self.pieces:
+            detail = f"{self.name} ended {distance:.3f} m from where it should go after {self.done} pushes"
+            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
+            return None
+        self.done += 1
+        direction = offset / distance
+        half = world.box(self.name).half
+        behind = float(np.sum(np.abs(direction) * half)) + FIST
+        contact = point - direction * behind
+        end = contact + direction * min(DRIVE_PIECE, distance + self.tolerance)
+        segments: Chain = []
+        if float(np.linalg.norm(world.hand - contact)) > 0.02:  # not against it yet: get there first
+            segments += self._approach(world, contact, direction)
+        return [*segments, move(world.clip(end), CLOSED, 30, 0.005)]
+
+    def _approach(self, world: World, contact: np.ndarray, direction: np.ndarray) -> Chain:
+        high = max(float(world.hand[2]), float(contact[2]) + 0.06, world.box(self.name).top + 0.05)
+        if direction[2] < 0:  # pressing down: from straight above
+            return [
+                *rise_first(world, high, CLOSED),
+                move(world.clip(np.array([*contact[:2], high])), CLOSED, 60, 0.01),
+                move(world.clip(contact), CLOSED, 40, 0.005),
+            ]
+        toward = unit(np.array([*(world.base[:2] - contact[:2]), 0.0]))
+        front = contact + toward * FRONT  # lifting: in from the robot's side, at the height below it
+        return [
+            *rise_first(world, high, CLOSED),
+            move(world.clip(np.array([*front[:2], high])), CLOSED, 60, 0.01),
+            move(world.clip(front), CLOSED, 40, 0.008),
+            move(world.clip(contact), CLOSED, 30, 0.005),
+        ]
+
+
+PULL_PIECE = 0.04  # a pull drags the gripped object this far along the line to its goal per call
+
+
+@dataclass
+class Pull:
+    """Pull an object fixed to a joint (a handle, a plate in its slot) toward the robot, to a goal point:
+    what is pulled is gripped, not pushed from beyond it (where the fixture stands): the open fingers come
+    down around it, close, and drag it on in pieces, each re-aimed from where it got to; then let go."""
+
+    name: str
+    where: Point
+    tolerance: float = 0.01
+    pieces: int = 10
+    failed: Failure | None = None
+    done: int = 0
+    gripped: bool = False
+
+    def next_move(self, world: World) -> Chain | None:
+        goal, point = self.where(world), world.pos(self.name)
+        offset = goal - point
+        distance = float(np.linalg.norm(offset))
+        if distance <= self.tolerance:
+            up = world.hand + np.array([0.0, 0.0, 0.06])
+            return None if not self.gripped else self._let_go(world, up)
+        if self.done >= self.pieces:
+            detail = f"{self.name} ended {distance:.3f} m from where it should go after {self.done} pulls"
+            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
+            return None
+        self.done += 1
+        step = offset / distance * min(PULL_PIECE, distance + self.tolerance / 2)
+        grip_at = world.box(self.name).center
+        if not self.gripped:
+            self.gripped = True
+            above = np.array([*grip_at[:2], max(float(world.hand[2]), world.box(self.name).top + 0.06)])
+            return [
+                *rise_first(world, float(above[2]), OPEN),
+                move(world.clip(above), OPEN, 60, 0.01),
+                move(world.clip(grip_at), OPEN, 40, 0.006),
+                move(world.clip(grip_at), CLOSED, careful_close_steps(world.action)),
+                move(world.clip(world.hand + step), CLOSED, 30, 0.006),
+            ]
+        return [move(world.clip(world.hand + step), CLOSED, 30, 0.006)]
+
+    def _let_go(self, world: World, up: np.ndarray) -> Chain:
+        self.gripped = False
+        return [
+            move(world.clip(world.hand), OPEN, careful_close_steps(world.action)),
+            move(world.clip(up), OPEN, 30, 0.01),
+        ]

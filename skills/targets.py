@@ -190,3 +190,51 @@ class AlignYaw:
 
         best = min((turn + k * 90.0 for k in (-2, -1, 0, 1, 2)), key=cost)
         return world.down(wrap(now + best))
+
+
+ASIDE_MARGIN = 0.015  # an object set aside keeps this far from every other object and fixture
+ASIDE_STEP = 0.02  # ... on a grid this fine, the nearest free spot to where it stood first
+
+
+def clear_spot(
+    world: World, name: str, avoid: tuple[np.ndarray, np.ndarray], usable: Callable[[np.ndarray], bool] | None = None
+) -> np.ndarray | None:
+    """Where to set `name` down out of the way: on the table (at the height it stood at reset), its
+    footprint `ASIDE_MARGIN` clear of every other object and fixture and of the area `avoid` (an xy
+    box), inside the workspace, and `usable` (the way there is free); the nearest such spot to where
+    it stands; None where there is none."""
+    rested = world.at_reset()
+    box = rested.box(name)
+    origin = rested.pos(name)
+    half = (box.corners()[:, :2].max(axis=0) - box.corners()[:, :2].min(axis=0)) / 2 + ASIDE_MARGIN
+    offset = box.center[:2] - origin[:2]
+    taken = [avoid] + [
+        (world.box(o).corners()[:, :2].min(axis=0), world.box(o).corners()[:, :2].max(axis=0))
+        for o in world.objects() if o != name and world.has(o)
+    ]  # fmt: skip
+    steps = np.arange(-0.3, 0.3 + 1e-9, ASIDE_STEP)
+    spots = sorted(
+        (origin[:2] + np.array([dx, dy]) for dx in steps for dy in steps),
+        key=lambda p: float(np.linalg.norm(p - origin[:2])),
+    )
+    for spot in spots:
+        center = spot + offset
+        low, high = center - half, center + half
+        inside = np.all(low >= world.low[:2]) and np.all(high <= world.high[:2])
+        if inside and not any(np.all(low < t[1]) and np.all(t[0] < high) for t in taken):
+            candidate = np.array([*spot, origin[2]])
+            if usable is None or usable(candidate):
+                return candidate
+    return None
+
+
+def free_at(world: World, name: str, point: np.ndarray, margin: float = 0.01) -> bool:
+    """Whether the hand may come down at `point` (xy): no object but `name`, and no fixture, stands there."""
+    for other in world.objects():
+        if other == name or not world.has(other):
+            continue
+        box = world.box(other)
+        low, high = box.corners()[:, :2].min(axis=0) - margin, box.corners()[:, :2].max(axis=0) + margin
+        if np.all(point[:2] >= low) and np.all(point[:2] <= high):
+            return False
+    return True

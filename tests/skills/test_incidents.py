@@ -31,7 +31,7 @@ def test_a_lift_from_under_an_open_drawer_does_not_meet_the_drawers_floor():
     assert pick.grasp is not None
     world.update({**world.state, "hand_pos": pick.grasp.point.tolist()})
     rise, slide, _ = (np.asarray(m.target) for m in pick.next_move(world)[1:])
-    (area, floor), *_ = drawers_overhead(world)
+    (area, floor, _), *_ = drawers_overhead(world)
     bowl = world.box("bowl_1")
     assert bowl.top + UNDER_RISE < floor, "the first rise stays below the drawer"
     moved = slide - rise
