@@ -87,7 +87,6 @@ async def play(session: SimSession, skill: str, arguments: dict[str, Any]) -> di
 
 
 SkillCall = Callable[[Context, str, dict[str, Any]], Awaitable[CallToolResult]]
-DONE = "Returns outcome done, or failed with reason, detail and next."  # what each skill tool says it returns
 
 
 def add_skill_tools(register: Any, typed: Any) -> None:
@@ -108,8 +107,7 @@ def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
 
     @register(states=True)
     async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Grasp an object and lift it clear (a further call tries the next grasp). Returns outcome done, or
-        failed with reason, detail and next."""
+        """Grasp an object and lift it clear (a further call tries the next grasp)."""
         return await skill_call(ctx, "pick", {"object": object})
 
     @register(states=True)
@@ -120,36 +118,34 @@ def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
         relation: Annotated[Relation, Field(description="the goal predicate's name in lower case")] = "on",
     ) -> Annotated[CallToolResult, SkillResult]:
         """Carry the held object to the target and set it there (at a point in the air, or above: held
-        there); pick it first. Returns outcome done, or failed with reason, detail and next."""
+        there); pick it first."""
         return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
 
     @register(states=True)
     async def push(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
         """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target.
-        Returns outcome done, or failed with reason, detail and next."""
+       """
         return await skill_call(ctx, "push", {"object": object, "target": target})
 
     @register(states=True)
     async def insert(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
         """Insert the held object into the target hole or pose, or fit it (a ring) around the target post.
-        Returns outcome done, or failed with reason, detail and next."""
+       """
         return await skill_call(ctx, "insert", {"object": object, "target": target})
 
     @register(states=True)
     async def upright(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Stand a lying object on its end. Returns outcome done, or failed with reason, detail and next."""
+        """Stand a lying object on its end."""
         return await skill_call(ctx, "upright", {"object": object})
 
     @register(states=True)
     async def reach(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Bring the hand to the target point and hold it there. Returns outcome done, or failed with reason,
-        detail and next."""
+        """Bring the hand to the target point and hold it there."""
         return await skill_call(ctx, "reach", {"target": target})
 
     @register(states=True)
     async def wipe(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Wipe every marking of the target (geometry.markers) off with the mounted tool. Returns outcome
-        done, or failed with reason, detail and next."""
+        """Wipe every marking of the target (geometry.markers) off with the mounted tool."""
         return await skill_call(ctx, "wipe", {"target": target})
 
 
@@ -161,7 +157,7 @@ def _add_fixture_skills(register: Any, skill_call: SkillCall) -> None:
             return await skill_call(ctx, skill, {"fixture": fixture})
 
         tool.__name__ = tool.__qualname__ = skill
-        tool.__doc__ = f"{doc} {DONE}"
+        tool.__doc__ = doc
         register(states=True)(tool)
 
     fixture_tool("open", "Open a fixture: a drawer or door by its handle into its open range (a latch turned first).")

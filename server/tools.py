@@ -41,7 +41,8 @@ initial state unless you pass a new seed.
 SKILLS_NOTE = """\
 Skill tools (pick, place, push, insert, upright, reach, wipe, open, close, turn_on, turn_off, press) run
 whole motions as step calls in the same try: name objects, regions and fixtures as reset's geometry and
-goal name them. Resource faea://skills/table says which calls bring each goal predicate about.
+goal name them; each returns outcome done, or failed with reason, detail and next. Resource
+faea://skills/table says which calls bring each goal predicate about.
 """
 # Appended to the descriptions of the tools that return a state, when the server perturbs them.
 NOISY_NOTE = (

@@ -25,6 +25,7 @@ HANDLE_INSET = 0.03  # a handle grasp closes this far in from the handle's tip
 FINGER_MARGIN = 0.01  # a finger passes another object with this much room
 FINGER_HALF = 0.012  # an open finger is this thick (half), with a margin
 SUPPORT_CLEARANCE = 0.005  # a grasp point stays this far above the lowest the hand may go
+LONG_SIDE_TURN = 30.0  # degrees of wrist turn saved that make a tight-budget grasp close along the long side
 # The Panda hand above its fingers: its underside is PALM_ABOVE over the grasp point, and it reaches
 # PALM_ALONG either side of it along the closing direction and PALM_ACROSS across. A neighbour taller
 # than the palm's underside, inside that footprint, meets the palm before the fingers reach the grasp
@@ -58,6 +59,7 @@ def plan_grasp(
     dz: float = 0.0,
     toward: np.ndarray | None = None,
     final_yaw: float | None = None,
+    least_turn: bool = False,
 ) -> Grasp:
     """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
 
@@ -73,7 +75,7 @@ def plan_grasp(
     (an insertion), a hand yaw that stays in the wrist's range then too.
     """
     if 2 * world.box(name).horizontal_extents()[3] <= GRIP_WIDTH:
-        return narrow_grasp(world, name, attempt, along, dz, toward, final_yaw)
+        return narrow_grasp(world, name, attempt, along, dz, toward, final_yaw, least_turn)
     candidates = grasp_candidates(world, name)
     clear = [grasp for grasp in candidates if fingers_clear(world, name, grasp)]
     pool = clear or candidates
@@ -88,12 +90,15 @@ def narrow_grasp(
     dz: float = 0.0,
     toward: np.ndarray | None = None,
     final_yaw: float | None = None,
+    least_turn: bool = False,
 ) -> Grasp:
     """Across the narrow side (the object fits between the fingers), the pads `FINGER_DEPTH` below its
     top (at its centre when it is lower), a retry 1 cm lower; slid along the long side where the palm
-    would come down on a taller neighbour. Of the yaws that close across it (or, for an object small
-    both ways, along it), the one nearest the reset yaw (the wrist's range is centred there) whose
-    fingers land on nothing, counting the yaw the hand will have once the object is turned to `final_yaw`."""
+    would come down on a taller neighbour. Of the yaws that close across it, the one nearest the reset
+    yaw (the wrist's range is centred there) whose fingers land on nothing, counting the yaw the hand
+    will have once the object is turned to `final_yaw`. An object small both ways is held along its
+    long side where the fingers would land on a neighbour across the short one, and, under a tight step
+    budget (`least_turn`: a turn costs steps), where that turns the wrist 30° less."""
     box = world.box(name)
     long_dir, long_half, short_dir, _ = box.horizontal_extents()
     if toward is not None and float(np.dot(long_dir[:2], (toward - box.center)[:2])) < 0:
@@ -108,7 +113,7 @@ def narrow_grasp(
 
     def cost(yaw: float, side: np.ndarray) -> float:
         later = 0.0 if final_yaw is None else abs(wrap(final_yaw + yaw - object_yaw - world.reset_yaw))
-        narrow = 0.0 if side is short_dir else 30.0  # across the long side only when it must
+        narrow = 0.0 if side is short_dir else (LONG_SIDE_TURN if least_turn else 179.0)
         return abs(wrap(yaw - world.reset_yaw)) + later + narrow + 180.0 * fingers_blocked(world, name, point, yaw)
 
     options = [(wrap(yaw_of(d) - world.closing_offset + k * 180.0), d) for d in sides for k in (0, 1)]

@@ -147,7 +147,9 @@ class Grab:
         dz = self.lessons.grasp_dz - 0.005 * self.tried
         toward = self.toward(world) if self.toward is not None else None
         along = self.along + self.lessons.grasp_along
-        grasp = plan_grasp(world, self.name, along=along, dz=dz, toward=toward, final_yaw=self.final_yaw)
+        grasp = plan_grasp(
+            world, self.name, along=along, dz=dz, toward=toward, final_yaw=self.final_yaw, least_turn=True
+        )
         self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
         down = world.down(grasp.yaw)
         above = np.array([*grasp.point[:2], max(world.box(self.name).top, float(grasp.point[2])) + ABOVE])

@@ -27,6 +27,7 @@ from faea.skills.failure import Failure
 from faea.skills.handling import Grab, flat, paced
 from faea.skills.lessons import Lessons
 from faea.skills.phases import InsertPhase, Step, ToolPushPhase, idle
+from faea.skills.pick_place import Pick
 from faea.skills.world import World, reach_along, wrap, yaw_of
 
 Frame = Callable[[World], Pose]  # a target frame, as the state has it now
@@ -291,12 +292,15 @@ def insertion(world: World, name: str, target: str, lessons: Lessons) -> Insert 
     return Insert(name, frame, lead, entry, depth, gate, lessons=lessons)
 
 
-def insertion_grasp(world: World, name: str, target: str, lessons: Lessons) -> Grab:
+def insertion_grasp(world: World, name: str, target: str, lessons: Lessons, careful: bool = False) -> Grab | Pick:
     """The grasp an insertion needs: for a hole or a pose, mid tail half, the head kept ahead and the
-    hand's yaw in range once turned onto the frame; for a post, the ring by its handle."""
+    hand's yaw in range once turned onto the frame; for a post, the ring by its handle (`careful`: the
+    careful pick, lifting clear, for a try long enough; else the direct grab)."""
     if is_post(world, target):
         half = world.box(name).horizontal_extents()[1]
         handle_side = lambda w: 2 * w.box(name).center - w.pos(name)  # noqa: E731 - beyond the box centre
+        if careful:
+            return Pick(name, along=half - HANDLE_PAD, toward=handle_side)
         return Grab(name, along=half - HANDLE_PAD, toward=handle_side, lessons=lessons)
     size = world.objects()[name].size
     toward = lambda w: w.pos(name) + w.rotation(name)[:, 0]  # noqa: E731 - the head, to keep the grip behind it
@@ -304,6 +308,8 @@ def insertion_grasp(world: World, name: str, target: str, lessons: Lessons) -> G
     if f"{target}_rpy" in world.state:
         way_in = rpy_to_matrix(world.state[f"{target}_rpy"])[:, 0]
         final_yaw = float(np.degrees(np.arctan2(way_in[1], way_in[0])))
+    if careful:
+        return Pick(name, along=-float(size[0]) / 2, toward=toward, final_yaw=final_yaw)
     return Grab(name, along=-float(size[0]) / 2, toward=toward, lessons=lessons, final_yaw=final_yaw)
 
 

@@ -155,7 +155,7 @@ def _pick(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
         return unknown("movable object", name, movable(world))
     inserted = next((p for p in world.predicates if p.name is PredicateName.INSERTED and p.object == name), None)
     if inserted is not None:  # held for what comes next: by its tail for a hole, by its handle onto a post
-        return insertion_grasp(world, name, str(inserted.target), lessons)
+        return insertion_grasp(world, name, str(inserted.target), lessons, careful=not tight(world))
     if tight(world):
         return Grab(name, lessons=lessons)
     return Pick(name, GRASPS_PER_PICK, attempt=lessons.grasp_start.get(name, 0), offset=lessons.grasp_offset.get(name))

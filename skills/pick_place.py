@@ -44,6 +44,9 @@ class Pick:
     attempts: int = 3
     attempt: int = 0  # the grasp candidate to start from (a lesson from an earlier try can raise it)
     offset: np.ndarray | None = None  # a horizontal correction to every grasp point (a lesson)
+    along: float = 0.0  # a grasp for what comes next (`grasping.plan_grasp`): along the long axis ...
+    toward: Callable[[World], np.ndarray] | None = None  # ... toward this point ...
+    final_yaw: float | None = None  # ... with the hand's yaw in range once turned to this
     failed: Failure | None = None
     phase: PickPhase = PickPhase.PLAN
     grasp: Grasp | None = None
@@ -112,7 +115,10 @@ class Pick:
         ])  # fmt: skip
 
     def _approach(self, world: World) -> Chain:
-        grasp = self.grasp = plan_grasp(world, self.name, self.attempt)
+        toward = self.toward(world) if self.toward is not None else None
+        grasp = self.grasp = plan_grasp(
+            world, self.name, self.attempt, along=self.along, toward=toward, final_yaw=self.final_yaw
+        )
         self.descended = False
         if self.offset is not None:
             grasp.point[:2] += self.offset[:2]

@@ -68,13 +68,24 @@ def test_an_object_the_geometry_marks_not_graspable_is_pushed_and_a_held_tool_is
 
 @pytest.mark.anyio
 @pytest.mark.parametrize(
-    ("task", "init_state"),
-    [("libero_goal/7", 6), ("libero_goal/4", 7), ("libero_spatial/3", 6), ("libero_10/0", 6)],
+    ("benchmark", "task", "seed"),
+    [
+        ("libero", "libero_goal/7", 6),  # a knob
+        ("libero", "libero_10/0", 6),  # two objects into one basket
+        ("maniskill", "StackPyramid-v1", 11),  # beside, then on both
+        ("robosuite", "Door", 11),  # a latch turned before the hinge
+        ("metaworld", "button-press-topdown-v3", 11),  # a button a joint holds up, pressed down
+    ],
 )
-async def test_the_goal_client_solves_libero_in_at_most_two_calls_per_predicate(
-    tmp_path: Path, task: str, init_state: int
+async def test_the_goal_client_solves_each_benchmark_in_at_most_two_calls_per_predicate(
+    tmp_path: Path, benchmark: str, task: str, seed: int
 ):
-    config = ServerConfig(benchmark="libero", task=task, seed=init_state, out_root=tmp_path, tools="skills")
+    """Seeds and init states nothing was tuned on (LIBERO 6, the rest 11)."""
+    if benchmark == "maniskill":
+        from tests.adapters.test_maniskill import require_maniskill
+
+        require_maniskill()
+    config = ServerConfig(benchmark=benchmark, task=task, seed=seed, out_root=tmp_path, tools="skills")
     async with Client(build_server(config)) as client:
         run = await solve_goal(McpTools(client))
     assert run.success and run.tries == 1, run.failures

@@ -10,12 +10,15 @@ import numpy as np
 import pytest
 
 from faea.skills.articulation import Turn, reached
-from faea.skills.clearing import UNDER_RISE, drawers_overhead, footprint, overlap
+from faea.skills.clearing import UNDER_RISE, drawers_overhead, footprint, opened_footprint, overlap
 from faea.skills.constants import CLOSED
 from faea.skills.doors import UNLATCH_TURN, OpenDoor
 from faea.skills.grasping import palm_clear, plan_grasp
+from faea.skills.lessons import Lessons
+from faea.skills.library import build
 from faea.skills.phases import DoorPhase
 from faea.skills.pick_place import Pick
+from faea.skills.plan import plan
 from faea.skills.pushing import DRAG_PACE, Push
 from faea.skills.world import World
 from tests.skills.test_grasp_rules import drawer_world as drawer_over_bowl
@@ -114,3 +117,42 @@ def test_a_latched_lever_is_turned_past_its_latch_and_short_of_its_stop():
     assert move is not None
     last = np.asarray(move[-1].target)
     assert last == pytest.approx(door.arc(UNLATCH_TURN, 0.01), abs=1e-6), "the last waypoint is at the unlatch turn"
+
+
+def drawer_over(bowl_at: list[float]) -> World:
+    """A cabinet's closed top drawer (open below -0.14 m, pulled out along +y) and a bowl on the table at
+    `bowl_at`; the goal puts the bowl in the drawer."""
+    drawer = {
+        "of": "cabinet_1", "type": "slide", "range": [-0.16, 0.01], "open": [None, -0.14], "closed": [0.0, None],
+        "axis": [0.0, -1.0, 0.0], "handle_pos": [0.04, -0.136, 1.09], "open_direction": [0.0, 1.0, 0.0],
+    }  # fmt: skip
+    geometry = {
+        "objects": {"bowl_1": {"size": [0.054, 0.054, 0.025], "center": [0.0, 0.0, 0.027]}},
+        "joints": {"cabinet_1_top_level": drawer},
+        "regions": {"cabinet_1_top_region": {"size": [0.102, 0.076, 0.03], "joints": ["cabinet_1_top_level"]}},
+    }  # fmt: skip
+    state = {
+        "bowl_1_pos": [*bowl_at, 0.898], "bowl_1_rpy": [0.0, 0.0, 0.0],
+        "cabinet_1_top_level_qpos": 0.0, "cabinet_1_top_region_pos": [0.036, -0.245, 1.091],
+    }  # fmt: skip
+    return libero_world(state, geometry, goal=[("In", "bowl_1", "cabinet_1_top_region")])
+
+
+def test_what_a_drawer_will_open_over_is_pushed_clear_before_the_drawer_opens():
+    # A bowl deep under where the opened drawer would reach could no longer be grasped: the hand cannot
+    # get down between the drawer's floor and the bowl's rim.
+    under = drawer_over([0.04, -0.08])
+    assert [(c.call.tool, c.call.arguments.get("relation")) for c in plan(under)] == [
+        ("place", "aside"), ("open", None), ("pick", None), ("place", "in"),
+    ]  # fmt: skip
+    aside = build(
+        under, "place", {"object": "bowl_1", "target": "cabinet_1_top_region", "relation": "aside"}, Lessons()
+    )
+    assert isinstance(aside, Push), "not in the hand: pushed along the table to the nearest free spot"
+    (low, high), _ = opened_footprint(under, "cabinet_1_top_region")
+    moved = aside.where(under) - (under.box("bowl_1").center - under.pos("bowl_1"))
+    box_low, box_high = moved[:2] - 0.054, moved[:2] + 0.054
+    assert not (np.all(box_low < high) and np.all(low < box_high)), "it ends clear of the opened drawer"
+    # One at the drawer's end is still lifted out from under it after the drawer opens.
+    beside = drawer_over([0.04, 0.1])
+    assert [c.call.tool for c in plan(beside)] == ["open", "pick", "place"]
