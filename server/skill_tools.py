@@ -123,14 +123,12 @@ def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
 
     @register(states=True)
     async def push(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target.
-       """
+        """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target."""
         return await skill_call(ctx, "push", {"object": object, "target": target})
 
     @register(states=True)
     async def insert(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Insert the held object into the target hole or pose, or fit it (a ring) around the target post.
-       """
+        """Insert the held object into the target hole or pose, or fit it (a ring) around the target post."""
         return await skill_call(ctx, "insert", {"object": object, "target": target})
 
     @register(states=True)
