@@ -124,7 +124,7 @@ class GoalStrategy:
             running = running.running
         end = World(self.world.opening)
         end.update(previous.last_state)
-        if isinstance(running, Reflects):
+        if isinstance(running, Reflects) and previous.last_state:
             running.reflect(end, self.lessons)
         elif running is not None and not taught:
             self.lessons.careful(previous, type(running).__name__)

@@ -27,6 +27,7 @@ class GoalModel(ScriptedModel):
         super().__init__("fake", "pick-place")  # the base's strategy is unused: the plan comes from the goal
         self.tier, self.tries = tier, tries
         self.request_chars = 0
+        self.largest_result = 0  # the longest tool result it was sent (characters)
         self.resets = 0
         self._pending: list[tuple[str, dict[str, Any]]] = []
         self._plan: GoalStrategy | None = None
@@ -35,6 +36,7 @@ class GoalModel(ScriptedModel):
         self.request_chars += len(json.dumps(body))
         self.requests.append(body)
         tool, result, is_error = self._last_tool_result(body["messages"])
+        self.largest_result = max(self.largest_result, len(result))
         if tool is None:
             return self._reset()
         payload = json.loads(result) if not is_error else {}
