@@ -22,6 +22,7 @@ from faea.contract.results import (
     SuccessResult,
     Thresholds,
 )
+from faea.contract.goals import Predicate
 from faea.contract.skills import SkillResult
 
 BEGIN, END = "<!-- contract:begin -->", "<!-- contract:end -->"
@@ -36,7 +37,12 @@ SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("check_success", SuccessResult),
     ("record", RecordResult),
     ("`cancelled_calls[]` (any result)", CancelledCall),
-    ("skill tools (`--tools skills`): pick, place, push, open, close, turn_on, turn_off", SkillResult),
+    ("reset: `goal.predicates[]`", Predicate),
+    (
+        "skill tools (`--tools skills`): pick, place, push, insert, upright, reach, wipe, open, close, turn_on, "
+        "turn_off, press",
+        SkillResult,
+    ),
 ]
 
 
