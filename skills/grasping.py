@@ -50,17 +50,21 @@ class Grasp:
     closing: np.ndarray  # the horizontal direction the fingers close along
 
 
-def plan_grasp(
-    world: World,
-    name: str,
-    attempt: int = 0,
-    *,
-    along: float = 0.0,
-    dz: float = 0.0,
-    toward: np.ndarray | None = None,
-    final_yaw: float | None = None,
-    least_turn: bool = False,
-) -> Grasp:
+@dataclass(frozen=True)
+class Ask:
+    """What a grasp is for, where that changes it: `along` metres from the box centre along the long axis
+    (toward the point `toward`, when given: a tool held by its tail, a ring by its handle), `dz` higher or
+    lower, a hand yaw that stays in the wrist's range once the object is turned to `final_yaw` (an
+    insertion), and, under a tight step budget (`least_turn`), the hold that turns the wrist least."""
+
+    along: float = 0.0
+    dz: float = 0.0
+    toward: np.ndarray | None = None
+    final_yaw: float | None = None
+    least_turn: bool = False
+
+
+def plan_grasp(world: World, name: str, attempt: int = 0, ask: Ask = Ask()) -> Grasp:
     """Where and how to grasp `name` on try `attempt` (0 first): the first clear candidate, in turn.
 
     Candidates, best first: across the narrow side where it fits between the fingers (a retry
@@ -68,30 +72,16 @@ def plan_grasp(
     side of its centre; then on the handle, where the object has one, then on the rim, starting
     from the side facing the robot and going a quarter turn at a time. A candidate whose open
     fingers would come down on another object is passed over while a clear one remains.
-
-    A grasp for what comes next asks for it: `along` metres from the box centre along the long
-    axis (toward the point `toward`, when given: a tool held by its tail, a ring by its handle),
-    `dz` higher or lower, and, for an object that will be turned to yaw `final_yaw` while held
-    (an insertion), a hand yaw that stays in the wrist's range then too.
     """
     if 2 * world.box(name).horizontal_extents()[3] <= GRIP_WIDTH:
-        return narrow_grasp(world, name, attempt, along, dz, toward, final_yaw, least_turn)
+        return narrow_grasp(world, name, attempt, ask)
     candidates = grasp_candidates(world, name)
     clear = [grasp for grasp in candidates if fingers_clear(world, name, grasp)]
     pool = clear or candidates
     return pool[attempt % len(pool)] if len(pool) > 1 else pool[0]
 
 
-def narrow_grasp(
-    world: World,
-    name: str,
-    attempt: int = 0,
-    along: float = 0.0,
-    dz: float = 0.0,
-    toward: np.ndarray | None = None,
-    final_yaw: float | None = None,
-    least_turn: bool = False,
-) -> Grasp:
+def narrow_grasp(world: World, name: str, attempt: int = 0, ask: Ask = Ask()) -> Grasp:
     """Across the narrow side (the object fits between the fingers), the pads `FINGER_DEPTH` below its
     top (at its centre when it is lower), a retry 1 cm lower; slid along the long side where the palm
     would come down on a taller neighbour. Of the yaws that close across it, the one nearest the reset
@@ -101,20 +91,23 @@ def narrow_grasp(
     budget (`least_turn`: a turn costs steps), where that turns the wrist 30° less."""
     box = world.box(name)
     long_dir, long_half, short_dir, _ = box.horizontal_extents()
-    if toward is not None and float(np.dot(long_dir[:2], (toward - box.center)[:2])) < 0:
+    if ask.toward is not None and float(np.dot(long_dir[:2], (ask.toward - box.center)[:2])) < 0:
         long_dir = -long_dir
-    point = box.center + long_dir * along
-    point[2] = max(float(box.center[2]), box.top - FINGER_DEPTH) + dz - 0.01 * (attempt % 3)
+    point = box.center + long_dir * ask.along
+    point[2] = max(float(box.center[2]), box.top - FINGER_DEPTH) + ask.dz - 0.01 * (attempt % 3)
     point[2] = max(float(point[2]), world.support_height() + SUPPORT_CLEARANCE, box.bottom + 0.01)
-    if along == 0.0:
+    if ask.along == 0.0:
         point[:2] += palm_slide(world, name, point, short_dir, long_dir, long_half) * long_dir[:2]
     sides = [short_dir] + ([long_dir] if 2 * long_half <= GRIP_WIDTH else [])
     object_yaw = yaw_of(box.axes[:, 0])
 
-    def cost(yaw: float, side: np.ndarray) -> float:
-        later = 0.0 if final_yaw is None else abs(wrap(final_yaw + yaw - object_yaw - world.reset_yaw))
-        narrow = 0.0 if side is short_dir else (LONG_SIDE_TURN if least_turn else 179.0)
-        return abs(wrap(yaw - world.reset_yaw)) + later + narrow + 180.0 * fingers_blocked(world, name, point, yaw)
+    def cost(yaw: float, side: np.ndarray) -> tuple[int, bool, float]:
+        """Fingers on a neighbour first, then the long side (only where it must), then the wrist's turn."""
+        final = ask.final_yaw
+        later = 0.0 if final is None else abs(wrap(final + yaw - object_yaw - world.reset_yaw))
+        long = side is not short_dir
+        turn = abs(wrap(yaw - world.reset_yaw)) + later + (LONG_SIDE_TURN if long and ask.least_turn else 0.0)
+        return fingers_blocked(world, name, point, yaw), long and not ask.least_turn, turn
 
     options = [(wrap(yaw_of(d) - world.closing_offset + k * 180.0), d) for d in sides for k in (0, 1)]
     yaw, side = min(options, key=lambda option: cost(*option))

@@ -23,7 +23,7 @@ from faea.contract.skills import FailureReason
 from faea.skills import Chain, move
 from faea.skills.constants import CLOSED, HELD_RISE_SHORT_LIFT, OPEN, SHORT_LIFT, TRANSIT_ANGLE_FEW_STEPS, close_steps
 from faea.skills.failure import Failure
-from faea.skills.grasping import held, plan_grasp
+from faea.skills.grasping import Ask, held, plan_grasp
 from faea.skills.lessons import Lessons
 from faea.skills.phases import GrabPhase, Step, idle
 from faea.skills.world import World, unit, wrap, yaw_of
@@ -147,9 +147,8 @@ class Grab:
         dz = self.lessons.grasp_dz - 0.005 * self.tried
         toward = self.toward(world) if self.toward is not None else None
         along = self.along + self.lessons.grasp_along
-        grasp = plan_grasp(
-            world, self.name, along=along, dz=dz, toward=toward, final_yaw=self.final_yaw, least_turn=True
-        )
+        ask = Ask(along=along, dz=dz, toward=toward, final_yaw=self.final_yaw, least_turn=True)
+        grasp = plan_grasp(world, self.name, ask=ask)
         self.start_z = world.box(self.name).top  # the top: a bar held by one end rises only there
         down = world.down(grasp.yaw)
         above = np.array([*grasp.point[:2], max(world.box(self.name).top, float(grasp.point[2])) + ABOVE])

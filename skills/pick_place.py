@@ -26,7 +26,7 @@ from faea.skills.constants import (
     careful_close_steps,
 )
 from faea.skills.failure import Failure
-from faea.skills.grasping import Grasp, closed_on_nothing, held, plan_grasp
+from faea.skills.grasping import Ask, Grasp, closed_on_nothing, held, plan_grasp
 from faea.skills.phases import PickPhase, PlacePhase, Step, idle
 from faea.skills.targets import ELONGATED, REACH_SLACK, reach_miss
 from faea.skills.world import World, wrap, yaw_of
@@ -117,7 +117,7 @@ class Pick:
     def _approach(self, world: World) -> Chain:
         toward = self.toward(world) if self.toward is not None else None
         grasp = self.grasp = plan_grasp(
-            world, self.name, self.attempt, along=self.along, toward=toward, final_yaw=self.final_yaw
+            world, self.name, self.attempt, Ask(along=self.along, toward=toward, final_yaw=self.final_yaw)
         )
         self.descended = False
         if self.offset is not None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -159,6 +160,32 @@ class Push:
         lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
 
 
+class Piecewise(Protocol):
+    """A skill that moves an object to a goal point in pieces (`Drive`, `Pull`)."""
+
+    name: str
+    where: Point
+    tolerance: float
+    pieces: int
+    done: int
+    failed: Failure | None
+
+
+def to_go(skill: Piecewise, world: World) -> tuple[np.ndarray, float] | None:
+    """The offset and distance still to go for a piece of `skill`, counting it; None once the object is
+    there, or (with `failed` set) once the pieces are spent."""
+    offset = skill.where(world) - world.pos(skill.name)
+    distance = float(np.linalg.norm(offset))
+    if distance <= skill.tolerance:
+        return None
+    if skill.done >= skill.pieces:
+        detail = f"{skill.name} ended {distance:.3f} m from where it should go after {skill.done} pieces"
+        skill.failed = Failure(FailureReason.OFF_TARGET, detail, skill.name)
+        return None
+    skill.done += 1
+    return offset, distance
+
+
 DRIVE_PIECE = 0.04  # a drive moves the object this far along the line to its goal per call
 FIST = 0.012  # the closed fingers press from this far beyond the object's face (their half-thickness)
 FRONT = 0.06  # a drive from below comes in from this far in front of the object (toward the robot)
@@ -177,23 +204,16 @@ class Drive:
     pieces: int = 12
     failed: Failure | None = None
     done: int = 0
-    last: np.ndarray | None = None
 
     def next_move(self, world: World) -> Chain | None:
-        goal, point = self.where(world), world.pos(self.name)
-        offset = goal - point
-        distance = float(np.linalg.norm(offset))
-        if distance <= self.tolerance:
+        left = to_go(self, world)
+        if left is None:
             return None
-        if self.done >= self.pieces:
-            detail = f"{self.name} ended {distance:.3f} m from where it should go after {self.done} pushes"
-            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
-            return None
-        self.done += 1
+        offset, distance = left
         direction = offset / distance
         half = world.box(self.name).half
         behind = float(np.sum(np.abs(direction) * half)) + FIST
-        contact = point - direction * behind
+        contact = world.pos(self.name) - direction * behind
         end = contact + direction * min(DRIVE_PIECE, distance + self.tolerance)
         segments: Chain = []
         if float(np.linalg.norm(world.hand - contact)) > 0.02:  # not against it yet: get there first
@@ -236,17 +256,11 @@ class Pull:
     gripped: bool = False
 
     def next_move(self, world: World) -> Chain | None:
-        goal, point = self.where(world), world.pos(self.name)
-        offset = goal - point
-        distance = float(np.linalg.norm(offset))
-        if distance <= self.tolerance:
-            up = world.hand + np.array([0.0, 0.0, 0.06])
-            return None if not self.gripped else self._let_go(world, up)
-        if self.done >= self.pieces:
-            detail = f"{self.name} ended {distance:.3f} m from where it should go after {self.done} pulls"
-            self.failed = Failure(FailureReason.OFF_TARGET, detail, self.name)
-            return None
-        self.done += 1
+        left = to_go(self, world)
+        if left is None:
+            arrived = self.failed is None and self.gripped
+            return self._let_go(world, world.hand + np.array([0.0, 0.0, 0.06])) if arrived else None
+        offset, distance = left
         step = offset / distance * min(PULL_PIECE, distance + self.tolerance / 2)
         grip_at = world.box(self.name).center
         if not self.gripped:
