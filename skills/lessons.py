@@ -53,6 +53,7 @@ class Lessons:
     place_shift: dict[str, np.ndarray] = field(default_factory=dict)  # object -> goal point correction
     joint_approach: dict[str, int] = field(default_factory=dict)  # joint -> approaches already made
     push_instead: set[str] = field(default_factory=set)  # objects the hand could not take: pushed next time
+    grip_instead: set[str] = field(default_factory=set)  # objects on a joint moved the other way next time
     # The tabletop skills' (`Reflects`): for the task's one plan.
     grasp_dz: float = 0.0  # grasp this much higher (+) or lower (-) than the rule says
     grasp_along: float = 0.0  # ... and this much further along the object's long axis

@@ -282,8 +282,9 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     if not world.graspable(name) and target in world.regions():
         radius = world.regions()[target].radius or radius  # fixed to a joint: as close as the goal's radius asks
         toward = unit(np.array([*(world.base[:2] - world.pos(name)[:2]), 0.0]))
-        if float(np.dot(unit(goal(world) - world.pos(name)), toward)) > PULLED:
-            return Pull(name, goal, tolerance=min(radius or 0.02, 0.04) / 2)  # toward the robot: gripped, dragged
+        pulled = float(np.dot(unit(goal(world) - world.pos(name)), toward)) > PULLED  # toward the robot: gripped
+        if pulled != (name in lessons.grip_instead):  # ... or the other way, where that failed before
+            return Pull(name, goal, tolerance=min(radius or 0.02, 0.04) / 2)
         if not tight(world):
             return Push(name, goal, tolerance=min(radius or 0.03, 0.04) / 2, lessons=lessons)
     if tight(world):

@@ -147,7 +147,12 @@ class Push:
         ]
 
     def reflect(self, world: World, lessons: Lessons) -> None:
-        """The object went off the line or stopped short: turn the aim by the miss, reach further."""
+        """The object went off the line or stopped short: turn the aim by the miss, reach further; one a
+        joint holds that the push did not bring there is gripped and pulled next time (`Pull`)."""
+        if not world.graspable(self.name) and not self.direct:
+            lessons.grip_instead ^= {self.name}
+            lessons.notes.append(f"push: {self.name} did not get there; next: the other way of moving it")
+            return
         if self.start is None:
             return
         goal = self.where(world)
@@ -274,6 +279,11 @@ class Pull:
                 move(world.clip(world.hand + step), CLOSED, 30, 0.006),
             ]
         return [move(world.clip(world.hand + step), CLOSED, 30, 0.006)]
+
+    def reflect(self, world: World, lessons: Lessons) -> None:
+        """Gripped and pulled, it did not get there: pushed next time."""
+        lessons.grip_instead ^= {self.name}
+        lessons.notes.append(f"pull: {self.name} did not get there; next: the other way of moving it")
 
     def _let_go(self, world: World, up: np.ndarray) -> Chain:
         self.gripped = False
