@@ -51,3 +51,22 @@ def test_wipe_has_no_gripper(robosuite):
         assert "gripper command is ignored" in adapter.action_spec.describe()["gripper"]
     finally:
         adapter.close()
+
+
+def test_every_object_pick_place_can_start_from_lies_in_the_workspace(robosuite):
+    # Objects drop anywhere in the left bin; a cereal box and a bread at its far side once lay 3-6 cm
+    # outside the workspace, and every grasp of them stopped at its edge.
+    from faea.adapters.base import outside_workspace
+
+    adapter = robosuite.make("PickPlace")
+    try:
+        for seed in range(12):
+            adapter.reset(seed)
+            state = adapter.state()
+            names = [f.removesuffix("_goal_pos") for f in state if f.endswith("_goal_pos")]
+            outside = [n for n in names if outside_workspace(adapter.action_spec, state[f"{n}_pos"], slack=0.0)]
+            assert not outside, f"seed {seed}: {outside} outside the workspace"
+        goal = adapter.scene()["goal"]
+        assert [p["name"] for p in goal["predicates"]] == ["In"] * 4
+    finally:
+        adapter.close()

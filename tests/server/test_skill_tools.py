@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import SIM_TOOLS, SKILL_TOOLS
-from faea.contract.skills import NEXT_MOVES, SKILLS, FailureReason
+from faea.contract.skills import NEXT_MOVES, SKILLS, FailureReason, table_markdown
 from faea.server.episode import load_episode
 from faea.server.replay import replay
 from tests.conftest import call_ok, session_dir
@@ -75,3 +75,13 @@ async def test_libero_pick_and_place_through_the_skill_tier_is_recorded_and_repl
     episode = load_episode(session_dir(tmp_path) / "episode.json")
     assert sum(a["steps"] for a in episode["actions"]) == placed["t"], "every control step the skills ran is recorded"
     assert (await replay(episode))["success"], "replay re-runs the skills' steps and confirms the success"
+
+
+async def test_the_skill_table_is_a_resource_and_each_skill_tool_says_little(client_factory):
+    async with client_factory(tools="skills") as client:
+        table = await client.read_resource("faea://skills/table")
+        listed = {t.name: t for t in (await client.list_tools()).tools}
+    assert table.contents[0].text == table_markdown()
+    assert '| On(o, t) | pick(o), then place(o, t, relation="on")' in table.contents[0].text
+    for name in SKILLS:  # every request resends each tool's description and schema: they stay short
+        assert len(listed[name].description or "") <= 200, (name, listed[name].description)
