@@ -11,6 +11,12 @@ a cancel lands mid-segment) and checks every reply against what it asked and wha
 A cancel that reaches the server after it sent the reply cancels nothing (MCP's own race): the client
 then learns that call's steps from the next state's `t`, checked to lie within what the call asked for.
 
+With ``--view`` the server serves its live view, every session is watched (an event stream open on each,
+so frames are rendered as it steps) and the operator posts a note every ``--note-every`` seconds to a live
+session picked at random (its id in the note): every note must arrive once, in the session it was sent to
+(*lost* and *misdelivered* notes are counted); notes stop a few seconds before the end and each client
+drains with a last get_obs.
+
 Prints the counts and writes bench/results/cancel_soak.json. ``--seconds`` (default 180), ``--clients``
 (default 4), ``--cancel`` (the fraction of step calls cancelled, default 0.1).
 """
@@ -32,7 +38,7 @@ import anyio
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench.common import save
-from tests.server.http_server import connect, serve_http
+from tests.server.http_server import connect, serve_http, view_url
 
 SHAPES = {  # keys a tool's result always has, and keys only another tool's has
     "reset": ({"try", "instruction", "action", "state"}, {"steps_left", "succeeded_at_step"}),
@@ -46,6 +52,7 @@ class Tally:
     def __init__(self) -> None:
         self.calls = self.cancelled = self.mismatched = self.stale = self.errors = self.solved = 0
         self.problems: list[str] = []
+        self.notes: list[list[str]] = []  # per client, the operator notes its results carried
 
     def note(self, kind: str, message: str) -> None:
         setattr(self, kind, getattr(self, kind) + 1)
@@ -56,6 +63,8 @@ class Tally:
 async def client_loop(url: str, deadline: float, cancel: float, rng: random.Random, tally: Tally) -> None:
     async with connect(url) as client:
         expected_t = 0
+        notes: list[str] = []
+        tally.notes.append(notes)
 
         async def call(tool: str, strict: bool = True, **arguments: Any) -> dict[str, Any] | None:
             nonlocal expected_t
@@ -65,6 +74,7 @@ async def client_loop(url: str, deadline: float, cancel: float, rng: random.Rand
                 tally.note("errors", f"{tool}: {result.content[0].text[:200]}")
                 return None
             reply = json.loads(result.content[0].text)
+            notes.extend(reply.get("operator_notes") or [])
             must, must_not = SHAPES[tool]
             if not must <= set(reply) or must_not & set(reply):
                 tally.note("mismatched", f"{tool} got a reply shaped {sorted(reply)[:8]}")
@@ -114,15 +124,106 @@ async def client_loop(url: str, deadline: float, cancel: float, rng: random.Rand
                 await call("step", **move)
             verdict = await call("check_success")
             tally.solved += bool(verdict and verdict["success"])
+        await call("get_obs", strict=False)  # the notes still on their way
 
 
-async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[str, Any]:
+class Operator:
+    """Watches every session of the view and posts a note every `every` seconds to one of them."""
+
+    def __init__(self, url: str, every: float, rng: random.Random) -> None:
+        from faea.server.live.access import published_key
+
+        self.url, self.every, self.rng = url, every, rng
+        self.headers = {"authorization": f"Bearer {published_key(url)}", "content-type": "application/json"}
+        self.sent: list[str] = []
+        self.refused = 0
+        self.streams: dict[str, Any] = {}
+
+    def _request(self, path: str, body: Any = None) -> tuple[int, Any]:
+        import urllib.error
+        import urllib.request
+
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(self.url + path, data=data, headers=self.headers)
+        try:
+            with urllib.request.urlopen(request, timeout=30) as response:
+                return response.status, json.loads(response.read())
+        except urllib.error.HTTPError as exc:
+            return exc.code, exc.read()
+
+    def _watch_new(self) -> list[str]:
+        from tests.server.live.viewing import EventStream
+
+        _, listing = self._request("api/sessions")
+        live = [s["id"] for s in listing["sessions"] if s["live"]]
+        for sid in live:
+            if sid not in self.streams:
+                self.streams[sid] = EventStream(f"{self.url}api/sessions/{sid}/events", self.headers)
+        return live
+
+    async def run(self, until: float) -> None:
+        n = 0
+        while anyio.current_time() < until:
+            await anyio.sleep(self.every)
+            live = await anyio.to_thread.run_sync(self._watch_new)
+            if not live:
+                continue
+            n += 1
+            sid = self.rng.choice(live)
+            text = f"note {n} for {sid}"
+            path, body = f"api/sessions/{sid}/note", {"text": text}
+            status, _ = await anyio.to_thread.run_sync(self._request, path, body)
+            if status == 200:
+                self.sent.append(text)
+            else:
+                self.refused += 1
+
+    def frames(self) -> int:
+        count = 0
+        for stream in self.streams.values():
+            while not stream.events.empty():
+                count += stream.events.get_nowait()["type"] == "frame"
+        return count
+
+    def close(self) -> None:
+        for stream in self.streams.values():
+            stream.close()
+
+
+def note_counts(operator: Operator, tally: Tally) -> dict[str, Any]:
+    received = [note for notes in tally.notes for note in notes]
+    misdelivered = 0
+    for notes in tally.notes:  # one client is one session: its notes all name the same one
+        targets = [note.rsplit(" for ", 1)[1] for note in notes]
+        if targets:
+            misdelivered += sum(t != max(set(targets), key=targets.count) for t in targets)
+    return {
+        "notes_sent": len(operator.sent),
+        "notes_refused": operator.refused,
+        "notes_received": len(received),
+        "notes_lost": len(set(operator.sent) - set(received)),
+        "notes_delivered_twice": len(received) - len(set(received)),
+        "notes_misdelivered": misdelivered,
+        "sessions_watched": len(operator.streams),
+        "frames_seen": operator.frames(),
+    }
+
+
+async def soak(seconds: float, clients: int, cancel: float, out: Path, note_every: float | None) -> dict[str, Any]:
     tally = Tally()
-    with serve_http(out, "--max-sessions", str(clients), task="slow") as served:
+    viewing = ("--view",) if note_every is not None else ()
+    operator = None
+    with serve_http(out, "--max-sessions", str(clients), *viewing, task="slow") as served:
         deadline = anyio.current_time() + seconds
         async with anyio.create_task_group() as tasks:
             for i in range(clients):
                 tasks.start_soon(client_loop, served.url, deadline, cancel, random.Random(i), tally)
+            if note_every is not None:
+                operator = Operator(view_url(served), note_every, random.Random(99))
+                tasks.start_soon(operator.run, deadline - 5.0)
+        if operator is not None:
+            notes = note_counts(operator, tally)
+            operator.close()
     episodes = sorted(out.glob("*/episodes/try-*.json"))  # every successful try of every session
     print(f"soak over: {tally.calls} calls; replaying {len(episodes)} successful episodes", flush=True)
 
@@ -146,6 +247,7 @@ async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[s
         "episodes_that_replay": len(episodes) - len(failed),
         "replay_failures": failed,
         "problems": tally.problems,
+        **(notes if operator is not None else {}),
     }
 
 
@@ -154,16 +256,22 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=180.0)
     parser.add_argument("--clients", type=int, default=4)
     parser.add_argument("--cancel", type=float, default=0.1)
+    parser.add_argument("--view", action="store_true", help="serve the live view, watch every session, post notes")
+    parser.add_argument("--note-every", type=float, default=3.0, help="with --view: seconds between notes")
     args = parser.parse_args()
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as out:
-        result = anyio.run(soak, args.seconds, args.clients, args.cancel, Path(out))
+        every = args.note_every if args.view else None
+        result = anyio.run(soak, args.seconds, args.clients, args.cancel, Path(out), every)
     result["wall_s"] = round(time.perf_counter() - started, 1)
     print(json.dumps({k: v for k, v in result.items() if k != "problems"}, indent=1))
     for problem in result["problems"]:
         print("  problem:", problem)
     save("cancel_soak", result)
     clean = not (result["mismatched_replies"] or result["stale_states"] or result["replay_failures"])
+    clean = clean and not (
+        result.get("notes_lost") or result.get("notes_misdelivered") or result.get("notes_delivered_twice")
+    )
     return 0 if clean else 1
 
 

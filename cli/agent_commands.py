@@ -69,9 +69,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
 
     check_task(args.benchmark, args.task)
-    if choose_agent(args.agent)[0] == "scripted":
+    scripted = choose_agent(args.agent)[0] == "scripted"
+    if scripted:
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
-    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True))
+    # The scripted agent's server prints its own view: line; an agent host's server's stderr is not shown.
+    view_port = view_port_of(args, fixed=True, announce=not scripted)
+    settings = dataclasses.replace(settings_of(args), view_port=view_port)
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731

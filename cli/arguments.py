@@ -163,9 +163,10 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
+def view_port_of(args: argparse.Namespace, fixed: bool = False, announce: bool = False) -> int | None:
     """The view's port the options ask for (0: any), None for no view; `fixed`: a free port chosen now, for
-    a server another program starts (its URL is printed here)."""
+    a server another program starts; `announce`: that program does not show the server's stderr, so its
+    ``view:`` login link is printed here once the server serves it."""
     wanted = args.view_port if args.view_port is not None else (0 if args.view else None)
     if wanted == 0 and fixed:
         import socket
@@ -173,6 +174,8 @@ def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             wanted = probe.getsockname()[1]
-    if fixed and wanted is not None:
-        print(f"view: http://127.0.0.1:{wanted}/", file=sys.stderr)
+    if fixed and announce and wanted is not None:
+        from faea.server.live.access import announce_when_published
+
+        announce_when_published(f"http://127.0.0.1:{wanted}/")
     return wanted

@@ -208,6 +208,12 @@ def _add_serve_args(serve: argparse.ArgumentParser) -> None:
         "--max-sessions", type=positive_int, default=4, help="HTTP: simulators alive at once (default 4)"
     )
     serve.add_argument(
+        "--max-client-slots",
+        type=positive_int,
+        help="HTTP with tokens: simulators one token's client runs at once (default: all but one of "
+        "--max-sessions, so that no client holds them all while another asks)",
+    )
+    serve.add_argument(
         "--idle-timeout",
         type=positive_float,
         default=300.0,

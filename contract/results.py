@@ -142,7 +142,9 @@ class StepResult(_Result):
     steps_left: int = Field(description="control steps left in this try's episode limit")
     state: State = Field(description="the state after the last step")
     recorded_frames: int | None = Field(None, description="frames a running recording took during the call")
-    stopped_by: Literal["timeout", "cancel"] | None = Field(None, description="why the call was stopped early")
+    stopped_by: Literal["timeout", "cancel", "operator"] | None = Field(
+        None, description="who stopped the call early: the step timeout, its client, or the operator (live view)"
+    )
     notes: list[str] | None = Field(None, description="what else to know: clipping, the episode limit, a chain's stop")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
     operator_notes: list[str] | None = Field(

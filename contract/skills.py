@@ -25,6 +25,7 @@ class FailureReason(str, Enum):
     UNKNOWN_NAME = "unknown_name"  # no object, region or fixture of that name in this scene
     NO_SUCH_FIXTURE = "no_such_fixture"  # the fixture has no joint that moves that way (or the scene none)
     STOPPED = "stopped"  # the call was cancelled or timed out (its steps count)
+    TRY_ENDED = "try_ended"  # the operator ended the try (the live view): nothing moves in it any more
 
 
 NEXT_MOVES: dict[FailureReason, str] = {
@@ -38,6 +39,7 @@ NEXT_MOVES: dict[FailureReason, str] = {
     FailureReason.UNKNOWN_NAME: "use a name that reset's geometry lists (objects, regions, joints)",
     FailureReason.NO_SUCH_FIXTURE: "use a fixture whose joint reset's geometry lists with that range",
     FailureReason.STOPPED: "get_obs to see where things are, then call the skill again",
+    FailureReason.TRY_ENDED: "call reset to start a new try (the operator ended this one)",
 }
 
 

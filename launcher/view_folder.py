@@ -53,7 +53,7 @@ class FolderView:
         for folder in folders:
             server = _server_folder(folder)
             if server is not None:
-                self._add(folder, server)
+                self._add_checked(folder, server)
         if not self.sessions and self.manifest is None:
             raise NotAViewableFolder(
                 f"{root} holds no session (meta.json and tool_calls.jsonl), run (server/ inside) or batch "
@@ -66,6 +66,16 @@ class FolderView:
 
     def _run_folders(self) -> list[Path]:
         return [Path(row["folder"]) for row in collect_runs(self.root, self.manifest) if row["folder"]]
+
+    def _add_checked(self, folder: Path, server: Path) -> None:
+        """`_add`, with a folder whose files are not what faea writes refused in one line (never a traceback)."""
+        try:
+            self._add(folder, server)
+        except (TypeError, ValueError, KeyError, AttributeError, RecursionError) as exc:
+            raise NotAViewableFolder(
+                f"{server} is not a session folder faea wrote (its meta.json or tool_calls.jsonl is malformed: "
+                f"{type(exc).__name__}: {str(exc)[:200]}); give `faea view` a folder as faea left it"
+            ) from None
 
     def _add(self, folder: Path, server: Path) -> None:
         meta = read_json_object(server / "meta.json")
@@ -112,7 +122,9 @@ class FolderView:
     def file(self, session_id: str, relative: str) -> Path | None:
         """A session's recording, or (`BATCH`) a file of the batch's report and the videos it links;
         nothing outside the folder, nothing but those kinds of file."""
-        folder = self.root if session_id == BATCH else self._folders.get(session_id)
+        folder = (
+            (self.root if self.manifest is not None else None) if session_id == BATCH else self._folders.get(session_id)
+        )
         kinds = _REPORT_FILES if session_id == BATCH else (".mp4",)
         if folder is None or not relative.endswith(kinds):
             return None
@@ -135,7 +147,7 @@ class FolderView:
         for folder in self._run_folders():
             server = _server_folder(folder)
             if server is not None and server not in self._folders.values():
-                self._add(folder, server)
+                self._add_checked(folder, server)
         return batch_overview(self.root, self.manifest)
 
 
@@ -163,7 +175,7 @@ def _records(path: Path) -> list[dict[str, Any]]:
     for line in read_bounded(path, MAX_LOG_BYTES, "a tool-call log").decode("utf-8", "replace").splitlines():
         try:
             record = json.loads(line)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             continue
         if isinstance(record, dict) and isinstance(record.get("tool"), str):
             records.append(record)
@@ -176,7 +188,7 @@ def _structured(text: Any) -> dict[str, Any] | None:
         return None
     try:
         value = json.loads(text.split("\n", 1)[0])
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):
         return None
     return value if isinstance(value, dict) else None
 

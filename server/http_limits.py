@@ -1,10 +1,12 @@
 """Fair shares and bounded requests on the HTTP transport (docs/security.md).
 
-* **Shares.** A *client* is its bearer token's client id, or, without tokens (loopback only), its peer
-  address. No client holds more than `CLIENT_SHARE` of either session pool: the MCP handshake
-  sessions (`ClientShares`, checked by `ShareGate` before the SDK opens one) and the stateless session
-  tokens (`faea.server.sessions.SessionRegistry.issue`). A client over its share gets 429 saying which
-  limit it hit and what to do; a full pool gets 503 saying the same.
+* **Shares.** A *client* is its bearer token's client id. No client holds more than `CLIENT_SHARE` of
+  either session pool: the MCP handshake sessions (`ClientShares`, checked by `SessionGate` before the
+  SDK opens one) and the stateless session tokens (`faea.server.sessions.SessionRegistry.issue`); nor
+  more than its share of the simulators (`faea.server.slots`). A client over its share gets 429 saying
+  which limit it hit and what to do; a full pool gets 503 saying the same. Without tokens (loopback
+  only) every local client is one client, whatever loopback address it connects from: there are no
+  shares then, only the pools' sizes (give each client a token to keep them apart).
 
 Requests that arrive too slowly are cut off by `faea.server.http_timeouts`.
 """
@@ -27,13 +29,10 @@ CLIENT_SHARE = 0.25  # of each session pool, at most, per client
 current_client: contextvars.ContextVar[str | None] = contextvars.ContextVar("faea_client", default=None)
 
 
-def client_key(scope: Scope) -> str:
-    """Who a request counts against: its bearer client, or (no tokens, loopback) its peer address."""
+def client_key(scope: Scope) -> str | None:
+    """Who a request counts against: its bearer client; None without tokens (every local client is one)."""
     client = client_of(scope.get("user"))
-    if client is not None:
-        return f"token:{client}"
-    peer = scope.get("client")
-    return f"peer:{peer[0] if peer else 'unknown'}"
+    return f"token:{client}" if client is not None else None
 
 
 def share_of(pool: int) -> int:
@@ -110,11 +109,11 @@ class SessionGate:
         finally:
             current_client.reset(token)
 
-    def _opening_refused(self, client: str) -> dict[str, Any] | None:
+    def _opening_refused(self, client: str | None) -> dict[str, Any] | None:
         shares, idle = self.manager.shares, self.registry.idle_timeout
         wait = f", or wait for idle ones to time out (--idle-timeout {idle:g} s)" if idle is not None else ""
         close = "end MCP sessions you no longer use (an MCP client's close sends DELETE /mcp)"
-        if shares.over_share(client):
+        if client is not None and shares.over_share(client):
             message = (
                 f"this client already holds {shares.share} of this server's {shares.pool} MCP sessions, its share "
                 f"(a client may hold {CLIENT_SHARE:.0%} of them, so that no client locks the others out); "

@@ -73,7 +73,8 @@ def _live_view(registry: SessionRegistry, port: int, tasks: Any) -> ViewServer:
 
     listener = bind(port)
     hub = registry.live = registry.live or LiveHub()
-    view = ViewServer(view_app(hub, lambda: listener.getsockname()[1]), listener, [hub])
+    app = view_app(hub, lambda: listener.getsockname()[1], verifier=registry.verifier)
+    view = ViewServer(app, listener, [hub])
     hub.url = view.url
     tasks.start_soon(view.serve)
     tasks.start_soon(hub.refresh_forever)

@@ -75,6 +75,7 @@ class SimSession:
     ) -> None:
         self.config = config
         self.id = session_id
+        self.owner: str | None = None  # the bearer client that opened it (HTTP with tokens; the live view's rule)
         self._slots = slots
         self.closed = False
         self.out_dir = out_dir
@@ -292,7 +293,7 @@ class SimSession:
 
     async def step(self, requests: list[Segment], on_progress: Any = None) -> dict[str, Any]:
         """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
-        current = self.current_try()
+        current = self.current_try().movable()
         spec = self.info.action_spec
         try:
             built = [build_segment(r, i, len(requests), spec, self.config.benchmark) for i, r in enumerate(requests)]
@@ -320,7 +321,7 @@ class SimSession:
         if reply.recorded_frames:
             result["recorded_frames"] = reply.recorded_frames
         if reply.segments and reply.segments[-1].cancelled:
-            result["stopped_by"] = "timeout" if stopped_by == "timeout" else "cancel"
+            result["stopped_by"] = "timeout" if stopped_by == "timeout" else current.stopper
             if stopped_by == "timeout":
                 notes.append(
                     f"the step timeout (--step-timeout {self.config.step_timeout:g} s) stopped this call after "

@@ -22,7 +22,6 @@ needs one, and it is closed after `DETACHED_GRACE_S` in any case.
 
 from __future__ import annotations
 
-import math
 import secrets
 import time
 from collections import OrderedDict
@@ -31,7 +30,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import anyio
 from anyio.abc import TaskGroup
@@ -39,6 +38,7 @@ from anyio.abc import TaskGroup
 from faea.server.http_limits import CLIENT_SHARE, share_of
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SessionError, SimSession
+from faea.server.slots import Slots, reap_interval
 from faea.server.worker import CANCEL_GRACE_S
 
 if TYPE_CHECKING:
@@ -47,9 +47,7 @@ if TYPE_CHECKING:
 LOCAL_SESSION = "local"
 SESSION_HEADER = "x-faea-session"
 SESSIONS_PATH = "/mcp/sessions"
-RECLAIM_AFTER_S = 2.0  # a dropped event stream may come back: clients reconnect after about 1 s
 DETACHED_GRACE_S = 60.0
-SLOT_WAIT_S = 1.0  # how long a call waits for a slot that is being freed before it is refused
 MAX_TOKENS = 1024  # issued stateless session tokens alive at once
 MAX_ENDED = 1024  # sessions remembered as ended, to tell their client why
 
@@ -59,13 +57,13 @@ NO_SESSION = (
     f"protocol, get a session token with POST {SESSIONS_PATH} and send it in an {SESSION_HEADER} header "
     "with every request (docs/security.md)."
 )
+HOW_TO_END = (
+    f"an MCP client's close sends DELETE; a stateless client sends DELETE {SESSIONS_PATH} with its "
+    f"{SESSION_HEADER} header"
+)
 UNKNOWN_TOKEN = (
     f"this {SESSION_HEADER} token is not a live session of this server (never issued, expired, ended, or "
     f"issued to another bearer token); get a new one with POST {SESSIONS_PATH} (docs/security.md)."
-)
-RECLAIMED = (
-    "its client dropped its event stream without ending the session (no DELETE), and its simulator slot "
-    "was given to another session"
 )
 DETACHED = f"its client dropped its event stream without ending the session and was gone for {DETACHED_GRACE_S:g} s"
 
@@ -98,29 +96,35 @@ class SessionRegistry:
     """The live sessions, their simulator slots, and the stateless session tokens.
 
     `workers` gives sessions their simulator processes (`faea.server.pool`: fresh ones by default;
-    a batch running the server in process passes its warm pool).
+    a batch running the server in process passes its warm pool); `client_slots` caps the simulators one
+    bearer client runs at once (`faea.server.slots`; None: no cap).
     """
 
     def __init__(
-        self, config: ServerConfig, max_sessions: int, idle_timeout: float | None, workers: WorkerSource = COLD
+        self,
+        config: ServerConfig,
+        max_sessions: int,
+        idle_timeout: float | None,
+        workers: WorkerSource = COLD,
+        client_slots: int | None = None,
     ) -> None:
         self.config = config
         self.workers = workers
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self._sessions: dict[str, SimSession] = {}
-        self._holders: set[SimSession] = set()  # sessions with a running simulator
         self._tokens: dict[str, _Token] = {}
         self._ended: OrderedDict[str, str] = OrderedDict()  # key -> why, for the client's next call
         self._streams: dict[str, int] = {}  # open event streams per session
         self._detached: dict[str, float] = {}  # key -> when its last event stream closed
+        self.slots = Slots(max_sessions, client_slots, idle_timeout, self._detached, self.end, HOW_TO_END)
         self._lock = anyio.Lock()
-        self._slot_lock = anyio.Lock()
         self._tasks: TaskGroup | None = None
         # Ends the SDK's own session of a handshake key (the HTTP transport sets it): a session
         # ended here then answers 404, and an MCP client starts a new one, as the spec says.
         self.close_transport: Callable[[str], Awaitable[None]] | None = None
         self.live: LiveHub | None = None  # what the live view shows of the sessions, when one is served
+        self.verifier: Any = None  # the HTTP transport's bearer tokens: each sees its own sessions on the view
 
     def _out_dir(self) -> Path:
         if self.config.session_dir is not None:
@@ -129,78 +133,34 @@ class SessionRegistry:
         slug = self.config.task.replace("/", "_")
         return self.config.out_root / f"{self.config.benchmark}-{slug}-{stamp}-{secrets.token_hex(3)}"
 
-    async def get(self, key: str) -> SimSession:
-        """The session for an authenticated key (made on its first call; it holds no slot yet)."""
+    async def get(self, key: str, owner: str | None = None) -> SimSession:
+        """The session for an authenticated key (made on its first call, for the bearer client `owner`; it
+        holds no slot yet)."""
         async with self._lock:
             if key in self._ended:
                 raise SessionError(f"this session has ended: {self._ended[key]}. Open a new session.")
             session = self._sessions.get(key)
             if session is None:
-                session = SimSession(self.config, key, self._out_dir(), slots=self, workers=self.workers)
+                # stdio's one session is named anew in every process: logs of two processes never share an id.
+                name = f"{LOCAL_SESSION}:{secrets.token_hex(16)}" if key == LOCAL_SESSION else key
+                session = SimSession(self.config, name, self._out_dir(), slots=self, workers=self.workers)
+                session.owner = owner
                 self._sessions[key] = session
             session.last_active = time.monotonic()
             return session
 
-    # --- slots ---------------------------------------------------------------------------------
+    # --- slots (`faea.server.slots`) ----------------------------------------------------------------
 
     async def acquire(self, session: SimSession) -> None:
-        """Take a slot for `session`'s simulator; a detached session's slot is reclaimed if need be."""
-        # A session that has just ended (DELETE answered) may still be stopping its simulator:
-        # wait a moment for that before refusing, and for a detached session to become reclaimable.
-        give_up = time.monotonic() + SLOT_WAIT_S
-        while True:
-            async with self._slot_lock:
-                if session in self._holders:
-                    return
-                if len(self._holders) < self.max_sessions:
-                    self._holders.add(session)
-                    return
-                victim, ready_in = self._reclaimable()
-            if victim is not None and ready_in <= 0:
-                await self.end(victim.id, RECLAIMED)
-                continue
-            if victim is not None:
-                give_up = max(give_up, min(time.monotonic() + ready_in, time.monotonic() + RECLAIM_AFTER_S))
-            if time.monotonic() >= give_up:
-                raise SessionError(self._full_message())
-            await anyio.sleep(0.05)
+        """Take a slot for `session`'s simulator (`Slots.acquire`)."""
+        await self.slots.acquire(session)
 
     def release(self, session: SimSession) -> None:
-        self._holders.discard(session)
+        self.slots.release(session)
 
     @property
     def slots_in_use(self) -> int:
-        return len(self._holders)
-
-    def _reclaimable(self) -> tuple[SimSession | None, float]:
-        """The longest-detached slot holder with no call since, and how soon it may be reclaimed."""
-        best: tuple[SimSession, float] | None = None
-        for session in self._holders:
-            since = self._detached.get(session.id)
-            if since is None or session.lock.locked() or session.last_active > since:
-                continue
-            if best is None or since < best[1]:
-                best = (session, since)
-        if best is None:
-            return None, math.inf
-        return best[0], best[1] + RECLAIM_AFTER_S - time.monotonic()
-
-    def _full_message(self) -> str:
-        n = self.max_sessions
-        message = (
-            f"all {n} simulator slot(s) of this server are in use (--max-sessions {n}); this call started no "
-            "simulator and holds no slot. End a session you no longer need (an MCP client's close sends DELETE; "
-            f"a stateless client sends DELETE {SESSIONS_PATH} with its {SESSION_HEADER} header)"
-        )
-        if self.idle_timeout is not None and self._holders:
-            now = time.monotonic()
-            soonest = min(self.idle_timeout - (now - s.last_active) for s in self._holders)
-            wait = math.ceil(max(soonest, 0.0) + _reap_interval(self.idle_timeout))
-            message += (
-                f", or call reset again in about {wait} s, when the longest-idle session times out "
-                f"(--idle-timeout {self.idle_timeout:g} s)"
-            )
-        return message + "."
+        return len(self.slots.holders)
 
     def ended_reason(self, key: str) -> str | None:
         """Why the session of `key` was ended by the server, if it is remembered."""
@@ -365,7 +325,7 @@ class SessionRegistry:
         async with anyio.create_task_group() as tasks:
             self._tasks = tasks
             if self.idle_timeout is not None:
-                tasks.start_soon(self.reap_forever, _reap_interval(self.idle_timeout))
+                tasks.start_soon(self.reap_forever, reap_interval(self.idle_timeout))
             try:
                 yield self
             finally:
@@ -378,7 +338,3 @@ class SessionRegistry:
 
     def __len__(self) -> int:
         return len(self._sessions)
-
-
-def _reap_interval(idle_timeout: float) -> float:
-    return min(idle_timeout / 4, 30.0)

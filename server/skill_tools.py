@@ -80,7 +80,7 @@ class SessionTools:
 
 async def play(session: SimSession, skill: str, arguments: dict[str, str]) -> dict[str, Any]:
     """One skill call on the session's running try: the `SkillResult` payload."""
-    current = session.current_try()
+    current = session.current_try().movable()
     if session.skill_memory is None:
         session.skill_memory = Memory()
     tools = SessionTools(session)

@@ -30,7 +30,10 @@ async def run_call(
         raise ToolError(str(exc)) from None
     live = registry.live.of(session) if registry.live is not None else None
     if live is not None:
-        await live.before_call(name)  # the operator may have paused the session, or ended its try
+        try:  # the operator may have paused the session: the call waits, at most the idle timeout
+            await live.before_call(name, registry.idle_timeout)
+        except SessionError as exc:
+            raise ToolError(str(exc)) from None
     async with session.lock:
         if session.closed:  # it ended while this call waited for the one before
             raise ToolError("this session has ended; open a new session")
@@ -150,6 +153,7 @@ async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:
     request = ctx.request_context.request
     if request is None:  # stdio, or an in-process client
         return await registry.get(LOCAL_SESSION)
+    owner = client_of(request.scope.get("user"))
     connection = getattr(ctx.request_context.session, "_connection", None)
     session_id = getattr(connection, "session_id", None)
     if connection is not None and session_id:
@@ -157,6 +161,5 @@ async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:
         if not connection.state.get("faea.hooked"):
             connection.state["faea.hooked"] = True
             connection.exit_stack.callback(registry.end_soon, key, "its MCP session ended", False)
-        return await registry.get(key)
-    owner = client_of(request.scope.get("user"))
-    return await registry.get(registry.resolve_token(request.headers.get(SESSION_HEADER), owner))
+        return await registry.get(key, owner)
+    return await registry.get(registry.resolve_token(request.headers.get(SESSION_HEADER), owner), owner)

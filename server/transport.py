@@ -41,6 +41,7 @@ from faea.server.auth import HttpSecurity, client_of, redact_logs
 from faea.server.http_limits import ClientShares, SessionGate, client_key, current_client
 from faea.server.session import ServerConfig
 from faea.server.sessions import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionRegistry
+from faea.server.slots import default_client_slots
 from faea.server.tools import build_server
 
 MCP_PATH = "/mcp"
@@ -208,7 +209,13 @@ def serve_http(config: ServerConfig, args: argparse.Namespace, security: HttpSec
 
     from faea.server.http_timeouts import BoundedH11Protocol
 
-    registry = SessionRegistry(config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout)
+    client_slots = args.max_client_slots
+    if client_slots is None:
+        client_slots = default_client_slots(args.max_sessions, tokens=bool(security.tokens))
+    registry = SessionRegistry(
+        config, max_sessions=args.max_sessions, idle_timeout=args.idle_timeout, client_slots=client_slots
+    )
+    registry.verifier = security.verifier()  # the live view's: each token sees its own sessions
     app = build_server(config, registry=registry)
     starlette_app = http_app(app, registry, security)
     family = socket.AF_INET6 if ":" in args.host else socket.AF_INET

@@ -7,7 +7,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from faea.adapters.driver import Segment, SegmentResult
+from faea.contract.errors import FaeaError
 from faea.server.stepping import action_record
+
+OPERATOR_ENDED = "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
+
+
+class TryEnded(FaeaError):
+    """The operator ended this try (the live view): nothing may move the robot in it any more."""
 
 
 @dataclass
@@ -20,6 +27,18 @@ class Try:
     success_step: int | None = None
     spoiled: str | None = None  # why the try cannot continue
     opening: dict[str, Any] = field(default_factory=dict)  # reset's result (the skill tier plans from it)
+    ended_by_operator: bool = False  # "end this try" on the live view: no step or skill may run in it
+
+    def movable(self) -> Try:
+        """This try, for a call that moves the robot (a step, a skill); refused once the operator ended it."""
+        if self.ended_by_operator:
+            raise TryEnded(OPERATOR_ENDED)
+        return self
+
+    @property
+    def stopper(self) -> str:
+        """Who stopped a step of this try that did not run to its end: the operator, or its client."""
+        return "operator" if self.ended_by_operator else "cancel"
 
     def ran(self, segments: list[Segment], results: list[SegmentResult]) -> bool:
         """Count the segments a step call ran (cancelled or not: every control step counts); True when

@@ -205,6 +205,9 @@ async def run_skill(tools: Tools, world: World, skill: Skill, limit: int = MAX_S
         result = await tools.step(move.arguments())
         run.results.append(result)
         world.update(remembered(world.state, result["state"]))
+        if result.get("stopped_by") == "operator":
+            run.failure = Failure(FailureReason.TRY_ENDED, "the operator ended this try (the live view)")
+            return run
         if result.get("stopped_by"):
             run.failure = Failure(FailureReason.STOPPED, f"the call was stopped ({result['stopped_by']})")
             return run

@@ -23,11 +23,13 @@ import anyio
 from mcp_types import CallToolResult
 
 from faea.server import protocol
-from faea.server.files import capped
-from faea.server.session import SimSession
+from faea.server.calls import NotesFull
+from faea.server.files import capped, capped_value
+from faea.server.session import SessionError, SimSession
 from faea.server.worker import WorkerError
 
 MAX_TIMELINE = 5000  # calls a live session keeps for the page (its log on disk keeps them all)
+SNAPSHOT_CALLS = 500  # the latest calls a snapshot carries (the page's first view of a session)
 MAX_NOTE = 2000  # characters of one operator note
 MAX_SESSIONS = 200  # sessions the page lists (beyond it, the oldest that ended are dropped)
 FRAME_SIZE = (320, 240)
@@ -36,7 +38,16 @@ _SHORT = 300  # characters of a result the timeline shows
 
 
 class SteeringError(ValueError):
-    """A steering request the session cannot take; the message says what is valid."""
+    """A steering request the session cannot take; the message says what is valid. `status` is the HTTP
+    answer: 400 (not valid), 429 (valid, but the session cannot take more now)."""
+
+    def __init__(self, message: str, status: int = 400) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class PausedTooLong(SessionError):
+    """A call waited out the idle timeout on a paused session (the session stays; the call may be made again)."""
 
 
 class SessionLive:
@@ -44,6 +55,7 @@ class SessionLive:
 
     def __init__(self, session: SimSession | None, title: dict[str, Any], public_id: str | None = None) -> None:
         self.session = session
+        self.owner: str | None = session.owner if session is not None else None  # whose it is (`access.Principal`)
         self.id = public_id or secrets.token_hex(6)  # never derived from the session id (a secret)
         self.status: dict[str, Any] = {**title, "tries": [], "paused": False, "try_ended": False}
         self.timeline: list[dict[str, Any]] = []
@@ -70,9 +82,18 @@ class SessionLive:
         }
 
     def snapshot(self) -> dict[str, Any]:
+        """The page's first view of the session: its status and its latest `SNAPSHOT_CALLS` calls."""
         notes = self.session.call.pending_notes if self.session is not None else []
         status = {**self.status, "camera": self.camera, "notes_pending": notes, "live": self.live}
-        return {"id": self.id, "status": status, "timeline": self.timeline, "frame": self.frame_info()}
+        timeline = self.timeline[-SNAPSHOT_CALLS:]
+        earlier = len(self.timeline) + self.dropped - len(timeline)
+        return {
+            "id": self.id,
+            "status": status,
+            "timeline": timeline,
+            "earlier_calls": earlier,
+            "frame": self.frame_info(),
+        }
 
     def frame_info(self) -> dict[str, Any] | None:
         if self.frame is None:
@@ -106,20 +127,29 @@ class SessionLive:
 
     # --- the calls, as they happen -------------------------------------------------------------
 
-    async def before_call(self, tool: str) -> None:
-        """Wait while the operator has paused the session; refuse a step in a try the operator ended."""
-        if self.status["paused"]:
-            self.publish({"type": "waiting", "tool": tool})
-            await self._resumed.wait()
-        if tool == "step" and self.status["try_ended"]:
-            from mcp.server.mcpserver.exceptions import ToolError
-
-            raise ToolError(
-                "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
-            )
+    async def before_call(self, tool: str, wait_limit: float | None = None) -> None:
+        """Wait while the operator has paused the session: the session is not idle meanwhile; after
+        `wait_limit` seconds (the idle timeout) the call is answered `PausedTooLong`, saying so."""
+        if not self.status["paused"]:
+            return
+        self.publish({"type": "waiting", "tool": tool})
+        began = time.monotonic()
+        while self.status["paused"]:
+            if self.session is not None:
+                self.session.last_active = time.monotonic()  # a waiting call is no idleness
+            left = None if wait_limit is None else began + wait_limit - time.monotonic()
+            if left is not None and left <= 0:
+                raise PausedTooLong(
+                    f"the operator paused this session and has not resumed it for {wait_limit:g} s (the server's "
+                    f"idle timeout); this {tool} call did not run. Call {tool} again to wait for the operator."
+                )
+            with anyio.move_on_after(min(1.0, left) if left is not None else 1.0):
+                await self._resumed.wait()
 
     def call_started(self, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
         self.sync_worker()
+        # As the call log keeps them: a client's huge arguments are cut, never kept whole in memory.
+        arguments = capped_value(arguments)
         entry = {"index": len(self.timeline) + self.dropped + 1, "tool": tool, "arguments": arguments}
         entry |= {"started": time.time(), "running": True}
         self.timeline.append(entry)
@@ -162,6 +192,8 @@ class SessionLive:
             for key in ("task", "instruction", "goal", "cameras", "observation", "tries_left"):
                 if key in result:
                     status[key] = result[key]
+            status["cameras"] = [c for c in status.get("cameras") or [] if isinstance(c, str)]
+            status["seed"] = result.get("seed", status.get("seed"))  # the try's own, not the server's default
             status["tries"].append({"try": result.get("try"), "seed": result.get("seed"), "success": False, "t": 0})
             status.update(t=0, success=False, try_ended=False, steps_left=result["action"].get("max_episode_steps"))
             if self.camera is None and result.get("cameras"):
@@ -210,38 +242,51 @@ class SessionLive:
 
     # --- steering ------------------------------------------------------------------------------
 
-    def note(self, text: str) -> None:
+    def note(self, text: Any) -> None:
+        if not isinstance(text, str) or not text.strip() or len(text.strip()) > MAX_NOTE:
+            raise SteeringError(f'a note is 1 to {MAX_NOTE} characters of text: {{"text": "..."}}')
         text = text.strip()
-        if not text or len(text) > MAX_NOTE:
-            raise SteeringError(f"a note is 1 to {MAX_NOTE} characters of text")
         if self.session is None or not self.live:
             raise SteeringError("this session has ended: a note can no longer reach its agent")
-        self.session.call.add_note(text)
+        try:
+            self.session.call.add_note(text)
+        except NotesFull as exc:
+            raise SteeringError(str(exc), status=429) from None
         self.publish({"type": "note", "text": text, "pending": len(self.session.call.pending_notes)})
 
     def pause(self) -> None:
-        self.status["paused"] = True
-        self._resumed = anyio.Event()
+        """Hold the agent's next calls until `resume` (pausing a paused session changes nothing)."""
+        if not self.status["paused"]:
+            self.status["paused"] = True
+            self._resumed = anyio.Event()
         self.publish({"type": "status", "status": self.snapshot()["status"]})
 
     def resume(self) -> None:
+        """Release every call that waits."""
         self.status["paused"] = False
         self._resumed.set()
         self.publish({"type": "status", "status": self.snapshot()["status"]})
 
     def end_try(self) -> None:
-        if "t" not in self.status:
+        """End the running try: a running step or skill stops at its next control step (its client still reads
+        what it ran), and every further call that moves the robot is refused until the agent resets."""
+        if self.session is None or "t" not in self.status:
             raise SteeringError("no try is running: the agent has not called reset yet")
+        try:
+            current = self.session.current_try()
+        except SessionError as exc:
+            raise SteeringError(str(exc)) from None
+        current.ended_by_operator = True
         self.status["try_ended"] = True
-        worker = self.session.worker if self.session is not None else None
-        if worker is not None and self.session is not None and self.session.lock.locked():
-            worker.interrupt()  # a running step stops at its next control step; its client still reads it
+        worker = self.session.worker
+        if worker is not None and self.session.lock.locked():
+            worker.interrupt()
         self.publish({"type": "status", "status": self.snapshot()["status"]})
 
-    def set_camera(self, camera: str) -> None:
+    def set_camera(self, camera: Any) -> None:
         cameras = self.status.get("cameras") or []
-        if camera not in cameras:
-            raise SteeringError(f"unknown camera {capped(camera, 100)!r}; valid cameras: {', '.join(cameras)}")
+        if not isinstance(camera, str) or camera not in cameras:
+            raise SteeringError(f"unknown camera {capped(str(camera), 100)!r}; valid cameras: {', '.join(cameras)}")
         self.camera = camera
         self.sync_worker()
         self._snapshot_due = time.monotonic()

@@ -18,7 +18,7 @@ from mcp.client.stdio import StdioServerParameters
 from faea.agent_config import serve_args
 from tests.conftest import call_ok, faea_command, session_dir
 from tests.server.live.test_page import ROWS, Page, browser
-from tests.server.live.viewing import fetch, request
+from tests.server.live.viewing import base_of, browser_link, fetch, request
 
 pytestmark = pytest.mark.anyio
 
@@ -64,8 +64,8 @@ def _serve_folder(folder: Path) -> tuple[subprocess.Popen[str], str]:
     process = subprocess.Popen(faea_command("view", str(folder)), stderr=subprocess.PIPE, text=True)
     assert process.stderr is not None
     for line in process.stderr:
-        if line.startswith("view: "):
-            return process, line.split()[1]
+        if line.startswith("view: "):  # a one-time login link
+            return process, base_of(line.split()[1])
     raise AssertionError(f"faea view printed no view: line (exit {process.wait()})")
 
 
@@ -87,7 +87,7 @@ async def test_faea_view_shows_a_finished_sessions_timeline_and_seeks_its_video(
     driver = await anyio.to_thread.run_sync(browser)
     page = Page(driver)
     try:
-        await page.run(lambda: driver.get(url))
+        await page.run(lambda: driver.get(browser_link(url)))
         logged = (folder / "tool_calls.jsonl").read_text().splitlines()
         assert await page.until(f"{ROWS} === {len(logged)}"), "every logged call is on the timeline"
         assert await page.value("document.getElementById('live-pill').textContent") == "finished"
@@ -150,7 +150,7 @@ async def test_faea_view_replays_a_successful_try_without_a_recording(tmp_path: 
         assert again == frames[last], "going back and forth replays to the same scene"
         status, answer = await fetch(f"{url}api/sessions/current/replay.png?try=2&t=5")
         assert status == 404 and "no episode to replay" in answer["error"]
-        await page.run(lambda: driver.get(url))
+        await page.run(lambda: driver.get(browser_link(url)))
         assert await page.until(f"{ROWS} === 4")
         await page.run(lambda: driver.find_elements("css selector", "#timeline tr")[1].click())  # the first step
         assert await page.until(
@@ -211,3 +211,67 @@ def test_faea_batch_view_serves_its_page_and_refuses_ray(tmp_path: Path):
         faea_command(*command, "--engine", "ray", "--view"), capture_output=True, text=True, timeout=120
     )
     assert ray.returncode == 2 and "--view is for the local engine" in ray.stderr
+
+
+def _crafted(folder: Path, records: list[dict], meta: str = '{"benchmark": "fake", "task": "pick-place"}') -> Path:
+    """A session folder written by hand (as someone could hand one over), not by faea."""
+    folder.mkdir(parents=True)
+    (folder / "meta.json").write_text(meta)
+    (folder / "tool_calls.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    return folder
+
+
+RESET = {"action": {"max_episode_steps": 10, "control_hz": 20}, "cameras": ["top"], "state": {"hand_pos": [0, 0, 0]}}
+
+
+@pytest.mark.parametrize(
+    "records, meta",
+    [
+        ([{"tool": "reset", "result": json.dumps(RESET), "duration_ms": "slow"}], None),
+        ([{"tool": "reset", "result": json.dumps({**RESET, "action": None})}], None),
+        ([{"tool": "reset", "result": json.dumps({k: v for k, v in RESET.items() if k != "action"})}], None),
+        ([{"tool": "reset", "result": json.dumps({**RESET, "state": [1, 2]})}], None),
+        ([{"tool": "reset", "result": json.dumps(RESET)}], "[" * 100_000 + "]" * 100_000),
+        ([{"tool": "reset", "result": json.dumps(RESET)}], '["not", "an", "object"]'),
+    ],
+    ids=["duration-not-a-number", "action-not-an-object", "action-missing", "state-a-list", "deep-json", "meta-a-list"],
+)
+def test_faea_view_refuses_a_malformed_folder_in_one_line(tmp_path: Path, records: list[dict], meta: str | None):
+    folder = _crafted(tmp_path / "session", records, *([meta] if meta else []))
+    done = subprocess.run(faea_command("view", str(folder)), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert len(done.stderr.strip().splitlines()) == 1 and str(folder) in done.stderr
+
+
+def test_a_crafted_folders_camera_names_are_text_only(tmp_path: Path):
+    from faea.launcher.view_folder import FolderView
+
+    reset = {**RESET, "cameras": [1, {"x": 2}, "top"]}
+    view = FolderView(_crafted(tmp_path / "session", [{"tool": "reset", "result": json.dumps(reset)}]))
+    (live,) = view.sessions.values()
+    assert live.snapshot()["status"]["cameras"] == ["top"] and live.camera == "top"
+
+
+async def test_a_finished_folders_files_are_only_its_recordings_and_run_in_a_sandbox(tmp_path: Path):
+    import urllib.request
+
+    from tests.server.live.viewing import operator
+
+    folder = await _recorded_session(tmp_path / "out")
+    (folder / "report").mkdir()
+    (folder / "report" / "report.html").write_text("<script>fetch('/api/sessions')</script>")
+    process, url = _serve_folder(folder)
+    try:
+        _, listing = await fetch(url + "api/sessions")
+        sid = listing["sessions"][0]["id"]
+        video = json.loads((folder / "meta.json").read_text())["videos"][0]
+        request_ = urllib.request.Request(f"{url}files/{sid}/{video}", headers=operator(url))
+        with urllib.request.urlopen(request_, timeout=30) as answer:
+            assert answer.headers["content-security-policy"] == "sandbox"
+            assert answer.headers["x-content-type-options"] == "nosniff"
+        for path in (f"files/{sid}/{video}%00.mp4", f"files/{sid}/videos/%00", "files/_batch/report/report.html"):
+            status, answer = await fetch(url + path)
+            assert status == 404, (path, status, answer)
+    finally:
+        process.terminate()
+        process.wait(timeout=30)

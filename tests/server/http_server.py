@@ -47,9 +47,15 @@ class Served:
 
 @contextmanager
 def serve_http(
-    out: Path, *args: str, benchmark: str = "fake", task: str = "pick-place", env: dict[str, str] | None = None
+    out: Path,
+    *args: str,
+    benchmark: str = "fake",
+    task: str = "pick-place",
+    env: dict[str, str] | None = None,
+    open_files: int | None = None,
 ) -> Iterator[Served]:
-    """Start the server on a free port (``--port 0``: the banner says which) and stop it afterwards."""
+    """Start the server on a free port (``--port 0``: the banner says which) and stop it afterwards;
+    `open_files` caps its file descriptors (``ulimit -n``)."""
     out.mkdir(parents=True, exist_ok=True)
     log = out / f"server-{time.monotonic_ns()}.log"
     command = faea_command(
@@ -68,7 +74,12 @@ def serve_http(
     )
     with open(log, "wb") as sink:
         process = subprocess.Popen(
-            command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=sink, env={**os.environ, **(env or {})}
+            command,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=sink,
+            env={**os.environ, **(env or {})},
+            preexec_fn=None if open_files is None else lambda: _limit_files(open_files),
         )
     try:
         deadline = time.monotonic() + 60
@@ -86,6 +97,21 @@ def serve_http(
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def _limit_files(count: int) -> None:
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_NOFILE, (count, count))
+
+
+def view_url(served: Served) -> str:
+    """The address of the server's live view, from the login link its banner printed."""
+    deadline = time.monotonic() + 30
+    while not (match := re.search(r"view: (http://[^/\s]+/)", served.stderr())):
+        assert time.monotonic() < deadline, f"no view: line: {served.stderr()}"
+        time.sleep(0.05)
+    return match.group(1)
 
 
 def bearer(token: str | None) -> dict[str, str]:

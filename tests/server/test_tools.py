@@ -181,7 +181,7 @@ async def test_calls_before_reset_say_to_reset(client_factory):
         ({"target": [0.0, 0.1], "gripper": 0}, "`target` = [0.0, 0.1]: List should have at least 3 items"),
         ({"target": [0.0, 0.1, 0.1, 0.0], "gripper": 0}, "a list of exactly 3 numbers"),
         # JSON has no inf/NaN: the client sends null, which the schema refuses
-        ({"target": [0.0, float("inf"), 0.1], "gripper": 0}, "valid number"),
+        ({"target": [0.0, float("inf"), 0.1], "gripper": 0}, "`target[1]` = None: null is not a number"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 1.5}, "less than or equal to 1 (valid: a number in [-1.0, 1.0]"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 501}, "less than or equal to 500"),
         ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": 0}, "greater than or equal to 1"),
@@ -193,6 +193,22 @@ async def test_calls_before_reset_say_to_reset(client_factory):
             {"target": [0.0, 0.0, 0.1], "gripper": 0, "waypoints": [{"target": [0, 0, 0.1], "grip": 1}]},
             "`waypoints.0.gripper`",
         ),
+        # Strict JSON types: no string or boolean is taken as a number.
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "max_steps": "5"}, "`max_steps` = '5': a string is not an integer"),
+        ({"target": [0.0, 0.0, 0.1], "gripper": True}, "`gripper` = True: a boolean is not a number"),
+        ({"target": [0.0, True, 0.1], "gripper": 0}, "`target[1]` = True: a boolean is not a number"),
+        (
+            {
+                "target": [0.0, 0.0, 0.1],
+                "gripper": 0,
+                "waypoints": [{"target": [0, 0, 0.1], "gripper": 1, "max_steps": "3"}],
+            },
+            "`waypoints[0].max_steps` = '3': a string is not an integer",
+        ),
+        # A missing argument is said to be missing (not shown as the whole object it is missing from).
+        ({"target": [0.0, 0.0, 0.1]}, "`gripper` is missing (valid: a number in [-1.0, 1.0]"),
+        # An exclusive bound is written as one.
+        ({"target": [0.0, 0.0, 0.1], "gripper": 0, "tolerance": 0}, "(valid: a number in (0.0, 0.5]"),
     ],
 )
 async def test_bad_step_arguments(client_factory, arguments, expected):
@@ -203,6 +219,14 @@ async def test_bad_step_arguments(client_factory, arguments, expected):
         assert "errors.pydantic.dev" not in message and "Call step again" in message
         still = await call_ok(client, "step", target=[0, 0, 0.1], gripper=0)
     assert still["steps"] == 1
+
+
+async def test_a_seed_is_an_integer_never_a_boolean_or_a_string(client_factory):
+    async with client_factory() as client:
+        assert "`seed` = True: a boolean is not an integer" in await call_error(client, "reset", seed=True)
+        assert "`seed` = '3': a string is not an integer" in await call_error(client, "reset", seed="3")
+        assert "`depth` = 1: an integer is not a boolean" in await call_error(client, "get_obs", depth=1)
+        assert (await call_ok(client, "reset", seed=3))["seed"] == 3
 
 
 async def test_unknown_arguments_are_refused_on_every_tool(client_factory):

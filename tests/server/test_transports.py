@@ -46,6 +46,15 @@ async def test_stdio_subprocess_with_the_official_client(tmp_path: Path):
     assert json.loads((folder / "meta.json").read_text())["success"]
 
 
+async def test_each_stdio_process_logs_its_own_session_id(tmp_path: Path):
+    for run in ("first", "second"):
+        command = ["-m", "faea.cli", "serve", "--benchmark", "fake", "--task", "reach", "--out", str(tmp_path / run)]
+        async with Client(StdioServerParameters(command=sys.executable, args=command)) as client:
+            assert not (await client.call_tool("reset", {})).is_error
+    logged = [json.loads((folder / "tool_calls.jsonl").read_text()) for folder in tmp_path.glob("*/*")]
+    assert len(logged) == 2 and logged[0]["session"] != logged[1]["session"], "two processes, two sessions"
+
+
 @pytest.fixture
 def http_server(tmp_path: Path) -> Iterator[str]:
     with serve_http(tmp_path, "--max-sessions", "2") as served:

@@ -172,7 +172,7 @@ async def test_ending_a_try_stops_a_running_step_which_its_client_still_reads(tm
             await anyio.sleep(1.0)
             assert (await fetch(url + "api/sessions/current/end-try", {}))[0] == 200
         step = outcome["step"]
-        assert step["stopped_by"] == "cancel" and 0 < step["t"] < 300, "it stopped at a control step, and said so"
+        assert step["stopped_by"] == "operator" and 0 < step["t"] < 300, "it stopped at a control step, and said who"
         following = await call_ok(client, "get_obs")
         assert following["t"] == step["t"] and "cancelled_calls" not in following, "its client saw that result"
         refusal = await call_error(client, "step", target=state["goal_pos"], gripper=-1)

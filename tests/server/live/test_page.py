@@ -13,7 +13,7 @@ import anyio
 import pytest
 
 from tests.conftest import call_ok, import_or_skip, session_dir, skip_unless_installed
-from tests.server.live.viewing import held_until_resumed, viewed
+from tests.server.live.viewing import browser_link, held_until_resumed, viewed
 
 pytestmark = pytest.mark.anyio
 import_or_skip("selenium", "the live view's browser tests drive Chromium with selenium (pip install -e '.[dev]')")
@@ -76,7 +76,7 @@ async def test_the_page_follows_the_session_and_steers_it(tmp_path: Path):
     try:
         async with viewed(tmp_path) as (client, url, _):
             state = (await call_ok(client, "reset"))["state"]
-            await page.run(lambda: driver.get(url))
+            await page.run(lambda: driver.get(browser_link(url)))  # the login link, traded for the cookie
             assert await page.until(f"{ROWS} === 1"), "the reset is on the timeline"
             assert await page.until("document.getElementById('instruction').textContent.includes('cube')")
             first = await page.until(FRAME_SEQ)

@@ -1,5 +1,8 @@
 """Helpers for the live view's tests: a served session with its view, HTTP requests and an event stream
-read the way a browser would (in a thread, so the server's event loop keeps serving)."""
+read the way a browser would (in a thread, so the server's event loop keeps serving).
+
+Requests carry the operator's credential (the view key the server published for this user) unless a
+test says otherwise (`credential=False`, or its own ``authorization`` header)."""
 
 from __future__ import annotations
 
@@ -20,25 +23,52 @@ from typing import Any
 import anyio
 from mcp.client import Client
 
+from faea.server.live.access import login_link, published_key
 from faea.server.session import ServerConfig
 from faea.server.sessions import SessionRegistry
 from faea.server.tools import build_server
 
 
 @asynccontextmanager
-async def viewed(out: Path, benchmark: str = "fake", task: str = "pick-place", **config: Any) -> AsyncIterator[Any]:
+async def viewed(
+    out: Path, benchmark: str = "fake", task: str = "pick-place", idle_timeout: float | None = None, **config: Any
+) -> AsyncIterator[Any]:
     """The real MCP server with its live view, behind the official client: yields (client, view URL, registry)."""
     server_config = ServerConfig(benchmark=benchmark, task=task, out_root=out, view_port=0, **config)
-    registry = SessionRegistry(server_config, max_sessions=1, idle_timeout=None)
+    registry = SessionRegistry(server_config, max_sessions=1, idle_timeout=idle_timeout)
     async with Client(build_server(server_config, registry=registry)) as client:
         assert registry.live is not None and registry.live.url is not None
         yield client, registry.live.url, registry
 
 
-def request(url: str, body: Any = None, headers: dict[str, str] | None = None) -> tuple[int, Any]:
+def base_of(url: str) -> str:
+    """A view's address (``http://127.0.0.1:PORT/``) from any of its URLs, its printed login link included."""
+    parts = urllib.parse.urlsplit(url)
+    return f"{parts.scheme}://{parts.netloc}/"
+
+
+def operator(url: str) -> dict[str, str]:
+    """The operator's bearer credential for the view at `url` (the key its server published)."""
+    key = published_key(url)
+    assert key is not None, f"no view key published for {url}"
+    return {"authorization": f"Bearer {key}"}
+
+
+def browser_link(url: str) -> str:
+    """A one-time login link for the view at `url`, as `faea view-link` makes it."""
+    key = published_key(url)
+    assert key is not None, f"no view key published for {url}"
+    return login_link(base_of(url), key)
+
+
+def request(
+    url: str, body: Any = None, headers: dict[str, str] | None = None, credential: bool = True
+) -> tuple[int, Any]:
     """GET (or POST `body` as JSON); the status and the decoded answer (bytes when it is not JSON)."""
     data = None if body is None else json.dumps(body).encode()
     sent = {"content-type": "application/json"} if body is not None else {}
+    if credential and "authorization" not in {k.lower() for k in headers or {}}:
+        sent.update(operator(url))
     sent.update(headers or {})
     prepared = urllib.request.Request(url, data=data, headers=sent, method="GET" if body is None else "POST")
     try:
@@ -52,18 +82,20 @@ def request(url: str, body: Any = None, headers: dict[str, str] | None = None) -
         return status, raw
 
 
-async def fetch(url: str, body: Any = None, headers: dict[str, str] | None = None) -> tuple[int, Any]:
-    return await anyio.to_thread.run_sync(lambda: request(url, body, headers))
+async def fetch(
+    url: str, body: Any = None, headers: dict[str, str] | None = None, credential: bool = True
+) -> tuple[int, Any]:
+    return await anyio.to_thread.run_sync(lambda: request(url, body, headers, credential))
 
 
 class EventStream:
     """The session's server-sent events, read in a thread into a queue (what an open page does)."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, headers: dict[str, str] | None = None) -> None:
         self.events: queue.Queue[dict[str, Any]] = queue.Queue()
         parts = urllib.parse.urlsplit(url)
         self._connection = http.client.HTTPConnection(parts.hostname, parts.port, timeout=60)
-        self._connection.request("GET", parts.path)
+        self._connection.request("GET", parts.path, headers=operator(url) if headers is None else headers)
         self._response = self._connection.getresponse()
         assert self._response.status == 200, self._response.read()
         threading.Thread(target=self._read, daemon=True).start()
