@@ -7,6 +7,9 @@ never saw the result, so the next result of the session lists it under ``cancell
 ``operator_notes``. What a cancelled call's result carried (notes, and notices of calls cancelled before
 it) goes out again in the next one: nothing told is lost to a result its client never read.
 
+A client that cancels a call after its result was sent (MCP's own race: the cancel arrives late) never
+read that result either: `unread` puts back what it carried, when the cancel arrives.
+
 Notes are bounded: at most `MAX_PENDING_NOTES` wait at once (a further one is refused, never dropped),
 and one call's results carry at most `NOTE_CHARS_PER_CALL` characters of them (the rest wait for the
 next call), so a result never grows past what MCP clients accept.
@@ -14,12 +17,14 @@ next call), so a result never grows past what MCP clients accept.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Any
 
 from faea.contract.errors import FaeaError
 
 MAX_PENDING_NOTES = 50
 NOTE_CHARS_PER_CALL = 16_000
+RECENT_CALLS = 16  # ended calls whose late cancel can still put back what their result carried
 
 
 class NotesFull(FaeaError):
@@ -36,6 +41,8 @@ class CallState:
         self._notices_told: list[dict[str, Any]] = []  # the notices the call in progress carries
         self._note_chars = 0  # characters of notes the call in progress carries
         self.notes_delivered = 0
+        self._request: str | None = None  # the MCP request id of the call in progress
+        self._recent: OrderedDict[str, tuple[list[str], list[dict[str, Any]]]] = OrderedDict()
 
     @property
     def pending_notes(self) -> list[str]:
@@ -49,7 +56,8 @@ class CallState:
             )
         self._notes.append(text)
 
-    def begin(self) -> None:
+    def begin(self, request_id: str | None = None) -> None:
+        self._request = request_id
         self.interrupted = False
         self.summary = {}
         self.delivered = []
@@ -63,8 +71,24 @@ class CallState:
             self._notices.append({"tool": tool, "completed": completed, **self.summary})
             self._notes[:0] = self.delivered
             self.delivered, self._notices_told = [], []
+        elif self._request is not None and (self.delivered or self._notices_told):
+            self._recent[self._request] = (self.delivered, self._notices_told)
+            while len(self._recent) > RECENT_CALLS:
+                self._recent.popitem(last=False)
         self.notes_delivered += len(self.delivered)
         return self.interrupted
+
+    def unread(self, request_id: str) -> bool:
+        """The client cancelled call `request_id` after it had ended: it never read the result, so the notes
+        and notices it carried go out again. False when that call carried none (or is not remembered)."""
+        carried = self._recent.pop(request_id, None)
+        if carried is None:
+            return False
+        notes, notices = carried
+        self._notes[:0] = notes
+        self._notices[:0] = notices
+        self.notes_delivered -= len(notes)
+        return True
 
     def told(self, result: dict[str, Any]) -> dict[str, Any]:
         """`result`, with the calls the client cancelled since its last result (``cancelled_calls``) and the

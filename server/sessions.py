@@ -149,6 +149,10 @@ class SessionRegistry:
             session.last_active = time.monotonic()
             return session
 
+    def find(self, key: str) -> SimSession | None:
+        """The live session of `key`, if there is one (none is made)."""
+        return self._sessions.get(key)
+
     # --- slots (`faea.server.slots`) ----------------------------------------------------------------
 
     async def acquire(self, session: SimSession) -> None:

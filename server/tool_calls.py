@@ -34,12 +34,13 @@ async def run_call(
             await live.before_call(name, registry.idle_timeout)
         except SessionError as exc:
             raise ToolError(str(exc)) from None
+    request_id = str(ctx.request_context.request_id)
     async with session.lock:
         if session.closed:  # it ended while this call waited for the one before
             raise ToolError("this session has ended; open a new session")
         if live is None:
-            return await _whole_call(session, name, arguments, body)
-        return await _watched_call(live, session, name, arguments, body)
+            return await _whole_call(session, name, arguments, body, request_id)
+        return await _watched_call(live, session, name, arguments, body, request_id)
 
 
 async def _watched_call(
@@ -48,12 +49,13 @@ async def _watched_call(
     name: str,
     arguments: dict[str, Any],
     body: Callable[[SimSession], Awaitable[Any]],
+    request_id: str,
 ) -> Any:
     """`_whole_call`, shown on the live view as it starts and ends."""
     entry = live.call_started(name, arguments)
     started = time.perf_counter()
     try:
-        result = await _whole_call(session, name, arguments, body)
+        result = await _whole_call(session, name, arguments, body, request_id)
     except anyio.get_cancelled_exc_class():
         live.call_ended(entry, None, "cancelled by its client (it ran to its end)", time.perf_counter() - started)
         raise
@@ -66,7 +68,11 @@ async def _watched_call(
 
 
 async def _whole_call(
-    session: SimSession, name: str, arguments: dict[str, Any], body: Callable[[SimSession], Awaitable[Any]]
+    session: SimSession,
+    name: str,
+    arguments: dict[str, Any],
+    body: Callable[[SimSession], Awaitable[Any]],
+    request_id: str | None = None,
 ) -> Any:
     """Run one call to its end even when its client cancels it (an MCP ``notifications/cancelled``,
     a client that leaves, the server shutting down): the session is told (a running `step` stops at its
@@ -85,7 +91,7 @@ async def _whole_call(
             finally:
                 finished.set()
 
-    session.call.begin()
+    session.call.begin(request_id)
     async with anyio.create_task_group() as tasks:
         tasks.start_soon(whole)
         try:
@@ -139,6 +145,38 @@ def _logged(result: Any) -> str:
         elif isinstance(block, ImageContent):
             parts.append(f"<{block.mime_type} image, {len(block.data) * 3 // 4} bytes>")
     return "\n".join(parts)
+
+
+class LateCancels:
+    """Server middleware: a ``notifications/cancelled`` for a call that had already ended (the cancel came
+    after the result was sent) means its client never read that result; what it carried (notes, notices)
+    goes out again with the session's next result (`faea.server.calls.CallState.unread`)."""
+
+    async def __call__(self, ctx: Any, call_next: Any) -> Any:
+        answer = await call_next(ctx)
+        if ctx.request_id is None and ctx.method == "notifications/cancelled":
+            request_id = (ctx.params or {}).get("requestId")
+            registry: SessionRegistry = ctx.lifespan_context
+            key = _key_of(ctx, registry)
+            session = registry.find(key) if key is not None and request_id is not None else None
+            if session is not None:
+                session.call.unread(str(request_id))
+        return answer
+
+
+def _key_of(context: Any, registry: SessionRegistry) -> str | None:
+    """The registry key of the session a request context belongs to (None: none it may name)."""
+    request = context.request
+    if request is None:
+        return LOCAL_SESSION
+    connection = getattr(context.session, "_connection", None)
+    session_id = getattr(connection, "session_id", None)
+    if connection is not None and session_id:
+        return mcp_key(session_id)
+    try:
+        return registry.resolve_token(request.headers.get(SESSION_HEADER), client_of(request.scope.get("user")))
+    except SessionError:
+        return None
 
 
 async def session_for(ctx: Any, registry: SessionRegistry) -> SimSession:

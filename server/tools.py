@@ -28,7 +28,7 @@ from faea.server.lifespan import Lifespan
 from faea.server.pool import COLD, WorkerSource
 from faea.server.session import ServerConfig, SimSession
 from faea.server.sessions import SessionRegistry
-from faea.server.tool_calls import refused_call, run_call
+from faea.server.tool_calls import LateCancels, refused_call, run_call
 
 MAX_WAYPOINTS = 20
 MAX_PIXELS = 32
@@ -146,6 +146,7 @@ def build_server(
         add_skill_tools(register, typed)
 
     app.on_refusal = refused_call
+    app._lowlevel_server.middleware.append(LateCancels())  # what a late-cancelled result carried goes out again
     app.seal_schemas()
     add_prompts(app, config)
     add_resources(app, config)

@@ -265,3 +265,39 @@ async def test_one_client_cannot_hold_every_simulator_while_another_asks(tmp_pat
         async with connect(served.url, token=TOKENS[0]) as one, connect(served.url, token=TOKENS[0]) as two:
             await ok(one, "reset")
             assert (await ok(two, "reset"))["try"] == 1, "the share is the operator's to set"
+
+
+async def test_a_note_in_a_result_whose_client_cancelled_it_late_goes_out_again(tmp_path: Path):
+    # The cancel came after the result was sent (MCP's own race): its client never read the note in it.
+    import httpx2
+
+    from tests.server.test_http_limits import INITIALIZE, JSON_HEADERS
+
+    def call(request_id: int, tool: str) -> dict:
+        return {"jsonrpc": "2.0", "id": request_id, "method": "tools/call", "params": {"name": tool, "arguments": {}}}
+
+    def answer(response: Any) -> dict:
+        text = response.text
+        data = json.loads(text.split("data: ", 1)[1].split("\n", 1)[0]) if text.startswith("event") else response.json()
+        return json.loads(data["result"]["content"][0]["text"])
+
+    with serve_http(tmp_path / "out", "--view") as served, httpx2.Client(timeout=30) as http:
+        opened = http.post(served.url, json=INITIALIZE, headers=JSON_HEADERS)
+        session = {
+            **JSON_HEADERS,
+            "mcp-session-id": opened.headers["mcp-session-id"],
+            "mcp-protocol-version": "2025-11-25",
+        }
+        http.post(served.url, json={"jsonrpc": "2.0", "method": "notifications/initialized"}, headers=session)
+        answer(http.post(served.url, json=call(2, "reset"), headers=session))
+        url = view_url(served)
+        assert (await fetch(url + "api/sessions/current/note", {"text": "look left"}))[0] == 200
+        assert answer(http.post(served.url, json=call(3, "get_obs"), headers=session))["operator_notes"] == [
+            "look left"
+        ]
+        cancel = {"jsonrpc": "2.0", "method": "notifications/cancelled", "params": {"requestId": 3}}
+        assert http.post(served.url, json=cancel, headers=session).status_code == 202
+        assert answer(http.post(served.url, json=call(4, "get_obs"), headers=session))["operator_notes"] == [
+            "look left"
+        ]
+        assert "operator_notes" not in answer(http.post(served.url, json=call(5, "get_obs"), headers=session))
