@@ -169,9 +169,9 @@ async def test_a_worker_stopped_mid_reply_delays_no_other_session(tmp_path: Path
 
 
 async def test_the_idle_reaper_leaves_a_busy_session_alone(tmp_path: Path):
-    # --idle-timeout 1 (the reaper looks every 0.25 s); the "hang" task's third control step never
-    # returns, so that step call keeps its session busy for the whole --step-timeout of 4 s.
-    with serve_http(tmp_path, "--idle-timeout", "1", "--step-timeout", "4", task="hang") as served:
+    # --idle-timeout 2 (the reaper looks every 0.5 s); the "hang" task's third control step never
+    # returns, so that step call keeps its session busy for the whole --step-timeout of 5 s.
+    with serve_http(tmp_path, "--idle-timeout", "2", "--step-timeout", "5", task="hang") as served:
         async with connect(served.url) as busy, connect(served.url) as idle:
             await ok(busy, "reset")
             (busy_worker,) = served.workers()
@@ -189,7 +189,7 @@ async def test_the_idle_reaper_leaves_a_busy_session_alone(tmp_path: Path):
                 started = time.monotonic()
                 failed, text = await call(busy, "step", target=[0, 0, 0.1], gripper=0)
                 group.cancel_scope.cancel()
-            assert time.monotonic() - started > 3.5 and failed and "did not answer within 4 s" in text, text
+            assert time.monotonic() - started > 4.5 and failed and "did not answer within 5 s" in text, text
             # While the busy call ran, the reaper ended the idle session and only that one.
             assert [busy_worker] in seen, f"the idle session was never reaped: {seen}"
             assert all(busy_worker in workers for workers in seen), "the busy session's simulator was stopped"
