@@ -109,7 +109,11 @@ async def client_loop(url: str, deadline: float, cancel: float, rng: random.Rand
                     with anyio.move_on_after(rng.uniform(0.05, 0.5)) as waited:
                         result = await client.call_tool("step", move)
                     if not waited.cancelled_caught:  # it finished first: an ordinary reply
-                        expected_t += json.loads(result.content[0].text)["steps"]
+                        finished = json.loads(result.content[0].text)
+                        expected_t += finished["steps"] + sum(
+                            c.get("steps_run", 0) for c in finished.get("cancelled_calls", [])
+                        )
+                        notes.extend(finished.get("operator_notes") or [])
                     obs = await call(
                         "get_obs", strict=False
                     )  # what the cancelled step ran, if the server saw the cancel
@@ -202,6 +206,7 @@ def note_counts(operator: Operator, tally: Tally) -> dict[str, Any]:
         "notes_refused": operator.refused,
         "notes_received": len(received),
         "notes_lost": len(set(operator.sent) - set(received)),
+        "lost_notes": sorted(set(operator.sent) - set(received))[:20],
         "notes_delivered_twice": len(received) - len(set(received)),
         "notes_misdelivered": misdelivered,
         "sessions_watched": len(operator.streams),
@@ -258,11 +263,13 @@ def main() -> int:
     parser.add_argument("--cancel", type=float, default=0.1)
     parser.add_argument("--view", action="store_true", help="serve the live view, watch every session, post notes")
     parser.add_argument("--note-every", type=float, default=3.0, help="with --view: seconds between notes")
+    parser.add_argument("--keep", help="write the sessions here (kept) instead of a temporary folder")
     args = parser.parse_args()
     started = time.perf_counter()
-    with tempfile.TemporaryDirectory() as out:
+    with tempfile.TemporaryDirectory() as scratch:
+        out = Path(args.keep) if args.keep else Path(scratch)
         every = args.note_every if args.view else None
-        result = anyio.run(soak, args.seconds, args.clients, args.cancel, Path(out), every)
+        result = anyio.run(soak, args.seconds, args.clients, args.cancel, out, every)
     result["wall_s"] = round(time.perf_counter() - started, 1)
     print(json.dumps({k: v for k, v in result.items() if k != "problems"}, indent=1))
     for problem in result["problems"]:
