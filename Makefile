@@ -8,14 +8,29 @@ LEROBOT_VENV ?= $(VENV)-lerobot
 # tools/install-vulkan.sh adds Mesa 25's lavapipe Vulkan device for SAPIEN (ManiSkill). FFmpeg's
 # shared libraries let torchcodec decode LeRobot's videos; Chromium (with a font) renders the batch report in a test, and drives the live view in tests (chromium-driver).
 SYSTEM_PACKAGES := libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 ffmpeg chromium chromium-driver fonts-dejavu-core
+# strace: the host tests prove that a host CLI sends nothing off the machine (docs/hosts.md).
+SYSTEM_PACKAGES += strace
+# The agent host CLIs (Codex CLI, Gemini CLI), pinned by tools/hosts/package-lock.json and installed in the
+# project, never globally (`faea codex`, `faea gemini` run them); they need Node.js >= 20 and npm.
+HOSTS_DIR := tools/hosts
 
-.PHONY: install install-lerobot system-deps demo test lint bench clean
+.PHONY: install install-lerobot install-hosts system-deps demo test lint bench clean
 
 # The main environment (about 4.3 GB); the LeRobot export's own one is built by `make install-lerobot`
 # (about 8.3 GB) or by `make test`, never by `make demo`.
-install: $(VENV)/.installed
+install: $(VENV)/.installed install-hosts
 
 install-lerobot: $(LEROBOT_VENV)/.installed
+
+install-hosts: $(HOSTS_DIR)/node_modules/.installed
+
+# No install scripts: the CLIs need none (node-pty, an optional native helper of Gemini's, is not built).
+$(HOSTS_DIR)/node_modules/.installed: $(HOSTS_DIR)/package-lock.json
+	@if ! command -v npm >/dev/null || ! node -e 'process.exit(+process.versions.node.split(".")[0] >= 20 ? 0 : 1)'; then \
+		echo "faea: the Codex and Gemini hosts need Node.js >= 20 and npm; without them only Claude and the scripted agent run"; \
+		exit 0; \
+	fi; \
+	npm ci --prefix $(HOSTS_DIR) --ignore-scripts --no-audit --no-fund --loglevel=error && touch $@
 
 # torch first, pinned: ManiSkill needs it, and an open range would let pip pull a multi-GB CUDA
 # build; 2.13.0 is the CPU build these machines carry (pip finds it; see docs/maniskill.md).
@@ -63,4 +78,4 @@ bench: install
 	$(BIN)/python bench/run_all.py
 
 clean:
-	rm -rf $(VENV) $(LEROBOT_VENV) runs .pytest_cache
+	rm -rf $(VENV) $(LEROBOT_VENV) $(HOSTS_DIR)/node_modules runs .pytest_cache

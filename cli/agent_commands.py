@@ -11,10 +11,13 @@ from pathlib import Path
 import anyio
 
 from faea.adapters.registry import benchmark_names, check_task
-from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_args
+from faea.agent_config import DEFAULT_MODEL, SERVER_NAME, AgentSettings, mcp_config, serve_args
 from faea.cli.arguments import (
     add_condition_args,
     add_view_args,
+    agent_choice,
+    agent_grid,
+    agent_names,
     episode_limit,
     non_negative_int,
     positive_float,
@@ -60,6 +63,7 @@ def check_out(out: str) -> Path:
 def cmd_run(args: argparse.Namespace) -> int:
     from faea.launcher.run import (
         RunRequest,
+        check_host,
         check_scripted,
         choose_agent,
         describe_error,
@@ -69,12 +73,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
 
     check_task(args.benchmark, args.task)
-    if choose_agent(args.agent)[0] == "scripted":
+    agent = choose_agent(args.agent)[0]
+    if agent == "scripted":
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
-    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True))
+    notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
+    settings = settings_of(args)
+    if unkept := check_host(agent, settings):  # a host that cannot reach a model says why, before any folder
+        notice(unkept)
+    settings = dataclasses.replace(settings, view_port=view_port_of(args, fixed=True))
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
-    notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
     try:
         meta = anyio.run(lambda: run_task(request, folder, on_notice=notice))
     except KeyboardInterrupt:
@@ -92,32 +100,69 @@ def cmd_run(args: argparse.Namespace) -> int:
             }
         )
     )
-    if not meta["success"]:
+    if meta.get("host_error"):  # the host's own words: not logged in, no key, no such model, ...
+        print(f"faea: the task was not solved: {host_label(meta['agent'])} says: {meta['host_error']}", file=sys.stderr)
+    elif not meta["success"]:
         print(f"faea: the task was not solved ({meta.get('stop_reason')})", file=sys.stderr)
     print(f"faea: results in {folder}", file=sys.stderr)
     return 0 if meta["success"] else 1
 
 
+def host_label(agent: str) -> str:
+    from faea.launcher.hosts import HOSTS, get_host
+
+    return f"the {get_host(agent).label}" if agent in HOSTS else agent
+
+
 def cmd_mcp_config(args: argparse.Namespace) -> int:
     check_task(args.benchmark, args.task)
-    config = mcp_config(
-        args.benchmark,
-        args.task,
-        seed=args.seed,
-        max_tries=args.max_tries,
-        out=Path(args.out).resolve() if args.out else None,
-        step_timeout=args.step_timeout,
-        allow_task_switch=args.allow_task_switch,
-        max_episode_steps=args.max_episode_steps,
-        view_port=view_port_of(args),
-        **_settings_conditions(args),
-    )
+    if args.host != "claude":
+        return _write_host_config(args)
+    config = mcp_config(args.benchmark, args.task, **_serve_options(args))  # type: ignore[arg-type]
     text = json.dumps(config, indent=2) + "\n"
     if args.output:
         Path(args.output).write_text(text)
         print(f"faea: wrote {args.output}; use: claude --mcp-config {args.output}", file=sys.stderr)
     else:
         print(text, end="")
+    return 0
+
+
+def _serve_options(args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "seed": args.seed,
+        "max_tries": args.max_tries,
+        "out": Path(args.out).resolve() if args.out else None,
+        "step_timeout": args.step_timeout,
+        "allow_task_switch": args.allow_task_switch,
+        "max_episode_steps": args.max_episode_steps,
+        "view_port": view_port_of(args),
+        **_settings_conditions(args),
+    }
+
+
+def _write_host_config(args: argparse.Namespace) -> int:
+    """`faea mcp-config --host codex|gemini`: the host's own config; with -o, merged into that file."""
+    from faea.agent_config.host_configs import merge_codex_config, merge_gemini_settings
+    from faea.launcher.hosts import get_host
+
+    host = get_host(args.host)
+    argv = serve_args(args.benchmark, args.task, agent=args.host, **_serve_options(args))  # type: ignore[arg-type]
+    attach = host.attach_config(argv)
+    if not args.output:
+        print(attach.text, end="")
+        print(f"faea: put this in {attach.usual_path} (or pass -o FILE); check with: {attach.check}", file=sys.stderr)
+        return 0
+    path = Path(args.output).expanduser()
+    existing = path.read_text() if path.exists() else ""
+    merge = merge_codex_config if args.host == "codex" else merge_gemini_settings
+    try:
+        text = merge(existing, argv)
+    except ValueError as exc:
+        raise FaeaError(f"cannot add the server to {path}: {exc}; fix the file or write another with -o") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    print(f"faea: wrote the server {SERVER_NAME!r} into {path}; check with: {attach.check}", file=sys.stderr)
     return 0
 
 
@@ -192,13 +237,15 @@ def add_agent_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--model",
         default=DEFAULT_MODEL,
-        help="pin the Claude model (default: the Claude Code CLI's own default; meta.json records the one used)",
+        help="pin the host's model (default: the host CLI's own default; meta.json records the ones used)",
     )
+    grid = p.prog.endswith("batch")
     p.add_argument(
         "--agent",
-        choices=["auto", "claude", "scripted"],
-        default="auto",
-        help="auto: Claude when an API key is configured, else the scripted agent",
+        type=agent_grid if grid else agent_choice,
+        default=["auto"] if grid else "auto",
+        help=f"{', '.join(agent_names())}, or auto: Claude when an Anthropic API key is configured, else the "
+        "scripted agent (docs/hosts.md)" + (" ('/' between agents compares them: claude/codex/gemini)" if grid else ""),
     )
     p.add_argument("--max-turns", type=positive_int, default=200)
     p.add_argument("--max-tries", type=positive_int, help="resets allowed (the pilot prompt sets 10)")
@@ -224,7 +271,13 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     add_view_args(run)
     run.set_defaults(func=cmd_run)
 
-    config = sub.add_parser("mcp-config", help="write an MCP config for `claude --mcp-config` for one task")
+    config = sub.add_parser("mcp-config", help="write a host's MCP config (Claude, Codex, Gemini) for one task")
+    config.add_argument(
+        "--host",
+        choices=["claude", "codex", "gemini"],
+        default="claude",
+        help="claude: .mcp.json (claude --mcp-config); codex: config.toml [mcp_servers.sim]; gemini: settings.json",
+    )
     config.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
     config.add_argument("--task", required=True)
     config.add_argument("--seed", type=non_negative_int, default=0)

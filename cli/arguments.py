@@ -113,6 +113,31 @@ def tool_tiers(text: str) -> list[str]:
     return tiers
 
 
+def agent_names() -> list[str]:
+    from faea.launcher.hosts import agent_names as registered
+
+    return registered()
+
+
+def agent_choice(text: str) -> str:
+    """`--agent`: a host, the scripted agent, or auto."""
+    if "/" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: a grid of agents ('/' between them) is for faea batch")
+    if text not in ("auto", *agent_names()):
+        raise argparse.ArgumentTypeError(f"unknown agent {text!r}; valid: auto, {', '.join(agent_names())}")
+    return text
+
+
+def agent_grid(text: str) -> list[str]:
+    """`faea batch --agent claude/codex/gemini`: several agents, each a batch of its own, compared."""
+    agents = [agent_choice(a) for a in text.split("/")]
+    if len(set(agents)) != len(agents):
+        raise argparse.ArgumentTypeError(f"an agent is named twice in {text!r}")
+    if len(agents) > 1 and "auto" in agents:
+        raise argparse.ArgumentTypeError("name the agents of a grid: auto picks one by the environment")
+    return agents
+
+
 def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> None:
     """--perturb, --observation, --tools, --safety (docs/robustness.md); `grid`: --perturb and --tools
     may span a grid."""

@@ -57,7 +57,7 @@ def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], agent: st
         "tasks": [t.id for t in tasks],
         "seeds": seeds,
         "agent": agent,
-        "model": args.model if agent == "claude" else None,
+        "model": args.model if agent != "scripted" else None,
         "prompt": args.prompt,
         "limits": {
             "max_turns": args.max_turns,
@@ -87,7 +87,7 @@ def _warn_about_others(out: Path, benchmark: str, tasks: list, seeds: list[int])
 
 def cmd_batch(args: argparse.Namespace) -> int:
     from faea.launcher.batch import select_tasks
-    from faea.launcher.run import choose_agent
+    from faea.launcher.run import check_host, choose_agent
     from faea.launcher.sweep import write_sweep
 
     tasks = select_tasks(args.benchmark, args.tasks)
@@ -102,11 +102,15 @@ def cmd_batch(args: argparse.Namespace) -> int:
     _warn_about_others(out, args.benchmark, tasks, seeds)
     grid = args.perturb if args.perturb and len(args.perturb) > 1 else None
     points = grid or [args.perturb[0] if args.perturb else None]
-    agent, notice = choose_agent(args.agent)
-    if notice:
-        print(f"faea: {notice}", file=sys.stderr)
-    settings = [(point, tier) for point in points for tier in args.tools]
-    sweep = _Sweep(args, tasks, seeds, agent, out, settings, grid is not None)
+    agents = []
+    for asked in args.agent:
+        agent, notice = choose_agent(asked)
+        for said in (notice, check_host(agent, settings_of(args, points[0], args.tools[0]))):  # cannot run: stop here
+            if said:
+                print(f"faea: {agent}: {said}", file=sys.stderr)
+        agents.append(agent)
+    settings = [(point, tier, agent) for point in points for tier in args.tools for agent in agents]
+    sweep = _Sweep(args, tasks, seeds, out, settings, grid is not None)
     interrupted = False
     try:
         anyio.run(sweep.run, engine)
@@ -114,18 +118,20 @@ def cmd_batch(args: argparse.Namespace) -> int:
         interrupted = True
     for index in range(len(settings)):  # settings an interrupt left unreported: their reports show what is on disk
         sweep.report(index)
-    for tier in args.tools if grid else ():
-        finished = [(point, metas) for (point, at), metas in sweep.finished if at == tier]
+    for tier, agent in [(t, a) for t in args.tools for a in agents] if grid else ():
+        finished = [(point, metas) for (point, at, by), metas in sweep.finished if (at, by) == (tier, agent)]
         name = f"robustness-{args.benchmark}" + (f"-{tier}" if len(args.tools) > 1 else "")
+        name += f"-{agent}" if len(agents) > 1 else ""
         md, csv_path, svg = write_sweep(finished, out, name)
         print(md.read_text(), end="")
         print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
-    if len(args.tools) > 1:
+    if len(args.tools) > 1 or len(agents) > 1:
         from faea.launcher.compare import write_comparison
 
         compared = write_comparison([sweep.prepare(i)[0] for i in range(len(settings))], out)
         print(compared["markdown"].read_text(), end="")
-        print(f"faea: the tool tiers compared in {compared['html']} and {compared['markdown']}", file=sys.stderr)
+        what = " and ".join(w for w, n in (("tool tiers", len(args.tools)), ("agents", len(agents))) if n > 1)
+        print(f"faea: the {what} compared in {compared['html']} and {compared['markdown']}", file=sys.stderr)
     if interrupted:
         again = "" if args.out else f" with --out {out}"
         print(
@@ -137,16 +143,17 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 class _Sweep:
-    """`faea batch`'s runs: one batch per setting (a perturbation and a tool tier; one setting without a
-    --perturb or --tools grid), each into its own folder with its manifest and report, all on one engine
-    (entered once, so a local engine's warm workers serve every setting)."""
+    """`faea batch`'s runs: one batch per setting (a perturbation, a tool tier and an agent; one setting
+    without a --perturb, --tools or --agent grid), each into its own folder with its manifest and report,
+    all on one engine (entered once, so a local engine's warm workers serve every setting)."""
 
     def __init__(
-        self, args: argparse.Namespace, tasks: list, seeds: list[int], agent: str, out: Path, points: list, grid: bool
+        self, args: argparse.Namespace, tasks: list, seeds: list[int], out: Path, points: list, grid: bool
     ) -> None:
-        self.args, self.tasks, self.seeds, self.agent, self.out = args, tasks, seeds, agent, out
-        self.points, self.grid = points, grid  # (perturbation, tool tier) per setting; grid: over perturbations
-        self.tiers = len({tier for _, tier in points}) > 1
+        self.args, self.tasks, self.seeds, self.out = args, tasks, seeds, out
+        self.points, self.grid = points, grid  # (perturbation, tool tier, agent) per setting; grid: perturbations
+        self.tiers = len({tier for _, tier, _ in points}) > 1
+        self.agents = len({agent for _, _, agent in points}) > 1
         self._prepared: dict[int, tuple[Path, dict[str, Any]]] = {}
         self._reported: set[int] = set()
         self.finished: list[tuple[Any, list[dict[str, Any]]]] = []  # (setting, its runs), in grid order
@@ -158,13 +165,14 @@ class _Sweep:
         from faea.launcher.sweep import point_folder
         from faea.server.files import write_json
 
-        point, tier = self.points[index]
+        point, tier, agent = self.points[index]
         if index not in self._prepared:
             folder = point_folder(self.out, point) if self.grid else self.out
             folder = folder / f"tools-{tier}" if self.tiers else folder
+            folder = folder / f"agent-{agent}" if self.agents else folder
             folder.mkdir(parents=True, exist_ok=True)
             manifest = {
-                **_manifest(self.args, self.tasks, self.seeds, self.agent),
+                **_manifest(self.args, self.tasks, self.seeds, agent),
                 "perturbation": point.label() if point is not None else None,
                 "tools": tier,
             }
@@ -175,7 +183,7 @@ class _Sweep:
     async def run(self, engine: Any) -> None:
         tasks, seeds = self.tasks, self.seeds
         async with engine, anyio.create_task_group() as background:
-            sweep = f" at {len(self.points)} settings" if self.grid or self.tiers else ""
+            sweep = f" at {len(self.points)} settings" if self.grid or self.tiers or self.agents else ""
             print(
                 f"faea: {len(tasks)} tasks x {len(seeds)} seeds{sweep}, {engine.capacity} at a time "
                 f"({engine.name} engine), into {self.out}",
@@ -198,9 +206,8 @@ class _Sweep:
         args, tasks, seeds = self.args, self.tasks, self.seeds
         folder, _ = self.prepare(index)
         self.current = index
-        template = RunRequest(
-            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, *self.points[index]), args.agent
-        )
+        point, tier, agent = self.points[index]
+        template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, point, tier), agent)
         progress = Progress(len(tasks) * len(seeds))
         await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
         self.report(index)

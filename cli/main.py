@@ -11,6 +11,7 @@ from faea.cli.arguments import fail
 from faea.cli.batch_commands import add_batch_command
 from faea.cli.claude_command import add_claude_command
 from faea.cli.data_commands import add_data_commands
+from faea.cli.host_commands import add_host_commands
 from faea.cli.server_commands import add_server_commands
 from faea.cli.view_commands import add_view_commands
 from faea.contract.errors import FaeaError
@@ -34,6 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_batch_command(sub)
     add_data_commands(sub)
     add_claude_command(sub)
+    add_host_commands(sub)
     add_view_commands(sub)
     return parser
 

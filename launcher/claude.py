@@ -103,6 +103,7 @@ async def run_claude(settings: AgentSettings, folder: Path, prompt: str, server_
         "cache_read_input_tokens": usage.get("cache_read_input_tokens"),
         "cost_usd": result.total_cost_usd if result is not None else None,
         "agent_result": result.result if result is not None else None,
+        "host_error": host_error_of(result, stop_reason),
     }
 
 
@@ -141,7 +142,17 @@ async def _converse(
             stop_reason = "no_result"
         else:
             stop_reason = "finished" if result.subtype == "success" else stop_reason_of(result.subtype)
+            if result.subtype == "success" and result.is_error:  # the reply failed: no login, no model, ...
+                stop_reason = "host_error"
     return result, stop_reason, model
+
+
+def host_error_of(result: Any, stop_reason: str | None) -> str | None:
+    """The CLI's own words when the model could not reply ("Not logged in · Please run /login", an API
+    error), which it gives as the result text of an error result."""
+    if stop_reason != "host_error" or result is None:
+        return None
+    return str(result.result or "the Claude Code CLI reported an error without a message")
 
 
 def _server_status(init: dict[str, Any]) -> str:

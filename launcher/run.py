@@ -1,19 +1,21 @@
 """One agent run on one task: prompt, server, agent, verification, results.
 
-The agent is Claude through the Claude Agent SDK (`faea.launcher.claude`) with our server
-attached over stdio; with no API key configured, the scripted agent runs instead, so the main
+The agent is a host of a model (`faea.launcher.hosts`: Claude through the Claude Agent SDK, the
+Codex CLI, the Gemini CLI) with our server attached over stdio, or faea's scripted agent; `auto`
+is Claude when an Anthropic API key is configured and the scripted agent otherwise, so the main
 job always runs and the results say which agent ran. Success in meta.json is what the server
 saw and what `faea replay` reproduces in a fresh simulator, never the agent's say-so.
 
 A task folder holds: prompt.md, meta.json, episode.json and video.mp4 (of the successful try),
-tool_calls.jsonl (every tool call: from the SDK hooks for Claude, the server's own log for the
-scripted agent), transcript.jsonl (Claude's messages; the scripted agent has no transcript),
-cli_stderr.log, and server/ (the server's own session folder and log).
+tool_calls.jsonl (every tool call: from the SDK hooks for Claude, from the CLI's events for the
+other hosts, the server's own log for the scripted agent), transcript.jsonl (the host's messages in
+its own format; the scripted agent has no transcript) beside transcript.normalized.jsonl (the same
+for every host), cli_stderr.log, and server/ (the server's own session folder and log).
 
 Given a warm `faea.server.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
 server in this process (the same tools, over the SDK's in-memory transport rather than stdio) and
 the session and the replay take their simulator from the pool: no process starts and no simulator
-is imported per run. Claude keeps its own `faea serve` over stdio (the CLI runs it) with a fresh
+is imported per run. A host keeps its own `faea serve` over stdio (its CLI runs it) with a fresh
 worker; only its replay uses the pool.
 """
 
@@ -30,13 +32,14 @@ import anyio
 
 from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
+from faea.launcher.hosts import SCRIPTED, get_host
 from faea.prompts import PILOT_MAX_TRIES, render, skill_tier
 from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import COLD, WorkerSource
 from faea.skills import NoSkillError
 
-AgentChoice = Literal["auto", "claude", "scripted"]
+AgentChoice = Literal["auto", "claude", "codex", "gemini", "scripted"]
 API_KEY_VARIABLES = ("ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "CLAUDE_CODE_OAUTH_TOKEN")
 VIDEO_SIZE = (480, 480)
 
@@ -111,7 +114,21 @@ def choose_agent(choice: AgentChoice) -> tuple[str, str | None]:
         if api_key_configured():
             return "claude", None
         return "scripted", f"no API key configured ({' / '.join(API_KEY_VARIABLES)}): running the scripted agent"
+    if choice != SCRIPTED:
+        get_host(choice)  # an unknown name lists the valid ones
     return choice, None
+
+
+def check_host(agent: str, settings: AgentSettings) -> str | None:
+    """Fail before anything starts when `agent`'s host cannot reach a model (its own reason, what to
+    do); returns a notice of the limits it cannot keep, if any."""
+    if agent == SCRIPTED:
+        return None
+    host = get_host(agent)
+    host.check_ready({**os.environ, **settings.env})
+    if host.reports_cost or settings.max_budget_usd is None:
+        return None
+    return f"the {host.label} reports no cost: --max-budget is not enforced (the turn and time limits are)"
 
 
 def check_scripted(benchmark: str, task: str) -> None:
@@ -166,7 +183,7 @@ def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dic
         "task": request.task,
         "seed": request.seed,
         "prompt": request.prompt,
-        "model": settings.model if agent == "claude" else None,
+        "model": settings.model if agent != SCRIPTED else None,
         "agent": agent,
         "max_tries": max_tries,
         "max_episode_steps": settings.max_episode_steps,
@@ -225,10 +242,10 @@ async def run_task(
     write_json(folder / "meta.json", meta)
     wall = time.perf_counter()
     try:
-        if agent == "claude":
-            from faea.launcher.claude import run_claude
-
-            outcome = await run_claude(settings, folder, prompt, server_argv)
+        if agent != SCRIPTED:
+            outcome = await get_host(agent).run(settings, folder, prompt, server_argv)
+            if outcome.get("cost_usd") is None and not get_host(agent).reports_cost:
+                meta["limits"]["unenforced"] = ["max_budget_usd"]  # no cost reported: no budget to keep
         else:
             outcome = await _run_scripted(request, _scripted_server(request, serve, server_argv, workers, live))
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
