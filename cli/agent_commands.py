@@ -111,7 +111,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def host_label(agent: str) -> str:
     from faea.launcher.hosts import HOSTS, get_host
 
-    return f"the {get_host(agent).label}" if agent in HOSTS else agent
+    return get_host(agent).label if agent in HOSTS else agent
 
 
 def cmd_mcp_config(args: argparse.Namespace) -> int:

@@ -128,7 +128,7 @@ def check_host(agent: str, settings: AgentSettings) -> str | None:
     host.check_ready({**os.environ, **settings.env})
     if host.reports_cost or settings.max_budget_usd is None:
         return None
-    return f"the {host.label} reports no cost: --max-budget is not enforced (the turn and time limits are)"
+    return f"{host.label} reports no cost: --max-budget is not enforced (the turn and time limits are)"
 
 
 def check_scripted(benchmark: str, task: str) -> None:

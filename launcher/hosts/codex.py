@@ -130,7 +130,7 @@ class CodexHost:
                 self.command(settings, folder, prompt, server_argv),
                 host_environment(settings),
                 folder,
-                folder,
+                server_argv,
                 settings.time_limit_s,
                 events.take,
             )
@@ -138,7 +138,7 @@ class CodexHost:
             record.close()
         rollout = copy_rollout(host_environment(settings), events.thread_id, folder)
         models = models_in_rollout(rollout)
-        stop_reason, host_error = events.stop_reason(ended.stopped, ended.returncode, ended.stderr_tail)
+        stop_reason, host_error = events.stop_reason(ended.stopped, ended.stderr_tail)
         return {
             "agent": "codex",
             "host_version": self.version(),
@@ -156,6 +156,7 @@ class CodexHost:
             "cost_usd": None,
             "cost_reported": False,
             "agent_result": events.last_message,
+            "host_notices": events.notices[:20],
         }
 
 
@@ -168,6 +169,7 @@ class CodexEvents:
         self.usage: dict[str, int] = {}
         self.last_message: str | None = None
         self.failure: str | None = None
+        self.notices: list[str] = []
         self.completed = False
 
     def take(self, event: dict[str, Any]) -> str | None:
@@ -186,6 +188,10 @@ class CodexEvents:
             for key, value in (event.get("usage") or {}).items():
                 if isinstance(value, int):
                     self.usage[key] = self.usage.get(key, 0) + value
+            if self.last_message is not None:
+                self.record.result(self.last_message)
+        elif kind == "error":  # the CLI's warnings and retries, kept for meta.json
+            self.notices.append(str(event.get("message")))
         elif kind == "turn.failed":
             self.failure = str((event.get("error") or {}).get("message") or "the turn failed")
             self.record.error(self.failure)
@@ -208,18 +214,20 @@ class CodexEvents:
             self.record.tool_result(
                 call_id, str(item.get("aggregated_output") or ""), item.get("exit_code") not in (0, None)
             )
+        elif kind == "error":
+            self.notices.append(str(item.get("message")))
         elif kind == "file_change":
             call_id = str(item.get("id"))
             self.record.tool_call(call_id, None, "apply_patch", {"changes": item.get("changes")})
             self.record.tool_result(call_id, str(item.get("status") or ""), item.get("status") == "failed")
 
-    def stop_reason(self, stopped: str | None, returncode: int | None, stderr: str) -> tuple[str, str | None]:
+    def stop_reason(self, stopped: str | None, stderr: str) -> tuple[str, str | None]:
         """Why the session ended, and the host's own words when it could not run (or went wrong)."""
         if stopped:
             return stopped, None
         if self.failure is not None:
             return "host_error", self.failure
-        if returncode != 0 or not self.completed:
+        if not self.completed:
             said = _last_error(stderr)
             if "MCP server" in said:
                 return f"server_failed_to_start ({said}; see server/ and cli_stderr.log)", said

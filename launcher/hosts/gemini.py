@@ -75,6 +75,9 @@ class GeminiHost:
             "privacy": {"usageStatisticsEnabled": False},
             "telemetry": {"enabled": False},
             "general": {"enableAutoUpdate": False, "enableAutoUpdateNotification": False},
+            # Gemini ends a session whose model repeats a tool call: a controller stepping toward one
+            # target does; the turn and time limits bound a run instead.
+            "model": {"disableLoopDetection": True},
             "tools": {"core": core},
             "mcp": {"allowed": [SERVER_NAME]},
             "mcpServers": {SERVER_NAME: gemini_server(server_argv, includeTools=tools, timeout=TOOL_TIMEOUT_MS)},
@@ -97,7 +100,7 @@ class GeminiHost:
         events = GeminiEvents(record, settings.max_turns)
         try:
             ended = await run_cli(
-                self.command(settings, prompt), env, folder, folder, settings.time_limit_s, events.take
+                self.command(settings, prompt), env, folder, server_argv, settings.time_limit_s, events.take
             )
             events.flush_text()
         finally:
@@ -121,6 +124,7 @@ class GeminiHost:
             "cost_usd": None,
             "cost_reported": False,
             "agent_result": events.last_text,
+            "host_notices": events.notices[:20],
         }
 
 
@@ -134,6 +138,7 @@ class GeminiEvents:
         self.failure: str | None = None
         self.finished = False
         self.last_text: str | None = None
+        self.notices: list[str] = []
         self._text: list[str] = []
 
     def take(self, event: dict[str, Any]) -> str | None:
@@ -157,6 +162,8 @@ class GeminiEvents:
         elif kind == "result":
             self.flush_text()
             self._result(event)
+        elif kind == "error":  # the CLI's warnings (a loop it stopped, a retry): kept for meta.json
+            self.notices.append(str(event.get("message") or event))
         return None
 
     def _result(self, event: dict[str, Any]) -> None:
@@ -182,7 +189,7 @@ class GeminiEvents:
             return stopped, None
         if self.failure is not None:
             return "host_error", self.failure
-        if returncode != 0 or not self.finished:
+        if not self.finished:
             lines = [line.strip() for line in stderr.splitlines() if line.strip()]
             why = EXIT_CODES.get(returncode or 0, f"exit status {returncode}")
             said = lines[-1][:2000] if lines else "the Gemini CLI ended without a result (see cli_stderr.log)"

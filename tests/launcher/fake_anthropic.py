@@ -7,7 +7,9 @@ tries to leave the machine. Both are stdlib HTTP servers on 127.0.0.1.
 
 Scenarios: ``solve`` (reset, steps until success, check_success, done), ``bad_step_first`` (the
 first step has a 2-number target, so a tool error must reach the model), ``wander`` (never
-stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit).
+stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit),
+``unknown_model`` (every request is refused as the real API refuses a model it does not have: the
+host must say so in its own words).
 """
 
 from __future__ import annotations
@@ -90,6 +92,19 @@ class ScriptedModel:
         return last
 
 
+NOT_FOUND = "model: no-such-model is not available to this key"  # what the fake refuses with
+
+
+def refuse(handler: BaseHTTPRequestHandler, error: dict[str, Any]) -> None:
+    """A 404 with the API's own error body."""
+    body = json.dumps(error).encode()
+    handler.send_response(404)
+    handler.send_header("content-type", "application/json")
+    handler.send_header("content-length", str(len(body)))
+    handler.end_headers()
+    handler.wfile.write(body)
+
+
 def _sse(event: str, data: dict[str, Any]) -> bytes:
     return f"event: {event}\ndata: {json.dumps(data)}\n\n".encode()
 
@@ -130,6 +145,9 @@ class FakeMessagesAPI(_LocalServer):
             def do_POST(self) -> None:
                 api.paths.append(f"POST {self.path}")
                 body = json.loads(self.rfile.read(int(self.headers["content-length"])))
+                if api.model.scenario == "unknown_model":
+                    refuse(self, {"type": "error", "error": {"type": "not_found_error", "message": NOT_FOUND}})
+                    return
                 blocks, stop_reason = api.model.reply(body)
                 self.send_response(200)
                 self.send_header("content-type", "text/event-stream")

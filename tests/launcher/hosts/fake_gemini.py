@@ -16,7 +16,7 @@ import re
 from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from tests.launcher.fake_anthropic import ScriptedModel, _LocalServer
+from tests.launcher.fake_anthropic import NOT_FOUND, ScriptedModel, _LocalServer, refuse
 
 USAGE = {"promptTokenCount": 100, "candidatesTokenCount": 20, "totalTokenCount": 120}
 _UNTRUSTED = re.compile(r"^<untrusted_context>\n?(.*?)\n?</untrusted_context>$", re.S)
@@ -118,6 +118,9 @@ class FakeGeminiAPI(_LocalServer):
                     self.end_headers()
                     return
                 api.bodies.append(body)
+                if api.model.scenario == "unknown_model":
+                    refuse(self, {"error": {"code": 404, "message": NOT_FOUND, "status": "NOT_FOUND"}})
+                    return
                 blocks, _ = api.model.reply(
                     {"model": name, "messages": as_messages(body), "tools": offered_tools(body)}
                 )

@@ -18,7 +18,7 @@ import time
 from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from tests.launcher.fake_anthropic import ScriptedModel, _LocalServer
+from tests.launcher.fake_anthropic import NOT_FOUND, ScriptedModel, _LocalServer, refuse
 
 USAGE = {"input_tokens": 100, "output_tokens": 20}
 _WALL_TIME = re.compile(r"^Wall time: [0-9.]+ seconds\nOutput:\n", re.S)
@@ -118,6 +118,10 @@ class FakeResponsesAPI(_LocalServer):
                 api.paths.append(f"POST {self.path}")
                 body = json.loads(self.rfile.read(int(self.headers["content-length"])))
                 api.bodies.append(body)
+                if api.model.scenario == "unknown_model":
+                    error = {"message": NOT_FOUND, "type": "invalid_request_error", "code": "model_not_found"}
+                    refuse(self, {"error": error})
+                    return
                 asked = {"model": body.get("model"), "messages": as_messages(body), "tools": offered_tools(body)}
                 blocks, _ = api.model.reply(asked)
                 self.send_response(200)
