@@ -2,8 +2,8 @@
 
 `sim_calls` gives the simulator tool calls in order, numbered from 1 as the server logged them
 (``server/tool_calls.jsonl`` of a `faea run` folder, or a session folder's own log; failing both,
-the SDK hooks' ``tool_calls.jsonl``). `transcript_events` gives what the model did besides:
-its tool uses (coding tools included, which the hooks do not log) and its texts.
+the launcher's ``tool_calls.jsonl``). `transcript_events` gives what the model did besides: its
+tool uses (coding tools included, which the launcher's log leaves out) and its texts, for every host.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from faea.launcher.hosts.transcript import NORMALIZED
 from faea.server.files import RefusedFileError, UnreadableFileError, read_json_lines, read_json_object
 
 _SIM_PREFIX = "mcp__sim__"
@@ -120,7 +121,13 @@ def _hook_text(result: Any) -> str:
 
 
 def transcript_events(folder: Path) -> list[dict[str, Any]]:
-    """The transcript's tool uses and texts, in order: {"kind": "tool"|"text"|"result", ...}."""
+    """The transcript's tool uses and texts, in order: {"kind": "tool"|"text"|"result", ...}; a tool's
+    name is Claude's form for every host (``mcp__sim__step`` for ours, the bare name for the host's own).
+
+    From the normalized transcript every host's run leaves (`faea.launcher.hosts.transcript`), or, in a
+    folder from before it, from Claude's own messages."""
+    if (folder / NORMALIZED).exists():
+        return _normalized_events(folder / NORMALIZED)
     events: list[dict[str, Any]] = []
     uses = 0
     for n, record in enumerate(_lines(folder / "transcript.jsonl"), 1):
@@ -140,6 +147,21 @@ def transcript_events(folder: Path) -> list[dict[str, Any]]:
                 )
             elif isinstance(block.get("text"), str):
                 events.append({"kind": "text", "message": n, "text": block["text"]})
+    return events
+
+
+def _normalized_events(path: Path) -> list[dict[str, Any]]:
+    events: list[dict[str, Any]] = []
+    uses = 0
+    for n, record in enumerate(_lines(path), 1):
+        kind = record.get("kind")
+        if kind == "tool_call":
+            uses += 1
+            server, tool = record.get("server"), str(record.get("tool", ""))
+            name = f"mcp__{server}__{tool}" if server else tool
+            events.append({"kind": "tool", "use": uses, "message": n, "name": name, "input": record.get("input") or {}})
+        elif kind in ("text", "result") and isinstance(record.get("text"), str):
+            events.append({"kind": kind, "message": n, "text": record["text"]})
     return events
 
 

@@ -69,6 +69,11 @@ async def test_claude_code_solves_a_metaworld_task_offline(tmp_path: Path):
     assert len(server_log) == len(model.tool_uses) == meta["tool_calls"] == meta["server_tool_calls"]
     transcript = [json.loads(x)["type"] for x in (folder / "transcript.jsonl").read_text().splitlines()]
     assert "ResultMessage" in transcript and transcript.count("AssistantMessage") >= len(model.tool_uses)
+    # beside the SDK's messages, the transcript every host leaves: the same tool calls, one turn per reply
+    normalized = [json.loads(x) for x in (folder / "transcript.normalized.jsonl").read_text().splitlines()]
+    assert [r["id"] for r in normalized if r["kind"] == "tool_call"] == [u["id"] for u in model.tool_uses]
+    assert max(r.get("turn", 0) for r in normalized) == meta["turns"] and normalized[-1]["kind"] == "result"
+    assert meta["host_version"] and meta["host_error"] is None
     # nothing left the machine, and nothing is left running
     assert set(api.paths) == {"POST /v1/messages?beta=true"}
     assert proxy.attempts == []
