@@ -102,7 +102,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         from faea.launcher.compare import write_comparison
 
         out = Path(args.out or f"runs/comparison-{time.strftime('%Y%m%d-%H%M%S')}")
-        compared = write_comparison(folders, out)
+        compared = write_comparison(folders, out, all_runs=args.all_runs)
         print(compared["markdown"].read_text(), end="")
         print(
             f"faea: comparison in {compared['html']} (open it in a browser), {compared['markdown']}, {compared['csv']}",
@@ -156,4 +156,9 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
         "batches", nargs="+", metavar="BATCH", help="the --out folder of a `faea batch` (several: compared)"
     )
     report.add_argument("--out", help="several batches: where the comparison goes (default runs/comparison-<time>)")
+    report.add_argument(
+        "--all-runs",
+        action="store_true",
+        help="several batches: each on every run it planned (default: on the task x seed runs all of them planned)",
+    )
     report.set_defaults(func=cmd_report)

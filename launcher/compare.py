@@ -1,25 +1,32 @@
 """`faea report A B ...`: batches side by side, in the layout of the FAEA paper's results tables.
 
-One column per batch, labelled with what sets it apart (its agent, model, prompt, tool tier,
-observation and perturbation, from its ``batch.json`` and its runs' meta.json). First the success rate
-per suite (category) with its 95 % Wilson interval over the runs the batch planned; then, per suite,
-what a solved task cost: tool calls, turns, tokens, USD and minutes per solved run. Written as
-``comparison.md``, ``comparison.html`` and ``comparison.csv`` under ``--out``.
+One column per batch, labelled with what sets it apart (its agent host and version, model, prompt,
+tool tier, observation and perturbation, from its ``batch.json`` and its runs' meta.json). First the
+success rate per suite (category) with its 95 % Wilson interval, then the success per task, then, per
+suite, what a solved task cost: tries, tool calls, turns, input and output tokens, USD (or "not
+reported", for a host that reports none) and seconds per solved run.
+
+Batches are compared on the runs they all planned (the same task and seed): where their task sets
+or seeds differ, a warning says how (on the page too), and the runs only some planned are left out
+unless ``all_runs`` (``faea report --all-runs``) compares each batch on everything it planned.
+Written as ``comparison.md``, ``comparison.html``, ``comparison.csv`` (per suite) and
+``comparison_tasks.csv`` (per task) under ``--out``.
 """
 
 from __future__ import annotations
 
-import html
 import math
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.report import MANIFEST, _read_json, collect_runs, to_csv
-from faea.launcher.report_page import STYLE, _md
+from faea.contract.errors import FaeaError
+from faea.launcher.report import MANIFEST, _read_json, collect_runs
 
 Z95 = 1.959964
+NOT_REPORTED = "not reported"
+RunKey = tuple[str, str, int]  # (benchmark, task, seed)
 
 
 def wilson(solved: int, runs: int) -> tuple[float, float] | None:
@@ -32,38 +39,92 @@ def wilson(solved: int, runs: int) -> tuple[float, float] | None:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+class NothingInCommonError(FaeaError):
+    """Batches that share no run: there is nothing to compare them on."""
+
+
 @dataclass
 class Column:
-    """One batch: its label's parts and its runs."""
+    """One batch: its label's parts and its runs (every run it planned, or the ones compared)."""
 
     folder: Path
     rows: list[dict[str, Any]]
     settings: dict[str, str]
+    planned: list[RunKey] = field(default_factory=list)
 
     @property
     def name(self) -> str:
         return self.folder.name
 
 
+def run_key(row: dict[str, Any]) -> RunKey:
+    return (str(row["benchmark"]), str(row["task"]), int(row["seed"]))
+
+
 def _seen(rows: list[dict[str, Any]], key: str) -> str:
-    values = sorted({str(r[key]) for r in rows if r.get(key) not in (None, "")})
+    values = sorted({str(v) for r in rows for v in _values(r.get(key)) if v not in (None, "")})
     return ", ".join(values) or "–"
+
+
+def _values(value: Any) -> list[Any]:
+    return value if isinstance(value, list) else [value]
 
 
 def load_column(folder: Path) -> Column:
     manifest = _read_json(folder / MANIFEST)
     rows = collect_runs(folder, manifest)
-    metas = [_read_json(Path(r["folder"]) / "meta.json") or {} for r in rows if r["folder"]]
+    metas = []
+    for row in rows:
+        meta = (_read_json(Path(row["folder"]) / "meta.json") or {}) if row["folder"] else {}
+        wall = meta.get("wall_s")
+        row["seconds"] = wall if isinstance(wall, int | float) and not isinstance(wall, bool) else None
+        row["cost_reported"] = meta.get("cost_reported", meta.get("cost_usd") is not None)
+        metas.append(meta)
     manifest = manifest or {}
     settings = {
         "agent": _seen(rows, "agent") if rows else str(manifest.get("agent", "–")),
-        "model": _seen(rows, "model"),
+        "host version": _seen(metas, "host_version"),
+        "model": _seen(metas, "models_used") if any(m.get("models_used") for m in metas) else _seen(rows, "model"),
         "prompt": str(manifest.get("prompt") or _seen(rows, "prompt")),
         "tools": str(manifest.get("tools") or "primitives"),
         "observation": str(manifest.get("observation") or _seen(metas, "observation")).replace("–", "state"),
         "perturbation": str(manifest.get("perturbation") or "none"),
     }
-    return Column(folder, rows, settings)
+    return Column(folder, rows, settings, [run_key(r) for r in rows])
+
+
+def _listed(values: set[Any]) -> str:
+    return ", ".join(map(str, sorted(values))) or "none"
+
+
+def differences(columns: list[Column]) -> list[str]:
+    """How the batches' plans differ (tasks, seeds, runs), one sentence a batch; none when they agree."""
+    plans = [set(c.planned) for c in columns]
+    if all(p == plans[0] for p in plans):
+        return []
+    tasks = [{(b, t) for b, t, _ in p} for p in plans]
+    seeds = [{s for _, _, s in p} for p in plans]
+    every_task, every_seed = set.intersection(*tasks), set.intersection(*seeds)
+    said = []
+    for column, plan, own_tasks, own_seeds in zip(columns, plans, tasks, seeds, strict=True):
+        extra_tasks = {t for _, t in own_tasks - every_task}
+        extra_seeds = own_seeds - every_seed
+        parts = [f"{len(plan)} runs"]
+        parts += [f"tasks the others lack: {_listed(extra_tasks)}"] if extra_tasks else []
+        parts += [f"seeds the others lack: {_listed(extra_seeds)}"] if extra_seeds else []
+        said.append(f"{column.name}: " + "; ".join(parts))
+    return said
+
+
+def restrict(columns: list[Column]) -> list[Column]:
+    """Each batch on the runs every batch planned."""
+    common = set.intersection(*(set(c.planned) for c in columns))
+    if not common:
+        raise NothingInCommonError(
+            "the batches share no run (no task and seed planned by all of them): compare them with --all-runs, "
+            "each on its own runs, or give batches of the same tasks and seeds"
+        )
+    return [Column(c.folder, [r for r in c.rows if run_key(r) in common], c.settings, c.planned) for c in columns]
 
 
 def _per_solved(rows: list[dict[str, Any]], key: str) -> float | None:
@@ -71,11 +132,33 @@ def _per_solved(rows: list[dict[str, Any]], key: str) -> float | None:
     return statistics.mean(values) if values else None
 
 
-def _tokens(row: dict[str, Any]) -> float | None:
-    parts = [row.get("input_tokens"), row.get("output_tokens")]
-    return (
-        sum(p for p in parts if isinstance(p, int | float)) if any(isinstance(p, int | float) for p in parts) else None
-    )
+def _rounded(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
+
+
+COSTS = [  # (label, row key, digits)
+    ("tries / solved", "tries", 2),
+    ("tool calls / solved", "tool_calls", 1),
+    ("turns / solved", "turns", 1),
+    ("input tokens / solved", "input_tokens", 0),
+    ("output tokens / solved", "output_tokens", 0),
+    ("USD / solved", "cost_usd", 4),
+    ("seconds / solved", "seconds", 1),
+]
+
+
+def _record(suite: str, column: Column, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    solved = sum(r["success"] for r in rows)
+    interval = wilson(solved, len(rows))
+    record: dict[str, Any] = {"suite": suite, "batch": column.name, **column.settings, "runs": len(rows)}
+    record |= {"solved": solved, "success_rate": round(solved / len(rows), 3)}
+    record |= {"ci95_low": round(interval[0], 3) if interval else None}
+    record |= {"ci95_high": round(interval[1], 3) if interval else None}
+    for _, key, digits in COSTS:
+        record[f"{key}_per_solved"] = _rounded(_per_solved(rows, key), digits)
+    solved_rows = [r for r in rows if r["success"]]
+    record["cost_reported"] = any(r.get("cost_reported") for r in solved_rows) or not solved_rows
+    return record
 
 
 def suite_rows(columns: list[Column]) -> list[dict[str, Any]]:
@@ -85,93 +168,66 @@ def suite_rows(columns: list[Column]) -> list[dict[str, Any]]:
     for suite in suites:
         for column in columns:
             rows = [r for r in column.rows if suite == "all" or r["category"] == suite]
+            if rows:
+                records.append(_record(suite, column, rows))
+    return records
+
+
+def task_rows(columns: list[Column]) -> list[dict[str, Any]]:
+    """One record per (task, batch): runs, solved, and the mean tries to success of the solved ones."""
+    tasks = sorted({(r["benchmark"], r["task"]) for c in columns for r in c.rows})
+    records = []
+    for benchmark, task in tasks:
+        for column in columns:
+            rows = [r for r in column.rows if (r["benchmark"], r["task"]) == (benchmark, task)]
             if not rows:
                 continue
-            solved = sum(r["success"] for r in rows)
-            interval = wilson(solved, len(rows))
-            with_tokens = [{**r, "tokens": _tokens(r)} for r in rows]
+            tries = [r["tries_to_success"] for r in rows if isinstance(r.get("tries_to_success"), int | float)]
             records.append(
                 {
-                    "suite": suite,
+                    "benchmark": benchmark,
+                    "task": task,
                     "batch": column.name,
-                    **column.settings,
                     "runs": len(rows),
-                    "solved": solved,
-                    "success_rate": round(solved / len(rows), 3),
-                    "ci95_low": round(interval[0], 3) if interval else None,
-                    "ci95_high": round(interval[1], 3) if interval else None,
+                    "solved": sum(r["success"] for r in rows),
+                    "seeds": ", ".join(str(r["seed"]) for r in rows),
+                    "tries_to_success_mean": round(statistics.mean(tries), 2) if tries else None,
                     "tool_calls_per_solved": _rounded(_per_solved(rows, "tool_calls"), 1),
-                    "turns_per_solved": _rounded(_per_solved(rows, "turns"), 1),
-                    "tokens_per_solved": _rounded(_per_solved(with_tokens, "tokens"), 0),
-                    "cost_usd_per_solved": _rounded(_per_solved(rows, "cost_usd"), 4),
-                    "minutes_per_solved": _rounded(_per_solved(rows, "minutes"), 2),
+                    "seconds_per_solved": _rounded(_per_solved(rows, "seconds"), 1),
                 }
             )
     return records
 
 
-def _rounded(value: float | None, digits: int) -> float | None:
-    return None if value is None else round(value, digits)
+@dataclass
+class Comparison:
+    columns: list[Column]
+    suites: list[dict[str, Any]]
+    tasks: list[dict[str, Any]]
+    warnings: list[str]
+    restricted: bool
 
 
-COST_ROWS = [
-    ("tool calls / solved", "tool_calls_per_solved"),
-    ("turns / solved", "turns_per_solved"),
-    ("tokens / solved", "tokens_per_solved"),
-    ("USD / solved", "cost_usd_per_solved"),
-    ("minutes / solved", "minutes_per_solved"),
-]
-SETTING_ROWS = ["agent", "model", "prompt", "tools", "observation", "perturbation"]
-
-
-def _success_cell(record: dict[str, Any] | None) -> str:
-    if record is None:
-        return "–"
-    return (
-        f"{100 * record['success_rate']:.1f} % [{100 * record['ci95_low']:.0f}–{100 * record['ci95_high']:.0f}] "
-        f"({record['solved']}/{record['runs']})"
-    )
-
-
-def _value(value: Any) -> str:
-    return "–" if value is None else f"{value:g}" if isinstance(value, float) else str(value)
-
-
-def tables(columns: list[Column], records: list[dict[str, Any]]) -> list[tuple[str, list[str], list[list[str]]]]:
-    """(title, header, rows) of every table: the settings, success by suite, then each suite's costs."""
-    at = {(r["suite"], r["batch"]): r for r in records}
-    names = [c.name for c in columns]
-    suites = list(dict.fromkeys(r["suite"] for r in records))
-    made = [("Batches", ["", *names], [[key, *(c.settings[key] for c in columns)] for key in SETTING_ROWS])]
-    success = [[suite, *(_success_cell(at.get((suite, n))) for n in names)] for suite in suites]
-    made.append(("Success rate by suite (95 % Wilson interval, solved/runs)", ["suite", *names], success))
-    for suite in suites:
-        rows = [[label, *(_value(at.get((suite, n), {}).get(key)) for n in names)] for label, key in COST_ROWS]
-        made.append((f"{suite}: per solved run", ["", *names], rows))
-    return made
-
-
-def write_comparison(batches: list[Path], out: Path) -> dict[str, Path]:
+def compare(batches: list[Path], all_runs: bool = False) -> Comparison:
+    """The comparison of `batches`: on the runs they share, unless `all_runs`."""
     columns = [load_column(Path(b)) for b in batches]
-    records = suite_rows(columns)
-    out.mkdir(parents=True, exist_ok=True)
-    made = tables(columns, records)
-    md = ["# faea: batches compared", ""]
-    for title, header, rows in made:
-        md += [f"## {_md(title)}", "", "| " + " | ".join(map(_md, header)) + " |", "|" + "---|" * len(header)]
-        md += ["| " + " | ".join(map(_md, row)) + " |" for row in rows] + [""]
-    (out / "comparison.md").write_text("\n".join(md))
-    body = ""
-    for title, header, rows in made:
-        head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-        cells = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows)
-        body += f"<h2>{html.escape(title)}</h2><table><thead><tr>{head}</tr></thead><tbody>{cells}</tbody></table>"
-    page = (
-        '<!doctype html><html lang="en"><head><meta charset="utf-8"><title>faea: batches compared</title>'
-        f"<style>{STYLE}</style></head><body><h1>faea: batches compared</h1>{body}</body></html>\n"
-    )
-    (out / "comparison.html").write_text(page)
-    columns_csv = ["suite", "batch", *SETTING_ROWS, "runs", "solved", "success_rate", "ci95_low", "ci95_high"]
-    columns_csv += [key for _, key in COST_ROWS]
-    (out / "comparison.csv").write_text(to_csv(records, columns_csv))
-    return {"markdown": out / "comparison.md", "html": out / "comparison.html", "csv": out / "comparison.csv"}
+    differ = differences(columns)
+    restricted = bool(differ) and not all_runs
+    if restricted:
+        columns = restrict(columns)
+    warnings = []
+    if differ:
+        shared = len(columns[0].rows) if restricted else None
+        then = (
+            f"compared on the {shared} runs they all planned (--all-runs: each on its own)"
+            if restricted
+            else "each compared on its own runs (--all-runs): the rates are over different tasks or seeds"
+        )
+        warnings.append(f"The batches differ in their tasks or seeds ({'; '.join(differ)}): {then}.")
+    return Comparison(columns, suite_rows(columns), task_rows(columns), warnings, restricted)
+
+
+def write_comparison(batches: list[Path], out: Path, all_runs: bool = False) -> dict[str, Path]:
+    from faea.launcher.compare_page import write_pages
+
+    return write_pages(compare(batches, all_runs), out)
