@@ -49,7 +49,10 @@ def as_messages(body: dict[str, Any]) -> list[dict[str, Any]]:
     messages: list[dict[str, Any]] = []
     for item in body.get("input", []):
         kind = item.get("type")
-        if kind == "function_call":
+        if kind == "message" and item.get("role") in ("user", "developer"):
+            texts = [c["text"] for c in item.get("content", []) if c.get("type") == "input_text"]
+            messages.append({"role": "user", "content": [{"type": "text", "text": t} for t in texts]})
+        elif kind == "function_call":
             name = f"{item['namespace']}__{item['name']}" if item.get("namespace") else item["name"]
             block = {"type": "tool_use", "id": item["call_id"], "name": name, "input": json.loads(item["arguments"])}
             messages.append({"role": "assistant", "content": [block]})
