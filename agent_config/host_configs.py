@@ -36,10 +36,15 @@ def toml_value(value: Any) -> str:
     raise TypeError(f"no TOML form for {type(value).__name__}")
 
 
+# Codex leaves an optional server that takes more than a second to start out of the model's tools
+# (faea serve takes longer: its imports), and cuts a tool call off at 60 s (a long skill call).
+CODEX_SERVER_KEYS = {"required": True, "startup_timeout_sec": 120, "tool_timeout_sec": 600}
+
+
 def codex_server(server_argv: list[str], **extra: Any) -> dict[str, Any]:
     """The ``mcp_servers.sim`` entry that starts `server_argv` over stdio (`extra`: more of its keys)."""
     command, *args = server_argv
-    return {"command": command, "args": args, **extra}
+    return {"command": command, "args": args, **CODEX_SERVER_KEYS, **extra}
 
 
 def codex_config(server_argv: list[str]) -> str:

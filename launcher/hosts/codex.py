@@ -41,8 +41,6 @@ DEFAULT_BASE_URL = "https://api.openai.com/v1"
 CODING_FEATURES = ("shell_tool", "unified_exec")
 OTHER_FEATURES = ("view_image", "image_generation", "goals", "multi_agent", "apps", "plugins", "memories")
 ALWAYS_OFF = ("unbounded_connection_retries",)
-TOOL_TIMEOUT_S = 600  # a long skill call must not be cut off at Codex's default of 60 s
-STARTUP_TIMEOUT_S = 120
 # Variables the server needs from the launcher's environment (Codex passes an MCP server only a few).
 SERVER_ENV_PREFIXES = ("FAEA_", "MUJOCO_", "PYOPENGL_", "EGL_", "VK_", "MESA_", "LIBGL_", "PYTHON", "LD_", "XDG_")
 
@@ -87,9 +85,6 @@ class CodexHost:
             server_argv,
             env_vars=sorted(k for k in env if k.startswith(SERVER_ENV_PREFIXES)),
             enabled_tools=tools,
-            required=True,  # Codex leaves out of the model's tools an optional server slow to start
-            startup_timeout_sec=STARTUP_TIMEOUT_S,
-            tool_timeout_sec=TOOL_TIMEOUT_S,
         )
         overrides: dict[str, Any] = {
             f"mcp_servers.{SERVER_NAME}": server,

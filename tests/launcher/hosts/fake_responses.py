@@ -24,15 +24,22 @@ USAGE = {"input_tokens": 100, "output_tokens": 20}
 _WALL_TIME = re.compile(r"^Wall time: [0-9.]+ seconds\nOutput:\n", re.S)
 
 
-def offered_tools(body: dict[str, Any]) -> list[dict[str, Any]]:
-    """The request's tools with Claude-style names: a namespace's tools as ``<namespace>__<tool>``."""
-    tools = []
+def claude_name(namespace: str | None, name: str) -> str:
+    """``mcp__sim`` (or ``mcp__sim__``, as Codex names it in some configurations) + ``reset``: ``mcp__sim__reset``."""
+    return f"{namespace.rstrip('_')}__{name}" if namespace else name
+
+
+def offered_tools(body: dict[str, Any]) -> tuple[list[dict[str, Any]], dict[str, tuple[str | None, str]]]:
+    """The request's tools with Claude-style names, and each such name's (namespace, name) as offered."""
+    tools, names = [], {}
     for tool in body.get("tools", []):
-        if tool.get("type") == "namespace":
-            tools += [{**t, "name": f"{tool['name']}__{t['name']}"} for t in tool.get("tools", [])]
-        elif tool.get("name"):
-            tools.append(tool)
-    return tools
+        inner = tool.get("tools", []) if tool.get("type") == "namespace" else [tool] if tool.get("name") else []
+        namespace = tool["name"] if tool.get("type") == "namespace" else None
+        for t in inner:
+            full = claude_name(namespace, t["name"])
+            tools.append({**t, "name": full})
+            names[full] = (namespace, t["name"])
+    return tools, names
 
 
 def output_text(output: Any) -> tuple[str, list[dict[str, Any]]]:
@@ -53,7 +60,7 @@ def as_messages(body: dict[str, Any]) -> list[dict[str, Any]]:
             texts = [c["text"] for c in item.get("content", []) if c.get("type") == "input_text"]
             messages.append({"role": "user", "content": [{"type": "text", "text": t} for t in texts]})
         elif kind == "function_call":
-            name = f"{item['namespace']}__{item['name']}" if item.get("namespace") else item["name"]
+            name = claude_name(item.get("namespace"), item["name"])
             block = {"type": "tool_use", "id": item["call_id"], "name": name, "input": json.loads(item["arguments"])}
             messages.append({"role": "assistant", "content": [block]})
         elif kind == "function_call_output":
@@ -68,7 +75,7 @@ def _sse(event: str, data: dict[str, Any]) -> bytes:
     return f"event: {event}\ndata: {json.dumps({'type': event, **data})}\n\n".encode()
 
 
-def stream(blocks: list[dict[str, Any]], response_id: str) -> bytes:
+def stream(blocks: list[dict[str, Any]], response_id: str, names: dict[str, tuple[str | None, str]]) -> bytes:
     out = _sse("response.created", {"response": {"id": response_id, "status": "in_progress", "output": []}})
     for index, block in enumerate(blocks):
         if block["type"] == "text":
@@ -80,7 +87,7 @@ def stream(blocks: list[dict[str, Any]], response_id: str) -> bytes:
                 {"item_id": item["id"], "output_index": index, "content_index": 0, "delta": block["text"]},
             )
         else:
-            namespace, _, name = block["name"].rpartition("__")
+            namespace, name = names.get(block["name"], (None, block["name"]))
             item = {"type": "function_call", "id": f"fc_{block['id']}", "call_id": block["id"], "name": name}
             item |= {"namespace": namespace} if namespace else {}
             done = {**item, "arguments": json.dumps(block["input"]), "status": "completed"}
@@ -125,11 +132,11 @@ class FakeResponsesAPI(_LocalServer):
                     error = {"message": NOT_FOUND, "type": "invalid_request_error", "code": "model_not_found"}
                     refuse(self, {"error": error})
                     return
-                asked = {"model": body.get("model"), "messages": as_messages(body), "tools": offered_tools(body)}
-                blocks, _ = api.model.reply(asked)
+                tools, names = offered_tools(body)
+                blocks, _ = api.model.reply({"model": body.get("model"), "messages": as_messages(body), "tools": tools})
                 self.send_response(200)
                 self.send_header("content-type", "text/event-stream")
                 self.end_headers()
-                self.wfile.write(stream(blocks, f"resp_{time.monotonic_ns()}"))
+                self.wfile.write(stream(blocks, f"resp_{time.monotonic_ns()}", names))
 
         self._serve(Handler)
