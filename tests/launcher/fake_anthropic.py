@@ -54,6 +54,8 @@ class ScriptedModel:
                 return [{"type": "text", "text": "The task is solved."}], "end_turn"
             if tool in ("reset", "step") and not is_error:
                 payload = json.loads(result)
+                if tool == "reset":  # as the scripted agent does: the plan reads reset's action space
+                    self.strategy.start(payload, 1, None)
                 if payload.get("success") and self.scenario != "wander":
                     return self._use("check_success", {})
                 self._state = payload["state"]

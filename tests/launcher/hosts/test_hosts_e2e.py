@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from faea.agent_config import AgentSettings
+from faea.agent_config import SIM_TOOLS, AgentSettings
 from faea.launcher.run import RunRequest
 from faea.server.episode import load_episode
 from faea.server.replay import replay
@@ -32,6 +32,10 @@ from tests.launcher.hosts.offline import (
 pytestmark = pytest.mark.anyio
 HOSTS = ["codex", "gemini"]
 VERSIONS = {"codex": "0.169.0", "gemini": "0.61.0"}  # tools/hosts/package.json
+HOST_TOOLS = {
+    "codex": {"list_mcp_resources", "list_mcp_resource_templates", "read_mcp_resource", "request_user_input"},
+    "gemini": set(),
+}
 
 
 def settings(**changes) -> AgentSettings:
@@ -74,6 +78,9 @@ async def test_the_host_solves_metaworld_pick_place_offline_and_sends_nothing_of
     logged = [json.loads(line) for line in (folder / "tool_calls.jsonl").read_text().splitlines()]
     assert [r["tool_use_id"] for r in logged if r["event"] == "call"] == [c["id"] for c in calls]
     assert [r["event"] for r in logged].count("error") == 1
+    # No coding tools: besides ours, only the host's readers of our resources (and Codex's question to the user).
+    offered = {t["name"] for t in model.requests[0]["tools"]} - {f"mcp__sim__{t}" for t in SIM_TOOLS}
+    assert offered <= HOST_TOOLS[host], offered
     # The host's own record beside the normalized one.
     assert (folder / "transcript.jsonl").stat().st_size > 0
     assert (
