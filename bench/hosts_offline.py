@@ -27,9 +27,8 @@ HOSTS = ("claude", "codex", "gemini")
 
 
 def main() -> int:
-    from tests.launcher.fake_anthropic import RecordingProxy
     from tests.launcher.hosts.conversations import EachConversation
-    from tests.launcher.hosts.offline import FAKES, clean_environ, host_env
+    from tests.launcher.hosts.offline import all_hosts
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--benchmark", default="metaworld")
@@ -40,11 +39,7 @@ def main() -> int:
     out = Path(args.out).resolve()
     models = {host: EachConversation() for host in HOSTS}
     with ExitStack() as fakes:
-        apis = {host: fakes.enter_context(FAKES[host](models[host])) for host in HOSTS}
-        proxy = fakes.enter_context(RecordingProxy())
-        env = clean_environ()
-        for host in ("gemini", "codex", "claude"):  # Claude's isolation (its HOME) last
-            env |= host_env(host, out / "home", apis[host], proxy)
+        _, proxy, env = all_hosts(fakes, models, out / "home")
         command = [sys.executable, "-m", "faea.cli", "batch", "--benchmark", args.benchmark, "--tasks", *args.tasks]
         command += ["--seeds", *args.seeds, "--agent", "/".join(HOSTS), "--model", "fake-model", "--parallel", "1"]
         began = time.perf_counter()

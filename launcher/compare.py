@@ -112,6 +112,7 @@ def differences(columns: list[Column]) -> list[str]:
         parts = [f"{len(plan)} runs"]
         parts += [f"tasks the others lack: {_listed(extra_tasks)}"] if extra_tasks else []
         parts += [f"seeds the others lack: {_listed(extra_seeds)}"] if extra_seeds else []
+        parts += ["each planned by the others too"] if not (extra_tasks or extra_seeds) else []
         said.append(f"{column.name}: " + "; ".join(parts))
     return said
 

@@ -41,7 +41,8 @@ def _task_cell(record: dict[str, Any] | None) -> str:
     if record is None:
         return "–"
     tries = record["tries_to_success_mean"]
-    return f"{record['solved']}/{record['runs']}" + (f", {tries:g} tries" if tries is not None else "")
+    said = f" ({tries:g} {'try' if tries == 1 else 'tries'})" if tries is not None else ""
+    return f"{record['solved']}/{record['runs']}{said}"
 
 
 def tables(comparison: Comparison) -> list[Table]:

@@ -134,25 +134,23 @@ class CodexHost:
         rollout = copy_rollout(host_environment(settings), events.thread_id, folder)
         models = models_in_rollout(rollout)
         stop_reason, host_error = events.stop_reason(ended.stopped, ended.stderr_tail)
-        return {
-            "agent": "codex",
-            "host_version": self.version(),
-            "model": models[0] if models else settings.model,
-            "model_requested": settings.model,
-            "models_used": models,
-            "stop_reason": stop_reason,
-            "host_error": host_error,
-            "turns": record.turns,
-            "tool_calls": record.tool_calls,
-            "tool_errors": record.tool_errors,
-            "input_tokens": events.usage.get("input_tokens"),
-            "output_tokens": events.usage.get("output_tokens"),
-            "cache_read_input_tokens": events.usage.get("cached_input_tokens"),
-            "cost_usd": None,
-            "cost_reported": False,
-            "agent_result": events.last_message,
-            "host_notices": events.notices[:20],
-        }
+        usage = events.usage
+        return record.outcome(
+            {
+                "input_tokens": usage.get("input_tokens"),
+                "output_tokens": usage.get("output_tokens"),
+                "cache_read_input_tokens": usage.get("cached_input_tokens"),
+            },
+            agent="codex",
+            host_version=self.version(),
+            model=models[0] if models else settings.model,
+            model_requested=settings.model,
+            models_used=models,
+            stop_reason=stop_reason,
+            host_error=host_error,
+            agent_result=events.last_message,
+            host_notices=events.notices[:20],
+        )
 
 
 class CodexEvents:
@@ -173,7 +171,7 @@ class CodexEvents:
         if kind == "thread.started":
             self.thread_id = event.get("thread_id")
         elif kind == "item.started" and item.get("type") == "mcp_tool_call":
-            if self.max_turns is not None and self.record.turns >= self.max_turns and self.record.starts_turn():
+            if self.record.past_turn_limit(self.max_turns):
                 return "turn_limit"
             self.record.tool_call(str(item.get("id")), item.get("server"), str(item.get("tool")), item.get("arguments"))
         elif kind == "item.completed":

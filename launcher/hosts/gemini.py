@@ -107,25 +107,23 @@ class GeminiHost:
             record.close()
         stop_reason, host_error = events.stop_reason(ended.stopped, ended.returncode, ended.stderr_tail)
         models = sorted((events.stats.get("models") or {}).keys())
-        return {
-            "agent": "gemini",
-            "host_version": self.version(),
-            "model": events.model or (models[0] if models else settings.model),
-            "model_requested": settings.model,
-            "models_used": models,
-            "stop_reason": stop_reason,
-            "host_error": host_error,
-            "turns": record.turns,
-            "tool_calls": record.tool_calls,
-            "tool_errors": record.tool_errors,
-            "input_tokens": events.stats.get("input_tokens"),
-            "output_tokens": events.stats.get("output_tokens"),
-            "cache_read_input_tokens": events.stats.get("cached"),
-            "cost_usd": None,
-            "cost_reported": False,
-            "agent_result": events.last_text,
-            "host_notices": events.notices[:20],
-        }
+        stats = events.stats
+        return record.outcome(
+            {
+                "input_tokens": stats.get("input_tokens"),
+                "output_tokens": stats.get("output_tokens"),
+                "cache_read_input_tokens": stats.get("cached"),
+            },
+            agent="gemini",
+            host_version=self.version(),
+            model=events.model or (models[0] if models else settings.model),
+            model_requested=settings.model,
+            models_used=models,
+            stop_reason=stop_reason,
+            host_error=host_error,
+            agent_result=events.last_text,
+            host_notices=events.notices[:20],
+        )
 
 
 class GeminiEvents:
@@ -149,7 +147,7 @@ class GeminiEvents:
             self._text.append(str(event.get("content") or ""))
         elif kind == "tool_use":
             self.flush_text()
-            if self.max_turns is not None and self.record.turns >= self.max_turns and self.record.starts_turn():
+            if self.record.past_turn_limit(self.max_turns):
                 return "turn_limit"
             name = str(event.get("tool_name"))
             server, tool = (SERVER_NAME, name.removeprefix(PREFIX)) if name.startswith(PREFIX) else (None, name)

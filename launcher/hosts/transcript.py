@@ -44,9 +44,15 @@ class SessionRecord:
         self._in_reply = False
         self._open: dict[str, tuple[str, float]] = {}  # call id -> (full tool name, start time)
 
-    def starts_turn(self) -> bool:
-        """Whether model output now would begin a new turn (the model replies after a tool result)."""
-        return not self._in_reply
+    def past_turn_limit(self, max_turns: int | None) -> bool:
+        """Whether model output now would begin a turn past `max_turns` (a new reply after a tool result)."""
+        return max_turns is not None and self.turns >= max_turns and not self._in_reply
+
+    def outcome(self, tokens: dict[str, Any], **host: Any) -> dict[str, Any]:
+        """meta.json's outcome of a CLI host that reports tokens, not cost: the counts, `tokens`
+        (input_tokens, output_tokens, cache_read_input_tokens) and what the host says (`host`)."""
+        counts = {"turns": self.turns, "tool_calls": self.tool_calls, "tool_errors": self.tool_errors}
+        return {**host, **counts, **tokens, "cost_usd": None, "cost_reported": False}
 
     def _model_output(self) -> int:
         if not self._in_reply:

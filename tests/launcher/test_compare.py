@@ -66,7 +66,7 @@ def test_batches_of_different_plans_are_compared_on_the_runs_they_share_with_a_w
     success = {row[0]: row[1:] for row in table(markdown, "Success rate by suite")}
     assert success["all"] == ["100.0 % [34–100] (2/2)", "50.0 % [10–90] (1/2)"], "only pick-place seeds 0 and 1"
     by_task = table(markdown, "Success by task")
-    assert by_task == [["pick-place", "2/2, 1 tries", "1/2, 1 tries"]], "the task only one batch planned is left out"
+    assert by_task == [["pick-place", "2/2 (1 try)", "1/2 (1 try)"]], "the task only one batch planned is left out"
     tasks = list(csv.DictReader(written["tasks_csv"].open()))
     assert [(t["batch"], t["seeds"], t["solved"]) for t in tasks] == [
         ("agent-claude", "0, 1", "2"),
@@ -77,7 +77,7 @@ def test_batches_of_different_plans_are_compared_on_the_runs_they_share_with_a_w
     assert "each compared on its own runs (--all-runs)" in everything
     success = {row[0]: row[1:] for row in table(everything, "Success rate by suite")}
     assert success["all"] == ["75.0 % [30–95] (3/4)", "33.3 % [6–79] (1/3)"]
-    assert ["reach", "1/2, 1 tries", "–"] in table(everything, "Success by task")
+    assert ["reach", "1/2 (1 try)", "–"] in table(everything, "Success by task")
 
 
 def test_the_costs_are_per_host_in_seconds_and_a_cost_no_host_reported_says_so(tmp_path: Path):

@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import json
 import re
-from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from tests.launcher.fake_anthropic import NOT_FOUND, ScriptedModel, _LocalServer, refuse
+from tests.launcher.fake_anthropic import NOT_FOUND
+from tests.launcher.hosts.fake_api import FakeModelAPI
 
 USAGE = {"promptTokenCount": 100, "candidatesTokenCount": 20, "totalTokenCount": 120}
 _UNTRUSTED = re.compile(r"^<untrusted_context>\n?(.*?)\n?</untrusted_context>$", re.S)
@@ -90,45 +90,16 @@ def chunks(blocks: list[dict[str, Any]], model: str) -> list[dict[str, Any]]:
     return candidates
 
 
-class FakeGeminiAPI(_LocalServer):
+class FakeGeminiAPI(FakeModelAPI):
     """Serve `model` on 127.0.0.1 (``GOOGLE_GEMINI_BASE_URL=<url>``)."""
 
-    def __init__(self, model: ScriptedModel) -> None:
-        self.model = model
-        self.paths: list[str] = []
-        self.bodies: list[dict[str, Any]] = []
-        api = self
+    def serves(self, path: str) -> bool:
+        return path.endswith(":streamGenerateContent")
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
+    def not_found(self) -> dict[str, Any]:
+        return {"error": {"code": 404, "message": NOT_FOUND, "status": "NOT_FOUND"}}
 
-            def do_GET(self) -> None:
-                api.paths.append(f"GET {self.path}")
-                self.send_response(404)
-                self.end_headers()
-
-            def do_POST(self) -> None:
-                path = self.path.split("?")[0]
-                api.paths.append(f"POST {path}")
-                body = json.loads(self.rfile.read(int(self.headers["content-length"])))
-                name = path.rsplit("/", 1)[-1].split(":")[0]
-                if not path.endswith(":streamGenerateContent"):
-                    self.send_response(404)
-                    self.end_headers()
-                    return
-                api.bodies.append(body)
-                if api.model.scenario == "unknown_model":
-                    refuse(self, {"error": {"code": 404, "message": NOT_FOUND, "status": "NOT_FOUND"}})
-                    return
-                blocks, _ = api.model.reply(
-                    {"model": name, "messages": as_messages(body), "tools": offered_tools(body)}
-                )
-                self.send_response(200)
-                self.send_header("content-type", "text/event-stream")
-                self.end_headers()
-                for chunk in chunks(blocks, name):
-                    self.wfile.write(f"data: {json.dumps(chunk)}\r\n\r\n".encode())
-                    self.wfile.flush()
-
-        self._serve(Handler)
+    def answer(self, path: str, body: dict[str, Any]) -> list[bytes]:
+        name = path.rsplit("/", 1)[-1].split(":")[0]
+        blocks, _ = self.model.reply({"model": name, "messages": as_messages(body), "tools": offered_tools(body)})
+        return [f"data: {json.dumps(chunk)}\r\n\r\n".encode() for chunk in chunks(blocks, name)]

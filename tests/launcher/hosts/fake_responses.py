@@ -15,10 +15,10 @@ from __future__ import annotations
 import json
 import re
 import time
-from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from tests.launcher.fake_anthropic import NOT_FOUND, ScriptedModel, _LocalServer, refuse
+from tests.launcher.fake_anthropic import NOT_FOUND
+from tests.launcher.hosts.fake_api import FakeModelAPI
 
 USAGE = {"input_tokens": 100, "output_tokens": 20}
 _WALL_TIME = re.compile(r"^Wall time: [0-9.]+ seconds\nOutput:\n", re.S)
@@ -106,37 +106,16 @@ def stream(blocks: list[dict[str, Any]], response_id: str, names: dict[str, tupl
     return out + _sse("response.completed", {"response": {"id": response_id, "status": "completed", "usage": usage}})
 
 
-class FakeResponsesAPI(_LocalServer):
+class FakeResponsesAPI(FakeModelAPI):
     """Serve `model` as ``POST /v1/responses`` on 127.0.0.1 (``OPENAI_BASE_URL=<url>/v1``)."""
 
-    def __init__(self, model: ScriptedModel) -> None:
-        self.model = model
-        self.paths: list[str] = []
-        self.bodies: list[dict[str, Any]] = []
-        api = self
+    def serves(self, path: str) -> bool:
+        return path == "/v1/responses"
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
+    def not_found(self) -> dict[str, Any]:
+        return {"error": {"message": NOT_FOUND, "type": "invalid_request_error", "code": "model_not_found"}}
 
-            def do_GET(self) -> None:
-                api.paths.append(f"GET {self.path}")
-                self.send_response(404)
-                self.end_headers()
-
-            def do_POST(self) -> None:
-                api.paths.append(f"POST {self.path}")
-                body = json.loads(self.rfile.read(int(self.headers["content-length"])))
-                api.bodies.append(body)
-                if api.model.scenario == "unknown_model":
-                    error = {"message": NOT_FOUND, "type": "invalid_request_error", "code": "model_not_found"}
-                    refuse(self, {"error": error})
-                    return
-                tools, names = offered_tools(body)
-                blocks, _ = api.model.reply({"model": body.get("model"), "messages": as_messages(body), "tools": tools})
-                self.send_response(200)
-                self.send_header("content-type", "text/event-stream")
-                self.end_headers()
-                self.wfile.write(stream(blocks, f"resp_{time.monotonic_ns()}", names))
-
-        self._serve(Handler)
+    def answer(self, path: str, body: dict[str, Any]) -> list[bytes]:
+        tools, names = offered_tools(body)
+        blocks, _ = self.model.reply({"model": body.get("model"), "messages": as_messages(body), "tools": tools})
+        return [stream(blocks, f"resp_{time.monotonic_ns()}", names)]

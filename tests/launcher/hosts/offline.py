@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,19 @@ def host_env(host: str, home: Path, api: Any, proxy: RecordingProxy | None = Non
             "HOME": str(home),
         }
     return {"GOOGLE_GEMINI_BASE_URL": api.url, "GEMINI_API_KEY": "offline-test-key", "HOME": str(home)}
+
+
+def all_hosts(
+    fakes: ExitStack, models: dict[str, Any], home: Path
+) -> tuple[dict[str, Any], RecordingProxy, dict[str, str]]:
+    """Each host's fake API serving its model (entered on `fakes`), a recording proxy, and one environment
+    that points every host's CLI at its fake (for a batch over the hosts)."""
+    apis = {host: fakes.enter_context(FAKES[host](models[host])) for host in models}
+    proxy = fakes.enter_context(RecordingProxy())
+    env = clean_environ()
+    for host in sorted(models, key=lambda h: h == "claude"):  # Claude's isolation (its HOME) last
+        env |= host_env(host, home, apis[host], proxy)
+    return apis, proxy, env
 
 
 def clean_environ() -> dict[str, str]:

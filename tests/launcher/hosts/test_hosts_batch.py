@@ -10,9 +10,8 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from tests.conftest import faea_command
-from tests.launcher.fake_anthropic import RecordingProxy
 from tests.launcher.hosts.conversations import EachConversation
-from tests.launcher.hosts.offline import FAKES, clean_environ, host_env
+from tests.launcher.hosts.offline import all_hosts
 
 AGENTS = ["claude", "codex", "gemini"]
 
@@ -21,11 +20,7 @@ def test_a_batch_over_three_hosts_compares_them_in_one_report(tmp_path: Path):
     models = {host: EachConversation() for host in AGENTS}
     out = tmp_path / "batch"
     with ExitStack() as fakes:
-        apis = {host: fakes.enter_context(FAKES[host](models[host])) for host in AGENTS}
-        proxy = fakes.enter_context(RecordingProxy())
-        env = clean_environ()
-        for host in ("gemini", "codex", "claude"):  # Claude's isolation (its HOME) last
-            env |= host_env(host, tmp_path / "home", apis[host], proxy)
+        _, proxy, env = all_hosts(fakes, models, tmp_path / "home")
         command = faea_command("batch", "--benchmark", "fake", "--tasks", "pick-place", "--seeds", "0")
         command += ["--agent", "claude/codex/gemini", "--model", "fake-model", "--parallel", "1", "--out", str(out)]
         done = subprocess.run(command, capture_output=True, text=True, timeout=600, env=env, stdin=subprocess.DEVNULL)
@@ -42,7 +37,7 @@ def test_a_batch_over_three_hosts_compares_them_in_one_report(tmp_path: Path):
         assert [task for _, task, _ in models[host].conversations] == ["pick-place"]
     markdown = (out / "comparison.md").read_text()
     assert "| agent | claude | codex | gemini |" in markdown and "Warning" not in markdown
-    assert "| pick-place | 1/1, 1 tries | 1/1, 1 tries | 1/1, 1 tries |" in markdown
+    assert "| pick-place | 1/1 (1 try) | 1/1 (1 try) | 1/1 (1 try) |" in markdown
     rows = {r["agent"]: r for r in csv.DictReader((out / "comparison.csv").open()) if r["suite"] == "all"}
     assert rows["claude"]["cost_reported"] == "True" and float(rows["claude"]["cost_usd_per_solved"]) > 0
     assert rows["codex"]["cost_reported"] == rows["gemini"]["cost_reported"] == "False"
