@@ -15,6 +15,7 @@ import pytest
 from faea.agent_config import SIM_TOOLS, AgentSettings
 from faea.launcher.run import RunRequest
 from faea.server.episode import load_episode
+from faea.server.pool import WorkerPool
 from faea.server.replay import replay
 from tests.conftest import faea_command
 from tests.launcher.fake_anthropic import NOT_FOUND, RecordingProxy, ScriptedModel
@@ -92,17 +93,24 @@ async def test_the_host_solves_metaworld_pick_place_offline_and_sends_nothing_of
     assert leftover_processes(folder) == []
 
 
-@pytest.mark.parametrize("host", HOSTS)
-async def test_the_host_solves_a_libero_goal_with_the_skill_tier(host: str, tmp_path: Path):
-    model = GoalModel("skills")
-    request = RunRequest("libero", "libero_goal/0", 4, settings=settings(tools="skills"))
-    run = await run_offline(host, model, tmp_path, request)
-    # replay_success: the episode replayed in a fresh simulator (`faea.launcher.run.verify`).
-    assert run.meta["success"] and run.meta["replay_success"], run.meta.get("stop_reason")
-    assert [u["name"] for u in model.tool_uses] == ["mcp__sim__reset", "mcp__sim__open", "mcp__sim__check_success"]
-    offered = {t["name"] for t in model.requests[0]["tools"]}
-    assert {"mcp__sim__pick", "mcp__sim__open", "mcp__sim__step"} <= offered, "the skill tier's tools, through the host"
-    assert run.off_machine == [] and leftover_processes(run.folder) == []
+async def test_each_host_solves_a_libero_goal_with_the_skill_tier(tmp_path: Path):
+    # One warm pool for both replays, as a batch has: the second reuses the first's LIBERO simulator.
+    pool = WorkerPool(1)
+    try:
+        for host in HOSTS:
+            model = GoalModel("skills")
+            request = RunRequest("libero", "libero_goal/0", 4, settings=settings(tools="skills"))
+            run = await run_offline(host, model, tmp_path / host, request, workers=pool)
+            # replay_success: the episode replayed in a fresh (or proven-fresh) simulator (`faea.launcher.run.verify`).
+            assert run.meta["success"] and run.meta["replay_success"], (host, run.meta.get("stop_reason"))
+            used = [u["name"] for u in model.tool_uses]
+            assert used == ["mcp__sim__reset", "mcp__sim__open", "mcp__sim__check_success"], host
+            offered = {t["name"] for t in model.requests[0]["tools"]}
+            assert {"mcp__sim__pick", "mcp__sim__open", "mcp__sim__step"} <= offered, "the skill tier, through the host"
+            assert run.off_machine == [] and leftover_processes(run.folder) == [], host
+        assert pool.reused == 1, "the second replay took the first's simulator, reset"
+    finally:
+        await pool.close()
 
 
 @pytest.mark.parametrize("host", HOSTS)
