@@ -37,6 +37,7 @@ HOST_TOOLS = {
     "codex": {"list_mcp_resources", "list_mcp_resource_templates", "read_mcp_resource", "request_user_input"},
     "gemini": set(),
 }
+SHELLS = {"codex": "exec_command", "gemini": "run_shell_command"}  # what --coding-tools adds
 
 
 def settings(**changes) -> AgentSettings:
@@ -114,10 +115,11 @@ async def test_each_host_solves_a_libero_goal_with_the_skill_tier(tmp_path: Path
 
 
 @pytest.mark.parametrize("host", HOSTS)
-async def test_the_turn_limit_stops_the_host_cleanly(host: str, tmp_path: Path):
+async def test_the_turn_limit_stops_the_host_cleanly_and_coding_tools_offer_its_shell(host: str, tmp_path: Path):
     model = ScriptedModel("fake", "pick-place", "wander")
-    request = RunRequest("fake", "pick-place", settings=settings(max_turns=4))
+    request = RunRequest("fake", "pick-place", settings=settings(max_turns=4, coding_tools=True))
     run = await run_offline(host, model, tmp_path, request, traced=False)
+    assert SHELLS[host] in {t["name"] for t in model.requests[0]["tools"]}, "--coding-tools offers the host's shell"
     assert run.meta["stop_reason"] == "turn_limit" and run.meta["finished"] and not run.meta["success"]
     assert run.meta["turns"] == 4 and len(run.server_calls()) <= 5
     assert json.loads((run.folder / "server" / "meta.json").read_text())["num_tries"] == 1, "the server wrote its files"
