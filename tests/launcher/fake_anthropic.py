@@ -7,7 +7,9 @@ tries to leave the machine. Both are stdlib HTTP servers on 127.0.0.1.
 
 Scenarios: ``solve`` (reset, steps until success, check_success, done), ``bad_step_first`` (the
 first step has a 2-number target, so a tool error must reach the model), ``wander`` (never
-stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit).
+stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit),
+``unknown_model`` (every request is refused as the real API refuses a model it does not have: the
+host must say so in its own words).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ class ScriptedModel:
                 return [{"type": "text", "text": "The task is solved."}], "end_turn"
             if tool in ("reset", "step") and not is_error:
                 payload = json.loads(result)
+                if tool == "reset":  # as the scripted agent does: the plan reads reset's action space
+                    self.strategy.start(payload, 1, None)
                 if payload.get("success") and self.scenario != "wander":
                     return self._use("check_success", {})
                 self._state = payload["state"]
@@ -88,6 +92,19 @@ class ScriptedModel:
                     text = parts if isinstance(parts, str) else "".join(p.get("text", "") for p in parts or [])
                     last = (names.get(block["tool_use_id"]), text, bool(block.get("is_error")))
         return last
+
+
+NOT_FOUND = "model: no-such-model is not available to this key"  # what the fake refuses with
+
+
+def refuse(handler: BaseHTTPRequestHandler, error: dict[str, Any]) -> None:
+    """A 404 with the API's own error body."""
+    body = json.dumps(error).encode()
+    handler.send_response(404)
+    handler.send_header("content-type", "application/json")
+    handler.send_header("content-length", str(len(body)))
+    handler.end_headers()
+    handler.wfile.write(body)
 
 
 def _sse(event: str, data: dict[str, Any]) -> bytes:
@@ -130,6 +147,9 @@ class FakeMessagesAPI(_LocalServer):
             def do_POST(self) -> None:
                 api.paths.append(f"POST {self.path}")
                 body = json.loads(self.rfile.read(int(self.headers["content-length"])))
+                if api.model.scenario == "unknown_model":
+                    refuse(self, {"type": "error", "error": {"type": "not_found_error", "message": NOT_FOUND}})
+                    return
                 blocks, stop_reason = api.model.reply(body)
                 self.send_response(200)
                 self.send_header("content-type", "text/event-stream")
