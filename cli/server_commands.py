@@ -106,20 +106,20 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
-    from faea.server.episode import EpisodeFormatError, load_episode
+    from faea.server.episode import EpisodeFormatError, find_episode, load_episode
     from faea.server.replay import UnknownCameraError, claimed_digest_near, replay
     from faea.server.worker import WorkerError
 
     path = Path(args.episode)
     if path.suffix in (".hdf5", ".h5"):
         return _replay_demos(path, args.demo)
-    episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
+    episode_path = find_episode(path, args.try_index)
+    episode = load_episode(episode_path)  # exit 2 with the reason when it is not a valid episode
     try:
         check_task(episode["benchmark"], episode["task"])
     except UnknownNameError as exc:  # not an episode of anything this installation has
         raise EpisodeFormatError(f"{path}: {exc}") from None
-    episode_path = path / "episode.json" if path.is_dir() else path
-    claimed = claimed_digest_near(episode_path)
+    claimed = claimed_digest_near(episode_path, episode)
     video = Path(args.video) if args.video else None
     try:
         report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
@@ -130,6 +130,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     print(json.dumps(report))
     for difference in report["differences"]:
         print(f"faea: the replay does not reproduce the episode: {difference}", file=sys.stderr)
+    if report["reproduced"] and "try" in report:
+        print(f"faea: try {report['try']} ({report['outcome']}) reproduces: the replay ends in the same state", file=sys.stderr)
     return 0 if report["reproduced"] else 1
 
 
@@ -257,10 +259,17 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     tasks.set_defaults(func=cmd_tasks)
 
     rep = sub.add_parser(
-        "replay", help="re-run an episode in a fresh simulator; exit 0 if success reproduces, 1 if not, 2 if invalid"
+        "replay", help="re-run an episode in a fresh simulator; exit 0 if it reproduces, 1 if not, 2 if invalid"
     )
     rep.add_argument(
         "episode", help="an episode.json, a run or session folder holding one, or an HDF5 file `faea export` wrote"
+    )
+    rep.add_argument(
+        "--try",
+        dest="try_index",
+        type=positive_int,
+        help="replay try N of a run or session folder (episodes/try-N.json: any try, a failed one too), and check "
+        "that it ends in the same state",
     )
     rep.add_argument("--demo", help="HDF5: only this demo (default: every demo)")
     rep.add_argument("--video", help="also film the replay into this mp4")

@@ -31,7 +31,13 @@ class CancelledCall(BaseModel):
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
     tool: str = Field(description="the tool that was cancelled")
-    completed: bool = Field(description="false when the simulator had to be stopped (the try is lost)")
+    completed: bool = Field(
+        description="false when the call did not run to its end: a step the cancel stopped early (`stopped_by`), "
+        "or a simulator that had to be stopped (the try is lost)"
+    )
+    stopped_by: Literal["cancel", "timeout"] | None = Field(
+        None, description="what stopped a step before its last control step: the cancel, or the step timeout"
+    )
     steps_run: int | None = Field(None, description="control steps the cancelled step ran (they count)")
     t: int | None = Field(None, description="control steps of the try after it")
     try_: int | None = Field(None, alias="try", description="the try a cancelled reset started")

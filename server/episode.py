@@ -1,4 +1,14 @@
-"""The saved episode (``episode.json``): what a successful try did, enough to run it again.
+"""The saved episodes: what a try did, enough to run it again.
+
+Two kinds, one validation: ``episode.json`` (format ``faea.episode/2``) is the latest successful
+try up to the step where success first held, the episode a success is claimed for (meta.json's
+``episode_digest``) and the one `faea export` takes; ``episodes/try-N.json`` (``faea.episode/3``)
+is every try, successful or not: its reset, every control step it ran (a step its client cancelled
+included, its action marked ``cancelled``), its outcome (`OUTCOMES`), and a digest of the simulator's
+whole state after its last call (`faea.server.state_digest`), so that a replay can say it ended in
+the same state. It is written at the try's reset and after each of its calls, so a server killed
+mid-try leaves it up to its last call (outcome ``running``). Older session folders hold
+``episodes/try-N.json`` in format 2, for successful tries only; they replay as before.
 
 An episode holds the benchmark, task and seed, the settle steps its reset ran, the conditions the
 agent worked under (observation mode, perturbation, safety limits: for the reader), and the actions
@@ -25,7 +35,12 @@ from faea.contract.errors import FaeaError
 from faea.server.files import UnreadableFileError, capped, now, read_json
 
 EPISODE_FORMAT = "faea.episode/2"
-READABLE_FORMATS = (EPISODE_FORMAT, "faea.episode/1")
+TRY_FORMAT = "faea.episode/3"
+READABLE_FORMATS = (TRY_FORMAT, EPISODE_FORMAT, "faea.episode/1")
+# success: success held at `success_step`; failed: the try ended (a reset, the session's end) without
+# it; spoiled: the simulator failed (crash, hang, divergence), and the call that failed is not in the
+# actions; running: the try had not ended when the file was last written (a server killed mid-try).
+OUTCOMES = ("success", "failed", "spoiled", "running")
 # No benchmark here allows more; a limit past this is a malformed (or hostile) file.
 MAX_EPISODE_STEPS = 100_000
 MAX_EPISODE_BYTES = 64 << 20  # far more than MAX_EPISODE_STEPS one-step actions take as JSON
@@ -82,15 +97,72 @@ def episode_record(
     }
 
 
-def load_episode(path: Path) -> dict[str, Any]:
-    """Read and validate an episode file (or a run folder holding ``episode.json``)."""
+def try_record(
+    *,
+    benchmark: str,
+    task: str,
+    spec: ActionSpec,
+    try_state: dict[str, Any],
+    conditions: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The episode of any try (`TRY_FORMAT`): `try_state` is `faea.server.tries.Try.record`'s account."""
+    actions = try_state["actions"]
+    return {
+        "format": TRY_FORMAT,
+        "benchmark": benchmark,
+        "task": task,
+        "seed": try_state["seed"],
+        "try": try_state["try"],
+        "outcome": try_state["outcome"],
+        "ended_by": try_state["ended_by"],
+        "steps": sum(a["steps"] for a in actions),
+        "success_step": try_state["success_step"],
+        "final_success": try_state["final_success"],
+        "control_hz": spec.control_hz,
+        "max_episode_steps": spec.max_episode_steps,
+        "settle_steps": try_state["settle_steps"],
+        **(conditions or {}),
+        "actions": actions,
+        "actions_digest": actions_digest(actions),
+        "final_state_digest": try_state["state_digest"],
+        "state_digest_of": try_state["state_digest_of"],
+        "final_state": try_state["final_state"],
+        "written_at": now(),
+    }
+
+
+def find_episode(path: Path, try_index: int | None = None) -> Path:
+    """The episode file `path` names: itself, or in a session or run folder ``episode.json`` (the latest
+    success) or, with `try_index`, ``episodes/try-N.json``; the error lists what there is."""
     path = Path(path)
-    if path.is_dir():
-        candidates = [path / "episode.json", path / "server" / "episode.json"]
-        found = next((c for c in candidates if c.exists() or c.is_symlink()), None)  # read_json judges it
-        if found is None:
-            raise EpisodeFormatError(f"{path}: the folder holds no episode.json (no try succeeded in it?)")
-        path = found
+    if not path.is_dir():
+        if try_index is not None:
+            raise EpisodeFormatError(f"{path}: --try takes a session or run folder, not an episode file")
+        return path
+    servers = [path, path / "server"]
+    wanted = "episode.json" if try_index is None else f"episodes/try-{try_index}.json"
+    found = next((s / wanted for s in servers if (s / wanted).exists() or (s / wanted).is_symlink()), None)
+    if found is not None:
+        return found  # read_json judges it
+    tries = sorted(
+        (p for s in servers for p in (s / "episodes").glob("try-*.json")), key=lambda p: _try_number(p.stem)
+    )
+    listed = ", ".join(p.stem.removeprefix("try-") for p in tries)
+    if try_index is None:
+        hint = f"; it keeps every try's episode: replay one with --try N (tries: {listed})" if tries else ""
+        raise EpisodeFormatError(f"{path}: the folder holds no episode.json (no try succeeded in it){hint}")
+    have = f"tries with an episode: {listed}" if tries else "no episodes/ (a session before faea kept every try)"
+    raise EpisodeFormatError(f"{path}: no episode of try {try_index}; {have}")
+
+
+def _try_number(stem: str) -> int:
+    digits = stem.removeprefix("try-")
+    return int(digits) if digits.isdigit() else 0
+
+
+def load_episode(path: Path, try_index: int | None = None) -> dict[str, Any]:
+    """Read and validate an episode file, or a run or session folder's (`find_episode`)."""
+    path = find_episode(path, try_index)
     try:
         episode = read_json(path, MAX_EPISODE_BYTES, "an episode")
     except UnreadableFileError as exc:
@@ -154,6 +226,8 @@ def validate_episode(episode: Any) -> list[str]:
         total += steps
     if total > limit:
         problems.append(f"the actions hold {total} control steps, more than the episode limit of {limit}")
+    if episode["format"] == TRY_FORMAT:
+        return problems + _try_problems(episode, total)
     recorded = episode.get("steps")
     if recorded is not None and (not _integer_in(recorded, 1, MAX_EPISODE_STEPS) or recorded != total):
         problems.append(
@@ -165,3 +239,23 @@ def validate_episode(episode: Any) -> list[str]:
 
 def _integer_in(value: Any, low: int, high: int) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+
+
+def _try_problems(episode: dict[str, Any], total: int) -> list[str]:
+    """What is wrong with the fields only a try's episode (`TRY_FORMAT`) has."""
+    problems = []
+    if episode.get("outcome") not in OUTCOMES:
+        problems.append(f"'outcome' must be one of {', '.join(OUTCOMES)}")
+    if episode.get("steps") != total:
+        problems.append(f"'steps' is {capped(str(episode.get('steps')), 40)}, but the actions hold {total} control steps")
+    success_step = episode.get("success_step")
+    if success_step is not None and not _integer_in(success_step, 1, total):
+        problems.append(f"'success_step' must be null or an integer in 1..{total} (a step the actions ran)")
+    if (episode.get("outcome") == "success") != (success_step is not None):
+        problems.append("'outcome' is success exactly when 'success_step' is set")
+    digest = episode.get("final_state_digest")
+    if not isinstance(digest, str) or len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
+        problems.append("'final_state_digest' must be a SHA-256 hex digest (64 characters)")
+    if not isinstance(episode.get("final_state"), dict):
+        problems.append("'final_state' must be an object (the state after the try's last call)")
+    return problems

@@ -248,6 +248,8 @@ class ResetReply:
     state: dict[str, Any]
     scene: dict[str, Any]
     settle_steps: int
+    state_digest: str = ""  # of the simulator's whole state after the reset (`faea.server.state_digest`)
+    state_digest_of: str = "sim_state"
 
 
 @dataclass(frozen=True)
@@ -266,6 +268,7 @@ class StepReply:
     recorded_frames: int = 0  # frames filmed during this call, when a recording runs
     delayed: dict[str, Any] | None = None  # with `Start.latency`: the state that many control steps ago
     safety_peaks: dict[str, float] = field(default_factory=dict)  # the largest values the supervisor saw
+    state_digest: str = ""  # of the simulator's whole state after the call (`faea.server.state_digest`)
 
 
 @dataclass(frozen=True)
@@ -281,6 +284,8 @@ class ReplayReply:
     steps: int
     success_step: int | None  # first control step (1-based) at which success held
     final_success: bool
+    state_digest: str = ""  # of the simulator's whole state after the last step
+    state: dict[str, Any] = field(default_factory=dict)  # the state the tools would return then
 
 
 @dataclass(frozen=True)

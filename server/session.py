@@ -9,7 +9,8 @@ Everything a session produces lands in its own folder, written as it happens:
 * ``meta.json``: the running summary (success, tries, steps, tool calls; the observation mode,
   perturbation and safety limits it ran under, and the safety supervisor's violations), rewritten
   after every call;
-* ``episode.json``: the actions of the latest successful try (``episodes/try-N.json`` keeps each);
+* ``episode.json``: the actions of the latest successful try, up to its success;
+* ``episodes/try-N.json``: every try, successful or not, as it goes (`faea.server.episode.try_record`);
 * ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
 * ``tool_calls.jsonl``: one line per tool call (`faea.server.calllog.CallLog`);
 * ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
@@ -32,13 +33,12 @@ from faea.contract.segment import Segment
 from faea.server import protocol
 from faea.server.calls import CallState
 from faea.server.config import ServerConfig
-from faea.server.episode import episode_record
 from faea.server.files import capped, now
 from faea.server.observation import VISION_NOTE, view_fields
 from faea.server.perturb import Perturber
 from faea.server.pool import COLD, WorkerSource
 from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
-from faea.server.session_folder import SessionFolder
+from faea.server.session_folder import SessionFolder, TryContext
 from faea.server.stepping import SafetyTally, SegmentError, build_segment, step_result
 from faea.server.tries import Try
 from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
@@ -169,12 +169,14 @@ class SimSession:
             await self._workers.release(worker)  # already stopped: this only settles the account
             if self._try is not None:
                 self._try.spoiled = str(exc)
+                self._save_try(self._try)
             await self._videos.lost()
             self.write_meta()
             raise SessionError(f"{exc}; this try is lost. Call reset to start a fresh simulator.") from None
         except WorkerError as exc:
             if self._try is not None and isinstance(request, protocol.Step | protocol.Reset):
                 self._try.spoiled = str(exc)
+                self._save_try(self._try)
             raise SessionError(f"{exc}; call reset to start a new try.") from None
 
     # --- tools ---------------------------------------------------------------------------------
@@ -189,6 +191,7 @@ class SimSession:
         previous = self.task_id
         if task is not None and task != self.task_id:
             await self._switch_task(task)
+        self._end_try("reset")
         self.folder.create()
         await self._stop_recording()
         try:
@@ -206,7 +209,9 @@ class SimSession:
         reply: protocol.ResetReply = await self._call(protocol.Reset(seed, log_path=moved))
         self._worker.log_path = log
         self._tries += 1
-        self._try = Try(index=self._tries, seed=seed, settle_steps=reply.settle_steps)
+        self._try = Try(self._tries, seed, reply.settle_steps, state_digest_of=reply.state_digest_of)
+        self._try.reached(reply.state_digest, reply.state, False)
+        self._save_try(self._try)
         if self._perturber is not None:
             self._perturber.start_try(self._tries)
         spec = self.info.action_spec
@@ -242,6 +247,7 @@ class SimSession:
         from faea.adapters.registry import check_task
 
         check_task(self.config.benchmark, task)  # a bad name is refused here and never sticks
+        self._end_try("a task switch")
         await self._stop_recording()
         await self._close_worker()
         self.task_id = task
@@ -311,16 +317,16 @@ class SimSession:
         stopped_by = self._worker.stopped_by if self._worker is not None else None
         steps_before = current.steps
         succeeded = current.ran([s for s, _ in built], reply.segments)
+        current.reached(reply.state_digest, reply.state, reply.success)
         self._safety.add(reply.segments, reply.safety_peaks, current.index, steps_before)
-        if succeeded:
-            self._write_episode(current)
+        self._save_try(current, succeeded)
         result, notes = step_result(built, reply.segments, steps_before, remaining)
         state = self._seen(reply.state, reply.delayed)
         result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=state)
         if reply.recorded_frames:
             result["recorded_frames"] = reply.recorded_frames
         if reply.segments and reply.segments[-1].cancelled:
-            result["stopped_by"] = "timeout" if stopped_by == "timeout" else "cancel"
+            result["stopped_by"] = self.call.summary["stopped_by"] = "timeout" if stopped_by == "timeout" else "cancel"
             if stopped_by == "timeout":
                 notes.append(
                     f"the step timeout (--step-timeout {self.config.step_timeout:g} s) stopped this call after "
@@ -328,7 +334,7 @@ class SimSession:
                 )
         if notes:
             result["notes"] = notes
-        self.call.summary = {"steps_run": current.steps - steps_before, "t": current.steps}
+        self.call.summary |= {"steps_run": current.steps - steps_before, "t": current.steps}
         return self.call.told(result)
 
     async def check_success(self) -> dict[str, Any]:
@@ -376,28 +382,19 @@ class SimSession:
         self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
         notes = self.call.delivered if not self.call.interrupted else []
         self.calls.write(tool, arguments, result, duration_s, error, cancelled=self.call.interrupted, notes=notes)
-        self.call.ended(tool, completed=error is None)
+        self.call.ended(tool, completed=error is None and "stopped_by" not in self.call.summary)
         self.write_meta()
 
-    def _write_episode(self, current: Try) -> None:
-        episode = episode_record(
-            benchmark=self.config.benchmark,
-            task=self.task_id,
-            seed=current.seed,
-            try_index=current.index,
-            success_step=current.success_step,
-            spec=self.info.action_spec,
-            settle_steps=current.settle_steps,
-            actions=current.actions,
-            conditions=self._conditions(current),
-        )
-        self.folder.save_episode(episode)
+    def _save_try(self, current: Try, succeeded: bool = False) -> None:
+        """The try's episode as it stands, after each of its calls (`SessionFolder.save_try`)."""
+        context = TryContext(self.config.benchmark, self.task_id, self.info.action_spec, self.config.conditions())
+        self.folder.save_try(current, context, succeeded)
 
-    def _conditions(self, current: Try | None = None) -> dict[str, Any]:
-        conditions = self.config.conditions()
-        if current is not None and "perturbation" in conditions:
-            conditions["perturbation"] = {**conditions["perturbation"], "try": current.index}
-        return conditions
+    def _end_try(self, ended_by: str) -> None:
+        """The running try is over (a reset, a task switch, the session's end): its episode says so."""
+        if self._try is not None and self._try.ended_by is None:
+            self._try.ended_by = ended_by
+            self._save_try(self._try)
 
     def write_meta(self) -> None:
         limit = self._info.action_spec.max_episode_steps if self._info else self.config.max_episode_steps
@@ -408,12 +405,13 @@ class SimSession:
                 "agent": self.config.agent,
                 **self.folder.success_fields(self._try.seed if self._try else self.config.seed),
                 "num_tries": self._tries,
+                "tries": self.folder.tries,
                 "max_episode_steps": limit,
                 **self._videos.listed(),
                 "tool_calls": self.calls.count,
                 "simulator_crashes": self._crashes,
                 "operator_notes": self.call.notes_delivered,
-                **self._conditions(),
+                **self.config.conditions(),
                 "safety_violations": self._safety.total,
                 "safety": self._safety.meta(),
                 "started_at": self._started_at,
@@ -438,6 +436,7 @@ class SimSession:
             return
         with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
             await self._stop_recording()
+        self._end_try("the session's end")
         await self._close_worker()
         self.write_meta()
         self.closed = True

@@ -5,6 +5,10 @@ at most `EARLY_CALLS_KEPT` of them, and written to ``tool_calls.jsonl`` first wh
 made; a simulator started before that (a stdio server's prewarm) writes its output to a temporary
 file, which becomes the start of ``worker.log``. So a health check (``claude mcp list``), a port
 scan or a client that takes session tokens and never resets costs no folder.
+
+Every try's episode (``episodes/try-N.json``, `faea.server.episode.try_record`) is written at its
+reset and after each of its calls; a successful try's also becomes ``episode.json`` (up to its
+success, `faea.server.episode.episode_record`). meta.json lists the tries (`SessionFolder.tries`).
 """
 
 from __future__ import annotations
@@ -13,13 +17,34 @@ import contextlib
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from faea.adapters.base import ActionSpec
 from faea.server.calllog import CallLog
+from faea.server.episode import episode_record, try_record
 from faea.server.files import write_json
+from faea.server.tries import Try
 
 EARLY_CALLS_KEPT = 100
+
+
+@dataclass(frozen=True)
+class TryContext:
+    """What a try's episodes say besides the try itself: where it ran and under which conditions
+    (`ServerConfig.conditions`; a perturbation's is told which try it perturbed)."""
+
+    benchmark: str
+    task: str
+    spec: ActionSpec
+    conditions: dict[str, Any]
+
+    def of_try(self, index: int) -> dict[str, Any]:
+        conditions = dict(self.conditions)
+        if "perturbation" in conditions:
+            conditions["perturbation"] = {**conditions["perturbation"], "try": index}
+        return conditions
 
 
 class SessionFolder:
@@ -29,6 +54,7 @@ class SessionFolder:
         self._early_log: Path | None = None  # a simulator's output before the folder existed
         self._first_success: dict[str, Any] | None = None
         self._episode_digest: str | None = None  # of episode.json as it is on disk: the latest success
+        self._tries: dict[int, dict[str, Any]] = {}  # meta.json's account of each try, by number
 
     @property
     def exists(self) -> bool:
@@ -65,9 +91,37 @@ class SessionFolder:
             self._early_log = Path(name)
         return str(self._early_log)
 
+    def save_try(self, current: Try, context: TryContext, succeeded: bool = False) -> None:
+        """The try's episode as it stands (``episodes/try-N.json``); `succeeded`: its success first held in
+        the call that just ended, so it becomes ``episode.json`` too."""
+        where = {"benchmark": context.benchmark, "task": context.task, "spec": context.spec}
+        conditions = context.of_try(current.index)
+        episode = try_record(**where, try_state=current.record(), conditions=conditions)
+        relative = f"episodes/try-{current.index}.json"
+        self.write(relative, episode, indent=None)
+        keys = ("try", "task", "seed", "outcome", "steps", "success_step", "actions_digest")
+        self._tries[current.index] = {key: episode[key] for key in keys} | {"episode": relative}
+        if succeeded:
+            self.save_episode(
+                episode_record(
+                    **where,
+                    seed=current.seed,
+                    try_index=current.index,
+                    success_step=current.success_step,
+                    settle_steps=current.settle_steps,
+                    actions=current.actions,
+                    conditions=conditions,
+                )
+            )
+
+    @property
+    def tries(self) -> list[dict[str, Any]]:
+        """meta.json's ``tries``: each try's number, task, seed, outcome, steps, success step, episode and
+        the digest of its actions."""
+        return [self._tries[n] for n in sorted(self._tries)]
+
     def save_episode(self, episode: dict[str, Any]) -> None:
-        """A successful try's episode: ``episodes/try-N.json``, and ``episode.json`` (the latest)."""
-        self.write(f"episodes/try-{episode['try']}.json", episode)
+        """A successful try's episode up to its success: ``episode.json`` (the latest success)."""
         self.write("episode.json", episode)
         self._episode_digest = episode["actions_digest"]
         if self._first_success is None:
@@ -89,10 +143,10 @@ class SessionFolder:
         if self.exists:
             write_json(self.path / "meta.json", meta)
 
-    def write(self, relative: str, payload: Any) -> None:
+    def write(self, relative: str, payload: Any, indent: int | None = 2) -> None:
         """A JSON file in the folder, written atomically (the folder is made if need be)."""
         self.create()
-        write_json(self.path / relative, payload)
+        write_json(self.path / relative, payload, indent=indent)
 
     def close(self) -> None:
         self.calls.close()

@@ -37,6 +37,7 @@ from faea.contract.errors import SimulatorError
 from faea.server import protocol
 from faea.server.images import encode_depth_png, encode_png
 from faea.server.observation import vision_scene, vision_state
+from faea.server.state_digest import state_digest
 from faea.server.tracing import Tracer, replay_native
 from faea.server.video import VideoWriter
 
@@ -184,7 +185,8 @@ class Simulation:
         scene = self.adapter.scene()
         if self.config.observation == "vision":
             state, scene = vision_state(self.adapter, state), vision_scene(scene)
-        return protocol.ResetReply(state, scene, settle_steps)
+        digest, of = state_digest(self.adapter)
+        return protocol.ResetReply(state, scene, settle_steps, digest, of)
 
     def _observe(self, _: protocol.Observe) -> protocol.StateReply:
         return protocol.StateReply(self._state(), self._delayed())
@@ -218,6 +220,7 @@ class Simulation:
             recorded_frames=(recording.writer.frames - filmed_before) if recording else 0,
             delayed=self._delayed(),
             safety_peaks=dict(supervisor.peaks) if supervisor else {},
+            state_digest=state_digest(self.adapter)[0],
         )
 
     def _replay(self, request: protocol.Replay) -> protocol.ReplayReply:
@@ -227,7 +230,8 @@ class Simulation:
             if ran.success_at is not None and success_step is None:
                 success_step = steps + ran.success_at
             steps += ran.steps
-        return protocol.ReplayReply(steps, success_step, bool(self.adapter.success()))
+        digest = state_digest(self.adapter)[0]
+        return protocol.ReplayReply(steps, success_step, bool(self.adapter.success()), digest, self._state())
 
     def _check_success(self, _: protocol.CheckSuccess) -> bool:
         return bool(self.adapter.success())

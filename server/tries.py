@@ -1,5 +1,5 @@
-"""A try: from one `reset` to the next, its control steps, the actions the simulator received, and
-the step where the benchmark's success first held."""
+"""A try: from one `reset` to the next, its control steps, the actions the simulator received, the
+step where the benchmark's success first held, and the simulator's state after its last call."""
 
 from __future__ import annotations
 
@@ -20,14 +20,54 @@ class Try:
     success_step: int | None = None
     spoiled: str | None = None  # why the try cannot continue
     opening: dict[str, Any] = field(default_factory=dict)  # reset's result (the skill tier plans from it)
+    # After the try's last call that returned: the digest of the simulator's whole state
+    # (`faea.server.state_digest`), what it hashed, the state as the simulator gave it (unperturbed),
+    # and whether the benchmark's success held then.
+    state_digest: str = ""
+    state_digest_of: str = "sim_state"
+    final_state: dict[str, Any] = field(default_factory=dict)
+    final_success: bool = False
+    ended_by: str | None = None  # what ended it ("reset", "the session's end", ...); None while it runs
 
     def ran(self, segments: list[Segment], results: list[SegmentResult]) -> bool:
         """Count the segments a step call ran (cancelled or not: every control step counts); True when
         success first held in them."""
         before = self.steps
         for segment, result in zip(segments, results, strict=False):
-            self.actions.append(action_record(segment, result.steps))
+            action = action_record(segment, result.steps)
+            if result.cancelled:
+                action["cancelled"] = True  # its client cancelled the call (or the step timeout stopped it)
+            self.actions.append(action)
             if result.success_at is not None and self.success_step is None:
                 self.success_step = self.steps + result.success_at
             self.steps += result.steps
         return self.success_step is not None and self.success_step > before
+
+    def reached(self, digest: str, state: dict[str, Any], success: bool) -> None:
+        """The simulator after a call of this try: what its episode says the try ended in, so far."""
+        self.state_digest, self.final_state, self.final_success = digest, state, success
+
+    @property
+    def outcome(self) -> str:
+        """`faea.server.episode.OUTCOMES`: success once it held, else how the try stands."""
+        if self.success_step is not None:
+            return "success"
+        if self.spoiled:
+            return "spoiled"
+        return "running" if self.ended_by is None else "failed"
+
+    def record(self) -> dict[str, Any]:
+        """What the try's episode (`faea.server.episode.try_record`) is made of."""
+        return {
+            "try": self.index,
+            "seed": self.seed,
+            "outcome": self.outcome,
+            "ended_by": self.spoiled or self.ended_by,
+            "success_step": self.success_step,
+            "final_success": self.final_success,
+            "settle_steps": self.settle_steps,
+            "actions": list(self.actions),
+            "state_digest": self.state_digest,
+            "state_digest_of": self.state_digest_of,
+            "final_state": self.final_state,
+        }

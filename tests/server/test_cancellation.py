@@ -45,7 +45,8 @@ async def cancel_step_then_use_every_tool(client: Client, after_s: float, **step
     planned = step["max_steps"] * (1 + len(step.get("waypoints", [])))
     obs = await ok(client, "get_obs")
     (cancelled,) = obs["cancelled_calls"]
-    assert cancelled["tool"] == "step" and cancelled["completed"]
+    assert cancelled["tool"] == "step" and cancelled["stopped_by"] == "cancel"
+    assert cancelled["completed"] is False, "a step the cancel stopped early did not run to its end"
     assert 0 < cancelled["steps_run"] < planned, "the simulator stopped partway through the step"
     assert obs["t"] == cancelled["t"] == cancelled["steps_run"], "t counts exactly the steps that ran"
     assert "instruction" not in obs and "segments" not in obs, "get_obs got its own reply"
