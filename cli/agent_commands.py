@@ -69,9 +69,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
 
     check_task(args.benchmark, args.task)
-    if choose_agent(args.agent)[0] == "scripted":
+    scripted = choose_agent(args.agent)[0] == "scripted"
+    if scripted:
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
-    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True))
+    # The scripted agent's server prints its view: line on this terminal; Claude's stderr is not shown.
+    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True, announce=not scripted))
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
@@ -173,7 +175,7 @@ def cmd_debug(args: argparse.Namespace) -> int:
         agent="human",
         session_dir=session_dir,
         allow_task_switch=True,
-        view_port=view_port_of(args, fixed=True),
+        view_port=view_port_of(args, fixed=True, announce=False),  # the server prints it on this terminal
         tools=args.tools if args.tools != "primitives" else None,
     )
     print(f"faea: this session's files go to {session_dir}", file=sys.stderr)

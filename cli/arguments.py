@@ -163,9 +163,10 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
+def view_port_of(args: argparse.Namespace, fixed: bool = False, announce: bool = True) -> int | None:
     """The view's port the options ask for (0: any), None for no view; `fixed`: a free port chosen now, for
-    a server another program starts (its URL is printed here)."""
+    a server another program starts (its URL is printed here unless `announce` is false: a server whose
+    stderr is this terminal prints its own ``view:`` line)."""
     wanted = args.view_port if args.view_port is not None else (0 if args.view else None)
     if wanted == 0 and fixed:
         import socket
@@ -173,6 +174,6 @@ def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             wanted = probe.getsockname()[1]
-    if fixed and wanted is not None:
+    if fixed and announce and wanted is not None:
         print(f"view: http://127.0.0.1:{wanted}/", file=sys.stderr)
     return wanted

@@ -131,7 +131,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     for difference in report["differences"]:
         print(f"faea: the replay does not reproduce the episode: {difference}", file=sys.stderr)
     if report["reproduced"] and "try" in report:
-        print(f"faea: try {report['try']} ({report['outcome']}) reproduces: the replay ends in the same state", file=sys.stderr)
+        print(
+            f"faea: try {report['try']} ({report['outcome']}) reproduces: the replay ends in the same state",
+            file=sys.stderr,
+        )
     return 0 if report["reproduced"] else 1
 
 

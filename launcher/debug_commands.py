@@ -62,7 +62,18 @@ SKILL_PARAMETERS = {  # each skill tool's positional arguments, in order (`faea.
     **{name: ("fixture",) for name in ("open", "close", "turn_on", "turn_off")},
 }
 STEP_OPTIONS = ("yaw=", "orientation=")
-HELP = "commands (the tools, over MCP):\n" + "\n".join(f"  {c.usage:<38}{c.summary}" for c in COMMANDS.values())
+USAGE_WIDTH = 38
+
+
+def _help_line(command: Command) -> str:
+    """A command's usage and summary: side by side, or, for a usage too long for its column, one under the other."""
+    if len(command.usage) < USAGE_WIDTH:
+        return f"  {command.usage:<{USAGE_WIDTH}}{command.summary}"
+    return f"  {command.usage}\n  {'':<{USAGE_WIDTH}}{command.summary}"
+
+
+HELP = "commands (the tools, over MCP):\n" + "\n".join(_help_line(c) for c in COMMANDS.values())
+MAX_TOLERANCE = 0.5  # m: what step's `tolerance` accepts
 
 
 class UsageError(ValueError):
@@ -116,7 +127,13 @@ def _step_arguments(args: list[str]) -> dict[str, Any]:
     arguments: dict[str, Any] = {"target": target, "gripper": _gripper(positional[3])}
     arguments["max_steps"] = _number(positional[4], "MAX_STEPS", "step", int) if len(positional) > 4 else DEFAULT_STEPS
     if len(positional) > 5:
-        arguments["tolerance"] = _number(positional[5], "TOLERANCE (m)", "step")
+        tolerance = _number(positional[5], "TOLERANCE (m)", "step")
+        if not 0 < tolerance <= MAX_TOLERANCE:
+            raise UsageError(
+                f"step: TOLERANCE must be more than 0 and at most {MAX_TOLERANCE} m, got {positional[5]}; "
+                "leave it out to run MAX_STEPS control steps (or until the hand stalls)"
+            )
+        arguments["tolerance"] = tolerance
     if "orientation" in named:
         angles = named.pop("orientation").split(",")
         arguments["orientation"] = [_number(v, "orientation (deg)", "step") for v in angles]

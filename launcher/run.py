@@ -82,12 +82,13 @@ async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[st
     from mcp.client import Client
 
     from faea.launcher.scripted import server_parameters
-    from faea.skills.agent import found_in, solve
+    from faea.skills.agent import MAX_TRIES, found_in, solve
 
     target = server_parameters(server) if isinstance(server, list) else server
+    tries, tier = request.settings.max_tries or MAX_TRIES, request.settings.tools
     try:
         async with Client(target) as client:
-            report = await solve(client, request.benchmark, request.task, video=False, tier=request.settings.tools)
+            report = await solve(client, request.benchmark, request.task, video=False, max_tries=tries, tier=tier)
     except BaseException as exc:  # a goal without a skill, found at reset: say which, without the task group
         missing = found_in(exc, NoSkillError)
         if missing is None:

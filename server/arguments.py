@@ -96,7 +96,8 @@ def _valid(schema: dict[str, Any], location: tuple[Any, ...]) -> str:
     elif kind in ("number", "integer"):
         low = prop.get("minimum", prop.get("exclusiveMinimum"))
         high = prop.get("maximum", prop.get("exclusiveMaximum"))
-        parts.append(f"{'an integer' if kind == 'integer' else 'a number'} in [{low}, {high}]")
+        opening, closing = "(" if "exclusiveMinimum" in prop else "[", ")" if "exclusiveMaximum" in prop else "]"
+        parts.append(f"{'an integer' if kind == 'integer' else 'a number'} in {opening}{low}, {high}{closing}")
     elif "enum" in prop:
         parts.append("one of " + ", ".join(repr(v) for v in prop["enum"]))
     elif kind:

@@ -144,9 +144,7 @@ def find_episode(path: Path, try_index: int | None = None) -> Path:
     found = next((s / wanted for s in servers if (s / wanted).exists() or (s / wanted).is_symlink()), None)
     if found is not None:
         return found  # read_json judges it
-    tries = sorted(
-        (p for s in servers for p in (s / "episodes").glob("try-*.json")), key=lambda p: _try_number(p.stem)
-    )
+    tries = sorted((p for s in servers for p in (s / "episodes").glob("try-*.json")), key=lambda p: _try_number(p.stem))
     listed = ", ".join(p.stem.removeprefix("try-") for p in tries)
     if try_index is None:
         hint = f"; it keeps every try's episode: replay one with --try N (tries: {listed})" if tries else ""
@@ -247,7 +245,9 @@ def _try_problems(episode: dict[str, Any], total: int) -> list[str]:
     if episode.get("outcome") not in OUTCOMES:
         problems.append(f"'outcome' must be one of {', '.join(OUTCOMES)}")
     if episode.get("steps") != total:
-        problems.append(f"'steps' is {capped(str(episode.get('steps')), 40)}, but the actions hold {total} control steps")
+        problems.append(
+            f"'steps' is {capped(str(episode.get('steps')), 40)}, but the actions hold {total} control steps"
+        )
     success_step = episode.get("success_step")
     if success_step is not None and not _integer_in(success_step, 1, total):
         problems.append(f"'success_step' must be null or an integer in 1..{total} (a step the actions ran)")

@@ -2,7 +2,9 @@
 
 It connects exactly as an agent would (an MCP client, `McpTools`), and plays the loop: reset,
 observe, step, check success, and on failure reflect (the strategy reads how the try went) and try
-again, up to `MAX_TRIES`. Under perturbed observations an object can be missing from a state (a
+again, up to `MAX_TRIES` (or the run's own limit: a server started with ``--max-tries`` says how many
+tries are left in every reset, and the agent stops when none are, its run failed, not errored). The
+episode limit (``--max-episode-steps``) is the server's: each try ends when its steps are spent. Under perturbed observations an object can be missing from a state (a
 missed detection): the agent then keeps the object's last seen pose (`remembered`), as a tracker
 would, and looks again while a pose the strategy needs was never seen (`NotSeen`).
 """
@@ -117,7 +119,9 @@ async def solve(
         return {**_outcome(benchmark, task, success, tries, tools, stop_reason, steps, output_dir),
                 "failed_tries": failed, "lessons": list(strategy.notes)}  # fmt: skip
 
-    for attempt in range(1, max_tries + 1):
+    attempt = 0
+    while attempt < max_tries and tools.tries_left != 0:
+        attempt += 1
         try:
             report, filmed_in = await play_try(tools, strategy, attempt, report, film=video)
         except ToolCallFailed as exc:
@@ -127,7 +131,7 @@ async def solve(
             return outcome(True, attempt, "solved", report.success_step)
         failed.append(report.reason)
     why = f"tries_exhausted: {report.reason}" if report is not None else "tries_exhausted"
-    return outcome(False, max_tries, why, None)
+    return outcome(False, attempt, why, None)
 
 
 async def _solve_with_skills(tools: McpTools, benchmark: str, task: str, video: bool, max_tries: int) -> dict[str, Any]:

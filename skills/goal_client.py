@@ -103,4 +103,6 @@ async def solve_goal(tools: McpTools, max_tries: int = 3, film: bool = False) ->
         if verdict["success"]:
             run.success, run.success_step = True, verdict["succeeded_at_step"]
             return run
+        if tools.tries_left == 0:  # the server's --max-tries: no reset is left
+            return run
     return run

@@ -17,6 +17,7 @@ class McpTools:
         self.client = client
         self.calls = 0
         self.errors = 0
+        self.tries_left: int | None = None  # what the latest reset said (None: the server sets no limit)
 
     async def call(self, tool: str, arguments: dict[str, Any]) -> dict[str, Any]:
         """Any tool by name (the five primitives, or the skill tier's); its JSON result."""
@@ -29,7 +30,9 @@ class McpTools:
         return json.loads(text)
 
     async def reset(self, seed: int | None = None) -> dict[str, Any]:
-        return await self.call("reset", {} if seed is None else {"seed": seed})
+        opening = await self.call("reset", {} if seed is None else {"seed": seed})
+        self.tries_left = opening.get("tries_left")
+        return opening
 
     async def get_obs(self) -> dict[str, Any]:
         return await self.call("get_obs", {})

@@ -82,6 +82,7 @@ def test_debug_repl_suggests_the_command_meant():
         ("record", "usage: record start [CAMERA] | record stop"),
         ("skill fly bowl_1", "skills: pick, place, push, open, close, turn_on, turn_off"),
         ("skill place bowl_1", "usage: skill place OBJECT TARGET RELATION"),
+        ("step 0 0 0.1 open 500 0", "TOLERANCE must be more than 0 and at most 0.5 m, got 0; leave it out"),
     ],
 )
 def test_debug_repl_names_what_was_wrong_in_one_line(line: str, says: str):
@@ -103,11 +104,22 @@ def test_debug_repl_helps_with_one_command_and_completes_arguments():
     assert completer.candidates("skill turn", "turn") == ["turn_on", "turn_off"]
 
 
+def test_debug_help_keeps_its_columns_apart():
+    from faea.launcher.debug_commands import COMMANDS, HELP, USAGE_WIDTH
+
+    lines = HELP.splitlines()
+    for command in COMMANDS.values():
+        (line,) = [line for line in lines if line.endswith(command.summary)]
+        assert line.index(command.summary) == 2 + USAGE_WIDTH and line[1 + USAGE_WIDTH] == " ", line
+    assert "[orientation=R,P,Y]move" not in HELP
+
+
 def test_debug_repl_drives_the_tools(tmp_path: Path):
     script = "reset\nstep 0.1 0.1 0.1 -1 5\nstep 1 2\nobs top\nobs top\nsuccess\nquit\n"
-    process = _debug(tmp_path, "reach")
+    process = _debug(tmp_path, "reach", "--view")
     out, err = process.communicate(script, timeout=120)
     assert process.returncode == 0, err
+    assert len(re.findall(r"^view: http://127\.0\.0\.1:\d+/$", err, re.M)) == 1, f"one view: line, got {err!r}"
     assert '"instruction": "move the hand to the goal"' in out
     assert '"steps": 5' in out and "usage: step X Y Z GRIPPER" in out
     assert '"success": false' in out
@@ -161,6 +173,7 @@ def test_debug_session_stays_in_step_after_ctrl_c_during_a_step(tmp_path: Path):
     opening, obs, verdict, step, again = _results(out)
     (cancelled,) = obs["cancelled_calls"]
     assert cancelled["tool"] == "step" and 0 < cancelled["steps_run"] < 300, "the step stopped partway"
+    assert cancelled["completed"] is False and cancelled["stopped_by"] == "cancel", "Ctrl-C cut it short"
     assert obs["t"] == cancelled["t"] == cancelled["steps_run"], "the state counts exactly the steps that ran"
     assert verdict["success"] is False and verdict["t"] == obs["t"], "check_success answers for itself"
     assert step["steps"] == 5 and step["t"] == obs["t"] + 5, "the next step gets its own reply"
