@@ -15,6 +15,7 @@ from faea.agent_config import DEFAULT_MODEL, AgentSettings, mcp_config, serve_ar
 from faea.cli.arguments import (
     add_condition_args,
     add_view_args,
+    add_view_linger_arg,
     episode_limit,
     non_negative_int,
     positive_float,
@@ -67,6 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_task,
         task_folder,
     )
+    from faea.launcher.view_linger import lingering_view
 
     check_task(args.benchmark, args.task)
     scripted = choose_agent(args.agent)[0] == "scripted"
@@ -76,16 +78,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True, announce=not scripted))
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
     folder = fresh_folder(task_folder(check_out(args.out), request))
+    keeper = lingering_view(settings.view_port, folder, args.view_linger)  # the page outlives the run
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
     try:
         meta = anyio.run(lambda: run_task(request, folder, on_notice=notice))
     except KeyboardInterrupt:
+        keeper.stop()
         print(f"faea: interrupted; what was written is in {folder}", file=sys.stderr)
         return 130
     except Exception as exc:
         why = str(exc) if isinstance(exc, FaeaError) else describe_error(exc)  # ours: the message says what to do
         print(f"faea: the run failed: {why}\nfaea: what was written is in {folder}", file=sys.stderr)
-        return 1
+        return keeper.linger(1)
     print(
         json.dumps(
             {
@@ -97,7 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not meta["success"]:
         print(f"faea: the task was not solved ({meta.get('stop_reason')})", file=sys.stderr)
     print(f"faea: results in {folder}", file=sys.stderr)
-    return 0 if meta["success"] else 1
+    return keeper.linger(0 if meta["success"] else 1)
 
 
 def cmd_mcp_config(args: argparse.Namespace) -> int:
@@ -224,6 +228,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--seed", type=non_negative_int, default=0)
     add_agent_args(run)
     add_view_args(run)
+    add_view_linger_arg(run)
     run.set_defaults(func=cmd_run)
 
     config = sub.add_parser("mcp-config", help="write an MCP config for `claude --mcp-config` for one task")

@@ -163,11 +163,24 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_view_linger_arg(parser: argparse.ArgumentParser) -> None:
+    """`--view-linger`: how long the page outlives a `faea run` or `faea solve` (docs/view.md)."""
+    parser.add_argument(
+        "--view-linger",
+        type=non_negative_float,
+        metavar="SECONDS",
+        help="keep the view's page up this long after the run (0: not at all; default with --view: until Ctrl-C); "
+        "implies --view",
+    )
+
+
 def view_port_of(args: argparse.Namespace, fixed: bool = False, announce: bool = True) -> int | None:
     """The view's port the options ask for (0: any), None for no view; `fixed`: a free port chosen now, for
     a server another program starts (its URL is printed here unless `announce` is false: a server whose
     stderr is this terminal prints its own ``view:`` line)."""
     wanted = args.view_port if args.view_port is not None else (0 if args.view else None)
+    if wanted is None and getattr(args, "view_linger", None) is not None:
+        wanted = 0
     if wanted == 0 and fixed:
         import socket
 

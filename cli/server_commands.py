@@ -13,6 +13,7 @@ from faea.cli.arguments import (
     add_condition_args,
     add_task_args,
     add_view_args,
+    add_view_linger_arg,
     episode_limit,
     fail,
     port,
@@ -185,18 +186,33 @@ def _bar(name: str) -> Any:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    """The scripted agent over stdio, its session folder where `faea run` puts a run's
+    (``<out>/<benchmark>/<task>/seed-<S>``, ``.run-2``, ... when taken; docs/layouts.md)."""
     import anyio
 
+    from faea.launcher.run import RunRequest, fresh_folder, task_folder
     from faea.launcher.scripted import solve_over_stdio
+    from faea.launcher.view_linger import lingering_view
 
     check_task(args.benchmark, args.task)
-    report = anyio.run(
-        lambda: solve_over_stdio(
-            args.benchmark, args.task, seed=args.seed, out=Path(args.out), video=not args.no_video, tools=args.tools
-        )
-    )
-    print(json.dumps(report))
-    return 0 if report["success"] else 1
+    folder = fresh_folder(task_folder(Path(args.out), RunRequest(args.benchmark, args.task, args.seed)))
+    port = view_port_of(args, fixed=True, announce=False)  # the server prints its view: line on this terminal
+    keeper = lingering_view(port, folder, args.view_linger)
+    serve = {"max_episode_steps": args.max_episode_steps, "view_port": port}
+    try:
+        report = anyio.run(
+            lambda: solve_over_stdio(
+                args.benchmark, args.task, seed=args.seed, session_dir=folder, video=not args.no_video,
+                tools=args.tools, max_tries=args.max_tries, **serve,
+            )
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        keeper.stop()
+        print(f"faea: interrupted; what was written is in {folder}", file=sys.stderr)
+        return 130
+    print(json.dumps({**report, "output_dir": str(folder)}))
+    print(f"faea: results in {folder}", file=sys.stderr)
+    return keeper.linger(0 if report["success"] else 1)
 
 
 def _add_serve_args(serve: argparse.ArgumentParser) -> None:
@@ -288,6 +304,12 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     solve = sub.add_parser("solve", help="run the scripted agent on one task through `faea serve` over stdio")
     add_task_args(solve)
     solve.add_argument("--no-video", action="store_true")
+    solve.add_argument("--max-tries", type=positive_int, help="tries the agent may play (default 3)")
+    solve.add_argument(
+        "--max-episode-steps", type=episode_limit, help="control steps per try (default: the benchmark's)"
+    )
+    add_view_args(solve)
+    add_view_linger_arg(solve)
     solve.add_argument(
         "--tools", type=tool_tier, default="primitives", help="skills: serve the skill tier, and plan over it (LIBERO)"
     )

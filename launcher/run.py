@@ -56,11 +56,12 @@ def task_folder(out_root: Path, request: RunRequest) -> Path:
 
 
 def fresh_folder(folder: Path) -> Path:
-    """`folder`, or `folder-2`, `folder-3`, ... if it already holds something: never overwrite."""
+    """`folder`, or `folder.run-2`, `folder.run-3`, ... if it already holds something: never overwrite
+    (``seed-0.run-2`` is the second run on seed 0, not a range of seeds)."""
     candidate, n = folder, 1
     while candidate.exists() and any(candidate.iterdir()):
         n += 1
-        candidate = folder.with_name(f"{folder.name}-{n}")
+        candidate = folder.with_name(f"{folder.name}.run-{n}")
     candidate.mkdir(parents=True, exist_ok=True)
     return candidate
 

@@ -11,7 +11,7 @@ from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
 from faea.agent_config import serve_args
-from faea.skills.agent import solve
+from faea.skills.agent import MAX_TRIES, solve
 
 
 def server_parameters(argv: list[str]) -> StdioServerParameters:
@@ -35,13 +35,17 @@ async def solve_over_stdio(
     *,
     seed: int = 0,
     out: Path = Path("runs"),
+    session_dir: Path | None = None,
     video: bool = True,
     tools: str = "primitives",
+    max_tries: int | None = None,
     **serve: Any,
 ) -> dict[str, Any]:
     """The scripted agent on one task, `faea serve` its stdio server (`tools`: the server's tool tier,
-    which the agent then plans over)."""
+    which the agent then plans over), writing its session into `session_dir` (default: a folder of its
+    own under `out`); `max_tries` limits the server's resets (the agent stops when none are left)."""
     tier = tools if tools != "primitives" else None
-    argv = serve_args(benchmark, task, seed=seed, out=out, agent="scripted", tools=tier, **serve)
+    where = {"session_dir": session_dir} if session_dir is not None else {"out": out}
+    argv = serve_args(benchmark, task, seed=seed, agent="scripted", tools=tier, max_tries=max_tries, **where, **serve)
     async with Client(server_parameters(argv)) as client:
-        return await solve(client, benchmark, task, video=video, tier=tools)
+        return await solve(client, benchmark, task, video=video, tier=tools, max_tries=max_tries or MAX_TRIES)

@@ -1,10 +1,15 @@
-"""`faea view FOLDER`: a finished session, run or batch folder on the live view's page (docs/view.md).
+"""`faea view FOLDER`: a finished session, run or batch folder, or a folder holding them, on the live
+view's page (docs/view.md).
 
 A session's timeline comes from its server log (``tool_calls.jsonl``: the server's own, whole results),
-its frames from its recordings (choose a call: the video of that try seeks to the call's step) or,
-for a successful try without one, by deterministic replay of its episode (`faea.launcher.view_replay`), and
-a batch's overview (planned, done, solved, errored, an ETA while it runs) from its manifest and
-meta.json files, read again at every request, so a running batch's page keeps up.
+its frames from its recordings (choose a call: the video of that try seeks to the call's step) or, for
+a try without one, by deterministic replay of its episode (`faea.launcher.view_replay`): every try has
+one (``episodes/try-N.json``), failed ones too, except in folders written before faea kept them. Each
+try's entry in the status (``try_views``) says where its frames come from and, when they cannot be
+had, why, in words; the page opens a finished session on the end of its last try. A batch's overview
+(planned, done, solved, errored, an ETA while it runs) comes from its manifest and meta.json files,
+read again at every request, so a running batch's page keeps up. A folder that is none of these but
+holds some (``runs/``) lists every session, run and batch under it.
 """
 
 from __future__ import annotations
@@ -19,12 +24,14 @@ from mcp_types import CallToolResult
 from faea.contract.errors import FaeaError
 from faea.launcher.report import MANIFEST, collect_runs
 from faea.launcher.view_replay import ReplayFrames, episodes_of
-from faea.server.files import MAX_LOG_BYTES, read_bounded, read_json_object
+from faea.server.files import MAX_LOG_BYTES, UnreadableFileError, read_bounded, read_json_object
 from faea.server.live.hub import SessionLive
+from faea.server.worker import WorkerError
 
 _VIDEO = re.compile(r"try-(\d+)-t(\d+)(?:-\d+)?\.mp4$")
 BATCH = "_batch"  # the files route's name for a batch's own files (its report)
 _REPORT_FILES = (".html", ".png", ".csv", ".md", ".mp4")
+MAX_LISTED = 500  # sessions a parent folder's page lists (the newest)
 
 
 class NotAViewableFolder(FaeaError):
@@ -39,6 +46,29 @@ def _server_folder(folder: Path) -> Path | None:
     return None
 
 
+def folders_under(root: Path) -> list[Path]:
+    """Every session and run folder under `root` (a run's own ``server/`` is part of the run), oldest first."""
+    found: dict[Path, float] = {}
+    for log in root.rglob("tool_calls.jsonl"):
+        folder = log.parent
+        if folder.name == "server" and (folder.parent / "meta.json").is_file():
+            folder = folder.parent
+        if _server_folder(folder) is not None:
+            found[folder] = log.stat().st_mtime
+    return sorted(found, key=lambda f: (found[f], str(f)))
+
+
+class FinishedSession(SessionLive):
+    """A session of a finished folder: the page's `SessionLive`, and where it lies under the view's root."""
+
+    def __init__(self, title: dict[str, Any], key: str, folder: str) -> None:
+        super().__init__(None, title, key)
+        self.folder = folder
+
+    def summary(self) -> dict[str, Any]:
+        return {**super().summary(), "folder": self.folder}
+
+
 class FolderView:
     """The sessions of a finished folder, as the page's `Sessions`."""
 
@@ -49,7 +79,11 @@ class FolderView:
         self._episodes: dict[str, dict[int, dict[str, Any]]] = {}
         self.replays = ReplayFrames()
         self.manifest = self._manifest()
-        folders = self._run_folders() if self.manifest is not None else [self.root]
+        self.parent = self.manifest is None and _server_folder(self.root) is None
+        if self.manifest is not None:
+            folders = self._run_folders()
+        else:
+            folders = folders_under(self.root)[-MAX_LISTED:] if self.parent else [self.root]
         for folder in folders:
             server = _server_folder(folder)
             if server is not None:
@@ -57,7 +91,7 @@ class FolderView:
         if not self.sessions and self.manifest is None:
             raise NotAViewableFolder(
                 f"{root} holds no session (meta.json and tool_calls.jsonl), run (server/ inside) or batch "
-                f"({MANIFEST}); give `faea view` one of those"
+                f"({MANIFEST}), nor any folder below it that does; give `faea view` one of those"
             )
 
     def _manifest(self) -> dict[str, Any] | None:
@@ -71,7 +105,8 @@ class FolderView:
         meta = read_json_object(server / "meta.json")
         name = str(folder.relative_to(self.root)) if folder != self.root else folder.name
         key = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-") or "session"
-        live = SessionLive(None, {"benchmark": meta.get("benchmark"), "task": meta.get("task")}, key)
+        title = {"benchmark": meta.get("benchmark"), "task": meta.get("task"), "seed": meta.get("seed")}
+        live = FinishedSession(title, key, name)
         for record in _records(server / "tool_calls.jsonl"):
             entry = live.call_started(str(record["tool"]), record.get("arguments") or {})
             structured = _structured(record.get("result"))
@@ -82,9 +117,12 @@ class FolderView:
             if record.get("operator_notes"):
                 entry["notes"] = record["operator_notes"]
         live.status["success"] = bool(meta.get("success"))
-        self._episodes[key] = episodes_of(server)
+        self._episodes[key], unreadable = episodes_of(server)
         live.status["replayable"] = sorted(self._episodes[key])
         live.status["videos"] = self._videos(key, server, meta)
+        live.status["try_views"] = try_views(
+            live.status, self._episodes[key], unreadable, (server / "episodes").is_dir()
+        )
         if live.status.get("cameras"):
             live.camera = live.status["cameras"][0]
         self.sessions[key] = live
@@ -92,12 +130,18 @@ class FolderView:
 
     def _videos(self, key: str, server: Path, meta: dict[str, Any]) -> list[dict[str, Any]]:
         hz = _control_hz(server) or 1.0
+        playback = meta.get("video_playback") if isinstance(meta.get("video_playback"), dict) else {}
         videos = []
         for relative in meta.get("videos") or []:
             found = _VIDEO.search(str(relative))
             if found and (server / relative).is_file():
                 url = f"/files/{key}/{relative}"
-                videos.append({"try": int(found[1]), "from_t": int(found[2]), "url": url, "hz": hz})
+                # Control steps a second of the video plays, and how much slower than real time that is
+                # (videos before the slow-down was recorded play every step at the control rate).
+                timing = playback.get(relative) if isinstance(playback.get(relative), dict) else {}
+                steps_per_s = float(timing.get("steps_per_s") or hz)
+                entry = {"try": int(found[1]), "from_t": int(found[2]), "url": url, "hz": steps_per_s}
+                videos.append(entry | {"slowdown": round(hz / steps_per_s, 2)})
         return sorted(videos, key=lambda v: (v["try"], v["from_t"]))
 
     def get(self, session_id: str | None) -> SessionLive:
@@ -120,16 +164,24 @@ class FolderView:
         return path if path.is_file() and path.is_relative_to(folder) else None
 
     async def replay_frame(self, session_id: str, try_index: int, t: int, camera: str | None) -> tuple[bytes, int]:
-        """The scene of a session's successful try after control step `t`, by deterministic replay."""
-        episodes = self._episodes.get(self.get(session_id).id, {})
+        """The scene of a session's try after control step `t`, by deterministic replay of its episode."""
+        live = self.get(session_id)
+        episodes = self._episodes.get(live.id, {})
         episode = episodes.get(try_index)
         if episode is None:
-            tries = ", ".join(map(str, episodes)) or "none"
-            raise LookupError(f"try {try_index} of this session has no episode to replay; tries with one: {tries}")
-        return await self.replays.frame(episode, t, camera)
+            view = next((v for v in live.status.get("try_views", []) if v["try"] == try_index), None)
+            why = view["why"] if view and view.get("why") else "it has no episode to replay"
+            raise LookupError(f"try {try_index} of this session cannot be shown: {why}")
+        try:
+            return await self.replays.frame(episode, t, camera)
+        except WorkerError as exc:  # the simulator cannot run here (not installed, crashed): say so
+            raise LookupError(f"try {try_index} cannot be replayed here: {exc}") from None
 
     def overview(self) -> dict[str, Any] | None:
-        """A batch's overview (`batch_overview`), with the runs that started since the page opened."""
+        """A batch's overview (`batch_overview`), with the runs that started since the page opened; for a
+        parent folder, the batches under it, each with its overview."""
+        if self.parent:
+            return {"folder": str(self.root), "batches": batches_under(self.root), "sessions": len(self.sessions)}
         if self.manifest is None:
             return None
         for folder in self._run_folders():
@@ -156,6 +208,47 @@ def batch_overview(root: Path, manifest: dict[str, Any], parallel: int | None = 
         "eta_min": eta,
         "report": f"/files/{BATCH}/report/report.html" if (root / "report" / "report.html").is_file() else None,
     }
+
+
+def batches_under(root: Path) -> list[dict[str, Any]]:
+    """Each batch folder under `root` (a manifest inside), with its overview, or why it has none."""
+    batches = []
+    for manifest_path in sorted(root.rglob(MANIFEST)):
+        folder = manifest_path.parent
+        entry: dict[str, Any] = {"folder": str(folder.relative_to(root))}
+        try:
+            overview = batch_overview(folder, read_json_object(manifest_path))
+        except (UnreadableFileError, FaeaError) as exc:
+            entry["error"] = str(exc)
+        else:
+            entry |= {k: v for k, v in overview.items() if k != "report"}
+        batches.append(entry)
+    return batches
+
+
+def try_views(
+    status: dict[str, Any], episodes: dict[int, dict[str, Any]], unreadable: dict[int, str], kept_episodes: bool
+) -> list[dict[str, Any]]:
+    """For each try of a finished session: its last step, where its frames come from (``video``, ``replay``,
+    or None) and, without frames, why, in words."""
+    videos = {v["try"] for v in status.get("videos", [])}
+    numbers = sorted({t["try"] for t in status.get("tries", []) if isinstance(t.get("try"), int)} | set(episodes))
+    views = []
+    for number in numbers:
+        seen = next((t for t in status.get("tries", []) if t.get("try") == number), {})
+        episode = episodes.get(number)
+        end = int(episode["steps"] or 0) if episode and episode.get("steps") is not None else int(seen.get("t") or 0)
+        source = "video" if number in videos else "replay" if episode is not None else None
+        why = None
+        if source is None:
+            if number in unreadable:
+                why = f"it was not recorded, and its episode cannot be replayed ({unreadable[number]})"
+            elif kept_episodes:
+                why = f"it was not recorded, and its episode (episodes/try-{number}.json) is missing"
+            else:
+                why = "it was not recorded, and the session was written before faea kept every try's episode"
+        views.append({"try": number, "end_t": end, "source": source, "why": why})
+    return views
 
 
 def _records(path: Path) -> list[dict[str, Any]]:

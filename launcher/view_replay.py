@@ -1,7 +1,7 @@
-"""Frames of a finished session by deterministic replay: the scene of a successful try at any step.
+"""Frames of a finished session by deterministic replay: the scene of any try at any step.
 
-`faea view` shows a call's scene from the try's recording when there is one; a successful try
-without a recording is replayed instead: its episode (``episodes/try-N.json``) from the same reset,
+`faea view` shows a call's scene from the try's recording when there is one; a try without a
+recording is replayed instead: its episode (``episodes/try-N.json``, failed tries too) from the same reset,
 control step by control step up to the call's step, in a simulator of its own, then rendered. The
 replay goes forward from where the last frame left it, and starts over only to go back.
 """
@@ -24,16 +24,20 @@ from faea.server.worker import Worker
 FRAME_SIZE = (320, 240)
 
 
-def episodes_of(server: Path) -> dict[int, dict[str, Any]]:
-    """A session folder's successful tries that replay: try number -> its valid episode."""
-    found = {}
+def episodes_of(server: Path) -> tuple[dict[int, dict[str, Any]], dict[int, str]]:
+    """A session folder's tries that replay (try number -> its valid episode), and those whose episode
+    file is not a valid episode (try number -> why): those are not replayed."""
+    found, unreadable = {}, {}
     for path in sorted((server / "episodes").glob("try-*.json")):
+        number = path.stem.removeprefix("try-")
         try:
             episode = load_episode(path)
-        except (EpisodeFormatError, RefusedFileError, UnreadableFileError):
-            continue  # a file that is not a valid episode is not replayed
-        found[int(episode.get("try", path.stem.removeprefix("try-")))] = episode
-    return found
+        except (EpisodeFormatError, RefusedFileError, UnreadableFileError) as exc:
+            if number.isdigit():
+                unreadable[int(number)] = str(exc).removeprefix(f"{path}: ")
+            continue
+        found[int(episode.get("try", number))] = episode
+    return found, unreadable
 
 
 def steps_between(run: tuple[Segment, ...], start: int, stop: int) -> tuple[Segment, ...]:

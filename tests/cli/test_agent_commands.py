@@ -40,7 +40,7 @@ def test_run_without_an_api_key_falls_back_to_the_scripted_agent(tmp_path: Path)
     assert (folder / "prompt.md").exists() and (folder / "server" / "tool_calls.jsonl").exists()
     assert (folder / "tool_calls.jsonl").read_text() == (folder / "server" / "tool_calls.jsonl").read_text()
     again = faea("run", "--benchmark", "fake", "--task", "pick-place", "--out", str(tmp_path / "new" / "root"))
-    assert again.returncode == 0 and (folder.parent / "seed-0-2" / "meta.json").exists()
+    assert again.returncode == 0 and (folder.parent / "seed-0.run-2" / "meta.json").exists()
     assert json.loads((folder / "meta.json").read_text()) == meta, "an earlier run is never overwritten"
 
 

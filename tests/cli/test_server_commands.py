@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+from pathlib import Path
 
 import httpx2
 import pytest
@@ -115,14 +116,18 @@ def test_solve_runs_the_scripted_agent_and_writes_its_session(tmp_path):
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["success"] and report["stop_reason"] == "solved" and report["tool_errors"] == 0
-    (folder,) = [p for p in tmp_path.iterdir() if p.is_dir()]
-    assert report["output_dir"] == str(folder) and folder.name.startswith("fake-pick-place-")
+    folder = tmp_path / "fake" / "pick-place" / "seed-3"  # where `faea run` puts a run (docs/layouts.md)
+    assert report["output_dir"] == str(folder) and f"results in {folder}" in done.stderr
     meta = json.loads((folder / "meta.json").read_text())
     assert meta["success"] and meta["agent"] == "scripted" and meta["seed"] == 3 and meta["num_tries"] == 1
     assert meta["tool_calls"] == report["tool_calls"] == len((folder / "tool_calls.jsonl").read_text().splitlines())
     assert meta["videos"] == ["videos/try-1-t0.mp4"] and probe(folder / meta["videos"][0])["codec"] == "h264"
     replayed = run("replay", str(folder))
     assert replayed.returncode == 0 and json.loads(replayed.stdout)["success"], replayed.stderr
+    again = run(
+        "solve", "--benchmark", "fake", "--task", "pick-place", "--seed", "3", "--no-video", "--out", str(tmp_path)
+    )
+    assert json.loads(again.stdout)["output_dir"] == str(folder.with_name("seed-3.run-2")), "a re-run, not a seed range"
 
 
 def test_solve_exits_1_with_the_reason_when_the_task_is_not_solved(tmp_path):
@@ -130,6 +135,7 @@ def test_solve_exits_1_with_the_reason_when_the_task_is_not_solved(tmp_path):
     assert done.returncode == 1 and "Traceback" not in done.stderr
     report = json.loads(done.stdout)
     assert not report["success"] and "physics diverged" in report["stop_reason"]
-    (folder,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    folder = Path(report["output_dir"])
     meta = json.loads((folder / "meta.json").read_text())
     assert not meta["success"] and meta["videos"] == [] and not (folder / "episode.json").exists()
+    assert meta["tries"][0]["outcome"] == "spoiled", "the try the simulator lost is kept, and says so"

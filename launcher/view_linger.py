@@ -1,0 +1,136 @@
+"""`faea run --view` and `faea solve --view`: the page outlives the run (docs/view.md).
+
+The run's server serves the live view on a port the launcher chose. When the run is over, the server
+goes and its view with it; the launcher then serves the run's folder (`faea.launcher.view_folder`) on
+the same port, so an open page reconnects to it by itself: it says "finished", shows the end of the
+last try, and a note (from the page or `faea note`) is refused in words. The page stays up until
+Ctrl-C, or for ``--view-linger SECONDS`` after the run (0: not at all).
+
+The takeover runs in a thread of its own, beside the run: it waits until the run's view has answered
+once (so the port is never taken before the server binds it), then takes the port the moment the
+server lets go of it, while the launcher is still verifying the run.
+"""
+
+from __future__ import annotations
+
+import socket
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import anyio
+
+from faea.contract.errors import FaeaError
+
+POLL_S = 0.2
+ANSWER_POLL_S = 0.5  # how often the run's own view is asked whether it is up (until it has answered once)
+TAKEOVER_S = 30.0  # how long after the run the port may stay taken (a server still shutting down)
+
+
+class NoView:
+    """Without `--view`: nothing to keep."""
+
+    def linger(self, code: int) -> int:
+        return code
+
+    def stop(self) -> None:
+        return None
+
+
+class LingeringView(NoView):
+    def __init__(self, port: int, folder: Path, seconds: float | None) -> None:
+        self.port, self.folder, self.seconds = port, folder, seconds
+        self.url = f"http://127.0.0.1:{port}/"
+        self._over = threading.Event()  # the run has ended
+        self._stop = threading.Event()  # the page may go
+        self._serving = threading.Event()
+        self._announced = False
+        self._thread = threading.Thread(target=lambda: anyio.run(self._main), name="faea-view-linger", daemon=True)
+        self._thread.start()
+
+    def linger(self, code: int) -> int:
+        """The run is over: keep its page up until Ctrl-C or `seconds` have passed; then `code`."""
+        self._over.set()
+        if self.seconds == 0:
+            return self._end(code)
+        deadline = None if self.seconds is None else time.monotonic() + self.seconds
+        try:
+            while self._thread.is_alive() and (deadline is None or time.monotonic() < deadline):
+                if self._serving.wait(POLL_S) and not self._announced:
+                    self._announced = True
+                    until = "until Ctrl-C" if deadline is None else f"for {self.seconds:g} s"
+                    print(f"faea: the run is over; its view stays at {self.url} {until}", file=sys.stderr)
+        except KeyboardInterrupt:
+            pass
+        return self._end(code)
+
+    def stop(self) -> None:
+        self._over.set()
+        self._end(0)
+
+    def _end(self, code: int) -> int:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        return code
+
+    async def _main(self) -> None:
+        while not self._over.is_set() and not self._stop.is_set() and not await anyio.to_thread.run_sync(self._answers):
+            await anyio.sleep(ANSWER_POLL_S)
+        listener = await self._take_port()
+        if listener is None:
+            return
+        try:
+            await self._serve(listener)
+        except FaeaError as exc:  # the folder holds nothing to show (the run never reset)
+            print(f"faea: the view cannot show {self.folder}: {exc}", file=sys.stderr)
+        finally:
+            listener.close()
+
+    def _answers(self) -> bool:
+        try:
+            with urllib.request.urlopen(self.url + "api/sessions", timeout=1) as response:
+                return response.status == 200
+        except OSError:
+            return False
+
+    async def _take_port(self) -> socket.socket | None:
+        from faea.server.live.web import bind
+
+        deadline = None
+        while not self._stop.is_set():
+            try:
+                return bind(self.port)
+            except OSError:
+                if self._over.is_set():
+                    deadline = deadline or time.monotonic() + TAKEOVER_S
+                    if time.monotonic() > deadline:
+                        print(f"faea: the view's port {self.port} stayed taken; the page is gone", file=sys.stderr)
+                        return None
+                await anyio.sleep(POLL_S)
+        return None
+
+    async def _serve(self, listener: socket.socket) -> None:
+        from faea.launcher.view_folder import FolderView
+        from faea.server.live.web import ViewServer, view_app
+
+        view = FolderView(self.folder)
+        app = view_app(view, lambda: self.port, overview=view.overview, files=view.file, replay=view.replay_frame)
+        server = ViewServer(app, listener, [view])
+        try:
+            async with anyio.create_task_group() as tasks:
+                tasks.start_soon(lambda: server.serve(announce=False))
+                self._serving.set()
+                while not self._stop.is_set():
+                    await anyio.sleep(POLL_S)
+                await server.stop()
+                tasks.cancel_scope.cancel()
+        finally:
+            with anyio.CancelScope(shield=True):
+                await view.replays.close()
+
+
+def lingering_view(port: int | None, folder: Path, seconds: float | None) -> NoView:
+    """What keeps a run's page up after it (`LingeringView`), or, without a view (`port` None), nothing."""
+    return NoView() if port is None else LingeringView(port, folder, seconds)
