@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -138,7 +139,7 @@ async def test_faea_view_replays_a_successful_try_without_a_recording(tmp_path: 
     driver = await anyio.to_thread.run_sync(browser)
     page = Page(driver)
     try:
-        last = json.loads((folder / "episode.json").read_text())["steps"]
+        last = json.loads((folder / "episodes" / "try-1.json").read_text())["steps"]  # the whole try
         frames = {}
         for t in (last, 2, last, 10_000):
             status, png = await fetch(f"{url}api/sessions/current/replay.png?try=1&t={t}")
@@ -211,3 +212,120 @@ def test_faea_batch_view_serves_its_page_and_refuses_ray(tmp_path: Path):
         faea_command(*command, "--engine", "ray", "--view"), capture_output=True, text=True, timeout=120
     )
     assert ray.returncode == 2 and "--view is for the local engine" in ray.stderr
+
+
+CONTRAST = """
+const img = document.getElementById('frame');
+if (img.style.display === 'none' || !img.complete || !img.naturalWidth) return 0;
+const canvas = document.createElement('canvas');
+canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+const context = canvas.getContext('2d');
+context.drawImage(img, 0, 0);
+const data = context.getImageData(0, 0, canvas.width, canvas.height).data;
+let low = 765, high = 0;
+for (let i = 0; i < data.length; i += 4) { const v = data[i] + data[i + 1] + data[i + 2]; low = Math.min(low, v); high = Math.max(high, v); }
+return high - low;
+"""  # the loaded frame's brightest minus its darkest pixel: 0 for a blank (or missing) image
+
+
+async def _failed_session(out: Path) -> Path:
+    """Two failed tries on the fake pick-place, no recording."""
+    from tests.conftest import connect
+
+    async with connect(out) as client:
+        for target in ([0.1, 0.0, 0.2], [0.0, 0.1, 0.25]):
+            await call_ok(client, "reset", seed=2)
+            await call_ok(client, "step", target=target, gripper=-1, max_steps=12)
+            await call_ok(client, "check_success")
+    return session_dir(out)
+
+
+async def test_faea_view_opens_a_failed_run_on_the_end_of_its_last_try(tmp_path: Path):
+    session = await _failed_session(tmp_path / "out")
+    run = tmp_path / "run"
+    shutil.copytree(session, run / "server")
+    (run / "meta.json").write_text(json.dumps({"finished": True, "success": False, "stop_reason": "tries_exhausted"}))
+    (run / "server" / "episodes" / "try-1.json").unlink()  # a try whose frames cannot be had
+    process, url = _serve_folder(run)
+    driver = await anyio.to_thread.run_sync(browser)
+    page = Page(driver)
+    try:
+        await page.run(lambda: driver.get(url))
+        assert await page.until(CONTRAST.strip().replace("\n", " ").join(["(() => {", "})()"]), 60) > 30, "not blank"
+        note = await page.value("document.getElementById('frame-note').textContent")
+        assert note == "by deterministic replay of try 2 (the end of try 2)", note
+        assert await page.value("document.getElementById('frame-t').textContent") == "12"
+        await page.run(lambda: driver.find_elements("css selector", "#timeline tr")[1].click())  # try 1's step
+        assert await page.until("document.getElementById('frame-why').style.display === 'block'")
+        why = await page.value("document.getElementById('frame-why').textContent")
+        assert why == "try 1 cannot be shown: it was not recorded, and its episode (episodes/try-1.json) is missing"
+        assert not [e for e in await page.run(lambda: driver.get_log("browser")) if "Uncaught" in e["message"]]
+    finally:
+        await anyio.to_thread.run_sync(driver.quit)
+        process.terminate()
+        process.wait(timeout=30)
+
+
+async def test_faea_view_of_a_parent_folder_lists_its_sessions_runs_and_batches(tmp_path: Path):
+    parent = tmp_path / "runs"
+    session = await _failed_session(parent)
+    run = parent / "fake" / "pick-place" / "seed-0"
+    shutil.copytree(session, run / "server")
+    (run / "meta.json").write_text(json.dumps({"finished": True, "success": False}))
+    batch_run = parent / "batch-1" / "fake" / "pick-place" / "seed-0"
+    shutil.copytree(run, batch_run)
+    manifest = {"benchmark": "fake", "tasks": ["pick-place"], "seeds": [0, 1], "agent": "scripted"}
+    (parent / "batch-1" / "batch.json").write_text(json.dumps(manifest))
+    process, url = _serve_folder(parent)
+    try:
+        status, listing = await fetch(url + "api/sessions")
+        assert status == 200
+        folders = sorted(s["folder"] for s in listing["sessions"])
+        assert folders == sorted(["batch-1/fake/pick-place/seed-0", "fake/pick-place/seed-0", session.name])
+        assert all(s["task"] == "pick-place" and not s["live"] for s in listing["sessions"])
+        (batch,) = listing["batch"]["batches"]
+        assert (batch["folder"], batch["planned"], batch["done"]) == ("batch-1", 2, 1)
+        status, one = await fetch(url + f"api/sessions/{listing['sessions'][0]['id']}")
+        assert status == 200 and [v["source"] for v in one["status"]["try_views"]] == ["replay", "replay"]
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+async def test_faea_run_view_linger_keeps_the_page_after_the_run(tmp_path: Path):
+    import threading
+
+    command = ("run", "--benchmark", "fake", "--task", "pick-place", "--agent", "scripted", "--out", str(tmp_path))
+    limits = ("--max-episode-steps", "5", "--max-tries", "1", "--view-linger", "30")
+    process = subprocess.Popen(
+        faea_command(*command, *limits), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    lines: list[str] = []
+    assert process.stderr is not None
+    threading.Thread(target=lambda: lines.extend(process.stderr or []), daemon=True).start()
+    driver = await anyio.to_thread.run_sync(browser)
+    page = Page(driver)
+    try:
+        with anyio.fail_after(120):
+            while not any("the run is over; its view stays at" in line for line in lines):
+                assert process.poll() is None, "".join(lines)
+                await anyio.sleep(0.2)
+        url = next(line.split()[1] for line in lines if line.startswith("view: "))
+        assert f"its view stays at {url} for 30 s" in "".join(lines)
+        status, listing = await fetch(url + "api/sessions")
+        assert status == 200 and [s["live"] for s in listing["sessions"]] == [False], "the run's session, finished"
+        refused = await anyio.to_thread.run_sync(lambda: note(url, "too late?"))
+        assert refused.returncode == 2 and "this session has finished: it can be watched, not steered" in refused.stderr
+        await page.run(lambda: driver.get(url))
+        assert await page.until("document.getElementById('live-pill').textContent === 'finished'")
+        assert await page.until(CONTRAST.strip().replace("\n", " ").join(["(() => {", "})()"]), 60) > 30
+        process.send_signal(signal.SIGINT)  # Ctrl-C ends the linger: the run's own exit status
+        assert process.wait(timeout=30) == 1, "".join(lines)
+        assert await page.until("document.getElementById('live-pill').textContent.startsWith('connection lost')")
+        errors = [e["message"] for e in await page.run(lambda: driver.get_log("browser")) if "Uncaught" in e["message"]]
+        assert not errors, errors
+    finally:
+        await anyio.to_thread.run_sync(driver.quit)
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=30)
