@@ -76,7 +76,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
     # The scripted agent's server prints its view: line on this terminal; Claude's stderr is not shown.
     settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True, announce=not scripted))
-    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
+    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent, args.failure_videos)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     keeper = lingering_view(settings.view_port, folder, args.view_linger)  # the page outlives the run
     notice = lambda text: print(f"faea: {text}", file=sys.stderr)  # noqa: E731
@@ -212,6 +212,12 @@ def add_agent_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=positive_float, default=1800.0, help="seconds per task (default 1800)")
     p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
     p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
+    p.add_argument(
+        "--failure-videos",
+        choices=["last", "all", "none"],
+        default="last",
+        help="a run that fails: film its last try, all its tries, or none, by replay after the run (default last)",
+    )
     if p.prog.endswith("batch"):
         p.add_argument("--out", help="the batch's folder (default: a new runs/batch-<time>/); the same --out resumes")
     else:

@@ -199,8 +199,9 @@ class _Sweep:
         folder, _ = self.prepare(index)
         self.current = index
         template = RunRequest(
-            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, *self.points[index]), args.agent
-        )
+            args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, *self.points[index]), args.agent,
+            args.failure_videos,
+        )  # fmt: skip
         progress = Progress(len(tasks) * len(seeds))
         await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
         self.report(index)

@@ -173,14 +173,24 @@ def _link(folder: Path, run: str) -> str:
     return os.path.relpath(run, folder).replace(os.sep, "/") + "/"
 
 
+def _film_of(run: Path) -> str | None:
+    """A run's film, relative to its folder: its successful try (``video.mp4``), else its last failed try's
+    (``videos/try-N.mp4``, filmed by replay after the run); None without one."""
+    if (run / "video.mp4").exists():
+        return "video.mp4"
+    numbered = {p: p.stem.removeprefix("try-") for p in run.glob("videos/try-*.mp4")}
+    failures = sorted((p for p, n in numbered.items() if n.isdigit()), key=lambda p: int(numbered[p]))
+    return f"videos/{failures[-1].name}" if failures else None
+
+
 def _html_cell(folder: Path, row: dict[str, Any], column: str) -> str:
     value = row.get(column)
     if column == "folder" and value:
         where = _link(folder, str(value))
-        video = Path(value) / "video.mp4"
+        video = _film_of(Path(value))
         clip = (
-            f"<video src='{html.escape(where)}video.mp4' preload='metadata' muted controls width='160'></video><br>"
-            if video.exists()
+            f"<video src='{html.escape(where + video)}' preload='metadata' muted controls width='160'></video><br>"
+            if video
             else ""
         )
         return f"<td class='text'>{clip}<a href='{html.escape(where)}'>{html.escape(Path(value).name)}</a></td>"

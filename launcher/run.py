@@ -37,6 +37,7 @@ from faea.server.pool import COLD, WorkerSource
 from faea.skills import NoSkillError
 
 AgentChoice = Literal["auto", "claude", "scripted"]
+FailureVideos = Literal["last", "all", "none"]
 API_KEY_VARIABLES = ("ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "CLAUDE_CODE_OAUTH_TOKEN")
 VIDEO_SIZE = (480, 480)
 
@@ -49,6 +50,8 @@ class RunRequest:
     prompt: str = "baseline"
     settings: AgentSettings = field(default_factory=AgentSettings)
     agent: AgentChoice = "auto"
+    # A run that fails films its tries by replay once it is over (`film_failures`): the last, all, or none.
+    failure_videos: FailureVideos = "last"
 
 
 def task_folder(out_root: Path, request: RunRequest) -> Path:
@@ -247,7 +250,7 @@ async def run_task(
         raise
     meta.update(outcome)
     meta["wall_s"] = round(time.perf_counter() - wall, 2)
-    meta.update(await verify(folder, server_dir, workers=workers or COLD))
+    meta.update(await verify(folder, server_dir, workers=workers or COLD, failures=request.failure_videos))
     write_json(folder / "meta.json", meta)  # the audit reads the run's outcome from it
     meta["audit"] = audit_summary(folder)
     meta["finished"] = True
@@ -266,9 +269,12 @@ def audit_summary(folder: Path) -> dict[str, Any]:
         return {"passed": None, "error": describe_error(exc)}
 
 
-async def verify(folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD) -> dict[str, Any]:
+async def verify(
+    folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD, failures: FailureVideos = "none"
+) -> dict[str, Any]:
     """Success as the server recorded it, confirmed by replaying the episode in a fresh simulator
-    (a new process, or a warm pool's simulator reset to a state proven equal to a new one's)."""
+    (a new process, or a warm pool's simulator reset to a state proven equal to a new one's); a run
+    that did not succeed has its `failures` filmed by replay (`film_failures`)."""
     from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import replay
 
@@ -312,5 +318,33 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
             if video:
                 verified["video"] = "video.mp4"
                 verified["video_camera"] = report.get("camera")
+                verified["video_playback"] = report.get("playback")
+    elif video and failures != "none":
+        verified["failure_videos"] = await film_failures(folder, server_dir, server_meta, failures, workers)
     verified["success"] = bool(server_meta["success"] and verified["replay_success"])
     return verified
+
+
+async def film_failures(
+    folder: Path, server_dir: Path, server_meta: dict[str, Any], which: FailureVideos, workers: WorkerSource
+) -> list[dict[str, Any]]:
+    """Film a failed run's tries (`which`: the last, or all) by replaying their episodes once the run
+    is over, so the agent's time is not spent on it: ``videos/try-N.mp4``, each with whether its replay
+    ended in the try's own final state (``reproduced``), its camera and how it plays."""
+    from faea.server.episode import EpisodeFormatError, load_episode
+    from faea.server.replay import replay
+    from faea.server.worker import WorkerError
+
+    tries = [t["try"] for t in server_meta.get("tries") or [] if isinstance(t, dict) and isinstance(t.get("try"), int)]
+    films = []
+    for number in tries[-1:] if which == "last" else tries:
+        entry: dict[str, Any] = {"try": number, "video": f"videos/try-{number}.mp4"}
+        try:
+            report = await replay(
+                load_episode(server_dir, number), video=folder / entry["video"], size=VIDEO_SIZE, workers=workers
+            )
+        except (EpisodeFormatError, WorkerError) as exc:
+            films.append({"try": number, "error": str(exc)})
+            continue
+        films.append(entry | {"camera": report["camera"], "reproduced": report["reproduced"], **report["playback"]})
+    return films

@@ -76,6 +76,7 @@ class FolderView:
         self.root = root.resolve()
         self.sessions: dict[str, SessionLive] = {}
         self._folders: dict[str, Path] = {}
+        self._runs: dict[str, Path] = {}  # a `faea run` folder around its server's (films of whole tries)
         self._episodes: dict[str, dict[int, dict[str, Any]]] = {}
         self.replays = ReplayFrames()
         self.manifest = self._manifest()
@@ -119,7 +120,7 @@ class FolderView:
         live.status["success"] = bool(meta.get("success"))
         self._episodes[key], unreadable = episodes_of(server)
         live.status["replayable"] = sorted(self._episodes[key])
-        live.status["videos"] = self._videos(key, server, meta)
+        live.status["videos"] = self._videos(key, server, meta) + _run_videos(key, folder, server, meta)
         live.status["try_views"] = try_views(
             live.status, self._episodes[key], unreadable, (server / "episodes").is_dir()
         )
@@ -127,6 +128,7 @@ class FolderView:
             live.camera = live.status["cameras"][0]
         self.sessions[key] = live
         self._folders[key] = server
+        self._runs[key] = folder
 
     def _videos(self, key: str, server: Path, meta: dict[str, Any]) -> list[dict[str, Any]]:
         hz = _control_hz(server) or 1.0
@@ -156,12 +158,15 @@ class FolderView:
     def file(self, session_id: str, relative: str) -> Path | None:
         """A session's recording, or (`BATCH`) a file of the batch's report and the videos it links;
         nothing outside the folder, nothing but those kinds of file."""
-        folder = self.root if session_id == BATCH else self._folders.get(session_id)
         kinds = _REPORT_FILES if session_id == BATCH else (".mp4",)
-        if folder is None or not relative.endswith(kinds):
-            return None
-        path = (folder / relative).resolve()
-        return path if path.is_file() and path.is_relative_to(folder) else None
+        folders = [self.root] if session_id == BATCH else [self._folders.get(session_id), self._runs.get(session_id)]
+        for folder in folders:
+            if folder is None or not relative.endswith(kinds):
+                continue
+            path = (folder / relative).resolve()
+            if path.is_file() and path.is_relative_to(folder):
+                return path
+        return None
 
     async def replay_frame(self, session_id: str, try_index: int, t: int, camera: str | None) -> tuple[bytes, int]:
         """The scene of a session's try after control step `t`, by deterministic replay of its episode."""
@@ -208,6 +213,29 @@ def batch_overview(root: Path, manifest: dict[str, Any], parallel: int | None = 
         "eta_min": eta,
         "report": f"/files/{BATCH}/report/report.html" if (root / "report" / "report.html").is_file() else None,
     }
+
+
+def _run_videos(key: str, folder: Path, server: Path, server_meta: dict[str, Any]) -> list[dict[str, Any]]:
+    """A `faea run` folder's films of whole tries, made by replay: the successful try (``video.mp4``) and
+    a failed run's tries (``failure_videos``), each from the try's reset."""
+    if folder == server or not (folder / "meta.json").is_file():
+        return []
+    try:
+        meta = read_json_object(folder / "meta.json")
+    except UnreadableFileError:
+        return []
+    films = [dict(f) for f in meta.get("failure_videos") or [] if isinstance(f, dict) and f.get("video")]
+    if meta.get("video") and isinstance(server_meta.get("tries_to_success"), int):
+        films.append(
+            {"try": server_meta["tries_to_success"], "video": meta["video"], **(meta.get("video_playback") or {})}
+        )
+    videos = []
+    for film in films:
+        if isinstance(film.get("try"), int) and (folder / str(film["video"])).is_file():
+            hz = float(film.get("steps_per_s") or _control_hz(server) or 1.0)
+            entry = {"try": film["try"], "from_t": 0, "url": f"/files/{key}/{film['video']}", "hz": hz}
+            videos.append(entry | {"slowdown": film.get("slowdown", 1.0)})
+    return videos
 
 
 def batches_under(root: Path) -> list[dict[str, Any]]:

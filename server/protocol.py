@@ -131,6 +131,7 @@ class StartRecording:
     every: int  # film every n-th control step
     fps: float
     max_frames: int
+    note: str = ""  # the video's comment metadata (`faea.server.recordings.Playback.note`)
 
 
 @dataclass(frozen=True)

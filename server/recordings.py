@@ -8,19 +8,51 @@ the moment it starts, so that even a server killed mid-recording leaves it finda
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from faea.server import protocol
 from faea.server.worker import wait_for_exit
 
-RECORD_FPS_TARGET = 30.0
+MAX_FPS = 30.0  # what a person watches comfortably; faster control rates play slower than real time
 MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
 
 
-def frame_every(control_hz: float) -> int:
-    """Film every n-th control step, for about `RECORD_FPS_TARGET` frames a second."""
-    return max(1, round(control_hz / RECORD_FPS_TARGET))
+@dataclass(frozen=True)
+class Playback:
+    """How a video plays its try: every `every`-th control step a frame, `fps` frames a second. A
+    control rate above `MAX_FPS` plays slower than real time, by `slowdown` (MetaWorld's 80 Hz:
+    2.67x, so a 52-step solve lasts about 2 s instead of 0.65 s); the file's metadata says so."""
+
+    every: int
+    fps: float
+    control_hz: float
+
+    @property
+    def steps_per_s(self) -> float:
+        return self.every * self.fps
+
+    @property
+    def slowdown(self) -> float:
+        return round(self.control_hz / self.steps_per_s, 2)
+
+    def note(self) -> str:
+        """The video's ``comment`` metadata: how it relates to the simulation's time."""
+        pace = "real time" if self.slowdown <= 1.0 else f"{self.slowdown:g}x slower than real time"
+        frames = "every control step a frame" if self.every == 1 else f"every {self.every}th control step a frame"
+        return f"faea: {frames}, {self.control_hz:g} Hz control at {self.fps:g} fps: {pace}"
+
+    def describe(self) -> dict[str, float]:
+        """meta.json's ``video_playback`` entry: control steps per second of video, and the slow-down."""
+        return {"steps_per_s": round(self.steps_per_s, 3), "slowdown": self.slowdown, "fps": round(self.fps, 3)}
+
+
+def playback(control_hz: float, steps: int | None = None) -> Playback:
+    """Every control step a frame, at the control rate up to `MAX_FPS`; a try of `steps` (known, as in a
+    replay) that would pass `MAX_RECORDED_FRAMES` frames keeps every n-th step instead."""
+    every = max(1, -(-steps // MAX_RECORDED_FRAMES)) if steps else 1
+    return Playback(every, min(MAX_FPS, control_hz / every), control_hz)
 
 
 class Recordings:
@@ -28,17 +60,23 @@ class Recordings:
         self.out_dir = out_dir
         self.running: protocol.RecordingStarted | None = None
         self._cameras: dict[str, str] = {}  # path -> the camera that filmed it, in start order
+        self._playback: dict[str, Playback] = {}  # path -> how it plays
+        self._planned: dict[str, Playback] = {}  # a recording asked for, not yet started
 
     def start_request(
         self, try_index: int, step: int, camera: str, width: int, height: int, control_hz: float
     ) -> protocol.StartRecording:
-        every = frame_every(control_hz)
+        pace = playback(control_hz)
         path = self._path(try_index, step)
-        return protocol.StartRecording(str(path), camera, width, height, every, control_hz / every, MAX_RECORDED_FRAMES)
+        self._planned[str(path)] = pace
+        return protocol.StartRecording(
+            str(path), camera, width, height, pace.every, pace.fps, MAX_RECORDED_FRAMES, note=pace.note()
+        )
 
     def started(self, request: protocol.StartRecording, reply: protocol.RecordingStarted) -> dict[str, Any]:
         self.running = reply
         self._cameras[request.path] = request.camera
+        self._playback[request.path] = self._planned.pop(request.path)
         return {"recording": True, "path": request.path, "camera": request.camera, "fps": round(request.fps, 2)}
 
     def stopping(self) -> bool:
@@ -53,9 +91,11 @@ class Recordings:
             self.running = None
 
     def listed(self) -> dict[str, Any]:
-        """meta.json's ``videos`` (paths relative to the session folder) and ``video_cameras``."""
+        """meta.json's ``videos`` (paths relative to the session folder), ``video_cameras`` and
+        ``video_playback`` (`Playback.describe`: control steps a second of video, and the slow-down)."""
         relative = {str(Path(path).relative_to(self.out_dir)): camera for path, camera in self._cameras.items()}
-        return {"videos": list(relative), "video_cameras": relative}
+        paces = {str(Path(p).relative_to(self.out_dir)): pace.describe() for p, pace in self._playback.items()}
+        return {"videos": list(relative), "video_cameras": relative, "video_playback": paces}
 
     def _path(self, try_index: int, step: int) -> Path:
         folder = self.out_dir / "videos"

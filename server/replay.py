@@ -24,7 +24,7 @@ from faea.server import protocol
 from faea.server.episode import TRY_FORMAT, EpisodeFormatError, actions_digest
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 from faea.server.pool import COLD, WorkerSource
-from faea.server.recordings import frame_every
+from faea.server.recordings import Playback, playback
 from faea.server.worker import Worker
 
 
@@ -83,14 +83,15 @@ async def replay(
     report = _report(episode, reset, result, claimed_digest)
     if filmed is not None:
         report["video"] = str(video)
-        report["camera"] = filmed
+        report["camera"], report["playback"] = filmed[0], filmed[1].describe()
     return report
 
 
 async def _start_filming(
     worker: Worker, episode: dict[str, Any], video: Path, camera: str | None, size: tuple[int, int]
-) -> str:
-    """Film the replay into `video` from `camera` (default: the adapter's first); returns the camera."""
+) -> tuple[str, Playback]:
+    """Film the replay into `video` from `camera` (default: the adapter's first), every control step a
+    frame (`faea.server.recordings.playback`); returns the camera and how the video plays."""
     assert worker.info is not None
     if camera is not None and camera not in worker.info.cameras:
         raise UnknownCameraError(
@@ -98,13 +99,10 @@ async def _start_filming(
             f"valid cameras: {', '.join(worker.info.cameras)}"
         )
     camera = camera or worker.info.cameras[0]
-    spec = worker.info.action_spec
-    every = frame_every(spec.control_hz)
-    request = protocol.StartRecording(
-        str(video), camera, *size, every=every, fps=spec.control_hz / every, max_frames=10**6
-    )
+    pace = playback(worker.info.action_spec.control_hz, sum(int(a["steps"]) for a in episode["actions"]))
+    request = protocol.StartRecording(str(video), camera, *size, pace.every, pace.fps, 10**6, note=pace.note())
     await worker.call(request, timeout=START_TIMEOUT_S)
-    return camera
+    return camera, pace
 
 
 def _report(

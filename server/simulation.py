@@ -283,7 +283,7 @@ class Simulation:
 
     def _start_recording(self, request: protocol.StartRecording) -> protocol.RecordingStarted:
         self._stop_recording(None)
-        writer = VideoWriter(Path(request.path), request.width, request.height, fps=request.fps)
+        writer = VideoWriter(Path(request.path), request.width, request.height, fps=request.fps, comment=request.note)
         self._recording = _Recording(writer, request.camera, request.every, request.max_frames)
         writer.add(self.adapter.render(request.camera, request.width, request.height))
         return protocol.RecordingStarted(request.path, writer.pid)

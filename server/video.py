@@ -15,7 +15,9 @@ import numpy as np
 
 
 class VideoWriter:
-    def __init__(self, path: Path, width: int, height: int, fps: float) -> None:
+    """`comment`: the file's ``comment`` metadata (how the video's time relates to the simulation's)."""
+
+    def __init__(self, path: Path, width: int, height: int, fps: float, comment: str = "") -> None:
         import imageio_ffmpeg
 
         if width % 2 or height % 2:
@@ -29,6 +31,7 @@ class VideoWriter:
             *("-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"),
             *("-s", f"{width}x{height}", "-r", f"{fps:.6g}", "-i", "-", "-an"),
             *("-c:v", "libx264", "-pix_fmt", "yuv420p", "-preset", "veryfast", "-crf", "23"),
+            *(("-metadata", f"comment={comment}") if comment else ()),
             *("-movflags", "+faststart", str(self.path)),
         ]
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)

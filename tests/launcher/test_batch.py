@@ -9,7 +9,7 @@ import subprocess
 from pathlib import Path
 
 from faea.launcher.run import API_KEY_VARIABLES
-from tests.conftest import faea_command
+from tests.conftest import faea_command, import_or_skip
 
 
 def test_an_unfinished_run_is_set_aside_and_run_again(tmp_path: Path):
@@ -69,3 +69,30 @@ def test_a_batch_gets_its_own_folder_and_its_report_counts_only_its_runs(tmp_pat
     assert mixed.returncode == 0 and "already holds 1 run(s) this batch does not plan" in mixed.stderr, mixed.stderr
     rows = (tmp_path / "runs" / "report" / "runs.csv").read_text().splitlines()
     assert len(rows) == 2 and ",reach," in rows[1], "one planned run: the stray pick-place run is not counted"
+
+
+def test_a_batchs_failed_runs_are_filmed_by_replay_after_the_run(tmp_path: Path):
+    """MetaWorld (80 Hz control) with the scripted agent held to one try of 20 control steps: the run fails,
+    runs out of tries (failed, not errored), and its try is filmed by replay after it, every control step
+    a frame at 30 fps, the slow-down in the file's metadata and in meta.json."""
+    import_or_skip("metaworld", "MetaWorld is not installed")
+    from faea.server.recordings import MAX_FPS
+    from tests.server.video_probe import probe
+
+    env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
+    command = ("batch", "--benchmark", "metaworld", "--tasks", "pick-place-v3", "--agent", "scripted")
+    limits = ("--max-episode-steps", "20", "--max-tries", "1", "--out", str(tmp_path))
+    done = subprocess.run(faea_command(*command, *limits), capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run = tmp_path / "metaworld" / "pick-place-v3" / "seed-0"
+    meta = json.loads((run / "meta.json").read_text())
+    assert not meta["success"] and meta["stop_reason"] == "tries_exhausted: episode limit reached"
+    assert meta["audit"]["passed"], "the agent kept to its try limit: no budget overrun"
+    (film,) = meta["failure_videos"]
+    assert (film["try"], film["video"], film["reproduced"]) == (1, "videos/try-1.mp4", True)
+    assert (film["fps"], film["steps_per_s"], film["slowdown"]) == (MAX_FPS, 30.0, 2.67)
+    video = probe(run / film["video"])
+    assert video["codec"] == "h264" and video["fps"] == 30.0 and video["frames"] == 21, video  # the reset and 20 steps
+    assert video["comment"] == "faea: every control step a frame, 80 Hz control at 30 fps: 2.67x slower than real time"
+    report = (tmp_path / "report" / "report.html").read_text()
+    assert "videos/try-1.mp4" in report, "the report shows the failed run's film"

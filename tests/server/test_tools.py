@@ -105,6 +105,21 @@ async def test_record_writes_h264_video(client_factory, tmp_path: Path):
     meta = json.loads((session_dir(tmp_path) / "meta.json").read_text())
     video = str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))
     assert meta["videos"] == [video] and meta["video_cameras"] == {video: "top"}
+    assert meta["video_playback"] == {video: {"steps_per_s": 20.0, "slowdown": 1.0, "fps": 20.0}}
+    assert info["fps"] == 20.0 and info["frames"] == 21 and info["comment"].endswith("20 Hz control at 20 fps: real time")
+
+
+def test_videos_play_at_most_30_fps_every_control_step_a_frame():
+    from faea.server.recordings import playback
+
+    metaworld = playback(80.0)  # MetaWorld's control rate: slower than real time, said so
+    assert (metaworld.every, metaworld.fps, metaworld.slowdown) == (1, 30.0, 2.67)
+    assert 52 / metaworld.steps_per_s == pytest.approx(1.73, abs=0.01), "a 52-step solve lasts about 2 s"
+    assert "2.67x slower than real time" in metaworld.note()
+    libero = playback(20.0)
+    assert (libero.every, libero.fps, libero.slowdown) == (1, 20.0, 1.0) and "real time" in libero.note()
+    long = playback(80.0, steps=10_000)  # a replay longer than the frame cap keeps every 4th step
+    assert long.every == 4 and long.fps == 20.0 and long.slowdown == 1.0
 
 
 async def test_repeated_recordings_of_one_try_get_their_own_files(client_factory, tmp_path: Path):
