@@ -59,6 +59,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         fps=args.fps,
         **({"parallel": args.parallel} if args.parallel else {}),
         quality=args.render,
+        include_failures=args.include_failures,
     )
     record = anyio.run(
         lambda: export_runs([Path(p) for p in args.runs], options, progress=_Bar(f"export {args.format}"))
@@ -69,10 +70,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         k: record[k] for k in ("format", "runs", "episodes_exported", "control_steps_exported", "datasets", "seconds")
     }
     print(json.dumps({**shown, "refused": len(record["refused"])}))
-    print(
-        f"faea: {record['episodes_exported']} of {record['runs']} runs exported; record in {options.out / 'export.json'}",
-        file=sys.stderr,
-    )
+    failed = record["failed_tries_exported"]
+    exported = f"{record['episodes_exported'] - failed} of {record['runs']} runs exported"
+    if options.include_failures:
+        exported += f", and {failed} failed tries (flagged: outcome)"
+    print(f"faea: {exported}; record in {options.out / 'export.json'}", file=sys.stderr)
     return 0 if record["episodes_exported"] else 1
 
 
@@ -141,6 +143,11 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
         help="benchmark: lit, shadowed and antialiased as the benchmark renders (default); interactive: faster, same scene",
     )
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")
+    export.add_argument(
+        "--include-failures",
+        action="store_true",
+        help="also export every failed try (its episode re-run to the state it ended in), flagged with its outcome",
+    )
     export.add_argument(
         "--parallel",
         type=positive_int,

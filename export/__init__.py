@@ -21,7 +21,7 @@ from typing import Any
 import anyio
 
 from faea.contract.errors import FaeaError
-from faea.export.sources import Candidate, find_runs, qualify
+from faea.export.sources import Candidate, failed_tries, find_runs, qualify
 from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json
 from faea.server.pool import WorkerPool
@@ -47,6 +47,7 @@ class ExportOptions:
     fps: float | None = None  # LeRobot only; None: the control rate
     parallel: int = field(default_factory=lambda: default_parallel())  # episodes re-run at a time, a simulator each
     quality: str = "benchmark"  # the images' render quality (`Adapter.render`): the benchmark's own, or faster
+    include_failures: bool = False  # also every failed try's episode, each flagged ``outcome`` (not "success")
 
 
 def faea_version() -> str:
@@ -151,6 +152,8 @@ class Exporter:
             "episode_digest": episode.get("actions_digest"),
             "instruction": trace.head.instruction,
             "steps": trace.steps,
+            "try": episode.get("try"),
+            "outcome": candidate.outcome,  # the flag: "success", or a failed try's "failed" / "spoiled"
         }
         out = self.options.out
         if fmt == "lerobot":
@@ -256,7 +259,10 @@ async def export_runs(
 
         lerobot_python()  # fail before any work when the LeRobot environment is missing
     started = time.perf_counter()
-    candidates = [qualify(folder) for folder in find_runs(paths)]
+    folders = find_runs(paths)
+    candidates = [qualify(folder) for folder in folders]
+    if options.include_failures:
+        candidates += [failed for folder in folders for failed in failed_tries(folder)]
     exporter = Exporter(options, candidates)
     ready = []
     for candidate in candidates:
@@ -275,11 +281,12 @@ async def export_runs(
     record = {
         "format": options.format,
         "faea_version": faea_version(),
-        "runs": len(candidates),
+        "runs": len(folders),
         "exported": exporter.exported,
         "refused": exporter.refused,
         "datasets": datasets,
         "episodes_exported": len(exporter.exported),
+        "failed_tries_exported": sum(e["outcome"] != "success" for e in exporter.exported),
         "control_steps_exported": sum(e["steps"] for e in exporter.exported),
         "seconds": round(time.perf_counter() - started, 2),
     }

@@ -6,7 +6,8 @@ robomimic's (its docs/datasets/overview.md), which robomimic's ``SequenceDataset
     data                    attrs: total (frames), env_args (JSON: env_name, type, env_kwargs), faea (JSON),
                                    macros_image_convention
     data/demo_N             attrs: num_samples, model_file (the scene's MuJoCo XML, where there is one),
-                                   seed, instruction, source_run, episode_digest, settle_steps
+                                   seed, instruction, source_run, episode_digest, settle_steps, outcome
+                                   ("success"; with --include-failures, a failed try's "failed" or "spoiled")
       actions   (T, A)      the native actions the adapter sent (MetaWorld 4-D, robosuite OSC 7-D in [-1, 1])
       states    (T, S)      the simulator's full state before each step (`Restorable.sim_state`)
       rewards   (T,)        the benchmark's reward after each step (0 where it has none)
@@ -61,7 +62,10 @@ def append_demo(path: Path, trace: EpisodeTrace, provenance: dict[str, Any]) -> 
         if "env_args" not in data.attrs:
             (hdf5_libero.describe if libero else _describe)(data, trace, provenance)
         name = f"demo_{len(data.keys())}"
-        (hdf5_libero.write_demo if libero else _write_demo)(data.create_group(name), trace)
+        demo = data.create_group(name)
+        (hdf5_libero.write_demo if libero else _write_demo)(demo, trace)
+        # The flag of `faea export --include-failures`: "success", or how a failed try ended.
+        demo.attrs["outcome"] = str(trace.episode.get("outcome", "success"))
         data.attrs["total"] = int(data.attrs.get("total", 0)) + trace.steps
         data.attrs["num_demos"] = len(data.keys())
     return name

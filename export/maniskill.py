@@ -120,6 +120,7 @@ def _append(
                 "instruction": trace.head.instruction,
                 "settle_steps": len(trace.head.settle),
                 "episode_steps": trace.steps,
+                "outcome": trace.episode.get("outcome", "success"),  # a failed try's (--include-failures) says so
             },
         }
     )

@@ -31,10 +31,16 @@ class Candidate:
     meta: dict[str, Any] = field(default_factory=dict)
     episode: dict[str, Any] | None = None
     refusal: str | None = None  # why it cannot be exported; None: it qualifies
+    failed_try: int | None = None  # a failed try's episode (`faea export --include-failures`), flagged so
 
     @property
     def label(self) -> str:
-        return str(self.folder)
+        return str(self.folder) if self.failed_try is None else f"{self.folder} (try {self.failed_try})"
+
+    @property
+    def outcome(self) -> str:
+        """What the dataset says of the episode: ``success``, or how the try ended (``failed``, ...)."""
+        return "success" if self.failed_try is None or self.episode is None else str(self.episode["outcome"])
 
 
 def find_runs(paths: list[Path]) -> list[Path]:
@@ -89,6 +95,43 @@ def qualify(folder: Path) -> Candidate:
         if key in meta and meta[key] != episode[key]:
             return refuse(f"episode.json's {key} ({episode[key]!r}) differs from meta.json's ({meta[key]!r})")
     return Candidate(folder, meta, episode)
+
+
+def failed_tries(folder: Path) -> list[Candidate]:
+    """A run's or session's tries that did not succeed, each with its episode (``episodes/try-N.json``) if
+    it may be exported: valid, untampered (its actions hash to what meta.json records for the try), and
+    over (a try still running when the server stopped is left out, with the reason)."""
+    meta = _read_meta(folder)
+    server = folder / "server" if (folder / "server" / "meta.json").is_file() else folder
+    server_meta = _read_meta(server) if server != folder else meta
+    if isinstance(meta, str) or isinstance(server_meta, str):
+        return []  # the run itself is refused with the reason (`qualify`)
+    found = []
+    for entry in server_meta.get("tries") or []:
+        if not isinstance(entry, dict) or entry.get("outcome") == "success" or not isinstance(entry.get("try"), int):
+            continue
+        number = entry["try"]
+
+        def refuse(reason: str, number: int = number) -> Candidate:
+            return Candidate(folder, meta, refusal=reason, failed_try=number)
+
+        if entry.get("outcome") == "running":
+            found.append(refuse(f"try {number} had not ended when its server stopped (outcome running)"))
+            continue
+        try:
+            episode = load_episode(server, number)
+        except EpisodeFormatError as exc:
+            found.append(refuse(str(exc)))
+            continue
+        if not episode["steps"]:
+            found.append(refuse(f"try {number} ran no control step: there is nothing in it to learn from"))
+            continue
+        digest = actions_digest(episode["actions"])
+        if digest != entry.get("actions_digest") or episode.get("actions_digest") not in (None, digest):
+            found.append(refuse(f"try {number}'s episode differs from what meta.json records for it (edited?)"))
+            continue
+        found.append(Candidate(folder, meta, episode, failed_try=number))
+    return found
 
 
 def is_session(meta: dict[str, Any]) -> bool:

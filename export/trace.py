@@ -25,7 +25,8 @@ _AXES = {"_pos": ("x", "y", "z"), "_rpy": ("roll", "pitch", "yaw")}
 
 
 class TraceError(FaeaError):
-    """The episode could not be re-run, or it did not succeed when re-run."""
+    """The episode could not be re-run, or it did not succeed when re-run (a failed try's: it did not
+    end in the state the try ended in)."""
 
 
 @dataclass
@@ -130,7 +131,7 @@ async def trace_episode(
     run_segments = segments(episode)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
     steps: list[protocol.TracedStep] = []
-    final = None
+    final, digest = None, ""
     source = workers
     try:
         worker = await (
@@ -148,12 +149,18 @@ async def trace_episode(
                     protocol.TraceNext(CHUNK_STEPS), timeout=60.0 + SECONDS_PER_STEP * CHUNK_STEPS
                 )
                 steps += chunk.steps
-                final = chunk.final
+                final, digest = chunk.final, chunk.state_digest
         finally:
             await (worker.close() if source is None else source.release(worker))
     except WorkerError as exc:
         raise TraceError(f"{run}: the episode could not be re-run: {exc}") from None
     trace = EpisodeTrace(run=Path(run), episode=episode, head=head, **_gather(steps, final))
+    if episode.get("outcome", "success") != "success":  # a failed try (`faea export --include-failures`)
+        if digest != episode.get("final_state_digest"):
+            raise TraceError(
+                f"{run}: re-run in a fresh simulator, try {episode['try']} did not end in its recorded state"
+            )
+        return trace
     if trace.success_step is None:
         raise TraceError(f"{run}: re-run in a fresh simulator, the episode did not succeed ({trace.steps} steps)")
     return trace

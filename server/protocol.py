@@ -358,6 +358,7 @@ class TraceHead:
 class TraceChunk:
     steps: list[TracedStep]
     final: Observation | None  # after the last step, with the last chunk
+    state_digest: str = ""  # with the last chunk: of the simulator's whole state (`faea.server.state_digest`)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from faea.adapters.base import Adapter, Proprioceptive, Restorable, StepInfo
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import matrix_to_quat, matrix_to_rpy
 from faea.server import protocol
+from faea.server.state_digest import state_digest
 
 # The state fields that hold the gripper, in the order they are looked for.
 GRIPPER_FIELDS = ("gripper_opening", "gripper_closed")
@@ -116,11 +117,11 @@ class Tracer:
             self._done_in_segment += 1
         while self._segment < len(segments) and self._done_in_segment >= segments[self._segment].max_steps:
             self._segment, self._done_in_segment = self._segment + 1, 0
-        final = None
+        final, digest = None, ""
         if self._segment >= len(segments) and not self.finished:
             self.finished = True
-            final = self.observe()
-        return protocol.TraceChunk(steps, final)
+            final, digest = self.observe(), state_digest(self.adapter)[0]
+        return protocol.TraceChunk(steps, final, digest)
 
     def _one_step(self, segment: driver.Segment) -> protocol.TracedStep:
         observation = self.observe()

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import pytest
+
 from faea.server.episode import actions_digest
 from tests.conftest import faea_command
 from tests.export.conftest import solve
@@ -178,3 +180,45 @@ def test_solve_and_debug_sessions_with_a_verified_success_export(tmp_path: Path)
     assert sorted(Path(e["run"]).name for e in record["exported"]) == sorted([solve_session.name, debug_session.name])
     (refused,) = record["refused"]
     assert refused["run"] == str(unsolved_session) and "no try of this session succeeded (1 try" in refused["reason"]
+
+
+@pytest.mark.anyio
+async def test_failed_tries_are_exported_only_when_asked_and_flagged(tmp_path: Path):
+    """A session with a failed try, then a successful one: `--include-failures` adds the failed try,
+    re-run to the state it ended in, flagged ``outcome: failed`` in the dataset and in export.json; an
+    edited failed try is refused with the reason. Without the option, the success alone."""
+    import h5py
+
+    from tests.conftest import call_ok, connect, session_dir
+
+    async with connect(tmp_path / "runs") as client:
+        await call_ok(client, "reset", seed=4)
+        await call_ok(client, "step", target=[0.0, 0.0, 0.3], gripper=-1, max_steps=20)
+        state = (await call_ok(client, "reset", seed=4))["state"]
+        await call_ok(client, "step", target=state["cube_pos"], gripper=-1, max_steps=100, tolerance=0.001)
+        await call_ok(client, "step", target=state["cube_pos"], gripper=1, max_steps=2)
+        assert (await call_ok(client, "step", target=state["goal_pos"], gripper=1, max_steps=100))["success"]
+        await call_ok(client, "reset", seed=5)  # try 3: failed without a step
+    session = session_dir(tmp_path / "runs")
+
+    from faea.export import ExportOptions, export_runs
+
+    async def export(out: str, failures: bool = True) -> dict:
+        options = ExportOptions("hdf5", tmp_path / out, size=(32, 32), parallel=1, include_failures=failures)
+        return await export_runs([session], options)
+
+    plain = await export("plain", failures=False)
+    assert [(e["try"], e["outcome"]) for e in plain["exported"]] == [(2, "success")]
+    record = await export("with-failures")
+    assert [(e["try"], e["outcome"], e["steps"]) for e in record["exported"]] == [(2, "success", 19), (1, "failed", 20)]
+    assert record["failed_tries_exported"] == 1
+    (empty,) = [r for r in record["refused"] if "(try 3)" in r["run"]]
+    assert "ran no control step" in empty["reason"]
+    with h5py.File(record["exported"][0]["dataset"]) as f:
+        outcomes = {name: f["data"][name].attrs["outcome"] for name in f["data"]}
+    assert outcomes["demo_0"] == "success" and outcomes["demo_1"] == "failed"
+    _edit(session / "episodes" / "try-1.json", seed=5)  # another scene: not the try that ran
+    record = await export("edited")
+    assert [e["try"] for e in record["exported"] if e["outcome"] == "failed"] != [1]
+    (refused,) = [r for r in record["refused"] if "(try 1)" in r["run"]]
+    assert "did not end in its recorded state" in refused["reason"], refused

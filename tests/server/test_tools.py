@@ -106,7 +106,9 @@ async def test_record_writes_h264_video(client_factory, tmp_path: Path):
     video = str(Path(stopped["path"]).relative_to(session_dir(tmp_path)))
     assert meta["videos"] == [video] and meta["video_cameras"] == {video: "top"}
     assert meta["video_playback"] == {video: {"steps_per_s": 20.0, "slowdown": 1.0, "fps": 20.0}}
-    assert info["fps"] == 20.0 and info["frames"] == 21 and info["comment"].endswith("20 Hz control at 20 fps: real time")
+    assert (
+        info["fps"] == 20.0 and info["frames"] == 21 and info["comment"].endswith("20 Hz control at 20 fps: real time")
+    )
 
 
 def test_videos_play_at_most_30_fps_every_control_step_a_frame():
