@@ -16,14 +16,17 @@ from faea.server import protocol
 from faea.server.worker import wait_for_exit
 
 MAX_FPS = 30.0  # what a person watches comfortably; faster control rates play slower than real time
+MIN_VIDEO_S = 2.0  # a replay of a short try is slowed to last about this long...
+MIN_FPS = 10.0  # ...but not below this many frames a second
 MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
 
 
 @dataclass(frozen=True)
 class Playback:
     """How a video plays its try: every `every`-th control step a frame, `fps` frames a second. A
-    control rate above `MAX_FPS` plays slower than real time, by `slowdown` (MetaWorld's 80 Hz:
-    2.67x, so a 52-step solve lasts about 2 s instead of 0.65 s); the file's metadata says so."""
+    control rate above `MAX_FPS`, or a short try filmed by replay, plays slower than real time, by
+    `slowdown` (a 52-step MetaWorld solve at 80 Hz: 3.08x, about 2 s instead of 0.65 s); the file's
+    metadata says so."""
 
     every: int
     fps: float
@@ -49,10 +52,14 @@ class Playback:
 
 
 def playback(control_hz: float, steps: int | None = None) -> Playback:
-    """Every control step a frame, at the control rate up to `MAX_FPS`; a try of `steps` (known, as in a
-    replay) that would pass `MAX_RECORDED_FRAMES` frames keeps every n-th step instead."""
+    """Every control step a frame, at the control rate up to `MAX_FPS`. With the try's `steps` known (a
+    replay): a short try is slowed to last `MIN_VIDEO_S` (at `MIN_FPS` at least), and one that would pass
+    `MAX_RECORDED_FRAMES` frames keeps every n-th step instead."""
     every = max(1, -(-steps // MAX_RECORDED_FRAMES)) if steps else 1
-    return Playback(every, min(MAX_FPS, control_hz / every), control_hz)
+    fps = min(MAX_FPS, control_hz / every)
+    if steps:
+        fps = min(fps, max(MIN_FPS, steps / every / MIN_VIDEO_S))
+    return Playback(every, round(fps, 3), control_hz)
 
 
 class Recordings:

@@ -74,9 +74,10 @@ def test_a_batch_gets_its_own_folder_and_its_report_counts_only_its_runs(tmp_pat
 def test_a_batchs_failed_runs_are_filmed_by_replay_after_the_run(tmp_path: Path):
     """MetaWorld (80 Hz control) with the scripted agent held to one try of 20 control steps: the run fails,
     runs out of tries (failed, not errored), and its try is filmed by replay after it, every control step
-    a frame at 30 fps, the slow-down in the file's metadata and in meta.json."""
+    a frame, slowed to last 2 s (10 fps: 8x slower than real time), said in the file's metadata and in
+    meta.json."""
     import_or_skip("metaworld", "MetaWorld is not installed")
-    from faea.server.recordings import MAX_FPS
+    from faea.server.recordings import MIN_FPS
     from tests.server.video_probe import probe
 
     env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}
@@ -90,9 +91,9 @@ def test_a_batchs_failed_runs_are_filmed_by_replay_after_the_run(tmp_path: Path)
     assert meta["audit"]["passed"], "the agent kept to its try limit: no budget overrun"
     (film,) = meta["failure_videos"]
     assert (film["try"], film["video"], film["reproduced"]) == (1, "videos/try-1.mp4", True)
-    assert (film["fps"], film["steps_per_s"], film["slowdown"]) == (MAX_FPS, 30.0, 2.67)
+    assert (film["fps"], film["steps_per_s"], film["slowdown"]) == (MIN_FPS, 10.0, 8.0)
     video = probe(run / film["video"])
-    assert video["codec"] == "h264" and video["fps"] == 30.0 and video["frames"] == 21, video  # the reset and 20 steps
-    assert video["comment"] == "faea: every control step a frame, 80 Hz control at 30 fps: 2.67x slower than real time"
+    assert video["codec"] == "h264" and video["fps"] == 10.0 and video["frames"] == 21, video  # the reset and 20 steps
+    assert video["comment"] == "faea: every control step a frame, 80 Hz control at 10 fps: 8x slower than real time"
     report = (tmp_path / "report" / "report.html").read_text()
     assert "videos/try-1.mp4" in report, "the report shows the failed run's film"

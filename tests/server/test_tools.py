@@ -116,12 +116,16 @@ def test_videos_play_at_most_30_fps_every_control_step_a_frame():
 
     metaworld = playback(80.0)  # MetaWorld's control rate: slower than real time, said so
     assert (metaworld.every, metaworld.fps, metaworld.slowdown) == (1, 30.0, 2.67)
-    assert 52 / metaworld.steps_per_s == pytest.approx(1.73, abs=0.01), "a 52-step solve lasts about 2 s"
+    assert 52 / metaworld.steps_per_s == pytest.approx(1.73, abs=0.01), "a 52-step try lasts about 2 s"
     assert "2.67x slower than real time" in metaworld.note()
     libero = playback(20.0)
     assert (libero.every, libero.fps, libero.slowdown) == (1, 20.0, 1.0) and "real time" in libero.note()
     long = playback(80.0, steps=10_000)  # a replay longer than the frame cap keeps every 4th step
     assert long.every == 4 and long.fps == 20.0 and long.slowdown == 1.0
+    solve = playback(80.0, steps=52)  # a replay of a short try lasts about 2 s
+    assert (solve.every, solve.fps, solve.slowdown) == (1, 26.0, 3.08) and 52 / solve.steps_per_s == 2.0
+    short = playback(20.0, steps=12)  # slowed too, but kept at 10 frames a second at least
+    assert (short.fps, short.slowdown) == (10.0, 2.0)
 
 
 async def test_repeated_recordings_of_one_try_get_their_own_files(client_factory, tmp_path: Path):
