@@ -6,7 +6,8 @@ a cancel lands mid-segment) and checks every reply against what it asked and wha
 * a *mismatched reply* is one whose shape is another tool's (a reset's fields in a get_obs result...);
 * a *stale state* is a `t` that is not the steps this client's calls ran (the cancelled ones counted
   as the next result reports them, in ``cancelled_calls``);
-* every successful try's episode is replayed at the end (``faea replay``; exit 0 expected).
+* every try's episode, failed ones too, is replayed at the end (``faea replay``: exit 0 expected, the replay
+  ending in the state the try ended in).
 
 A cancel that reaches the server after it sent the reply cancels nothing (MCP's own race): the client
 then learns that call's steps from the next state's `t`, checked to lie within what the call asked for.
@@ -123,8 +124,9 @@ async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[s
         async with anyio.create_task_group() as tasks:
             for i in range(clients):
                 tasks.start_soon(client_loop, served.url, deadline, cancel, random.Random(i), tally)
-    episodes = sorted(out.glob("*/episodes/try-*.json"))  # every successful try of every session
-    print(f"soak over: {tally.calls} calls; replaying {len(episodes)} successful episodes", flush=True)
+    # Every try of every session, failed ones too: each must replay to the state it ended in (exit 0).
+    episodes = sorted(out.glob("*/episodes/try-*.json"))
+    print(f"soak over: {tally.calls} calls; replaying the episodes of {len(episodes)} tries", flush=True)
 
     def replay(path: Path) -> int:
         return subprocess.run([sys.executable, "-m", "faea.cli", "replay", str(path)], capture_output=True).returncode
@@ -142,8 +144,8 @@ async def soak(seconds: float, clients: int, cancel: float, out: Path) -> dict[s
         "stale_states": tally.stale,
         "tool_errors": tally.errors,
         "solved_tries": tally.solved,
-        "successful_episodes": len(episodes),
-        "episodes_that_replay": len(episodes) - len(failed),
+        "tries_replayed": len(episodes),
+        "tries_that_replay": len(episodes) - len(failed),
         "replay_failures": failed,
         "problems": tally.problems,
     }

@@ -123,10 +123,15 @@ async def _call(client: Client, tool: str, **arguments: Any) -> dict[str, Any]:
 
 async def session_side(benchmark: str, calls: int, steps: int) -> dict[str, Any]:
     """Two sessions through the MCP tools, the same calls interleaved: as before, and as shipped."""
+    with tempfile.TemporaryDirectory() as scratch:
+        return await _sessions(Path(scratch), benchmark, calls, steps)
+
+
+async def _sessions(scratch: Path, benchmark: str, calls: int, steps: int) -> dict[str, Any]:
     async with AsyncExitStack() as stack:
         clients, folders = {}, {}
         for variant in ("before", "after"):
-            out = Path(stack.enter_context(tempfile.TemporaryDirectory()))
+            out = scratch / variant
             config = ServerConfig(benchmark=benchmark, task=TASKS[benchmark], out_root=out)
             registry = SessionRegistry(config, max_sessions=1, idle_timeout=None)
             clients[variant] = await stack.enter_async_context(Client(build_server(config, registry=registry)))
@@ -161,7 +166,7 @@ async def session_side(benchmark: str, calls: int, steps: int) -> dict[str, Any]
         "episode_bytes_per_step_call": round(sum(sizes) / calls, 1),
         "meta_json_bytes": {v: (folders[v] / "meta.json").stat().st_size for v in folders},
         "files_before": sorted(str(p.relative_to(folders["before"])) for p in folders["before"].rglob("*.json")),
-        "same_final_state": finals["before"]["state"] == finals["after"]["state"],
+        "same_final_state": finals["before"] == finals["after"],
     }
 
 

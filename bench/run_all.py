@@ -10,6 +10,7 @@ HERE = Path(__file__).parent
 BENCHMARKS = [
     "stdio_overhead.py",
     "recording_memory.py",
+    "episode_cost.py",
     "metaworld_scripted.py",
     "libero_speed.py",
     "libero_scripted.py",
