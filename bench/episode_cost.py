@@ -38,7 +38,7 @@ from common import save
 from faea.adapters.driver import Segment
 from faea.server import protocol, simulation
 from faea.server.session import ServerConfig
-from faea.server.session_folder import SessionFolder
+from faea.server.session_folder import SessionFolder, success_episode
 from faea.server.sessions import LOCAL_SESSION, SessionRegistry
 from faea.server.state_digest import state_digest
 from faea.server.tools import build_server
@@ -94,23 +94,8 @@ def _as_before(folder: SessionFolder) -> None:
     """The folder writes what it wrote before every try was kept: episode.json when a try succeeds."""
 
     def save_success_only(current: Any, context: Any, succeeded: bool = False) -> None:
-        if not succeeded:
-            return
-        from faea.server.episode import episode_record
-
-        folder.save_episode(
-            episode_record(
-                benchmark=context.benchmark,
-                task=context.task,
-                seed=current.seed,
-                try_index=current.index,
-                success_step=current.success_step,
-                spec=context.spec,
-                settle_steps=current.settle_steps,
-                actions=current.actions,
-                conditions=context.of_try(current.index),
-            )
-        )
+        if succeeded:
+            folder.save_episode(success_episode(current, context))
 
     folder.save_try = save_success_only  # type: ignore[method-assign]
 

@@ -47,6 +47,21 @@ class TryContext:
         return conditions
 
 
+def success_episode(current: Try, context: TryContext) -> dict[str, Any]:
+    """``episode.json`` of a try whose success just held: its actions up to that step."""
+    return episode_record(
+        benchmark=context.benchmark,
+        task=context.task,
+        spec=context.spec,
+        seed=current.seed,
+        try_index=current.index,
+        success_step=current.success_step,
+        settle_steps=current.settle_steps,
+        actions=current.actions,
+        conditions=context.of_try(current.index),
+    )
+
+
 class SessionFolder:
     def __init__(self, path: Path, session_id: str) -> None:
         self.path = path
@@ -94,25 +109,19 @@ class SessionFolder:
     def save_try(self, current: Try, context: TryContext, succeeded: bool = False) -> None:
         """The try's episode as it stands (``episodes/try-N.json``); `succeeded`: its success first held in
         the call that just ended, so it becomes ``episode.json`` too."""
-        where = {"benchmark": context.benchmark, "task": context.task, "spec": context.spec}
-        conditions = context.of_try(current.index)
-        episode = try_record(**where, try_state=current.record(), conditions=conditions)
+        episode = try_record(
+            benchmark=context.benchmark,
+            task=context.task,
+            spec=context.spec,
+            try_state=current.record(),
+            conditions=context.of_try(current.index),
+        )
         relative = f"episodes/try-{current.index}.json"
         self.write(relative, episode, indent=None)
         keys = ("try", "task", "seed", "outcome", "steps", "success_step", "actions_digest")
         self._tries[current.index] = {key: episode[key] for key in keys} | {"episode": relative}
         if succeeded:
-            self.save_episode(
-                episode_record(
-                    **where,
-                    seed=current.seed,
-                    try_index=current.index,
-                    success_step=current.success_step,
-                    settle_steps=current.settle_steps,
-                    actions=current.actions,
-                    conditions=conditions,
-                )
-            )
+            self.save_episode(success_episode(current, context))
 
     @property
     def tries(self) -> list[dict[str, Any]]:
