@@ -19,6 +19,7 @@ import threading
 import time
 import urllib.request
 from pathlib import Path
+from typing import Any
 
 import anyio
 
@@ -115,20 +116,49 @@ class LingeringView(NoView):
         from faea.launcher.view_folder import FolderView
         from faea.server.live.web import ViewServer, view_app
 
-        view = FolderView(self.folder)
-        app = view_app(view, lambda: self.port, overview=view.overview, files=view.file, replay=view.replay_frame)
-        server = ViewServer(app, listener, [view])
+        latest = Latest(FolderView(self.folder))
+        views = [latest.view]
+        app = view_app(latest, lambda: self.port, overview=latest.overview, files=latest.file, replay=latest.replay)
+        server = ViewServer(app, listener, [latest])
         try:
             async with anyio.create_task_group() as tasks:
                 tasks.start_soon(lambda: server.serve(announce=False))
                 self._serving.set()
+                read_again = not self._over.is_set()  # taken over while the launcher still verifies the run
                 while not self._stop.is_set():
+                    if read_again and self._over.is_set():  # the run is over: its films are written now
+                        read_again, latest.view = False, FolderView(self.folder)
+                        views.append(latest.view)
                     await anyio.sleep(POLL_S)
                 await server.stop()
                 tasks.cancel_scope.cancel()
         finally:
             with anyio.CancelScope(shield=True):
-                await view.replays.close()
+                for view in views:
+                    await view.replays.close()
+
+
+class Latest:
+    """The page's `Sessions` over the folder as last read (read again once the run is over)."""
+
+    def __init__(self, view: Any) -> None:
+        self.view = view
+
+    @property
+    def sessions(self) -> dict[str, Any]:
+        return self.view.sessions
+
+    def get(self, session_id: str | None) -> Any:
+        return self.view.get(session_id)
+
+    def overview(self) -> dict[str, Any] | None:
+        return self.view.overview()
+
+    def file(self, session_id: str, relative: str) -> Path | None:
+        return self.view.file(session_id, relative)
+
+    async def replay(self, session_id: str, try_index: int, t: int, camera: str | None) -> tuple[bytes, int]:
+        return await self.view.replay_frame(session_id, try_index, t, camera)
 
 
 def lingering_view(port: int | None, folder: Path, seconds: float | None) -> NoView:

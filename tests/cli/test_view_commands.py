@@ -215,17 +215,19 @@ def test_faea_batch_view_serves_its_page_and_refuses_ray(tmp_path: Path):
 
 
 CONTRAST = """
-const img = document.getElementById('frame');
-if (img.style.display === 'none' || !img.complete || !img.naturalWidth) return 0;
+const img = document.getElementById('frame'), video = document.getElementById('replay-video');
+const shown = img.style.display !== 'none' ? img : video;
+const width = shown === img ? img.naturalWidth : video.videoWidth, height = shown === img ? img.naturalHeight : video.videoHeight;
+if (shown.style.display === 'none' || !width || (shown === img ? !img.complete : video.readyState < 2)) return 0;
 const canvas = document.createElement('canvas');
-canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+canvas.width = width; canvas.height = height;
 const context = canvas.getContext('2d');
-context.drawImage(img, 0, 0);
+context.drawImage(shown, 0, 0);
 const data = context.getImageData(0, 0, canvas.width, canvas.height).data;
 let low = 765, high = 0;
 for (let i = 0; i < data.length; i += 4) { const v = data[i] + data[i + 1] + data[i + 2]; low = Math.min(low, v); high = Math.max(high, v); }
 return high - low;
-"""  # the loaded frame's brightest minus its darkest pixel: 0 for a blank (or missing) image
+"""  # the shown frame's (image or video) brightest minus its darkest pixel: 0 for a blank (or missing) one
 
 
 async def _failed_session(out: Path) -> Path:
@@ -314,6 +316,12 @@ async def test_faea_run_view_linger_keeps_the_page_after_the_run(tmp_path: Path)
         assert f"its view stays at {url} for 30 s" in "".join(lines)
         status, listing = await fetch(url + "api/sessions")
         assert status == 200 and [s["live"] for s in listing["sessions"]] == [False], "the run's session, finished"
+        with anyio.fail_after(30):  # the folder is read again once the run is over: its failed try's film shows
+            while not any(
+                v["url"].endswith("/videos/try-1.mp4")
+                for v in (await fetch(url + "api/sessions/current"))[1]["status"]["videos"]
+            ):
+                await anyio.sleep(0.2)
         refused = await anyio.to_thread.run_sync(lambda: note(url, "too late?"))
         assert refused.returncode == 2 and "this session has finished: it can be watched, not steered" in refused.stderr
         await page.run(lambda: driver.get(url))

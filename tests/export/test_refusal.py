@@ -135,7 +135,7 @@ def test_solve_and_debug_sessions_with_a_verified_success_export(tmp_path: Path)
         timeout=120,
     )
     assert solved.returncode == 0, solved.stderr
-    (solve_session,) = (tmp_path / "solve").iterdir()
+    solve_session = tmp_path / "solve" / "fake" / "pick-place" / "seed-0"  # where `faea run` puts a run
     # A person in the REPL: the fake's scene at seed 0 is the same in every process.
     from faea.adapters.registry import get_benchmark
 
