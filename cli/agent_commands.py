@@ -74,8 +74,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     scripted = choose_agent(args.agent)[0] == "scripted"
     if scripted:
         check_scripted(args.benchmark, args.task)  # before any folder: a task without a skill makes nothing
-    # The scripted agent's server prints its view: line on this terminal; Claude's stderr is not shown.
-    settings = dataclasses.replace(settings_of(args), view_port=view_port_of(args, fixed=True, announce=not scripted))
+    # The scripted agent's server prints its own view: line; an agent host's server's stderr is not shown.
+    view_port = view_port_of(args, fixed=True, announce=not scripted)
+    settings = dataclasses.replace(settings_of(args), view_port=view_port)
     request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent, args.failure_videos)
     folder = fresh_folder(task_folder(check_out(args.out), request))
     keeper = lingering_view(settings.view_port, folder, args.view_linger)  # the page outlives the run

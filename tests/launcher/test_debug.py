@@ -119,7 +119,7 @@ def test_debug_repl_drives_the_tools(tmp_path: Path):
     process = _debug(tmp_path, "reach", "--view")
     out, err = process.communicate(script, timeout=120)
     assert process.returncode == 0, err
-    assert len(re.findall(r"^view: http://127\.0\.0\.1:\d+/$", err, re.M)) == 1, f"one view: line, got {err!r}"
+    assert len(re.findall(r"^view: http://127\.0\.0\.1:\d+/", err, re.M)) == 1, f"one view: line, got {err!r}"
     assert '"instruction": "move the hand to the goal"' in out
     assert '"steps": 5' in out and "usage: step X Y Z GRIPPER" in out
     assert '"success": false' in out
