@@ -2,13 +2,16 @@
 
 The run's server serves the live view on a port the launcher chose. When the run is over, the server
 goes and its view with it; the launcher then serves the run's folder (`faea.launcher.view_folder`) on
-the same port, so an open page reconnects to it by itself: it says "finished", shows the end of the
-last try, and a note (from the page or `faea note`) is refused in words. The page stays up until
-Ctrl-C, or for ``--view-linger SECONDS`` after the run (0: not at all).
+the same port, with the view's credentials (its key, the logins it gave, the login codes used:
+`faea.server.live.access.ViewAccess.adopt`, from what the server published for this user), so an
+open page reconnects to it by itself: it says "finished", shows the end of the last try, and a note
+(from the page or `faea note`) is refused in words. The page stays up until Ctrl-C, or for
+``--view-linger SECONDS`` after the run (0: not at all).
 
 The takeover runs in a thread of its own, beside the run: it waits until the run's view has answered
-once (so the port is never taken before the server binds it), then takes the port the moment the
-server lets go of it, while the launcher is still verifying the run.
+once (so the port is never taken before the server binds it), keeps the credentials it published up
+to date, then takes the port the moment the server lets go of it, while the launcher is still
+verifying the run.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import socket
 import sys
 import threading
 import time
+import urllib.error
 import urllib.request
 from pathlib import Path
 from typing import Any
@@ -48,6 +52,8 @@ class LingeringView(NoView):
         self._stop = threading.Event()  # the page may go
         self._serving = threading.Event()
         self._announced = False
+        self._credentials: dict[str, Any] | None = None  # what the run's view published, as last read
+        self._link = self.url  # the page's login link once served here
         self._thread = threading.Thread(target=lambda: anyio.run(self._main), name="faea-view-linger", daemon=True)
         self._thread.start()
 
@@ -62,7 +68,7 @@ class LingeringView(NoView):
                 if self._serving.wait(POLL_S) and not self._announced:
                     self._announced = True
                     until = "until Ctrl-C" if deadline is None else f"for {self.seconds:g} s"
-                    print(f"faea: the run is over; its view stays at {self.url} {until}", file=sys.stderr)
+                    print(f"faea: the run is over; its view stays at {self._link} {until}", file=sys.stderr)
         except KeyboardInterrupt:
             pass
         return self._end(code)
@@ -79,6 +85,7 @@ class LingeringView(NoView):
     async def _main(self) -> None:
         while not self._over.is_set() and not self._stop.is_set() and not await anyio.to_thread.run_sync(self._answers):
             await anyio.sleep(ANSWER_POLL_S)
+        self._read_credentials()
         listener = await self._take_port()
         if listener is None:
             return
@@ -90,11 +97,23 @@ class LingeringView(NoView):
             listener.close()
 
     def _answers(self) -> bool:
+        """Whether the run's own view is up: any answer counts (it asks for a login: 401)."""
         try:
-            with urllib.request.urlopen(self.url + "api/sessions", timeout=1) as response:
-                return response.status == 200
+            with urllib.request.urlopen(self.url + "api/sessions", timeout=1):
+                return True
+        except urllib.error.HTTPError:
+            return True
         except OSError:
             return False
+
+    def _read_credentials(self) -> None:
+        """What the run's view published for this user (`faea.server.live.access.published_record`), kept
+        while it serves: it follows each login."""
+        from faea.server.live.access import published_record
+
+        record = published_record(self.url)
+        if record is not None and (self._credentials is None or record["key"] == self._credentials["key"]):
+            self._credentials = record
 
     async def _take_port(self) -> socket.socket | None:
         from faea.server.live.web import bind
@@ -104,6 +123,7 @@ class LingeringView(NoView):
             try:
                 return bind(self.port)
             except OSError:
+                self._read_credentials()
                 if self._over.is_set():
                     deadline = deadline or time.monotonic() + TAKEOVER_S
                     if time.monotonic() > deadline:
@@ -114,12 +134,17 @@ class LingeringView(NoView):
 
     async def _serve(self, listener: socket.socket) -> None:
         from faea.launcher.view_folder import FolderView
+        from faea.server.live.access import published_key
         from faea.server.live.web import ViewServer, view_app
 
         latest = Latest(FolderView(self.folder))
         views = [latest.view]
         app = view_app(latest, lambda: self.port, overview=latest.overview, files=latest.file, replay=latest.replay)
+        access = app.state.access
+        if self._credentials is not None:
+            access.adopt(self._credentials)  # the open page's login, `faea note`'s key: the same view's
         server = ViewServer(app, listener, [latest])
+        self._link = server.login_link()
         try:
             async with anyio.create_task_group() as tasks:
                 tasks.start_soon(lambda: server.serve(announce=False))
@@ -129,6 +154,8 @@ class LingeringView(NoView):
                     if read_again and self._over.is_set():  # the run is over: its films are written now
                         read_again, latest.view = False, FolderView(self.folder)
                         views.append(latest.view)
+                    if access.published is not None and published_key(self.url) != access.key:
+                        access.publish(self.url)  # the run's server withdrew the key it shares with this view
                     await anyio.sleep(POLL_S)
                 await server.stop()
                 tasks.cancel_scope.cancel()

@@ -14,7 +14,10 @@ The **view key** (256 random bits, new for every view) signs the login links, so
 can make one (`mint_code`) without asking the server. It lives only in the server's memory and in a
 file only its user can read (`key_file`: ``/tmp/faea-views-<uid>/view-<port>.json``, mode 0600 in a
 0700 folder), which `faea view-link` and `faea note` read: the same user gets in from any terminal,
-another local user cannot. The view's printed ``view:`` line is a login link.
+another local user cannot. The view's printed ``view:`` line is a login link. The file also keeps
+the cookies given and the login codes used (no more than the key already grants), so that the
+process that serves a finished run's page on the same port after it (`faea.launcher.view_linger`)
+takes the view over whole (`ViewAccess.adopt`): an open page keeps its login, a used link stays used.
 """
 
 from __future__ import annotations
@@ -95,6 +98,7 @@ class ViewAccess:
         self._cookies: OrderedDict[str, Principal] = OrderedDict()
         self._used: dict[str, float] = {}  # nonce -> expiry, for codes already traded
         self.published: Path | None = None
+        self._url = ""
 
     def cookie_name(self, port: int) -> str:
         # Cookies are not kept apart by port: each view's is named after its own, so two never clash.
@@ -125,7 +129,19 @@ class ViewAccess:
         self._cookies[value] = principal
         while len(self._cookies) > MAX_COOKIES:
             self._cookies.popitem(last=False)
+        if self.published is not None:  # the file follows: a view taken over keeps this login
+            with contextlib.suppress(OSError, ViewAccessError):
+                self.publish(self._url)
         return value
+
+    def adopt(self, record: dict[str, Any]) -> None:
+        """Take over a view whose published record (`published_record`) this is: its key, the cookies it
+        gave and the login codes used in it."""
+        self.key = str(record["key"])
+        cookies = record.get("cookies") if isinstance(record.get("cookies"), dict) else {}
+        self._cookies = OrderedDict((str(v), Principal(str(p))) for v, p in cookies.items())
+        used = record.get("used") if isinstance(record.get("used"), dict) else {}
+        self._used = {str(n): float(e) for n, e in used.items() if isinstance(e, int | float)}
 
     async def principal_of(self, cookie: str | None, authorization: str | None) -> Principal | None:
         """Whom a request speaks for, from its cookie or its bearer credential (None: nobody)."""
@@ -151,9 +167,10 @@ class ViewAccess:
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         descriptor = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         with os.fdopen(descriptor, "w") as out:
-            json.dump({"url": url, "key": self.key, "pid": os.getpid()}, out)
+            cookies = {value: principal.name for value, principal in self._cookies.items()}
+            json.dump({"url": url, "key": self.key, "pid": os.getpid(), "cookies": cookies, "used": self._used}, out)
         os.replace(tmp, path)
-        self.published = path
+        self.published, self._url = path, url
 
     def withdraw(self) -> None:
         if self.published is not None:
@@ -187,15 +204,20 @@ def key_file(url: str) -> Path:
     return view_dir() / f"view-{port}.json"
 
 
-def published_key(url: str) -> str | None:
-    """The key of the view at `url`, if this user's server published it (None: none, or not readable)."""
+def published_record(url: str) -> dict[str, Any] | None:
+    """What this user's view at `url` published (`ViewAccess.publish`), or None (none, or not readable)."""
     try:
         path = key_file(url)
         record = json.loads(path.read_text()) if path.is_file() else None
     except (OSError, ValueError, ViewAccessError):
         return None
-    key = record.get("key") if isinstance(record, dict) else None
-    return key if isinstance(key, str) else None
+    return record if isinstance(record, dict) and isinstance(record.get("key"), str) else None
+
+
+def published_key(url: str) -> str | None:
+    """The key of the view at `url`, if this user's server published it (None: none, or not readable)."""
+    record = published_record(url)
+    return None if record is None else record["key"]
 
 
 def announce_when_published(url: str, timeout_s: float = 600.0) -> threading.Thread:

@@ -252,7 +252,7 @@ async def test_faea_view_opens_a_failed_run_on_the_end_of_its_last_try(tmp_path:
     driver = await anyio.to_thread.run_sync(browser)
     page = Page(driver)
     try:
-        await page.run(lambda: driver.get(url))
+        await page.run(lambda: driver.get(browser_link(url)))
         assert await page.until(CONTRAST.strip().replace("\n", " ").join(["(() => {", "})()"]), 60) > 30, "not blank"
         note = await page.value("document.getElementById('frame-note').textContent")
         assert note == "by deterministic replay of try 2 (the end of try 2)", note
@@ -294,26 +294,28 @@ async def test_faea_view_of_a_parent_folder_lists_its_sessions_runs_and_batches(
         process.wait(timeout=30)
 
 
-async def test_faea_run_view_linger_keeps_the_page_after_the_run(tmp_path: Path):
+async def test_faea_run_view_linger_answers_after_the_run(tmp_path: Path):
+    """`faea run --view-linger`: after the run the view answers (the run's session, finished, and the film
+    of its failed try), `faea note` is refused in words, and Ctrl-C ends it with the run's exit status.
+    (An open page following the hand-over: tests/launcher/test_view_linger.py.)"""
     import threading
 
     command = ("run", "--benchmark", "fake", "--task", "pick-place", "--agent", "scripted", "--out", str(tmp_path))
-    limits = ("--max-episode-steps", "5", "--max-tries", "1", "--view-linger", "30")
+    limits = ("--max-episode-steps", "5", "--max-tries", "1", "--view-linger", "120")  # Ctrl-C ends it sooner
     process = subprocess.Popen(
         faea_command(*command, *limits), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     lines: list[str] = []
     assert process.stderr is not None
     threading.Thread(target=lambda: lines.extend(process.stderr or []), daemon=True).start()
-    driver = await anyio.to_thread.run_sync(browser)
-    page = Page(driver)
     try:
         with anyio.fail_after(120):
-            while not any("the run is over; its view stays at" in line for line in lines):
+            while not (over := [line for line in lines if "the run is over; its view stays at" in line]):
                 assert process.poll() is None, "".join(lines)
-                await anyio.sleep(0.2)
-        url = next(line.split()[1] for line in lines if line.startswith("view: "))
-        assert f"its view stays at {url} for 30 s" in "".join(lines)
+                await anyio.sleep(0.1)
+        link = over[0].split("stays at ")[1].split()[0]
+        url = base_of(link)
+        assert link.startswith(f"{url}login?code=") and over[0].rstrip().endswith("for 120 s")
         status, listing = await fetch(url + "api/sessions")
         assert status == 200 and [s["live"] for s in listing["sessions"]] == [False], "the run's session, finished"
         with anyio.fail_after(30):  # the folder is read again once the run is over: its failed try's film shows
@@ -324,16 +326,10 @@ async def test_faea_run_view_linger_keeps_the_page_after_the_run(tmp_path: Path)
                 await anyio.sleep(0.2)
         refused = await anyio.to_thread.run_sync(lambda: note(url, "too late?"))
         assert refused.returncode == 2 and "this session has finished: it can be watched, not steered" in refused.stderr
-        await page.run(lambda: driver.get(url))
-        assert await page.until("document.getElementById('live-pill').textContent === 'finished'")
-        assert await page.until(CONTRAST.strip().replace("\n", " ").join(["(() => {", "})()"]), 60) > 30
         process.send_signal(signal.SIGINT)  # Ctrl-C ends the linger: the run's own exit status
         assert process.wait(timeout=30) == 1, "".join(lines)
-        assert await page.until("document.getElementById('live-pill').textContent.startsWith('connection lost')")
-        errors = [e["message"] for e in await page.run(lambda: driver.get_log("browser")) if "Uncaught" in e["message"]]
-        assert not errors, errors
+        assert process.stdout is not None and json.loads(process.stdout.read())["success"] is False
     finally:
-        await anyio.to_thread.run_sync(driver.quit)
         if process.poll() is None:
             process.kill()
             process.wait(timeout=30)
