@@ -327,9 +327,8 @@ class SimSession:
         if reply.recorded_frames:
             result["recorded_frames"] = reply.recorded_frames
         if reply.segments and reply.segments[-1].cancelled:
-            result["stopped_by"] = self.call.summary["stopped_by"] = (
-                "timeout" if stopped_by == "timeout" else current.stopper
-            )
+            stopper = "timeout" if stopped_by == "timeout" else current.stopper
+            result["stopped_by"] = self.call.summary["stopped_by"] = stopper
             if stopped_by == "timeout":
                 notes.append(
                     f"the step timeout (--step-timeout {self.config.step_timeout:g} s) stopped this call after "
