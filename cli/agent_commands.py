@@ -15,6 +15,7 @@ from faea.agent_config import DEFAULT_MODEL, SERVER_NAME, AgentSettings, mcp_con
 from faea.cli.arguments import (
     add_condition_args,
     add_view_args,
+    add_view_linger_arg,
     agent_choice,
     agent_grid,
     agent_names,
@@ -71,6 +72,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_task,
         task_folder,
     )
+    from faea.launcher.view_linger import lingering_view
 
     check_task(args.benchmark, args.task)
     agent = choose_agent(args.agent)[0]
@@ -83,17 +85,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     # The scripted agent's server prints its own view: line; an agent host's server's stderr is not shown.
     view_port = view_port_of(args, fixed=True, announce=agent != "scripted")
     settings = dataclasses.replace(settings, view_port=view_port)
-    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent)
+    request = RunRequest(args.benchmark, args.task, args.seed, args.prompt, settings, args.agent, args.failure_videos)
     folder = fresh_folder(task_folder(check_out(args.out), request))
+    keeper = lingering_view(settings.view_port, folder, args.view_linger)  # the page outlives the run
     try:
         meta = anyio.run(lambda: run_task(request, folder, on_notice=notice))
     except KeyboardInterrupt:
+        keeper.stop()
         print(f"faea: interrupted; what was written is in {folder}", file=sys.stderr)
         return 130
     except Exception as exc:
         why = str(exc) if isinstance(exc, FaeaError) else describe_error(exc)  # ours: the message says what to do
         print(f"faea: the run failed: {why}\nfaea: what was written is in {folder}", file=sys.stderr)
-        return 1
+        return keeper.linger(1)
     print(
         json.dumps(
             {
@@ -107,7 +111,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     elif not meta["success"]:
         print(f"faea: the task was not solved ({meta.get('stop_reason')})", file=sys.stderr)
     print(f"faea: results in {folder}", file=sys.stderr)
-    return 0 if meta["success"] else 1
+    return keeper.linger(0 if meta["success"] else 1)
 
 
 def host_label(agent: str) -> str:
@@ -220,7 +224,7 @@ def cmd_debug(args: argparse.Namespace) -> int:
         agent="human",
         session_dir=session_dir,
         allow_task_switch=True,
-        view_port=view_port_of(args, fixed=True),
+        view_port=view_port_of(args, fixed=True, announce=False),  # the server prints it on this terminal
         tools=args.tools if args.tools != "primitives" else None,
     )
     print(f"faea: this session's files go to {session_dir}", file=sys.stderr)
@@ -255,6 +259,12 @@ def add_agent_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--time-limit", type=positive_float, default=1800.0, help="seconds per task (default 1800)")
     p.add_argument("--max-budget", type=positive_float, default=10.0, help="USD per task (default 10)")
     p.add_argument("--coding-tools", action="store_true", help="also allow Bash/Read/Write/Edit (off by default)")
+    p.add_argument(
+        "--failure-videos",
+        choices=["last", "all", "none"],
+        default="last",
+        help="a run that fails: film its last try, all its tries, or none, by replay after the run (default last)",
+    )
     if p.prog.endswith("batch"):
         p.add_argument("--out", help="the batch's folder (default: a new runs/batch-<time>/); the same --out resumes")
     else:
@@ -271,6 +281,7 @@ def add_agent_commands(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--seed", type=non_negative_int, default=0)
     add_agent_args(run)
     add_view_args(run)
+    add_view_linger_arg(run)
     run.set_defaults(func=cmd_run)
 
     config = sub.add_parser("mcp-config", help="write a host's MCP config (Claude, Codex, Gemini) for one task")

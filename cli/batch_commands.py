@@ -207,7 +207,8 @@ class _Sweep:
         folder, _ = self.prepare(index)
         self.current = index
         point, tier, agent = self.points[index]
-        template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, settings_of(args, point, tier), agent)
+        settings = settings_of(args, point, tier)
+        template = RunRequest(args.benchmark, tasks[0].id, 0, args.prompt, settings, agent, args.failure_videos)
         progress = Progress(len(tasks) * len(seeds))
         await run_batch(template, tasks, seeds, folder, engine.capacity, progress, engine=engine)
         self.report(index)

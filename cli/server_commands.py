@@ -13,6 +13,7 @@ from faea.cli.arguments import (
     add_condition_args,
     add_task_args,
     add_view_args,
+    add_view_linger_arg,
     episode_limit,
     fail,
     port,
@@ -106,20 +107,20 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
-    from faea.server.episode import EpisodeFormatError, load_episode
+    from faea.server.episode import EpisodeFormatError, find_episode, load_episode
     from faea.server.replay import UnknownCameraError, claimed_digest_near, replay
     from faea.server.worker import WorkerError
 
     path = Path(args.episode)
     if path.suffix in (".hdf5", ".h5"):
         return _replay_demos(path, args.demo)
-    episode = load_episode(path)  # exit 2 with the reason when it is not a valid episode
+    episode_path = find_episode(path, args.try_index)
+    episode = load_episode(episode_path)  # exit 2 with the reason when it is not a valid episode
     try:
         check_task(episode["benchmark"], episode["task"])
     except UnknownNameError as exc:  # not an episode of anything this installation has
         raise EpisodeFormatError(f"{path}: {exc}") from None
-    episode_path = path / "episode.json" if path.is_dir() else path
-    claimed = claimed_digest_near(episode_path)
+    claimed = claimed_digest_near(episode_path, episode)
     video = Path(args.video) if args.video else None
     try:
         report = anyio.run(lambda: replay(episode, video=video, camera=args.camera, claimed_digest=claimed))
@@ -130,6 +131,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
     print(json.dumps(report))
     for difference in report["differences"]:
         print(f"faea: the replay does not reproduce the episode: {difference}", file=sys.stderr)
+    if report["reproduced"] and "try" in report:
+        print(
+            f"faea: try {report['try']} ({report['outcome']}) reproduces: the replay ends in the same state",
+            file=sys.stderr,
+        )
     return 0 if report["reproduced"] else 1
 
 
@@ -180,18 +186,33 @@ def _bar(name: str) -> Any:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    """The scripted agent over stdio, its session folder where `faea run` puts a run's
+    (``<out>/<benchmark>/<task>/seed-<S>``, ``.run-2``, ... when taken; docs/layouts.md)."""
     import anyio
 
+    from faea.launcher.run import RunRequest, fresh_folder, task_folder
     from faea.launcher.scripted import solve_over_stdio
+    from faea.launcher.view_linger import lingering_view
 
     check_task(args.benchmark, args.task)
-    report = anyio.run(
-        lambda: solve_over_stdio(
-            args.benchmark, args.task, seed=args.seed, out=Path(args.out), video=not args.no_video, tools=args.tools
-        )
-    )
-    print(json.dumps(report))
-    return 0 if report["success"] else 1
+    folder = fresh_folder(task_folder(Path(args.out), RunRequest(args.benchmark, args.task, args.seed)))
+    port = view_port_of(args, fixed=True, announce=False)  # the server prints its view: line on this terminal
+    keeper = lingering_view(port, folder, args.view_linger)
+    serve = {"max_episode_steps": args.max_episode_steps, "view_port": port}
+    try:
+        report = anyio.run(
+            lambda: solve_over_stdio(
+                args.benchmark, args.task, seed=args.seed, session_dir=folder, video=not args.no_video,
+                tools=args.tools, max_tries=args.max_tries, **serve,
+            )
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        keeper.stop()
+        print(f"faea: interrupted; what was written is in {folder}", file=sys.stderr)
+        return 130
+    print(json.dumps({**report, "output_dir": str(folder)}))
+    print(f"faea: results in {folder}", file=sys.stderr)
+    return keeper.linger(0 if report["success"] else 1)
 
 
 def _add_serve_args(serve: argparse.ArgumentParser) -> None:
@@ -263,10 +284,17 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     tasks.set_defaults(func=cmd_tasks)
 
     rep = sub.add_parser(
-        "replay", help="re-run an episode in a fresh simulator; exit 0 if success reproduces, 1 if not, 2 if invalid"
+        "replay", help="re-run an episode in a fresh simulator; exit 0 if it reproduces, 1 if not, 2 if invalid"
     )
     rep.add_argument(
         "episode", help="an episode.json, a run or session folder holding one, or an HDF5 file `faea export` wrote"
+    )
+    rep.add_argument(
+        "--try",
+        dest="try_index",
+        type=positive_int,
+        help="replay try N of a run or session folder (episodes/try-N.json: any try, a failed one too), and check "
+        "that it ends in the same state",
     )
     rep.add_argument("--demo", help="HDF5: only this demo (default: every demo)")
     rep.add_argument("--video", help="also film the replay into this mp4")
@@ -282,6 +310,12 @@ def add_server_commands(sub: argparse._SubParsersAction) -> None:
     solve = sub.add_parser("solve", help="run the scripted agent on one task through `faea serve` over stdio")
     add_task_args(solve)
     solve.add_argument("--no-video", action="store_true")
+    solve.add_argument("--max-tries", type=positive_int, help="tries the agent may play (default 3)")
+    solve.add_argument(
+        "--max-episode-steps", type=episode_limit, help="control steps per try (default: the benchmark's)"
+    )
+    add_view_args(solve)
+    add_view_linger_arg(solve)
     solve.add_argument(
         "--tools", type=tool_tier, default="primitives", help="skills: serve the skill tier, and plan over it (LIBERO)"
     )
