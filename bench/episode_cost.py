@@ -4,7 +4,7 @@ Keeping every try (``episodes/try-N.json``, docs/layouts.md) costs in two places
 against the code without it, interleaved call by call so that both share the machine's load:
 
 * the worker: after every reset and step call it hashes the simulator's whole state
-  (`faea.server.state_digest`). Measured in process, on `Simulation` itself: the same step calls
+  (`faea.server.child.state_digest`). Measured in process, on `Simulation` itself: the same step calls
   with the digest and with it replaced by nothing;
 * the session: after every call it rewrites the try's episode (actions, outcome, digest, final state)
   and meta.json's ``tries``. Measured through the MCP tools on two sessions of the same task (real
@@ -36,12 +36,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
 from faea.adapters.driver import Segment
-from faea.server import protocol, simulation
-from faea.server.session import ServerConfig
-from faea.server.session_folder import SessionFolder, success_episode
-from faea.server.sessions import LOCAL_SESSION, SessionRegistry
-from faea.server.state_digest import state_digest
-from faea.server.tools import build_server
+from faea.server import protocol
+from faea.server.child import simulation
+from faea.server.child.state_digest import state_digest
+from faea.server.mcp.tools import build_server
+from faea.server.session.folder import SessionFolder, success_episode
+from faea.server.session.registry import LOCAL_SESSION, SessionRegistry
+from faea.server.session.session import ServerConfig
 
 TASKS = {"metaworld": "pick-place-v3", "libero": "libero_object/0", "robosuite": "Lift", "maniskill": "PickCube-v1"}
 

@@ -85,9 +85,9 @@ async def measure(url: str, server_pid: int) -> dict:
     ):
         await other.call_tool("reset", {})
         idle = await _latencies(other, seconds=3.0)
-        others = set(_children(server_pid, "faea.server.worker"))
+        others = set(_children(server_pid, "faea.server.child"))
         await filming.call_tool("reset", {})
-        (worker,) = set(_children(server_pid, "faea.server.worker")) - others
+        (worker,) = set(_children(server_pid, "faea.server.child")) - others
         started = await filming.call_tool("record", {"action": "start", "width": SIZE, "height": SIZE})
         assert not started.is_error, started.content[0].text
         done = anyio.Event()

@@ -38,8 +38,8 @@ SUITES = {"maniskill": (MANISKILL, [5, 6, 7, 8, 9]), "robosuite": (ROBOSUITE, [1
 
 async def one(benchmark: str, task: str, seed: int, root: Path, replay_successes: bool) -> dict[str, Any]:
     from faea.launcher.scripted import solve_over_stdio
-    from faea.server.episode import load_episode
     from faea.server.replay import replay
+    from faea.server.session.episode import load_episode
 
     out = root / f"{benchmark}-{task}-{seed}"
     started = time.perf_counter()

@@ -37,8 +37,8 @@ INIT_STATES = (4, 5)
 async def goal_run(task: str, seed: int, tier: str = "skills") -> dict[str, Any]:
     from mcp.client import Client
 
-    from faea.server.session import ServerConfig
-    from faea.server.tools import build_server
+    from faea.server.mcp.tools import build_server
+    from faea.server.session.session import ServerConfig
     from faea.skills.agent import solve
     from faea.skills.goal_client import GoalRun, solve_goal
     from faea.skills.mcp_tools import McpTools

@@ -28,9 +28,9 @@ from mcp.client import Client
 sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
-from faea.server.session import ServerConfig
-from faea.server.sessions import SessionRegistry
-from faea.server.tools import build_server
+from faea.server.mcp.tools import build_server
+from faea.server.session.registry import SessionRegistry
+from faea.server.session.session import ServerConfig
 
 MODES = ("no view", "unwatched", "watched")
 

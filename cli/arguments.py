@@ -60,7 +60,7 @@ def port(text: str) -> int:
 
 
 def episode_limit(text: str) -> int:
-    from faea.server.episode import MAX_EPISODE_STEPS
+    from faea.server.session.episode import MAX_EPISODE_STEPS
 
     value = positive_int(text)
     if value > MAX_EPISODE_STEPS:
@@ -69,7 +69,7 @@ def episode_limit(text: str) -> int:
 
 
 def perturbation(text: str) -> object:
-    from faea.server.perturb import PerturbationError, parse_perturbation
+    from faea.server.session.perturb import PerturbationError, parse_perturbation
 
     try:
         return parse_perturbation(text)
@@ -78,7 +78,7 @@ def perturbation(text: str) -> object:
 
 
 def perturbation_grid(text: str) -> object:
-    from faea.server.perturb import PerturbationError, parse_grid
+    from faea.server.session.perturb import PerturbationError, parse_grid
 
     try:
         return parse_grid(text)
@@ -95,7 +95,7 @@ def safety_limits(text: str) -> object:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers (`faea.server.skill_tools`)
+TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers (`faea.server.mcp.skill_tools`)
 
 
 def tool_tier(text: str) -> str:
@@ -142,7 +142,7 @@ def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> N
     """--perturb, --observation, --tools, --safety (docs/robustness.md); `grid`: --perturb and --tools
     may span a grid."""
     from faea.server.observation import MODES
-    from faea.server.perturb import PROFILES
+    from faea.server.session.perturb import PROFILES
 
     sweep = " ('/' between values sweeps a grid: noise=0/0.01/0.02)" if grid else ""
     parser.add_argument(

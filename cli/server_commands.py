@@ -27,7 +27,7 @@ from faea.contract.errors import UnknownNameError
 
 def server_config(args: argparse.Namespace) -> Any:
     """The `ServerConfig` of `faea serve`'s arguments (also what a batch builds its in-process server from)."""
-    from faea.server.session import ServerConfig
+    from faea.server.session.session import ServerConfig
 
     return ServerConfig(
         benchmark=args.benchmark,
@@ -49,8 +49,8 @@ def server_config(args: argparse.Namespace) -> Any:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from faea.server.auth import http_security
-    from faea.server.transport import serve_http, serve_stdio
+    from faea.server.http.auth import http_security
+    from faea.server.http.transport import serve_http, serve_stdio
 
     check_task(args.benchmark, args.task)
     if args.observation == "vision" and not getattr(get_benchmark(args.benchmark), "depth_cameras", False):
@@ -107,9 +107,9 @@ def cmd_tasks(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     import anyio
 
-    from faea.server.episode import EpisodeFormatError, find_episode, load_episode
     from faea.server.replay import UnknownCameraError, claimed_digest_near, replay
-    from faea.server.worker import WorkerError
+    from faea.server.session.episode import EpisodeFormatError, find_episode, load_episode
+    from faea.server.worker.handle import WorkerError
 
     path = Path(args.episode)
     if path.suffix in (".hdf5", ".h5"):

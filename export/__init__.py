@@ -24,7 +24,7 @@ from faea.contract.errors import FaeaError
 from faea.export.sources import Candidate, failed_tries, find_runs, qualify
 from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json
-from faea.server.pool import WorkerPool
+from faea.server.worker.pool import WorkerPool
 
 FORMATS = ("lerobot", "hdf5", "maniskill")
 
@@ -112,7 +112,7 @@ class Exporter:
         self.log = open(options.out / "export.log", "ab")  # noqa: SIM115 - closed in close()/abort()
         self._sinks: dict[str, Any] = {}
         # Warm simulators: an episode's re-run starts from a process that keeps its imports, and its
-        # scene when the task is the same (reset, proven equal to a new one: `faea.server.pool`).
+        # scene when the task is the same (reset, proven equal to a new one: `faea.server.worker.pool`).
         self.workers = WorkerPool(max(1, options.parallel), log=self.log)
         self._created: set[Path] = set()  # files and folders this export began: appended to, never others
 

@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from faea.contract.errors import FaeaError
-from faea.server.episode import EpisodeFormatError, actions_digest, load_episode
 from faea.server.files import RefusedFileError, UnreadableFileError, read_json_object
+from faea.server.session.episode import EpisodeFormatError, actions_digest, load_episode
 
 
 class NoRunsError(FaeaError):

@@ -16,9 +16,9 @@ import numpy as np
 
 from faea.contract.errors import FaeaError
 from faea.server import protocol
-from faea.server.pool import WorkerSource
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments
-from faea.server.worker import Worker, WorkerError
+from faea.server.worker.handle import Worker, WorkerError
+from faea.server.worker.pool import WorkerSource
 
 CHUNK_STEPS = 64  # control steps per worker reply: at 2 x 128x128 images, about 6 MB a reply
 _AXES = {"_pos": ("x", "y", "z"), "_rpy": ("roll", "pitch", "yaw")}

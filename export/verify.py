@@ -17,7 +17,7 @@ import numpy as np
 from faea.export.trace import TraceError
 from faea.server import protocol
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S
-from faea.server.worker import Worker, WorkerError
+from faea.server.worker.handle import Worker, WorkerError
 
 
 def demo_names(path: Path) -> list[str]:

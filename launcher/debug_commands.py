@@ -55,7 +55,7 @@ COMMANDS: dict[str, Command] = {
 }
 ALIASES = {"get_obs": "obs", "check_success": "success", "exit": "quit"}
 TOOLS = ("reset", "get_obs", "step", "check_success", "record")
-SKILL_PARAMETERS = {  # each skill tool's positional arguments, in order (`faea.server.skill_tools`)
+SKILL_PARAMETERS = {  # each skill tool's positional arguments, in order (`faea.server.mcp.skill_tools`)
     "pick": ("object",),
     "place": ("object", "target", "relation"),
     "push": ("object", "target"),

@@ -12,7 +12,7 @@ other hosts, the server's own log for the scripted agent), transcript.jsonl (the
 its own format; the scripted agent has no transcript) beside transcript.normalized.jsonl (the same
 for every host), cli_stderr.log, and server/ (the server's own session folder and log).
 
-Given a warm `faea.server.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
+Given a warm `faea.server.worker.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
 server in this process (the same tools, over the SDK's in-memory transport rather than stdio) and
 the session and the replay take their simulator from the pool: no process starts and no simulator
 is imported per run. A host keeps its own `faea serve` over stdio (its CLI runs it) with a fresh
@@ -34,9 +34,9 @@ from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
 from faea.launcher.hosts import SCRIPTED, get_host
 from faea.prompts import PILOT_MAX_TRIES, render, skill_tier
-from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
-from faea.server.pool import COLD, WorkerSource
+from faea.server.session.config import ServerConfig
+from faea.server.worker.pool import COLD, WorkerSource
 from faea.skills import NoSkillError
 
 AgentChoice = Literal["auto", "claude", "codex", "gemini", "scripted"]
@@ -155,7 +155,7 @@ def _scripted_server(
     process (its session on the batch's live view, with `live`)."""
     if workers is None:
         return argv
-    from faea.server.tools import build_server
+    from faea.server.mcp.tools import build_server
 
     return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers, live=live)
 
@@ -164,7 +164,7 @@ def server_config_for(benchmark: str, task: str, **serve: Any) -> ServerConfig:
     """The `ServerConfig` that ``faea serve`` builds from `serve_args(benchmark, task, **serve)`, built here
     without the command line (tests/launcher/test_run.py checks that the two agree)."""
     from faea.adapters.safety import parse_limits
-    from faea.server.perturb import parse_perturbation
+    from faea.server.session.perturb import parse_perturbation
 
     perturb, safety = serve.pop("perturb", None), serve.pop("safety", None)
     observation = serve.pop("observation", None) or "state"
@@ -292,8 +292,8 @@ async def verify(
     """Success as the server recorded it, confirmed by replaying the episode in a fresh simulator
     (a new process, or a warm pool's simulator reset to a state proven equal to a new one's); a run
     that did not succeed has its `failures` filmed by replay (`film_failures`)."""
-    from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import replay
+    from faea.server.session.episode import EpisodeFormatError, load_episode
 
     unverified = {"success": False, "server_success": None, "replay_success": None, "num_tries": 0}
     server_meta_path = server_dir / "meta.json"
@@ -348,9 +348,9 @@ async def film_failures(
     """Film a failed run's tries (`which`: the last, or all) by replaying their episodes once the run
     is over, so the agent's time is not spent on it: ``videos/try-N.mp4``, each with whether its replay
     ended in the try's own final state (``reproduced``), its camera and how it plays."""
-    from faea.server.episode import EpisodeFormatError, load_episode
     from faea.server.replay import replay
-    from faea.server.worker import WorkerError
+    from faea.server.session.episode import EpisodeFormatError, load_episode
+    from faea.server.worker.handle import WorkerError
 
     tries = [t["try"] for t in server_meta.get("tries") or [] if isinstance(t, dict) and isinstance(t.get("try"), int)]
     films = []

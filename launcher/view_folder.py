@@ -26,7 +26,7 @@ from faea.launcher.report import MANIFEST, collect_runs
 from faea.launcher.view_replay import ReplayFrames, episodes_of
 from faea.server.files import MAX_LOG_BYTES, UnreadableFileError, read_bounded, read_json_object
 from faea.server.live.hub import SessionLive
-from faea.server.worker import WorkerError
+from faea.server.worker.handle import WorkerError
 
 _VIDEO = re.compile(r"try-(\d+)-t(\d+)(?:-\d+)?\.mp4$")
 BATCH = "_batch"  # the files route's name for a batch's own files (its report)

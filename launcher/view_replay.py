@@ -16,10 +16,10 @@ import anyio
 
 from faea.adapters.driver import Segment
 from faea.server import protocol
-from faea.server.episode import EpisodeFormatError, load_episode
 from faea.server.files import RefusedFileError, UnreadableFileError
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments
-from faea.server.worker import Worker
+from faea.server.session.episode import EpisodeFormatError, load_episode
+from faea.server.worker.handle import Worker
 
 FRAME_SIZE = (320, 240)
 

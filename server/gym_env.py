@@ -15,7 +15,7 @@ a field a perturbation dropped reads NaN), and, with ``cameras``, an ``images`` 
 ``info["success"]`` is the benchmark's own check; ``terminated`` when it holds, ``truncated`` when
 the benchmark's episode limit is used up; the reward is 1.0 on success, else 0.0.
 
-It runs a real `faea.server.session.SimSession`: the same simulator worker process, the same seeds
+It runs a real `faea.server.session.session.SimSession`: the same simulator worker process, the same seeds
 (``reset(seed=s)`` is the MCP tools' ``reset(seed=s)``; without a seed, the env's own seed again), and
 the same session folder under ``out`` (tool-call log, meta.json, and ``episode.json`` for each
 successful episode), so a policy's rollouts replay (`faea replay`) and export (`faea export`) like an
@@ -38,9 +38,9 @@ from gymnasium import spaces
 from pydantic import ValidationError
 
 from faea.contract.errors import FaeaError
-from faea.server.config import ServerConfig
 from faea.server.files import jsonable
-from faea.server.session import Segment, SimSession
+from faea.server.session.config import ServerConfig
+from faea.server.session.session import Segment, SimSession
 
 ENV_ID = "faea/Sim-v0"
 

@@ -12,7 +12,7 @@ a robot knows without perception, as an agent on a real cell would:
 * `get_obs(camera=...)`: RGB, depth, and the camera's intrinsics and extrinsics
   (`faea.adapters.sensing.CameraModel`), so pixels can be back-projected to metres.
 
-Field roles (also used by `faea.server.perturb`): proprioception is every ``hand_*`` and
+Field roles (also used by `faea.server.session.perturb`): proprioception is every ``hand_*`` and
 ``gripper*`` field; goal fields are ``goal_pos`` and ``*_goal_pos``; an *object* is any other
 ``<name>_pos`` / ``<name>_rpy`` pair.
 """

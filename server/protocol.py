@@ -1,6 +1,6 @@
 """The pipe protocol between the server and one simulator worker process.
 
-The server (`faea.server.worker.Worker`) and the child (`faea.server.worker_process.serve`) share one
+The server (`faea.server.worker.handle.Worker`) and the child (`faea.server.child.serve.serve`) share one
 Unix socket pair. Every message is one frame: an 8-byte big-endian length, then that many bytes
 of a pickled pair ``(request id, dataclass from this module)`` (pickle is safe here: both ends are
 this package, on this machine, over a socket pair no one else holds). A reply carries the id of
@@ -12,7 +12,7 @@ is one request, one reply, in order:
 2. then any number of requests (`Reset`, `Observe`, `Step`, `Replay`, `CheckSuccess`, `Render`,
    `View`, `StartRecording`, `StopRecording`, `TraceStart`, `TraceNext`, `ReplayNative`), each answered
    `Ok(<the reply type named below>)` or `Failed(kind, message)`;
-3. a warm worker (`faea.server.pool`) is handed from session to session with another `Start`: the
+3. a warm worker (`faea.server.worker.pool`) is handed from session to session with another `Start`: the
    child then keeps its imports and either resets the simulator it holds (same task and settings, an
    adapter whose `clean_reset` is proven, nothing went wrong in it) or closes it and builds the new one;
 4. `Close` (no reply): the child saves any recording, closes the simulator and exits.
@@ -131,7 +131,7 @@ class StartRecording:
     every: int  # film every n-th control step
     fps: float
     max_frames: int
-    note: str = ""  # the video's comment metadata (`faea.server.recordings.Playback.note`)
+    note: str = ""  # the video's comment metadata (`faea.server.session.recordings.Playback.note`)
 
 
 @dataclass(frozen=True)
@@ -249,7 +249,7 @@ class ResetReply:
     state: dict[str, Any]
     scene: dict[str, Any]
     settle_steps: int
-    state_digest: str = ""  # of the simulator's whole state after the reset (`faea.server.state_digest`)
+    state_digest: str = ""  # of the simulator's whole state after the reset (`faea.server.child.state_digest`)
     state_digest_of: str = "sim_state"
 
 
@@ -269,7 +269,7 @@ class StepReply:
     recorded_frames: int = 0  # frames filmed during this call, when a recording runs
     delayed: dict[str, Any] | None = None  # with `Start.latency`: the state that many control steps ago
     safety_peaks: dict[str, float] = field(default_factory=dict)  # the largest values the supervisor saw
-    state_digest: str = ""  # of the simulator's whole state after the call (`faea.server.state_digest`)
+    state_digest: str = ""  # of the simulator's whole state after the call (`faea.server.child.state_digest`)
 
 
 @dataclass(frozen=True)
@@ -358,7 +358,7 @@ class TraceHead:
 class TraceChunk:
     steps: list[TracedStep]
     final: Observation | None  # after the last step, with the last chunk
-    state_digest: str = ""  # with the last chunk: of the simulator's whole state (`faea.server.state_digest`)
+    state_digest: str = ""  # with the last chunk: of the simulator's whole state (`faea.server.child.state_digest`)
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,11 @@
 This is the independent check of any success claim: it uses only the episode and the
 benchmark, none of the session that produced it. An episode of a successful try up to its success
 (``episode.json``) reproduces when success first holds at its recorded step; any try's episode
-(``episodes/try-N.json``, `faea.server.episode.TRY_FORMAT`) when, besides, its success (or its
+(``episodes/try-N.json``, `faea.server.session.episode.TRY_FORMAT`) when, besides, its success (or its
 absence) repeats and the replay ends in the same simulator state (the same digest,
-`faea.server.state_digest`); a different end names the state fields that differ. The simulator runs in its own worker process,
+`faea.server.child.state_digest`); a different end names the state fields that differ. The simulator runs in its own worker process,
 as in a session, through the same reset-and-settle and segment code; the run is bounded by the
-episode's own limit (`faea.server.episode` refuses a file that exceeds it).
+episode's own limit (`faea.server.session.episode` refuses a file that exceeds it).
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ import numpy as np
 from faea.adapters.driver import Segment
 from faea.contract.errors import FaeaError
 from faea.server import protocol
-from faea.server.episode import TRY_FORMAT, EpisodeFormatError, actions_digest
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
-from faea.server.pool import COLD, WorkerSource
-from faea.server.recordings import Playback, playback
-from faea.server.worker import Worker
+from faea.server.session.episode import TRY_FORMAT, EpisodeFormatError, actions_digest
+from faea.server.session.recordings import Playback, playback
+from faea.server.worker.handle import Worker
+from faea.server.worker.pool import COLD, WorkerSource
 
 
 class UnknownCameraError(FaeaError):
@@ -66,7 +66,7 @@ async def replay(
     With `video`, the replay is filmed (H.264) from `camera` (default: the adapter's first).
     `claimed_digest` (meta.json's ``episode_digest``) is compared with the episode's actions.
     `workers`: a fresh process by default; a batch passes its warm pool, whose simulator starts the
-    replay from a reset proven equal to a new one (`faea.server.pool`).
+    replay from a reset proven equal to a new one (`faea.server.worker.pool`).
     """
     run = segments(episode)
     total = sum(s.max_steps for s in run)
@@ -91,7 +91,7 @@ async def _start_filming(
     worker: Worker, episode: dict[str, Any], video: Path, camera: str | None, size: tuple[int, int]
 ) -> tuple[str, Playback]:
     """Film the replay into `video` from `camera` (default: the adapter's first), every control step a
-    frame (`faea.server.recordings.playback`); returns the camera and how the video plays."""
+    frame (`faea.server.session.recordings.playback`); returns the camera and how the video plays."""
     assert worker.info is not None
     if camera is not None and camera not in worker.info.cameras:
         raise UnknownCameraError(

@@ -1,7 +1,7 @@
 """The seam between the skill library and a simulator session: the tools of the FAEA loop.
 
 Skills and the scripted agent drive a session only through `Tools`: over MCP for the scripted agent
-(`faea.skills.mcp_tools`), in-process for the server's skill tier (`faea.server.skill_tools`). Each
+(`faea.skills.mcp_tools`), in-process for the server's skill tier (`faea.server.mcp.skill_tools`). Each
 method returns the tool's result as the contract gives it (`faea.contract`), as a dict.
 """
 

@@ -30,7 +30,7 @@ MAY_IMPORT = {
     "faea.skills": {"faea.skills", "faea.contract"},
     "faea.agent_config": {"faea.agent_config"},
     "faea.prompts": {"faea.prompts", "faea.adapters", "faea.contract"},
-    # The server serves the prompt templates as MCP prompts (`faea.server.host_features`).
+    # The server serves the prompt templates as MCP prompts (`faea.server.mcp.host_features`).
     "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
     "faea.launcher": {
@@ -116,6 +116,90 @@ def test_no_module_imports_what_its_package_may_not_even_inside_a_function():
     assert not problems, "imports against the package table (MAY_IMPORT):\n" + "\n".join(problems)
 
 
+# --- inside faea.server: roles, and the process boundary -----------------------------------------
+
+# Each role of server/ (a subpackage, or a shared module at its root) and the roles it may import
+# (docs/architecture.md). The process boundary is the rule: the child side (what runs in the
+# simulator's process) imports neither the MCP SDK nor the session; the MCP face reaches the simulator
+# only through the session (never the worker or the child); the session knows no face.
+SHARED = {"protocol", "observation", "images", "files"}  # both sides of the pipe read these
+SERVER_MAY_IMPORT = {
+    "protocol": SHARED,
+    "observation": SHARED,
+    "images": SHARED,
+    "files": SHARED,
+    "child": {"child"} | SHARED,
+    "worker": {"worker"} | SHARED,
+    "session": {"session", "worker"} | SHARED,
+    "live": {"live", "session", "worker", "http"} | SHARED,
+    "mcp": {"mcp", "session", "live"} | SHARED,
+    "http": {"http", "mcp", "session", "live"} | SHARED,
+    "replay": {"replay", "session", "worker"} | SHARED,
+    "gym_env": {"gym_env", "session"} | SHARED,
+}
+# Web and MCP libraries belong to the faces: the session, the worker and the child stay plain Python.
+FACE_LIBRARIES = {"mcp", "mcp_types", "starlette", "uvicorn", "sse_starlette"}
+FACES = {"mcp", "http", "live"}
+
+
+def server_role(path: Path, server: Path) -> str:
+    """The role of a module of server/: its subpackage, or (at the root) its own name."""
+    parts = path.relative_to(server).parts
+    return parts[0] if len(parts) > 1 else path.stem
+
+
+def server_role_violations(server: Path) -> list[str]:
+    """Every import in server/ (functions included) against `SERVER_MAY_IMPORT` and `FACE_LIBRARIES`."""
+    problems = []
+    for path in sorted(server.rglob("*.py")):
+        role = server_role(path, server)
+        if path.name == "__init__.py" and path.parent == server:
+            continue
+        allowed = SERVER_MAY_IMPORT.get(role)
+        if allowed is None:
+            problems.append(f"{path.relative_to(server)}: role {role!r} has no row in SERVER_MAY_IMPORT")
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == "faea.server":
+                names = [f"faea.server.{alias.name}" for alias in node.names]  # `from faea.server import protocol`
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                parts = name.split(".")
+                if parts[:2] == ["faea", "server"] and len(parts) > 2 and parts[2] not in allowed:
+                    problems.append(f"{path.relative_to(server)} ({role}) imports {name}")
+                if parts[0] in FACE_LIBRARIES and role not in FACES:
+                    problems.append(f"{path.relative_to(server)} ({role}) imports {name}, a face's library")
+    return sorted(set(problems))
+
+
+def test_each_role_of_the_server_imports_only_what_it_may():
+    problems = server_role_violations(ROOT / "server")
+    assert not problems, "imports against the server's roles (SERVER_MAY_IMPORT):\n" + "\n".join(problems)
+
+
+def test_a_child_that_imports_the_mcp_sdk_or_the_session_is_caught(tmp_path: Path):
+    server = tmp_path / "server"
+    (server / "child").mkdir(parents=True)
+    (server / "child" / "planted.py").write_text(
+        "def leak():\n    import mcp.types\n    from faea.server.session.session import SimSession\n"
+        "    from faea.server.mcp import tools\n"
+    )
+    (server / "mcp").mkdir()
+    (server / "mcp" / "reach.py").write_text("from faea.server.worker.handle import Worker\n")
+    problems = server_role_violations(server)
+    assert problems == [
+        "child/planted.py (child) imports faea.server.mcp",
+        "child/planted.py (child) imports faea.server.session.session",
+        "child/planted.py (child) imports mcp.types, a face's library",
+        "mcp/reach.py (mcp) imports faea.server.worker.handle",
+    ], problems
+
+
 # Only the scripted agent's MetaWorld strategy needs a simulator package outside a worker: it runs
 # MetaWorld's own expert policies (`metaworld.policies`) in the agent's process, which the issue
 # keeps (docs/metaworld.md). Importing metaworld brings MuJoCo with it. Nothing else may.
@@ -173,7 +257,7 @@ MAX_FUNCTION_LINES = 60
 # grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
 # new one may appear. Splitting them is issue 9's structure work, not this test's.
 MODULE_ALLOWANCE = {
-    "server/session.py": 445,  # one session: worker lifecycle, the five tools, its files
+    "server/session/session.py": 445,  # one session: worker lifecycle, the five tools, its files
 }
 FUNCTION_ALLOWANCE = {
     "launcher/run.py::run_task": 67,

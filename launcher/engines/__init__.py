@@ -14,7 +14,7 @@ from types import TracebackType
 from typing import Any, Protocol
 
 from faea.launcher.run import RunRequest, run_task
-from faea.server.pool import WorkerPool
+from faea.server.worker.pool import WorkerPool
 
 
 class Engine(Protocol):

@@ -15,7 +15,7 @@ Results reach the driver one of two ways (`results`):
   writes straight into it and only the meta travels.
 
 The driver decides what runs (the same selection, resume and summary as the local engine). In each
-Ray worker process the runs share one warm `WorkerPool` (`faea.server.pool`): a Ray worker that runs
+Ray worker process the runs share one warm `WorkerPool` (`faea.server.worker.pool`): a Ray worker that runs
 several tasks pays the simulator's process start and imports once.
 """
 
@@ -39,7 +39,7 @@ import anyio
 from faea.contract.errors import FaeaError
 from faea.launcher.batch import _set_aside
 from faea.launcher.run import RunRequest, describe_error, run_task
-from faea.server.pool import WorkerPool
+from faea.server.worker.pool import WorkerPool
 
 ResultsMode = Literal["driver", "shared"]
 DEFAULT_RETRIES = 3

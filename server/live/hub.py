@@ -23,10 +23,10 @@ import anyio
 from mcp_types import CallToolResult
 
 from faea.server import protocol
-from faea.server.calls import NotesFull
 from faea.server.files import capped, capped_value
-from faea.server.session import SessionError, SimSession
-from faea.server.worker import WorkerError
+from faea.server.session.calls import NotesFull
+from faea.server.session.session import SessionError, SimSession
+from faea.server.worker.handle import WorkerError
 
 MAX_TIMELINE = 5000  # calls a live session keeps for the page (its log on disk keeps them all)
 SNAPSHOT_CALLS = 500  # the latest calls a snapshot carries (the page's first view of a session)

@@ -1,7 +1,7 @@
 """Where a live view listens, and the bounds it keeps so that the MCP server beside it keeps working.
 
 The view's uvicorn runs `ViewProtocol`: a request must arrive whole within `REQUEST_TIMEOUT_S` of its
-first byte (`faea.server.http_timeouts`, as on ``/mcp``), and at most `MAX_VIEW_CONNECTIONS` are open at
+first byte (`faea.server.http.timeouts`, as on ``/mcp``), and at most `MAX_VIEW_CONNECTIONS` are open at
 once; a further one is answered 503 and closed at once. A view shares its process's file descriptors
 with the MCP server and its simulators: however many connections a client opens and leaves half
 sent, the view holds at most that many descriptors, for at most that long.
@@ -19,7 +19,7 @@ from typing import Any
 import anyio
 from starlette.applications import Starlette
 
-from faea.server.http_timeouts import BoundedH11Protocol
+from faea.server.http.timeouts import BoundedH11Protocol
 
 LOOPBACK = "127.0.0.1"
 MAX_VIEW_CONNECTIONS = 32  # a browser opens about 6 a page; scripts and `faea note` one each

@@ -20,6 +20,8 @@ def test_simulator_is_imported_only_when_used():
     import subprocess
     import sys
 
-    code = "import sys, faea.adapters, faea.server.tools; print('mujoco' in sys.modules, 'metaworld' in sys.modules)"
+    code = (
+        "import sys, faea.adapters, faea.server.mcp.tools; print('mujoco' in sys.modules, 'metaworld' in sys.modules)"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False False"

@@ -8,7 +8,7 @@ from pathlib import Path
 from faea.adapters.safety import SafetyLimits
 from faea.agent_config import AgentSettings, serve_args
 from faea.cli.main import build_parser
-from faea.server.perturb import Perturbation
+from faea.server.session.perturb import Perturbation
 from tests.cli.test_agent_commands import faea
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from faea.server.episode import actions_digest
+from faea.server.session.episode import actions_digest
 from tests.conftest import faea_command
 from tests.export.conftest import solve
 

@@ -77,7 +77,7 @@ def test_a_batchs_failed_runs_are_filmed_by_replay_after_the_run(tmp_path: Path)
     a frame, slowed to last 2 s (10 fps: 8x slower than real time), said in the file's metadata and in
     meta.json."""
     import_or_skip("metaworld", "MetaWorld is not installed")
-    from faea.server.recordings import MIN_FPS
+    from faea.server.session.recordings import MIN_FPS
     from tests.server.video_probe import probe
 
     env = {k: v for k, v in os.environ.items() if k not in API_KEY_VARIABLES}

@@ -196,7 +196,7 @@ def _mid_run_simulator(out: Path, deadline: float) -> tuple[int, Path]:
     while time.monotonic() < deadline:
         for entry in Path("/proc").iterdir():
             try:
-                if not entry.name.isdigit() or b"faea.server.worker" not in (entry / "cmdline").read_bytes():
+                if not entry.name.isdigit() or b"faea.server.child" not in (entry / "cmdline").read_bytes():
                     continue
                 log = Path(os.readlink(entry / "fd" / "1"))
                 parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])

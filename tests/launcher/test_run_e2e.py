@@ -13,9 +13,9 @@ import pytest
 
 from faea.agent_config import AgentSettings
 from faea.launcher.run import RunRequest, run_task
-from faea.server.episode import load_episode
-from faea.server.pool import WorkerPool
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
+from faea.server.worker.pool import WorkerPool
 from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 
 pytestmark = pytest.mark.anyio

@@ -12,8 +12,8 @@ import pytest
 
 from faea.agent_config import AgentSettings
 from faea.launcher.run import RunRequest, run_task
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from tests.launcher.fake_anthropic import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, offline_env
 from tests.launcher.goal_model import GoalModel
 

@@ -40,7 +40,7 @@ class Served:
     def workers(self) -> list[int]:
         """The simulator worker processes this server runs now."""
         found = subprocess.run(
-            ["pgrep", "-P", str(self.process.pid), "-f", "faea.server.worker"], capture_output=True, text=True
+            ["pgrep", "-P", str(self.process.pid), "-f", "faea.server.child"], capture_output=True, text=True
         ).stdout.split()
         return [int(pid) for pid in found]
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from tests.conftest import call_error, call_ok, import_or_skip, session_dir
 
 pytestmark = pytest.mark.anyio

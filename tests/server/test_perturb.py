@@ -14,9 +14,9 @@ import pytest
 
 from faea.adapters.fake import FakeBenchmark
 from faea.contract.rotations import angle_between, rpy_to_matrix
-from faea.server.episode import load_episode
-from faea.server.perturb import PROFILES, Perturbation, PerturbationError, parse_grid, parse_perturbation
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
+from faea.server.session.perturb import PROFILES, Perturbation, PerturbationError, parse_grid, parse_perturbation
 from tests.conftest import call_ok, connect, session_dir
 
 pytestmark = pytest.mark.anyio

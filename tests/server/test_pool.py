@@ -17,13 +17,13 @@ import pytest
 from faea.adapters.driver import Segment
 from faea.contract.segment import Segment as Move
 from faea.launcher.run import RunRequest, run_task
-from faea.server import pool as pool_module
 from faea.server import protocol
-from faea.server.episode import load_episode
-from faea.server.pool import WorkerPool
 from faea.server.replay import replay
-from faea.server.session import ServerConfig, SessionError, SimSession
-from faea.server.worker import Worker, WorkerCrashed
+from faea.server.session.episode import load_episode
+from faea.server.session.session import ServerConfig, SessionError, SimSession
+from faea.server.worker import pool as pool_module
+from faea.server.worker.handle import Worker, WorkerCrashed
+from faea.server.worker.pool import WorkerPool
 from tests.conftest import skip_unless_installed
 from tests.server.video_probe import probe
 

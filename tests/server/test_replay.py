@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from faea.server.episode import EpisodeFormatError, load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import EpisodeFormatError, load_episode
 from tests.conftest import call_ok, faea_command, session_dir
 
 pytestmark = pytest.mark.anyio

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from faea.adapters.safety import DEFAULT_LIMITS, SafetyLimitError, SafetyLimits, parse_limits
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills.agent import solve
 from tests.conftest import call_ok, connect, session_dir
 

@@ -15,8 +15,8 @@ import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
-from faea.server.session import ServerConfig
-from faea.server.sessions import SessionRegistry
+from faea.server.session.registry import SessionRegistry
+from faea.server.session.session import ServerConfig
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe
 
@@ -43,7 +43,7 @@ async def test_signal_mid_recording_saves_video_and_meta(tmp_path: Path, signum:
         workers = [
             int(p)
             for p in subprocess.run(
-                ["pgrep", "-P", str(server), "-f", "faea.server.worker"], capture_output=True, text=True
+                ["pgrep", "-P", str(server), "-f", "faea.server.child"], capture_output=True, text=True
             ).stdout.split()
         ]
         assert len(workers) == 1

@@ -10,8 +10,8 @@ import pytest
 
 from faea.agent_config import SIM_TOOLS, SKILL_TOOLS
 from faea.contract.skills import NEXT_MOVES, FailureReason
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills.tier import SKILLS
 from tests.conftest import call_ok, session_dir
 

@@ -112,7 +112,7 @@ async def test_record_writes_h264_video(client_factory, tmp_path: Path):
 
 
 def test_videos_play_at_most_30_fps_every_control_step_a_frame():
-    from faea.server.recordings import playback
+    from faea.server.session.recordings import playback
 
     metaworld = playback(80.0)  # MetaWorld's control rate: slower than real time, said so
     assert (metaworld.every, metaworld.fps, metaworld.slowdown) == (1, 30.0, 2.67)

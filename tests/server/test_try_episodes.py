@@ -16,11 +16,11 @@ from pathlib import Path
 import pytest
 from mcp.client import Client
 
-from faea.server.episode import TRY_FORMAT, EpisodeFormatError, actions_digest, load_episode, validate_episode
-from faea.server.pool import WorkerPool
+from faea.server.mcp.tools import build_server
 from faea.server.replay import replay
-from faea.server.session import ServerConfig
-from faea.server.tools import build_server
+from faea.server.session.episode import TRY_FORMAT, EpisodeFormatError, actions_digest, load_episode, validate_episode
+from faea.server.session.session import ServerConfig
+from faea.server.worker.pool import WorkerPool
 from tests.conftest import call_ok, faea_command, import_or_skip, require_maniskill, session_dir
 
 pytestmark = pytest.mark.anyio

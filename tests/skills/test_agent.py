@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from faea.launcher.scripted import solve_over_stdio
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills.agent import solve
 from tests.conftest import session_dir
 from tests.server.video_probe import probe

@@ -9,8 +9,8 @@ from typing import Any
 import pytest
 from mcp.client import Client
 
-from faea.server.session import ServerConfig
-from faea.server.tools import build_server
+from faea.server.mcp.tools import build_server
+from faea.server.session.session import ServerConfig
 from faea.skills import NoSkillError
 from faea.skills.goal_client import skill_calls, solve_goal
 from faea.skills.mcp_tools import McpTools

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills.agent import solve
 from tests.conftest import call_ok, session_dir
 from tests.server.video_probe import probe

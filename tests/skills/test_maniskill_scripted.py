@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from faea.adapters.registry import BenchmarkUnavailableError
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills.agent import solve
 from tests.conftest import import_or_skip, session_dir, skip_unless_installed
 from tests.server.video_probe import probe

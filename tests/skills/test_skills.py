@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills import NoSkillError
 from faea.skills.agent import solve
 from faea.skills.goals import GoalStrategy, plan

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills import NoSkillError, TryReport, covers
 from faea.skills.agent import play_try, solve
 from faea.skills.handling import plan_grasp

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.launcher.run import RunRequest, run_task
-from faea.server.pool import WorkerPool
+from faea.server.worker.pool import WorkerPool
 from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from tests.launcher.hosts.fake_gemini import FakeGeminiAPI
 from tests.launcher.hosts.fake_responses import FakeResponsesAPI

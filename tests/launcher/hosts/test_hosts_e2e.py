@@ -14,9 +14,9 @@ import pytest
 
 from faea.agent_config import SIM_TOOLS, AgentSettings
 from faea.launcher.run import RunRequest
-from faea.server.episode import load_episode
-from faea.server.pool import WorkerPool
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
+from faea.server.worker.pool import WorkerPool
 from tests.conftest import faea_command
 from tests.launcher.fake_anthropic import NOT_FOUND, RecordingProxy, ScriptedModel
 from tests.launcher.goal_model import GoalModel

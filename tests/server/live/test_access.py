@@ -166,6 +166,6 @@ async def test_a_local_views_key_is_readable_by_its_user_alone(tmp_path: Path):
 
 
 def test_without_tokens_every_local_client_is_one_client():
-    from faea.server.http_limits import client_key
+    from faea.server.http.limits import client_key
 
     assert client_key({"client": ("127.0.0.1", 5000)}) == client_key({"client": ("127.0.0.5", 6000)}) is None

@@ -13,8 +13,8 @@ from typing import Any
 import anyio
 import pytest
 
-from faea.server.calls import MAX_PENDING_NOTES, NOTE_CHARS_PER_CALL
 from faea.server.live.serving import MAX_VIEW_CONNECTIONS
+from faea.server.session.calls import MAX_PENDING_NOTES, NOTE_CHARS_PER_CALL
 from tests.conftest import call_error, call_ok, import_or_skip
 from tests.server.http_server import connect, ok, serve_http, view_url
 from tests.server.live.viewing import fetch, held_until_resumed, operator, viewed

@@ -24,9 +24,9 @@ import anyio
 from mcp.client import Client
 
 from faea.server.live.access import login_link, published_key
-from faea.server.session import ServerConfig
-from faea.server.sessions import SessionRegistry
-from faea.server.tools import build_server
+from faea.server.mcp.tools import build_server
+from faea.server.session.registry import SessionRegistry
+from faea.server.session.session import ServerConfig
 
 
 @asynccontextmanager

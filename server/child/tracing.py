@@ -21,7 +21,7 @@ from faea.adapters.base import Adapter, Proprioceptive, Restorable, StepInfo
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import matrix_to_quat, matrix_to_rpy
 from faea.server import protocol
-from faea.server.state_digest import state_digest
+from faea.server.child.state_digest import state_digest
 
 # The state fields that hold the gripper, in the order they are looked for.
 GRIPPER_FIELDS = ("gripper_opening", "gripper_closed")

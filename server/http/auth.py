@@ -29,7 +29,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcp.server.auth.middleware.bearer_auth import AuthenticatedUser
 from mcp.server.auth.provider import AccessToken
 from mcp.server.transport_security import TransportSecuritySettings
 
@@ -69,11 +68,6 @@ class StaticTokenVerifier:
         if matched is None:
             return None
         return AccessToken(token="<bearer>", client_id=f"client-{matched.hex()[:16]}", scopes=[])
-
-
-def client_of(scope_user: object) -> str | None:
-    """The authenticated client a request came from (None when auth is off)."""
-    return scope_user.access_token.client_id if isinstance(scope_user, AuthenticatedUser) else None
 
 
 @dataclass(frozen=True)

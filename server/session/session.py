@@ -1,8 +1,8 @@
 """One agent session: its simulator worker, its tries, and everything it writes to disk.
 
-The MCP layer (`faea.server.tools`) is a thin shell over this class: it validates argument
+The MCP layer (`faea.server.mcp.tools`) is a thin shell over this class: it validates argument
 types, turns `SessionError` into a `ToolError` the model can read, and logs the call. Every
-state a tool returns passes `_seen` (the perturbation, `faea.server.perturb`); nothing else
+state a tool returns passes `_seen` (the perturbation, `faea.server.session.perturb`); nothing else
 does: success, the recorded episode and replay see the simulator as it is.
 Everything a session produces lands in its own folder, written as it happens:
 
@@ -10,12 +10,12 @@ Everything a session produces lands in its own folder, written as it happens:
   perturbation and safety limits it ran under, and the safety supervisor's violations), rewritten
   after every call;
 * ``episode.json``: the actions of the latest successful try, up to its success;
-* ``episodes/try-N.json``: every try, successful or not, as it goes (`faea.server.episode.try_record`);
+* ``episodes/try-N.json``: every try, successful or not, as it goes (`faea.server.session.episode.try_record`);
 * ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
-* ``tool_calls.jsonl``: one line per tool call (`faea.server.calllog.CallLog`);
+* ``tool_calls.jsonl``: one line per tool call (`faea.server.session.calllog.CallLog`);
 * ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
 
-The folder is made at the session's first `reset` (`faea.server.session_folder`): a session that
+The folder is made at the session's first `reset` (`faea.server.session.folder`): a session that
 never starts a try leaves nothing on disk.
 """
 
@@ -31,17 +31,17 @@ import anyio
 from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment
 from faea.server import protocol
-from faea.server.calls import CallState
-from faea.server.config import ServerConfig
 from faea.server.files import capped, now
 from faea.server.observation import VISION_NOTE, view_fields
-from faea.server.perturb import Perturber
-from faea.server.pool import COLD, WorkerSource
-from faea.server.recordings import MAX_RECORDED_FRAMES, Recordings
-from faea.server.session_folder import SessionFolder, TryContext
-from faea.server.stepping import SafetyTally, SegmentError, build_segment, step_result
-from faea.server.tries import Try
-from faea.server.worker import Worker, WorkerCrashed, WorkerError, WorkerHung
+from faea.server.session.calls import CallState
+from faea.server.session.config import ServerConfig
+from faea.server.session.folder import SessionFolder, TryContext
+from faea.server.session.perturb import Perturber
+from faea.server.session.recordings import MAX_RECORDED_FRAMES, Recordings
+from faea.server.session.stepping import SafetyTally, SegmentError, build_segment, step_result
+from faea.server.session.tries import Try
+from faea.server.worker.handle import Worker, WorkerCrashed, WorkerError, WorkerHung
+from faea.server.worker.pool import COLD, WorkerSource
 
 __all__ = ["Segment", "ServerConfig", "SessionError", "SimSession"]
 
@@ -63,7 +63,7 @@ class Slots(Protocol):
 class SimSession:
     """`session_id` is secret (a digest of it is logged); `slots` caps running simulators (None: no
     cap); `workers` gives the session its simulator process: a fresh one (the default) or a warm one
-    from a `faea.server.pool.WorkerPool`, handed back when the session ends."""
+    from a `faea.server.worker.pool.WorkerPool`, handed back when the session ends."""
 
     def __init__(
         self,

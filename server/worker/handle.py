@@ -1,6 +1,6 @@
 """One simulator in its own process, so a segfault or a hang costs a try, never the server.
 
-The server holds a `Worker` (the handle); the child runs `faea.server.worker_process.serve`, which
+The server holds a `Worker` (the handle); the child runs `faea.server.child.serve.serve`, which
 owns the adapter and answers one request at a time (`faea.server.protocol` documents the exchange). A whole `step`
 call, every segment of it, runs inside the child, so it costs one round trip however many
 control steps it holds. Replies are read asynchronously with the step timeout covering the whole
@@ -64,7 +64,7 @@ def _describe_exit(code: int | None) -> str:
 class Worker:
     """A handle on one simulator process, awaited from the server's event loop.
 
-    The child is a fresh interpreter (``python -m faea.server.worker``), not a fork of a server
+    The child is a fresh interpreter (``python -m faea.server.child``), not a fork of a server
     that runs threads; the benchmark and task travel over the pipe, never on its command line.
     Its stdout goes to `log` (the session's worker log; our stderr by default): on stdio, our
     stdout is the MCP channel, which a printing simulator would corrupt.
@@ -73,7 +73,7 @@ class Worker:
     def __init__(self, log: Any = None) -> None:
         ours, theirs = socket.socketpair()
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "faea.server.worker", "--fd", str(theirs.fileno())],
+            [sys.executable, "-m", "faea.server.child", "--fd", str(theirs.fileno())],
             stdin=subprocess.DEVNULL,
             stdout=log or sys.stderr,
             stderr=log or sys.stderr,
@@ -331,10 +331,3 @@ async def wait_for_exit(pid: int | None, timeout: float = 10.0) -> None:
             except ProcessLookupError:
                 return
             await anyio.sleep(0.05)
-
-
-if __name__ == "__main__":
-    # Run from the package module, not __main__, so pickled protocol messages keep their names.
-    from faea.server import worker_process
-
-    worker_process.main()

@@ -35,11 +35,11 @@ from faea.adapters.safety import Supervisor
 from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
 from faea.contract.errors import SimulatorError
 from faea.server import protocol
+from faea.server.child.state_digest import state_digest
+from faea.server.child.tracing import Tracer, replay_native
+from faea.server.child.video import VideoWriter
 from faea.server.images import encode_depth_png, encode_png
 from faea.server.observation import vision_scene, vision_state
-from faea.server.state_digest import state_digest
-from faea.server.tracing import Tracer, replay_native
-from faea.server.video import VideoWriter
 
 
 @dataclass

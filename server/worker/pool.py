@@ -6,7 +6,7 @@ batch pays process start-up and the simulator's imports once per worker, not onc
 again for its replay: a session hands its worker back when it ends, and the next session (or the
 replay of the episode just recorded) gets it with a new `Start`. The child then resets the simulator
 it holds when that is proven to be as good as a new one (`Adapter.clean_reset`, same task, nothing
-failed in it) and otherwise builds a new one in the same process (`faea.server.simulation`).
+failed in it) and otherwise builds a new one in the same process (`faea.server.child.simulation`).
 
 A worker that crashed, hung, or was cut off mid-call is never handed on: it is stopped. A pool never
 holds more than `size` processes, idle and in use together (a LIBERO worker is 1.5-2 GB); a worker
@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import anyio
 
 from faea.server import protocol
-from faea.server.worker import Worker
+from faea.server.worker.handle import Worker
 
 MAX_BUILDS = 24
 

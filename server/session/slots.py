@@ -20,11 +20,12 @@ from typing import TYPE_CHECKING
 
 import anyio
 
-from faea.server.session import SessionError
+from faea.server.session.session import SessionError
 
 if TYPE_CHECKING:
-    from faea.server.session import SimSession
+    from faea.server.session.session import SimSession
 
+CLIENT_SHARE = 0.25  # of each session pool, at most, per bearer client (`faea.server.http.limits`)
 RECLAIM_AFTER_S = 2.0  # a dropped event stream may come back: clients reconnect after about 1 s
 SLOT_WAIT_S = 1.0  # how long a call waits for a slot that is being freed before it is refused
 RECLAIMED = (
@@ -33,13 +34,18 @@ RECLAIMED = (
 )
 
 
+def share_of(pool: int) -> int:
+    """A client's share of a pool of `pool` sessions (at least one)."""
+    return max(1, math.floor(pool * CLIENT_SHARE))
+
+
 def default_client_slots(max_sessions: int, tokens: bool) -> int | None:
     """A client's share of `max_sessions` slots: with tokens, all but one (at least one); without, no cap."""
     return max(1, max_sessions - 1) if tokens else None
 
 
 def reap_interval(idle_timeout: float) -> float:
-    """How often the registry looks for idle sessions (`faea.server.sessions`)."""
+    """How often the registry looks for idle sessions (`faea.server.session.registry`)."""
     return min(idle_timeout / 4, 30.0)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.safety import SafetyLimits
-from faea.server.perturb import Perturbation
+from faea.server.session.perturb import Perturbation
 
 
 @dataclass(frozen=True)
@@ -24,10 +24,10 @@ class ServerConfig:
     max_episode_steps: int | None = None  # None: the benchmark's own per-try limit
     session_dir: Path | None = None  # stdio: write the one session here instead of under out_root
     observation: str = "state"  # "vision": proprioception, the goal, and cameras (`faea.server.observation`)
-    perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.perturb`)
+    perturbation: Perturbation | None = None  # what the tools' states go through (`faea.server.session.perturb`)
     safety: SafetyLimits | None = None  # the supervisor's limits (`faea.adapters.safety`); None: none
     view_port: int | None = None  # the live view's loopback port (0: any free one); None: no view
-    tools: str = "primitives"  # "skills": the skill tier beside the five primitives (`faea.server.skill_tools`)
+    tools: str = "primitives"  # "skills": the skill tier beside the five primitives (`faea.server.mcp.skill_tools`)
 
     def conditions(self) -> dict[str, Any]:
         """The observation mode, perturbation and safety limits, for meta.json and episode.json."""

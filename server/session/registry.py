@@ -1,11 +1,11 @@
-"""Which `SimSession` a tool call belongs to, and the simulator slots (the lifespan: `faea.server.lifespan`).
+"""Which `SimSession` a tool call belongs to, and the simulator slots (the lifespan: `faea.server.mcp.lifespan`).
 
 Identity. stdio serves exactly one session per process (`LOCAL_SESSION`). Over streamable HTTP a
 simulator is reachable only through a session the server minted, never through a name the
 client picks:
 
 * the 2025-11-25 handshake protocol: the SDK's own session (``mcp-session-id``, minted with 256
-  random bits by `faea.server.transport`, checked by the SDK on every request and bound to the
+  random bits by `faea.server.http.transport`, checked by the SDK on every request and bound to the
   bearer token that opened it). A tool reads it from the SDK's connection object, not from a
   header, so a request on another protocol path cannot borrow it;
 * the stateless protocol (2026-07-28), which has no session: the client asks for a session token
@@ -30,19 +30,22 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import anyio
 from anyio.abc import TaskGroup
 
-from faea.server.http_limits import CLIENT_SHARE, share_of
-from faea.server.pool import COLD, WorkerSource
-from faea.server.session import ServerConfig, SessionError, SimSession
-from faea.server.slots import Slots, reap_interval
-from faea.server.worker import CANCEL_GRACE_S
+from faea.server.session.session import ServerConfig, SessionError, SimSession
+from faea.server.session.slots import CLIENT_SHARE, Slots, reap_interval, share_of
+from faea.server.worker.handle import CANCEL_GRACE_S
+from faea.server.worker.pool import COLD, WorkerSource
 
-if TYPE_CHECKING:
-    from faea.server.live.hub import LiveHub
+
+class LiveView(Protocol):
+    """What the live view keeps of each session a call touches (`faea.server.live.hub.LiveHub`)."""
+
+    def of(self, session: SimSession) -> Any: ...
+
 
 LOCAL_SESSION = "local"
 SESSION_HEADER = "x-faea-session"
@@ -80,7 +83,7 @@ def token_key(token: str) -> str:
 class _Token:
     owner: str | None  # the bearer client it was issued to
     last_used: float
-    client: str | None = None  # whose share it counts against (`faea.server.http_limits.client_key`)
+    client: str | None = None  # whose share it counts against (`faea.server.http.limits.client_key`)
 
 
 class PoolExhausted(SessionError):
@@ -95,9 +98,9 @@ class PoolExhausted(SessionError):
 class SessionRegistry:
     """The live sessions, their simulator slots, and the stateless session tokens.
 
-    `workers` gives sessions their simulator processes (`faea.server.pool`: fresh ones by default;
+    `workers` gives sessions their simulator processes (`faea.server.worker.pool`: fresh ones by default;
     a batch running the server in process passes its warm pool); `client_slots` caps the simulators one
-    bearer client runs at once (`faea.server.slots`; None: no cap).
+    bearer client runs at once (`faea.server.session.slots`; None: no cap).
     """
 
     def __init__(
@@ -123,7 +126,7 @@ class SessionRegistry:
         # Ends the SDK's own session of a handshake key (the HTTP transport sets it): a session
         # ended here then answers 404, and an MCP client starts a new one, as the spec says.
         self.close_transport: Callable[[str], Awaitable[None]] | None = None
-        self.live: LiveHub | None = None  # what the live view shows of the sessions, when one is served
+        self.live: LiveView | None = None  # what the live view shows of the sessions, when one is served
         self.verifier: Any = None  # the HTTP transport's bearer tokens: each sees its own sessions on the view
 
     def _out_dir(self) -> Path:
@@ -153,7 +156,7 @@ class SessionRegistry:
         """The live session of `key`, if there is one (none is made)."""
         return self._sessions.get(key)
 
-    # --- slots (`faea.server.slots`) ----------------------------------------------------------------
+    # --- slots (`faea.server.session.slots`) ----------------------------------------------------------------
 
     async def acquire(self, session: SimSession) -> None:
         """Take a slot for `session`'s simulator (`Slots.acquire`)."""
@@ -174,7 +177,7 @@ class SessionRegistry:
 
     def issue(self, owner: str | None, client: str | None = None) -> str:
         """A new session token for a stateless client (256 random bits), bound to its bearer client
-        `owner`; `client` may hold at most its share of the `MAX_TOKENS` (`faea.server.http_limits`)."""
+        `owner`; `client` may hold at most its share of the `MAX_TOKENS` (`faea.server.http.limits`)."""
         share = share_of(MAX_TOKENS)
         end = f"end unused ones with DELETE {SESSIONS_PATH} (their {SESSION_HEADER} header)"
         wait = f" or wait for them to expire (--idle-timeout {self.idle_timeout:g} s)" if self.idle_timeout else ""

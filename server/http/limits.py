@@ -2,13 +2,13 @@
 
 * **Shares.** A *client* is its bearer token's client id. No client holds more than `CLIENT_SHARE` of
   either session pool: the MCP handshake sessions (`ClientShares`, checked by `SessionGate` before the
-  SDK opens one) and the stateless session tokens (`faea.server.sessions.SessionRegistry.issue`); nor
-  more than its share of the simulators (`faea.server.slots`). A client over its share gets 429 saying
+  SDK opens one) and the stateless session tokens (`faea.server.session.registry.SessionRegistry.issue`); nor
+  more than its share of the simulators (`faea.server.session.slots`). A client over its share gets 429 saying
   which limit it hit and what to do; a full pool gets 503 saying the same. Without tokens (loopback
   only) every local client is one client, whatever loopback address it connects from: there are no
   shares then, only the pools' sizes (give each client a token to keep them apart).
 
-Requests that arrive too slowly are cut off by `faea.server.http_timeouts`.
+Requests that arrive too slowly are cut off by `faea.server.http.timeouts`.
 """
 
 from __future__ import annotations
@@ -21,9 +21,8 @@ from typing import Any
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from faea.server.auth import client_of
-
-CLIENT_SHARE = 0.25  # of each session pool, at most, per client
+from faea.server.mcp.identity import client_of
+from faea.server.session.slots import CLIENT_SHARE, share_of
 
 # The client of the request being served (set by `ShareGate`, read where the SDK admits a session).
 current_client: contextvars.ContextVar[str | None] = contextvars.ContextVar("faea_client", default=None)
@@ -33,11 +32,6 @@ def client_key(scope: Scope) -> str | None:
     """Who a request counts against: its bearer client; None without tokens (every local client is one)."""
     client = client_of(scope.get("user"))
     return f"token:{client}" if client is not None else None
-
-
-def share_of(pool: int) -> int:
-    """A client's share of a pool of `pool` sessions (at least one)."""
-    return max(1, math.floor(pool * CLIENT_SHARE))
 
 
 class ClientShares:
@@ -87,8 +81,8 @@ class SessionGate:
 
     def __init__(self, app: ASGIApp, manager: Any, registry: Any) -> None:
         self.app = app
-        self.manager = manager  # `faea.server.transport.MintingSessionManager`
-        self.registry = registry  # `faea.server.sessions.SessionRegistry`
+        self.manager = manager  # `faea.server.http.transport.MintingSessionManager`
+        self.registry = registry  # `faea.server.session.registry.SessionRegistry`
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         client = client_key(scope)

@@ -36,13 +36,14 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Mount, Route
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from faea.server.arguments import StrictServer
-from faea.server.auth import HttpSecurity, client_of, redact_logs
-from faea.server.http_limits import ClientShares, SessionGate, client_key, current_client
-from faea.server.session import ServerConfig
-from faea.server.sessions import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionRegistry
-from faea.server.slots import default_client_slots
-from faea.server.tools import build_server
+from faea.server.http.auth import HttpSecurity, redact_logs
+from faea.server.http.limits import ClientShares, SessionGate, client_key, current_client
+from faea.server.mcp.arguments import StrictServer
+from faea.server.mcp.identity import client_of
+from faea.server.mcp.tools import build_server
+from faea.server.session.registry import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionRegistry
+from faea.server.session.session import ServerConfig
+from faea.server.session.slots import default_client_slots
 
 MCP_PATH = "/mcp"
 SESSION_ID_BYTES = 32  # 256 random bits per handshake session id
@@ -56,7 +57,7 @@ def new_session_id() -> str:
 
 class MintingSessionManager(StreamableHTTPSessionManager):
     """The SDK's session manager, minting session ids from `secrets` (256 bits, not uuid4's 122), and
-    keeping each client to its share of the sessions (`faea.server.http_limits`).
+    keeping each client to its share of the sessions (`faea.server.http.limits`).
 
     `_admit_session` mirrors mcp 2.3's own, but for the id and the share; everything else (checking
     the id on every request, binding it to the bearer client, DELETE, the idle timeout) is the SDK's.
@@ -207,7 +208,7 @@ def serve_http(config: ServerConfig, args: argparse.Namespace, security: HttpSec
     import anyio
     import uvicorn
 
-    from faea.server.http_timeouts import BoundedH11Protocol
+    from faea.server.http.timeouts import BoundedH11Protocol
 
     client_slots = args.max_client_slots
     if client_slots is None:

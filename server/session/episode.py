@@ -5,7 +5,7 @@ try up to the step where success first held, the episode a success is claimed fo
 ``episode_digest``) and the one `faea export` takes; ``episodes/try-N.json`` (``faea.episode/3``)
 is every try, successful or not: its reset, every control step it ran (a step its client cancelled
 included, its action marked ``cancelled``), its outcome (`OUTCOMES`), and a digest of the simulator's
-whole state after its last call (`faea.server.state_digest`), so that a replay can say it ended in
+whole state after its last call (`faea.server.child.state_digest`), so that a replay can say it ended in
 the same state. It is written at the try's reset and after each of its calls, so a server killed
 mid-try leaves it up to its last call (outcome ``running``). Older session folders hold
 ``episodes/try-N.json`` in format 2, for successful tries only; they replay as before.
@@ -105,7 +105,7 @@ def try_record(
     try_state: dict[str, Any],
     conditions: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The episode of any try (`TRY_FORMAT`): `try_state` is `faea.server.tries.Try.record`'s account."""
+    """The episode of any try (`TRY_FORMAT`): `try_state` is `faea.server.session.tries.Try.record`'s account."""
     actions = try_state["actions"]
     return {
         "format": TRY_FORMAT,

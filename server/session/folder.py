@@ -6,9 +6,9 @@ made; a simulator started before that (a stdio server's prewarm) writes its outp
 file, which becomes the start of ``worker.log``. So a health check (``claude mcp list``), a port
 scan or a client that takes session tokens and never resets costs no folder.
 
-Every try's episode (``episodes/try-N.json``, `faea.server.episode.try_record`) is written at its
+Every try's episode (``episodes/try-N.json``, `faea.server.session.episode.try_record`) is written at its
 reset and after each of its calls; a successful try's also becomes ``episode.json`` (up to its
-success, `faea.server.episode.episode_record`). meta.json lists the tries (`SessionFolder.tries`).
+success, `faea.server.session.episode.episode_record`). meta.json lists the tries (`SessionFolder.tries`).
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.base import ActionSpec
-from faea.server.calllog import CallLog
-from faea.server.episode import episode_record, try_record
 from faea.server.files import write_json
-from faea.server.tries import Try
+from faea.server.session.calllog import CallLog
+from faea.server.session.episode import episode_record, try_record
+from faea.server.session.tries import Try
 
 EARLY_CALLS_KEPT = 100
 

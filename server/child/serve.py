@@ -1,6 +1,6 @@
 """The simulator worker's own process: `serve` answers the server's requests, one at a time.
 
-Started by `faea.server.worker.Worker` as ``python -m faea.server.worker --fd N`` (a fresh interpreter,
+Started by `faea.server.worker.handle.Worker` as ``python -m faea.server.child --fd N`` (a fresh interpreter,
 never a fork of the threaded server); `faea.server.protocol` documents the exchange. While a request
 runs, `_Inbox` watches the socket for that request's `Cancel`, so a step stops at its next control step.
 """
@@ -148,7 +148,7 @@ class _Inbox:
 def serve(sock: socket.socket) -> None:
     """The child's loop: build the simulator a `Start` names, then answer requests until `Close`.
 
-    A later `Start` hands this warm process to the next session (`faea.server.pool`): the imports
+    A later `Start` hands this warm process to the next session (`faea.server.worker.pool`): the imports
     stay, the simulator is reset or rebuilt (`Simulation.start`).
     """
     # The parent decides when we stop: a host's Ctrl-C or SIGTERM to the whole process group must not
@@ -158,7 +158,7 @@ def serve(sock: socket.socket) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # a parent gone mid-reply ends us quietly
     _die_with_parent()
-    from faea.server.simulation import Simulation
+    from faea.server.child.simulation import Simulation
 
     console = (os.dup(1), os.dup(2))  # where output goes when a Start names no log file
     inbox = _Inbox(sock)

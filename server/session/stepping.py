@@ -1,6 +1,6 @@
 """A `step` call's segments, checked and clipped, and its result as the model reads it.
 
-Split from `faea.server.session` so that the session keeps the try's bookkeeping and this module
+Split from `faea.server.session.session` so that the session keeps the try's bookkeeping and this module
 the shape of one call: validation (what was wrong, what is valid), clipping to the workspace, the
 per-segment summary, why a chain stopped, and the safety supervisor's record of a stopped segment.
 """

@@ -22,13 +22,12 @@ from pydantic import BaseModel, Field
 
 from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
 from faea.contract.segment import AngleTolerance, Gripper, MaxSteps, Orientation, Segment, Target, Tolerance
-from faea.server.arguments import StrictServer
-from faea.server.host_features import add_prompts, add_resources, video_link
-from faea.server.lifespan import Lifespan
-from faea.server.pool import COLD, WorkerSource
-from faea.server.session import ServerConfig, SimSession
-from faea.server.sessions import SessionRegistry
-from faea.server.tool_calls import LateCancels, refused_call, run_call
+from faea.server.mcp.arguments import StrictServer
+from faea.server.mcp.host_features import add_prompts, add_resources, video_link
+from faea.server.mcp.lifespan import Lifespan
+from faea.server.mcp.tool_calls import LateCancels, refused_call, run_call
+from faea.server.session.registry import COLD, SessionRegistry, WorkerSource
+from faea.server.session.session import ServerConfig, SimSession
 
 MAX_WAYPOINTS = 20
 MAX_PIXELS = 32
@@ -141,7 +140,7 @@ def build_server(
     for add_tool in (_add_reset, _add_get_obs, _add_step, _add_check_success, _add_record):
         add_tool(register)
     if config.tools == "skills":
-        from faea.server.skill_tools import add_skill_tools
+        from faea.server.mcp.skill_tools import add_skill_tools
 
         add_skill_tools(register, typed)
 

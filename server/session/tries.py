@@ -8,7 +8,7 @@ from typing import Any
 
 from faea.adapters.driver import Segment, SegmentResult
 from faea.contract.errors import FaeaError
-from faea.server.stepping import action_record
+from faea.server.session.stepping import action_record
 
 OPERATOR_ENDED = "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
 
@@ -29,7 +29,7 @@ class Try:
     opening: dict[str, Any] = field(default_factory=dict)  # reset's result (the skill tier plans from it)
     ended_by_operator: bool = False  # "end this try" on the live view: no step or skill may run in it
     # After the try's last call that returned: the digest of the simulator's whole state
-    # (`faea.server.state_digest`), what it hashed, the state as the simulator gave it (unperturbed),
+    # (`faea.server.child.state_digest`), what it hashed, the state as the simulator gave it (unperturbed),
     # and whether the benchmark's success held then.
     state_digest: str = ""
     state_digest_of: str = "sim_state"
@@ -70,7 +70,7 @@ class Try:
 
     @property
     def outcome(self) -> str:
-        """`faea.server.episode.OUTCOMES`: success once it held, else how the try stands."""
+        """`faea.server.session.episode.OUTCOMES`: success once it held, else how the try stands."""
         if self.success_step is not None:
             return "success"
         if self.spoiled:
@@ -78,7 +78,7 @@ class Try:
         return "running" if self.ended_by is None else "failed"
 
     def record(self) -> dict[str, Any]:
-        """What the try's episode (`faea.server.episode.try_record`) is made of."""
+        """What the try's episode (`faea.server.session.episode.try_record`) is made of."""
         return {
             "try": self.index,
             "seed": self.seed,

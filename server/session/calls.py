@@ -1,7 +1,7 @@
 """What a session knows about the tool call in progress: whether its client cancelled it, what it did,
 and what the client's next result carries: notices of the calls it cancelled, and the operator's notes.
 
-A cancelled call still runs to its end on the server (`faea.server.tool_calls._whole_call`); its client
+A cancelled call still runs to its end on the server (`faea.server.mcp.tool_calls._whole_call`); its client
 never saw the result, so the next result of the session lists it under ``cancelled_calls``
 (docs/tools.md). An operator's note (`faea.server.live`) goes out once, in the next result, under
 ``operator_notes``. What a cancelled call's result carried (notes, and notices of calls cancelled before

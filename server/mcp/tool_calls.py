@@ -13,10 +13,10 @@ from mcp.server.mcpserver.exceptions import ToolError
 from mcp_types import CallToolResult, ImageContent, TextContent
 
 from faea.contract.errors import FaeaError
-from faea.server.auth import client_of
 from faea.server.live.hub import SessionLive
-from faea.server.session import SessionError, SimSession
-from faea.server.sessions import LOCAL_SESSION, SESSION_HEADER, SessionRegistry, mcp_key
+from faea.server.mcp.identity import client_of
+from faea.server.session.registry import LOCAL_SESSION, SESSION_HEADER, SessionRegistry, mcp_key
+from faea.server.session.session import SessionError, SimSession
 
 
 async def run_call(
@@ -150,7 +150,7 @@ def _logged(result: Any) -> str:
 class LateCancels:
     """Server middleware: a ``notifications/cancelled`` for a call that had already ended (the cancel came
     after the result was sent) means its client never read that result; what it carried (notes, notices)
-    goes out again with the session's next result (`faea.server.calls.CallState.unread`)."""
+    goes out again with the session's next result (`faea.server.session.calls.CallState.unread`)."""
 
     async def __call__(self, ctx: Any, call_next: Any) -> Any:
         answer = await call_next(ctx)

@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING, Any
 from mcp.server.mcpserver import Context
 from mcp.server.mcpserver.exceptions import ResourceError
 
-from faea.server.config import ServerConfig
+from faea.server.session.config import ServerConfig
 
 if TYPE_CHECKING:
-    from faea.server.arguments import StrictServer
+    from faea.server.mcp.arguments import StrictServer
 
 SESSION_FILES = ("meta.json", "tool_calls.jsonl", "episode.json", "worker.log")
 DOCS = Path(__file__).resolve().parents[1] / "docs"
@@ -102,7 +102,7 @@ def add_resources(app: StrictServer, config: ServerConfig) -> None:
 
 
 async def _session_folder(ctx: Context) -> Path:
-    from faea.server.tool_calls import session_for
+    from faea.server.mcp.tool_calls import session_for
 
     session = await session_for(ctx, ctx.request_context.lifespan_context)
     if not session.folder.exists:

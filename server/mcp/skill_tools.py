@@ -18,8 +18,8 @@ from pydantic import Field
 
 from faea.contract.segment import Segment
 from faea.contract.skills import SkillResult
-from faea.server.session import SessionError, SimSession
-from faea.server.tool_calls import run_call
+from faea.server.mcp.tool_calls import run_call
+from faea.server.session.session import SessionError, SimSession
 from faea.skills.tier import Memory, call_skill
 
 NOTICES = ("cancelled_calls", "operator_notes")  # what a result tells once: gathered for the skill's result
@@ -92,7 +92,7 @@ SkillCall = Callable[[Context, str, dict[str, str]], Awaitable[CallToolResult]]
 
 
 def add_skill_tools(register: Any, typed: Any) -> None:
-    """Register the skill tools (`register` and `typed` as `faea.server.tools` defines them)."""
+    """Register the skill tools (`register` and `typed` as `faea.server.mcp.tools` defines them)."""
 
     async def skill_call(ctx: Context, skill: str, arguments: dict[str, str]) -> CallToolResult:
         async def body(session: SimSession) -> CallToolResult:

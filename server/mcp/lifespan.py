@@ -12,9 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import anyio
 
-from faea.server.pool import COLD, WorkerSource
-from faea.server.session import ServerConfig, SessionError
-from faea.server.sessions import LOCAL_SESSION, SessionRegistry
+from faea.server.session.registry import COLD, LOCAL_SESSION, SessionRegistry, WorkerSource
+from faea.server.session.session import ServerConfig, SessionError
 
 if TYPE_CHECKING:
     from faea.server.live.web import ViewServer
@@ -29,7 +28,7 @@ class Lifespan:
     exits: the stdio transport's blocked stdin reader would otherwise ignore SIGINT, and SIGTERM
     would kill the process mid-recording. `registry`: the HTTP transport's, shared with its routes.
     `workers` gives the sessions of a registry made here their simulator processes
-    (`faea.server.pool`: fresh ones by default; a batch running the server in process passes its pool,
+    (`faea.server.worker.pool`: fresh ones by default; a batch running the server in process passes its pool,
     and, with `live`, the hub its one live view shows every run's session on).
     """
 
