@@ -147,7 +147,7 @@ class FakeMessagesAPI(_LocalServer):
             def do_POST(self) -> None:
                 api.paths.append(f"POST {self.path}")
                 body = json.loads(self.rfile.read(int(self.headers["content-length"])))
-                if api.model.scenario == "unknown_model":
+                if getattr(api.model, "scenario", None) == "unknown_model":
                     refuse(self, {"type": "error", "error": {"type": "not_found_error", "message": NOT_FOUND}})
                     return
                 blocks, stop_reason = api.model.reply(body)
