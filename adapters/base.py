@@ -156,6 +156,15 @@ class Proprioceptive(Protocol):
 
 
 @runtime_checkable
+class FixedScenes(Protocol):
+    """An optional capability: `reset` takes only seeds ``0 .. scene_count - 1`` (LIBERO's init states);
+    without it, any non-negative seed is a scene."""
+
+    @property
+    def scene_count(self) -> int: ...
+
+
+@runtime_checkable
 class Restorable(Protocol):
     """An optional capability: the simulator's full state, read and restored, and native actions.
 

@@ -184,6 +184,11 @@ class LiberoAdapter:
         distance = self._mujoco.mj_ray(model, data, origin, np.array([0.0, 0.0, -1.0]), None, 1, body, geom)
         return float(origin[2] - distance) if distance >= 0 else float("inf")
 
+    @property
+    def scene_count(self) -> int:
+        """`FixedScenes`: the task's init states."""
+        return len(self._states)
+
     def reset(self, seed: int) -> None:
         if not 0 <= seed < len(self._states):
             raise SimulatorError(

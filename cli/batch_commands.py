@@ -28,13 +28,22 @@ def _engine(args: argparse.Namespace) -> Any:
     from faea.launcher.batch import default_parallel
     from faea.launcher.engines import LocalEngine
 
+    if args.engine == "local":
+        refuse_ray_only(args)
+        return LocalEngine(args.parallel or default_parallel())
+    return ray_engine(args)
+
+
+def refuse_ray_only(args: argparse.Namespace) -> None:
     ray_only = {"--address": args.address, "--results": args.results, "--retries": args.retries}
     ray_only |= {"--memory-per-run": args.memory_per_run, "--gpus-per-run": args.gpus_per_run}
-    if args.engine == "local":
-        given = [flag for flag, value in ray_only.items() if value is not None]
-        if given:
-            raise FaeaError(f"{', '.join(given)}: for --engine ray only; add --engine ray, or leave them out")
-        return LocalEngine(args.parallel or default_parallel())
+    given = [flag for flag, value in ray_only.items() if value is not None]
+    if given:
+        raise FaeaError(f"{', '.join(given)}: for --engine ray only; add --engine ray, or leave them out")
+
+
+def ray_engine(args: argparse.Namespace, **job: Any) -> Any:
+    """`--engine ray` with its options (`job`: what each Ray task runs, when not an agent's run)."""
     from faea.launcher.engines.ray_engine import DEFAULT_RETRIES, RayEngine
 
     return RayEngine(
@@ -44,6 +53,7 @@ def _engine(args: argparse.Namespace) -> Any:
         retries=DEFAULT_RETRIES if args.retries is None else args.retries,
         memory_gb=args.memory_per_run,
         gpus=args.gpus_per_run,
+        **job,
     )
 
 
@@ -259,13 +269,21 @@ def add_batch_command(sub: argparse._SubParsersAction) -> None:
         type=positive_int,
         help=f"runs at a time (default: local {default_parallel()}, cores/2; ray: the cluster's CPUs)",
     )
-    batch.add_argument(
+    add_engine_args(batch)
+    add_agent_args(batch)
+    add_view_args(batch)
+    batch.set_defaults(func=cmd_batch)
+
+
+def add_engine_args(parser: argparse.ArgumentParser) -> None:
+    """--engine and the Ray engine's options (`faea batch`, `faea eval`)."""
+    parser.add_argument(
         "--engine",
         choices=["local", "ray"],
         default="local",
         help="where runs execute (default local; see docs/scale.md)",
     )
-    ray = batch.add_argument_group("ray engine (docs/scale.md)")
+    ray = parser.add_argument_group("ray engine (docs/scale.md)")
     ray.add_argument("--address", help="the Ray cluster to join (e.g. HEAD:6379, or auto); default: start one here")
     ray.add_argument(
         "--results",
@@ -279,6 +297,3 @@ def add_batch_command(sub: argparse._SubParsersAction) -> None:
     ray.add_argument(
         "--gpus-per-run", type=non_negative_float, help="GPU share per run (default: ManiSkill 0.25 where GPUs exist)"
     )
-    add_agent_args(batch)
-    add_view_args(batch)
-    batch.set_defaults(func=cmd_batch)

@@ -59,6 +59,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         fps=args.fps,
         **({"parallel": args.parallel} if args.parallel else {}),
         quality=args.render,
+        layout=args.layout,
     )
     record = anyio.run(
         lambda: export_runs([Path(p) for p in args.runs], options, progress=_Bar(f"export {args.format}"))
@@ -128,7 +129,18 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument(
         "--out", required=True, help="folder for the datasets (new datasets only: nothing is overwritten)"
     )
-    export.add_argument("--cameras", nargs="+", help="cameras to record (default: a scene camera and the wrist camera)")
+    export.add_argument(
+        "--layout",
+        choices=["default", "gym"],
+        default="default",
+        help="LeRobot only. default: LIBERO's community layout, faea's general one elsewhere; gym: what faea/Sim-v0 "
+        "observes and the action it takes, one dataset per task, for policies that `faea eval` runs (docs/training.md)",
+    )
+    export.add_argument(
+        "--cameras",
+        nargs="+",
+        help="cameras to record (default: a scene camera and the wrist camera; none in the gym layout)",
+    )
     export.add_argument(
         "--image-size",
         type=image_size,

@@ -11,6 +11,7 @@ from faea.cli.arguments import fail
 from faea.cli.batch_commands import add_batch_command
 from faea.cli.claude_command import add_claude_command
 from faea.cli.data_commands import add_data_commands
+from faea.cli.eval_commands import add_eval_command
 from faea.cli.server_commands import add_server_commands
 from faea.cli.view_commands import add_view_commands
 from faea.contract.errors import FaeaError
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_agent_commands(sub)
     add_batch_command(sub)
     add_data_commands(sub)
+    add_eval_command(sub)
     add_claude_command(sub)
     add_view_commands(sub)
     return parser

@@ -27,6 +27,7 @@ from faea.server.files import write_json
 from faea.server.pool import WorkerPool
 
 FORMATS = ("lerobot", "hdf5", "maniskill")
+LAYOUTS = ("default", "gym")  # LeRobot's: the benchmark's usual layout, or `faea/Sim-v0`'s (`lerobot_gym`)
 
 
 def default_parallel() -> int:
@@ -47,6 +48,14 @@ class ExportOptions:
     fps: float | None = None  # LeRobot only; None: the control rate
     parallel: int = field(default_factory=lambda: default_parallel())  # episodes re-run at a time, a simulator each
     quality: str = "benchmark"  # the images' render quality (`Adapter.render`): the benchmark's own, or faster
+    layout: str = "default"  # LeRobot only: `LAYOUTS`
+
+    @property
+    def chosen_cameras(self) -> tuple[str, ...] | None:
+        """The cameras to record: as asked; else none in the gym layout (state-based), else `trace.default_cameras`."""
+        if self.cameras is not None:
+            return self.cameras
+        return () if self.layout == "gym" else None
 
 
 def faea_version() -> str:
@@ -75,7 +84,7 @@ def image_size(options: ExportOptions, benchmark: str) -> tuple[int, int]:
     datasets' 256x256, 128x128 otherwise: LIBERO's own HDF5 files are 128x128)."""
     if options.size is not None:
         return options.size
-    if options.format == "lerobot" and benchmark == "libero":
+    if options.format == "lerobot" and benchmark == "libero" and options.layout == "default":
         from faea.export.lerobot_libero import SIZE
 
         return SIZE
@@ -132,7 +141,7 @@ class Exporter:
         return await trace_episode(
             candidate.folder,
             candidate.episode,
-            cameras=self.options.cameras,
+            cameras=self.options.chosen_cameras,
             size=image_size(self.options, candidate.episode["benchmark"]),
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
@@ -154,7 +163,9 @@ class Exporter:
         }
         out = self.options.out
         if fmt == "lerobot":
-            sink = self._sinks.get(benchmark) or self._lerobot_sink(benchmark, trace.head.control_hz)
+            sink = self._sinks.get(self._sink_key(benchmark, task)) or self._lerobot_sink(
+                benchmark, task, trace.head.control_hz
+            )
             await sink.add(trace, source)
             where = {"dataset": str(sink.root), "episode_index": len(sink.episodes) - 1}
         elif fmt == "hdf5":
@@ -172,24 +183,32 @@ class Exporter:
             }
         self.exported.append({**source, **where})
 
-    def _lerobot_sink(self, benchmark: str, control_hz: float) -> Any:
+    def _sink_key(self, benchmark: str, task: str) -> str:
+        """The dataset an episode goes to: one per benchmark, or one per task in the gym layout."""
+        return f"{benchmark}/{task.replace('/', '_')}" if self.options.layout == "gym" else benchmark
+
+    def _lerobot_sink(self, benchmark: str, task: str, control_hz: float) -> Any:
         from faea.export.lerobot_export import LeRobotSink
 
-        if benchmark == "libero" and self.options.fps is None:  # the community layout's own declaration
+        if benchmark == "libero" and self.options.fps is None and self.options.layout == "default":
+            # the community layout's own declaration
             from faea.export.lerobot_libero import FPS
 
             fps, every = FPS, 1
         else:
             fps, every = frame_step(control_hz, self.options.fps)
+        key = self._sink_key(benchmark, task)
         sink = LeRobotSink(
-            self.options.out / benchmark,
+            self.options.out / key,
             benchmark,
             fps,
             every,
             with_environment=len(self.tasks.get(benchmark, ())) == 1,
             log=self.log,
+            layout=self.options.layout,
+            repo_id=f"faea/{key.replace('/', '-')}",
         )
-        self._sinks[benchmark] = sink
+        self._sinks[key] = sink
         return sink
 
     async def close(self) -> list[str]:
@@ -251,6 +270,10 @@ async def export_runs(
     """Export every qualifying run under `paths`; returns (and writes to export.json) the record."""
     if options.format not in FORMATS:
         raise ExportOptionError(f"unknown format {options.format!r}; valid formats: {', '.join(FORMATS)}")
+    if options.layout not in LAYOUTS:
+        raise ExportOptionError(f"unknown layout {options.layout!r}; valid layouts: {', '.join(LAYOUTS)}")
+    if options.layout != "default" and options.format != "lerobot":
+        raise ExportOptionError(f"--layout {options.layout} is a LeRobot layout: add --format lerobot, or leave it out")
     if options.format == "lerobot":
         from faea.export.lerobot_export import lerobot_python
 

@@ -33,7 +33,7 @@ from anyio.abc import Process
 
 from faea.contract.errors import FaeaError, UnavailableError
 from faea.contract.rotations import quat_to_matrix, rotation_vector
-from faea.export import lerobot_libero
+from faea.export import lerobot_gym, lerobot_libero
 from faea.export.trace import EpisodeTrace
 
 WRITER = Path(__file__).with_name("lerobot_writer.py")
@@ -65,8 +65,10 @@ def frame_indices(steps: int, every: int) -> np.ndarray:
     return np.arange(0, steps, every)
 
 
-def features(trace: EpisodeTrace, with_environment: bool) -> dict[str, Any]:
+def features(trace: EpisodeTrace, with_environment: bool, layout: str = "default") -> dict[str, Any]:
     """The dataset's features, from its first episode."""
+    if layout == "gym":
+        return lerobot_gym.features(trace)
     if trace.episode["benchmark"] == "libero":
         return lerobot_libero.features(trace)
     spec: dict[str, Any] = {}
@@ -101,9 +103,11 @@ def features(trace: EpisodeTrace, with_environment: bool) -> dict[str, Any]:
     return spec
 
 
-def frames_of(trace: EpisodeTrace, spec: dict[str, Any], every: int) -> dict[str, np.ndarray]:
+def frames_of(trace: EpisodeTrace, spec: dict[str, Any], every: int, layout: str = "default") -> dict[str, np.ndarray]:
     """Exactly the arrays the writer adds, frame by frame (frame t: control step t * every)."""
     keep = frame_indices(trace.steps, every)
+    if layout == "gym":
+        return {**lerobot_gym.frames(trace, spec, keep), **outcomes(trace, spec, keep, every)}
     if trace.episode["benchmark"] == "libero":
         return lerobot_libero.frames(trace, keep)
     rotation = np.array([rotation_vector(quat_to_matrix(q)) for q in trace.hand_quat])
@@ -115,7 +119,13 @@ def frames_of(trace: EpisodeTrace, spec: dict[str, Any], every: int) -> dict[str
         arrays["observation.environment_state"] = trace.state[keep].astype(np.float32)
     arrays["action"] = trace.native[keep].astype(np.float32)
     arrays["abstract_action"] = trace.action[keep].astype(np.float32)
-    # Reward and success belong to the frame's whole window of `every` control steps.
+    return {**arrays, **outcomes(trace, spec, keep, every)}
+
+
+def outcomes(trace: EpisodeTrace, spec: dict[str, Any], keep: np.ndarray, every: int) -> dict[str, np.ndarray]:
+    """``next.reward``, ``next.success`` and ``next.done``: each frame's, over its whole window of
+    `every` control steps."""
+    arrays: dict[str, np.ndarray] = {}
     window_end = np.minimum(keep + every, trace.steps) - 1
     if "next.reward" in spec and trace.reward is not None:
         arrays["next.reward"] = trace.reward[window_end].astype(np.float32)[:, None]
@@ -137,6 +147,8 @@ class LeRobotSink:
     every: int
     with_environment: bool
     log: Any = None  # a file for what the writer and its libraries print (default: our stderr)
+    layout: str = "default"  # or "gym" (`faea.export.lerobot_gym`: one task per dataset)
+    repo_id: str = ""  # default: faea/<benchmark>
     spec: dict[str, Any] = field(default_factory=dict)
     episodes: list[dict[str, Any]] = field(default_factory=list)
     _process: Process | None = None
@@ -151,10 +163,10 @@ class LeRobotSink:
     async def _start(self, trace: EpisodeTrace) -> None:
         if self.root.exists():
             raise FaeaError(f"{self.root} already exists; LeRobot writes a new dataset: choose another --out")
-        self.spec = features(trace, self.with_environment)
+        self.spec = features(trace, self.with_environment, self.layout)
         self.staging.mkdir(parents=True, exist_ok=True)
         job = {
-            "repo_id": f"faea/{self.benchmark}",
+            "repo_id": self.repo_id or f"faea/{self.benchmark}",
             "root": str(self.root),
             "fps": self.fps,
             "robot_type": ROBOT_TYPES.get(self.benchmark, self.benchmark),
@@ -171,7 +183,7 @@ class LeRobotSink:
         if self._process is None:
             await self._start(trace)
         await self._settle_pending()
-        arrays = frames_of(trace, self.spec, self.every)
+        arrays = frames_of(trace, self.spec, self.every, self.layout)
         index = len(self.episodes)
         staged = self.staging / f"episode-{index:06d}.npz"
         frames = len(arrays["action"])

@@ -50,6 +50,7 @@ class EpisodeTrace:
     sim_states: list[Any] = field(default_factory=list)  # T + 1 entries, when recorded
     joint_action: np.ndarray | None = None  # (T, J): the steps as joint targets, where the adapter gives them
     proprio: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (T, n): `Proprioceptive`, where given
+    orientation_control: bool = False  # whether the arm's orientation is commanded (the action space says)
 
     @property
     def steps(self) -> int:
@@ -138,6 +139,7 @@ async def trace_episode(
         )
         try:
             assert worker.info is not None
+            orientation = worker.info.action_spec.orientation_control
             chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)
             request = protocol.TraceStart(
                 int(episode["seed"]), run_segments, chosen, *size, restart, sim_states, quality=quality
@@ -153,7 +155,9 @@ async def trace_episode(
             await (worker.close() if source is None else source.release(worker))
     except WorkerError as exc:
         raise TraceError(f"{run}: the episode could not be re-run: {exc}") from None
-    trace = EpisodeTrace(run=Path(run), episode=episode, head=head, **_gather(steps, final))
+    trace = EpisodeTrace(
+        run=Path(run), episode=episode, head=head, orientation_control=orientation, **_gather(steps, final)
+    )
     if trace.success_step is None:
         raise TraceError(f"{run}: re-run in a fresh simulator, the episode did not succeed ({trace.steps} steps)")
     return trace

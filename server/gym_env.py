@@ -20,6 +20,12 @@ It runs a real `faea.server.session.SimSession`: the same simulator worker proce
 the same session folder under ``out`` (tool-call log, meta.json, and ``episode.json`` for each
 successful episode), so a policy's rollouts replay (`faea replay`) and export (`faea export`) like an
 agent's. Close it (``env.close()``) to stop its simulator.
+
+Seeds: ``reset(seed=s)`` seeds the env, as Gymnasium's envs are seeded; ``reset()`` without a seed
+then starts the next scene of that seed's sequence (drawn from ``np_random``), and before any seed
+the env's own ``seed``. A vector env's sub-envs (``gymnasium.make_vec(..., vectorization_mode="async")``,
+reset with ``seed=S``: sub-env i gets S + i) thus move on to new, reproducible scenes when they
+autoreset (`faea.server.gym_checks.check_vector_env` checks it).
 """
 
 from __future__ import annotations
@@ -40,9 +46,16 @@ from pydantic import ValidationError
 from faea.contract.errors import FaeaError
 from faea.server.config import ServerConfig
 from faea.server.files import jsonable
+from faea.server.pool import COLD, WorkerSource
 from faea.server.session import Segment, SimSession
 
 ENV_ID = "faea/Sim-v0"
+SEED_RANGE = 2**31 - 1  # the seeds an unseeded reset draws from, where any seed is a scene (`FixedScenes`)
+
+
+def action_names(orientation: bool) -> list[str]:
+    """What each number of the action is: the target, the orientation where controllable, the gripper."""
+    return ["x", "y", "z", *(["roll", "pitch", "yaw"] if orientation else []), "gripper"]
 
 
 class FaeaSimEnv(gymnasium.Env):
@@ -58,9 +71,17 @@ class FaeaSimEnv(gymnasium.Env):
         out: str | Path = "runs",
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        session_dir: str | Path | None = None,
+        portal: BlockingPortal | None = None,
+        workers: WorkerSource = COLD,
     ) -> None:
+        """`session_dir`: the session folder itself (default: a new ``gym-...`` folder under `out`).
+        `portal` and `workers` run the session in a caller's event loop, on its warm simulator
+        workers (`faea eval` does: each rollout's env in a thread, its session in the batch's loop)."""
         self.render_mode = render_mode
         self._size = (int(image_size[0]), int(image_size[1]))
+        self._seed = seed
+        self._seeded = False  # whether np_random holds a seed's sequence yet
         config = ServerConfig(
             benchmark=benchmark,
             task=task,
@@ -69,12 +90,14 @@ class FaeaSimEnv(gymnasium.Env):
             agent="gym",
             max_episode_steps=max_episode_steps,
         )
-        self._portal_context = start_blocking_portal()
-        self._portal: BlockingPortal = self._portal_context.__enter__()
+        self._portal_context = start_blocking_portal() if portal is None else None
+        self._portal: BlockingPortal = portal if portal is not None else self._portal_context.__enter__()
+        self._open = True
         self._lock = threading.Lock()
         stamp = time.strftime("%Y%m%d-%H%M%S")
         folder = Path(out) / f"gym-{benchmark}-{task.replace('/', '_')}-{stamp}-{secrets.token_hex(3)}"
-        self._session = SimSession(config, secrets.token_urlsafe(16), folder)
+        folder = Path(session_dir) if session_dir is not None else folder
+        self._session = SimSession(config, secrets.token_urlsafe(16), folder, workers=workers)
         try:
             self._portal.call(self._session.start_worker)
         except BaseException:
@@ -91,7 +114,13 @@ class FaeaSimEnv(gymnasium.Env):
         low = [*spec.position_low, *((-180.0,) * 3 if self._orientation else ()), -1.0]
         high = [*spec.position_high, *((180.0,) * 3 if self._orientation else ()), 1.0]
         self.action_space = spaces.Box(np.array(low), np.array(high), dtype=np.float64)
+        self.action_names = action_names(self._orientation)
         self._layout = dict(info.state_layout)
+        self.state_fields = list(info.state_layout)  # (field, size) in the state's order (the Dict space sorts)
+        self.observation_space = self._observation_space()
+        self._last_state: dict[str, Any] = {}
+
+    def _observation_space(self) -> spaces.Dict:
         fields: dict[str, spaces.Space[Any]] = {
             name: spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64) for name, size in self._layout.items()
         }
@@ -100,8 +129,7 @@ class FaeaSimEnv(gymnasium.Env):
             width, height = self._size
             frame = spaces.Box(0, 255, shape=(height, width, 3), dtype=np.uint8)
             fields["images"] = spaces.Dict({camera: frame for camera in self.cameras})
-        self.observation_space = spaces.Dict(fields)
-        self._last_state: dict[str, Any] = {}
+        return spaces.Dict(fields)
 
     @property
     def session_dir(self) -> Path:
@@ -139,9 +167,22 @@ class FaeaSimEnv(gymnasium.Env):
         _, images = self._run("get_obs", arguments, self._session.get_obs, camera, width, height)
         return decode_png(images[0].data)
 
+    def _scene_seed(self, seed: int | None) -> int:
+        """The scene of this reset: `seed`; else the next of the last seed's sequence (one of LIBERO's
+        init states, on LIBERO); else, before any seed, the env's own."""
+        if seed is not None:
+            self._seeded = True
+            return seed
+        if not self._seeded:
+            super().reset(seed=self._seed)
+            self._seeded = True
+            return self._seed
+        return int(self.np_random.integers(self._session.info.scene_count or SEED_RANGE))
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict]:
         super().reset(seed=seed)
-        opening = self._run("reset", {"seed": seed}, self._session.reset, seed, None)
+        scene = self._scene_seed(seed)
+        opening = self._run("reset", {"seed": scene}, self._session.reset, scene, None)
         self._last_state = opening["state"]
         info = {"instruction": opening["instruction"], "try": opening["try"], "seed": opening["seed"], "success": False}
         return self._observation(self._last_state, 0), info
@@ -175,14 +216,14 @@ class FaeaSimEnv(gymnasium.Env):
         return self._frame(self.cameras[0] if self.cameras else self._session.info.cameras[0])
 
     def close(self) -> None:
-        portal_context = getattr(self, "_portal_context", None)
-        if portal_context is None:
+        if not getattr(self, "_open", False):
             return
-        self._portal_context = None
+        self._open = False
         try:
             self._portal.call(self._session.close)
         finally:
-            portal_context.__exit__(None, None, None)
+            if self._portal_context is not None:  # our own portal (not a caller's): its thread ends here
+                self._portal_context.__exit__(None, None, None)
 
 
 def register() -> None:

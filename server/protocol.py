@@ -241,6 +241,7 @@ class WorkerInfo:
     builds: int = 1  # simulators this process has built so far (the pool retires busy builders)
     # The state's numeric fields and their sizes, as the tools return them (`Simulation.state_layout`).
     state_layout: tuple[tuple[str, int], ...] = ()
+    scene_count: int | None = None  # seeds 0 .. scene_count - 1 only (`FixedScenes`); None: any seed
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from faea.adapters import driver
-from faea.adapters.base import Adapter, StepInfo
+from faea.adapters.base import Adapter, FixedScenes, StepInfo
 from faea.adapters.registry import get_benchmark
 from faea.adapters.safety import Supervisor
 from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
@@ -134,6 +134,7 @@ class Simulation:
             reused=self.reused,
             builds=self.builds,
             state_layout=self.state_layout(),
+            scene_count=adapter.scene_count if isinstance(adapter, FixedScenes) else None,
         )
 
     def state_layout(self) -> tuple[tuple[str, int], ...]:

@@ -33,8 +33,11 @@ MAY_IMPORT = {
     # The server serves the prompt templates as MCP prompts (`faea.server.host_features`).
     "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
+    # `faea eval` runs LeRobot policies trained on the export's gym layout, in the export's LeRobot
+    # environment (`faea.launcher.policies`): the launcher reads the export, never the reverse.
     "faea.launcher": {
         "faea.launcher",
+        "faea.export",
         "faea.skills",
         "faea.server",
         "faea.adapters",

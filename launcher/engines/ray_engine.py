@@ -29,6 +29,7 @@ import socket
 import sys
 import tarfile
 import tempfile
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -89,6 +90,13 @@ RESOURCES: dict[str, RunResources] = {
     "maniskill": RunResources(memory_gb=3.0, gpu_share=0.25),
 }
 UNKNOWN = RunResources(memory_gb=2.0)
+# What a Ray task runs, given a request, its folder and the node's warm workers: an agent's run by
+# default (`run_agent`), a policy's rollout for `faea eval` (`faea.launcher.evaluate.rollout_on_node`).
+Job = Callable[[Any, Path, WorkerPool], Awaitable[dict[str, Any]]]
+
+
+async def run_agent(request: RunRequest, folder: Path, workers: WorkerPool) -> dict[str, Any]:
+    return await run_task(request, folder, on_notice=lambda _: None, workers=workers)
 
 
 def import_ray() -> Any:
@@ -118,8 +126,10 @@ class RayEngine:
         memory_gb: float | None = None,
         gpus: float | None = None,
         stream: Any = sys.stderr,
+        job: Job = run_agent,
     ) -> None:
         self.ray = import_ray()  # fail before anything starts
+        self.job = job
         self.address, self.parallel, self.results = address, parallel, results
         self.retries, self.memory_gb, self.gpus = retries, memory_gb, gpus
         self.stream = stream
@@ -187,7 +197,7 @@ class RayEngine:
         options = self.options(request)
         self.check_feasible(request, options)
         shared = str(folder.resolve()) if self.results == "shared" else None
-        ref = self._remote.options(**options).remote(request, shared, staging_key(folder))
+        ref = self._remote.options(**options).remote(request, shared, staging_key(folder), self.job)
         try:
             outcome: RemoteOutcome = await ref
         except anyio.get_cancelled_exc_class():  # Ctrl-C: stop the run where it runs
@@ -228,7 +238,7 @@ _POOL: WorkerPool | None = None
 _POOL_DEVICES: str | None = None
 
 
-def run_on_node(request: RunRequest, shared_folder: str | None, key: str) -> RemoteOutcome:
+def run_on_node(request: Any, shared_folder: str | None, key: str, job: Job = run_agent) -> RemoteOutcome:
     """One run in a Ray worker process: into the shared root, or a staging folder sent back whole."""
     import ray
 
@@ -245,7 +255,7 @@ def run_on_node(request: RunRequest, shared_folder: str | None, key: str) -> Rem
     folder.mkdir(parents=True, exist_ok=True)
     meta, error = None, None
     try:
-        meta = anyio.run(_run_warm, request, folder)
+        meta = anyio.run(_run_warm, request, folder, job)
     except Exception as exc:
         error = describe_error(exc)
     files = None
@@ -255,8 +265,8 @@ def run_on_node(request: RunRequest, shared_folder: str | None, key: str) -> Rem
     return RemoteOutcome(meta, error, files)
 
 
-async def _run_warm(request: RunRequest, folder: Path) -> dict[str, Any]:
-    """`run_task` on this Ray worker's warm pool (rebuilt if the GPUs it may use changed)."""
+async def _run_warm(request: Any, folder: Path, job: Job) -> dict[str, Any]:
+    """`job` on this Ray worker's warm pool (rebuilt if the GPUs it may use changed)."""
     global _POOL, _POOL_DEVICES
     devices = os.environ.get("CUDA_VISIBLE_DEVICES")
     if _POOL is not None and devices != _POOL_DEVICES:
@@ -264,4 +274,4 @@ async def _run_warm(request: RunRequest, folder: Path) -> dict[str, Any]:
         _POOL = None
     if _POOL is None:
         _POOL, _POOL_DEVICES = WorkerPool(1), devices
-    return await run_task(request, folder, on_notice=lambda _: None, workers=_POOL)
+    return await job(request, folder, _POOL)
