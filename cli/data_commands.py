@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -75,6 +76,28 @@ def cmd_export(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0 if record["episodes_exported"] else 1
+
+
+def cmd_data(args: argparse.Namespace) -> int:
+    from faea.export.measure import measure_runs
+
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    # What the simulators print goes to data.log (or nowhere), not over the progress bar.
+    with open(out / "data.log" if out else os.devnull, "ab") as log:
+        report, refused = anyio.run(
+            lambda: measure_runs([Path(p) for p in args.runs], args.parallel, log, progress=_Bar("data"))
+        )
+    for item in refused:
+        print(f"faea: left out {item['run']}: {item['reason']}", file=sys.stderr)
+    if not report.episodes:
+        return fail("no episode to measure: no run under these folders is a successful, replay-verified one")
+    print(report.markdown(), end="")
+    if out is not None:
+        written = report.write(out)
+        print(f"faea: {written['markdown']} and {written['json']}", file=sys.stderr)
+    return 0
 
 
 def _not_a_batch(folder: Path) -> str | None:
@@ -159,6 +182,17 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
         help="episodes re-run at a time, one simulator each (default: one per core, at most 4)",
     )
     export.set_defaults(func=cmd_export)
+
+    data = sub.add_parser(
+        "data",
+        help="what runs would give as training data: episode lengths, smoothness, spread of starts and trajectories",
+    )
+    data.add_argument("runs", nargs="+", metavar="RUN_OR_BATCH", help="run folders or batch folders")
+    data.add_argument("--out", help="also write quality.md and quality.json here")
+    data.add_argument(
+        "--parallel", type=positive_int, help="episodes re-run at a time (default: one per core, at most 4)"
+    )
+    data.set_defaults(func=cmd_data)
 
     report = sub.add_parser(
         "report",

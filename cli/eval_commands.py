@@ -56,9 +56,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     tasks = select_tasks(args.benchmark, args.tasks)
     seeds = args.seeds or [0]
-    out = check_out(args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}")
-    out.mkdir(parents=True, exist_ok=True)
-    source = load_policy(args.policy, log=out / "policy.log")
+    folder = args.out or f"runs/eval-{time.strftime('%Y%m%d-%H%M%S')}"
+    source = load_policy(args.policy, log=Path(folder) / "policy.log")  # one that cannot load stops here
+    out = check_out(folder)
     engine = _engine(args, source)  # before anything runs: --engine ray without Ray stops here
     write_json(out / MANIFEST, _manifest(args, tasks, seeds, source))
     template = EvalRequest(

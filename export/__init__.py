@@ -21,6 +21,7 @@ from typing import Any
 import anyio
 
 from faea.contract.errors import FaeaError
+from faea.export.quality import QualityReport
 from faea.export.sources import Candidate, find_runs, qualify
 from faea.export.trace import EpisodeTrace, TraceError, trace_episode
 from faea.server.files import write_json
@@ -123,6 +124,7 @@ class Exporter:
         # scene when the task is the same (reset, proven equal to a new one: `faea.server.pool`).
         self.workers = WorkerPool(max(1, options.parallel), log=self.log)
         self._created: set[Path] = set()  # files and folders this export began: appended to, never others
+        self.quality = QualityReport()  # what the exported episodes hold (`faea.export.quality`)
 
     def _fresh(self, path: Path) -> Path:
         if path not in self._created:
@@ -182,6 +184,7 @@ class Exporter:
                 "trajectory": append_trajectory(folder, trace, self.provenance(benchmark, task)),
             }
         self.exported.append({**source, **where})
+        self.quality.add(trace)
 
     def _sink_key(self, benchmark: str, task: str) -> str:
         """The dataset an episode goes to: one per benchmark, or one per task in the gym layout."""
@@ -305,6 +308,9 @@ async def export_runs(
         "episodes_exported": len(exporter.exported),
         "control_steps_exported": sum(e["steps"] for e in exporter.exported),
         "seconds": round(time.perf_counter() - started, 2),
+        "quality": exporter.quality.summary(),
     }
+    if exporter.quality.episodes:
+        exporter.quality.write(options.out)
     write_json(options.out / "export.json", record)
     return record
