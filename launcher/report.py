@@ -37,12 +37,17 @@ _FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 RUN_COLUMNS = [
     "benchmark", "task", "category", "seed", "status", "success", "stop_reason", "tries", "tries_to_success",
     "tool_calls", "tool_errors", "operator_notes", "turns", "input_tokens", "output_tokens", "cost_usd", "minutes", "agent",
-    "model", "prompt", "folder",
+    "model", "prompt", "steps", "folder",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
     "category", "runs", "tasks", "seeds", "solved", "failed", "errored", "unfinished", "success_rate",
     "success_rate_seed_mean", "success_rate_seed_ci95", "tries_to_success_mean", "tool_calls_per_run",
-    "turns_per_run", "output_tokens_per_run", "cost_usd_per_run", "minutes_per_run",
+    "turns_per_run", "output_tokens_per_run", "cost_usd_per_run", "minutes_per_run", "steps_to_success_median",
+]  # fmt: skip
+# Per task (a policy's evaluation reads best this way): the summary's measures of each task's runs.
+TASK_COLUMNS = [
+    "task", "runs", "seeds", "solved", "failed", "errored", "success_rate", "success_rate_seed_ci95",
+    "steps_to_success_median", "tries_to_success_mean", "tool_calls_per_run", "minutes_per_run",
 ]  # fmt: skip
 
 
@@ -142,6 +147,7 @@ def _row(benchmark: str, task: str, category: str, seed: int, folder: Path | Non
         "agent": _text(meta.get("agent")),
         "model": _text(meta.get("model")),
         "prompt": _text(meta.get("prompt")),
+        "steps": _number(meta.get("steps")) if status == "solved" else None,  # control steps to success
         "folder": str(folder) if folder is not None else "",
     }
 
@@ -227,9 +233,21 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "output_tokens_per_run": _mean(group, "output_tokens", 0),
                 "cost_usd_per_run": _mean(group, "cost_usd", 4),
                 "minutes_per_run": _mean(group, "minutes", 2),
+                "steps_to_success_median": _median([r for r in group if r["success"]], "steps"),
             }
         )
     return summary
+
+
+def _median(rows: list[dict[str, Any]], key: str) -> float | None:
+    values = [r[key] for r in rows if isinstance(r.get(key), int | float)]
+    return statistics.median(values) if values else None
+
+
+def summarize_tasks(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per task, in task order: the measures `summarize` gives per category."""
+    per_task = summarize([{**row, "operator_notes": 0, "category": row["task"]} for row in rows])
+    return [{"task": s.pop("category"), **s} for s in per_task if s["category"] != "all"]
 
 
 def header(rows: list[dict[str, Any]], manifest: dict[str, Any] | None, root: Path) -> dict[str, Any]:
@@ -283,5 +301,7 @@ def write_report(root: Path, manifest: dict[str, Any] | None = None) -> dict[str
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "runs.csv").write_text(to_csv(rows, RUN_COLUMNS))
     (folder / "summary.csv").write_text(to_csv(summary, SUMMARY_COLUMNS))
-    pages = render(folder, header(rows, manifest, root), rows, summary)
+    tasks = summarize_tasks(rows)
+    (folder / "tasks.csv").write_text(to_csv(tasks, TASK_COLUMNS))
+    pages = render(folder, header(rows, manifest, root), rows, summary, tasks)
     return {"runs_csv": folder / "runs.csv", "summary_csv": folder / "summary.csv", **pages}

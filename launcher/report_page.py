@@ -16,7 +16,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.report import RUN_COLUMNS, SUMMARY_COLUMNS
+from faea.launcher.report import RUN_COLUMNS, SUMMARY_COLUMNS, TASK_COLUMNS
 
 FAILED = ("failed", "errored", "unfinished", "not_started")
 _SHOWN_RUN_COLUMNS = [c for c in RUN_COLUMNS if c not in ("folder", "benchmark", "prompt", "agent")]
@@ -38,6 +38,8 @@ LABELS = {
     "output_tokens_per_run": "output tokens / run",
     "cost_usd_per_run": "USD / run",
     "minutes_per_run": "minutes / run",
+    "steps_to_success_median": "steps to success (median)",
+    "steps": "steps to success",
     "task": "task",
     "seed": "seed",
     "status": "status",
@@ -231,8 +233,13 @@ figure { display: inline-block; margin: 0 1em 1em 0; } img { max-width: 100%; bo
 
 
 def render(
-    folder: Path, head: dict[str, Any], rows: list[dict[str, Any]], summary: list[dict[str, Any]]
+    folder: Path,
+    head: dict[str, Any],
+    rows: list[dict[str, Any]],
+    summary: list[dict[str, Any]],
+    tasks: list[dict[str, Any]] | None = None,
 ) -> dict[str, Path]:
+    tasks = tasks or []
     images = plots(folder, rows, summary)
     failed = [r for r in rows if r["status"] in FAILED]
     failed_columns = ["task", "seed", "status", "stop_reason", "folder"]
@@ -242,6 +249,7 @@ def render(
     md += [f"- **{k}**: {_md(v)}" for k, v in _header_lines(head)]
     md += ["", "## Per category", "", "Errored, unfinished and never-started runs count as failures.", ""]
     md += _markdown_table(summary, SUMMARY_COLUMNS)
+    md += ["", "## Per task", "", *_markdown_table(tasks, TASK_COLUMNS)]
     md += ["", f"## Runs that did not succeed ({len(failed)})", ""]
     md += _markdown_table(failed, failed_columns) if failed else ["none"]
     md += ["", "## Plots", ""] + [f"![{t}]({p.name})" for t, p in images.items()]
@@ -259,6 +267,7 @@ def render(
 <h1>{html.escape(title)}</h1><dl>{meta}</dl>
 <h2>Per category</h2><p>Errored, unfinished and never-started runs count as failures.</p>
 {html_table(folder, summary, SUMMARY_COLUMNS)}
+<h2>Per task</h2>{html_table(folder, tasks, TASK_COLUMNS)}
 <h2>Runs that did not succeed ({len(failed)})</h2>
 {html_table(folder, failed, failed_columns) if failed else "<p>none</p>"}
 <h2>Plots</h2>{figures}

@@ -16,7 +16,7 @@ a field a perturbation dropped reads NaN), and, with ``cameras``, an ``images`` 
 the benchmark's episode limit is used up; the reward is 1.0 on success, else 0.0.
 
 It runs a real `faea.server.session.SimSession`: the same simulator worker process, the same seeds
-(``reset(seed=s)`` is the MCP tools' ``reset(seed=s)``; without a seed, the env's own seed again), and
+(``reset(seed=s)`` is the MCP tools' ``reset(seed=s)``; without a seed, see below), and
 the same session folder under ``out`` (tool-call log, meta.json, and ``episode.json`` for each
 successful episode), so a policy's rollouts replay (`faea replay`) and export (`faea export`) like an
 agent's. Close it (``env.close()``) to stop its simulator.
