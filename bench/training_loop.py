@@ -49,8 +49,11 @@ ACT = {
     "policy.n_heads": "4", "policy.dim_feedforward": "512", "policy.n_encoder_layers": "2",
     "policy.n_decoder_layers": "1", "policy.use_vae": "false", "policy.chunk_size": "20",
     "policy.n_action_steps": "10", "policy.optimizer_lr": "3e-4", "policy.dropout": "0.0",
+    # ACT normalizes no ENV feature by default: the objects' and goals' positions are scaled too.
+    "policy.normalization_mapping": json.dumps({k: "MEAN_STD" for k in ("VISUAL", "STATE", "ENV", "ACTION")}),
 }  # fmt: skip
 TRAIN = {"steps": "2000", "batch_size": "32", "num_workers": "0", "seed": "1000"}
+TUNE_STEPS = (200, 400, 600)  # the checkpoints `--stage tune` evaluates
 
 
 def run(command: list[str], log: Path, env: dict[str, str] | None = None) -> float:
@@ -106,7 +109,9 @@ def policy_folder(out: Path, task: str, k: int) -> Path:
     return out / "policies" / f"{task}-{k}"
 
 
-def train_one(out: Path, task: str, k: int, steps: str | None = None, folder: Path | None = None) -> float:
+def train_one(
+    out: Path, task: str, k: int, steps: str | None = None, folder: Path | None = None, save_freq: int | None = None
+) -> float:
     """`lerobot-train` on one dataset; its wall time (s)."""
     folder = folder or policy_folder(out, task, k)
     shutil.rmtree(folder, ignore_errors=True)  # an interrupted training starts over
@@ -114,7 +119,7 @@ def train_one(out: Path, task: str, k: int, steps: str | None = None, folder: Pa
     arguments = [f"--{key}={value}" for key, value in settings.items()]
     command = [str(LEROBOT), "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id=faea/metaworld-{task}",
                f"--dataset.root={dataset(out, task, k).resolve()}", *arguments, "--eval_freq=0", "--log_freq=200",
-               f"--save_freq={settings['steps']}", "--wandb.enable=false", f"--output_dir={folder.resolve()}"]  # fmt: skip
+               f"--save_freq={save_freq or settings['steps']}", "--wandb.enable=false", f"--output_dir={folder.resolve()}"]  # fmt: skip
     return run(command, out / "logs" / f"train-{folder.name}.log", {"OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"})
 
 
@@ -149,18 +154,22 @@ def scripted(out: Path) -> None:
 
 
 def tune(out: Path) -> None:
-    """The training budget, chosen on the validation seeds: success at each number of steps."""
-    for steps in ("500", "1000", "2000"):
-        for task in ("push-v3", "pick-place-v3"):
-            folder = out / "tune" / f"{task}-50-{steps}"
-            if not (folder / "checkpoints").exists():
-                seconds = train_one(out, task, 50, steps, folder)
-                (folder.parent / f"{folder.name}.seconds").write_text(str(seconds))
-            target = out / "tune" / f"eval-{task}-{steps}"
-            if not (target / "report" / "runs.csv").exists():
-                evaluate(folder, task, VALIDATION_SEEDS, target, out / "logs" / "tune.log")
-            solved = sum(r["status"] == "solved" for r in rows(target))
-            print(f"tune: {task} 50 demos, {steps} steps: {solved}/{len(VALIDATION_SEEDS)} on the validation seeds")
+    """The training budget, chosen on the validation seeds: one longer training of the 50-demonstration
+    push-v3 set, its checkpoints (ACT's learning rate is constant: a checkpoint at step s is a training
+    of s steps) each evaluated on `VALIDATION_SEEDS`."""
+    task, steps = "push-v3", TUNE_STEPS[-1]
+    folder = out / "tune" / f"{task}-50"
+    if not (folder / "checkpoints" / "last").exists():
+        seconds = train_one(out, task, 50, str(steps), folder, save_freq=TUNE_STEPS[0])
+        (out / "tune" / "seconds.txt").write_text(str(seconds))
+    for checkpoint in TUNE_STEPS:
+        target = out / "tune" / f"eval-{task}-{checkpoint}"
+        if not (target / "report" / "runs.csv").exists():
+            evaluate(
+                folder / "checkpoints" / f"{checkpoint:06d}", task, VALIDATION_SEEDS, target, out / "logs" / "tune.log"
+            )
+        solved = sum(r["status"] == "solved" for r in rows(target))
+        print(f"tune: {task}, 50 demos, {checkpoint} steps: {solved}/{len(VALIDATION_SEEDS)} on the validation seeds")
 
 
 def hold(observation: dict[str, Any]) -> list[float]:

@@ -259,11 +259,8 @@ class _Sweep:
 def add_batch_command(sub: argparse._SubParsersAction) -> None:
     from faea.launcher.batch import default_parallel
 
-    benchmarks = ", ".join(benchmark_names())
     batch = sub.add_parser("batch", help="run many tasks (suite, list or glob) x seeds, resumable")
-    batch.add_argument("--benchmark", required=True, help=f"one of: {benchmarks}")
-    batch.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
-    batch.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
+    add_selection_args(batch)
     batch.add_argument(
         "--parallel",
         type=positive_int,
@@ -273,6 +270,13 @@ def add_batch_command(sub: argparse._SubParsersAction) -> None:
     add_agent_args(batch)
     add_view_args(batch)
     batch.set_defaults(func=cmd_batch)
+
+
+def add_selection_args(parser: argparse.ArgumentParser) -> None:
+    """--benchmark, --tasks and --seeds: what a batch (or `faea eval`) runs."""
+    parser.add_argument("--benchmark", required=True, help=f"one of: {', '.join(benchmark_names())}")
+    parser.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
+    parser.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
 
 
 def add_engine_args(parser: argparse.ArgumentParser) -> None:

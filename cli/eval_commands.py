@@ -10,10 +10,9 @@ from typing import Any
 
 import anyio
 
-from faea.adapters.registry import benchmark_names
 from faea.cli.agent_commands import check_out
-from faea.cli.arguments import episode_limit, non_negative_int, positive_int
-from faea.cli.batch_commands import add_engine_args, ray_engine, refuse_ray_only
+from faea.cli.arguments import episode_limit, positive_int
+from faea.cli.batch_commands import add_engine_args, add_selection_args, ray_engine, refuse_ray_only
 
 
 def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], source: Any) -> dict[str, Any]:
@@ -95,9 +94,7 @@ def add_eval_command(sub: argparse._SubParsersAction) -> None:
     evaluate = sub.add_parser(
         "eval", help="run a policy (module:function, or a LeRobot policy folder) over tasks x seeds, as a batch"
     )
-    evaluate.add_argument("--benchmark", required=True, help=f"one of: {', '.join(benchmark_names())}")
-    evaluate.add_argument("--tasks", nargs="+", default=["all"], help="'all', suite names, task ids or globs")
-    evaluate.add_argument("--seeds", nargs="+", type=non_negative_int, help="seeds per task (default: 0)")
+    add_selection_args(evaluate)
     evaluate.add_argument(
         "--policy",
         required=True,

@@ -42,7 +42,7 @@ def test_a_callable_over_two_benchmarks_writes_batches_whose_report_replays_and_
         manifest = json.loads((out / "batch.json").read_text())
         assert manifest["agent"] == "policy" and manifest["policy"] == f"{POLICIES}:{policy}"
         assert manifest["tasks"] == tasks and manifest["seeds"] == [int(s) for s in seeds]
-    solved = {}
+    solved, steps = {}, {}
     for out in (fake, metaworld):
         for row in rows_of(out):
             folder = Path(row["folder"])
@@ -57,12 +57,17 @@ def test_a_callable_over_two_benchmarks_writes_batches_whose_report_replays_and_
                 assert replay is None and not (folder / "episode.json").exists()
                 assert row["stop_reason"] == "episode_limit" and meta["rollout_steps"] == 60
             solved[(row["task"], int(row["seed"]))] = row["status"] == "solved"
+            steps.setdefault(row["task"], []).append(meta["steps"])
     assert solved == {
         ("pick-place", 0): True, ("pick-place", 1): True, ("reach", 0): False, ("reach", 1): False,
         ("reach-v3", 3): True, ("reach-v3", 4): True,
     }  # fmt: skip
     with open(fake / "report" / "summary.csv") as f:
         summary = {r["category"]: r for r in csv.DictReader(f)}
+    with open(fake / "report" / "tasks.csv") as f:
+        per_task = {r["task"]: r for r in csv.DictReader(f)}
+    assert per_task["pick-place"]["solved"] == "2" and per_task["reach"]["success_rate"] == "0.0"
+    assert float(per_task["pick-place"]["steps_to_success_median"]) == sum(steps["pick-place"]) / 2
     assert summary["all"]["solved"] == "2" and summary["all"]["runs"] == "4" and summary["all"]["failed"] == "2"
     audit = faea("audit", fake, metaworld)
     assert audit.returncode == 0 and audit.stdout.count("PASS") == 6, audit.stdout

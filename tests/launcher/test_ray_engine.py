@@ -270,3 +270,30 @@ def test_engine_ray_without_ray_says_how_to_install_it(tmp_path: Path):
     assert local.returncode == 0 and counted(local.stderr, 1, 1, ok=1), "the local engine needs no Ray"
     flags = without_ray("batch", "--benchmark", "fake", "--tasks", "reach", "--address", "auto", "--out", str(tmp_path))
     assert flags.returncode == 2 and "--address: for --engine ray only" in flags.stderr
+
+
+def test_an_evaluation_on_ray_matches_the_local_one(cluster: Cluster, tmp_path: Path):
+    """`faea eval --engine ray`: each rollout a Ray task, the policy loaded on the node; the same folders."""
+    root = Path(__file__).parents[2]  # where the test policy imports from
+    policy = ["--policy", "tests.launcher.eval_policies:fake", "--max-episode-steps", "60", "--no-video"]
+    common = ["eval", "--benchmark", "fake", "--tasks", "pick-place", "reach", "--seeds", "0", "1", *policy]
+    outs = {}
+    for engine in (["--parallel", "2"], ["--engine", "ray", "--address", cluster.address]):
+        outs[engine[1]] = out = tmp_path / engine[1]
+        done = subprocess.run(
+            faea_command(*common, *engine, "--out", str(out)),
+            env=cluster.env,
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=root,
+            stdin=subprocess.DEVNULL,
+        )
+        assert done.returncode == 0, done.stderr[-3000:]
+    local, remote = runs(outs["2"]), runs(outs["ray"])
+    assert sorted(local) == sorted(remote) and len(local) == 4
+    for key, run in local.items():
+        assert run["files"] == remote[key]["files"] and run["episode"] == remote[key]["episode"], key
+        keys = ("success", "stop_reason", "rollout_steps", "steps", "agent", "policy")
+        assert {k: run["meta"].get(k) for k in keys} == {k: remote[key]["meta"].get(k) for k in keys}, key
+    assert summary(outs["2"]) == summary(outs["ray"])
