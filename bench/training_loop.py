@@ -5,7 +5,8 @@ Every stage is the real command line, as a user runs it (docs/training.md):
 
 1. ``demos``: `faea batch --agent scripted` on the training seeds (`TRAIN_SEEDS`) of `TASKS`;
 2. ``export``: per task and per number of demonstrations (`SIZES`: the first k solved training seeds,
-   nested), `faea export --format lerobot --layout gym` (state-based: no cameras);
+   nested), `faea export --format lerobot --layout gym` (state-based: no cameras); ``quality``:
+   `faea data` on each task's 50 demonstrations;
 3. ``train``: LeRobot's own `lerobot-train`, an ACT policy per task and size (`ACT`, `TRAIN`), CPU,
    one thread; its wall time is recorded;
 4. ``eval``: `faea eval` of each policy on `TEST_SEEDS` (held out: never demonstrated, never tuned on);
@@ -53,7 +54,7 @@ ACT = {
     "policy.normalization_mapping": json.dumps({k: "MEAN_STD" for k in ("VISUAL", "STATE", "ENV", "ACTION")}),
 }  # fmt: skip
 TRAIN = {"steps": "2000", "batch_size": "32", "num_workers": "0", "seed": "1000"}
-TUNE_STEPS = (200, 400, 600)  # the checkpoints `--stage tune` evaluates
+TUNE_TASKS, TUNE_STEPS = ("push-v3", "pick-place-v3"), (200, 400, 600)  # what `--stage tune` trains and evaluates
 
 
 def run(command: list[str], log: Path, env: dict[str, str] | None = None) -> float:
@@ -105,6 +106,15 @@ def export(out: Path) -> None:
                 out / "logs" / "export.log")  # fmt: skip
 
 
+def quality(out: Path) -> None:
+    """`faea data` on each task's 50 demonstrations: what the training sets hold."""
+    for task in TASKS:
+        target = out / "quality" / task
+        if not (target / "quality.json").exists():
+            folders = [str(f) for f in solved_runs(out, task)[: SIZES[-1]]]
+            run([*FAEA, "data", *folders, "--out", str(target)], out / "logs" / "quality.log")
+
+
 def policy_folder(out: Path, task: str, k: int) -> Path:
     return out / "policies" / f"{task}-{k}"
 
@@ -154,22 +164,23 @@ def scripted(out: Path) -> None:
 
 
 def tune(out: Path) -> None:
-    """The training budget, chosen on the validation seeds: one longer training of the 50-demonstration
-    push-v3 set, its checkpoints (ACT's learning rate is constant: a checkpoint at step s is a training
-    of s steps) each evaluated on `VALIDATION_SEEDS`."""
-    task, steps = "push-v3", TUNE_STEPS[-1]
-    folder = out / "tune" / f"{task}-50"
-    if not (folder / "checkpoints" / "last").exists():
-        seconds = train_one(out, task, 50, str(steps), folder, save_freq=TUNE_STEPS[0])
-        (out / "tune" / "seconds.txt").write_text(str(seconds))
-    for checkpoint in TUNE_STEPS:
-        target = out / "tune" / f"eval-{task}-{checkpoint}"
-        if not (target / "report" / "runs.csv").exists():
-            evaluate(
-                folder / "checkpoints" / f"{checkpoint:06d}", task, VALIDATION_SEEDS, target, out / "logs" / "tune.log"
+    """The training budget, chosen on the validation seeds: one longer training per tuning task on its
+    50 demonstrations, its checkpoints (ACT's learning rate is constant: a checkpoint at step s is a
+    training of s steps) each evaluated on `VALIDATION_SEEDS`."""
+    for task in TUNE_TASKS:
+        folder = out / "tune" / f"{task}-50"
+        if not (folder / "checkpoints" / "last").exists():
+            seconds = train_one(out, task, 50, str(TUNE_STEPS[-1]), folder, save_freq=TUNE_STEPS[0])
+            (out / "tune" / f"{task}-seconds.txt").write_text(str(seconds))
+        for checkpoint in TUNE_STEPS:
+            target = out / "tune" / f"eval-{task}-{checkpoint}"
+            if not (target / "report" / "runs.csv").exists():
+                where = folder / "checkpoints" / f"{checkpoint:06d}"
+                evaluate(where, task, VALIDATION_SEEDS, target, out / "logs" / "tune.log")
+            solved = sum(r["status"] == "solved" for r in rows(target))
+            print(
+                f"tune: {task}, 50 demos, {checkpoint} steps: {solved}/{len(VALIDATION_SEEDS)} on the validation seeds"
             )
-        solved = sum(r["status"] == "solved" for r in rows(target))
-        print(f"tune: {task}, 50 demos, {checkpoint} steps: {solved}/{len(VALIDATION_SEEDS)} on the validation seeds")
 
 
 def hold(observation: dict[str, Any]) -> list[float]:
@@ -245,6 +256,7 @@ def tables(out: Path) -> None:
 STAGES = {
     "demos": demos,
     "export": export,
+    "quality": quality,
     "train": train,
     "eval": eval_all,
     "scripted": scripted,

@@ -90,7 +90,7 @@ def demos_table(out: Path, tasks: list[str]) -> list[str]:
     demos = _rows(out / "demos")
     for task in tasks:
         mine = [r for r in demos if r["task"] == task]
-        path = out / "data" / f"{task}-50" / "quality.json"
+        path = out / "quality" / task / "quality.json"
         quality = json.loads(path.read_text())["tasks"][0] if path.exists() else {}
         cells = [task, f"{sum(r['status'] == 'solved' for r in mine)}/{len(mine)}", *_quality_cells(quality)]
         lines.append("| " + " | ".join(cells) + " |")

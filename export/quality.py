@@ -7,7 +7,7 @@ Computed from each re-run episode (`trace.EpisodeTrace`), per task, by `faea exp
 * **jerk**: the hand's jerk, the third derivative of its position (finite differences at the control
   rate), as an RMS over the episode, m/s³: scripted plans that jump between targets score high;
 * **action steps**: how far the commanded target moves from one control step to the next (mean and
-  largest, mm), and how often the gripper command changes side (closes or opens);
+  largest, mm), and how often the gripper command changes side (to closing, > 0, or back);
 * **start spread**: how far the scenes' start states lie from their mean: the RMS over episodes of
   distance of an episode's object and goal positions (every ``*_pos`` field that is not the robot's)
   from their mean positions, m; ``duplicate starts`` counts episodes whose start equals another's;
@@ -71,8 +71,8 @@ def episode_quality(trace: EpisodeTrace) -> EpisodeQuality:
     jerk = np.diff(hand, n=3, axis=0) * hz**3 if len(hand) > 3 else np.zeros((1, 3))
     targets = trace.action[:, :3]
     moves = np.linalg.norm(np.diff(targets, axis=0), axis=1) * 1000.0 if len(targets) > 1 else np.zeros(1)
-    closing = np.sign(trace.action[:, -1])
-    switches = int(np.count_nonzero(np.diff(closing[closing != 0]))) if np.any(closing) else 0
+    closing = trace.action[:, -1] > 0  # the gripper's side: closing (> 0), or open (-1 .. 0)
+    switches = int(np.count_nonzero(np.diff(closing)))
     return EpisodeQuality(
         task=str(trace.episode["task"]),
         seed=int(trace.episode["seed"]),

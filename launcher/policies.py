@@ -174,6 +174,8 @@ class LeRobotPolicy:
                 self._idle.append(policy)
 
     def check(self, fields: list[tuple[str, int]], action_names: list[str]) -> None:
+        if not self.ready:
+            self.start()  # what the policy takes is known once one server has loaded it
         inputs, action = self.ready["inputs"], self.ready["action"]
         unsupported = sorted(set(inputs) - {lerobot_gym.STATE, lerobot_gym.ENVIRONMENT})
         if unsupported:

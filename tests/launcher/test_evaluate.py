@@ -6,7 +6,9 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 from faea.launcher.run import API_KEY_VARIABLES
@@ -103,3 +105,31 @@ def test_an_action_the_env_cannot_take_fails_the_rollout_with_what_it_takes(tmp_
     reason = json.loads((Path(rows[0]["folder"]) / "meta.json").read_text())["stop_reason"]
     assert "returned 3 numbers" in reason and "7 numbers here, [x, y, z, roll, pitch, yaw, gripper]" in reason
     assert "{'target': [x, y, z], 'gripper': g, 'orientation': [roll, pitch, yaw]}" in reason
+
+
+def test_ctrl_c_keeps_what_the_rollouts_wrote_and_the_same_command_resumes(tmp_path: Path):
+    command = faea_command("eval", "--benchmark", "fake", "--tasks", "reach", "--seeds", "0", "1", "2",
+                           "--parallel", "2", "--policy", f"{POLICIES}:fake", "--no-video", "--out", str(tmp_path))  # fmt: skip
+    running = subprocess.Popen(
+        command,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C reaches it
+    )
+    deadline = time.monotonic() + 120
+    while not any(json.loads(p.read_text()).get("finished") for p in tmp_path.glob("fake/reach/seed-*/meta.json")):
+        assert running.poll() is None and time.monotonic() < deadline, "no rollout finished"
+        time.sleep(0.2)
+    running.send_signal(signal.SIGINT)  # while the next rollouts step (the fake's reach: 400 steps each)
+    assert running.wait(timeout=120) == 130, running.stderr.read() if running.stderr else ""
+    metas = {p.parent.name: json.loads(p.read_text()) for p in tmp_path.glob("fake/reach/seed-*/meta.json")}
+    stopped = [m for m in metas.values() if not m["finished"]]
+    assert stopped and all(m["stop_reason"] == "interrupted" for m in stopped)
+    finished = sorted(name for name, m in metas.items() if m["finished"])
+    done = faea("eval", "--benchmark", "fake", "--tasks", "reach", "--seeds", "0", "1", "2", "--parallel", "2",
+                "--policy", f"{POLICIES}:fake", "--no-video", "--out", tmp_path)  # fmt: skip
+    assert done.returncode == 0 and done.stderr.count(" skip ") == len(finished), done.stderr
+    assert [r["status"] for r in rows_of(tmp_path)] == ["failed"] * 3  # every seed ran to its episode limit
+    assert len(list(tmp_path.glob("fake/reach/seed-*.interrupted-*"))) == len(stopped), "set aside, not lost"
