@@ -43,7 +43,7 @@ TRAIN_SEEDS = list(range(60))  # the demonstrations: the first 50 solved of thes
 SIZES = (10, 25, 50)
 VALIDATION_SEEDS = list(range(500, 510))  # where the training budget was chosen
 TEST_SEEDS = list(range(1000, 1020))  # held out: reported on
-SPEED_TASK, SPEED_SEEDS = "push-v3", list(range(2000, 2006))
+SPEED_TASK, SPEED_SEEDS, HOLD_STEPS = "push-v3", list(range(2000, 2008)), 300  # the throughput stage's
 # A small ACT on the gym layout's state (no images, so no vision backbone): 0.4M parameters.
 ACT = {
     "policy.type": "act", "policy.device": "cpu", "policy.push_to_hub": "false", "policy.dim_model": "128",
@@ -53,7 +53,7 @@ ACT = {
     # ACT normalizes no ENV feature by default: the objects' and goals' positions are scaled too.
     "policy.normalization_mapping": json.dumps({k: "MEAN_STD" for k in ("VISUAL", "STATE", "ENV", "ACTION")}),
 }  # fmt: skip
-TRAIN = {"steps": "2000", "batch_size": "32", "num_workers": "0", "seed": "1000"}
+TRAIN = {"steps": "400", "batch_size": "32", "num_workers": "0", "seed": "1000"}  # steps: `--stage tune`
 TUNE_TASKS, TUNE_STEPS = ("push-v3", "pick-place-v3"), (200, 400, 600)  # what `--stage tune` trains and evaluates
 
 
@@ -212,24 +212,30 @@ def raw_steps_per_second(task: str, steps: int = 3000) -> float:
 
 def throughput(out: Path) -> None:
     """Rollouts per minute and env steps per second of `faea eval` at --parallel 1 and 2, and the raw
-    simulator's steps per second, measured one after the other in this run."""
+    simulator's steps per second, measured one after the other in this run: the callable that holds
+    still (rollouts of exactly `HOLD_STEPS` steps: the env's own cost) and the 50-demonstration ACT
+    policy (rollouts that end at success, each success replayed to verify it)."""
     results = []
     raw_before = raw_steps_per_second(SPEED_TASK)
     policies = {
-        "ACT (50 demos)": policy_folder(out, SPEED_TASK, 50),
-        "hold still (callable)": "bench.training_loop:hold",
+        "hold still (callable)": ("bench.training_loop:hold", ["--max-episode-steps", str(HOLD_STEPS)]),
+        "ACT (50 demos)": (str(policy_folder(out, SPEED_TASK, 50)), []),
     }
-    for label, policy in policies.items():
+    for label, (policy, extra) in policies.items():
         for parallel in (1, 2):
             target = out / "throughput" / f"{label.split()[0].lower()}-p{parallel}"
             shutil.rmtree(target, ignore_errors=True)
-            seconds = evaluate(Path(policy) if label.startswith("ACT") else policy, SPEED_TASK, SPEED_SEEDS, target,
-                               out / "logs" / "throughput.log", parallel)  # fmt: skip
+            command = [*FAEA, "eval", "--benchmark", "metaworld", "--tasks", SPEED_TASK, "--seeds", *map(str, SPEED_SEEDS),
+                       "--policy", policy, "--parallel", str(parallel), "--no-video", "--out", str(target), *extra]  # fmt: skip
+            seconds = run(command, out / "logs" / "throughput.log")
             metas = [json.loads((Path(r["folder"]) / "meta.json").read_text()) for r in rows(target)]
-            steps = sum(m.get("rollout_steps") or 0 for m in metas)
+            steps = sum(m["rollout_steps"] for m in metas)
+            in_rollouts = sum(m["wall_s"] for m in metas)
             results.append({"policy": label, "parallel": parallel, "rollouts": len(metas), "seconds": seconds,
-                            "steps": steps, "rollouts_per_minute": round(60 * len(metas) / seconds, 2),
-                            "env_steps_per_second": round(steps / seconds, 1)})  # fmt: skip
+                            "steps": steps, "solved": sum(bool(m["success"]) for m in metas),
+                            "rollouts_per_minute": round(60 * len(metas) / seconds, 2),
+                            "env_steps_per_second": round(steps / seconds, 1),
+                            "steps_per_second_in_a_rollout": round(steps / in_rollouts, 1)})  # fmt: skip
     raw_after = raw_steps_per_second(SPEED_TASK)
     raw = round((raw_before + raw_after) / 2, 1)
     for result in results:

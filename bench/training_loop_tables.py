@@ -114,8 +114,9 @@ def throughput_table(out: Path) -> list[str]:
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in record["runs"]:
-        cells = [r["policy"], r["parallel"], r["rollouts"], r["seconds"], r["rollouts_per_minute"]]
-        cells += [r["env_steps_per_second"], r["raw_steps_per_second"], r["ratio_to_raw"]]
+        cells = [r["policy"], r["parallel"], f"{r['rollouts']} ({r['solved']})", r["seconds"], r["rollouts_per_minute"]]
+        cells += [r["env_steps_per_second"], r["steps_per_second_in_a_rollout"], r["raw_steps_per_second"]]
+        cells.append(r["ratio_to_raw"])
         lines.append("| " + " | ".join(map(str, cells)) + " |")
     lines.append(
         f"\nRaw MetaWorld before and after: {record['raw_steps_per_second']} steps/s; load average {record['load_average']}."

@@ -98,14 +98,14 @@ def roll_out(
         try:
             policy.reset()
             observation, _ = env.reset(seed=request.seed)
-            for steps in range(1, 1_000_000):
+            steps, terminated, truncated = 0, False, False
+            while not (terminated or truncated):  # the env's episode limit ends every rollout
                 if stop.is_set():
                     raise Interrupted("stopped between two steps")
-                action = to_env_action(policy(observation), env.action_space.low, env.action_names, source.name)
+                action = to_env_action(policy(observation), env.action_names, source.name)
                 observation, _, terminated, truncated, _ = env.step(action)
-                if terminated or truncated:
-                    return {"stop_reason": "solved" if terminated else "episode_limit", "rollout_steps": steps}
-            raise AssertionError("unreachable: the env's episode limit ends every rollout")
+                steps += 1
+            return {"stop_reason": "solved" if terminated else "episode_limit", "rollout_steps": steps}
         finally:
             source.release(policy)
     finally:

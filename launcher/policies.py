@@ -270,8 +270,8 @@ class _Server:
             self._log.close()
 
 
-def to_env_action(raw: Any, low: np.ndarray, names: list[str], policy: str) -> np.ndarray:
-    """A policy's answer as the env's action vector; refused with what the env takes."""
+def to_env_action(raw: Any, names: list[str], policy: str) -> np.ndarray:
+    """A policy's answer as the env's action vector (one number per name); refused with what the env takes."""
     orientation = "roll" in names
     takes = (
         f"faea/Sim-v0 takes {len(names)} numbers here, [{', '.join(names)}] (target in metres within "
@@ -287,7 +287,7 @@ def to_env_action(raw: Any, low: np.ndarray, names: list[str], policy: str) -> n
         action = np.asarray(raw, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise PolicyError(f"the policy {policy} returned {type(raw).__name__} {str(raw)[:80]}; {takes}") from None
-    if action.shape != low.shape:
+    if action.shape != (len(names),):
         raise PolicyError(f"the policy {policy} returned {action.size} numbers; {takes}")
     if not np.all(np.isfinite(action)):
         raise PolicyError(f"the policy {policy} returned non-finite numbers {action.tolist()}; {takes}")
