@@ -7,7 +7,7 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from faea.adapters.base import Action, SimulatorError, UnknownTaskError
+from faea.adapters.base import Action, FixedScenes, SimulatorError, UnknownTaskError
 from faea.adapters.registry import get_benchmark
 
 
@@ -59,6 +59,7 @@ def test_seed_selects_a_fixed_init_state_and_bad_seeds_are_refused(goal_adapter)
     assert goal_adapter.state() == first
     with pytest.raises(SimulatorError, match=r"use a seed in 0\.\.49"):
         goal_adapter.reset(50)
+    assert isinstance(goal_adapter, FixedScenes) and goal_adapter.scene_count == 50
 
 
 def test_state_names_objects_fixtures_articulations_and_goal_regions(goal_adapter):

@@ -111,6 +111,8 @@ async def test_a_reset_simulator_equals_a_new_one(benchmark: str, task: str):
         skip_unless_installed(f"{benchmark} cannot run here: {exc}")
     try:
         expected = await trajectory(cold, seed=0)
+        # The seeds reset takes, as the Gymnasium env's unseeded resets draw them: LIBERO's 50 init states.
+        assert cold.info is not None and cold.info.scene_count == (50 if benchmark == "libero" else None)
     finally:
         await cold.close()
     warm = await Worker.start(start, 600)
