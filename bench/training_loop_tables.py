@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import statistics
 from pathlib import Path
 from typing import Any
@@ -19,17 +20,18 @@ def _rows(batch: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _rate(rows: list[dict[str, str]]) -> str:
+def _rate(rows: list[dict[str, str]], first_try: bool = False) -> str:
+    """Solved of all, with the 95 % Wilson interval; `first_try`: solved at the first try only."""
     if not rows:
         return "–"
-    solved = sum(r["status"] == "solved" for r in rows)
+    solved = sum(r["status"] == "solved" and (not first_try or r["tries_to_success"] == "1") for r in rows)
     low, high = wilson(solved, len(rows)) or (0.0, 0.0)
     return f"{solved}/{len(rows)} ({low:.0%}–{high:.0%})"
 
 
 def _steps(rows: list[dict[str, str]]) -> str:
-    metas = [json.loads((Path(r["folder"]) / "meta.json").read_text()) for r in rows if r["status"] == "solved"]
-    steps = [m["steps"] for m in metas if m.get("steps")]
+    """The median control steps to success of the solved runs (the report's ``steps``)."""
+    steps = [float(r["steps"]) for r in rows if r["status"] == "solved" and r.get("steps")]
     return f"{statistics.median(steps):g}" if steps else "–"
 
 
@@ -39,9 +41,40 @@ def _training(out: Path) -> dict[tuple[str, int], dict[str, Any]]:
     return {(r["task"], r["demos"]): r for r in map(json.loads, lines)}
 
 
+def step_split(out: Path, name: str) -> tuple[float, float] | None:
+    """A training's seconds per step in its last logged window: (the update, the data loading)."""
+    path = out / "logs" / f"train-{name}.log"
+    found = re.findall(r"updt_s:([0-9.]+) data_s:([0-9.]+)", path.read_text(errors="replace")) if path.exists() else []
+    return (float(found[-1][0]), float(found[-1][1])) if found else None
+
+
+def training_table(out: Path, tasks: list[str], sizes: tuple[int, ...]) -> list[str]:
+    trained = _training(out)
+    head = [
+        "task",
+        "demos",
+        "frames",
+        "steps",
+        "wall s (start-up included)",
+        "s / step: update",
+        "s / step: data loading",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for task in tasks:
+        for k in sizes:
+            record = trained.get((task, k))
+            if record is None:
+                continue
+            split = step_split(out, f"{task}-{k}") or ("–", "–")
+            cells = [task, k, record["frames"], record["steps"], record["seconds"], *split]
+            lines.append("| " + " | ".join(map(str, cells)) + " |")
+    return lines
+
+
 def success_table(out: Path, tasks: list[str], sizes: tuple[int, ...], seeds: list[int]) -> list[str]:
     trained = _training(out)
-    head = ["task", "scripted agent", *(f"ACT, {k} demos" for k in sizes), "steps to success (scripted / ACT 50)"]
+    head = ["task", "scripted agent", "its first try", *(f"ACT, {k} demos" for k in sizes)]
+    head += ["steps to success (scripted / ACT 50)"]
     head += [f"training s ({k})" for k in sizes]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     scripted = _rows(out / "scripted-test")
@@ -49,7 +82,7 @@ def success_table(out: Path, tasks: list[str], sizes: tuple[int, ...], seeds: li
     for task in tasks:
         mine = [r for r in scripted if r["task"] == task]
         totals["scripted"] += mine
-        cells = [task, _rate(mine)]
+        cells = [task, _rate(mine), _rate(mine, first_try=True)]
         for k in sizes:
             evaluated = _rows(out / "eval" / f"{task}-{k}")
             totals.setdefault(str(k), []).extend(evaluated)
@@ -57,7 +90,8 @@ def success_table(out: Path, tasks: list[str], sizes: tuple[int, ...], seeds: li
         cells.append(f"{_steps(mine)} / {_steps(_rows(out / 'eval' / f'{task}-{sizes[-1]}'))}")
         cells += [str(trained.get((task, k), {}).get("seconds", "–")) for k in sizes]
         lines.append("| " + " | ".join(cells) + " |")
-    cells = ["all", _rate(totals["scripted"]), *(_rate(totals.get(str(k), [])) for k in sizes), ""]
+    cells = ["all", _rate(totals["scripted"]), _rate(totals["scripted"], first_try=True)]
+    cells += [*(_rate(totals.get(str(k), [])) for k in sizes), ""]
     cells += [str(round(sum(trained.get((t, k), {}).get("seconds", 0) for t in tasks))) for k in sizes]
     lines.append("| " + " | ".join(cells) + " |")
     return lines
@@ -132,6 +166,8 @@ def write_tables(out: Path, tasks: list[str], sizes: tuple[int, ...], seeds: lis
         f"start {machine['load_average']} (shared with other sessions); started {machine['started']}.",
         f"## Success on held-out seeds {seeds[0]}–{seeds[-1]} ({len(seeds)} per task; 95 % Wilson intervals)",
         *success_table(out, tasks, sizes, seeds),
+        "## Training (LeRobot's `lerobot-train`, ACT, CPU, one thread)",
+        *training_table(out, tasks, sizes),
         "## The demonstrations (training seeds; quality of the 50-demonstration sets)",
         *demos_table(out, tasks),
         "## Evaluation throughput",
