@@ -83,7 +83,7 @@ class ColdExport:
                 size=SIZE,
                 restart=fmt == "hdf5",
                 sim_states=fmt in ("hdf5", "maniskill"),
-                quality=exporter.options.quality,
+                quality=exporter.options.chosen_quality,
                 log=exporter.log,
             )
 

@@ -172,8 +172,8 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument(
         "--render",
         choices=["benchmark", "interactive"],
-        default="benchmark",
-        help="benchmark: lit, shadowed and antialiased as the benchmark renders (default); interactive: faster, same scene",
+        help="benchmark: lit, shadowed and antialiased as the benchmark renders (the default); interactive: faster, "
+        "same scene, what faea/Sim-v0 renders (the gym layout's default)",
     )
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")
     export.add_argument(

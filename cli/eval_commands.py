@@ -13,6 +13,7 @@ import anyio
 from faea.cli.agent_commands import check_out
 from faea.cli.arguments import episode_limit, positive_int
 from faea.cli.batch_commands import add_engine_args, add_selection_args, ray_engine, refuse_ray_only
+from faea.cli.data_commands import image_size
 
 
 def _manifest(args: argparse.Namespace, tasks: list, seeds: list[int], source: Any) -> dict[str, Any]:
@@ -61,7 +62,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
     engine = _engine(args, source)  # before anything runs: --engine ray without Ray stops here
     write_json(out / MANIFEST, _manifest(args, tasks, seeds, source))
     template = EvalRequest(
-        args.benchmark, tasks[0].id, 0, policy=args.policy, max_episode_steps=args.max_episode_steps, video=args.video
+        args.benchmark,
+        tasks[0].id,
+        0,
+        policy=args.policy,
+        max_episode_steps=args.max_episode_steps,
+        video=args.video,
+        cameras=tuple(args.cameras or ()),
+        image_size=args.image_size,
     )
 
     async def evaluate() -> None:
@@ -110,5 +118,11 @@ def add_eval_command(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--no-video", dest="video", action="store_false", help="do not film the replay of each success (video.mp4)"
     )
+    evaluate.add_argument(
+        "--cameras",
+        nargs="+",
+        help="images in a callable's observation (a LeRobot policy's: the ones it was trained on)",
+    )
+    evaluate.add_argument("--image-size", type=image_size, help="128 or WIDTHxHEIGHT (default: the policy's, else 128)")
     add_engine_args(evaluate)
     evaluate.set_defaults(func=cmd_eval)

@@ -48,7 +48,9 @@ class ExportOptions:
     size: tuple[int, int] | None = None  # width, height; None: the layout's own (`image_size`)
     fps: float | None = None  # LeRobot only; None: the control rate
     parallel: int = field(default_factory=lambda: default_parallel())  # episodes re-run at a time, a simulator each
-    quality: str = "benchmark"  # the images' render quality (`Adapter.render`): the benchmark's own, or faster
+    # The images' render quality (`Adapter.render`): the benchmark's own, or "interactive" (faster, and what
+    # `faea/Sim-v0` renders: the gym layout's default, so that a policy sees in `faea eval` what it trained on).
+    quality: str | None = None
     layout: str = "default"  # LeRobot only: `LAYOUTS`
 
     @property
@@ -57,6 +59,10 @@ class ExportOptions:
         if self.cameras is not None:
             return self.cameras
         return () if self.layout == "gym" else None
+
+    @property
+    def chosen_quality(self) -> str:
+        return self.quality or ("interactive" if self.layout == "gym" else "benchmark")
 
 
 def faea_version() -> str:
@@ -147,7 +153,7 @@ class Exporter:
             size=image_size(self.options, candidate.episode["benchmark"]),
             restart=fmt == "hdf5",
             sim_states=fmt in ("hdf5", "maniskill"),
-            quality=self.options.quality,
+            quality=self.options.chosen_quality,
             workers=self.workers,
         )
 

@@ -30,7 +30,7 @@ from typing import Any
 import anyio
 from anyio.from_thread import BlockingPortal
 
-from faea.launcher.policies import PolicySource, load_policy, to_env_action
+from faea.launcher.policies import PolicyError, PolicySource, load_policy, to_env_action
 from faea.launcher.run import audit_summary, describe_error, verify
 from faea.server.files import now, read_json_object, write_json
 from faea.server.pool import WorkerPool, WorkerSource
@@ -48,6 +48,8 @@ class EvalRequest:
     policy: str = ""
     max_episode_steps: int | None = None
     video: bool = True  # film the replay of a success (video.mp4), as a batch does
+    cameras: tuple[str, ...] = ()  # images in the observation (a LeRobot policy's own, when not given)
+    image_size: tuple[int, int] | None = None  # (width, height); default: the policy's, else the env's 128x128
 
 
 class Interrupted(Exception):
@@ -82,10 +84,13 @@ def roll_out(
     """One episode of the policy in the env (in this thread; the session in `portal`'s loop)."""
     from faea.server.gym_env import FaeaSimEnv
 
+    cameras, size = views_of(request, source)
     env = FaeaSimEnv(
         request.benchmark,
         request.task,
         seed=request.seed,
+        cameras=cameras,
+        image_size=size,
         out=server_dir.parent,
         max_episode_steps=request.max_episode_steps,
         session_dir=server_dir,
@@ -110,6 +115,19 @@ def roll_out(
             source.release(policy)
     finally:
         env.close()
+
+
+def views_of(request: EvalRequest, source: PolicySource) -> tuple[tuple[str, ...], tuple[int, int]]:
+    """The cameras and image size the env renders: the policy's own (a LeRobot policy's inputs), which
+    `--cameras` and `--image-size` may only repeat, else those options, else none at 128x128."""
+    own = source.views()
+    for option, given, needed in (
+        ("--cameras", request.cameras, own.cameras),
+        ("--image-size", request.image_size, own.size),
+    ):
+        if needed and given and tuple(given) != tuple(needed):
+            raise PolicyError(f"{source.name} looks at {needed}, not {option} {given}: leave {option} out")
+    return request.cameras or own.cameras, request.image_size or own.size or (128, 128)
 
 
 async def in_thread(work: Callable[[threading.Event], Any]) -> Any:

@@ -13,12 +13,15 @@ the CPU, and answers:
 * at start: ``{"ready": {"type", "inputs": {key: {"shape", "names"}}, "action": {"shape", "names"}}}``;
   ``names`` come from the training dataset's ``meta/info.json`` where ``train_config.json`` names it;
 * ``{"reset": true}`` → ``{"ok": true}`` (a new episode: the policy's action queue is emptied);
-* ``{"observation": {key: [numbers]}}`` → ``{"action": [numbers]}`` (``select_action``, unnormalized);
+* ``{"observation": {key: [numbers] or {"shape": [h, w, 3], "uint8": base64}}}`` → ``{"action": [numbers]}``
+  (``select_action``, unnormalized; an image, upright uint8 rows, becomes the float (3, h, w) in [0, 1]
+  that LeRobot's datasets give);
 * anything that fails → ``{"error": "what went wrong"}``, and the server keeps serving.
 """
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import sys
@@ -67,9 +70,18 @@ class Served:
         self.policy.reset()
         return {"ok": True}
 
-    def act(self, observation: dict[str, list[float]]) -> dict[str, Any]:
+    def _tensor(self, value: Any) -> Any:
         torch = self.torch
-        batch = {key: torch.tensor(value, dtype=torch.float32).unsqueeze(0) for key, value in observation.items()}
+        if isinstance(value, dict):  # an image: (h, w, 3) uint8 -> (3, h, w) float in [0, 1]
+            import numpy as np
+
+            frame = np.frombuffer(base64.b64decode(value["uint8"]), dtype=np.uint8).reshape(value["shape"])
+            return torch.from_numpy(frame.copy()).permute(2, 0, 1).float().div(255.0)
+        return torch.tensor(value, dtype=torch.float32)
+
+    def act(self, observation: dict[str, Any]) -> dict[str, Any]:
+        torch = self.torch
+        batch = {key: self._tensor(value).unsqueeze(0) for key, value in observation.items()}
         with torch.inference_mode():
             action = self.post(self.policy.select_action(self.pre(batch)))
         return {"action": action.reshape(-1).tolist()}

@@ -18,6 +18,7 @@ also return the abstraction as the ``step`` tool takes it, ``{"target": [...], "
 
 from __future__ import annotations
 
+import base64
 import importlib
 import json
 import os
@@ -25,6 +26,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -34,6 +36,15 @@ from faea.contract.errors import FaeaError
 from faea.export import lerobot_gym
 
 SERVER = Path(__file__).with_name("lerobot_policy_server.py")
+IMAGES = "observation.images."  # the gym layout's image features: observation.images.<camera>
+
+
+@dataclass(frozen=True)
+class Views:
+    """The cameras a policy looks through, and their image size (width, height); none: state only."""
+
+    cameras: tuple[str, ...] = ()
+    size: tuple[int, int] | None = None
 
 
 class PolicyError(FaeaError):
@@ -61,6 +72,9 @@ class PolicySource(Protocol):
 
     def check(self, fields: list[tuple[str, int]], action_names: list[str]) -> None:
         """Refuse a task whose observation or action the policy was not made for."""
+
+    def views(self) -> Views:
+        """The cameras the env must render for it (a callable's: none; `faea eval --cameras` adds them)."""
 
     def close(self) -> None: ...
 
@@ -109,6 +123,9 @@ class CallablePolicy:
 
     def check(self, fields: list[tuple[str, int]], action_names: list[str]) -> None:
         return None
+
+    def views(self) -> Views:
+        return Views()
 
     def close(self) -> None:
         return None
@@ -177,16 +194,16 @@ class LeRobotPolicy:
         if not self.ready:
             self.start()  # what the policy takes is known once one server has loaded it
         inputs, action = self.ready["inputs"], self.ready["action"]
-        unsupported = sorted(set(inputs) - {lerobot_gym.STATE, lerobot_gym.ENVIRONMENT})
+        state_keys = {lerobot_gym.STATE, lerobot_gym.ENVIRONMENT}
+        unsupported = sorted(k for k in inputs if k not in state_keys and not k.startswith(IMAGES))
         if unsupported:
             raise PolicyError(
                 f"{self.name} takes {', '.join(unsupported)}: faea eval feeds LeRobot policies the gym layout's "
-                f"state features only ({lerobot_gym.STATE}, {lerobot_gym.ENVIRONMENT}); train on `faea export "
-                "--layout gym` without cameras"
+                f"features ({', '.join(sorted(state_keys))}, {IMAGES}<camera>); train on `faea export --layout gym`"
             )
         robot, environment = lerobot_gym.split_fields(fields)
         observed = {lerobot_gym.STATE: robot, lerobot_gym.ENVIRONMENT: environment}
-        for key, feature in inputs.items():
+        for key, feature in ((k, f) for k, f in inputs.items() if k in state_keys):
             names = lerobot_gym.field_names(observed[key])
             if feature["shape"] != [len(names)] or feature["names"] not in (None, names):
                 raise PolicyError(
@@ -197,6 +214,15 @@ class LeRobotPolicy:
             raise PolicyError(
                 f"{self.name} acts with {action['names'] or action['shape']}, but this task's env takes {action_names}"
             )
+
+    def views(self) -> Views:
+        if not self.ready:
+            self.start()
+        shapes = {k.removeprefix(IMAGES): f["shape"] for k, f in self.ready["inputs"].items() if k.startswith(IMAGES)}
+        sizes = {(shape[2], shape[1]) for shape in shapes.values()}  # LeRobot's (channels, height, width)
+        if len(sizes) > 1:
+            raise PolicyError(f"{self.name} takes images of different sizes ({shapes}); the env renders one size")
+        return Views(tuple(shapes), sizes.pop() if sizes else None)
 
     def close(self) -> None:
         with self._lock:
@@ -254,8 +280,15 @@ class _Server:
 
     def __call__(self, observation: dict[str, Any]) -> Any:
         fields = [(k, np.asarray(v).size) for k, v in observation.items() if k not in ("t", "images")]
-        inputs = lerobot_gym.policy_inputs(observation, fields)
-        return self._ask({"observation": {k: v.tolist() for k, v in inputs.items()}})["action"]
+        inputs: dict[str, Any] = {
+            k: v.tolist()
+            for k, v in lerobot_gym.policy_inputs(observation, fields).items()
+            if k in self.ready["inputs"]
+        }
+        for key in (k for k in self.ready["inputs"] if k.startswith(IMAGES)):
+            frame = np.ascontiguousarray(observation["images"][key.removeprefix(IMAGES)], dtype=np.uint8)
+            inputs[key] = {"shape": list(frame.shape), "uint8": base64.b64encode(frame.tobytes()).decode()}
+        return self._ask({"observation": inputs})["action"]
 
     def close(self) -> None:
         if self.alive:
