@@ -85,18 +85,21 @@ def roll_out(
     from faea.server.gym_env import FaeaSimEnv
 
     cameras, size = views_of(request, source)
-    env = FaeaSimEnv(
-        request.benchmark,
-        request.task,
-        seed=request.seed,
-        cameras=cameras,
-        image_size=size,
-        out=server_dir.parent,
-        max_episode_steps=request.max_episode_steps,
-        session_dir=server_dir,
-        portal=portal,
-        workers=workers,
-    )
+    try:
+        env = FaeaSimEnv(
+            request.benchmark,
+            request.task,
+            seed=request.seed,
+            cameras=cameras,
+            image_size=size,
+            out=server_dir.parent,
+            max_episode_steps=request.max_episode_steps,
+            session_dir=server_dir,
+            portal=portal,
+            workers=workers,
+        )
+    except ValueError as exc:  # a camera this task has not
+        raise PolicyError(f"{source.name} looks through {', '.join(cameras)}, and {exc}") from None
     try:
         source.check(env.state_fields, env.action_names)
         policy = source.acquire()
