@@ -257,11 +257,16 @@ class _Server:
     def _read(self) -> dict[str, Any]:
         assert self.process.stdout is not None
         line = self.process.stdout.readline()
+        where = f"; its output is in {self._log.name}" if self._log is not None else ""
         if not line:
-            code = self.process.wait()
-            where = f"; its output is in {self._log.name}" if self._log is not None else ""
-            return {"error": f"the LeRobot policy server stopped (exit status {code}){where}"}
-        return json.loads(line)
+            return {"error": f"the LeRobot policy server stopped (exit status {self.process.wait()}){where}"}
+        try:
+            answer = json.loads(line)
+        except ValueError:
+            answer = None
+        return (
+            answer if isinstance(answer, dict) else {"error": f"the LeRobot policy server said {line[:200]!r}{where}"}
+        )
 
     def _ask(self, request: dict[str, Any]) -> dict[str, Any]:
         assert self.process.stdin is not None
