@@ -43,7 +43,7 @@ TRAIN_SEEDS = list(range(60))  # the demonstrations: the first 50 solved of thes
 SIZES = (10, 25, 50)
 VALIDATION_SEEDS = list(range(500, 510))  # where the training budget was chosen
 TEST_SEEDS = list(range(1000, 1020))  # held out: reported on
-SPEED_TASK, SPEED_SEEDS, HOLD_STEPS = "push-v3", list(range(2000, 2008)), 300  # the throughput stage's
+SPEED_TASK, SPEED_SEEDS, HOLD_STEPS = "push-v3", list(range(2000, 2016)), 300  # the throughput stage's
 # A small ACT on the gym layout's state (no images, so no vision backbone): 0.4M parameters.
 ACT = {
     "policy.type": "act", "policy.device": "cpu", "policy.push_to_hub": "false", "policy.dim_model": "128",

@@ -136,16 +136,8 @@ def throughput_table(out: Path) -> list[str]:
     if not path.exists():
         return ["(not measured)"]
     record = json.loads(path.read_text())
-    head = [
-        "policy",
-        "--parallel",
-        "rollouts",
-        "wall s",
-        "rollouts / min",
-        "env steps / s",
-        "raw MetaWorld steps / s",
-        "ratio",
-    ]
+    head = ["policy", "--parallel", "rollouts (solved)", "wall s (start-up included)", "rollouts / min"]
+    head += ["env steps / s", "steps / s within a rollout", "raw MetaWorld steps / s", "ratio to raw"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in record["runs"]:
         cells = [r["policy"], r["parallel"], f"{r['rollouts']} ({r['solved']})", r["seconds"], r["rollouts_per_minute"]]
