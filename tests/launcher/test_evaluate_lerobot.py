@@ -6,6 +6,7 @@ a LeRobot ACT policy on the state and the image trained for a few steps by `lero
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -90,7 +91,11 @@ def train(dataset: Path, out: Path) -> None:
                f"--dataset.root={dataset.resolve()}", *TINY_ACT, "--steps=3", "--batch_size=4", "--num_workers=0",
                "--eval_freq=0", "--save_freq=3", "--log_freq=1", "--wandb.enable=false", f"--output_dir={out}"]  # fmt: skip
     done = subprocess.run(
-        command, capture_output=True, text=True, timeout=300, env={"HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
+        command,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"},
     )
     assert done.returncode == 0, done.stderr[-3000:]
 
