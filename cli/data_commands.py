@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -60,6 +61,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         **({"parallel": args.parallel} if args.parallel else {}),
         quality=args.render,
         include_failures=args.include_failures,
+        layout=args.layout,
     )
     record = anyio.run(
         lambda: export_runs([Path(p) for p in args.runs], options, progress=_Bar(f"export {args.format}"))
@@ -76,6 +78,28 @@ def cmd_export(args: argparse.Namespace) -> int:
         exported += f", and {failed} failed tries (flagged: outcome)"
     print(f"faea: {exported}; record in {options.out / 'export.json'}", file=sys.stderr)
     return 0 if record["episodes_exported"] else 1
+
+
+def cmd_data(args: argparse.Namespace) -> int:
+    from faea.export.measure import measure_runs
+
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    # What the simulators print goes to data.log (or nowhere), not over the progress bar.
+    with open(out / "data.log" if out else os.devnull, "ab") as log:
+        report, refused = anyio.run(
+            lambda: measure_runs([Path(p) for p in args.runs], args.parallel, log, progress=_Bar("data"))
+        )
+    for item in refused:
+        print(f"faea: left out {item['run']}: {item['reason']}", file=sys.stderr)
+    if not report.episodes:
+        return fail("no episode to measure: no run under these folders is a successful, replay-verified one")
+    print(report.markdown(), end="")
+    if out is not None:
+        written = report.write(out)
+        print(f"faea: {written['markdown']} and {written['json']}", file=sys.stderr)
+    return 0
 
 
 def _not_a_batch(folder: Path) -> str | None:
@@ -122,6 +146,11 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def add_data_commands(sub: argparse._SubParsersAction) -> None:
+    _add_export_command(sub)
+    _add_data_and_report_commands(sub)
+
+
+def _add_export_command(sub: argparse._SubParsersAction) -> None:
     export = sub.add_parser(
         "export", help="turn successful, replay-verified runs into a dataset (LeRobot v3, robomimic HDF5, ManiSkill)"
     )
@@ -130,7 +159,18 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument(
         "--out", required=True, help="folder for the datasets (new datasets only: nothing is overwritten)"
     )
-    export.add_argument("--cameras", nargs="+", help="cameras to record (default: a scene camera and the wrist camera)")
+    export.add_argument(
+        "--layout",
+        choices=["default", "gym"],
+        default="default",
+        help="LeRobot only. default: LIBERO's community layout, faea's general one elsewhere; gym: what faea/Sim-v0 "
+        "observes and the action it takes, one dataset per task, for policies that `faea eval` runs (docs/training.md)",
+    )
+    export.add_argument(
+        "--cameras",
+        nargs="+",
+        help="cameras to record (default: a scene camera and the wrist camera; none in the gym layout)",
+    )
     export.add_argument(
         "--image-size",
         type=image_size,
@@ -139,8 +179,8 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
     export.add_argument(
         "--render",
         choices=["benchmark", "interactive"],
-        default="benchmark",
-        help="benchmark: lit, shadowed and antialiased as the benchmark renders (default); interactive: faster, same scene",
+        help="benchmark: lit, shadowed and antialiased as the benchmark renders (the default); interactive: faster, "
+        "same scene, what faea/Sim-v0 renders (the gym layout's default)",
     )
     export.add_argument("--fps", type=positive_float, help="LeRobot frames per second (default: the control rate)")
     export.add_argument(
@@ -154,6 +194,19 @@ def add_data_commands(sub: argparse._SubParsersAction) -> None:
         help="episodes re-run at a time, one simulator each (default: one per core, at most 4)",
     )
     export.set_defaults(func=cmd_export)
+
+
+def _add_data_and_report_commands(sub: argparse._SubParsersAction) -> None:
+    data = sub.add_parser(
+        "data",
+        help="what runs would give as training data: episode lengths, smoothness, spread of starts and trajectories",
+    )
+    data.add_argument("runs", nargs="+", metavar="RUN_OR_BATCH", help="run folders or batch folders")
+    data.add_argument("--out", help="also write quality.md and quality.json here")
+    data.add_argument(
+        "--parallel", type=positive_int, help="episodes re-run at a time (default: one per core, at most 4)"
+    )
+    data.set_defaults(func=cmd_data)
 
     report = sub.add_parser(
         "report",

@@ -33,8 +33,11 @@ MAY_IMPORT = {
     # The server serves the prompt templates as MCP prompts (`faea.server.mcp.host_features`).
     "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
+    # `faea eval` runs LeRobot policies trained on the export's gym layout, in the export's LeRobot
+    # environment (`faea.launcher.policies`): the launcher reads the export, never the reverse.
     "faea.launcher": {
         "faea.launcher",
+        "faea.export",
         "faea.skills",
         "faea.server",
         "faea.adapters",
@@ -135,7 +138,8 @@ SERVER_MAY_IMPORT = {
     "mcp": {"mcp", "session", "live"} | SHARED,
     "http": {"http", "mcp", "session", "live"} | SHARED,
     "replay": {"replay", "session", "worker"} | SHARED,
-    "gym_env": {"gym_env", "session"} | SHARED,
+    "gym_env": {"gym_env", "session", "worker"} | SHARED,
+    "gym_checks": {"gym_checks", "gym_env"} | SHARED,
 }
 # Web and MCP libraries belong to the faces: the session, the worker and the child stay plain Python.
 FACE_LIBRARIES = {"mcp", "mcp_types", "starlette", "uvicorn", "sse_starlette"}
