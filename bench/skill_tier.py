@@ -60,8 +60,8 @@ def tasks_of(benchmark: str) -> list[str]:
 async def goal_run(benchmark: str, task: str, seed: int, tier: str = "skills") -> dict[str, Any]:
     from mcp.client import Client
 
-    from faea.server.session import ServerConfig
-    from faea.server.tools import build_server
+    from faea.server.mcp.tools import build_server
+    from faea.server.session.session import ServerConfig
     from faea.skills import NoSkillError
     from faea.skills.agent import found_in, solve
     from faea.skills.goal_client import GoalRun, solve_goal
@@ -198,8 +198,8 @@ async def bench_schemas() -> dict[str, Any]:
     """Characters of each tool's name, description and input schema (what a host sends the model each request)."""
     from mcp.client import Client
 
-    from faea.server.session import ServerConfig
-    from faea.server.tools import build_server
+    from faea.server.mcp.tools import build_server
+    from faea.server.session.session import ServerConfig
 
     summary: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as out:

@@ -60,7 +60,7 @@ def port(text: str) -> int:
 
 
 def episode_limit(text: str) -> int:
-    from faea.server.episode import MAX_EPISODE_STEPS
+    from faea.server.session.episode import MAX_EPISODE_STEPS
 
     value = positive_int(text)
     if value > MAX_EPISODE_STEPS:
@@ -69,7 +69,7 @@ def episode_limit(text: str) -> int:
 
 
 def perturbation(text: str) -> object:
-    from faea.server.perturb import PerturbationError, parse_perturbation
+    from faea.server.session.perturb import PerturbationError, parse_perturbation
 
     try:
         return parse_perturbation(text)
@@ -78,7 +78,7 @@ def perturbation(text: str) -> object:
 
 
 def perturbation_grid(text: str) -> object:
-    from faea.server.perturb import PerturbationError, parse_grid
+    from faea.server.session.perturb import PerturbationError, parse_grid
 
     try:
         return parse_grid(text)
@@ -95,7 +95,7 @@ def safety_limits(text: str) -> object:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers (`faea.server.skill_tools`)
+TIERS = ("primitives", "skills")  # `--tools`: which tools the server registers (`faea.server.mcp.skill_tools`)
 
 
 def tool_tier(text: str) -> str:
@@ -113,11 +113,36 @@ def tool_tiers(text: str) -> list[str]:
     return tiers
 
 
+def agent_names() -> list[str]:
+    from faea.launcher.hosts import agent_names as registered
+
+    return registered()
+
+
+def agent_choice(text: str) -> str:
+    """`--agent`: a host, the scripted agent, or auto."""
+    if "/" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: a grid of agents ('/' between them) is for faea batch")
+    if text not in ("auto", *agent_names()):
+        raise argparse.ArgumentTypeError(f"unknown agent {text!r}; valid: auto, {', '.join(agent_names())}")
+    return text
+
+
+def agent_grid(text: str) -> list[str]:
+    """`faea batch --agent claude/codex/gemini`: several agents, each a batch of its own, compared."""
+    agents = [agent_choice(a) for a in text.split("/")]
+    if len(set(agents)) != len(agents):
+        raise argparse.ArgumentTypeError(f"an agent is named twice in {text!r}")
+    if len(agents) > 1 and "auto" in agents:
+        raise argparse.ArgumentTypeError("name the agents of a grid: auto picks one by the environment")
+    return agents
+
+
 def add_condition_args(parser: argparse.ArgumentParser, grid: bool = False) -> None:
     """--perturb, --observation, --tools, --safety (docs/robustness.md); `grid`: --perturb and --tools
     may span a grid."""
     from faea.server.observation import MODES
-    from faea.server.perturb import PROFILES
+    from faea.server.session.perturb import PROFILES
 
     sweep = " ('/' between values sweeps a grid: noise=0/0.01/0.02)" if grid else ""
     parser.add_argument(
@@ -163,16 +188,32 @@ def add_view_args(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def view_port_of(args: argparse.Namespace, fixed: bool = False) -> int | None:
+def add_view_linger_arg(parser: argparse.ArgumentParser) -> None:
+    """`--view-linger`: how long the page outlives a `faea run` or `faea solve` (docs/view.md)."""
+    parser.add_argument(
+        "--view-linger",
+        type=non_negative_float,
+        metavar="SECONDS",
+        help="keep the view's page up this long after the run (0: not at all; default with --view: until Ctrl-C); "
+        "implies --view",
+    )
+
+
+def view_port_of(args: argparse.Namespace, fixed: bool = False, announce: bool = False) -> int | None:
     """The view's port the options ask for (0: any), None for no view; `fixed`: a free port chosen now, for
-    a server another program starts (its URL is printed here)."""
+    a server another program starts; `announce`: that program does not show the server's stderr, so its
+    ``view:`` login link is printed here once the server serves it."""
     wanted = args.view_port if args.view_port is not None else (0 if args.view else None)
+    if wanted is None and getattr(args, "view_linger", None) is not None:
+        wanted = 0
     if wanted == 0 and fixed:
         import socket
 
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             wanted = probe.getsockname()[1]
-    if fixed and wanted is not None:
-        print(f"view: http://127.0.0.1:{wanted}/", file=sys.stderr)
+    if fixed and announce and wanted is not None:
+        from faea.server.live.access import announce_when_published
+
+        announce_when_published(f"http://127.0.0.1:{wanted}/")
     return wanted

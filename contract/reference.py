@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from faea.contract.action import ActionSpace
+from faea.contract.goals import Predicate
 from faea.contract.results import (
     CancelledCall,
     Goal,
@@ -22,7 +23,6 @@ from faea.contract.results import (
     SuccessResult,
     Thresholds,
 )
-from faea.contract.goals import Predicate
 from faea.contract.skills import SkillResult
 
 BEGIN, END = "<!-- contract:begin -->", "<!-- contract:end -->"

@@ -36,7 +36,15 @@ class CancelledCall(BaseModel):
     model_config = ConfigDict(extra="forbid", populate_by_name=True)
 
     tool: str = Field(description="the tool that was cancelled")
-    completed: bool = Field(description="false when the simulator had to be stopped (the try is lost)")
+    completed: bool = Field(
+        description="false when the call did not run to its end: a step stopped early (`stopped_by`), "
+        "or a simulator that had to be stopped (the try is lost)"
+    )
+    stopped_by: Literal["cancel", "timeout", "operator"] | None = Field(
+        None,
+        description="who stopped a step before its last control step: its client's cancel, the step timeout, or "
+        "the operator (live view)",
+    )
     steps_run: int | None = Field(None, description="control steps the cancelled step ran (they count)")
     t: int | None = Field(None, description="control steps of the try after it")
     try_: int | None = Field(None, alias="try", description="the try a cancelled reset started")
@@ -231,7 +239,9 @@ class StepResult(_Result):
     steps_left: int = Field(description="control steps left in this try's episode limit")
     state: State = Field(description="the state after the last step")
     recorded_frames: int | None = Field(None, description="frames a running recording took during the call")
-    stopped_by: Literal["timeout", "cancel"] | None = Field(None, description="why the call was stopped early")
+    stopped_by: Literal["timeout", "cancel", "operator"] | None = Field(
+        None, description="who stopped the call early: the step timeout, its client, or the operator (live view)"
+    )
     notes: list[str] | None = Field(None, description="what else to know: clipping, the episode limit, a chain's stop")
     cancelled_calls: list[CancelledCall] | None = Field(None, description="calls the client cancelled since")
     operator_notes: list[str] | None = Field(

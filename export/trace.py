@@ -16,16 +16,17 @@ import numpy as np
 
 from faea.contract.errors import FaeaError
 from faea.server import protocol
-from faea.server.pool import WorkerSource
 from faea.server.replay import SECONDS_PER_STEP, START_TIMEOUT_S, segments
-from faea.server.worker import Worker, WorkerError
+from faea.server.worker.handle import Worker, WorkerError
+from faea.server.worker.pool import WorkerSource
 
 CHUNK_STEPS = 64  # control steps per worker reply: at 2 x 128x128 images, about 6 MB a reply
 _AXES = {"_pos": ("x", "y", "z"), "_rpy": ("roll", "pitch", "yaw")}
 
 
 class TraceError(FaeaError):
-    """The episode could not be re-run, or it did not succeed when re-run."""
+    """The episode could not be re-run, or it did not succeed when re-run (a failed try's: it did not
+    end in the state the try ended in)."""
 
 
 @dataclass
@@ -50,6 +51,7 @@ class EpisodeTrace:
     sim_states: list[Any] = field(default_factory=list)  # T + 1 entries, when recorded
     joint_action: np.ndarray | None = None  # (T, J): the steps as joint targets, where the adapter gives them
     proprio: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (T, n): `Proprioceptive`, where given
+    orientation_control: bool = False  # whether the arm's orientation is commanded (the action space says)
 
     @property
     def steps(self) -> int:
@@ -130,7 +132,7 @@ async def trace_episode(
     run_segments = segments(episode)
     start = protocol.Start(episode["benchmark"], episode["task"], episode.get("max_episode_steps"))
     steps: list[protocol.TracedStep] = []
-    final = None
+    final, digest = None, ""
     source = workers
     try:
         worker = await (
@@ -138,6 +140,7 @@ async def trace_episode(
         )
         try:
             assert worker.info is not None
+            orientation = worker.info.action_spec.orientation_control
             chosen = cameras if cameras is not None else default_cameras(episode["benchmark"], worker.info.cameras)
             request = protocol.TraceStart(
                 int(episode["seed"]), run_segments, chosen, *size, restart, sim_states, quality=quality
@@ -148,12 +151,20 @@ async def trace_episode(
                     protocol.TraceNext(CHUNK_STEPS), timeout=60.0 + SECONDS_PER_STEP * CHUNK_STEPS
                 )
                 steps += chunk.steps
-                final = chunk.final
+                final, digest = chunk.final, chunk.state_digest
         finally:
             await (worker.close() if source is None else source.release(worker))
     except WorkerError as exc:
         raise TraceError(f"{run}: the episode could not be re-run: {exc}") from None
-    trace = EpisodeTrace(run=Path(run), episode=episode, head=head, **_gather(steps, final))
+    trace = EpisodeTrace(
+        run=Path(run), episode=episode, head=head, orientation_control=orientation, **_gather(steps, final)
+    )
+    if episode.get("outcome", "success") != "success":  # a failed try (`faea export --include-failures`)
+        if digest != episode.get("final_state_digest"):
+            raise TraceError(
+                f"{run}: re-run in a fresh simulator, try {episode['try']} did not end in its recorded state"
+            )
+        return trace
     if trace.success_step is None:
         raise TraceError(f"{run}: re-run in a fresh simulator, the episode did not succeed ({trace.steps} steps)")
     return trace

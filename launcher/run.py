@@ -1,19 +1,21 @@
 """One agent run on one task: prompt, server, agent, verification, results.
 
-The agent is Claude through the Claude Agent SDK (`faea.launcher.claude`) with our server
-attached over stdio; with no API key configured, the scripted agent runs instead, so the main
+The agent is a host of a model (`faea.launcher.hosts`: Claude through the Claude Agent SDK, the
+Codex CLI, the Gemini CLI) with our server attached over stdio, or faea's scripted agent; `auto`
+is Claude when an Anthropic API key is configured and the scripted agent otherwise, so the main
 job always runs and the results say which agent ran. Success in meta.json is what the server
 saw and what `faea replay` reproduces in a fresh simulator, never the agent's say-so.
 
 A task folder holds: prompt.md, meta.json, episode.json and video.mp4 (of the successful try),
-tool_calls.jsonl (every tool call: from the SDK hooks for Claude, the server's own log for the
-scripted agent), transcript.jsonl (Claude's messages; the scripted agent has no transcript),
-cli_stderr.log, and server/ (the server's own session folder and log).
+tool_calls.jsonl (every tool call: from the SDK hooks for Claude, from the CLI's events for the
+other hosts, the server's own log for the scripted agent), transcript.jsonl (the host's messages in
+its own format; the scripted agent has no transcript) beside transcript.normalized.jsonl (the same
+for every host), cli_stderr.log, and server/ (the server's own session folder and log).
 
-Given a warm `faea.server.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
+Given a warm `faea.server.worker.pool.WorkerPool` (a batch passes one), the scripted agent talks to the
 server in this process (the same tools, over the SDK's in-memory transport rather than stdio) and
 the session and the replay take their simulator from the pool: no process starts and no simulator
-is imported per run. Claude keeps its own `faea serve` over stdio (the CLI runs it) with a fresh
+is imported per run. A host keeps its own `faea serve` over stdio (its CLI runs it) with a fresh
 worker; only its replay uses the pool.
 """
 
@@ -30,13 +32,15 @@ import anyio
 
 from faea.adapters.registry import check_task
 from faea.agent_config import AgentSettings, serve_args
+from faea.launcher.hosts import SCRIPTED, get_host
 from faea.prompts import PILOT_MAX_TRIES, render, skill_tier
-from faea.server.config import ServerConfig
 from faea.server.files import now, read_json_object, write_json
-from faea.server.pool import COLD, WorkerSource
+from faea.server.session.config import ServerConfig
+from faea.server.worker.pool import COLD, WorkerSource
 from faea.skills import NoSkillError
 
-AgentChoice = Literal["auto", "claude", "scripted"]
+AgentChoice = Literal["auto", "claude", "codex", "gemini", "scripted"]
+FailureVideos = Literal["last", "all", "none"]
 API_KEY_VARIABLES = ("ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "CLAUDE_CODE_OAUTH_TOKEN")
 VIDEO_SIZE = (480, 480)
 
@@ -49,6 +53,8 @@ class RunRequest:
     prompt: str = "baseline"
     settings: AgentSettings = field(default_factory=AgentSettings)
     agent: AgentChoice = "auto"
+    # A run that fails films its tries by replay once it is over (`film_failures`): the last, all, or none.
+    failure_videos: FailureVideos = "last"
 
 
 def task_folder(out_root: Path, request: RunRequest) -> Path:
@@ -56,11 +62,12 @@ def task_folder(out_root: Path, request: RunRequest) -> Path:
 
 
 def fresh_folder(folder: Path) -> Path:
-    """`folder`, or `folder-2`, `folder-3`, ... if it already holds something: never overwrite."""
+    """`folder`, or `folder.run-2`, `folder.run-3`, ... if it already holds something: never overwrite
+    (``seed-0.run-2`` is the second run on seed 0, not a range of seeds)."""
     candidate, n = folder, 1
     while candidate.exists() and any(candidate.iterdir()):
         n += 1
-        candidate = folder.with_name(f"{folder.name}-{n}")
+        candidate = folder.with_name(f"{folder.name}.run-{n}")
     candidate.mkdir(parents=True, exist_ok=True)
     return candidate
 
@@ -82,12 +89,13 @@ async def _run_scripted(request: RunRequest, server: list[str] | Any) -> dict[st
     from mcp.client import Client
 
     from faea.launcher.scripted import server_parameters
-    from faea.skills.agent import found_in, solve
+    from faea.skills.agent import MAX_TRIES, found_in, solve
 
     target = server_parameters(server) if isinstance(server, list) else server
+    tries, tier = request.settings.max_tries or MAX_TRIES, request.settings.tools
     try:
         async with Client(target) as client:
-            report = await solve(client, request.benchmark, request.task, video=False, tier=request.settings.tools)
+            report = await solve(client, request.benchmark, request.task, video=False, max_tries=tries, tier=tier)
     except BaseException as exc:  # a goal without a skill, found at reset: say which, without the task group
         missing = found_in(exc, NoSkillError)
         if missing is None:
@@ -111,7 +119,21 @@ def choose_agent(choice: AgentChoice) -> tuple[str, str | None]:
         if api_key_configured():
             return "claude", None
         return "scripted", f"no API key configured ({' / '.join(API_KEY_VARIABLES)}): running the scripted agent"
+    if choice != SCRIPTED:
+        get_host(choice)  # an unknown name lists the valid ones
     return choice, None
+
+
+def check_host(agent: str, settings: AgentSettings) -> str | None:
+    """Fail before anything starts when `agent`'s host cannot reach a model (its own reason, what to
+    do); returns a notice of the limits it cannot keep, if any."""
+    if agent == SCRIPTED:
+        return None
+    host = get_host(agent)
+    host.check_ready({**os.environ, **settings.env})
+    if host.reports_cost or settings.max_budget_usd is None:
+        return None
+    return f"{host.label} reports no cost: --max-budget is not enforced (the turn and time limits are)"
 
 
 def check_scripted(benchmark: str, task: str) -> None:
@@ -133,7 +155,7 @@ def _scripted_server(
     process (its session on the batch's live view, with `live`)."""
     if workers is None:
         return argv
-    from faea.server.tools import build_server
+    from faea.server.mcp.tools import build_server
 
     return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers, live=live)
 
@@ -142,7 +164,7 @@ def server_config_for(benchmark: str, task: str, **serve: Any) -> ServerConfig:
     """The `ServerConfig` that ``faea serve`` builds from `serve_args(benchmark, task, **serve)`, built here
     without the command line (tests/launcher/test_run.py checks that the two agree)."""
     from faea.adapters.safety import parse_limits
-    from faea.server.perturb import parse_perturbation
+    from faea.server.session.perturb import parse_perturbation
 
     perturb, safety = serve.pop("perturb", None), serve.pop("safety", None)
     observation = serve.pop("observation", None) or "state"
@@ -166,7 +188,7 @@ def _initial_meta(request: RunRequest, agent: str, max_tries: int | None) -> dic
         "task": request.task,
         "seed": request.seed,
         "prompt": request.prompt,
-        "model": settings.model if agent == "claude" else None,
+        "model": settings.model if agent != SCRIPTED else None,
         "agent": agent,
         "max_tries": max_tries,
         "max_episode_steps": settings.max_episode_steps,
@@ -225,10 +247,10 @@ async def run_task(
     write_json(folder / "meta.json", meta)
     wall = time.perf_counter()
     try:
-        if agent == "claude":
-            from faea.launcher.claude import run_claude
-
-            outcome = await run_claude(settings, folder, prompt, server_argv)
+        if agent != SCRIPTED:
+            outcome = await get_host(agent).run(settings, folder, prompt, server_argv)
+            if outcome.get("cost_usd") is None and not get_host(agent).reports_cost:
+                meta["limits"]["unenforced"] = ["max_budget_usd"]  # no cost reported: no budget to keep
         else:
             outcome = await _run_scripted(request, _scripted_server(request, serve, server_argv, workers, live))
             # No SDK hooks without the SDK: the server's own log is this run's tool-call log.
@@ -245,7 +267,7 @@ async def run_task(
         raise
     meta.update(outcome)
     meta["wall_s"] = round(time.perf_counter() - wall, 2)
-    meta.update(await verify(folder, server_dir, workers=workers or COLD))
+    meta.update(await verify(folder, server_dir, workers=workers or COLD, failures=request.failure_videos))
     write_json(folder / "meta.json", meta)  # the audit reads the run's outcome from it
     meta["audit"] = audit_summary(folder)
     meta["finished"] = True
@@ -264,11 +286,14 @@ def audit_summary(folder: Path) -> dict[str, Any]:
         return {"passed": None, "error": describe_error(exc)}
 
 
-async def verify(folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD) -> dict[str, Any]:
+async def verify(
+    folder: Path, server_dir: Path, video: bool = True, workers: WorkerSource = COLD, failures: FailureVideos = "none"
+) -> dict[str, Any]:
     """Success as the server recorded it, confirmed by replaying the episode in a fresh simulator
-    (a new process, or a warm pool's simulator reset to a state proven equal to a new one's)."""
-    from faea.server.episode import EpisodeFormatError, load_episode
+    (a new process, or a warm pool's simulator reset to a state proven equal to a new one's); a run
+    that did not succeed has its `failures` filmed by replay (`film_failures`)."""
     from faea.server.replay import replay
+    from faea.server.session.episode import EpisodeFormatError, load_episode
 
     unverified = {"success": False, "server_success": None, "replay_success": None, "num_tries": 0}
     server_meta_path = server_dir / "meta.json"
@@ -310,5 +335,33 @@ async def verify(folder: Path, server_dir: Path, video: bool = True, workers: Wo
             if video:
                 verified["video"] = "video.mp4"
                 verified["video_camera"] = report.get("camera")
+                verified["video_playback"] = report.get("playback")
+    elif video and failures != "none":
+        verified["failure_videos"] = await film_failures(folder, server_dir, server_meta, failures, workers)
     verified["success"] = bool(server_meta["success"] and verified["replay_success"])
     return verified
+
+
+async def film_failures(
+    folder: Path, server_dir: Path, server_meta: dict[str, Any], which: FailureVideos, workers: WorkerSource
+) -> list[dict[str, Any]]:
+    """Film a failed run's tries (`which`: the last, or all) by replaying their episodes once the run
+    is over, so the agent's time is not spent on it: ``videos/try-N.mp4``, each with whether its replay
+    ended in the try's own final state (``reproduced``), its camera and how it plays."""
+    from faea.server.replay import replay
+    from faea.server.session.episode import EpisodeFormatError, load_episode
+    from faea.server.worker.handle import WorkerError
+
+    tries = [t["try"] for t in server_meta.get("tries") or [] if isinstance(t, dict) and isinstance(t.get("try"), int)]
+    films = []
+    for number in tries[-1:] if which == "last" else tries:
+        entry: dict[str, Any] = {"try": number, "video": f"videos/try-{number}.mp4"}
+        try:
+            report = await replay(
+                load_episode(server_dir, number), video=folder / entry["video"], size=VIDEO_SIZE, workers=workers
+            )
+        except (EpisodeFormatError, WorkerError) as exc:
+            films.append({"try": number, "error": str(exc)})
+            continue
+        films.append(entry | {"camera": report["camera"], "reproduced": report["reproduced"], **report["playback"]})
+    return films

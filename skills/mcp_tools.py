@@ -28,6 +28,7 @@ class McpTools:
         self.client = client
         self.calls = 0
         self.errors = 0
+        self.tries_left: int | None = None  # what the latest reset said (None: the server sets no limit)
 
     async def call(self, tool: str, arguments: dict[str, Any], model: type[M]) -> M:
         """Any tool by name (the five primitives, or the skill tier's), its result as `model`."""
@@ -43,7 +44,9 @@ class McpTools:
         return model.model_validate(data)
 
     async def reset(self, seed: int | None = None) -> ResetResult:
-        return await self.call("reset", {} if seed is None else {"seed": seed}, ResetResult)
+        opening = await self.call("reset", {} if seed is None else {"seed": seed}, ResetResult)
+        self.tries_left = opening.tries_left
+        return opening
 
     async def get_obs(self) -> Observation:
         return await self.call("get_obs", {}, Observation)

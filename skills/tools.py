@@ -2,7 +2,7 @@
 
 Skills and the scripted agent drive a session only through `Tools`: over MCP for the scripted agent
 (`faea.skills.mcp_tools`, read from each result's structured content), in-process for the server's
-skill tier (`faea.server.skill_tools`). Each method returns the tool's result as the contract's model
+skill tier (`faea.server.mcp.skill_tools`). Each method returns the tool's result as the contract's model
 (`faea.contract`); a step takes the contract's segments.
 """
 

@@ -10,8 +10,8 @@ import pytest
 
 from faea.agent_config import SIM_TOOLS, SKILL_TOOLS
 from faea.contract.skills import NEXT_MOVES, SKILLS, FailureReason, table_markdown
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from tests.conftest import call_ok, session_dir
 
 pytestmark = pytest.mark.anyio
@@ -24,7 +24,7 @@ async def test_the_primitive_tier_serves_five_tools_and_the_skill_tier_the_skill
         listed = {t.name: t for t in (await client.list_tools()).tools}
     assert set(listed) == {*SIM_TOOLS, *SKILL_TOOLS} and set(SKILL_TOOLS) == set(SKILLS)
     place = listed["place"]
-    assert place.input_schema["properties"]["relation"]["enum"] == ["on", "in", "at", "beside", "above"]
+    assert place.input_schema["properties"]["relation"]["enum"] == ["on", "in", "at", "beside", "above", "aside"]
     assert set(place.input_schema["required"]) == {"object", "target"}
     assert "pick it first" in place.description and place.output_schema["properties"]["reason"]
 

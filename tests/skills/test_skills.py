@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from faea.contract import ResetResult
-from faea.server.episode import load_episode
 from faea.server.replay import replay
+from faea.server.session.episode import load_episode
 from faea.skills import NoSkillError
 from faea.skills.agent import solve
 from faea.skills.goals import GoalStrategy
