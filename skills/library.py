@@ -266,6 +266,8 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     if failure is not None:
         return failure
     goal = lambda w: place_target(w, "on", target, name)[0]  # noqa: E731 - a region's centre, an object's origin
+    # A goal point is for the object's position (as in `_to_point`); a push measures the box, so aims it there.
+    pushed = _box_at(name, goal) if is_point(world, target) else goal
     rested = world.at_reset()
     holding = [o for o in movable(world) if o != name and held(world, o, rested.box(o).top, HELD_RAISED)]
     if holding:  # the fingers are taken: push with what they hold
@@ -286,11 +288,17 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
         if pulled != (name in lessons.grip_instead):  # ... or the other way, where that failed before
             return Pull(name, goal, tolerance=min(radius or 0.02, 0.04) / 2)
         if not tight(world):
-            return Push(name, goal, tolerance=min(radius or 0.03, 0.04) / 2, lessons=lessons)
+            return Push(name, pushed, tolerance=min(radius or 0.03, 0.04) / 2, lessons=lessons)
     if tight(world):
-        push = Push(name, goal, tolerance=(radius or 0.04) / 2, pushes=3, direct=True, lessons=lessons)
+        push = Push(name, pushed, tolerance=(radius or 0.04) / 2, pushes=3, direct=True, lessons=lessons)
         return _at_rest(world, push, CLOSED)
-    return Push(name, goal, lessons=lessons)
+    return Push(name, pushed, lessons=lessons)
+
+
+def _box_at(name: str, origin_goal: Point) -> Point:
+    """Where the object's box centre is once its position (the state's, what a goal point tests) is at
+    `origin_goal`: a push measures the box, and a point on a fixture (a button's face) is off its centre."""
+    return lambda w: origin_goal(w) + (w.box(name).center - w.pos(name))
 
 
 def _held_up(world: World, name: str) -> bool:

@@ -107,3 +107,15 @@ def test_a_call_that_cannot_be_played_says_why_and_what_is_valid():
     assert built(w, "place", object="cube", target="goal").reason is FailureReason.NOT_HELD
     assert built(w, "open", fixture="drawer").reason is FailureReason.NO_SUCH_FIXTURE
     assert built(w, "fly", object="cube").reason is FailureReason.UNKNOWN_NAME
+
+
+def test_a_push_to_a_goal_point_brings_the_objects_position_there_not_its_box_centre():
+    # A button whose reported point is its front face, its box reaching 3 cm behind it: the goal point
+    # 3 cm in is met once the face gets there, so the push drives the box's centre 3 cm past it.
+    button = {"size": [0.03, 0.03, 0.03], "center": [0.0, 0.03, 0.0], "graspable": False}
+    state = {"button_pos": [0.0, 0.66, 0.2], "goal_pos": [0.0, 0.69, 0.2]}
+    w = scene({"button": button}, state, [("At", "button", "goal")])
+    push = built(w, "push", object="button", target="goal")
+    assert isinstance(push, Push)
+    assert list(push.where(w)) == [0.0, 0.72, 0.2], "the box centre where the face meets the goal"
+    assert push.next_move(w) is not None, "the box centre already at the goal point is not the goal"
