@@ -33,7 +33,14 @@ from faea.adapters.base import (
     rounded,
 )
 from faea.adapters.metaworld_goals import goal_region, loose, stated_goal
-from faea.adapters.mujoco_geometry import body_box, part_box, robot_contact_forces, robot_contacts, subtree_bodies
+from faea.adapters.mujoco_geometry import (
+    body_box,
+    part_box,
+    robot_contact_forces,
+    robot_contacts,
+    subtree_bodies,
+    subtree_box_at,
+)
 from faea.adapters.mujoco_render import FrameRenderer, camera_model
 from faea.adapters.sensing import CameraModel, Contact, flipped
 from faea.contract.errors import SimulatorError
@@ -316,10 +323,10 @@ class MetaWorldAdapter:
     def scene(self) -> dict[str, Any]:
         """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
         model, data = self._env.model, self._env.data
-        # A loose object is its body; a point on a fixture (a handle, a button, a plate) is not a body's
-        # origin: it is given as the box of the part it lies on.
+        # A loose object is its body, its box in the frame at the point reported (not always the body's
+        # origin: a nut's handle); a point on a fixture (a handle, a button) is given as its part's box.
         if loose(self.task.id):
-            objects = {"object": body_box(model, self._object_body(), data)}
+            objects = {"object": self._part_box(self._obs[4:7], self._obs[7:11], self._object_body())}
         else:
             objects = {"object": {**self._part_box(self._obs[4:7], self._obs[7:11]), "graspable": False}}
         if self._has_second_object():
@@ -331,9 +338,12 @@ class MetaWorldAdapter:
         geometry = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
         return {"geometry": geometry, "goal": stated_goal(self.task.id)}
 
-    def _part_box(self, point: np.ndarray, quat: np.ndarray) -> dict[str, Any]:
-        """The box of the part a reported point lies on, in the frame the state's `*_rpy` gives it."""
+    def _part_box(self, point: np.ndarray, quat: np.ndarray, body: int | None = None) -> dict[str, Any]:
+        """The box of the part a reported point lies on (or of the body `body`), in the frame the state's
+        `*_rpy` gives the point."""
         rotation = quat_to_matrix(quat, self._quat_order) if np.any(quat) else np.eye(3)
+        if body is not None:
+            return subtree_box_at(self._env.model, self._env.data, body, point, rotation)
         return part_box(self._env.model, self._env.data, point, rotation, self._robot)
 
     def _object_body(self) -> int:

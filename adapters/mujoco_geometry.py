@@ -76,7 +76,21 @@ def part_box(model: Any, data: Any, point: Any, rotation: Any, skip: set[int]) -
             best = (gap, volume, corners)
     if best is None:
         return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
-    local = (best[2] - point) @ np.asarray(rotation, dtype=np.float64)
+    return _box_in_frame(best[2], point, rotation)
+
+
+def subtree_box_at(model: Any, data: Any, root: int, point: Any, rotation: Any) -> dict[str, Any]:
+    """``{"size", "center"}`` of a body's subtree in the frame at `point` with `rotation` (metres): the
+    box of an object whose reported position is not its body's origin (a nut reported by its handle)."""
+    geoms = _geoms(model, subtree_bodies(model, root))
+    if not geoms:
+        return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
+    corners = np.concatenate([_geom_corners_world(model, data, g) for g in geoms])
+    return _box_in_frame(corners, np.asarray(point, dtype=np.float64), rotation)
+
+
+def _box_in_frame(corners: np.ndarray, point: np.ndarray, rotation: Any) -> dict[str, Any]:
+    local = (corners - point) @ np.asarray(rotation, dtype=np.float64)
     low, high = local.min(axis=0), local.max(axis=0)
     return {"size": rounded((high - low) / 2), "center": rounded((high + low) / 2)}
 
