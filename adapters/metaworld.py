@@ -323,12 +323,9 @@ class MetaWorldAdapter:
     def scene(self) -> dict[str, Any]:
         """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
         model, data = self._env.model, self._env.data
-        # A loose object is its body, its box in the frame at the point reported (not always the body's
-        # origin: a nut's handle); a point on a fixture (a handle, a button) is given as its part's box.
-        if loose(self.task.id):
-            objects = {"object": self._part_box(self._obs[4:7], self._obs[7:11], self._object_body())}
-        else:
-            objects = {"object": {**self._part_box(self._obs[4:7], self._obs[7:11]), "graspable": False}}
+        # A loose object: its body's box, at the point reported (a nut's handle); a point on a fixture: its part's.
+        body = self._object_body() if loose(self.task.id) else None
+        objects = {"object": {**self._part_box(self._obs[4:7], self._obs[7:11], body), "graspable": body is not None}}
         if self._has_second_object():
             objects["object2"] = {**self._part_box(self._obs[11:14], self._obs[14:18]), "graspable": False}
         for body in range(model.nbody):  # the wall some tasks put in the way: a fixture the hand must pass over
@@ -339,21 +336,15 @@ class MetaWorldAdapter:
         return {"geometry": geometry, "goal": stated_goal(self.task.id)}
 
     def _part_box(self, point: np.ndarray, quat: np.ndarray, body: int | None = None) -> dict[str, Any]:
-        """The box of the part a reported point lies on (or of the body `body`), in the frame the state's
-        `*_rpy` gives the point."""
+        """The box of the part a reported point lies on (or of `body`), in the frame `*_rpy` gives the point."""
         rotation = quat_to_matrix(quat, self._quat_order) if np.any(quat) else np.eye(3)
         if body is not None:
             return subtree_box_at(self._env.model, self._env.data, body, point, rotation)
         return part_box(self._env.model, self._env.data, point, rotation, self._robot)
 
     def _object_body(self) -> int:
-        """The body whose position the observation reports as the object."""
-        return self._nearest_body(self._obs[4:7])
-
-    def _nearest_body(self, point: np.ndarray) -> int:
-        """The body whose origin is nearest the point the observation reports (the object's)."""
-        offsets = np.linalg.norm(self._env.data.xpos - point, axis=1)
-        return int(np.argmin(offsets))
+        """The body whose origin is nearest the point the observation reports as the object."""
+        return int(np.argmin(np.linalg.norm(self._env.data.xpos - self._obs[4:7], axis=1)))
 
     def object_speeds(self) -> dict[str, float]:
         """From the last control step's displacement (MetaWorld places its objects at rest)."""
