@@ -244,7 +244,10 @@ def _to_point(world: World, name: str, target: str, relation: str) -> Skill:
     if resting:
         carry = Carry(name, where, approach=0.03, tolerance=0.005, release=True)
         return _at_rest(world, carry, OPEN)
-    return Carry(name, where, tolerance=0.005, hold=3)
+    # Held there: with the time for it, over the point first, clear of what is around (a wall on the way),
+    # and down onto it by the object's own height (through a hoop's ring, not into its side).
+    height = world.box(name).top - world.box(name).bottom
+    return Carry(name, where, approach=0.0 if tight(world) else max(0.03, height), tolerance=0.005, hold=3)
 
 
 def _threshold(world: World, name: str) -> float | None:

@@ -119,3 +119,18 @@ def test_a_push_to_a_goal_point_brings_the_objects_position_there_not_its_box_ce
     assert isinstance(push, Push)
     assert list(push.where(w)) == [0.0, 0.72, 0.2], "the box centre where the face meets the goal"
     assert push.next_move(w) is not None, "the box centre already at the goal point is not the goal"
+
+
+def test_an_object_held_at_a_goal_point_in_the_air_comes_down_onto_it_from_above_when_there_is_time():
+    # A ball carried straight at a point inside a hoop's ring met the ring's side and stopped short.
+    ball = {"ball": {"size": [0.03, 0.03, 0.03]}}
+    state = {"ball_pos": [0.0, 0.6, 0.03], "goal_pos": [-0.1, 0.8, 0.18]}
+    lifted = {"ball_pos": [0.0, 0.6, 0.15], "hand_pos": [0.0, 0.6, 0.17], "gripper_opening": 0.5}
+    for steps, approach in ((500, 0.06), (50, 0.0)):  # by its own height; under a tight budget, straight there
+        w = scene(ball, state, [("At", "ball", "goal")], steps=steps)
+        w.update({**w.state, **lifted})
+        carry = built(w, "place", object="ball", target="goal", relation="at")
+        assert isinstance(carry, Carry) and carry.approach == approach and not carry.release
+        first = carry.next_move(w)
+        assert first is not None
+        assert (first[-1].target[2] > 0.2 + 0.05) == (approach > 0), "over the point first, with the time for it"
