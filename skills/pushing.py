@@ -26,6 +26,8 @@ from faea.skills.lessons import Lessons
 from faea.skills.world import World, reach_along, unit, wrap, yaw_of
 
 DRAG_PACE = 0.03  # a drag moves the pressing fingers this far per waypoint (not at the controller's full speed)
+STUCK = 0.005  # a push that moved the object less than this left it where it was
+SIDE_PUSH = 0.05  # ... and the next pushes it this far across the line to its goal
 DRAG_PIECES = 16  # ... in at most this many waypoints: with the approach, one step call (20 waypoints at most)
 Point = Callable[[World], np.ndarray]
 
@@ -44,6 +46,9 @@ class Push:
     done: int = 0
     legs: list[np.ndarray] | None = None
     start: np.ndarray | None = None
+    last: np.ndarray | None = None  # the box centre before the last push
+    sideways: bool = False  # the last push went across the line to the goal
+    side: float = 1.0
 
     def _legs(self, world: World, goal: np.ndarray) -> list[np.ndarray]:
         """Straight to the goal, or (where the hand could not get behind the object because a fixture
@@ -85,7 +90,21 @@ class Push:
             return self._stroke(world, goal)
         if self._start_blocked(world, center, goal):
             return self._drag(world, center, goal)
-        return self._push(world, center, goal, unit(offset))
+        return self._aimed(world, center, goal, unit(offset))
+
+    def _aimed(self, world: World, center: np.ndarray, goal: np.ndarray, direction: np.ndarray) -> Chain:
+        """Straight at the goal; where the last push left an object a joint holds where it was (a point on
+        a dial pushed at its axis), across that line instead (`SIDE_PUSH`), the other way where that stuck too."""
+        stuck = self.last is not None and float(np.linalg.norm((center - self.last)[:2])) < STUCK
+        self.last = center.copy()
+        if not stuck or world.graspable(self.name):
+            self.sideways = False
+            return self._push(world, center, goal, direction)
+        if self.sideways:
+            self.side = -self.side
+        self.sideways = True
+        across = turned(direction, 90.0 * self.side)
+        return self._push(world, center, center + across * SIDE_PUSH, across)
 
     def _push(self, world: World, center: np.ndarray, goal: np.ndarray, direction: np.ndarray) -> Chain:
         """Over the start, down beside the object, through to just short of the goal, and up."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from faea.contract.skills import FailureReason
 from faea.skills.carrying import Carry
 from faea.skills.handling import Grab
@@ -134,3 +136,24 @@ def test_an_object_held_at_a_goal_point_in_the_air_comes_down_onto_it_from_above
         first = carry.next_move(w)
         assert first is not None
         assert (first[-1].target[2] > 0.2 + 0.05) == (approach > 0), "over the point first, with the time for it"
+
+
+def test_a_push_that_left_what_a_joint_holds_where_it_was_pushes_it_across_the_line_next():
+    # A dial's rim point pushed straight at its goal (behind the dial's axis) did not turn the dial.
+    dial = {"size": [0.05, 0.05, 0.018], "center": [0.0, 0.05, 0.018], "graspable": False}
+    w = scene({"dial": dial}, {"dial_pos": [-0.1, 0.73, 0.0], "goal_pos": [-0.1, 0.81, 0.03]}, [("At", "dial", "goal")])
+    push = built(w, "push", object="dial", target="goal")
+    assert isinstance(push, Push)
+
+    def stroke(moves: Any) -> np.ndarray:  # the push's line: from behind the object through it
+        return np.asarray(moves[3].target) - np.asarray(moves[2].target)
+
+    first = stroke(push.next_move(w))
+    assert abs(first[0]) < 1e-6 < first[1], "straight at the goal first"
+    across = stroke(push.next_move(w))  # the state shows the dial where it was
+    assert abs(across[1]) < 1e-6 < abs(across[0]), "then across the line to the goal"
+    back = stroke(push.next_move(w))
+    assert np.sign(back[0]) == -np.sign(across[0]), "the other way, where that stuck too"
+    w.update({**w.state, "dial_pos": [-0.08, 0.75, 0.0]})  # it turned
+    again = stroke(push.next_move(w))
+    assert float(np.dot(again[:2], [0.0, 1.0])) > 0, "moved: re-aimed at the goal"
