@@ -21,7 +21,7 @@ from common import save
 
 from faea.adapters import driver
 from faea.adapters.registry import get_benchmark
-from faea.server.mcp.tools import _compact
+from faea.server.mcp.results import _compact
 
 ORIENTATION_TASKS = [
     ("fake", "pick-place"),

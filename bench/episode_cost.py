@@ -39,7 +39,7 @@ from faea.adapters.driver import Segment
 from faea.server import protocol
 from faea.server.child import simulation
 from faea.server.child.state_digest import state_digest
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.folder import SessionFolder, success_episode
 from faea.server.session.registry import LOCAL_SESSION, SessionRegistry
 from faea.server.session.session import ServerConfig

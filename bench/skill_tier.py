@@ -37,7 +37,7 @@ INIT_STATES = (4, 5)
 async def goal_run(task: str, seed: int, tier: str = "skills") -> dict[str, Any]:
     from mcp.client import Client
 
-    from faea.server.mcp.tools import build_server
+    from faea.server.mcp.server import build_server
     from faea.server.session.session import ServerConfig
     from faea.skills.agent import solve
     from faea.skills.goal_client import GoalRun, solve_goal

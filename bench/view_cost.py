@@ -28,7 +28,7 @@ from mcp.client import Client
 sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.registry import SessionRegistry
 from faea.server.session.session import ServerConfig
 

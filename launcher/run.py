@@ -155,7 +155,7 @@ def _scripted_server(
     process (its session on the batch's live view, with `live`)."""
     if workers is None:
         return argv
-    from faea.server.mcp.tools import build_server
+    from faea.server.mcp.server import build_server
 
     return build_server(server_config_for(request.benchmark, request.task, **serve), workers=workers, live=live)
 

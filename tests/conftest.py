@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 from mcp.client import Client
 
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.session import ServerConfig
 
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -40,7 +40,7 @@ from faea.server.http.auth import HttpSecurity, redact_logs
 from faea.server.http.limits import ClientShares, SessionGate, client_key, current_client
 from faea.server.mcp.arguments import StrictServer
 from faea.server.mcp.identity import client_of
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.registry import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionRegistry
 from faea.server.session.session import ServerConfig
 from faea.server.session.slots import default_client_slots

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from faea.server.mcp.arguments import StrictServer
 
 SESSION_FILES = ("meta.json", "tool_calls.jsonl", "episode.json", "worker.log")
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "docs"
 VIDEO_URI = "faea://session/videos/{name}"
 
 

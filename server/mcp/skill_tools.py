@@ -9,7 +9,6 @@ re-runs them), the task judged by the benchmark as after any step. It returns a 
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
 from typing import Annotated, Any, Literal
 
 from mcp.server.mcpserver import Context
@@ -18,7 +17,9 @@ from pydantic import Field
 
 from faea.contract.segment import Segment
 from faea.contract.skills import SkillResult
+from faea.server.mcp.results import typed
 from faea.server.mcp.tool_calls import run_call
+from faea.server.mcp.tools import Registered
 from faea.server.session.session import SessionError, SimSession
 from faea.skills.tier import Memory, call_skill
 
@@ -88,85 +89,81 @@ async def play(session: SimSession, skill: str, arguments: dict[str, str]) -> di
     return {**payload, **tools.notices}
 
 
-SkillCall = Callable[[Context, str, dict[str, str]], Awaitable[CallToolResult]]
+async def skill_call(ctx: Context, skill: str, arguments: dict[str, str]) -> CallToolResult:
+    """One skill tool's call: the skill run on the caller's session, its `SkillResult`."""
+
+    async def body(session: SimSession) -> CallToolResult:
+        return typed(SkillResult, await play(session, skill, arguments))
+
+    return await run_call(ctx, skill, arguments, body)
 
 
-def add_skill_tools(register: Any, typed: Any) -> None:
-    """Register the skill tools (`register` and `typed` as `faea.server.mcp.tools` defines them)."""
+async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
+    """Grasp a movable object and lift it clear of everything around it.
 
-    async def skill_call(ctx: Context, skill: str, arguments: dict[str, str]) -> CallToolResult:
-        async def body(session: SimSession) -> CallToolResult:
-            return typed(SkillResult, await play(session, skill, arguments))
-
-        return await run_call(ctx, skill, arguments, body)
-
-    _add_object_skills(register, skill_call)
-    _add_fixture_skills(register, skill_call)
+    Plans a grasp from the object's size and pose (across its narrow side when it fits between the
+    fingers, else on its rim), approaches from above, closes and lifts; tries up to 3 grasps, and a
+    further call starts from the next one. Runs as step calls in this try (they count in its
+    control steps). Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
+    """
+    return await skill_call(ctx, "pick", {"object": object})
 
 
-def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register pick, place and push."""
+async def place(
+    ctx: Context,
+    object: ObjectName,
+    target: Target,
+    relation: Annotated[
+        Literal["on", "in"], Field(description="on: rest on the target's top; in: inside a region's box")
+    ] = "on",
+) -> Annotated[CallToolResult, SkillResult]:
+    """Carry the object held in the hand to a target and let it go there (call pick first).
 
-    @register(states=True)
-    async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Grasp a movable object and lift it clear of everything around it.
-
-        Plans a grasp from the object's size and pose (across its narrow side when it fits between the
-        fingers, else on its rim), approaches from above, closes and lifts; tries up to 3 grasps, and a
-        further call starts from the next one. Runs as step calls in this try (they count in its
-        control steps). Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
-        """
-        return await skill_call(ctx, "pick", {"object": object})
-
-    @register(states=True)
-    async def place(
-        ctx: Context,
-        object: ObjectName,
-        target: Target,
-        relation: Annotated[
-            Literal["on", "in"], Field(description="on: rest on the target's top; in: inside a region's box")
-        ] = "on",
-    ) -> Annotated[CallToolResult, SkillResult]:
-        """Carry the object held in the hand to a target and let it go there (call pick first).
-
-        The object's origin goes over the target (a region's centre, an object's top), lined up with a
-        long region, and is released just above where it rests; the hand then rises. A region inside a
-        closed drawer or cabinet fails with reason `blocked`: open it first. Check the task with
-        check_success. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
-        """
-        return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
-
-    @register(states=True)
-    async def push(ctx: Context, object: ObjectName, target: Target) -> Annotated[CallToolResult, SkillResult]:
-        """Slide an object along the table until it is on the target, pushing it with the closed fingers.
-
-        For what is too wide or flat to lift. Returns `outcome` done, or failed with `reason`, `detail`
-        and `next`, and the state.
-        """
-        return await skill_call(ctx, "push", {"object": object, "target": target})
+    The object's origin goes over the target (a region's centre, an object's top), lined up with a
+    long region, and is released just above where it rests; the hand then rises. A region inside a
+    closed drawer or cabinet fails with reason `blocked`: open it first. Check the task with
+    check_success. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state.
+    """
+    return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
 
 
-def _add_fixture_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register open, close, turn_on and turn_off: one tool each, on a fixture's joints."""
+async def push(ctx: Context, object: ObjectName, target: Target) -> Annotated[CallToolResult, SkillResult]:
+    """Slide an object along the table until it is on the target, pushing it with the closed fingers.
 
-    def fixture_tool(skill: str, doc: str) -> None:
-        async def tool(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-            return await skill_call(ctx, skill, {"fixture": fixture})
+    For what is too wide or flat to lift. Returns `outcome` done, or failed with `reason`, `detail`
+    and `next`, and the state.
+    """
+    return await skill_call(ctx, "push", {"object": object, "target": target})
 
-        tool.__name__ = tool.__qualname__ = skill
-        tool.__doc__ = doc
-        register(states=True)(tool)
 
-    ending = (
-        " Where the scene has no such fixture, it fails with reason `no_such_fixture` and lists the fixtures"
-        " there are. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state."
-    )
-    fixture_tool(
-        "open",
-        "Open an articulated fixture: pull a drawer or a door by its handle until it is in its open range." + ending,
-    )
-    fixture_tool(
-        "close", "Close an articulated fixture: push a drawer or door into its closed range (every joint)." + ending
-    )
-    fixture_tool("turn_on", "Turn a fixture on: grip its knob and turn it into its on range (a stove)." + ending)
-    fixture_tool("turn_off", "Turn a fixture off: turn every knob of it into its off range." + ending)
+_NO_FIXTURE = (
+    " Where the scene has no such fixture, it fails with reason `no_such_fixture` and lists the fixtures"
+    " there are. Returns `outcome` done, or failed with `reason`, `detail` and `next`, and the state."
+)
+
+
+async def open(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    return await skill_call(ctx, "open", {"fixture": fixture})
+
+
+async def close(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    return await skill_call(ctx, "close", {"fixture": fixture})
+
+
+async def turn_on(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    return await skill_call(ctx, "turn_on", {"fixture": fixture})
+
+
+async def turn_off(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    return await skill_call(ctx, "turn_off", {"fixture": fixture})
+
+
+# The fixture skills share their last sentences: their docstrings are put together once.
+open.__doc__ = (
+    "Open an articulated fixture: pull a drawer or a door by its handle until it is in its open range." + _NO_FIXTURE
+)
+close.__doc__ = "Close an articulated fixture: push a drawer or door into its closed range (every joint)." + _NO_FIXTURE
+turn_on.__doc__ = "Turn a fixture on: grip its knob and turn it into its on range (a stove)." + _NO_FIXTURE
+turn_off.__doc__ = "Turn a fixture off: turn every knob of it into its off range." + _NO_FIXTURE
+
+SKILLS = tuple(Registered(fn, states=True) for fn in (pick, place, push, open, close, turn_on, turn_off))

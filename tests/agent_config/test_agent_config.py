@@ -31,7 +31,7 @@ def test_mcp_config_and_serve_args_agree(tmp_path: Path):
 async def test_the_allowed_tools_are_the_tools_the_server_registers(tmp_path: Path):
     from mcp.client import Client
 
-    from faea.server.mcp.tools import build_server
+    from faea.server.mcp.server import build_server
     from faea.server.session.session import ServerConfig
 
     async with Client(build_server(ServerConfig("fake", "reach", out_root=tmp_path))) as client:

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from mcp.client import Client
 
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.replay import replay
 from faea.server.session.episode import TRY_FORMAT, EpisodeFormatError, actions_digest, load_episode, validate_episode
 from faea.server.session.session import ServerConfig

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from mcp.client import Client
 
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.session import ServerConfig
 from faea.skills import NoSkillError
 from faea.skills.goal_client import skill_calls, solve_goal

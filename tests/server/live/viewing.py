@@ -24,7 +24,7 @@ import anyio
 from mcp.client import Client
 
 from faea.server.live.access import login_link, published_key
-from faea.server.mcp.tools import build_server
+from faea.server.mcp.server import build_server
 from faea.server.session.registry import SessionRegistry
 from faea.server.session.session import ServerConfig
 
