@@ -27,7 +27,6 @@ import time
 from collections import OrderedDict
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Protocol
@@ -36,9 +35,21 @@ import anyio
 from anyio.abc import TaskGroup
 
 from faea.server.session.session import ServerConfig, SessionError, SimSession
-from faea.server.session.slots import CLIENT_SHARE, Slots, reap_interval, share_of
+from faea.server.session.slots import Slots, reap_interval
+from faea.server.session.tokens import SESSION_HEADER, SESSIONS_PATH, PoolExhausted, SessionTokens, token_key
 from faea.server.worker.handle import CANCEL_GRACE_S
 from faea.server.worker.pool import COLD, WorkerSource
+
+# What the faces import from here: the registry, and the names of its sessions and their sources.
+__all__ = [
+    "COLD",
+    "LOCAL_SESSION",
+    "SESSIONS_PATH",
+    "SESSION_HEADER",
+    "PoolExhausted",
+    "SessionRegistry",
+    "WorkerSource",
+]
 
 
 class LiveView(Protocol):
@@ -48,51 +59,18 @@ class LiveView(Protocol):
 
 
 LOCAL_SESSION = "local"
-SESSION_HEADER = "x-faea-session"
-SESSIONS_PATH = "/mcp/sessions"
 DETACHED_GRACE_S = 60.0
-MAX_TOKENS = 1024  # issued stateless session tokens alive at once
 MAX_ENDED = 1024  # sessions remembered as ended, to tell their client why
 
-NO_SESSION = (
-    "this HTTP request belongs to no session, and the server keeps one simulator per session. Connect with "
-    "the session handshake (protocol 2025-11-25, what MCP clients do by default), or, on the stateless "
-    f"protocol, get a session token with POST {SESSIONS_PATH} and send it in an {SESSION_HEADER} header "
-    "with every request (docs/security.md)."
-)
 HOW_TO_END = (
     f"an MCP client's close sends DELETE; a stateless client sends DELETE {SESSIONS_PATH} with its "
     f"{SESSION_HEADER} header"
-)
-UNKNOWN_TOKEN = (
-    f"this {SESSION_HEADER} token is not a live session of this server (never issued, expired, ended, or "
-    f"issued to another bearer token); get a new one with POST {SESSIONS_PATH} (docs/security.md)."
 )
 DETACHED = f"its client dropped its event stream without ending the session and was gone for {DETACHED_GRACE_S:g} s"
 
 
 def mcp_key(session_id: str) -> str:
     return f"mcp:{session_id}"
-
-
-def token_key(token: str) -> str:
-    return f"token:{token}"
-
-
-@dataclass
-class _Token:
-    owner: str | None  # the bearer client it was issued to
-    last_used: float
-    client: str | None = None  # whose share it counts against (`faea.server.http.limits.client_key`)
-
-
-class PoolExhausted(SessionError):
-    """No session token for this request: `status` 429 (the client's share is used) or 503 (all are)."""
-
-    def __init__(self, message: str, status: int, retry_after_s: float | None) -> None:
-        super().__init__(message)
-        self.status = status
-        self.retry_after_s = retry_after_s
 
 
 class SessionRegistry:
@@ -116,7 +94,7 @@ class SessionRegistry:
         self.max_sessions = max_sessions
         self.idle_timeout = idle_timeout
         self._sessions: dict[str, SimSession] = {}
-        self._tokens: dict[str, _Token] = {}
+        self.tokens = SessionTokens(idle_timeout)
         self._ended: OrderedDict[str, str] = OrderedDict()  # key -> why, for the client's next call
         self._streams: dict[str, int] = {}  # open event streams per session
         self._detached: dict[str, float] = {}  # key -> when its last event stream closed
@@ -173,44 +151,19 @@ class SessionRegistry:
         """Why the session of `key` was ended by the server, if it is remembered."""
         return self._ended.get(key)
 
-    # --- stateless session tokens --------------------------------------------------------------
+    # --- stateless session tokens (`faea.server.session.tokens`) -----------------------------
 
     def issue(self, owner: str | None, client: str | None = None) -> str:
-        """A new session token for a stateless client (256 random bits), bound to its bearer client
-        `owner`; `client` may hold at most its share of the `MAX_TOKENS` (`faea.server.http.limits`)."""
-        share = share_of(MAX_TOKENS)
-        end = f"end unused ones with DELETE {SESSIONS_PATH} (their {SESSION_HEADER} header)"
-        wait = f" or wait for them to expire (--idle-timeout {self.idle_timeout:g} s)" if self.idle_timeout else ""
-        if client is not None and sum(1 for t in self._tokens.values() if t.client == client) >= share:
-            raise PoolExhausted(
-                f"this client already holds {share} of this server's {MAX_TOKENS} session tokens, its share (a "
-                f"client may hold {CLIENT_SHARE:.0%} of them, so that no client locks the others out); {end}{wait}",
-                429,
-                self.idle_timeout,
-            )
-        if len(self._tokens) >= MAX_TOKENS:
-            raise PoolExhausted(
-                f"this server already has all {MAX_TOKENS} session tokens out; {end}{wait}", 503, self.idle_timeout
-            )
-        token = secrets.token_urlsafe(32)
-        self._tokens[token] = _Token(owner, time.monotonic(), client)
-        return token
+        """A new session token for a stateless client, bound to its bearer client `owner` (`SessionTokens.issue`)."""
+        return self.tokens.issue(owner, client)
 
     def resolve_token(self, token: str | None, owner: str | None) -> str:
-        """The session of a stateless request's token; refused unless this server issued it to `owner`."""
-        if not token:
-            raise SessionError(NO_SESSION)
-        entry = self._tokens.get(token)
-        if entry is None or entry.owner != owner:
-            ended = self._ended.get(token_key(token)) if entry is None else None
-            raise SessionError(f"this session has ended: {ended}. Open a new session." if ended else UNKNOWN_TOKEN)
-        entry.last_used = time.monotonic()
-        return token_key(token)
+        """The session key of a stateless request's token; refused unless this server issued it to `owner`."""
+        return self.tokens.resolve(token, owner, self._ended)
 
     async def revoke(self, token: str | None, owner: str | None) -> bool:
         """End a stateless session (DELETE /mcp/sessions); False if the token is not `owner`'s."""
-        entry = self._tokens.get(token or "")
-        if token is None or entry is None or entry.owner != owner:
+        if token is None or not self.tokens.owned_by(token, owner):
             return False
         await self.end(token_key(token), "ended with DELETE", remember=False)
         return True
@@ -248,7 +201,7 @@ class SessionRegistry:
         session = self._sessions.pop(key, None)
         self._detached.pop(key, None)
         if key.startswith("token:"):
-            self._tokens.pop(key.removeprefix("token:"), None)
+            self.tokens.forget(key.removeprefix("token:"))
         if remember and session is not None:
             self._ended[key] = why
             while len(self._ended) > MAX_ENDED:
@@ -298,9 +251,7 @@ class SessionRegistry:
                 and now - max(since, quiet[k].last_active if k in quiet else since) > DETACHED_GRACE_S
             ]
             if self.idle_timeout is not None:  # tokens issued but never used
-                for token in [t for t, e in self._tokens.items() if now - e.last_used > self.idle_timeout]:
-                    if token_key(token) not in self._sessions:
-                        del self._tokens[token]
+                self.tokens.expire(now - self.idle_timeout, in_use=set(self._sessions))
             # Taken while the lock is held: a reaper running alongside (the background one, while an
             # explicit reap is still closing) finds them gone instead of closing them a second time
             # and returning before their slots are free.

@@ -24,7 +24,7 @@ from __future__ import annotations
 import contextlib
 import time
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import anyio
 
@@ -32,15 +32,17 @@ from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment
 from faea.server import protocol
 from faea.server.files import capped, now
-from faea.server.observation import VISION_NOTE, view_fields
+from faea.server.observation import VISION_NOTE
 from faea.server.session.calls import CallState
 from faea.server.session.config import ServerConfig
 from faea.server.session.folder import SessionFolder, TryContext
+from faea.server.session.observing import CameraView
 from faea.server.session.perturb import Perturber
 from faea.server.session.recordings import MAX_RECORDED_FRAMES, Recordings
+from faea.server.session.simulator import Simulator, SimulatorLost, SimulatorRefused, SlotKeeper
 from faea.server.session.stepping import SafetyTally, SegmentError, build_segment, step_result
 from faea.server.session.tries import Try
-from faea.server.worker.handle import Worker, WorkerCrashed, WorkerError, WorkerHung
+from faea.server.worker.handle import Worker
 from faea.server.worker.pool import COLD, WorkerSource
 
 __all__ = ["Segment", "ServerConfig", "SessionError", "SimSession"]
@@ -48,16 +50,6 @@ __all__ = ["Segment", "ServerConfig", "SessionError", "SimSession"]
 
 class SessionError(FaeaError):
     """A request the session cannot carry out; the message says what to do next."""
-
-
-class Slots(Protocol):
-    """The server's simulator slots: one is held exactly while a session's simulator runs."""
-
-    async def acquire(self, session: SimSession) -> None:
-        """Take a slot, or raise `SessionError` saying what to do."""
-        ...
-
-    def release(self, session: SimSession) -> None: ...
 
 
 class SimSession:
@@ -70,13 +62,13 @@ class SimSession:
         config: ServerConfig,
         session_id: str,
         out_dir: Path,
-        slots: Slots | None = None,
+        slots: SlotKeeper | None = None,
         workers: WorkerSource = COLD,
     ) -> None:
         self.config = config
         self.id = session_id
         self.owner: str | None = None  # the bearer client that opened it (HTTP with tokens; the live view's rule)
-        self._slots = slots
+        self.simulator = Simulator(self, slots, workers)
         self.closed = False
         self.out_dir = out_dir
         self.folder = SessionFolder(out_dir, session_id)  # made at the first reset
@@ -84,12 +76,8 @@ class SimSession:
         self.task_id = config.task
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
-        self._workers = workers
-        self._worker: Worker | None = None
-        self._info: protocol.WorkerInfo | None = None
         self._try: Try | None = None
         self._tries = 0
-        self._crashes = 0
         self._videos = Recordings(out_dir)
         spec = config.perturbation
         self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
@@ -99,11 +87,20 @@ class SimSession:
         self.skill_memory: Any = None  # what the skill tier's calls taught, across tries (`faea.skills.tier`)
         self.write_meta()
 
-    # --- worker lifecycle ----------------------------------------------------------------------
+    # --- the simulator (`faea.server.session.simulator`) ----------------------------------------
 
     @property
     def has_simulator(self) -> bool:
-        return self._worker is not None and self._worker.alive
+        return self.simulator.alive
+
+    @property
+    def worker(self) -> Worker | None:
+        return self.simulator.worker
+
+    @property
+    def info(self) -> protocol.WorkerInfo:
+        assert self.simulator.info is not None, "no simulator has started"
+        return self.simulator.info
 
     async def start_worker(self) -> None:
         """Start the simulator if none is running (also used to warm a stdio session up)."""
@@ -111,8 +108,6 @@ class SimSession:
             return
         if self.closed:
             raise SessionError("this session has ended; open a new session")
-        if self._slots is not None:
-            await self._slots.acquire(self)  # a refusal says what to do; nothing is held then
         config = self.config
         start = protocol.Start(
             config.benchmark,
@@ -124,29 +119,9 @@ class SimSession:
             log_path=self.folder.worker_log_path(),
         )
         try:
-            self._worker = await self._workers.acquire(start, self.config.start_timeout)
-        except WorkerError as exc:
-            self._simulator_gone()
+            await self.simulator.start(start, config.start_timeout)
+        except SimulatorRefused as exc:
             raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
-        except BaseException:
-            self._simulator_gone()
-            raise
-        self._info = self._worker.info
-
-    def _simulator_gone(self) -> None:
-        """The simulator stopped (closed, crashed, never started): its slot is free."""
-        self._worker = None
-        if self._slots is not None:
-            self._slots.release(self)
-
-    @property
-    def worker(self) -> Worker | None:
-        return self._worker
-
-    @property
-    def info(self) -> protocol.WorkerInfo:
-        assert self._info is not None, "no simulator has started"
-        return self._info
 
     def interrupt(self) -> None:
         """The client cancelled the call in progress: a running `step` stops after its current control
@@ -154,31 +129,28 @@ class SimSession:
         if not self.lock.locked():  # no call is running
             return
         self.call.interrupted = True
-        if self._worker is not None:
-            self._worker.interrupt()
+        self.simulator.interrupt()
 
     async def _call(self, request: protocol.Request, on_progress: Any = None) -> Any:
-        """Call the worker; a crash or hang loses the simulator (and the try), never the session."""
-        worker = self._worker
-        if worker is None:
+        """Call the simulator; a crash or hang loses it (and the try), never the session."""
+        if self.simulator.worker is None:
             raise SessionError("no simulator is running: call reset to start one")
         try:
-            return await worker.call(request, timeout=self.config.step_timeout, on_progress=on_progress)
-        except (WorkerCrashed, WorkerHung) as exc:
-            self._crashes += 1
-            self._simulator_gone()
-            await self._workers.release(worker)  # already stopped: this only settles the account
-            if self._try is not None:
-                self._try.spoiled = str(exc)
-                self._save_try(self._try)
+            return await self.simulator.call(request, self.config.step_timeout, on_progress)
+        except SimulatorLost as exc:
+            self._spoil(str(exc))
             await self._videos.lost()
             self.write_meta()
             raise SessionError(f"{exc}; this try is lost. Call reset to start a fresh simulator.") from None
-        except WorkerError as exc:
-            if self._try is not None and isinstance(request, protocol.Step | protocol.Reset):
-                self._try.spoiled = str(exc)
-                self._save_try(self._try)
+        except SimulatorRefused as exc:
+            if isinstance(request, protocol.Step | protocol.Reset):
+                self._spoil(str(exc))
             raise SessionError(f"{exc}; call reset to start a new try.") from None
+
+    def _spoil(self, why: str) -> None:
+        if self._try is not None:
+            self._try.spoiled = why
+            self._save_try(self._try)
 
     # --- tools ---------------------------------------------------------------------------------
 
@@ -204,11 +176,12 @@ class SimSession:
             raise SessionError(f"{exc} The session stays on task {previous!r}.") from None
         seed = self.config.seed if seed is None else seed
         self._try = None
-        assert self._worker is not None
+        worker = self.simulator.worker
+        assert worker is not None
         log = str(self.folder.worker_log)
-        moved = log if self._worker.log_path != log else None  # a worker started before the folder existed
+        moved = log if worker.log_path != log else None  # a worker started before the folder existed
         reply: protocol.ResetReply = await self._call(protocol.Reset(seed, log_path=moved))
-        self._worker.log_path = log
+        worker.log_path = log
         self._tries += 1
         self._try = Try(self._tries, seed, reply.settle_steps, state_digest_of=reply.state_digest_of)
         self._try.reached(reply.state_digest, reply.state, False)
@@ -250,7 +223,7 @@ class SimSession:
         check_task(self.config.benchmark, task)  # a bad name is refused here and never sticks
         self._end_try("a task switch")
         await self._stop_recording()
-        await self._close_worker()
+        await self.simulator.stop()
         self.task_id = task
         self._try = None
 
@@ -283,19 +256,9 @@ class SimSession:
         observation = self.call.told({"t": current.steps, **self._seen(reply.state, reply.delayed)})
         if camera is None:
             return observation, []
-        vision = self.config.observation == "vision"
-        want_depth = vision if depth is None else depth
-        if not self.info.depth_cameras and (want_depth or pixels):
-            raise SessionError(
-                f"{self.config.benchmark} has no depth cameras: call get_obs without depth and pixels "
-                "(metaworld, libero, robosuite and maniskill have them)"
-            )
-        if not self.info.depth_cameras or not (vision or want_depth or pixels):
-            return observation, [await self._call(protocol.Render(camera, width, height))]
-        request = protocol.View(camera, width, height, depth=want_depth, pixels=tuple((u, v) for u, v in pixels or []))
-        view: protocol.ViewReply = await self._call(request)
-        observation.update(view_fields(camera, view))
-        return observation, [view.image] + ([view.depth] if view.depth is not None else [])
+        view = CameraView(camera, width, height, depth, tuple((u, v) for u, v in pixels or []))
+        fields, images = await view.take(self._call, self.info, self.config)
+        return observation | fields, images
 
     async def step(self, requests: list[Segment], on_progress: Any = None) -> dict[str, Any]:
         """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
@@ -315,7 +278,7 @@ class SimSession:
         reply: protocol.StepReply = await self._call(
             protocol.Step(tuple(s for s, _ in built), steps_left=remaining), on_progress
         )
-        stopped_by = self._worker.stopped_by if self._worker is not None else None
+        stopped_by = self.worker.stopped_by if self.worker is not None else None
         steps_before = current.steps
         succeeded = current.ran([s for s, _ in built], reply.segments)
         current.reached(reply.state_digest, reply.state, reply.success)
@@ -399,7 +362,8 @@ class SimSession:
             self._save_try(self._try)
 
     def write_meta(self) -> None:
-        limit = self._info.action_spec.max_episode_steps if self._info else self.config.max_episode_steps
+        info = self.simulator.info
+        limit = info.action_spec.max_episode_steps if info else self.config.max_episode_steps
         self.folder.write_meta(
             {
                 "benchmark": self.config.benchmark,
@@ -411,7 +375,7 @@ class SimSession:
                 "max_episode_steps": limit,
                 **self._videos.listed(),
                 "tool_calls": self.calls.count,
-                "simulator_crashes": self._crashes,
+                "simulator_crashes": self.simulator.crashes,
                 "operator_notes": self.call.notes_delivered,
                 **self.config.conditions(),
                 "safety_violations": self._safety.total,
@@ -423,15 +387,6 @@ class SimSession:
 
     # --- shutdown ------------------------------------------------------------------------------
 
-    async def _close_worker(self) -> None:
-        worker, self._worker = self._worker, None
-        if worker is None:
-            return
-        try:
-            await self._workers.release(worker)
-        finally:
-            self._simulator_gone()
-
     async def close(self) -> None:
         """Save everything and stop the simulator; later calls are refused. Idempotent."""
         if self.closed:
@@ -439,7 +394,7 @@ class SimSession:
         with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
             await self._stop_recording()
         self._end_try("the session's end")
-        await self._close_worker()
+        await self.simulator.stop()
         self.write_meta()
         self.closed = True
         self.folder.close()

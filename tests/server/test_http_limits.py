@@ -12,7 +12,7 @@ import httpx2
 import pytest
 
 from faea.server.http.limits import CLIENT_SHARE
-from faea.server.session.registry import MAX_TOKENS
+from faea.server.session.tokens import MAX_TOKENS
 from tests.server.http_server import MODERN, bearer, connect, ok, serve_http
 
 pytestmark = pytest.mark.anyio
