@@ -18,6 +18,7 @@ in the same convention, never quaternions.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from faea.contract.action import ActionSpace as ActionSpec  # the action space is part of the tool contract
 from faea.contract.errors import SimulatorError, UnknownNameError
+from faea.contract.results import STATE_RESOLUTION
 
 __all__ = [
     "Action",
@@ -37,14 +39,13 @@ __all__ = [
     "TaskInfo",
     "UnknownTaskError",
     "find_task",
+    "outside_workspace",
     "rounded",
 ]
 
 
-# Privileged state is rounded for the reader (a model reading JSON): 1 mm is below what these
-# tasks need (the tightest, ManiSkill's peg insertion, has 3 mm of clearance; `distance` in step
-# results keeps 0.1 mm), and it keeps a 7-object LIBERO scene near 150 tokens.
-STATE_DECIMALS = 3
+# Privileged state is rounded for the reader (a model reading JSON) to the contract's resolution.
+STATE_DECIMALS = round(-math.log10(STATE_RESOLUTION))
 
 
 class UnknownTaskError(UnknownNameError):
@@ -156,6 +157,15 @@ class Proprioceptive(Protocol):
 
 
 @runtime_checkable
+class FixedScenes(Protocol):
+    """An optional capability: `reset` takes only seeds ``0 .. scene_count - 1`` (LIBERO's init states);
+    without it, any non-negative seed is a scene."""
+
+    @property
+    def scene_count(self) -> int: ...
+
+
+@runtime_checkable
 class Restorable(Protocol):
     """An optional capability: the simulator's full state, read and restored, and native actions.
 
@@ -198,6 +208,16 @@ class Benchmark(Protocol):
 
         `max_episode_steps` replaces the benchmark's own per-try limit (None keeps it).
         """
+
+
+def outside_workspace(spec: ActionSpec, point: Any, slack: float = 0.02) -> bool:
+    """Whether a point lies more than `slack` metres outside the workspace (the box cut by the reach),
+    its height taken into the box (what lies low is reached from above): the hand cannot get there, to
+    take an object or to set one down."""
+    point = np.asarray(point, dtype=np.float64)
+    # Below the lowest the hand goes is reached from above (an object lying on the table).
+    point[2] = min(max(point[2], spec.position_low[2]), spec.position_high[2])
+    return bool(np.linalg.norm(spec.clip(point) - point) > slack)
 
 
 def rounded(values: Any, decimals: int = STATE_DECIMALS) -> Any:

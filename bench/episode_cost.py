@@ -69,7 +69,9 @@ def worker_side(benchmark: str, calls: int, steps: int) -> dict[str, Any]:
                     sim.handle(protocol.Reset(3))
                     used = 0
                 simulation.state_digest = real if variant == "after" else (lambda _: ("", "sim_state"))
-                request = protocol.Step((Segment(tuple(target), -1.0, steps),), steps_left=limit - used)  # type: ignore[arg-type]
+                request = protocol.Step(
+                    (Segment(target=list(target), gripper=-1.0, max_steps=steps),), steps_left=limit - used
+                )
                 began = time.perf_counter()
                 sim.handle(request)
                 seconds[variant].append(time.perf_counter() - began)

@@ -11,6 +11,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from faea.contract.action import ActionSpace
+from faea.contract.goals import Predicate
 from faea.contract.results import (
     CancelledCall,
     Goal,
@@ -36,7 +37,12 @@ SECTIONS: list[tuple[str, type[BaseModel]]] = [
     ("check_success", SuccessResult),
     ("record", RecordResult),
     ("`cancelled_calls[]` (any result)", CancelledCall),
-    ("skill tools (`--tools skills`): pick, place, push, open, close, turn_on, turn_off", SkillResult),
+    ("reset: `goal.predicates[]`", Predicate),
+    (
+        "skill tools (`--tools skills`): pick, place, push, insert, upright, reach, wipe, open, close, turn_on, "
+        "turn_off, press",
+        SkillResult,
+    ),
 ]
 
 

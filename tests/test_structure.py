@@ -33,8 +33,11 @@ MAY_IMPORT = {
     # The server serves the prompt templates as MCP prompts (`faea.server.mcp.host_features`).
     "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
     "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
+    # `faea eval` runs LeRobot policies trained on the export's gym layout, in the export's LeRobot
+    # environment (`faea.launcher.policies`): the launcher reads the export, never the reverse.
     "faea.launcher": {
         "faea.launcher",
+        "faea.export",
         "faea.skills",
         "faea.server",
         "faea.adapters",
@@ -135,7 +138,8 @@ SERVER_MAY_IMPORT = {
     "mcp": {"mcp", "session", "live"} | SHARED,
     "http": {"http", "mcp", "session", "live"} | SHARED,
     "replay": {"replay", "session", "worker"} | SHARED,
-    "gym_env": {"gym_env", "session"} | SHARED,
+    "gym_env": {"gym_env", "session", "worker"} | SHARED,
+    "gym_checks": {"gym_checks", "gym_env"} | SHARED,
 }
 # Web and MCP libraries belong to the faces: the session, the worker and the child stay plain Python.
 FACE_LIBRARIES = {"mcp", "mcp_types", "starlette", "uvicorn", "sse_starlette"}
@@ -247,6 +251,28 @@ def test_strategies_import_no_simulator_but_the_metaworld_expert(benchmark: str)
     assert set(report["built"]) == STRATEGY_SIMULATORS.get(benchmark, set()), report["built"]
     if benchmark == "metaworld":  # the exception is this one path, used for real
         assert "metaworld.policies" in report["modules"]
+
+
+# What the skill library imports besides the standard library and the faea packages of its row: the
+# contract's pydantic, numpy, the MCP client, and (in the MetaWorld expert alone, as above) metaworld.
+SKILLS_THIRD_PARTY = {"numpy", "pydantic", "mcp", "typing_extensions"}
+
+
+def test_the_skill_library_imports_only_the_contract_the_mcp_client_and_numpy():
+    stdlib = set(sys.stdlib_module_names)
+    problems = []
+    for path in sorted((ROOT / "skills").glob("*.py")):
+        allowed = SKILLS_THIRD_PARTY | ({"metaworld"} if path.name == "metaworld.py" else set())
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            for name in names:
+                top = name.split(".")[0]
+                faea = ".".join(name.split(".")[:2]) in MAY_IMPORT["faea.skills"]
+                if top not in stdlib and top not in allowed and not faea:
+                    problems.append(f"skills/{path.name} imports {name}")
+    assert not problems, "\n".join(problems)
 
 
 # --- size --------------------------------------------------------------------------------------

@@ -26,8 +26,10 @@ waypoints) → check_success; reflect and reset for another try. Every try start
 initial state unless you pass a new seed.
 """
 SKILLS_NOTE = """\
-Skill tools (pick, place, push, open, close, turn_on, turn_off) run whole motions as step calls in the
-same try: name objects, regions and fixtures as reset's geometry and goal name them.
+Skill tools (pick, place, push, insert, upright, reach, wipe, open, close, turn_on, turn_off, press) run
+whole motions as step calls in the same try: name objects, regions and fixtures as reset's geometry and
+goal name them; each returns outcome done, or failed with reason, detail and next. Resource
+faea://skills/table says which calls bring each goal predicate about.
 """
 # Appended to the descriptions of the tools that return a state, when the server perturbs them.
 NOISY_NOTE = (
@@ -72,9 +74,10 @@ def build_server(
     )
     register(app, PRIMITIVES, notes)
     if config.tools == "skills":
-        from faea.server.mcp.skill_tools import SKILLS
+        from faea.server.mcp.skill_tools import SKILLS, add_skill_table
 
         register(app, SKILLS, notes)
+        add_skill_table(app)
     app.on_refusal = refused_call
     app._lowlevel_server.middleware.append(LateCancels())  # what a late-cancelled result carried goes out again
     app.seal_schemas()

@@ -23,7 +23,7 @@ from typing import Any
 
 from typing_extensions import Self
 
-from faea.skills import strategy_for
+from faea.skills import step_arguments, strategy_for
 
 TOOL_PREFIX = "mcp__sim__"
 
@@ -64,7 +64,7 @@ class ScriptedModel:
             if self.scenario == "wander":
                 return self._use("step", {"target": self._state["hand_pos"], "gripper": -1, "max_steps": 1})
             move = self.strategy.next_move(self._state)
-            return self._use("step", move.arguments())
+            return self._use("step", step_arguments(move))
 
     def _use(self, tool: str, arguments: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
         block = {
@@ -147,7 +147,7 @@ class FakeMessagesAPI(_LocalServer):
             def do_POST(self) -> None:
                 api.paths.append(f"POST {self.path}")
                 body = json.loads(self.rfile.read(int(self.headers["content-length"])))
-                if api.model.scenario == "unknown_model":
+                if getattr(api.model, "scenario", None) == "unknown_model":
                     refuse(self, {"type": "error", "error": {"type": "not_found_error", "message": NOT_FOUND}})
                     return
                 blocks, stop_reason = api.model.reply(body)
