@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -125,9 +126,10 @@ def test_no_module_imports_what_its_package_may_not_even_inside_a_function():
 # (docs/architecture.md). The process boundary is the rule: the child side (what runs in the
 # simulator's process) imports neither the MCP SDK nor the session; the MCP face reaches the simulator
 # only through the session (never the worker or the child); the session knows no face.
-SHARED = {"protocol", "observation", "images", "files"}  # both sides of the pipe read these
+SHARED = {"protocol", "replies", "observation", "images", "files"}  # both sides of the pipe read these
 SERVER_MAY_IMPORT = {
     "protocol": SHARED,
+    "replies": SHARED,
     "observation": SHARED,
     "images": SHARED,
     "files": SHARED,
@@ -278,11 +280,15 @@ def test_the_skill_library_imports_only_the_contract_the_mcp_client_and_numpy():
 # --- size --------------------------------------------------------------------------------------
 
 MAX_MODULE_LINES = 400
+MAX_SERVER_MODULE_LINES = 300  # server/'s modules, split by role, each fits in a head
 MAX_FUNCTION_LINES = 60
 # Today's offenders and their sizes (lines) when this test was written. Each may shrink, never
 # grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
 # new one may appear. Splitting them is issue 9's structure work, not this test's.
-MODULE_ALLOWANCE: dict[str, int] = {}
+MODULE_ALLOWANCE: dict[str, int] = {
+    # One session's five tools over its tries, calls, folder and simulator (issue 33 split the rest out).
+    "server/session/session.py": 400,
+}
 FUNCTION_ALLOWANCE = {
     "launcher/run.py::run_task": 67,
 }
@@ -304,13 +310,13 @@ def _functions(tree: ast.AST, prefix: str = "") -> list[tuple[str, int]]:
 
 
 def measure() -> tuple[dict[str, int], dict[str, int]]:
-    """Modules over `MAX_MODULE_LINES` and functions over `MAX_FUNCTION_LINES`, with their sizes."""
+    """Modules over `MAX_MODULE_LINES` (`MAX_SERVER_MODULE_LINES` in server/) and functions over `MAX_FUNCTION_LINES`, with their sizes."""
     modules, functions = {}, {}
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
             text = path.read_text()
             relative = path.relative_to(ROOT).as_posix()
-            if len(text.splitlines()) > MAX_MODULE_LINES:
+            if len(text.splitlines()) > module_limit(relative):
                 modules[relative] = len(text.splitlines())
             for name, lines in _functions(ast.parse(text, filename=relative)):
                 if lines > MAX_FUNCTION_LINES:
@@ -318,11 +324,16 @@ def measure() -> tuple[dict[str, int], dict[str, int]]:
     return modules, functions
 
 
-def _over_allowance(measured: dict[str, int], allowance: dict[str, int], limit: int) -> list[str]:
+def module_limit(relative: str) -> int:
+    return MAX_SERVER_MODULE_LINES if relative.startswith("server/") else MAX_MODULE_LINES
+
+
+def _over_allowance(measured: dict[str, int], allowance: dict[str, int], limit: Callable[[str], int]) -> list[str]:
     problems = [
-        f"{name}: {size} lines (limit {limit}" + (f", allowed {allowance[name]} today)" if name in allowance else ")")
+        f"{name}: {size} lines (limit {limit(name)}"
+        + (f", allowed {allowance[name]} today)" if name in allowance else ")")
         for name, size in sorted(measured.items())
-        if size > allowance.get(name, limit)
+        if size > allowance.get(name, limit(name))
     ]
     problems += [
         f"{name}: now within the limit; remove it from the allow-list" for name in allowance if name not in measured
@@ -334,6 +345,9 @@ def test_no_module_or_function_grows_past_its_size():
     modules, functions = measure()
     print("modules over the limit:", json.dumps(modules, indent=1))
     print("functions over the limit:", json.dumps(functions, indent=1))
-    problems = _over_allowance(modules, MODULE_ALLOWANCE, MAX_MODULE_LINES)
-    problems += _over_allowance(functions, FUNCTION_ALLOWANCE, MAX_FUNCTION_LINES)
-    assert not problems, "split these (docs: modules under ~400 lines, functions under ~60):\n" + "\n".join(problems)
+    problems = _over_allowance(modules, MODULE_ALLOWANCE, module_limit)
+    problems += _over_allowance(functions, FUNCTION_ALLOWANCE, lambda _: MAX_FUNCTION_LINES)
+    assert not problems, (
+        "split these (docs/architecture.md: modules under ~400 lines, ~300 in server/, functions under ~60):\n"
+        + "\n".join(problems)
+    )

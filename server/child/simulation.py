@@ -22,7 +22,7 @@ from __future__ import annotations
 import gc
 import os
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -33,22 +33,13 @@ from faea.adapters.base import Adapter, FixedScenes, StepInfo
 from faea.adapters.registry import get_benchmark
 from faea.adapters.safety import Supervisor
 from faea.adapters.sensing import DepthCameras, contact_sensing, depth_cameras
-from faea.contract.errors import SimulatorError
 from faea.server import protocol
 from faea.server.child.state_digest import state_digest
 from faea.server.child.tracing import Tracer, replay_native
-from faea.server.child.video import VideoWriter
-from faea.server.images import encode_depth_png, encode_png
+from faea.server.child.video import Recording, VideoWriter
+from faea.server.child.views import camera_view
+from faea.server.images import encode_png
 from faea.server.observation import vision_scene, vision_state
-
-
-@dataclass
-class _Recording:
-    writer: VideoWriter
-    camera: str
-    every: int
-    max_frames: int
-    truncated: bool = False
 
 
 class Simulation:
@@ -59,7 +50,7 @@ class Simulation:
         self.steps = 0  # control steps since the last reset (sets the recording phase)
         self.reused = False
         self.spoiled = False  # a request failed in this simulator: never hand it to another session
-        self._recording: _Recording | None = None
+        self._recording: Recording | None = None
         # The states of the last `latency` control steps and the current one, only with latency (and
         # not in vision mode, whose state holds nothing perceived to delay).
         keep = self.config.latency if self.config.observation == "state" else 0
@@ -248,44 +239,12 @@ class Simulation:
         return protocol.Frame(protocol.PngImage(encode_png(image), watch.width, watch.height), self.steps)
 
     def _view(self, request: protocol.View) -> protocol.ViewReply:
-        """The image, and where the adapter has depth cameras its camera model, depth and asked points."""
-        image = self.adapter.render(request.camera, request.width, request.height)
-        png = protocol.PngImage(encode_png(image), request.width, request.height)
-        if not isinstance(self.adapter, DepthCameras):
-            if request.depth or request.pixels:
-                raise SimulatorError(
-                    f"{self.config.benchmark or 'this simulator'} has no depth cameras: get_obs cannot return depth "
-                    "or pixel positions here; call get_obs without depth and pixels"
-                )
-            return protocol.ViewReply(png, None, None, [])
-        model = self.adapter.camera_model(request.camera, request.width, request.height)
-        depth = (
-            self.adapter.render_depth(request.camera, request.width, request.height)
-            if (request.depth or request.pixels)
-            else None
-        )
-        points = []
-        for u, v in request.pixels:
-            if not (0 <= u < request.width and 0 <= v < request.height):
-                raise SimulatorError(
-                    f"pixel [{u}, {v}] is outside the {request.width}x{request.height} image; "
-                    f"give [column, row] with column 0..{request.width - 1} and row 0..{request.height - 1}"
-                )
-            assert depth is not None
-            d = float(depth[v, u])
-            point = {"pixel": [u, v], "depth": round(d, 4)}
-            if d > 0:
-                point["world"] = (np.round(model.back_project(u, v, d), 4) + 0.0).tolist()
-            points.append(point)
-        depth_png = None
-        if request.depth and depth is not None:
-            depth_png = protocol.PngImage(encode_depth_png(depth), request.width, request.height)
-        return protocol.ViewReply(png, depth_png, model.describe(), points)
+        return camera_view(self.adapter, request, self.config.benchmark)
 
     def _start_recording(self, request: protocol.StartRecording) -> protocol.RecordingStarted:
         self._stop_recording(None)
         writer = VideoWriter(Path(request.path), request.width, request.height, fps=request.fps, comment=request.note)
-        self._recording = _Recording(writer, request.camera, request.every, request.max_frames)
+        self._recording = Recording(writer, request.camera, request.every, request.max_frames)
         writer.add(self.adapter.render(request.camera, request.width, request.height))
         return protocol.RecordingStarted(request.path, writer.pid)
 

@@ -9,6 +9,7 @@ input closes, also when the process that fed it died.
 from __future__ import annotations
 
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,3 +50,14 @@ class VideoWriter:
             self._process.stdin.close()
         self._process.wait()
         return self.path
+
+
+@dataclass
+class Recording:
+    """A video being written from a running simulation: every `every`-th control step, up to `max_frames`."""
+
+    writer: VideoWriter
+    camera: str
+    every: int
+    max_frames: int
+    truncated: bool = False

@@ -31,8 +31,8 @@ from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Redire
 from starlette.routing import Route
 
 from faea.server.live.access import Principal, TokenVerifier, ViewAccess
-from faea.server.live.hub import SessionLive, SteeringError
 from faea.server.live.serving import LOOPBACK, ViewServer, bind
+from faea.server.live.session_live import SessionLive, SteeringError
 
 __all__ = ["LOOPBACK", "ViewServer", "bind", "view_app"]
 

@@ -13,7 +13,7 @@ from mcp.server.mcpserver.exceptions import ToolError
 from mcp_types import CallToolResult, ImageContent, TextContent
 
 from faea.contract.errors import FaeaError
-from faea.server.live.hub import SessionLive
+from faea.server.live.session_live import SessionLive
 from faea.server.mcp.identity import client_of
 from faea.server.session.registry import LOCAL_SESSION, SESSION_HEADER, SessionRegistry, mcp_key
 from faea.server.session.session import SessionError, SimSession

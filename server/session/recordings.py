@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.server import protocol
-from faea.server.worker.handle import wait_for_exit
+from faea.server.worker.exits import wait_for_exit
 
 MAX_FPS = 30.0  # what a person watches comfortably; faster control rates play slower than real time
 MIN_VIDEO_S = 2.0  # a replay of a short try is slowed to last about this long...

@@ -8,7 +8,8 @@ from typing import Any, Protocol
 
 from faea.contract.errors import FaeaError
 from faea.server import protocol
-from faea.server.worker.handle import Worker, WorkerCrashed, WorkerError, WorkerHung
+from faea.server.worker.exits import WorkerCrashed, WorkerError, WorkerHung
+from faea.server.worker.handle import Worker
 from faea.server.worker.pool import COLD, WorkerSource
 
 

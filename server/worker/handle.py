@@ -11,8 +11,6 @@ blocks the event loop that serves the other sessions.
 from __future__ import annotations
 
 import contextlib
-import os
-import signal
 import socket
 import subprocess
 import sys
@@ -23,42 +21,13 @@ import anyio
 
 from faea.server import protocol
 from faea.server.protocol import Ok
+from faea.server.worker.exits import WorkerCrashed, WorkerError, WorkerHung, WorkerSimulatorError, describe_exit
 
 # A child reads and writes whole frames; the handle's side is non-blocking.
 _CHUNK = 1 << 20
 # A cancelled or timed-out request has this long to answer (a step stops after its current control
 # step) before its process is stopped as hung.
 CANCEL_GRACE_S = 5.0
-
-
-class WorkerError(RuntimeError):
-    """The worker could not answer; subclasses say why."""
-
-
-class WorkerCrashed(WorkerError):
-    pass
-
-
-class WorkerHung(WorkerError):
-    pass
-
-
-class WorkerSimulatorError(WorkerError):
-    """The simulator refused or diverged; the process is alive but the try is spoiled."""
-
-
-# --- the handle in the server process ----------------------------------------------------------
-
-
-def _describe_exit(code: int | None) -> str:
-    if code is None:
-        return "stopped answering"
-    if code < 0:
-        try:
-            return f"was killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"was killed by signal {-code}"
-    return f"exited with status {code}"
 
 
 class Worker:
@@ -301,7 +270,7 @@ class Worker:
             while (code := self._process.poll()) is None:
                 await anyio.sleep(0.02)
         self.kill()
-        return WorkerCrashed(f"the simulator process {_describe_exit(code)} {when}")
+        return WorkerCrashed(f"the simulator process {describe_exit(code)} {when}")
 
     def kill(self) -> None:
         if self._process.poll() is None:
@@ -318,16 +287,3 @@ class Worker:
                 while self._process.poll() is None:
                     await anyio.sleep(0.02)
         self.kill()
-
-
-async def wait_for_exit(pid: int | None, timeout: float = 10.0) -> None:
-    """Wait until a process that is not our child (the encoder of a dead worker) has exited."""
-    if pid is None:
-        return
-    with anyio.move_on_after(timeout):
-        while True:
-            try:
-                os.kill(pid, 0)
-            except ProcessLookupError:
-                return
-            await anyio.sleep(0.05)
