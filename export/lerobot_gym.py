@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from faea.export.trace import EpisodeTrace, state_layout
-from faea.server.gym_env import action_names
+from faea.gym import action_names
 
 ROBOT_FIELDS = ("hand_", "gripper")  # name prefixes of the robot's own state fields, in every adapter
 STATE, ENVIRONMENT = "observation.state", "observation.environment_state"

@@ -82,7 +82,7 @@ def roll_out(
     stop: threading.Event,
 ) -> dict[str, Any]:
     """One episode of the policy in the env (in this thread; the session in `portal`'s loop)."""
-    from faea.server.gym_env import FaeaSimEnv
+    from faea.gym import FaeaSimEnv
 
     cameras, size = views_of(request, source)
     try:

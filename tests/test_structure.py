@@ -31,9 +31,11 @@ MAY_IMPORT = {
     "faea.skills": {"faea.skills", "faea.contract"},
     "faea.agent_config": {"faea.agent_config"},
     "faea.prompts": {"faea.prompts", "faea.adapters", "faea.contract"},
-    # The server serves the prompt templates as MCP prompts (`faea.server.mcp.host_features`).
-    "faea.server": {"faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
-    "faea.export": {"faea.export", "faea.server", "faea.adapters", "faea.contract", "faea.skills"},
+    # The server serves the prompt templates as MCP prompts (`faea.server.mcp.host_features`). Its
+    # Gymnasium face `faea.gym` lives in server/gym/ and is one with it (server/gym_env.py, its old name).
+    "faea.server": {"faea.server", "faea.gym", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
+    "faea.gym": {"faea.gym", "faea.server", "faea.adapters", "faea.contract", "faea.prompts", "faea.skills"},
+    "faea.export": {"faea.export", "faea.server", "faea.gym", "faea.adapters", "faea.contract", "faea.skills"},
     # `faea eval` runs LeRobot policies trained on the export's gym layout, in the export's LeRobot
     # environment (`faea.launcher.policies`): the launcher reads the export, never the reverse.
     "faea.launcher": {
@@ -41,12 +43,13 @@ MAY_IMPORT = {
         "faea.export",
         "faea.skills",
         "faea.server",
+        "faea.gym",
         "faea.adapters",
         "faea.agent_config",
         "faea.prompts",
         "faea.contract",
     },
-    "faea.cli": {f"faea.{p}" for p in PACKAGES},
+    "faea.cli": {f"faea.{p}" for p in PACKAGES} | {"faea.gym"},
 }
 
 # Run in a fresh interpreter: import the package, then each of its modules, and say which faea
@@ -140,8 +143,10 @@ SERVER_MAY_IMPORT = {
     "mcp": {"mcp", "session", "live"} | SHARED,
     "http": {"http", "mcp", "session", "live"} | SHARED,
     "replay": {"replay", "session", "worker"} | SHARED,
-    "gym_env": {"gym_env", "session", "worker"} | SHARED,
-    "gym_checks": {"gym_checks", "gym_env"} | SHARED,
+    # `faea.gym` (server/gym/), the Gymnasium face; gym_env and gym_checks are its old names.
+    "gym": {"gym", "session", "worker"} | SHARED,
+    "gym_env": {"gym_env"} | SHARED,
+    "gym_checks": {"gym_checks"} | SHARED,
 }
 # Web and MCP libraries belong to the faces: the session, the worker and the child stay plain Python.
 FACE_LIBRARIES = {"mcp", "mcp_types", "starlette", "uvicorn", "sse_starlette"}

@@ -15,7 +15,7 @@ import numpy as np
 from faea.contract.errors import UnavailableError
 from faea.export.lerobot_export import lerobot_python
 from faea.export.lerobot_gym import ENVIRONMENT, STATE, field_names, policy_inputs, split_fields
-from faea.server.gym_env import FaeaSimEnv
+from faea.gym import FaeaSimEnv
 from tests.conftest import skip_unless_installed
 from tests.launcher.test_evaluate import faea, rows_of
 

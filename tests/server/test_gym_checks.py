@@ -9,8 +9,7 @@ import gymnasium
 import numpy as np
 import pytest
 
-from faea.server.gym_checks import check_vector_env
-from faea.server.gym_env import FaeaSimEnv
+from faea.gym import FaeaSimEnv, check_vector_env
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # gymnasium's notes on unbounded boxes
 

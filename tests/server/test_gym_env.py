@@ -3,8 +3,10 @@ seeded like the MCP tools, its rollouts recorded and replayed like an agent's.""
 
 from __future__ import annotations
 
+import base64
 import json
 import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium
@@ -12,7 +14,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import faea.server.gym_env  # noqa: F401  (registers faea/Sim-v0)
+import faea.gym  # noqa: F401  (registers faea/Sim-v0)
+from faea.server.images import decode_png
 from tests.conftest import call_ok, connect, faea_command
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # the checker's notes on unbounded boxes
@@ -63,3 +66,26 @@ def test_a_rollout_is_recorded_and_replays(tmp_path: Path):
     done = subprocess.run(faea_command("replay", str(folder)), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["success_step"] == info["t"]
+
+
+@pytest.mark.anyio
+async def test_frames_come_as_arrays_with_the_pixels_get_obs_shows(tmp_path: Path):
+    env = gymnasium.make("faea/Sim-v0", benchmark="fake", task="pick-place", out=str(tmp_path / "gym"), cameras=["top"])
+    try:
+        obs, _ = env.reset(seed=4)
+    finally:
+        env.close()
+    async with connect(tmp_path / "mcp", benchmark="fake", task="pick-place") as client:
+        await call_ok(client, "reset", seed=4)
+        shown = await client.call_tool("get_obs", {"camera": "top", "width": 128, "height": 128})
+    png = next(block for block in shown.content if block.type == "image")
+    assert np.array_equal(obs["images"]["top"], decode_png(base64.b64decode(png.data))), "the same pixels, no loss"
+
+
+def test_the_old_module_path_still_registers_the_same_env():
+    done = subprocess.run(
+        [sys.executable, "-c", "import gymnasium, faea.server.gym_env as old, faea.gym as new; "
+         "assert old.FaeaSimEnv is new.FaeaSimEnv and gymnasium.spec('faea/Sim-v0').entry_point is new.FaeaSimEnv"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
