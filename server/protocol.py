@@ -54,6 +54,7 @@ from faea.server.replies import (  # noqa: F401  (re-exported: `protocol.X` name
     Observation,
     Ok,
     PngImage,
+    RawImage,
     RecordingStarted,
     RecordingStopped,
     ReplayReply,
@@ -128,6 +129,7 @@ class Render:
     camera: str
     width: int
     height: int
+    raw: bool = False  # the pixels as an array (`RawImage`), not a PNG: for a caller that computes on them
 
 
 @dataclass(frozen=True)

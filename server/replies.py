@@ -77,6 +77,11 @@ class PngImage:
 
 
 @dataclass(frozen=True)
+class RawImage:
+    pixels: Any  # uint8 (height, width, 3), as the adapter rendered it
+
+
+@dataclass(frozen=True)
 class RecordingStarted:
     path: str
     encoder_pid: int  # ffmpeg's process: the server waits for it if the worker dies mid-recording

@@ -230,6 +230,8 @@ class Simulation:
 
     def _render(self, request: protocol.Render) -> protocol.PngImage:
         image = self.adapter.render(request.camera, request.width, request.height)
+        if request.raw:
+            return protocol.RawImage(image)
         return protocol.PngImage(encode_png(image), request.width, request.height)
 
     def live_frame(self, watch: protocol.Watch) -> protocol.Frame:

@@ -160,12 +160,11 @@ class FaeaSimEnv(gymnasium.Env):
         return obs
 
     def _frame(self, camera: str) -> np.ndarray:
-        from faea.server.images import decode_png
-
+        """The camera's frame as the simulator rendered it (an array across the pipe: no PNG on the way)."""
         width, height = self._size
         arguments = {"camera": camera, "width": width, "height": height}
-        _, images = self._run("get_obs", arguments, self._session.get_obs, camera, width, height)
-        return decode_png(images[0].data)
+        _, images = self._run("get_obs", arguments, self._session.get_obs, camera, width, height, None, None, True)
+        return images[0].pixels
 
     def _scene_seed(self, seed: int | None) -> int:
         """The scene of this reset: `seed`; else the next of the last seed's sequence (one of LIBERO's

@@ -26,10 +26,11 @@ class CameraView:
     height: int
     depth: bool | None = None
     pixels: tuple[tuple[int, int], ...] = ()
+    raw: bool = False  # an RGB image's pixels as an array (`protocol.RawImage`), not a PNG
 
     async def take(
         self, call: Callable[[protocol.Request], Awaitable[Any]], info: protocol.WorkerInfo, config: Any
-    ) -> tuple[dict[str, Any], list[protocol.PngImage]]:
+    ) -> tuple[dict[str, Any], list[Any]]:
         """The result's camera fields and its images, by `call` (the session's call to its simulator)."""
         vision = config.observation == "vision"
         want_depth = vision if self.depth is None else self.depth
@@ -39,7 +40,7 @@ class CameraView:
                 "(metaworld, libero, robosuite and maniskill have them)"
             )
         if not info.depth_cameras or not (vision or want_depth or self.pixels):
-            return {}, [await call(protocol.Render(self.camera, self.width, self.height))]
+            return {}, [await call(protocol.Render(self.camera, self.width, self.height, self.raw))]
         request = protocol.View(self.camera, self.width, self.height, depth=want_depth, pixels=self.pixels)
         view: protocol.ViewReply = await call(request)
         return view_fields(self.camera, view), [view.image] + ([view.depth] if view.depth is not None else [])

@@ -15,8 +15,7 @@ Everything a session produces lands in its own folder, written as it happens:
 * ``tool_calls.jsonl``: one line per tool call (`faea.server.session.calllog.CallLog`);
 * ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
 
-The folder is made at the session's first `reset` (`faea.server.session.folder`): a session that
-never starts a try leaves nothing on disk.
+The folder is made at the session's first `reset` (`faea.server.session.folder`): no try, no folder.
 """
 
 from __future__ import annotations
@@ -245,8 +244,9 @@ class SimSession:
         height: int,
         depth: bool | None = None,
         pixels: list[list[int]] | None = None,
-    ) -> tuple[dict[str, Any], list[protocol.PngImage]]:
-        """The state (and, with `camera`, its image; with depth cameras, their depth and matrices)."""
+        raw: bool = False,
+    ) -> tuple[dict[str, Any], list[Any]]:
+        """The state and, with `camera`, its images (depth and camera model too where asked); `raw`: arrays."""
         current = self.current_try()
         if camera is not None:
             self._check_camera(camera)
@@ -256,7 +256,7 @@ class SimSession:
         observation = self.call.told({"t": current.steps, **self._seen(reply.state, reply.delayed)})
         if camera is None:
             return observation, []
-        view = CameraView(camera, width, height, depth, tuple((u, v) for u, v in pixels or []))
+        view = CameraView(camera, width, height, depth, tuple((u, v) for u, v in pixels or []), raw)
         fields, images = await view.take(self._call, self.info, self.config)
         return observation | fields, images
 
