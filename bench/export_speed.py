@@ -58,7 +58,7 @@ class ColdExport:
     """The export as it was: a fresh simulator process for every episode (no warm pool)."""
 
     def __enter__(self) -> ColdExport:
-        import faea.export as export
+        import faea.export.exporter as export
 
         self._export, self._pool = export, export.WorkerPool
 

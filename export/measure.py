@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from faea.export import DEFAULT_SIZE, Progress, _trace_window, default_parallel
+from faea.export.exporter import DEFAULT_SIZE, Progress, _trace_window, default_parallel
 from faea.export.quality import QualityReport
 from faea.export.sources import Candidate, find_runs, qualify
 from faea.export.trace import EpisodeTrace, trace_episode
