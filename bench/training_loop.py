@@ -35,6 +35,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from faea.server.files import write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 FAEA = [sys.executable, "-m", "faea.cli"]
 LEROBOT = ROOT / ".venv-lerobot" / "bin" / "python"
@@ -242,7 +244,7 @@ def throughput(out: Path) -> None:
         result["raw_steps_per_second"] = raw
         result["ratio_to_raw"] = round(result["env_steps_per_second"] / raw, 4)
     record = {"raw_steps_per_second": [raw_before, raw_after], "runs": results, "load_average": os.getloadavg()}
-    (out / "throughput.json").write_text(json.dumps(record, indent=1) + "\n")
+    write_json(out / "throughput.json", record, indent=1)
 
 
 def machine() -> dict[str, Any]:
@@ -279,7 +281,7 @@ def main() -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not (out / "machine.json").exists():
-        (out / "machine.json").write_text(json.dumps(machine(), indent=1) + "\n")
+        write_json(out / "machine.json", machine(), indent=1)
     if args.stage == "tune":
         tune(out)
         return 0

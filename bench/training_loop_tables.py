@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.launcher.compare import wilson
+from faea.server.files import write_json
 
 
 def _rows(batch: Path) -> list[dict[str, str]]:
@@ -168,7 +169,7 @@ def write_tables(out: Path, tasks: list[str], sizes: tuple[int, ...], seeds: lis
     path = out / "loop.md"
     path.write_text("\n\n".join(_join_tables(parts)) + "\n")
     record = {"machine": machine, "tasks": tasks, "sizes": list(sizes), "test_seeds": seeds}
-    (out / "loop.json").write_text(json.dumps(record, indent=1) + "\n")
+    write_json(out / "loop.json", record, indent=1)
     return path
 
 

@@ -125,12 +125,13 @@ def cmd_mcp_config(args: argparse.Namespace) -> int:
     if args.host != "claude":
         return _write_host_config(args)
     config = mcp_config(args.benchmark, args.task, **_serve_options(args))  # type: ignore[arg-type]
-    text = json.dumps(config, indent=2) + "\n"
     if args.output:
-        Path(args.output).write_text(text)
+        from faea.server.files import write_json
+
+        write_json(Path(args.output), config)
         print(f"faea: wrote {args.output}; use: claude --mcp-config {args.output}", file=sys.stderr)
     else:
-        print(text, end="")
+        print(json.dumps(config, indent=2))
     return 0
 
 

@@ -35,6 +35,7 @@ from faea.contract.errors import FaeaError, UnavailableError
 from faea.contract.rotations import quat_to_matrix, rotation_vector
 from faea.export import lerobot_gym, lerobot_libero
 from faea.export.trace import EpisodeTrace
+from faea.server.files import write_json
 
 WRITER = Path(__file__).with_name("lerobot_writer.py")
 ROBOT_TYPES = {"metaworld": "sawyer", "libero": "panda", "robosuite": "panda", "maniskill": "panda", "fake": "point"}
@@ -172,7 +173,7 @@ class LeRobotSink:
             "robot_type": ROBOT_TYPES.get(self.benchmark, self.benchmark),
             "features": {k: {kk: vv for kk, vv in v.items() if kk != "camera"} for k, v in self.spec.items()},
         }
-        (self.staging / "spec.json").write_text(json.dumps(job))
+        write_json(self.staging / "spec.json", job, indent=None)
         self._process = await anyio.open_process(
             [str(lerobot_python()), str(WRITER), "write", str(self.staging / "spec.json")], stderr=self.log
         )
@@ -239,7 +240,7 @@ class LeRobotSink:
             "cameras": cameras,
             "episodes": self.episodes,
         }
-        (self.root / "meta" / "faea_provenance.json").write_text(json.dumps(record, indent=2) + "\n")
+        write_json(self.root / "meta" / "faea_provenance.json", record)
         return self.root
 
     async def abort(self) -> None:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from faea.export.trace import EpisodeTrace
-from faea.server.files import now
+from faea.server.files import now, write_json
 
 CONTROL_MODES = ("pd_ee_pose", "pd_joint_pos")
 
@@ -126,7 +126,7 @@ def _append(
     )
     # Long enough for every recorded step: a replay must not be cut off by the time limit.
     info["env_info"]["max_episode_steps"] = max(info["env_info"]["max_episode_steps"], steps)
-    json_path.write_text(json.dumps(info, indent=2) + "\n")
+    write_json(json_path, info)
     return f"traj_{episode_id}"
 
 

@@ -18,7 +18,6 @@ Computed from each re-run episode (`trace.EpisodeTrace`), per task, by `faea exp
 
 from __future__ import annotations
 
-import json
 import statistics
 from collections import defaultdict
 from dataclasses import asdict, dataclass
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from faea.export.trace import EpisodeTrace
+from faea.server.files import write_json
 
 PATH_POINTS = 50
 ROBOT_FIELDS = ("hand_", "gripper")  # the robot's own state fields (as `lerobot_gym` splits them)
@@ -178,7 +178,7 @@ class QualityReport:
             "tasks": self.summary(),
             "episodes": [{k: v for k, v in asdict(e).items() if k != "path"} for e in self.episodes],
         }
-        (folder / "quality.json").write_text(json.dumps(record, indent=1) + "\n")
+        write_json(folder / "quality.json", record, indent=1)
         return {"markdown": md, "json": folder / "quality.json"}
 
 

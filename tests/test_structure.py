@@ -339,3 +339,55 @@ def test_no_module_or_function_grows_past_its_size():
     problems = _over_allowance(modules, MODULE_ALLOWANCE, MAX_MODULE_LINES)
     problems += _over_allowance(functions, FUNCTION_ALLOWANCE, MAX_FUNCTION_LINES)
     assert not problems, "split these (docs: modules under ~400 lines, functions under ~60):\n" + "\n".join(problems)
+
+
+# --- what is written to disk ---------------------------------------------------------------------
+
+# A JSON file is written through `faea.server.files.write_json` (a temp file, then `os.replace`): a
+# reader, or a crash halfway, never sees half of one. Only that module writes JSON text to a file itself.
+ATOMIC_JSON = "server/files.py"
+
+
+def _dumps_json(node: ast.AST) -> bool:
+    return any(
+        isinstance(n, ast.Call)
+        and isinstance(n.func, ast.Attribute)
+        and n.func.attr == "dumps"
+        and isinstance(n.func.value, ast.Name)
+        and n.func.value.id == "json"
+        for n in ast.walk(node)
+    )
+
+
+def json_text_writes(root: Path, folders: list[str]) -> list[str]:
+    """Every ``path.write_text(json.dumps(...))`` (``+ "\\n"`` or not) under `folders`, as ``file:line``."""
+    found = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            relative = path.relative_to(root).as_posix()
+            if relative == ATOMIC_JSON:
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                is_write = isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                if is_write and node.func.attr == "write_text" and node.args and _dumps_json(node.args[0]):
+                    found.append(f"{relative}:{node.lineno}")
+    return found
+
+
+def test_json_files_are_written_atomically():
+    found = json_text_writes(ROOT, [*PACKAGES, "bench"])
+    assert not found, "write these with faea.server.files.write_json (atomic):\n" + "\n".join(found)
+
+
+def test_a_json_file_written_in_place_is_caught(tmp_path: Path):
+    (tmp_path / "server").mkdir()
+    (tmp_path / "server" / "files.py").write_text('import json\nPATH.write_text(json.dumps({}) + "\\n")\n')
+    (tmp_path / "export").mkdir()
+    (tmp_path / "export" / "planted.py").write_text(
+        "import json\n"
+        'OUT.write_text("# a table\\n")\n'
+        'OUT.write_text(json.dumps({"a": 1}, indent=2) + "\\n")\n'
+        "def later(folder):\n    (folder / 'b.json').write_text(json.dumps([]))\n"
+    )
+    assert json_text_writes(tmp_path, ["server", "export"]) == ["export/planted.py:3", "export/planted.py:5"]
+
