@@ -20,12 +20,11 @@ from typing import Any
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' fake Messages API
 from common import save
 
 from faea.agent_config import AgentSettings
+from faea.launcher.offline_model import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from faea.launcher.run import RunRequest, run_task
-from tests.launcher.fake_anthropic import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 
 
 def plan(state: dict[str, Any]) -> list[dict[str, Any]]:

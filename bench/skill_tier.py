@@ -6,10 +6,11 @@ vocabulary states, solved/runs among them, skill calls per goal predicate in the
 first try (max and mean), tool calls per solved task. Each run is a real MCP session on the in-process
 server. (`--tier primitives`: the scripted agent over the five primitives on the same seeds.)
 
-`cli`: the real Claude Code CLI, offline, against the tests' generic fake model (it knows no task: it
-reads reset's goal) solving the same tasks with the skill tools and with the five primitives (the
-library's own plan as one step call per move). Requests and model input (request characters, and
-tokens estimated as characters / 4) per solved task, skills over primitives.
+`cli`: the real Claude Code CLI, offline, against faea's generic offline model (`GoalModel`,
+`faea.launcher.offline_model`: it knows no task, it reads reset's goal) solving the same tasks with the
+skill tools and with the five primitives (the library's own plan as one step call per move). Requests
+and model input (request characters, and tokens estimated as characters / 4) per solved task, skills
+over primitives.
 
 `schemas`: what each request carries for the tools: the characters of each tool's name, description and
 input schema (what a host sends the model), per tier.
@@ -33,7 +34,6 @@ from typing import Any
 import anyio
 
 sys.path.insert(0, str(Path(__file__).parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' fake Messages API and model
 from common import save
 
 LIBERO_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10")
@@ -141,9 +141,8 @@ async def bench_goal(benchmarks: list[str], seeds: tuple[int, ...], tier: str) -
 
 async def cli_run(benchmark: str, tier: str, task: str, seed: int) -> dict[str, Any]:
     from faea.agent_config import AgentSettings
+    from faea.launcher.offline_model import FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
     from faea.launcher.run import RunRequest, run_task
-    from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, offline_env
-    from tests.launcher.goal_model import GoalModel
 
     model = GoalModel(tier)
     with tempfile.TemporaryDirectory() as scratch, FakeMessagesAPI(model) as api, RecordingProxy() as proxy:

@@ -391,3 +391,68 @@ def test_a_json_file_written_in_place_is_caught(tmp_path: Path):
     )
     assert json_text_writes(tmp_path, ["server", "export"]) == ["export/planted.py:3", "export/planted.py:5"]
 
+
+# --- bench/ ---------------------------------------------------------------------------------------
+
+# The benchmarks are scripts, not a package: they measure each layer directly (an adapter's steps, a
+# session, the worker pool, the launcher's runs, the export), and run the command line as a
+# subprocess (`python -m faea.cli`), never import it. They import no tests: what both need is shipped
+# (e.g. `faea.launcher.offline_model`, the offline Messages API) or lives in bench/.
+BENCH_MAY_IMPORT = {
+    "faea.adapters",
+    "faea.agent_config",
+    "faea.contract",
+    "faea.export",
+    "faea.launcher",
+    "faea.server",
+    "faea.skills",
+}
+# Today's benches on test helpers, and what they use. Each may only leave the list (then remove it).
+BENCH_IMPORTS_TESTS_TODAY = {
+    "bench/cancel_soak.py",  # the server's HTTP harness (tests/server/http_server.py, live/viewing.py)
+    "bench/hosts_offline.py",  # the Codex and Gemini fake APIs and their network trace (tests/launcher/hosts/)
+}
+
+
+def _imports_tests(path: Path) -> bool:
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = [alias.name for alias in node.names] if isinstance(node, ast.Import) else []
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        if any(name.split(".")[0] == "tests" for name in names):
+            return True
+    return False
+
+
+def bench_import_problems(root: Path, imports_tests_today: set[str]) -> list[str]:
+    """bench/*.py against `BENCH_MAY_IMPORT`, and every import of `tests` (functions included)."""
+    problems = []
+    for path in sorted((root / "bench").glob("*.py")):
+        relative = path.relative_to(root).as_posix()
+        if forbidden := _faea_imports(path) - BENCH_MAY_IMPORT:
+            problems.append(f"{relative} imports {sorted(forbidden)}")
+        if _imports_tests(path) and relative not in imports_tests_today:
+            problems.append(f"{relative} imports tests")
+        elif not _imports_tests(path) and relative in imports_tests_today:
+            problems.append(f"{relative} imports no tests now; remove it from BENCH_IMPORTS_TESTS_TODAY")
+    return problems
+
+
+def test_bench_imports_only_its_row_and_no_tests():
+    problems = bench_import_problems(ROOT, BENCH_IMPORTS_TESTS_TODAY)
+    assert not problems, "imports against bench's row (BENCH_MAY_IMPORT):\n" + "\n".join(problems)
+
+
+def test_a_bench_on_a_test_helper_or_the_cli_is_caught(tmp_path: Path):
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "fine.py").write_text("from faea.launcher.offline_model import GoalModel\n")
+    (tmp_path / "bench" / "helper.py").write_text("def main():\n    from tests.launcher.hosts import offline\n")
+    (tmp_path / "bench" / "cli.py").write_text("import tests\nfrom faea.cli.main import main\n")
+    (tmp_path / "bench" / "mended.py").write_text("import json\n")
+    assert bench_import_problems(tmp_path, {"bench/mended.py"}) == [
+        "bench/cli.py imports ['faea.cli']",
+        "bench/cli.py imports tests",
+        "bench/helper.py imports tests",
+        "bench/mended.py imports no tests now; remove it from BENCH_IMPORTS_TESTS_TODAY",
+    ]
+

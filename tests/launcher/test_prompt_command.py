@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from faea.cli.claude_command import bundled_claude
+from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, offline_env
 from tests.conftest import skip_unless_installed
-from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, offline_env
 
 if bundled_claude() is None:
     skip_unless_installed("the Claude Code CLI bundled with claude-agent-sdk (faea[agent]) is not installed")

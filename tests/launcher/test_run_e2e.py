@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import AgentSettings
+from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from faea.launcher.run import RunRequest, run_task
 from faea.server.replay import replay
 from faea.server.session.episode import load_episode
 from faea.server.worker.pool import WorkerPool
-from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 
 pytestmark = pytest.mark.anyio
 TASK = "pick-place-v3"

@@ -12,11 +12,10 @@ from typing import Any
 import pytest
 
 from faea.agent_config import AgentSettings
+from faea.launcher.offline_model import TOOL_PREFIX, FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
 from faea.launcher.run import RunRequest, run_task
 from faea.server.replay import replay
 from faea.server.session.episode import load_episode
-from tests.launcher.fake_anthropic import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, offline_env
-from tests.launcher.goal_model import GoalModel
 
 pytestmark = pytest.mark.anyio
 TASK, INIT_STATE = "libero_goal/0", 4  # open the middle drawer: one skill call, a dozen primitive steps

@@ -12,7 +12,7 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from tests.launcher.fake_anthropic import ScriptedModel
+from faea.launcher.offline_model import ScriptedModel
 
 _TASK = re.compile(r"\((\w+) task `([^`]+)`\)")
 

@@ -9,10 +9,10 @@ import json
 from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from tests.launcher.fake_anthropic import ScriptedModel, _LocalServer, refuse
+from faea.launcher.offline_model import LocalServer, ScriptedModel, refuse
 
 
-class FakeModelAPI(_LocalServer):
+class FakeModelAPI(LocalServer):
     def __init__(self, model: ScriptedModel) -> None:
         self.model = model
         self.paths: list[str] = []

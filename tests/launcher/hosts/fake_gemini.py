@@ -15,7 +15,7 @@ import json
 import re
 from typing import Any
 
-from tests.launcher.fake_anthropic import NOT_FOUND
+from faea.launcher.offline_model import NOT_FOUND
 from tests.launcher.hosts.fake_api import FakeModelAPI
 
 USAGE = {"promptTokenCount": 100, "candidatesTokenCount": 20, "totalTokenCount": 120}

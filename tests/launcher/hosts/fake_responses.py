@@ -1,6 +1,6 @@
 """A local stand-in for OpenAI's Responses API (what the Codex CLI speaks), streamed as SSE.
 
-The "model" is one of the Anthropic-speaking policies of `tests.launcher.fake_anthropic` (a scripted
+The "model" is one of the Anthropic-speaking policies of `faea.launcher.offline_model` (a scripted
 strategy, or `GoalModel`): each request is translated into the Messages API's shape (tools named
 ``mcp__sim__<tool>``, tool calls and results as content blocks), the policy answers in content blocks,
 and those go back as Responses API output items: ``response.created``, then per item
@@ -17,7 +17,7 @@ import re
 import time
 from typing import Any
 
-from tests.launcher.fake_anthropic import NOT_FOUND
+from faea.launcher.offline_model import NOT_FOUND
 from tests.launcher.hosts.fake_api import FakeModelAPI
 
 USAGE = {"input_tokens": 100, "output_tokens": 20}

@@ -15,9 +15,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from faea.launcher.run import RunRequest, run_task
 from faea.server.worker.pool import WorkerPool
-from tests.launcher.fake_anthropic import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from tests.launcher.hosts.fake_gemini import FakeGeminiAPI
 from tests.launcher.hosts.fake_responses import FakeResponsesAPI
 from tests.launcher.hosts.network import off_machine, traced_hosts

@@ -13,13 +13,12 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import SIM_TOOLS, AgentSettings
+from faea.launcher.offline_model import NOT_FOUND, GoalModel, RecordingProxy, ScriptedModel
 from faea.launcher.run import RunRequest
 from faea.server.replay import replay
 from faea.server.session.episode import load_episode
 from faea.server.worker.pool import WorkerPool
 from tests.conftest import faea_command
-from tests.launcher.fake_anthropic import NOT_FOUND, RecordingProxy, ScriptedModel
-from tests.launcher.goal_model import GoalModel
 from tests.launcher.hosts.network import TRACED, off_machine
 from tests.launcher.hosts.offline import (
     FAKES,

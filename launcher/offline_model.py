@@ -1,15 +1,18 @@
-"""A local stand-in for the Anthropic Messages API whose "model" is a scripted policy.
+"""An offline model for the real Claude Code CLI: a local stand-in for the Anthropic Messages API whose
+"model" is a policy, so that faea runs end to end through the real host with no key and no network.
 
-The real Claude Code CLI talks to it (``ANTHROPIC_BASE_URL=http://127.0.0.1:PORT``) and calls our
-MCP tools for real; the policy reads the tool results the CLI sends back and answers with the
-next tool call, using faea's scripted strategies. Also a recording proxy, to prove that nothing
-tries to leave the machine. Both are stdlib HTTP servers on 127.0.0.1.
+Point the CLI at it (``ANTHROPIC_BASE_URL=http://127.0.0.1:PORT``, `offline_env`) and it calls our MCP
+tools for real; the model reads the tool results the CLI sends back and answers with the next tool
+call. Two models: `ScriptedModel` plays faea's scripted strategy for a task it is told; `GoalModel`
+knows no task, only what the tools return (it plays `reset`'s structured goal). Also a recording
+proxy, to prove that nothing tries to leave the machine. All are stdlib HTTP servers on 127.0.0.1.
+The tests and the benches (bench/model_tokens.py, bench/skill_tier.py) run the hosts over these.
 
-Scenarios: ``solve`` (reset, steps until success, check_success, done), ``bad_step_first`` (the
-first step has a 2-number target, so a tool error must reach the model), ``wander`` (never
-stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the time limit),
-``unknown_model`` (every request is refused as the real API refuses a model it does not have: the
-host must say so in its own words).
+`ScriptedModel` scenarios: ``solve`` (reset, steps until success, check_success, done),
+``bad_step_first`` (the first step has a 2-number target, so a tool error must reach the model),
+``wander`` (never stops stepping: for the turn limit), ``slow`` (each reply takes a while: for the
+time limit), ``unknown_model`` (every request is refused as the real API refuses a model it does
+not have: the host must say so in its own words).
 """
 
 from __future__ import annotations
@@ -23,7 +26,11 @@ from typing import Any
 
 from typing_extensions import Self
 
-from faea.skills import step_arguments, strategy_for
+from faea.contract import ResetResult
+from faea.skills import TryReport, step_arguments, strategy_for
+from faea.skills.goals import GoalStrategy
+from faea.skills.plan import plan
+from faea.skills.world import Observed, World
 
 TOOL_PREFIX = "mcp__sim__"
 
@@ -111,7 +118,7 @@ def _sse(event: str, data: dict[str, Any]) -> bytes:
     return f"event: {event}\ndata: {json.dumps(data)}\n\n".encode()
 
 
-class _LocalServer:
+class LocalServer:
     """A threaded HTTP server on a free 127.0.0.1 port, running while used as a context manager."""
 
     def _serve(self, handler: type[BaseHTTPRequestHandler]) -> None:
@@ -127,7 +134,7 @@ class _LocalServer:
         self._server.server_close()
 
 
-class FakeMessagesAPI(_LocalServer):
+class FakeMessagesAPI(LocalServer):
     """Serve `model` on 127.0.0.1; use as a context manager."""
 
     def __init__(self, model: ScriptedModel) -> None:
@@ -204,7 +211,7 @@ class FakeMessagesAPI(_LocalServer):
         return out + _sse("message_stop", {"type": "message_stop"})
 
 
-class RecordingProxy(_LocalServer):
+class RecordingProxy(LocalServer):
     """An HTTP(S) proxy that forwards nothing and records every attempt to go through it."""
 
     def __init__(self) -> None:
@@ -244,3 +251,68 @@ def offline_env(home: Path, api: FakeMessagesAPI, proxy: RecordingProxy) -> dict
         "HTTP_PROXY": proxy.url,
         "NO_PROXY": "127.0.0.1,localhost",
     }
+
+
+# --- a generic model: it knows no task, only what the tools return ------------------------------
+
+DONE = [{"type": "text", "text": "The task is solved."}], "end_turn"
+
+
+class GoalModel(ScriptedModel):
+    """Plays `reset`'s structured goal, either over the skill tier (``GoalModel("skills")``: the skill
+    calls `faea.skills.plan.plan` derives from the goal, one tool call each) or over the five primitives
+    (``GoalModel("primitives")``: the library's goal plan, `GoalStrategy`, as one `step` call per move).
+    Then `check_success`; solved: done; not: reset and play again, up to `tries`. It counts the
+    characters of every request body (what a model would read: each request resends the conversation)."""
+
+    def __init__(self, tier: str, tries: int = 3) -> None:
+        super().__init__("fake", "pick-place")  # the base's strategy is unused: the plan comes from the goal
+        self.tier, self.tries = tier, tries
+        self.request_chars = 0
+        self.largest_result = 0  # the longest tool result it was sent (characters)
+        self.resets = 0
+        self._pending: list[tuple[str, dict[str, Any]]] = []
+        self._plan: GoalStrategy | None = None
+
+    def reply(self, body: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
+        self.request_chars += len(json.dumps(body))
+        self.requests.append(body)
+        tool, result, is_error = self._last_tool_result(body["messages"])
+        self.largest_result = max(self.largest_result, len(result))
+        if tool is None:
+            return self._reset()
+        payload = json.loads(result) if not is_error else {}
+        if tool == "check_success":
+            if payload.get("success"):
+                return DONE
+            return (
+                self._reset() if self.resets < self.tries else ([{"type": "text", "text": "Out of tries."}], "end_turn")
+            )
+        if tool == "reset":
+            self._start(payload)
+        elif is_error or payload.get("success") or payload.get("outcome") == "failed":
+            return self._use("check_success", {})
+        return self._next(payload)
+
+    def _reset(self) -> tuple[list[dict[str, Any]], str]:
+        self.resets += 1
+        return self._use("reset", {})
+
+    def _start(self, payload: dict[str, Any]) -> None:
+        opening = ResetResult.model_validate(payload)
+        if self.tier == "skills":
+            self._pending = [(c.call.tool, dict(c.call.arguments)) for c in plan(World(opening))]
+        else:
+            previous = None if self._plan is None else TryReport(self.resets - 1, False, 0, {})
+            self._plan = self._plan or GoalStrategy("")
+            self._plan.start(opening, self.resets, previous)
+
+    def _next(self, payload: dict[str, Any]) -> tuple[list[dict[str, Any]], str]:
+        if self.tier == "skills":
+            if not self._pending:
+                return self._use("check_success", {})
+            tool, arguments = self._pending.pop(0)
+            return self._use(tool, arguments)
+        assert self._plan is not None
+        move = self._plan.next_move(Observed(payload["state"]))
+        return self._use("check_success", {}) if move is None else self._use("step", step_arguments(move))
