@@ -136,7 +136,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(md.read_text(), end="")
         print(f"faea: success against the perturbation in {md}, {csv_path} and {svg}", file=sys.stderr)
     if len(args.tools) > 1 or len(agents) > 1:
-        from faea.launcher.compare import write_comparison
+        from faea.launcher.compare_page import write_comparison
 
         compared = write_comparison([sweep.prepare(i)[0] for i in range(len(settings))], out)
         print(compared["markdown"].read_text(), end="")

@@ -125,7 +125,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if problem:
             return fail(problem)
     if len(folders) > 1:
-        from faea.launcher.compare import write_comparison
+        from faea.launcher.compare_page import write_comparison
 
         out = Path(args.out or f"runs/comparison-{time.strftime('%Y%m%d-%H%M%S')}")
         compared = write_comparison(folders, out, all_runs=args.all_runs)

@@ -226,9 +226,3 @@ def compare(batches: list[Path], all_runs: bool = False) -> Comparison:
         )
         warnings.append(f"The batches differ in their tasks or seeds ({'; '.join(differ)}): {then}.")
     return Comparison(columns, suite_rows(columns), task_rows(columns), warnings, restricted)
-
-
-def write_comparison(batches: list[Path], out: Path, all_runs: bool = False) -> dict[str, Path]:
-    from faea.launcher.compare_page import write_pages
-
-    return write_pages(compare(batches, all_runs), out)

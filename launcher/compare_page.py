@@ -6,7 +6,7 @@ import html
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.compare import COSTS, NOT_REPORTED, Comparison
+from faea.launcher.compare import COSTS, NOT_REPORTED, Comparison, compare
 from faea.launcher.report import to_csv
 from faea.launcher.report_page import STYLE, _md
 
@@ -106,3 +106,8 @@ def write_pages(comparison: Comparison, out: Path) -> dict[str, Path]:
         "csv": out / "comparison.csv",
         "tasks_csv": out / "comparison_tasks.csv",
     }
+
+
+def write_comparison(batches: list[Path], out: Path, all_runs: bool = False) -> dict[str, Path]:
+    """Compare `batches` (`faea.launcher.compare.compare`) and write the pages under `out`."""
+    return write_pages(compare(batches, all_runs), out)

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.contract.errors import FaeaError
+from faea.launcher.report_columns import RUN_COLUMNS, SUMMARY_COLUMNS, TASK_COLUMNS
 from faea.server.files import RefusedFileError, UnreadableFileError, capped, read_json_object
 
 MANIFEST = "batch.json"
@@ -34,21 +35,6 @@ _T95 += [2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2
 
 TEXT_LIMIT = 300  # characters of any text from a run's meta.json that a report shows
 _FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
-RUN_COLUMNS = [
-    "benchmark", "task", "category", "seed", "status", "success", "stop_reason", "tries", "tries_to_success",
-    "tool_calls", "tool_errors", "operator_notes", "turns", "input_tokens", "output_tokens", "cost_usd", "minutes", "agent",
-    "model", "prompt", "steps", "folder",
-]  # fmt: skip
-SUMMARY_COLUMNS = [
-    "category", "runs", "tasks", "seeds", "solved", "failed", "errored", "unfinished", "success_rate",
-    "success_rate_seed_mean", "success_rate_seed_ci95", "tries_to_success_mean", "tool_calls_per_run",
-    "turns_per_run", "output_tokens_per_run", "cost_usd_per_run", "minutes_per_run", "steps_to_success_median",
-]  # fmt: skip
-# Per task (a policy's evaluation reads best this way): the summary's measures of each task's runs.
-TASK_COLUMNS = [
-    "task", "runs", "seeds", "solved", "failed", "errored", "success_rate", "success_rate_seed_ci95",
-    "steps_to_success_median", "tries_to_success_mean", "tool_calls_per_run", "minutes_per_run",
-]  # fmt: skip
 
 
 def commit_of(folder: Path) -> str | None:

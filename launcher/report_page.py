@@ -16,7 +16,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.report import RUN_COLUMNS, SUMMARY_COLUMNS, TASK_COLUMNS
+from faea.launcher.report_columns import RUN_COLUMNS, SUMMARY_COLUMNS, TASK_COLUMNS
 
 FAILED = ("failed", "errored", "unfinished", "not_started")
 _SHOWN_RUN_COLUMNS = [c for c in RUN_COLUMNS if c not in ("folder", "benchmark", "prompt", "agent")]

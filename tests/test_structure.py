@@ -456,3 +456,106 @@ def test_a_bench_on_a_test_helper_or_the_cli_is_caught(tmp_path: Path):
         "bench/mended.py imports no tests now; remove it from BENCH_IMPORTS_TESTS_TODAY",
     ]
 
+
+# --- no circles between modules -----------------------------------------------------------------
+
+# No faea module imports, directly or not, one that imports it back: not at the top, not deferred into
+# a function (a deferred import that closes a circle is a circle put off, not broken). What two
+# modules share goes to a third below both (e.g. `launcher/report_columns.py`).
+
+
+def faea_modules(root: Path, packages: list[str]) -> dict[str, Path]:
+    """faea.<package>.<module> (a package's own name for its __init__.py) -> its file."""
+    found = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            parts = path.relative_to(root / package).with_suffix("").parts
+            found[".".join(["faea", package, *parts[: -1 if parts[-1] == "__init__" else None]])] = path
+    return found
+
+
+def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """Each module -> the faea modules it imports anywhere in it (`from package import module` is the
+    module; `from package import name` the package)."""
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [
+                    f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module
+                    for a in node.names
+                ]
+            else:
+                continue
+            for target in names:
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The graph's circles: each set of two or more modules that reach one another (Tarjan's strongly
+    connected components, iterative), sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    circles = []
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        while work:
+            node, edges = work[-1]
+            for target in edges:
+                if target not in index:
+                    index[target] = low[target] = len(index)
+                    stack.append(target)
+                    work.append((target, iter(sorted(graph[target]))))
+                    break
+                if target in stack:
+                    low[node] = min(low[node], index[target])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    circle = stack[stack.index(node) :]
+                    del stack[stack.index(node) :]
+                    if len(circle) > 1:
+                        circles.append(sorted(circle))
+    return sorted(circles)
+
+
+def test_no_faea_modules_import_each_other_in_a_circle():
+    circles = import_circles(import_graph(faea_modules(ROOT, PACKAGES)))
+    assert not circles, "modules that import each other (move what they share below both):\n" + "\n".join(
+        " <-> ".join(circle) for circle in circles
+    )
+
+
+def test_a_planted_circle_is_caught(tmp_path: Path):
+    (tmp_path / "launcher").mkdir()
+    files = {
+        "__init__.py": "",
+        "page.py": "from faea.launcher.table import COLUMNS\n",
+        "table.py": "import json\n\ndef write():\n    from faea.launcher import page\n",
+        "columns.py": "from faea.launcher import table\n",  # reaches the circle, is not in it
+        "one.py": "from faea.launcher.two import b\n",
+        "two.py": "import faea.launcher.three\n",
+        "three.py": "from faea.launcher import one\n",
+    }
+    for name, text in files.items():
+        (tmp_path / "launcher" / name).write_text(text)
+    graph = import_graph(faea_modules(tmp_path, ["launcher"]))
+    assert import_circles(graph) == [
+        ["faea.launcher.one", "faea.launcher.three", "faea.launcher.two"],
+        ["faea.launcher.page", "faea.launcher.table"],
+    ]

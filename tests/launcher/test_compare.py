@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from faea.launcher.compare import NothingInCommonError, write_comparison
+from faea.launcher.compare import NothingInCommonError
+from faea.launcher.compare_page import write_comparison
 from faea.server.files import write_json
 from tests.conftest import faea_command
 
