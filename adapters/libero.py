@@ -45,6 +45,7 @@ from faea.adapters.libero_tasks import (
     stated_goal,
 )
 from faea.adapters.mujoco_geometry import body_box, body_speed
+from faea.adapters.mujoco_render import MujocoCameras
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.robosuite_suite import (
     OSC_MAX_STEP,
@@ -55,7 +56,7 @@ from faea.adapters.robosuite_suite import (
     PANDA_REACH_RADIUS,
     PANDA_YAW_RANGE,
 )
-from faea.adapters.sensing import CameraModel, Contact
+from faea.adapters.sensing import Contact
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import rpy
 
@@ -69,7 +70,7 @@ _ABOVE_SUPPORT = 0.01
 _BASE_BOX = ((0.29, 0.85), (-0.37, 0.37))
 
 
-class LiberoAdapter:
+class LiberoAdapter(MujocoCameras):
     settles = True  # init states can hold objects in mid-air (libero_spatial/7: 7 cm up)
     clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
@@ -106,6 +107,7 @@ class LiberoAdapter:
             observable.set_enabled(False)
             observable.set_active(False)
         self._arm = OscArm(env)
+        self._cameras = self._arm.views
         self.cameras = self._arm.cameras(("agentview", "robot0_eye_in_hand"))
         model = self._arm.model
         self._objects = {name: env.obj_body_id[name] for name in env.objects_dict if name in env.obj_body_id}
@@ -326,17 +328,7 @@ class LiberoAdapter:
     def success(self) -> bool:
         return self._success
 
-    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
-        return self._arm.render(camera, width, height, quality)
-
-    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._arm.render_depth(camera, width, height)
-
-    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
-        return self._arm.camera_model(camera, width, height)
-
-    def close(self) -> None:
-        self._arm.close()
+    def _close_simulator(self) -> None:
         self._control.close()
 
 

@@ -34,8 +34,8 @@ from faea.adapters.base import (
 )
 from faea.adapters.metaworld_goals import goal_region, loose, stated_goal
 from faea.adapters.mujoco_geometry import body_box, part_box, robot_contact_forces, robot_contacts, subtree_bodies
-from faea.adapters.mujoco_render import FrameRenderer, camera_model
-from faea.adapters.sensing import CameraModel, Contact, flipped
+from faea.adapters.mujoco_render import MujocoCameras, SceneCameras
+from faea.adapters.sensing import Contact
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import quat_to_matrix, rpy
 
@@ -166,7 +166,7 @@ def _quaternion_order(env: Any) -> str:
     return "xyzw" if "as_quat" in source else "wxyz"
 
 
-class MetaWorldAdapter:
+class MetaWorldAdapter(MujocoCameras):
     settles = False  # MetaWorld places its objects at rest
     clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
@@ -207,7 +207,7 @@ class MetaWorldAdapter:
                 "finger-distance reading (1 open, 0 closed)"
             ),
         )
-        self._frames = FrameRenderer(model)
+        self._cameras = SceneCameras(lambda: (env.model, env.data), turned=_INVERTED_CAMERAS)
         self._robot = set(subtree_bodies(model, model.body("right_arm_base_link").id))
         self._obs = np.zeros(39)
         self._previous = self._obs
@@ -368,20 +368,7 @@ class MetaWorldAdapter:
     def success(self) -> bool:
         return self._success
 
-    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
-        image = self._frames.render(self._env.data, camera, width, height, quality)
-        return np.ascontiguousarray(image[::-1, ::-1]) if camera in _INVERTED_CAMERAS else image
-
-    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
-        depth = self._frames.depth(self._env.data, camera, width, height)
-        return np.ascontiguousarray(depth[::-1, ::-1]) if camera in _INVERTED_CAMERAS else depth
-
-    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
-        model = camera_model(self._env.model, self._env.data, camera, width, height)
-        return flipped(model) if camera in _INVERTED_CAMERAS else model
-
-    def close(self) -> None:
-        self._frames.close()
+    def _close_simulator(self) -> None:
         self._env.close()
 
 

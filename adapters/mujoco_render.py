@@ -18,16 +18,20 @@ Depth images come from the same renderer (`Renderer.enable_depth_rendering`: met
 camera's optical axis), and `camera_model` gives the pinhole model of a camera's image from the
 camera's vertical field of view (`model.cam_fovy`; MuJoCo's pixels are square) and its current
 pose (`data.cam_xpos`, `data.cam_xmat`: a MuJoCo camera looks along its -z axis, y up).
+
+`SceneCameras` puts the three together for one scene, and `MujocoCameras` is the adapters' side of
+them: `render`, `render_depth`, `camera_model` and `close`, written once for the three adapters.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from faea.adapters.sensing import MAX_DEPTH, CameraModel
+from faea.adapters.sensing import MAX_DEPTH, CameraModel, flipped
 from faea.contract.errors import SimulatorError
 
 # MuJoCo camera axes (x right, y up, looking along -z) to OpenCV's (x right, y down, z forward).
@@ -107,3 +111,69 @@ def camera_model(model: Any, data: Any, camera: str, width: int, height: int) ->
     extrinsics[:3, :3] = camera_to_world.T
     extrinsics[:3, 3] = -camera_to_world.T @ data.cam_xpos[cam]
     return CameraModel(width, height, intrinsics, extrinsics)
+
+
+class SceneCameras:
+    """The cameras of one MuJoCo scene: colour frames, depth images and pinhole models, one `FrameRenderer`.
+
+    `scene` gives the ``(MjModel, MjData)`` to draw, read at every call (a simulator may hand out new
+    wrappers). `hidden_groups`: the geom groups the benchmark's own renderer hides. `turned`: cameras
+    mounted upside down in the benchmark's scene (MetaWorld's corner cameras): their images are turned
+    180° and their models with them (`sensing.flipped`), so row 0 is always the top of what is seen.
+    """
+
+    def __init__(
+        self,
+        scene: Callable[[], tuple[Any, Any]],
+        hidden_groups: tuple[int, ...] = (),
+        turned: frozenset[str] = frozenset(),
+    ) -> None:
+        self._scene = scene
+        self._frames = FrameRenderer(scene()[0], hidden_groups)
+        self._turned = turned
+
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        """An (height, width, 3) uint8 RGB frame of `camera`, row 0 at the top, at `quality` (`QUALITIES`)."""
+        image = self._frames.render(self._scene()[1], camera, width, height, quality)
+        return np.ascontiguousarray(image[::-1, ::-1]) if camera in self._turned else image
+
+    def depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        """An (height, width) float32 depth image of `camera`: metres along its optical axis, 0 where
+        nothing is within `sensing.MAX_DEPTH`; pixel for pixel the frame `render` draws."""
+        depth = self._frames.depth(self._scene()[1], camera, width, height)
+        return np.ascontiguousarray(depth[::-1, ::-1]) if camera in self._turned else depth
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        """`camera`'s pinhole model at this image size: intrinsics in pixels, extrinsics from the world
+        frame (metres) to the camera's OpenCV frame (x right, y down, z forward), as `render` draws it."""
+        model = camera_model(*self._scene(), camera, width, height)
+        return flipped(model) if camera in self._turned else model
+
+    def close(self) -> None:
+        self._frames.close()
+
+
+class MujocoCameras:
+    """An adapter's `render`, `render_depth` and `camera_model` (the `Adapter` contract and
+    `sensing.DepthCameras`, with their units and frames as `SceneCameras` gives them), written once.
+
+    The adapter sets `_cameras` and implements `_close_simulator`; `close` frees the renderers first.
+    """
+
+    _cameras: SceneCameras
+
+    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
+        return self._cameras.render(camera, width, height, quality)
+
+    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
+        return self._cameras.depth(camera, width, height)
+
+    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
+        return self._cameras.camera_model(camera, width, height)
+
+    def close(self) -> None:
+        self._cameras.close()
+        self._close_simulator()
+
+    def _close_simulator(self) -> None:
+        raise NotImplementedError

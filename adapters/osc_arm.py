@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from faea.adapters.base import Action
-from faea.adapters.mujoco_render import FrameRenderer, camera_model
-from faea.adapters.sensing import CameraModel, Contact
+from faea.adapters.mujoco_render import SceneCameras
+from faea.adapters.sensing import Contact
 from faea.contract.errors import SimulatorError
 from faea.contract.rotations import rotation_vector, rpy_to_matrix
 
@@ -83,7 +83,7 @@ class OscArm:
 
         self.robot_bodies = set(subtree_bodies(model, int(model.body(robot.robot_model.root_body).id)))
         self._last_hand: np.ndarray | None = None
-        self._frames = FrameRenderer(model, hidden_groups=ROBOSUITE_HIDDEN_GROUPS)
+        self.views = SceneCameras(lambda: (self.model, self.data), ROBOSUITE_HIDDEN_GROUPS)  # the adapters' `_cameras`
 
     @property
     def model(self) -> Any:
@@ -187,22 +187,10 @@ class OscArm:
 
         return robot_contact_forces(self.model, self.data, self.robot_bodies)
 
-    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
-        return self._frames.render(self.data, camera, width, height, quality)
-
-    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._frames.depth(self.data, camera, width, height)
-
-    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
-        return camera_model(self.model, self.data, camera, width, height)
-
     def cameras(self, first: tuple[str, ...] = ("agentview",)) -> tuple[str, ...]:
         model = self.model
         names = [model.camera(i).name for i in range(model.ncam)]
         return tuple([n for n in first if n in names] + [n for n in names if n not in first])
-
-    def close(self) -> None:
-        self._frames.close()
 
 
 def check_finite(env: Any) -> None:

@@ -18,9 +18,10 @@ import numpy as np
 
 from faea.adapters.base import ActionSpec, Adapter, StepInfo, TaskInfo, find_task, rounded
 from faea.adapters.mujoco_geometry import body_box, body_speed
+from faea.adapters.mujoco_render import MujocoCameras
 from faea.adapters.osc_arm import OscArm, check_finite, import_robosuite
 from faea.adapters.robosuite_goals import compartments, door_joints, pegs, stated_goal
-from faea.adapters.sensing import CameraModel, Contact
+from faea.adapters.sensing import Contact
 from faea.contract.rotations import quat_to_matrix, rpy
 
 # name: (instruction, per-try step limit)
@@ -95,7 +96,7 @@ PANDA_CLOSED_EMPTY = 0.002  # the finger gap (m) the state reads with the finger
 OSC_MAX_STEP = 0.05  # OSC_POSE's output_max: the most the hand moves per axis in a control step (m)
 
 
-class RobosuiteAdapter:
+class RobosuiteAdapter(MujocoCameras):
     settles = True  # the placement samplers drop objects from up to 6 cm (nuts)
     clean_reset = True  # reset(seed) equals a new simulator's, bit for bit (tests/server/test_pool.py)
 
@@ -118,6 +119,7 @@ class RobosuiteAdapter:
                 horizon=10**6,
             )
         self._arm = OscArm(self._env)
+        self._cameras = self._arm.views
         # frontview shows the robot and the table; agentview looks over the robot's shoulder.
         self.cameras = self._arm.cameras(("frontview", "agentview"))
         self._obs: dict[str, Any] = {}
@@ -317,17 +319,7 @@ class RobosuiteAdapter:
     def success(self) -> bool:
         return bool(self._env._check_success())
 
-    def render(self, camera: str, width: int, height: int, quality: str = "interactive") -> np.ndarray:
-        return self._arm.render(camera, width, height, quality)
-
-    def render_depth(self, camera: str, width: int, height: int) -> np.ndarray:
-        return self._arm.render_depth(camera, width, height)
-
-    def camera_model(self, camera: str, width: int, height: int) -> CameraModel:
-        return self._arm.camera_model(camera, width, height)
-
-    def close(self) -> None:
-        self._arm.close()
+    def _close_simulator(self) -> None:
         self._env.close()
 
 
