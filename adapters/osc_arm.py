@@ -33,7 +33,6 @@ ROBOSUITE_HIDDEN_GROUPS = (0,)
 # step at 20 Hz) in the direction of the sign of its action. We track a commanded level with it:
 # move while the level is more than half a control step's travel away from the command.
 _GRIPPER_DEADBAND = 0.125
-QUAT_DECIMALS = 3
 # Outer loop (per control step): aim = gain * (target - hand) - damping * (hand motion in the last
 # step). Measured on Lift and libero_object: within 3 mm of an unobstructed target 5-15 cm away in
 # 11-25 control steps, settling to 0.2 mm, with no overshoot beyond 3 mm.

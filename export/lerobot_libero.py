@@ -28,7 +28,6 @@ from faea.export.trace import EpisodeTrace
 
 FPS = 10
 SIZE = (256, 256)
-ROBOT_TYPE = "panda"
 CAMERAS = {"agentview": "observation.images.image", "robot0_eye_in_hand": "observation.images.wrist_image"}
 _IMAGE_NAMES = ["height", "width", "channel"]
 STATE_NAMES = {"motors": ["x", "y", "z", "rx", "ry", "rz", "rw", "gripper"]}  # the community datasets' labels
