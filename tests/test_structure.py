@@ -356,3 +356,223 @@ def test_no_module_or_function_grows_past_its_size():
         "split these (docs/architecture.md: modules under ~400 lines, ~300 in server/, functions under ~60):\n"
         + "\n".join(problems)
     )
+
+
+# --- what is written to disk ---------------------------------------------------------------------
+
+# A JSON file is written through `faea.server.files.write_json` (a temp file, then `os.replace`): a
+# reader, or a crash halfway, never sees half of one. Only that module writes JSON text to a file itself.
+ATOMIC_JSON = "server/files.py"
+
+
+def _dumps_json(node: ast.AST) -> bool:
+    return any(
+        isinstance(n, ast.Call)
+        and isinstance(n.func, ast.Attribute)
+        and n.func.attr == "dumps"
+        and isinstance(n.func.value, ast.Name)
+        and n.func.value.id == "json"
+        for n in ast.walk(node)
+    )
+
+
+def json_text_writes(root: Path, folders: list[str]) -> list[str]:
+    """Every ``path.write_text(json.dumps(...))`` (``+ "\\n"`` or not) under `folders`, as ``file:line``."""
+    found = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            relative = path.relative_to(root).as_posix()
+            if relative == ATOMIC_JSON:
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                is_write = isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                if is_write and node.func.attr == "write_text" and node.args and _dumps_json(node.args[0]):
+                    found.append(f"{relative}:{node.lineno}")
+    return found
+
+
+def test_json_files_are_written_atomically():
+    found = json_text_writes(ROOT, [*PACKAGES, "bench"])
+    assert not found, "write these with faea.server.files.write_json (atomic):\n" + "\n".join(found)
+
+
+def test_a_json_file_written_in_place_is_caught(tmp_path: Path):
+    (tmp_path / "server").mkdir()
+    (tmp_path / "server" / "files.py").write_text('import json\nPATH.write_text(json.dumps({}) + "\\n")\n')
+    (tmp_path / "export").mkdir()
+    (tmp_path / "export" / "planted.py").write_text(
+        "import json\n"
+        'OUT.write_text("# a table\\n")\n'
+        'OUT.write_text(json.dumps({"a": 1}, indent=2) + "\\n")\n'
+        "def later(folder):\n    (folder / 'b.json').write_text(json.dumps([]))\n"
+    )
+    assert json_text_writes(tmp_path, ["server", "export"]) == ["export/planted.py:3", "export/planted.py:5"]
+
+
+# --- bench/ ---------------------------------------------------------------------------------------
+
+# The benchmarks are scripts, not a package: they measure each layer directly (an adapter's steps, a
+# session, the worker pool, the launcher's runs, the export), and run the command line as a
+# subprocess (`python -m faea.cli`), never import it. They import no tests: what both need is shipped
+# (e.g. `faea.launcher.offline_model`, the offline Messages API) or lives in bench/.
+BENCH_MAY_IMPORT = {
+    "faea.adapters",
+    "faea.agent_config",
+    "faea.contract",
+    "faea.export",
+    "faea.launcher",
+    "faea.server",
+    "faea.skills",
+}
+# Today's benches on test helpers, and what they use. Each may only leave the list (then remove it).
+BENCH_IMPORTS_TESTS_TODAY = {
+    "bench/cancel_soak.py",  # the server's HTTP harness (tests/server/http_server.py, live/viewing.py)
+    "bench/hosts_offline.py",  # the Codex and Gemini fake APIs and their network trace (tests/launcher/hosts/)
+}
+
+
+def _imports_tests(path: Path) -> bool:
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = [alias.name for alias in node.names] if isinstance(node, ast.Import) else []
+        if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        if any(name.split(".")[0] == "tests" for name in names):
+            return True
+    return False
+
+
+def bench_import_problems(root: Path, imports_tests_today: set[str]) -> list[str]:
+    """bench/*.py against `BENCH_MAY_IMPORT`, and every import of `tests` (functions included)."""
+    problems = []
+    for path in sorted((root / "bench").glob("*.py")):
+        relative = path.relative_to(root).as_posix()
+        if forbidden := _faea_imports(path) - BENCH_MAY_IMPORT:
+            problems.append(f"{relative} imports {sorted(forbidden)}")
+        if _imports_tests(path) and relative not in imports_tests_today:
+            problems.append(f"{relative} imports tests")
+        elif not _imports_tests(path) and relative in imports_tests_today:
+            problems.append(f"{relative} imports no tests now; remove it from BENCH_IMPORTS_TESTS_TODAY")
+    return problems
+
+
+def test_bench_imports_only_its_row_and_no_tests():
+    problems = bench_import_problems(ROOT, BENCH_IMPORTS_TESTS_TODAY)
+    assert not problems, "imports against bench's row (BENCH_MAY_IMPORT):\n" + "\n".join(problems)
+
+
+def test_a_bench_on_a_test_helper_or_the_cli_is_caught(tmp_path: Path):
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "fine.py").write_text("from faea.launcher.offline_model import GoalModel\n")
+    (tmp_path / "bench" / "helper.py").write_text("def main():\n    from tests.launcher.hosts import offline\n")
+    (tmp_path / "bench" / "cli.py").write_text("import tests\nfrom faea.cli.main import main\n")
+    (tmp_path / "bench" / "mended.py").write_text("import json\n")
+    assert bench_import_problems(tmp_path, {"bench/mended.py"}) == [
+        "bench/cli.py imports ['faea.cli']",
+        "bench/cli.py imports tests",
+        "bench/helper.py imports tests",
+        "bench/mended.py imports no tests now; remove it from BENCH_IMPORTS_TESTS_TODAY",
+    ]
+
+
+# --- no circles between modules -----------------------------------------------------------------
+
+# No faea module imports, directly or not, one that imports it back: not at the top, not deferred into
+# a function (a deferred import that closes a circle is a circle put off, not broken). What two
+# modules share goes to a third below both (e.g. `launcher/report_columns.py`).
+
+
+def faea_modules(root: Path, packages: list[str]) -> dict[str, Path]:
+    """faea.<package>.<module> (a package's own name for its __init__.py) -> its file."""
+    found = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            parts = path.relative_to(root / package).with_suffix("").parts
+            found[".".join(["faea", package, *parts[: -1 if parts[-1] == "__init__" else None]])] = path
+    return found
+
+
+def import_graph(modules: dict[str, Path]) -> dict[str, set[str]]:
+    """Each module -> the faea modules it imports anywhere in it (`from package import module` is the
+    module; `from package import name` the package)."""
+    graph = {}
+    for name, path in modules.items():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [
+                    f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module
+                    for a in node.names
+                ]
+            else:
+                continue
+            for target in names:
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                if target and target != name:
+                    targets.add(target)
+        graph[name] = targets
+    return graph
+
+
+def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The graph's circles: each set of two or more modules that reach one another (Tarjan's strongly
+    connected components, iterative), sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    circles = []
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        while work:
+            node, edges = work[-1]
+            for target in edges:
+                if target not in index:
+                    index[target] = low[target] = len(index)
+                    stack.append(target)
+                    work.append((target, iter(sorted(graph[target]))))
+                    break
+                if target in stack:
+                    low[node] = min(low[node], index[target])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    circle = stack[stack.index(node) :]
+                    del stack[stack.index(node) :]
+                    if len(circle) > 1:
+                        circles.append(sorted(circle))
+    return sorted(circles)
+
+
+def test_no_faea_modules_import_each_other_in_a_circle():
+    circles = import_circles(import_graph(faea_modules(ROOT, PACKAGES)))
+    assert not circles, "modules that import each other (move what they share below both):\n" + "\n".join(
+        " <-> ".join(circle) for circle in circles
+    )
+
+
+def test_a_planted_circle_is_caught(tmp_path: Path):
+    (tmp_path / "launcher").mkdir()
+    files = {
+        "__init__.py": "",
+        "page.py": "from faea.launcher.table import COLUMNS\n",
+        "table.py": "import json\n\ndef write():\n    from faea.launcher import page\n",
+        "columns.py": "from faea.launcher import table\n",  # reaches the circle, is not in it
+        "one.py": "from faea.launcher.two import b\n",
+        "two.py": "import faea.launcher.three\n",
+        "three.py": "from faea.launcher import one\n",
+    }
+    for name, text in files.items():
+        (tmp_path / "launcher" / name).write_text(text)
+    graph = import_graph(faea_modules(tmp_path, ["launcher"]))
+    assert import_circles(graph) == [
+        ["faea.launcher.one", "faea.launcher.three", "faea.launcher.two"],
+        ["faea.launcher.page", "faea.launcher.table"],
+    ]
