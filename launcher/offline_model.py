@@ -61,11 +61,11 @@ class ScriptedModel:
                 return [{"type": "text", "text": "The task is solved."}], "end_turn"
             if tool in ("reset", "step") and not is_error:
                 payload = json.loads(result)
-                if tool == "reset":  # as the scripted agent does: the plan reads reset's action space
-                    self.strategy.start(payload, 1, None)
+                if tool == "reset":  # as the scripted agent does: the plan reads reset's typed result
+                    self.strategy.start(ResetResult.model_validate(payload), 1, None)
                 if payload.get("success") and self.scenario != "wander":
                     return self._use("check_success", {})
-                self._state = payload["state"]
+                self._state = Observed(payload["state"])
             if tool == "reset" and self.scenario == "bad_step_first":
                 return self._use("step", {"target": [0.0, 0.6], "gripper": -1})
             if self.scenario == "wander":
