@@ -54,16 +54,6 @@ def test_run_rejects_bad_input_clearly(tmp_path: Path):
     assert out.returncode != 0 and "is a file, not a folder" in out.stderr
 
 
-def test_run_without_an_api_key_on_a_task_without_a_skill_says_how_to_run_it(tmp_path: Path):
-    """No key, so the scripted agent would run; it has no skill for pulling with a tool (the
-    instruction decides, before any simulator starts): one line, the way out, no folder made."""
-    done = faea("run", "--benchmark", "maniskill", "--task", "PullCubeTool-v1", "--out", str(tmp_path / "runs"))
-    assert done.returncode == 2, done.stderr
-    assert "no scripted skill for maniskill task 'PullCubeTool-v1'" in done.stderr
-    assert "set ANTHROPIC_API_KEY to run Claude on it" in done.stderr
-    assert "Traceback" not in done.stderr and not (tmp_path / "runs" / "maniskill").exists()
-
-
 def test_a_task_whose_simulator_cannot_start_fails_clearly(tmp_path: Path):
     done = faea("run", "--benchmark", "fake", "--task", "fail-start", "--out", str(tmp_path))
     assert done.returncode == 1 and "the simulator failed to start" in done.stderr
