@@ -140,7 +140,7 @@ def test_batch_runs_resumes_and_summarizes(tmp_path: Path):
 
 
 def test_batch_interrupted_by_ctrl_c_keeps_results_and_resumes(tmp_path: Path):
-    seeds = 10
+    seeds = 20
     args = [
         "batch",
         "--benchmark",
