@@ -10,7 +10,6 @@ resource ``faea://skills/table``.
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
 from typing import Annotated, Any
 
 from mcp.server.mcpserver import Context
@@ -20,7 +19,9 @@ from pydantic import Field
 from faea.contract import Observation, ResetResult, StepResult, SuccessResult
 from faea.contract.segment import Segment
 from faea.contract.skills import Relation, SkillResult, table_markdown
+from faea.server.mcp.results import typed
 from faea.server.mcp.tool_calls import run_call
+from faea.server.mcp.tools import Registered
 from faea.server.session.session import SessionError, SimSession
 from faea.skills.lessons import Lessons
 from faea.skills.runner import call_skill
@@ -86,83 +87,85 @@ async def play(session: SimSession, skill: str, arguments: dict[str, Any]) -> di
     return {**result.dumped(), **tools.notices}
 
 
-SkillCall = Callable[[Context, str, dict[str, Any]], Awaitable[CallToolResult]]
+async def skill_call(ctx: Context, skill: str, arguments: dict[str, Any]) -> CallToolResult:
+    """One skill tool's call: the skill run on the caller's session, its `SkillResult`."""
+
+    async def body(session: SimSession) -> CallToolResult:
+        return typed(SkillResult, await play(session, skill, arguments))
+
+    return await run_call(ctx, skill, arguments, body)
 
 
-def add_skill_tools(register: Any, typed: Any) -> None:
-    """Register the skill tools (`register` and `typed` as `faea.server.mcp.tools` defines them)."""
-
-    async def skill_call(ctx: Context, skill: str, arguments: dict[str, Any]) -> CallToolResult:
-        async def body(session: SimSession) -> CallToolResult:
-            return typed(SkillResult, await play(session, skill, arguments))
-
-        return await run_call(ctx, skill, arguments, body)
-
-    _add_object_skills(register, skill_call)
-    _add_fixture_skills(register, skill_call)
+async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
+    """Grasp an object and lift it clear (a further call tries the next grasp)."""
+    return await skill_call(ctx, "pick", {"object": object})
 
 
-def _add_object_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register pick, place, push, insert, upright, reach and wipe."""
-
-    @register(states=True)
-    async def pick(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Grasp an object and lift it clear (a further call tries the next grasp)."""
-        return await skill_call(ctx, "pick", {"object": object})
-
-    @register(states=True)
-    async def place(
-        ctx: Context,
-        object: ObjectName,
-        target: Target,
-        relation: Annotated[Relation, Field(description="the goal predicate's name in lower case")] = "on",
-    ) -> Annotated[CallToolResult, SkillResult]:
-        """Carry the held object to the target and set it there (at a point in the air, or above: held
-        there); pick it first."""
-        return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
-
-    @register(states=True)
-    async def push(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target."""
-        return await skill_call(ctx, "push", {"object": object, "target": target})
-
-    @register(states=True)
-    async def insert(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Insert the held object into the target hole or pose, or fit it (a ring) around the target post."""
-        return await skill_call(ctx, "insert", {"object": object, "target": target})
-
-    @register(states=True)
-    async def upright(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
-        """Stand a lying object on its end."""
-        return await skill_call(ctx, "upright", {"object": object})
-
-    @register(states=True)
-    async def reach(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Bring the hand to the target point and hold it there."""
-        return await skill_call(ctx, "reach", {"target": target})
-
-    @register(states=True)
-    async def wipe(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
-        """Wipe every marking of the target (geometry.markers) off with the mounted tool."""
-        return await skill_call(ctx, "wipe", {"target": target})
+async def place(
+    ctx: Context,
+    object: ObjectName,
+    target: Target,
+    relation: Annotated[Relation, Field(description="the goal predicate's name in lower case")] = "on",
+) -> Annotated[CallToolResult, SkillResult]:
+    """Carry the held object to the target and set it there (at a point in the air, or above: held
+    there); pick it first."""
+    return await skill_call(ctx, "place", {"object": object, "target": target, "relation": relation})
 
 
-def _add_fixture_skills(register: Any, skill_call: SkillCall) -> None:
-    """Register open, close, turn_on, turn_off and press: one tool each, on a fixture's joints."""
+async def push(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
+    """Push an object the hand does not lift (or strike a ball, or push with a held tool) to the target."""
+    return await skill_call(ctx, "push", {"object": object, "target": target})
 
-    def fixture_tool(skill: str, doc: str) -> None:
-        async def tool(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-            return await skill_call(ctx, skill, {"fixture": fixture})
 
-        tool.__name__ = tool.__qualname__ = skill
-        tool.__doc__ = doc
-        register(states=True)(tool)
+async def insert(ctx: Context, object: ObjectName, target: Name) -> Annotated[CallToolResult, SkillResult]:
+    """Insert the held object into the target hole or pose, or fit it (a ring) around the target post."""
+    return await skill_call(ctx, "insert", {"object": object, "target": target})
 
-    fixture_tool("open", "Open a fixture: a drawer or door by its handle into its open range (a latch turned first).")
-    fixture_tool("close", "Close a fixture: every joint of it into its closed range.")
-    fixture_tool("turn_on", "Turn a fixture on: grip its knob and turn it into its on range.")
-    fixture_tool("turn_off", "Turn a fixture off: every knob of it into its off range.")
-    fixture_tool("press", "Press a fixture (a button, a handle) in along its joint to its end.")
+
+async def upright(ctx: Context, object: ObjectName) -> Annotated[CallToolResult, SkillResult]:
+    """Stand a lying object on its end."""
+    return await skill_call(ctx, "upright", {"object": object})
+
+
+async def reach(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
+    """Bring the hand to the target point and hold it there."""
+    return await skill_call(ctx, "reach", {"target": target})
+
+
+async def wipe(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillResult]:
+    """Wipe every marking of the target (geometry.markers) off with the mounted tool."""
+    return await skill_call(ctx, "wipe", {"target": target})
+
+
+async def open(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    """Open a fixture: a drawer or door by its handle into its open range (a latch turned first)."""
+    return await skill_call(ctx, "open", {"fixture": fixture})
+
+
+async def close(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    """Close a fixture: every joint of it into its closed range."""
+    return await skill_call(ctx, "close", {"fixture": fixture})
+
+
+async def turn_on(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    """Turn a fixture on: grip its knob and turn it into its on range."""
+    return await skill_call(ctx, "turn_on", {"fixture": fixture})
+
+
+async def turn_off(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    """Turn a fixture off: every knob of it into its off range."""
+    return await skill_call(ctx, "turn_off", {"fixture": fixture})
+
+
+async def press(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+    """Press a fixture (a button, a handle) in along its joint to its end."""
+    return await skill_call(ctx, "press", {"fixture": fixture})
+
+
+SKILLS = tuple(
+    Registered(fn, states=True)
+    for fn in (pick, place, push, insert, upright, reach, wipe, open, close, turn_on, turn_off, press)
+)
 
 
 def add_skill_table(app: Any) -> None:
