@@ -10,6 +10,7 @@ resource ``faea://skills/table``.
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from typing import Annotated, Any
 
 from mcp.server.mcpserver import Context
@@ -137,29 +138,24 @@ async def wipe(ctx: Context, target: Name) -> Annotated[CallToolResult, SkillRes
     return await skill_call(ctx, "wipe", {"target": target})
 
 
-async def open(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-    """Open a fixture: a drawer or door by its handle into its open range (a latch turned first)."""
-    return await skill_call(ctx, "open", {"fixture": fixture})
+def _fixture_skill(skill: str, doc: str) -> Callable[[Context, str], Awaitable[CallToolResult]]:
+    """The tool of a fixture skill (open, close, turn_on, turn_off, press): one fixture argument."""
+
+    async def tool(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
+        return await skill_call(ctx, skill, {"fixture": fixture})
+
+    tool.__name__ = tool.__qualname__ = skill
+    tool.__doc__ = doc
+    return tool
 
 
-async def close(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-    """Close a fixture: every joint of it into its closed range."""
-    return await skill_call(ctx, "close", {"fixture": fixture})
-
-
-async def turn_on(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-    """Turn a fixture on: grip its knob and turn it into its on range."""
-    return await skill_call(ctx, "turn_on", {"fixture": fixture})
-
-
-async def turn_off(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-    """Turn a fixture off: every knob of it into its off range."""
-    return await skill_call(ctx, "turn_off", {"fixture": fixture})
-
-
-async def press(ctx: Context, fixture: Fixture) -> Annotated[CallToolResult, SkillResult]:
-    """Press a fixture (a button, a handle) in along its joint to its end."""
-    return await skill_call(ctx, "press", {"fixture": fixture})
+open = _fixture_skill(
+    "open", "Open a fixture: a drawer or door by its handle into its open range (a latch turned first)."
+)
+close = _fixture_skill("close", "Close a fixture: every joint of it into its closed range.")
+turn_on = _fixture_skill("turn_on", "Turn a fixture on: grip its knob and turn it into its on range.")
+turn_off = _fixture_skill("turn_off", "Turn a fixture off: every knob of it into its off range.")
+press = _fixture_skill("press", "Press a fixture (a button, a handle) in along its joint to its end.")
 
 
 SKILLS = tuple(
