@@ -152,6 +152,7 @@ def _write_host_config(args: argparse.Namespace) -> int:
     """`faea mcp-config --host codex|gemini`: the host's own config; with -o, merged into that file."""
     from faea.agent_config.host_configs import merge_codex_config, merge_gemini_settings
     from faea.launcher.hosts import get_host
+    from faea.server.files import write_text
 
     host = get_host(args.host)
     argv = serve_args(args.benchmark, args.task, agent=args.host, **_serve_options(args))  # type: ignore[arg-type]
@@ -167,8 +168,7 @@ def _write_host_config(args: argparse.Namespace) -> int:
         text = merge(existing, argv)
     except ValueError as exc:
         raise FaeaError(f"cannot add the server to {path}: {exc}; fix the file or write another with -o") from None
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    write_text(path, text)  # the user's own settings: never left half-written
     print(f"faea: wrote the server {SERVER_NAME!r} into {path}; check with: {attach.check}", file=sys.stderr)
     return 0
 

@@ -37,9 +37,17 @@ def now() -> str:
 
 def write_json(path: Path, payload: Any, indent: int | None = 2) -> None:
     """Write atomically: a reader (or a crash) never sees half a file."""
+    write_text(path, json.dumps(jsonable(payload), indent=indent) + "\n")
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write a text file atomically (a temporary file beside it, then renamed over it), keeping the mode
+    of the file it replaces: a reader, or a crash halfway, never sees half of it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(jsonable(payload), indent=indent) + "\n")
+    tmp.write_text(text)
+    if path.exists():
+        os.chmod(tmp, path.stat().st_mode & 0o7777)
     os.replace(tmp, path)
 
 
