@@ -290,10 +290,7 @@ MAX_FUNCTION_LINES = 60
 # Today's offenders and their sizes (lines) when this test was written. Each may shrink, never
 # grow; one brought under the limit must leave the list (so it cannot grow back unnoticed), and no
 # new one may appear. Splitting them is issue 9's structure work, not this test's.
-MODULE_ALLOWANCE: dict[str, int] = {
-    # One session's five tools over its tries, calls, folder and simulator (issue 33 split the rest out).
-    "server/session/session.py": 400,
-}
+MODULE_ALLOWANCE: dict[str, int] = {}
 FUNCTION_ALLOWANCE = {
     "launcher/run.py::run_task": 67,
 }

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.safety import SafetyLimits
+from faea.server import protocol
 from faea.server.session.perturb import Perturbation
 
 
@@ -39,6 +40,23 @@ class ServerConfig:
         if self.safety is not None and self.safety.active:
             conditions["safety_limits"] = self.safety.describe()
         return conditions
+
+    def tries_left(self, tries: int) -> int | None:
+        """How many more resets `--max-tries` allows after `tries` (None: no limit)."""
+        return None if self.max_tries is None else max(0, self.max_tries - tries)
+
+    def start_request(self, task: str, log_path: str) -> protocol.Start:
+        """What starts this server's simulator on `task`, its output going to `log_path`."""
+        spec, safety = self.perturbation, self.safety
+        return protocol.Start(
+            self.benchmark,
+            task,
+            self.max_episode_steps,
+            observation=self.observation,
+            latency=spec.latency if spec is not None and spec.active else 0,
+            safety=safety if safety is not None and safety.active else None,
+            log_path=log_path,
+        )
 
     @property
     def perturbation_seed(self) -> int:

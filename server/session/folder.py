@@ -9,6 +9,17 @@ scan or a client that takes session tokens and never resets costs no folder.
 Every try's episode (``episodes/try-N.json``, `faea.server.session.episode.try_record`) is written at its
 reset and after each of its calls; a successful try's also becomes ``episode.json`` (up to its
 success, `faea.server.session.episode.episode_record`). meta.json lists the tries (`SessionFolder.tries`).
+
+What the folder holds, each written as it happens:
+
+* ``meta.json``: the running summary (success, tries, steps, tool calls; the observation mode,
+  perturbation and safety limits it ran under, and the safety supervisor's violations), rewritten
+  after every call;
+* ``episode.json``: the actions of the latest successful try, up to its success;
+* ``episodes/try-N.json``: every try, successful or not, as it goes;
+* ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
+* ``tool_calls.jsonl``: one line per tool call (`faea.server.session.calllog.CallLog`);
+* ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ from typing import Any
 
 from faea.contract.errors import FaeaError
 from faea.server import protocol
-from faea.server.observation import view_fields
+from faea.server.observation import VISION_NOTE, view_fields
 
 
 class NoDepthCameras(FaeaError):
@@ -44,3 +44,33 @@ class CameraView:
         request = protocol.View(self.camera, self.width, self.height, depth=want_depth, pixels=self.pixels)
         view: protocol.ViewReply = await call(request)
         return view_fields(self.camera, view), [view.image] + ([view.depth] if view.depth is not None else [])
+
+
+def reset_result(
+    info: protocol.WorkerInfo,
+    task: str,
+    try_index: int,
+    seed: int,
+    tries_left: int | None,
+    reply: protocol.ResetReply,
+    state: dict[str, Any],
+    config: Any,
+) -> dict[str, Any]:
+    """What `reset` tells the model of its new try: the task, the action, the cameras, the scene and
+    `state` (the simulator's, as the tools show it)."""
+    opening = {
+        "try": try_index,
+        "task": task,
+        "instruction": info.task.instruction,
+        "seed": seed,
+        "action": info.action_spec.describe(),
+        "cameras": list(info.cameras),
+        "tries_left": tries_left,
+        **reply.scene,
+        "state": state,
+    }
+    if config.observation == "vision":
+        opening["observation"] = VISION_NOTE
+    if reply.settle_steps:
+        opening["settled_after_steps"] = reply.settle_steps
+    return opening

@@ -8,17 +8,21 @@ the moment it starts, so that even a server killed mid-recording leaves it finda
 
 from __future__ import annotations
 
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from faea.server import protocol
+from faea.server.session.errors import SessionError
 from faea.server.worker.exits import wait_for_exit
 
 MAX_FPS = 30.0  # what a person watches comfortably; faster control rates play slower than real time
 MIN_VIDEO_S = 2.0  # a replay of a short try is slowed to last about this long...
 MIN_FPS = 10.0  # ...but not below this many frames a second
 MAX_RECORDED_FRAMES = 3000  # per recording: 100 s at 30 fps; frames stream to disk, this bounds the file
+
+SimulatorCall = Callable[[protocol.Request], Awaitable[Any]]  # the session's call to its simulator
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,7 @@ class Recordings:
         self._playback: dict[str, Playback] = {}  # path -> how it plays
         self._planned: dict[str, Playback] = {}  # a recording asked for, not yet started
 
-    def start_request(
+    def _start_request(
         self, try_index: int, step: int, camera: str, width: int, height: int, control_hz: float
     ) -> protocol.StartRecording:
         pace = playback(control_hz)
@@ -80,16 +84,39 @@ class Recordings:
             str(path), camera, width, height, pace.every, pace.fps, MAX_RECORDED_FRAMES, note=pace.note()
         )
 
-    def started(self, request: protocol.StartRecording, reply: protocol.RecordingStarted) -> dict[str, Any]:
+    def _started(self, request: protocol.StartRecording, reply: protocol.RecordingStarted) -> dict[str, Any]:
         self.running = reply
         self._cameras[request.path] = request.camera
         self._playback[request.path] = self._planned.pop(request.path)
         return {"recording": True, "path": request.path, "camera": request.camera, "fps": round(request.fps, 2)}
 
-    def stopping(self) -> bool:
-        """Whether a recording was running (it no longer counts as running either way)."""
-        was_running, self.running = self.running is not None, None
-        return was_running
+    async def start(
+        self, call: SimulatorCall, try_index: int, step: int, camera: str, width: int, height: int, control_hz: float
+    ) -> dict[str, Any]:
+        """Start filming try `try_index` from control step `step` (the `record` tool's start)."""
+        if self.running is not None:
+            raise SessionError(
+                f"a recording is already running ({self.running.path}); call record with action='stop' first"
+            )
+        request = self._start_request(try_index, step, camera, width, height, control_hz)
+        return self._started(request, await call(request))
+
+    async def stop(self, call: SimulatorCall) -> dict[str, Any]:
+        """Stop the running recording (the `record` tool's stop); it no longer runs even if the call fails."""
+        if self.running is None:
+            raise SessionError("no recording is running; call record with action='start' first")
+        self.running = None
+        stopped: protocol.RecordingStopped = await call(protocol.StopRecording())
+        result: dict[str, Any] = {"recording": False, "path": stopped.path, "frames": stopped.frames}
+        if stopped.truncated:
+            result["note"] = f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
+        return result
+
+    async def stop_running(self, call: SimulatorCall, simulator_alive: bool) -> None:
+        """Stop the running recording, if any (at a reset, a task switch, the session's end)."""
+        if self.running is not None and simulator_alive:
+            await self.stop(call)
+        self.running = None
 
     async def lost(self) -> None:
         """The simulator died mid-recording: ffmpeg finishes the file once its feeder is gone."""

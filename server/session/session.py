@@ -3,20 +3,8 @@
 The MCP layer (`faea.server.mcp.tools`) is a thin shell over this class: it validates argument
 types, turns `SessionError` into a `ToolError` the model can read, and logs the call. Every
 state a tool returns passes `_seen` (the perturbation, `faea.server.session.perturb`); nothing else
-does: success, the recorded episode and replay see the simulator as it is.
-Everything a session produces lands in its own folder, written as it happens:
-
-* ``meta.json``: the running summary (success, tries, steps, tool calls; the observation mode,
-  perturbation and safety limits it ran under, and the safety supervisor's violations), rewritten
-  after every call;
-* ``episode.json``: the actions of the latest successful try, up to its success;
-* ``episodes/try-N.json``: every try, successful or not, as it goes (`faea.server.session.episode.try_record`);
-* ``videos/try-N-tK.mp4``: recordings of try N from control step K (``-2``, ``-3``... when repeated);
-* ``tool_calls.jsonl``: one line per tool call (`faea.server.session.calllog.CallLog`);
-* ``worker.log``: what the simulator printed (LIBERO and robosuite are chatty).
-
-The folder is made at the session's first `reset` (`faea.server.session.folder`): no try, no folder.
-"""
+does: success, the recorded episode and replay see the simulator as it is. What it writes, and
+when: `faea.server.session.folder`."""
 
 from __future__ import annotations
 
@@ -27,28 +15,24 @@ from typing import Any
 
 import anyio
 
-from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment
 from faea.server import protocol
-from faea.server.files import capped, now
-from faea.server.observation import VISION_NOTE
+from faea.server.files import capped
 from faea.server.session.calls import CallState
 from faea.server.session.config import ServerConfig
-from faea.server.session.folder import SessionFolder, TryContext
-from faea.server.session.observing import CameraView
+from faea.server.session.errors import SessionError
+from faea.server.session.folder import SessionFolder
+from faea.server.session.ledger import Ledger
+from faea.server.session.observing import CameraView, reset_result
 from faea.server.session.perturb import Perturber
-from faea.server.session.recordings import MAX_RECORDED_FRAMES, Recordings
+from faea.server.session.recordings import Recordings
 from faea.server.session.simulator import Simulator, SimulatorLost, SimulatorRefused, SlotKeeper
-from faea.server.session.stepping import SafetyTally, SegmentError, build_segment, step_result
+from faea.server.session.stepping import SegmentError, build_segment, step_result
 from faea.server.session.tries import Try
 from faea.server.worker.handle import Worker
 from faea.server.worker.pool import COLD, WorkerSource
 
 __all__ = ["Segment", "ServerConfig", "SessionError", "SimSession"]
-
-
-class SessionError(FaeaError):
-    """A request the session cannot carry out; the message says what to do next."""
 
 
 class SimSession:
@@ -70,21 +54,19 @@ class SimSession:
         self.simulator = Simulator(self, slots, workers)
         self.closed = False
         self.out_dir = out_dir
-        self.folder = SessionFolder(out_dir, session_id)  # made at the first reset
-        self.calls = self.folder.calls
         self.task_id = config.task
         self.lock = anyio.Lock()  # one tool call at a time per session
         self.last_active = time.monotonic()
         self._try: Try | None = None
-        self._tries = 0
-        self._videos = Recordings(out_dir)
+        self.tries = 0
+        self.videos = Recordings(out_dir)
         spec = config.perturbation
         self._perturber = Perturber(spec, config.seed) if spec is not None and spec.active else None
-        self._safety = SafetyTally(config.safety)
-        self._started_at = now()
         self.call = CallState()
         self.skill_memory: Any = None  # the skill tier's `Lessons`, across tries
-        self.write_meta()
+        self.ledger = Ledger(self, SessionFolder(out_dir, session_id))  # the folder is made at the first reset
+        self.folder, self.calls = self.ledger.folder, self.ledger.folder.calls
+        self.ledger.write_meta()
 
     # --- the simulator (`faea.server.session.simulator`) ----------------------------------------
 
@@ -107,18 +89,9 @@ class SimSession:
             return
         if self.closed:
             raise SessionError("this session has ended; open a new session")
-        config = self.config
-        start = protocol.Start(
-            config.benchmark,
-            self.task_id,
-            config.max_episode_steps,
-            observation=config.observation,
-            latency=self._perturber.spec.latency if self._perturber else 0,
-            safety=config.safety if config.safety is not None and config.safety.active else None,
-            log_path=self.folder.worker_log_path(),
-        )
+        start = self.config.start_request(self.task_id, self.folder.worker_log_path())
         try:
-            await self.simulator.start(start, config.start_timeout)
+            await self.simulator.start(start, self.config.start_timeout)
         except SimulatorRefused as exc:
             raise SessionError(f"{exc}. Check the task id, or call reset to try starting it again.") from None
 
@@ -138,8 +111,8 @@ class SimSession:
             return await self.simulator.call(request, self.config.step_timeout, on_progress)
         except SimulatorLost as exc:
             self._spoil(str(exc))
-            await self._videos.lost()
-            self.write_meta()
+            await self.videos.lost()
+            self.ledger.write_meta()
             raise SessionError(f"{exc}; this try is lost. Call reset to start a fresh simulator.") from None
         except SimulatorRefused as exc:
             if isinstance(request, protocol.Step | protocol.Reset):
@@ -149,23 +122,22 @@ class SimSession:
     def _spoil(self, why: str) -> None:
         if self._try is not None:
             self._try.spoiled = why
-            self._save_try(self._try)
+            self.ledger.save_try(self._try)
 
     # --- tools ---------------------------------------------------------------------------------
 
     async def reset(self, seed: int | None, task: str | None) -> dict[str, Any]:
-        limit = self.config.max_tries
-        if limit is not None and self._tries >= limit:
+        if self.config.tries_left(self.tries) == 0:
             raise SessionError(
-                f"the try limit of this run ({limit} tries) is reached; no more resets. "
+                f"the try limit of this run ({self.config.max_tries} tries) is reached; no more resets. "
                 "Stop here and report the outcome of your tries."
             )
         previous = self.task_id
         if task is not None and task != self.task_id:
             await self._switch_task(task)
-        self._end_try("reset")
+        self.ledger.end_try("reset")
         self.folder.create()
-        await self._stop_recording()
+        await self.videos.stop_running(self._call, self.has_simulator)
         try:
             await self.start_worker()
         except SessionError as exc:
@@ -181,29 +153,15 @@ class SimSession:
         moved = log if worker.log_path != log else None  # a worker started before the folder existed
         reply: protocol.ResetReply = await self._call(protocol.Reset(seed, log_path=moved))
         worker.log_path = log
-        self._tries += 1
-        self._try = Try(self._tries, seed, reply.settle_steps, state_digest_of=reply.state_digest_of)
+        self.tries += 1
+        self._try = Try(self.tries, seed, reply.settle_steps, state_digest_of=reply.state_digest_of)
         self._try.reached(reply.state_digest, reply.state, False)
-        self._save_try(self._try)
+        self.ledger.save_try(self._try)
         if self._perturber is not None:
-            self._perturber.start_try(self._tries)
-        spec = self.info.action_spec
-        opening = {
-            "try": self._tries,
-            "task": self.task_id,
-            "instruction": self.info.task.instruction,
-            "seed": seed,
-            "action": spec.describe(),
-            "cameras": list(self.info.cameras),
-            "tries_left": None if limit is None else limit - self._tries,
-            **reply.scene,
-            "state": self._seen(reply.state, None),
-        }
-        if self.config.observation == "vision":
-            opening["observation"] = VISION_NOTE
-        if reply.settle_steps:
-            opening["settled_after_steps"] = reply.settle_steps
-        self.call.summary = {"try": self._tries}
+            self._perturber.start_try(self.tries)
+        state, tries_left = self._seen(reply.state, None), self.config.tries_left(self.tries)
+        opening = reset_result(self.info, self.task_id, self.tries, seed, tries_left, reply, state, self.config)
+        self.call.summary = {"try": self.tries}
         self._try.opening = opening
         return self.call.told(opening)
 
@@ -220,11 +178,16 @@ class SimSession:
         from faea.adapters.registry import check_task
 
         check_task(self.config.benchmark, task)  # a bad name is refused here and never sticks
-        self._end_try("a task switch")
-        await self._stop_recording()
+        self.ledger.end_try("a task switch")
+        await self.videos.stop_running(self._call, self.has_simulator)
         await self.simulator.stop()
         self.task_id = task
         self._try = None
+
+    @property
+    def current_or_none(self) -> Try | None:
+        """The latest try (running, spoiled or ended), None before the first reset."""
+        return self._try
 
     def current_try(self) -> Try:
         if self._try is None:
@@ -282,23 +245,14 @@ class SimSession:
         steps_before = current.steps
         succeeded = current.ran([s for s, _ in built], reply.segments)
         current.reached(reply.state_digest, reply.state, reply.success)
-        self._safety.add(reply.segments, reply.safety_peaks, current.index, steps_before)
-        self._save_try(current, succeeded)
-        result, notes = step_result(built, reply.segments, steps_before, remaining)
+        self.ledger.safety.add(reply.segments, reply.safety_peaks, current.index, steps_before)
+        self.ledger.save_try(current, succeeded)
+        stopper = "timeout" if stopped_by == "timeout" else current.stopper
+        timeout = self.config.step_timeout
         state = self._seen(reply.state, reply.delayed)
-        result.update(success=reply.success, t=current.steps, steps_left=limit - current.steps, state=state)
-        if reply.recorded_frames:
-            result["recorded_frames"] = reply.recorded_frames
-        if reply.segments and reply.segments[-1].cancelled:
-            stopper = "timeout" if stopped_by == "timeout" else current.stopper
-            result["stopped_by"] = self.call.summary["stopped_by"] = stopper
-            if stopped_by == "timeout":
-                notes.append(
-                    f"the step timeout (--step-timeout {self.config.step_timeout:g} s) stopped this call after "
-                    f"{current.steps - steps_before} control steps; they count in t and the episode"
-                )
-        if notes:
-            result["notes"] = notes
+        result = step_result(built, reply, steps_before, remaining, limit, state, stopper, timeout)
+        if "stopped_by" in result:
+            self.call.summary["stopped_by"] = result["stopped_by"]
         self.call.summary |= {"steps_run": current.steps - steps_before, "t": current.steps}
         return self.call.told(result)
 
@@ -310,80 +264,24 @@ class SimSession:
 
     async def record(self, action: str, camera: str | None, width: int, height: int) -> dict[str, Any]:
         if action == "stop":
-            if self._videos.running is None:
-                raise SessionError("no recording is running; call record with action='start' first")
-            stopped = await self._stop_recording()
-            assert stopped is not None
-            result: dict[str, Any] = {"recording": False, "path": stopped.path, "frames": stopped.frames}
-            if stopped.truncated:
-                result["note"] = (
-                    f"the recording reached its cap of {MAX_RECORDED_FRAMES} frames; later steps are not in it"
-                )
-            return self.call.told(result)
+            return self.call.told(await self.videos.stop(self._call))
         current = self.current_try()
-        if self._videos.running is not None:
-            raise SessionError(
-                f"a recording is already running ({self._videos.running.path}); call record with action='stop' first"
-            )
         camera = camera or self.info.cameras[0]
         self._check_camera(camera)
         hz = self.info.action_spec.control_hz
-        request = self._videos.start_request(current.index, current.steps, camera, width, height, hz)
-        return self.call.told(self._videos.started(request, await self._call(request)))
+        return self.call.told(
+            await self.videos.start(self._call, current.index, current.steps, camera, width, height, hz)
+        )
 
-    async def _stop_recording(self) -> protocol.RecordingStopped | None:
-        if not self._videos.stopping() or not self.has_simulator:
-            return None
-        return await self._call(protocol.StopRecording())
-
-    # --- results on disk -----------------------------------------------------------------------
+    # --- results on disk (`faea.server.session.ledger`) -----------------------------------------
 
     def record_call(
         self, tool: str, arguments: dict[str, Any], result: str | None, duration_s: float, error: str | None
     ) -> None:
         """Log one tool call and bring meta.json's count up to date (after every call, errors too)."""
-        if self.closed:  # a call that was cut off by the session's end: its files are closed
-            return
-        self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
-        notes = self.call.delivered if not self.call.interrupted else []
-        self.calls.write(tool, arguments, result, duration_s, error, cancelled=self.call.interrupted, notes=notes)
-        self.call.ended(tool, completed=error is None and "stopped_by" not in self.call.summary)
-        self.write_meta()
-
-    def _save_try(self, current: Try, succeeded: bool = False) -> None:
-        """The try's episode as it stands, after each of its calls (`SessionFolder.save_try`)."""
-        context = TryContext(self.config.benchmark, self.task_id, self.info.action_spec, self.config.conditions())
-        self.folder.save_try(current, context, succeeded)
-
-    def _end_try(self, ended_by: str) -> None:
-        """The running try is over (a reset, a task switch, the session's end): its episode says so."""
-        if self._try is not None and self._try.ended_by is None:
-            self._try.ended_by = ended_by
-            self._save_try(self._try)
-
-    def write_meta(self) -> None:
-        info = self.simulator.info
-        limit = info.action_spec.max_episode_steps if info else self.config.max_episode_steps
-        self.folder.write_meta(
-            {
-                "benchmark": self.config.benchmark,
-                "task": self.task_id,
-                "agent": self.config.agent,
-                **self.folder.success_fields(self._try.seed if self._try else self.config.seed),
-                "num_tries": self._tries,
-                "tries": self.folder.tries,
-                "max_episode_steps": limit,
-                **self._videos.listed(),
-                "tool_calls": self.calls.count,
-                "simulator_crashes": self.simulator.crashes,
-                "operator_notes": self.call.notes_delivered,
-                **self.config.conditions(),
-                "safety_violations": self._safety.total,
-                "safety": self._safety.meta(),
-                "started_at": self._started_at,
-                "updated_at": now(),
-            },
-        )
+        if not self.closed:  # a call cut off by the session's end: its files are closed
+            self.last_active = time.monotonic()  # idle from the end of a call: a long step is not idleness
+            self.ledger.record_call(tool, arguments, result, duration_s, error)
 
     # --- shutdown ------------------------------------------------------------------------------
 
@@ -392,9 +290,9 @@ class SimSession:
         if self.closed:
             return
         with contextlib.suppress(SessionError):  # the simulator is gone; ffmpeg finished its recording
-            await self._stop_recording()
-        self._end_try("the session's end")
+            await self.videos.stop_running(self._call, self.has_simulator)
+        self.ledger.end_try("the session's end")
         await self.simulator.stop()
-        self.write_meta()
+        self.ledger.write_meta()
         self.closed = True
         self.folder.close()

@@ -25,7 +25,7 @@ class SlotKeeper(Protocol):
     """The server's simulator slots: one is held exactly while a session's simulator runs."""
 
     async def acquire(self, session: Any) -> None:
-        """Take a slot, or raise `faea.server.session.session.SessionError` saying what to do."""
+        """Take a slot, or raise `faea.server.session.errors.SessionError` saying what to do."""
         ...
 
     def release(self, session: Any) -> None: ...

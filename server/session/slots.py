@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import anyio
 
-from faea.server.session.session import SessionError
+from faea.server.session.errors import SessionError
 
 if TYPE_CHECKING:
     from faea.server.session.session import SimSession

@@ -17,6 +17,7 @@ from faea.adapters.driver import SegmentResult
 from faea.adapters.safety import SafetyLimits
 from faea.contract.errors import FaeaError
 from faea.contract.segment import Segment
+from faea.server import protocol
 
 MAX_SAFETY_EVENTS = 100  # meta.json lists at most this many violations (all are counted)
 
@@ -92,11 +93,18 @@ def why_chain_stopped(ran: list[SegmentResult], total: int) -> str:
 
 def step_result(
     built: list[tuple[Segment, list[float] | None]],
-    ran: list[SegmentResult],
+    reply: protocol.StepReply,
     steps_before: int,
     remaining: int,
-) -> tuple[dict[str, Any], list[str]]:
-    """The result fields of one call (before success, t and state) and its notes."""
+    limit: int,
+    state: dict[str, Any],
+    stopper: str,
+    step_timeout: float,
+) -> dict[str, Any]:
+    """What `step` tells the model: the last segment's summary (each segment's, for a chain), success,
+    t, the steps left of the `limit`, `state`, and notes on clipping, safety stops and who stopped it
+    (`stopper`: "timeout", "operator" or "cancel", when its last segment did not run to its end)."""
+    ran = reply.segments
     starts = [steps_before + sum(r.steps for r in ran[:i]) for i in range(len(ran))]
     ran_steps = sum(r.steps for r in ran)
     result: dict[str, Any] = {**segment_summary(ran[-1], starts[-1]), "steps": ran_steps}
@@ -122,7 +130,20 @@ def step_result(
         notes.append("a target was outside the workspace and was clipped to its bounds")
     if sum(s.max_steps for s, _ in built) > remaining and ran_steps == remaining:
         notes.append(f"only {remaining} control steps were left in this try's episode limit")
-    return result, notes
+    t = steps_before + ran_steps
+    result.update(success=reply.success, t=t, steps_left=limit - t, state=state)
+    if reply.recorded_frames:
+        result["recorded_frames"] = reply.recorded_frames
+    if ran and ran[-1].cancelled:
+        result["stopped_by"] = stopper
+        if stopper == "timeout":
+            notes.append(
+                f"the step timeout (--step-timeout {step_timeout:g} s) stopped this call after "
+                f"{ran_steps} control steps; they count in t and the episode"
+            )
+    if notes:
+        result["notes"] = notes
+    return result
 
 
 @dataclass

@@ -13,7 +13,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from faea.server.session.session import SessionError
+from faea.server.session.errors import SessionError
 from faea.server.session.slots import CLIENT_SHARE, share_of
 
 SESSION_HEADER = "x-faea-session"
