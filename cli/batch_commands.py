@@ -97,6 +97,7 @@ def _warn_about_others(out: Path, benchmark: str, tasks: list, seeds: list[int])
 
 def cmd_batch(args: argparse.Namespace) -> int:
     from faea.launcher.batch import select_tasks
+    from faea.launcher.interrupts import STOPPING, run_interruptibly
     from faea.launcher.run import check_host, choose_agent
     from faea.launcher.sweep import write_sweep
 
@@ -123,7 +124,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     sweep = _Sweep(args, tasks, seeds, out, settings, grid is not None)
     interrupted = False
     try:
-        anyio.run(sweep.run, engine)
+        run_interruptibly(sweep.run, engine, notice=STOPPING)
     except KeyboardInterrupt:
         interrupted = True
     for index in range(len(settings)):  # settings an interrupt left unreported: their reports show what is on disk

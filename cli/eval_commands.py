@@ -8,8 +8,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import anyio
-
 from faea.cli.agent_commands import check_out
 from faea.cli.arguments import episode_limit, positive_int
 from faea.cli.batch_commands import add_engine_args, add_selection_args, ray_engine, refuse_ray_only
@@ -50,6 +48,7 @@ def _engine(args: argparse.Namespace, source: Any) -> Any:
 def cmd_eval(args: argparse.Namespace) -> int:
     from faea.launcher.batch import Progress, run_batch, select_tasks
     from faea.launcher.evaluate import EvalRequest
+    from faea.launcher.interrupts import STOPPING, run_interruptibly
     from faea.launcher.policies import load_policy
     from faea.launcher.report import MANIFEST, write_report
     from faea.server.files import write_json
@@ -84,7 +83,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     interrupted = False
     try:
-        anyio.run(evaluate)
+        run_interruptibly(evaluate, notice=STOPPING)
     except KeyboardInterrupt:
         interrupted = True
     written = write_report(out)

@@ -21,13 +21,15 @@ from __future__ import annotations
 import shutil
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import AsyncIterator, Callable
+from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import anyio
+import anyio.abc
 from anyio.from_thread import BlockingPortal
 
 from faea.launcher.policies import PolicyError, PolicySource, load_policy, to_env_action
@@ -160,6 +162,27 @@ async def in_thread(work: Callable[[threading.Event], Any]) -> Any:
     return box["value"]
 
 
+async def _host_portal(closing: anyio.Event, *, task_status: anyio.abc.TaskStatus[BlockingPortal]) -> None:
+    with anyio.CancelScope(shield=True):
+        async with BlockingPortal() as portal:
+            task_status.started(portal)
+            await closing.wait()
+
+
+@asynccontextmanager
+async def session_portal() -> AsyncIterator[BlockingPortal]:
+    """The portal through which rollout threads reach their env sessions in this event loop, out of
+    reach of the caller's cancellation (Ctrl-C): a rollout stops between two steps (`in_thread`), and
+    the session calls that stop it (the last step, the env's close) must still run to their end."""
+    closing = anyio.Event()
+    async with anyio.create_task_group() as group:
+        portal = await group.start(_host_portal, closing)
+        try:
+            yield portal
+        finally:
+            closing.set()
+
+
 async def run_rollout(
     request: EvalRequest, folder: Path, source: PolicySource, workers: WorkerSource, portal: BlockingPortal
 ) -> dict[str, Any]:
@@ -206,20 +229,21 @@ class EvalEngine:
         self.source = source
         self.pool: WorkerPool | None = None
         self.portal: BlockingPortal | None = None
+        self._portal_context: Any = None
 
     async def __aenter__(self) -> EvalEngine:
         await anyio.to_thread.run_sync(self.source.start)  # a broken policy stops here, before any rollout
         self.pool = WorkerPool(self.capacity)
-        self.portal = BlockingPortal()
-        await self.portal.__aenter__()
+        self._portal_context = session_portal()
+        self.portal = await self._portal_context.__aenter__()
         return self
 
     async def __aexit__(
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         try:
-            if self.portal is not None:
-                await self.portal.__aexit__(kind, exc, tb)
+            if self._portal_context is not None:
+                await self._portal_context.__aexit__(kind, exc, tb)
             if self.pool is not None:
                 await self.pool.close()
         finally:
@@ -241,5 +265,5 @@ async def rollout_on_node(request: EvalRequest, folder: Path, workers: WorkerSou
     if source is None:
         source = _SOURCES[request.policy] = load_policy(request.policy)
         await anyio.to_thread.run_sync(source.start)
-    async with BlockingPortal() as portal:
+    async with session_portal() as portal:
         return await run_rollout(request, folder, source, workers, portal)

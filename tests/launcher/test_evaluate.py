@@ -116,6 +116,7 @@ def test_ctrl_c_keeps_what_the_rollouts_wrote_and_the_same_command_resumes(tmp_p
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "PYTHONFAULTHANDLER": "1"},  # a hang below prints every thread's stack
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's Ctrl-C reaches it
     )
     deadline = time.monotonic() + 120
@@ -123,7 +124,13 @@ def test_ctrl_c_keeps_what_the_rollouts_wrote_and_the_same_command_resumes(tmp_p
         assert running.poll() is None and time.monotonic() < deadline, "no rollout finished"
         time.sleep(0.2)
     running.send_signal(signal.SIGINT)  # while the next rollouts step (the fake's reach: 400 steps each)
-    assert running.wait(timeout=120) == 130, running.stderr.read() if running.stderr else ""
+    try:
+        _, stderr = running.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        running.send_signal(signal.SIGABRT)  # faulthandler: where each thread waits
+        _, stderr = running.communicate(timeout=30)
+        raise AssertionError(f"Ctrl-C did not stop faea eval within 120 s:\n{stderr}") from None
+    assert running.returncode == 130 and "stopping: the runs in progress are saved" in stderr, stderr
     metas = {p.parent.name: json.loads(p.read_text()) for p in tmp_path.glob("fake/reach/seed-*/meta.json")}
     stopped = [m for m in metas.values() if not m["finished"]]
     assert stopped and all(m["stop_reason"] == "interrupted" for m in stopped)
