@@ -9,6 +9,7 @@ from pathlib import Path
 HERE = Path(__file__).parent
 BENCHMARKS = [
     "stdio_overhead.py",
+    "call_layers.py",
     "recording_memory.py",
     "episode_cost.py",
     "metaworld_scripted.py",
