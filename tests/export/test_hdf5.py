@@ -24,13 +24,28 @@ from tests.export.conftest import solve
 CASES = [("metaworld", "pick-place-v3"), ("libero", "libero_object/0"), ("robosuite", "Lift")]
 
 
-def _export(runs: Path, tmp_path: Path, benchmark: str, task: str) -> tuple[Path, Path, int]:
-    folder = solve(runs, benchmark, task)
-    options = ExportOptions("hdf5", tmp_path / "data", size=(64, 64))
-    record = anyio.run(lambda: export_runs([folder], options))
-    assert record["refused"] == [] and record["episodes_exported"] == 1
-    (path,) = (Path(p) for p in record["datasets"])
-    return folder, path, record["exported"][0]["steps"]
+class Exports:
+    """Each task's HDF5 export, made the first time a test asks for it (the tests only read it)."""
+
+    def __init__(self, runs: Path, out: Path) -> None:
+        self.runs, self.out = runs, out
+        self._made: dict[tuple[str, str], tuple[Path, Path, int]] = {}
+
+    def of(self, benchmark: str, task: str) -> tuple[Path, Path, int]:
+        """The run folder of `task`, its HDF5 file, and its steps."""
+        if (benchmark, task) not in self._made:
+            folder = solve(self.runs, benchmark, task)
+            options = ExportOptions("hdf5", self.out / benchmark, size=(64, 64))
+            record = anyio.run(lambda: export_runs([folder], options))
+            assert record["refused"] == [] and record["episodes_exported"] == 1
+            (path,) = (Path(p) for p in record["datasets"])
+            self._made[benchmark, task] = (folder, path, record["exported"][0]["steps"])
+        return self._made[benchmark, task]
+
+
+@pytest.fixture(scope="module")
+def exports(runs: Path, tmp_path_factory: pytest.TempPathFactory) -> Exports:
+    return Exports(runs, tmp_path_factory.mktemp("hdf5"))
 
 
 def _sequence_dataset(path: Path, rgb: list[str], low_dim: list[str]):
@@ -59,8 +74,8 @@ def _sequence_dataset(path: Path, rgb: list[str], low_dim: list[str]):
 
 
 @pytest.mark.parametrize(("benchmark", "task"), CASES)
-def test_hdf5_export_replays_from_its_first_state(runs: Path, tmp_path: Path, benchmark: str, task: str):
-    folder, path, steps = _export(runs, tmp_path, benchmark, task)
+def test_hdf5_export_replays_from_its_first_state(exports: Exports, benchmark: str, task: str):
+    folder, path, steps = exports.of(benchmark, task)
     with h5py.File(path, "r") as f:
         data = f["data"]
         env_args = json.loads(data.attrs["env_args"])
@@ -80,8 +95,8 @@ def test_hdf5_export_replays_from_its_first_state(runs: Path, tmp_path: Path, be
     assert replayed["max_state_error"] == 0.0, "the replay reproduces every recorded state exactly"
 
 
-def test_libero_export_is_libero_layout_read_by_its_loader_and_replayed_by_its_env(runs: Path, tmp_path: Path):
-    _, path, steps = _export(runs, tmp_path, "libero", "libero_object/0")
+def test_libero_export_is_libero_layout_read_by_its_loader_and_replayed_by_its_env(exports: Exports):
+    _, path, steps = exports.of("libero", "libero_object/0")
     with h5py.File(path, "r") as f:
         data, demo = f["data"], f["data/demo_0"]
         assert data.attrs["macros_image_convention"] == "opengl" and data.attrs["env_name"]
@@ -123,8 +138,8 @@ def test_libero_export_is_libero_layout_read_by_its_loader_and_replayed_by_its_e
     assert done_at == steps, "LIBERO's own env reaches success where the episode did"
 
 
-def test_robosuite_export_is_read_by_robomimic(runs: Path, tmp_path: Path):
-    _, path, steps = _export(runs, tmp_path, "robosuite", "Lift")
+def test_robosuite_export_is_read_by_robomimic(exports: Exports):
+    _, path, steps = exports.of("robosuite", "Lift")
     with h5py.File(path, "r") as f:
         obs = f["data/demo_0/obs"]
         assert f["data"].attrs["macros_image_convention"] == "opengl"
