@@ -10,6 +10,7 @@ HERE = Path(__file__).parent
 BENCHMARKS = [
     "stdio_overhead.py",
     "call_layers.py",
+    "tools_list_floor.py",
     "recording_memory.py",
     "episode_cost.py",
     "metaworld_scripted.py",
