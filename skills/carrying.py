@@ -6,6 +6,7 @@ once there, lowered (in one move, or in guided pieces onto a post), let go, back
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ from faea.skills.handling import (
 )
 from faea.skills.phases import CarryPhase, Step, idle
 from faea.skills.world import World, wrap
+
+YawFit = Callable[[World], list[float] | None]  # the turns (deg) that square a held object now; None: any
 
 
 @dataclass
@@ -46,6 +49,7 @@ class Carry:
     transit: float | None = None  # cross at this hand height (over walls the geometry does not list)
     far_side: bool = False  # turn the hand so that an object held off-centre hangs beyond it (reach)
     guided: bool = False  # lower in pieces, re-aimed from where the object hangs (onto a post)
+    fits: YawFit | None = None  # with far_side: the turns that square the held object with what it goes onto
     failed: Failure | None = None
     phase: CarryPhase = CarryPhase.CARRY
     pieces: int = 0
@@ -83,7 +87,8 @@ class Carry:
             orientation = self.orientation(world)
         if self.far_side and self.phase is CarryPhase.CARRY:
             height = max(self.transit or -math.inf, float(self.where(world)[2] - offset[2]) + self.approach)
-            turn = far_side_turn(world, offset, self.where(world), height)
+            fits = self.fits(world) if self.fits is not None else None
+            turn = far_side_turn(world, offset, self.where(world), height, fits)
             offset = rpy_to_matrix([0.0, 0.0, turn]) @ offset
             self.orientation = fixed_down(wrap(world.hand_yaw() + turn))
             orientation = self.orientation(world)
@@ -137,19 +142,24 @@ def guided_piece(carry: Carry, world: World, goal: np.ndarray, orientation: list
     return [move(world.clip(down), carry.grip, 25, 0.004, orientation)]
 
 
-def far_side_turn(world: World, offset: np.ndarray, goal: np.ndarray, height: float) -> float:
+def far_side_turn(
+    world: World, offset: np.ndarray, goal: np.ndarray, height: float, fits: list[float] | None = None
+) -> float:
     """Degrees to turn the hand about the vertical so that an object held off-centre can be brought
     over `goal` at hand height `height`: the smallest turn whose hand target is inside the reach,
-    else the one that gets nearest. Within 150° of the reset yaw (the action description's range)."""
-    if float(np.linalg.norm(offset[:2])) < 0.02:
-        return 0.0
+    else the one that gets nearest. Within 150° of the reset yaw (the action description's range).
+    `fits`: only these turns, when any is in range."""
     now = wrap(world.hand_yaw() - world.reset_yaw)
+    in_range = [float(t) for t in range(-180, 181, 10) if abs(now + t) <= 150]
+    fitting = [t for t in fits or [] if abs(now + t) <= 150]
+    if not fitting and float(np.linalg.norm(offset[:2])) < 0.02:
+        return 0.0
 
     def miss(turn: float) -> float:
         hand = goal - rpy_to_matrix([0.0, 0.0, turn]) @ offset
         hand[2] = height
         return float(np.linalg.norm(world.reachable(hand)[:2] - hand[:2]))
 
-    turns = sorted((float(t) for t in range(-180, 181, 10) if abs(now + t) <= 150), key=abs)
+    turns = sorted(fitting or in_range, key=abs)
     inside = [t for t in turns if miss(t) < 0.003]
     return inside[0] if inside else min(turns, key=miss)

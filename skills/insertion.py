@@ -21,7 +21,7 @@ from faea.contract.results import STATE_RESOLUTION
 from faea.contract.rotations import Pose, rpy, rpy_to_matrix
 from faea.contract.skills import FailureReason
 from faea.skills import Chain, chain, move
-from faea.skills.carrying import Carry
+from faea.skills.carrying import Carry, YawFit
 from faea.skills.constants import CLOSED
 from faea.skills.failure import Failure
 from faea.skills.handling import Grab, flat, paced
@@ -334,7 +334,21 @@ def ring_fit(world: World, ring: str, post: str) -> Carry:
     where = lambda w: np.array([*w.pos(post)[:2], rest_z + 0.005])  # noqa: E731
     top = float(world.high[2]) - 0.01
     return Carry(ring, where, approach=0.05, tolerance=0.01, release=True, retreat=0.1, transit=top,
-                 far_side=True, guided=True)  # fmt: skip
+                 far_side=True, guided=True, fits=square_fit(ring, post))  # fmt: skip
+
+
+def square_fit(ring: str, post: str) -> YawFit:
+    """The turns that square a ring with a post whose footprint is square (a square hole passes a square
+    post only at its yaw modulo 90°); None for any other post, which any yaw fits."""
+
+    def fits(world: World) -> list[float] | None:
+        entry = world.objects().get(post)
+        if entry is None or abs(float(entry.size[0]) - float(entry.size[1])) > 0.001:
+            return None
+        off = yaw_of(world.rotation(post)[:, 0]) - yaw_of(world.rotation(ring)[:, 0])
+        return [wrap(off + quarter) for quarter in (0.0, 90.0, 180.0, 270.0)]
+
+    return fits
 
 
 def receptacle_face(world: World, names: list[str], frame: Any) -> float:

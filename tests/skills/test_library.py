@@ -157,3 +157,29 @@ def test_a_push_that_left_what_a_joint_holds_where_it_was_pushes_it_across_the_l
     w.update({**w.state, "dial_pos": [-0.08, 0.75, 0.0]})  # it turned
     again = stroke(push.next_move(w))
     assert float(np.dot(again[:2], [0.0, 1.0])) > 0, "moved: re-aimed at the goal"
+
+
+def _ring_over(post: dict[str, Any], ring_yaw: float) -> tuple[World, list[float]]:
+    """A ring held by its handle, 30° off, carried onto `post`: the yaw its carry's first moves hold."""
+    from faea.skills.insertion import ring_fit
+
+    geometry = {"objects": {"ring": {"size": [0.08, 0.04, 0.01]}, "post": {**post, "pos": [0.1, 0.7, 0.1]}}}
+    state = {"hand_pos": [-0.1, 0.55, 0.2], "hand_rpy": [180.0, 0.0, 30.0], "gripper_opening": 0.3}
+    state |= {"ring_pos": [-0.08, 0.57, 0.17], "ring_rpy": [0.0, 0.0, ring_yaw], "post_pos": [0.1, 0.7, 0.1]}
+    spec = {**TABLE, "orientation_control": True, "yaw_range_deg": [-150.0, 150.0], "max_episode_steps": 500}
+    w = world(spec, geometry, {**HAND, **state}, goal=[("Inserted", "ring", "post")])
+    moves = ring_fit(w, "ring", "post").next_move(w)
+    assert moves, "the carry moves"
+    return w, [m.orientation[2] for m in moves if m.orientation is not None]
+
+
+def test_a_ring_carried_onto_a_square_post_is_turned_square_with_it_and_onto_a_long_one_is_not():
+    square = {"size": [0.016, 0.016, 0.1], "rpy": [0.0, 0.0, 0.0]}
+    _, yaws = _ring_over(square, ring_yaw=29.8)
+    assert yaws and all(abs((29.8 + (yaw - 30.0) + 45.0) % 90.0 - 45.0) < 1.0 for yaw in yaws), yaws
+    turned = {**square, "rpy": [0.0, 0.0, 20.0]}  # the post's own yaw counts
+    _, yaws = _ring_over(turned, ring_yaw=29.8)
+    assert yaws and all(abs((29.8 + (yaw - 30.0) - 20.0 + 45.0) % 90.0 - 45.0) < 1.0 for yaw in yaws), yaws
+    long = {"size": [0.05, 0.016, 0.1], "rpy": [0.0, 0.0, 0.0]}  # not square: the smallest reachable turn
+    _, yaws = _ring_over(long, ring_yaw=29.8)
+    assert all(abs((yaw - 30.0) % 10.0) < 1e-6 or abs((yaw - 30.0) % 10.0 - 10.0) < 1e-6 for yaw in yaws), yaws
