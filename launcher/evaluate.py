@@ -22,7 +22,7 @@ import shutil
 import threading
 import time
 from collections.abc import AsyncIterator, Callable
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -229,7 +229,7 @@ class EvalEngine:
         self.source = source
         self.pool: WorkerPool | None = None
         self.portal: BlockingPortal | None = None
-        self._portal_context: Any = None
+        self._portal_context: AbstractAsyncContextManager[BlockingPortal] | None = None
 
     async def __aenter__(self) -> EvalEngine:
         await anyio.to_thread.run_sync(self.source.start)  # a broken policy stops here, before any rollout
