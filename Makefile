@@ -35,6 +35,7 @@ $(HOSTS_DIR)/node_modules/.installed: $(HOSTS_DIR)/package-lock.json
 # torch first, pinned: ManiSkill needs it, and an open range would let pip pull a multi-GB CUDA
 # build; 2.13.0 is the CPU build these machines carry (pip finds it; see docs/maniskill.md).
 $(VENV)/.installed: pyproject.toml
+	@sh tools/check-disk.sh 6 $(VENV)
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
@@ -48,6 +49,7 @@ $(VENV)/.installed: pyproject.toml
 # lerobot 0.4.4 with the torch it supports: PyPI's torch 2.10 (a CUDA build that runs on the CPU,
 # about 8 GB installed); torchcodec decodes its videos through the system's FFmpeg (system-deps).
 $(LEROBOT_VENV)/.installed: tools/lerobot-requirements.txt
+	@sh tools/check-disk.sh 10 $(LEROBOT_VENV)
 	@$(MAKE) --no-print-directory system-deps
 	$(PYTHON) -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet --upgrade pip
