@@ -37,9 +37,10 @@ from typing import Any
 
 import anyio
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from bench.common import save
-from tests.server.http_server import connect, serve_http, view_url
+sys.path.insert(0, str(Path(__file__).parent))
+from common import save
+
+from faea.launcher.offline.served import connect, serve_http, view_url
 
 SHAPES = {  # keys a tool's result always has, and keys only another tool's has
     "reset": ({"try", "instruction", "action", "state"}, {"steps_left", "succeeded_at_step"}),
@@ -157,7 +158,7 @@ class Operator:
             return exc.code, exc.read()
 
     def _watch_new(self) -> list[str]:
-        from tests.server.live.viewing import EventStream
+        from faea.launcher.offline.events import EventStream
 
         _, listing = self._request("api/sessions")
         live = [s["id"] for s in listing["sessions"] if s["live"]]

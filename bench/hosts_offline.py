@@ -20,15 +20,14 @@ from contextlib import ExitStack
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests' fakes and policies
 from common import save
 
 HOSTS = ("claude", "codex", "gemini")
 
 
 def main() -> int:
-    from tests.launcher.hosts.conversations import EachConversation
-    from tests.launcher.hosts.offline import all_hosts
+    from faea.launcher.offline.conversations import EachConversation
+    from faea.launcher.offline.hosts import all_hosts
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--benchmark", default="metaworld")

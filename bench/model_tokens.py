@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
 from faea.agent_config import AgentSettings
-from faea.launcher.offline_model import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
+from faea.launcher.offline.messages import TOOL_PREFIX, FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from faea.launcher.run import RunRequest, run_task
 
 

@@ -7,7 +7,7 @@ first try (max and mean), tool calls per solved task. Each run is a real MCP ses
 server. (`--tier primitives`: the scripted agent over the five primitives on the same seeds.)
 
 `cli`: the real Claude Code CLI, offline, against faea's generic offline model (`GoalModel`,
-`faea.launcher.offline_model`: it knows no task, it reads reset's goal) solving the same tasks with the
+`faea.launcher.offline.messages`: it knows no task, it reads reset's goal) solving the same tasks with the
 skill tools and with the five primitives (the library's own plan as one step call per move). Requests
 and model input (request characters, and tokens estimated as characters / 4) per solved task, skills
 over primitives.
@@ -141,7 +141,7 @@ async def bench_goal(benchmarks: list[str], seeds: tuple[int, ...], tier: str) -
 
 async def cli_run(benchmark: str, tier: str, task: str, seed: int) -> dict[str, Any]:
     from faea.agent_config import AgentSettings
-    from faea.launcher.offline_model import FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
+    from faea.launcher.offline.messages import FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
     from faea.launcher.run import RunRequest, run_task
 
     model = GoalModel(tier)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 import pytest
 from mcp.client import Client
 
+from faea.launcher.offline.served import faea_command as faea_command  # re-exported: the tests run the CLI with it
 from faea.server.mcp.server import build_server
 from faea.server.session.session import ServerConfig
 
@@ -52,10 +52,6 @@ async def call_error(client: Client, tool: str, **arguments: Any) -> str:
 def session_dir(root: Path) -> Path:
     (found,) = [p for p in root.iterdir() if p.is_dir()]
     return found
-
-
-def faea_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "faea.cli", *args]
 
 
 def skip_unless_installed(reason: str) -> None:

@@ -411,7 +411,7 @@ def test_a_json_file_written_in_place_is_caught(tmp_path: Path):
 # The benchmarks are scripts, not a package: they measure each layer directly (an adapter's steps, a
 # session, the worker pool, the launcher's runs, the export), and run the command line as a
 # subprocess (`python -m faea.cli`), never import it. They import no tests: what both need is shipped
-# (e.g. `faea.launcher.offline_model`, the offline Messages API) or lives in bench/.
+# (`faea.launcher.offline`: the hosts' offline model APIs, a served HTTP server) or lives in bench/.
 BENCH_MAY_IMPORT = {
     "faea.adapters",
     "faea.agent_config",
@@ -422,10 +422,7 @@ BENCH_MAY_IMPORT = {
     "faea.skills",
 }
 # Today's benches on test helpers, and what they use. Each may only leave the list (then remove it).
-BENCH_IMPORTS_TESTS_TODAY = {
-    "bench/cancel_soak.py",  # the server's HTTP harness (tests/server/http_server.py, live/viewing.py)
-    "bench/hosts_offline.py",  # the Codex and Gemini fake APIs and their network trace (tests/launcher/hosts/)
-}
+BENCH_IMPORTS_TESTS_TODAY: set[str] = set()
 
 
 def _imports_tests(path: Path) -> bool:
@@ -459,7 +456,7 @@ def test_bench_imports_only_its_row_and_no_tests():
 
 def test_a_bench_on_a_test_helper_or_the_cli_is_caught(tmp_path: Path):
     (tmp_path / "bench").mkdir()
-    (tmp_path / "bench" / "fine.py").write_text("from faea.launcher.offline_model import GoalModel\n")
+    (tmp_path / "bench" / "fine.py").write_text("from faea.launcher.offline.messages import GoalModel\n")
     (tmp_path / "bench" / "helper.py").write_text("def main():\n    from tests.launcher.hosts import offline\n")
     (tmp_path / "bench" / "cli.py").write_text("import tests\nfrom faea.cli.main import main\n")
     (tmp_path / "bench" / "mended.py").write_text("import json\n")

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.cli.claude_command import bundled_claude
-from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, offline_env
+from faea.launcher.offline.messages import FakeMessagesAPI, RecordingProxy, offline_env
 from tests.conftest import skip_unless_installed
 
 if bundled_claude() is None:

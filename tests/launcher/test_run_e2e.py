@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import AgentSettings
-from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
+from faea.launcher.offline.messages import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
 from faea.launcher.run import RunRequest, run_task
 from faea.server.replay import replay
 from faea.server.session.episode import load_episode

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from faea.agent_config import AgentSettings
-from faea.launcher.offline_model import TOOL_PREFIX, FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
+from faea.launcher.offline.messages import TOOL_PREFIX, FakeMessagesAPI, GoalModel, RecordingProxy, offline_env
 from faea.launcher.run import RunRequest, run_task
 from faea.server.replay import replay
 from faea.server.session.episode import load_episode

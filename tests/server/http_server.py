@@ -1,150 +1,30 @@
-"""A real `faea serve --transport http` in a subprocess, and MCP clients for it (shared by the HTTP tests)."""
+"""The HTTP tests' helpers: calls and token sessions on a served `faea serve --transport http`. The
+server itself and its clients (`serve_http`, `connect`...) ship in `faea.launcher.offline.served`."""
 
 from __future__ import annotations
 
 import json
-import os
-import re
-import signal
-import subprocess
-import time
-from collections.abc import AsyncIterator, Iterator
-from contextlib import asynccontextmanager, contextmanager
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import httpx2
 from mcp.client import Client
-from mcp.client.streamable_http import streamable_http_client
 
-from tests.conftest import faea_command
+from faea.launcher.offline.served import Served, bearer, connect, serve_http, view_url
+
+__all__ = [
+    "MODERN",
+    "Served",
+    "bearer",
+    "call",
+    "connect",
+    "new_token_session",
+    "ok",
+    "serve_http",
+    "solve_fake",
+    "view_url",
+]
 
 MODERN = "2026-07-28"  # the stateless protocol
-
-
-@dataclass
-class Served:
-    url: str  # http://127.0.0.1:PORT/mcp
-    port: int
-    process: subprocess.Popen[bytes]
-    log: Path
-
-    @property
-    def base(self) -> str:
-        return self.url.removesuffix("/mcp")
-
-    def stderr(self) -> str:
-        return self.log.read_text(errors="replace")
-
-    def workers(self) -> list[int]:
-        """The simulator worker processes this server runs now."""
-        found = subprocess.run(
-            ["pgrep", "-P", str(self.process.pid), "-f", "faea.server.child"], capture_output=True, text=True
-        ).stdout.split()
-        return [int(pid) for pid in found]
-
-
-@contextmanager
-def serve_http(
-    out: Path,
-    *args: str,
-    benchmark: str = "fake",
-    task: str = "pick-place",
-    env: dict[str, str] | None = None,
-    open_files: int | None = None,
-) -> Iterator[Served]:
-    """Start the server on a free port (``--port 0``: the banner says which) and stop it afterwards;
-    `open_files` caps its file descriptors (``ulimit -n``)."""
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / f"server-{time.monotonic_ns()}.log"
-    command = faea_command(
-        "serve",
-        "--benchmark",
-        benchmark,
-        "--task",
-        task,
-        "--transport",
-        "http",
-        "--port",
-        "0",
-        "--out",
-        str(out),
-        *args,
-    )
-    with open(log, "wb") as sink:
-        process = subprocess.Popen(
-            command,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=sink,
-            env={**os.environ, **(env or {})},
-            preexec_fn=None if open_files is None else lambda: _limit_files(open_files),
-        )
-    try:
-        deadline = time.monotonic() + 60
-        while not (match := re.search(r"on (http://\S+:(\d+)/mcp)", log.read_text(errors="replace"))):
-            assert process.poll() is None, f"the server exited: {log.read_text()}"
-            assert time.monotonic() < deadline, f"no banner: {log.read_text()}"
-            time.sleep(0.05)
-        url = match.group(1).replace("0.0.0.0", "127.0.0.1")
-        yield Served(url, int(match.group(2)), process, log)
-    finally:
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
-def _limit_files(count: int) -> None:
-    import resource
-
-    resource.setrlimit(resource.RLIMIT_NOFILE, (count, count))
-
-
-def view_url(served: Served) -> str:
-    """The address of the server's live view, from the login link its banner printed."""
-    deadline = time.monotonic() + 30
-    while not (match := re.search(r"view: (http://[^/\s]+/)", served.stderr())):
-        assert time.monotonic() < deadline, f"no view: line: {served.stderr()}"
-        time.sleep(0.05)
-    return match.group(1)
-
-
-def bearer(token: str | None) -> dict[str, str]:
-    return {"authorization": f"Bearer {token}"} if token else {}
-
-
-@asynccontextmanager
-async def connect(
-    url: str,
-    *,
-    token: str | None = None,
-    headers: dict[str, str] | None = None,
-    mode: str = "legacy",
-    terminate_on_close: bool = True,
-    seen: dict[str, str] | None = None,
-    max_event_bytes: int = 1 << 20,
-) -> AsyncIterator[Client]:
-    """An MCP client on `url`: the handshake protocol by default (``mode="legacy"``), or `MODERN`.
-
-    `seen` collects the ``mcp-session-id`` the server gave (to play an attacker who learnt it).
-    """
-
-    async def remember(response: httpx2.Response) -> None:
-        if seen is not None and "mcp-session-id" in response.headers:
-            seen["id"] = response.headers["mcp-session-id"]
-
-    hooks = {"response": [remember]}
-    async with httpx2.AsyncClient(headers={**bearer(token), **(headers or {})}, event_hooks=hooks, timeout=60) as http:
-        transport = streamable_http_client(
-            url, http_client=http, terminate_on_close=terminate_on_close, max_sse_event_size=max_event_bytes
-        )
-        async with Client(transport, mode=mode) as client:  # type: ignore[arg-type]
-            yield client
 
 
 async def call(client: Client, tool: str, **arguments: Any) -> tuple[bool, str]:

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.offline_model import ScriptedModel
+from faea.launcher.offline.messages import ScriptedModel
 from tests.launcher.hosts.mcp_recorder import MARK
 
 RECORDER = Path(__file__).with_name("mcp_recorder.py")

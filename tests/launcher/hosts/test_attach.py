@@ -15,10 +15,10 @@ import pytest
 
 from faea.agent_config.host_configs import merge_codex_config, merge_gemini_settings
 from faea.launcher.hosts import get_host
-from faea.launcher.offline_model import RecordingProxy
+from faea.launcher.offline.hosts import FAKES, clean_environ, host_env
+from faea.launcher.offline.messages import RecordingProxy
 from tests.conftest import faea_command
 from tests.launcher.hosts.mcp_probe import EPISODE_STEPS, TOOL_TIMEOUT_S, ProbeModel, measure, tapped
-from tests.launcher.hosts.offline import FAKES, clean_environ, host_env
 
 DOCS = Path(__file__).parents[3] / "docs" / "hosts.md"
 CODEX_ROOT = """model = "fake-model"

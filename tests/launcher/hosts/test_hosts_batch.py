@@ -9,9 +9,9 @@ import subprocess
 from contextlib import ExitStack
 from pathlib import Path
 
+from faea.launcher.offline.conversations import EachConversation
+from faea.launcher.offline.hosts import all_hosts
 from tests.conftest import faea_command
-from tests.launcher.hosts.conversations import EachConversation
-from tests.launcher.hosts.offline import all_hosts
 
 AGENTS = ["claude", "codex", "gemini"]
 

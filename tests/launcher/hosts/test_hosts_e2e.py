@@ -1,6 +1,6 @@
 """End to end, offline: the real Codex CLI and Gemini CLI (the project's pinned installs) run through
 `faea run`'s code path with our server attached, against a local fake of each one's model API that
-speaks its wire format, streamed as it streams (`fake_responses`, `fake_gemini`). Each CLI runs under
+speaks its wire format, streamed as it streams (`faea.launcher.offline.responses`, `.gemini`). Each CLI runs under
 strace: every address it or its children connect or send to is read back, and none is off the machine.
 The only mock is the model, which cannot run here."""
 
@@ -13,14 +13,7 @@ from pathlib import Path
 import pytest
 
 from faea.agent_config import SIM_TOOLS, AgentSettings
-from faea.launcher.offline_model import NOT_FOUND, GoalModel, RecordingProxy, ScriptedModel
-from faea.launcher.run import RunRequest
-from faea.server.replay import replay
-from faea.server.session.episode import load_episode
-from faea.server.worker.pool import WorkerPool
-from tests.conftest import faea_command
-from tests.launcher.hosts.network import TRACED, off_machine
-from tests.launcher.hosts.offline import (
+from faea.launcher.offline.hosts import (
     FAKES,
     MODEL_PATHS,
     clean_environ,
@@ -28,6 +21,13 @@ from tests.launcher.hosts.offline import (
     leftover_processes,
     run_offline,
 )
+from faea.launcher.offline.messages import NOT_FOUND, GoalModel, RecordingProxy, ScriptedModel
+from faea.launcher.offline.network import TRACED, off_machine
+from faea.launcher.run import RunRequest
+from faea.server.replay import replay
+from faea.server.session.episode import load_episode
+from faea.server.worker.pool import WorkerPool
+from tests.conftest import faea_command
 
 pytestmark = pytest.mark.anyio
 HOSTS = ["codex", "gemini"]

@@ -6,12 +6,7 @@ test says otherwise (`credential=False`, or its own ``authorization`` header).""
 
 from __future__ import annotations
 
-import contextlib
-import http.client
 import json
-import queue
-import socket
-import threading
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -23,6 +18,7 @@ from typing import Any
 import anyio
 from mcp.client import Client
 
+from faea.launcher.offline.events import EventStream as SessionEvents
 from faea.server.live.access import login_link, published_key
 from faea.server.mcp.server import build_server
 from faea.server.session.registry import SessionRegistry
@@ -88,43 +84,11 @@ async def fetch(
     return await anyio.to_thread.run_sync(lambda: request(url, body, headers, credential))
 
 
-class EventStream:
-    """The session's server-sent events, read in a thread into a queue (what an open page does)."""
+class EventStream(SessionEvents):
+    """A session's events with the operator's credential unless `headers` say otherwise."""
 
     def __init__(self, url: str, headers: dict[str, str] | None = None) -> None:
-        self.events: queue.Queue[dict[str, Any]] = queue.Queue()
-        parts = urllib.parse.urlsplit(url)
-        self._connection = http.client.HTTPConnection(parts.hostname, parts.port, timeout=60)
-        self._connection.request("GET", parts.path, headers=operator(url) if headers is None else headers)
-        self._response = self._connection.getresponse()
-        assert self._response.status == 200, self._response.read()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        try:
-            for line in self._response:
-                if line.startswith(b"data:"):
-                    self.events.put(json.loads(line[5:]))
-        except (OSError, ValueError, AttributeError):  # the page left (`close`)
-            return
-
-    async def next(self, kind: str, timeout: float = 30.0) -> dict[str, Any]:
-        """The next event of `kind` (others are skipped)."""
-        with anyio.fail_after(timeout):
-            while True:
-                try:
-                    event = self.events.get_nowait()
-                except queue.Empty:
-                    await anyio.sleep(0.02)
-                    continue
-                if event["type"] == kind:
-                    return event
-
-    def close(self) -> None:
-        """Leave the page: the connection goes at once (a blocked read is woken, not waited for)."""
-        with contextlib.suppress(OSError):
-            self._connection.sock.shutdown(socket.SHUT_RDWR)
-        self._connection.close()
+        super().__init__(url, operator(url) if headers is None else headers)
 
 
 async def watch(url: str) -> EventStream:

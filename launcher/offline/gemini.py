@@ -1,6 +1,6 @@
 """A local stand-in for the Gemini API (what the Gemini CLI speaks): ``POST /v1beta/models/M:streamGenerateContent?alt=sse``.
 
-As `tests.launcher.hosts.fake_responses` does for Codex, it puts an Anthropic-speaking policy behind
+As `faea.launcher.offline.responses` does for Codex, it puts an Anthropic-speaking policy behind
 the CLI's own wire format: the request's ``functionDeclarations`` (``mcp_sim_<tool>``) become tools
 named ``mcp__sim__<tool>``, its ``functionCall`` / ``functionResponse`` parts become tool-use and
 tool-result blocks, and the policy's answer goes back as server-sent events, one
@@ -15,8 +15,8 @@ import json
 import re
 from typing import Any
 
-from faea.launcher.offline_model import NOT_FOUND
-from tests.launcher.hosts.fake_api import FakeModelAPI
+from faea.launcher.offline.api import FakeModelAPI
+from faea.launcher.offline.messages import NOT_FOUND
 
 USAGE = {"promptTokenCount": 100, "candidatesTokenCount": 20, "totalTokenCount": 120}
 _UNTRUSTED = re.compile(r"^<untrusted_context>\n?(.*?)\n?</untrusted_context>$", re.S)

@@ -15,12 +15,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from faea.launcher.offline_model import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
+from faea.launcher.offline.gemini import FakeGeminiAPI
+from faea.launcher.offline.messages import FakeMessagesAPI, RecordingProxy, ScriptedModel, offline_env
+from faea.launcher.offline.network import off_machine, traced_hosts
+from faea.launcher.offline.responses import FakeResponsesAPI
 from faea.launcher.run import RunRequest, run_task
 from faea.server.worker.pool import WorkerPool
-from tests.launcher.hosts.fake_gemini import FakeGeminiAPI
-from tests.launcher.hosts.fake_responses import FakeResponsesAPI
-from tests.launcher.hosts.network import off_machine, traced_hosts
 
 FAKES = {"claude": FakeMessagesAPI, "codex": FakeResponsesAPI, "gemini": FakeGeminiAPI}
 # The only POST each host's CLI may send: its model API.

@@ -1,6 +1,6 @@
 """A local stand-in for OpenAI's Responses API (what the Codex CLI speaks), streamed as SSE.
 
-The "model" is one of the Anthropic-speaking policies of `faea.launcher.offline_model` (a scripted
+The "model" is one of the Anthropic-speaking policies of `faea.launcher.offline.messages` (a scripted
 strategy, or `GoalModel`): each request is translated into the Messages API's shape (tools named
 ``mcp__sim__<tool>``, tool calls and results as content blocks), the policy answers in content blocks,
 and those go back as Responses API output items: ``response.created``, then per item
@@ -17,8 +17,8 @@ import re
 import time
 from typing import Any
 
-from faea.launcher.offline_model import NOT_FOUND
-from tests.launcher.hosts.fake_api import FakeModelAPI
+from faea.launcher.offline.api import FakeModelAPI
+from faea.launcher.offline.messages import NOT_FOUND
 
 USAGE = {"input_tokens": 100, "output_tokens": 20}
 _WALL_TIME = re.compile(r"^Wall time: [0-9.]+ seconds\nOutput:\n", re.S)

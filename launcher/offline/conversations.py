@@ -12,7 +12,7 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from faea.launcher.offline_model import ScriptedModel
+from faea.launcher.offline.messages import ScriptedModel
 
 _TASK = re.compile(r"\((\w+) task `([^`]+)`\)")
 

@@ -9,7 +9,7 @@ import json
 from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from faea.launcher.offline_model import LocalServer, ScriptedModel, refuse
+from faea.launcher.offline.messages import LocalServer, ScriptedModel, refuse
 
 
 class FakeModelAPI(LocalServer):
