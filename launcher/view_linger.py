@@ -137,6 +137,9 @@ class LingeringView(NoView):
         from faea.server.live.access import published_key
         from faea.server.live.web import ViewServer, view_app
 
+        # Whether the run was over before the folder is read, not after: a run that ends while it is read
+        # leaves a view without its last films, read again below.
+        read_again = not self._over.is_set()
         latest = Latest(FolderView(self.folder))
         views = [latest.view]
         app = view_app(latest, lambda: self.port, overview=latest.overview, files=latest.file, replay=latest.replay)
@@ -149,7 +152,6 @@ class LingeringView(NoView):
             async with anyio.create_task_group() as tasks:
                 tasks.start_soon(lambda: server.serve(announce=False))
                 self._serving.set()
-                read_again = not self._over.is_set()  # taken over while the launcher still verifies the run
                 while not self._stop.is_set():
                     if read_again and self._over.is_set():  # the run is over: its films are written now
                         read_again, latest.view = False, FolderView(self.folder)

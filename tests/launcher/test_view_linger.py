@@ -17,7 +17,7 @@ from mcp.client.stdio import StdioServerParameters
 from faea.agent_config import serve_args
 from faea.launcher.view_linger import LingeringView
 from tests.cli.test_view_commands import CONTRAST
-from tests.conftest import call_ok
+from tests.conftest import call_ok, connect, session_dir
 from tests.server.live.test_page import Page, browser
 from tests.server.live.viewing import browser_link, fetch
 
@@ -61,3 +61,38 @@ async def test_an_open_page_follows_the_run_into_its_folder(tmp_path: Path):
     finally:
         keeper.stop()
         await anyio.to_thread.run_sync(driver.quit)
+
+
+async def test_a_run_that_ends_while_its_folder_is_read_is_read_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """The hand-over reads the folder when it takes the port; a run that ends during that read must not
+    leave the page without what the run wrote last (its films): the folder is read once more."""
+    from faea.launcher import view_folder
+
+    async with connect(tmp_path / "runs") as client:
+        await call_ok(client, "reset", seed=0)
+    folder = session_dir(tmp_path / "runs")
+
+    class Keeper(LingeringView):
+        async def _main(self) -> None:  # the test serves, not the hand-over's own wait for the port
+            return None
+
+    keeper = Keeper(_free_port(), folder, seconds=120)
+    reads: list[Path] = []
+
+    class EndsDuringTheFirstRead(view_folder.FolderView):
+        def __init__(self, path: Path) -> None:
+            super().__init__(path)
+            reads.append(path)
+            keeper._over.set()  # the run ended while the folder was being read
+
+    monkeypatch.setattr(view_folder, "FolderView", EndsDuringTheFirstRead)
+    with socket.socket() as listener:
+        listener.bind(("127.0.0.1", keeper.port))
+        listener.listen()
+        async with anyio.create_task_group() as tasks:
+            tasks.start_soon(keeper._serve, listener)
+            with anyio.fail_after(10):
+                while len(reads) < 2:
+                    await anyio.sleep(0.05)
+            keeper._stop.set()
+    assert reads == [folder, folder]
