@@ -46,7 +46,13 @@ def host_env(host: str, home: Path, api: Any, proxy: RecordingProxy | None = Non
             "CODEX_HOME": str(home / "codex"),
             "HOME": str(home),
         }
-    return {"GOOGLE_GEMINI_BASE_URL": api.url, "GEMINI_API_KEY": "offline-test-key", "HOME": str(home)}
+    (home / "tmp").mkdir(exist_ok=True)  # the CLI's error reports (gemini-client-error-*.json) stay in its home
+    return {
+        "GOOGLE_GEMINI_BASE_URL": api.url,
+        "GEMINI_API_KEY": "offline-test-key",
+        "HOME": str(home),
+        "TMPDIR": str(home / "tmp"),
+    }
 
 
 def all_hosts(
