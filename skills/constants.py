@@ -50,6 +50,9 @@ SHORT_LIFT = 0.03  # a grab checks its hold after rising only this much (a tight
 HELD_RISE_SHORT_LIFT = 0.6 * SHORT_LIFT  # ... and an object whose top rose this much with the hand is held
 HELD_RAISED = 0.01  # an object raised this much off where it rested at reset, at the hand, is in it
 HELD_REACH = 0.05  # ... at the hand: its box centre within its largest half-extent plus this of the hand
+# Fingers that read closed on nothing may still hold a part thinner than the margin (a bowl's rim, a
+# wire handle): an object whose top went this far up with the hand, at the hand, is in it all the same.
+HELD_RISE_FINGERS_CLOSED = 0.05
 
 # --- letting go ------------------------------------------------------------------------------
 # The fingers open with the carried object's bottom this far above where it goes. Onto a support

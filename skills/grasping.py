@@ -16,7 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from faea.skills.constants import EMPTY_MARGIN, FINGER_DEPTH, FINGER_REACH, GRIP_WIDTH, HELD_REACH
+from faea.skills.constants import (
+    EMPTY_MARGIN,
+    FINGER_DEPTH,
+    FINGER_REACH,
+    GRIP_WIDTH,
+    HELD_REACH,
+    HELD_RISE_FINGERS_CLOSED,
+)
 from faea.skills.world import World, unit, wrap, yaw_of
 
 RIM_INSET = 0.012  # a rim grasp closes this far inside the outer edge (a bowl's wall is ~5 mm thick)
@@ -264,13 +271,14 @@ def fingers_blocked(world: World, name: str, point: np.ndarray, yaw: float) -> i
 
 def held(world: World, name: str, rested_top: float, rise: float) -> bool:
     """Whether the hand holds the object: what the state says, where it says it (``is_grasped``); else
-    the fingers stopped on something (a reading `EMPTY_MARGIN` over the closed-empty one), the object's
-    box is at the hand, and its top rose more than `rise` above `rested_top` (a bar held by one end
-    rises only there)."""
+    the object's box is at the hand and its top rose more than `rise` above `rested_top` (a bar held by
+    one end rises only there) — with fingers that read closed on nothing (within `EMPTY_MARGIN` of the
+    closed-empty reading), more than `HELD_RISE_FINGERS_CLOSED` (what they hold is thinner than that
+    margin: a bowl's rim)."""
     if "is_grasped" in world.state:
         return bool(world.state["is_grasped"])
-    if closed_on_nothing(world):
-        return False
+    if closed_on_nothing(world):  # ... unless it went up with the hand all the same (a thin rim)
+        rise = max(rise, HELD_RISE_FINGERS_CLOSED)
     box = world.box(name)
     near = float(np.linalg.norm(box.center - world.hand)) <= float(np.max(box.half)) + HELD_REACH
     return near and box.top - rested_top > rise

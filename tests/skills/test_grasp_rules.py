@@ -1,6 +1,7 @@
 """Grasp and lift rules of the scripted agent (skills/grasping.py, clearing.py) on
 hand-built LIBERO worlds, with no simulator: a can too wide to hold across is held on a chord, and an
-object under an open drawer is lifted out from under it before it goes up."""
+object under an open drawer is lifted out from under it before it goes up; a bowl held by its thin rim
+is held though the fingers read closed."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import numpy as np
 import pytest
 
 from faea.skills.clearing import UNDER_RISE, way_out
-from faea.skills.constants import CLOSED
-from faea.skills.grasping import CHORD_GAP, PAD_HALF, plan_grasp
+from faea.skills.constants import CLOSED, HELD_RISE_FULL_LIFT
+from faea.skills.grasping import CHORD_GAP, PAD_HALF, held, plan_grasp
 from faea.skills.pick_place import Pick
 from faea.skills.world import World
 from tests.skills.test_strategy_rules import libero_world
@@ -107,3 +108,33 @@ def test_the_pick_of_a_bowl_under_a_drawer_rises_a_little_slides_out_then_lifts(
     assert rise[2] == pytest.approx(start[2] + UNDER_RISE, abs=1e-3) and np.allclose(rise[:2], start[:2], atol=1e-3)
     assert slide[2] == pytest.approx(rise[2], abs=1e-3) and slide[0] < start[0] - 0.05
     assert lift[2] > rise[2] + 0.05 and np.allclose(lift[:2], slide[:2], atol=1e-3)
+
+
+BOWL = {"objects": {"bowl_1": {"size": [0.054, 0.054, 0.025], "center": [0.0, 0.0, 0.027]}}}
+
+
+@pytest.mark.parametrize(
+    "bowl_z, gripper, held_now",
+    [
+        (1.26, 0.003, True),  # closed to one resolution over empty on its rim, 36 cm up with the hand: held
+        (1.26, 0.03, True),  # across something thicker: held
+        (0.92, 0.003, False),  # closed on nothing, the bowl 2 cm up (nudged, not lifted): not held
+        (0.92, 0.03, True),  # ... the fingers on something, 2 cm up: held
+        (0.90, 0.03, False),  # where it rested: not held, whatever the fingers read
+    ],
+)
+def test_a_bowl_held_by_its_thin_rim_is_held_though_the_fingers_read_closed(
+    bowl_z: float, gripper: float, held_now: bool
+):
+    """A bowl's rim is thinner than the margin over the fingers' closed-empty reading: the fingers read
+    closed, yet the bowl went up with the hand; a small rise with fingers closed stays a miss."""
+    rested = libero_world({"bowl_1_pos": [-0.1, 0.08, 0.9], "bowl_1_rpy": [0.0, 0.0, 90.0]}, BOWL)
+    rested_top = rested.box("bowl_1").top
+    hand_z = bowl_z + 0.06
+    lifted = libero_world(
+        {"bowl_1_pos": [-0.1, 0.08, bowl_z], "bowl_1_rpy": [15.0, 0.0, 90.0], "hand_pos": [-0.14, 0.08, hand_z]}
+        | {"gripper_opening": gripper},
+        BOWL,
+        gripper_closed_empty=0.002,
+    )
+    assert held(lifted, "bowl_1", rested_top, HELD_RISE_FULL_LIFT) is held_now
