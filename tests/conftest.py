@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -15,6 +16,12 @@ from mcp.client import Client
 from faea.launcher.offline.served import faea_command as faea_command  # re-exported: the tests run the CLI with it
 from faea.server.mcp.server import build_server
 from faea.server.session.session import ServerConfig
+
+# A suite started in the background by a non-interactive shell (`make test &`) inherits SIGINT ignored,
+# and so would every faea it starts: the Ctrl-C tests would send a signal no one hears. A handler,
+# unlike SIG_IGN, is not inherited across exec, so with one set here every child starts with the default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

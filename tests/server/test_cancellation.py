@@ -178,7 +178,7 @@ def test_a_client_that_leaves_mid_step_leaves_the_step_logged_with_what_it_ran(t
 async def test_a_cancelled_skill_stops_at_its_next_control_step_and_counts(tmp_path: Path):
     async with stdio(tmp_path, "fake", "slow", "--tools", "skills") as client:  # 20 ms per control step
         await ok(client, "reset")
-        with anyio.move_on_after(1.0) as waited:
+        with anyio.move_on_after(0.5) as waited:  # a pick here runs 44 control steps at least: 0.88 s
             await client.call_tool("pick", {"object": "cube"})
         assert waited.cancelled_caught, "the skill finished before it could be cancelled"
         obs = await ok(client, "get_obs")

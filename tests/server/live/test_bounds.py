@@ -185,7 +185,7 @@ async def _skill_ended_by_the_operator(client: Any, url: str, skill: str, argume
 
     async with anyio.create_task_group() as tasks:
         tasks.start_soon(run)
-        await anyio.sleep(1.0)
+        await anyio.sleep(0.5)  # a pick on the slow fake task runs 44 control steps at least: 0.88 s
         assert "result" not in outcome, "the skill finished before the operator could end the try"
         assert (await fetch(url + "api/sessions/current/end-try", {}))[0] == 200
     result = outcome["result"]
