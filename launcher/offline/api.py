@@ -6,10 +6,9 @@ its subclass (`answer`)."""
 from __future__ import annotations
 
 import json
-from http.server import BaseHTTPRequestHandler
 from typing import Any
 
-from faea.launcher.offline.messages import LocalServer, ScriptedModel, refuse
+from faea.launcher.offline.messages import LocalServer, QuietHandler, ScriptedModel, refuse
 
 
 class FakeModelAPI(LocalServer):
@@ -19,10 +18,7 @@ class FakeModelAPI(LocalServer):
         self.bodies: list[dict[str, Any]] = []
         api = self
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
-
+        class Handler(QuietHandler):
             def do_GET(self) -> None:
                 api.paths.append(f"GET {self.path}")
                 self.send_response(404)

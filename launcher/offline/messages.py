@@ -118,6 +118,13 @@ def _sse(event: str, data: dict[str, Any]) -> bytes:
     return f"event: {event}\ndata: {json.dumps(data)}\n\n".encode()
 
 
+class QuietHandler(BaseHTTPRequestHandler):
+    """A request handler that writes no access log (the stand-ins record what they are asked instead)."""
+
+    def log_message(self, *args: Any) -> None:
+        pass
+
+
 class LocalServer:
     """A threaded HTTP server on a free 127.0.0.1 port, running while used as a context manager."""
 
@@ -142,10 +149,7 @@ class FakeMessagesAPI(LocalServer):
         self.paths: list[str] = []
         api = self
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
-
+        class Handler(QuietHandler):
             def do_HEAD(self) -> None:
                 api.paths.append(f"HEAD {self.path}")
                 self.send_response(200)
@@ -218,10 +222,7 @@ class RecordingProxy(LocalServer):
         self.attempts: list[str] = []
         proxy = self
 
-        class Handler(BaseHTTPRequestHandler):
-            def log_message(self, *args: Any) -> None:
-                pass
-
+        class Handler(QuietHandler):
             def _refuse(self) -> None:
                 proxy.attempts.append(f"{self.command} {self.path}")
                 self.send_response(403)

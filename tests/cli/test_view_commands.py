@@ -319,9 +319,9 @@ async def test_faea_run_view_linger_answers_after_the_run(tmp_path: Path):
         assert link.startswith(f"{url}login?code=") and over[0].rstrip().endswith("for 120 s")
         status, listing = await fetch(url + "api/sessions")
         assert status == 200 and [s["live"] for s in listing["sessions"]] == [False], f"finished? {listing}"
-        # The folder is read again once the run is over: its failed try's film shows (slow on a loaded machine).
+        # The folder is read again once the run is over: its failed try's film shows.
         videos: list[dict] = []
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 30
         while not any(v["url"].endswith("/videos/try-1.mp4") for v in videos):
             assert time.monotonic() < deadline, f"no film of try 1 in the view: {videos}; stderr: {''.join(lines)}"
             await anyio.sleep(0.2)
@@ -330,7 +330,7 @@ async def test_faea_run_view_linger_answers_after_the_run(tmp_path: Path):
         assert refused.returncode == 2, refused.stderr
         assert "this session has finished: it can be watched, not steered" in refused.stderr
         process.send_signal(signal.SIGINT)  # Ctrl-C ends the linger: the run's own exit status
-        assert process.wait(timeout=60) == 1, "".join(lines)
+        assert process.wait(timeout=30) == 1, "".join(lines)
         assert process.stdout is not None and json.loads(process.stdout.read())["success"] is False
     finally:
         if process.poll() is None:
