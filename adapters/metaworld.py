@@ -35,6 +35,9 @@ from faea.adapters.base import (
 from faea.adapters.metaworld_goals import goal_region, loose, stated_goal
 from faea.adapters.mujoco_geometry import (
     body_box,
+    joint_entry,
+    moving_joint,
+    nearest_geom,
     part_box,
     robot_contact_forces,
     robot_contacts,
@@ -234,6 +237,7 @@ class MetaWorldAdapter(MujocoCameras):
         self._previous = self._obs  # at rest: no motion yet
         self._last_hand = self._obs[:3].copy()
         self._success = False
+        self._joints = self._fixed_joints()
 
     def apply(self, action: Action) -> StepInfo:
         hand = self._obs[:3]
@@ -298,6 +302,27 @@ class MetaWorldAdapter(MujocoCameras):
             "robot": "sawyer",
         }
 
+    def _points(self) -> dict[str, np.ndarray]:
+        """The points the observation reports, by object name (a second object only where there is one)."""
+        points = {"object": self._obs[4:7]}
+        if self._has_second_object():
+            points["object2"] = self._obs[11:14]
+        return points
+
+    def _fixed_joints(self) -> dict[str, tuple[str, int]]:
+        """``<object>_joint`` -> (the object, the hinge or slide joint that moves the part its point lies on),
+        for each reported object a joint holds (a lever, a door's lock, a button, a nail), none for a loose one."""
+        model, data = self._env.model, self._env.data
+        found = {}
+        for name, point in self._points().items():
+            if name == "object" and loose(self.task.id):
+                continue
+            geom = nearest_geom(model, data, point, self._robot)
+            joint = None if geom is None else moving_joint(model, int(model.geom_bodyid[geom]))
+            if joint is not None:
+                found[f"{name}_joint"] = (name, joint)
+        return found
+
     def _has_second_object(self) -> bool:
         return bool(np.any(self._obs[11:18] != 0.0))  # MetaWorld pads a missing second object with zeros
 
@@ -318,10 +343,14 @@ class MetaWorldAdapter(MujocoCameras):
             if np.any(obs[14:18]):
                 state["object2_rpy"] = self._rpy(obs[14:18])
         state["goal_pos"] = rounded(self._env._target_pos)
+        qpos, addresses = self._env.data.qpos, self._env.model.jnt_qposadr
+        for name, (_, joint) in self._joints.items():
+            state[f"{name}_qpos"] = rounded(qpos[addresses[joint]])
         return state
 
     def scene(self) -> dict[str, Any]:
-        """The object (and a second one) with its box, the goal as a region, and the task's goal (`metaworld_goals`)."""
+        """The object (and a second one) with its box, the goal as a region, the joints that hold a fixed object's
+        part (a hinge's axis and anchor: what a lever or a lock turns about), and the task's goal (`metaworld_goals`)."""
         model, data = self._env.model, self._env.data
         # A loose object: its body's box, at the point reported (a nut's handle); a point on a fixture: its part's.
         body = self._object_body() if loose(self.task.id) else None
@@ -332,7 +361,13 @@ class MetaWorldAdapter(MujocoCameras):
             if model.body(body).name == "wall":
                 objects["wall"] = {**body_box(model, body, data), "pos": rounded(data.xpos[body]),
                                    "rpy": rpy(data.xmat[body].reshape(3, 3))}  # fmt: skip
-        geometry = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
+        geometry: dict[str, Any] = {"objects": objects, "regions": {"goal": goal_region(self.task.id)}}
+        points = self._points()
+        if self._joints:
+            geometry["joints"] = {
+                name: joint_entry(model, data, joint, owner, points[owner])
+                for name, (owner, joint) in self._joints.items()
+            }
         return {"geometry": geometry, "goal": stated_goal(self.task.id)}
 
     def _part_box(self, point: np.ndarray, quat: np.ndarray, body: int | None = None) -> dict[str, Any]:

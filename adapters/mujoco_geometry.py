@@ -61,8 +61,17 @@ def body_box(model: Any, root: int, data: Any = None) -> dict[str, Any]:
 def part_box(model: Any, data: Any, point: Any, rotation: Any, skip: set[int]) -> dict[str, Any]:
     """``{"size", "center"}`` of the part a point lies on (a handle, a button, a plate: the geom nearest the
     point, of a body not in `skip`), in the frame at `point` with `rotation` (metres)."""
+    geom = nearest_geom(model, data, point, skip)
+    if geom is None:
+        return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
+    return _box_in_frame(_geom_corners_world(model, data, geom), np.asarray(point, dtype=np.float64), rotation)
+
+
+def nearest_geom(model: Any, data: Any, point: Any, skip: set[int]) -> int | None:
+    """The colliding geom nearest `point` (its box's distance; the smaller of two that hold it) of a body
+    not in `skip`."""
     point = np.asarray(point, dtype=np.float64)
-    best: tuple[float, float, np.ndarray] | None = None
+    best: tuple[float, float, int] | None = None
     for geom in range(model.ngeom):
         if int(model.geom_bodyid[geom]) in skip or (
             model.geom_contype[geom] == 0 and model.geom_conaffinity[geom] == 0
@@ -73,10 +82,41 @@ def part_box(model: Any, data: Any, point: Any, rotation: Any, skip: set[int]) -
         gap = float(np.linalg.norm(np.maximum(0.0, np.maximum(low - point, point - high))))
         volume = float(np.prod(high - low))
         if best is None or (gap, volume) < (best[0], best[1]):
-            best = (gap, volume, corners)
-    if best is None:
-        return {"size": [0.0, 0.0, 0.0], "center": [0.0, 0.0, 0.0]}
-    return _box_in_frame(best[2], point, rotation)
+            best = (gap, volume, geom)
+    return None if best is None else best[2]
+
+
+def moving_joint(model: Any, body: int) -> int | None:
+    """The hinge or slide joint nearest above `body` in the tree (what moves a fixture's part), if any: none
+    for a loose body, nor for one that several joints move (a plate that slides both ways is not on one axis)."""
+    import mujoco
+
+    movable = (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)
+    while body > 0:
+        joints = [j for j in range(model.njnt) if int(model.jnt_bodyid[j]) == body]
+        if any(model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE for j in joints):
+            return None  # a loose body: nothing holds it
+        hinged = [j for j in joints if model.jnt_type[j] in movable]
+        if hinged:
+            return hinged[0] if len(hinged) == 1 else None
+        body = int(model.body_parentid[body])
+    return None
+
+
+def joint_entry(model: Any, data: Any, joint: int, owner: str, handle: Any) -> dict[str, Any]:
+    """A joint as reset's geometry lists it (`faea.contract.results.JointGeometry`): whose it is, its
+    kind, range, world axis (a hinge's anchor too) and the point a goal tests on it (`handle`)."""
+    import mujoco
+
+    slide = model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE
+    entry: dict[str, Any] = {"of": owner, "type": "slide" if slide else "hinge", "unit": "m" if slide else "rad"}
+    if model.jnt_limited[joint]:
+        entry["range"] = rounded(model.jnt_range[joint])
+    entry["axis"] = rounded(data.xaxis[joint])  # slide: +qpos moves along it; hinge: +qpos turns about it
+    if not slide:
+        entry["anchor"] = rounded(data.xanchor[joint])
+    entry["handle_pos"] = rounded(handle)
+    return entry
 
 
 def subtree_box_at(model: Any, data: Any, root: int, point: Any, rotation: Any) -> dict[str, Any]:

@@ -11,8 +11,12 @@ against the code without it, interleaved call by call so that both share the mac
   worker processes): one as shipped, one whose folder writes only what it wrote before (episode.json
   when a try succeeds). Reported: time per step call, and disk per try.
 
+* the rewrite itself as a try grows: the episode of a try of N actions written as after its N-th call,
+  its actions encoded once each as they came (`EncodedActions`, as shipped) against encoded whole
+  every time (the code before), interleaved (`--lengths`).
+
 Goals: within noise of before (a digest is well under a millisecond next to a step call of tens of
-control steps; a try's file is a few kilobytes).
+control steps; a try's file is a few kilobytes); a rewrite that does not grow with the try.
 
     .venv/bin/python bench/episode_cost.py [--benchmarks metaworld libero] [--calls 30] [--steps 20]
 """
@@ -35,11 +39,14 @@ from mcp.client import Client
 sys.path.insert(0, str(Path(__file__).parent))
 from common import save
 
+from faea.adapters.base import ActionSpec
 from faea.adapters.driver import Segment
 from faea.server import protocol
 from faea.server.child import simulation
 from faea.server.child.state_digest import state_digest
+from faea.server.files import write_json, write_text
 from faea.server.mcp.server import build_server
+from faea.server.session.episode import EncodedActions, episode_text, try_record
 from faea.server.session.folder import SessionFolder, success_episode
 from faea.server.session.registry import LOCAL_SESSION, SessionRegistry
 from faea.server.session.session import ServerConfig
@@ -158,13 +165,49 @@ async def _sessions(scratch: Path, benchmark: str, calls: int, steps: int) -> di
     }
 
 
+def rewrite_side(lengths: list[int], repeats: int = 40) -> dict[str, Any]:
+    """The try's episode rewritten after its N-th call: actions encoded as they came, or whole again."""
+    spec = ActionSpec(
+        frame="bench", control_hz=80.0, max_episode_steps=100_000, position_low=(0, 0, 0), position_high=(1, 1, 1)
+    )
+    action = {"target": [0.1234, 0.5678, 0.2345], "gripper": -1.0, "steps": 20}
+    rows: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as scratch:
+        path = Path(scratch) / "try-1.json"
+        for n in lengths:
+            actions = [dict(action) for _ in range(n)]
+            state = {"try": 1, "seed": 0, "outcome": "running", "ended_by": None, "success_step": None,
+                     "final_success": False, "settle_steps": 0, "actions": actions, "state_digest": "0" * 64,
+                     "state_digest_of": "sim_state", "final_state": {"hand_pos": [0.1, 0.2, 0.3]}}  # fmt: skip
+            seconds: dict[str, list[float]] = {"whole": [], "as_they_came": []}
+            for i in range(repeats):
+                for variant in ("whole", "as_they_came") if i % 2 else ("as_they_came", "whole"):
+                    encoded = EncodedActions()
+                    encoded.extend(actions[:-1])  # what the try's earlier calls encoded
+                    began = time.perf_counter()
+                    if variant == "whole":
+                        write_json(path, try_record(benchmark="b", task="t", spec=spec, try_state=state), indent=None)
+                    else:
+                        encoded.extend(actions)  # this call's action, the only one encoded now
+                        episode = try_record(benchmark="b", task="t", spec=spec, try_state=state, encoded=encoded)
+                        write_text(path, episode_text(episode, encoded))
+                    seconds[variant].append(time.perf_counter() - began)
+            medians = {k: statistics.median(v) * 1000 for k, v in seconds.items()}
+            rows[str(n)] = {**{f"{k}_ms": round(v, 3) for k, v in medians.items()},
+                            "as_they_came_over_whole": round(medians["as_they_came"] / medians["whole"], 3)}  # fmt: skip
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--benchmarks", nargs="+", default=["metaworld", "libero"], choices=list(TASKS))
     parser.add_argument("--calls", type=int, default=30, help="step calls per variant")
     parser.add_argument("--steps", type=int, default=20, help="control steps per step call")
+    parser.add_argument("--lengths", nargs="+", type=int, default=[10, 100, 500], help="actions in the try")
     args = parser.parse_args()
     report: dict[str, Any] = {"calls": args.calls, "control_steps_per_call": args.steps, "benchmarks": {}}
+    report["rewrite_by_try_length"] = rewrite_side(args.lengths)
+    print(json.dumps({"rewrite_by_try_length": report["rewrite_by_try_length"]}, indent=2), flush=True)
     for benchmark in args.benchmarks:
         row = {
             "worker": worker_side(benchmark, args.calls, args.steps),

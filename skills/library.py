@@ -14,7 +14,8 @@ its instruction's words:
 - the object: out of the hand's reach (`graspable: false` in the geometry, and outside the
   workspace), it is pushed with a tool the hand can take; a ball is struck so that it rolls to a
   target beyond the reach;
-- the fixture: its joints and their ranges (`articulation`), a latch that turns first (`doors`).
+- the fixture: its joints and their ranges (`articulation`), a latch that turns first (`doors`); a part
+  on a horizontal hinge (a lever) turned round its axis to a goal point (`swinging`).
 
 A call that cannot be played says why at once (`Failure`: an unknown name, an object not in the
 hand, a region inside a closed drawer), with no step run.
@@ -44,6 +45,7 @@ from faea.skills.motions import StandUp, Strike
 from faea.skills.pick_place import Pick, Place
 from faea.skills.pushing import Drive, Pull, Push
 from faea.skills.reaching import Reach
+from faea.skills.swinging import Swing, horizontal_hinge
 from faea.skills.targets import (
     AlignYaw,
     Point,
@@ -280,9 +282,16 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     size = np.asarray(world.objects()[name].size, dtype=float)
     if float(size.max()) <= BALL * float(size.min()) and out_of_reach(world, goal(world)):
         return _at_rest(world, Strike(name, goal, lessons=lessons), CLOSED)  # a ball rolls on to it
+    radius = world.regions()[target].radius if target in world.regions() else None
+    within = min(radius or 0.02, 0.02) / 2  # a point a joint holds: half the goal's radius, at most 1 cm
+    hinge = None if world.graspable(name) else horizontal_hinge(world, name)
+    if hinge is not None:  # a lever, a lock's latch: round its axis, not along the chord
+        return Swing(name, hinge, goal, tolerance=within)
     if _held_up(world, name) and abs(float(unit(goal(world) - world.pos(name))[2])) > VERTICAL:
-        radius = world.regions()[target].radius if target in world.regions() else None
-        return Drive(name, goal, tolerance=min(radius or 0.02, 0.02) / 2)  # a button, a handle: up or down
+        return Drive(name, goal, tolerance=within)  # a button, a handle: up or down
+    lift = _lifted_along_slide(world, name, goal) if name in lessons.grip_instead else None
+    if lift is not None:  # pushed, a handle low in its housing did not rise: gripped by its point and lifted
+        return Pull(name, lift, tolerance=within, grip_at_point=True)
     radius = _threshold(world, "horizontal_m") or _threshold(world, "distance_m")
     if not world.graspable(name) and target in world.regions():
         radius = world.regions()[target].radius or radius  # fixed to a joint: as close as the goal's radius asks
@@ -302,6 +311,21 @@ def _box_at(name: str, origin_goal: Point) -> Point:
     """Where the object's box centre is once its position (the state's, what a goal point tests) is at
     `origin_goal`: a push measures the box, and a point on a fixture (a button's face) is off its centre."""
     return lambda w: origin_goal(w) + (w.box(name).center - w.pos(name))
+
+
+def _lifted_along_slide(world: World, name: str, goal: Point) -> Point | None:
+    """For a part a vertical slide holds low (nothing under it to lift it by) whose goal is above it: the
+    point of the slide's line nearest the goal (the part goes nowhere else); else None."""
+    if world.graspable(name) or _held_up(world, name):
+        return None
+    for entry in world.joints().values():
+        if entry.of != name or entry.type != "slide" or entry.axis is None:
+            continue
+        axis = unit(np.asarray(entry.axis, dtype=float))
+        if abs(float(axis[2])) > VERTICAL and float(goal(world)[2]) > float(world.pos(name)[2]):
+            start = world.at_reset().pos(name)
+            return lambda w: start + float(np.dot(goal(w) - start, axis)) * axis
+    return None
 
 
 def _held_up(world: World, name: str) -> bool:

@@ -239,27 +239,30 @@ class Drive:
         behind = float(np.sum(np.abs(direction) * half)) + FIST
         contact = world.pos(self.name) - direction * behind
         end = contact + direction * min(DRIVE_PIECE, distance + self.tolerance)
-        segments: Chain = []
-        if float(np.linalg.norm(world.hand - contact)) > 0.02:  # not against it yet: get there first
-            segments += self._approach(world, contact, direction)
-        return [*segments, move(world.clip(end), CLOSED, 30, 0.005)]
+        return [*set_against(world, self.name, contact, direction), move(world.clip(end), CLOSED, 30, 0.005)]
 
-    def _approach(self, world: World, contact: np.ndarray, direction: np.ndarray) -> Chain:
-        high = max(float(world.hand[2]), float(contact[2]) + 0.06, world.box(self.name).top + 0.05)
-        if direction[2] < 0:  # pressing down: from straight above
-            return [
-                *rise_first(world, high, CLOSED),
-                move(world.clip(np.array([*contact[:2], high])), CLOSED, 60, 0.01),
-                move(world.clip(contact), CLOSED, 40, 0.005),
-            ]
-        toward = unit(np.array([*(world.base[:2] - contact[:2]), 0.0]))
-        front = contact + toward * FRONT  # lifting: in from the robot's side, at the height below it
+
+def set_against(world: World, name: str, contact: np.ndarray, direction: np.ndarray) -> Chain:
+    """The closed fingers to `contact`, beside a part held up by a joint, ready to move it along `direction`:
+    to press it down, from straight above; to lift it or move it sideways, in from the robot's side at
+    the contact's height (`FRONT`), clear of what the part hangs from. Nothing where they are there already."""
+    if float(np.linalg.norm(world.hand - contact)) <= 0.02:
+        return []
+    high = max(float(world.hand[2]), float(contact[2]) + 0.06, world.box(name).top + 0.05)
+    if direction[2] < -0.5:  # pressing down: from straight above
         return [
             *rise_first(world, high, CLOSED),
-            move(world.clip(np.array([*front[:2], high])), CLOSED, 60, 0.01),
-            move(world.clip(front), CLOSED, 40, 0.008),
-            move(world.clip(contact), CLOSED, 30, 0.005),
+            move(world.clip(np.array([*contact[:2], high])), CLOSED, 60, 0.01),
+            move(world.clip(contact), CLOSED, 40, 0.005),
         ]
+    toward = unit(np.array([*(world.base[:2] - contact[:2]), 0.0]))
+    front = contact + toward * FRONT
+    return [
+        *rise_first(world, high, CLOSED),
+        move(world.clip(np.array([*front[:2], high])), CLOSED, 60, 0.01),
+        move(world.clip(front), CLOSED, 40, 0.008),
+        move(world.clip(contact), CLOSED, 30, 0.005),
+    ]
 
 
 PULL_PIECE = 0.04  # a pull drags the gripped object this far along the line to its goal per call
@@ -278,6 +281,7 @@ class Pull:
     failed: Failure | None = None
     done: int = 0
     gripped: bool = False
+    grip_at_point: bool = False  # by the point reported for it (a handle's end), not its box's centre
 
     def next_move(self, world: World) -> Chain | None:
         left = to_go(self, world)
@@ -286,7 +290,7 @@ class Pull:
             return self._let_go(world, world.hand + np.array([0.0, 0.0, 0.06])) if arrived else None
         offset, distance = left
         step = offset / distance * min(PULL_PIECE, distance + self.tolerance / 2)
-        grip_at = world.box(self.name).center
+        grip_at = world.pos(self.name) if self.grip_at_point else world.box(self.name).center
         if not self.gripped:
             self.gripped = True
             above = np.array([*grip_at[:2], max(float(world.hand[2]), world.box(self.name).top + 0.06)])
@@ -295,7 +299,7 @@ class Pull:
                 move(world.clip(above), OPEN, 60, 0.01),
                 move(world.clip(grip_at), OPEN, 40, 0.006),
                 move(world.clip(grip_at), CLOSED, careful_close_steps(world.action)),
-                move(world.clip(world.hand + step), CLOSED, 30, 0.006),
+                move(world.clip(grip_at + step), CLOSED, 30, 0.006),  # on from where it was gripped
             ]
         return [move(world.clip(world.hand + step), CLOSED, 30, 0.006)]
 

@@ -49,6 +49,10 @@ class Box:
     axes: np.ndarray
     half: np.ndarray
 
+    def reach(self, direction: np.ndarray) -> float:
+        """How far the box reaches from its centre along `direction` (a unit vector)."""
+        return float(np.sum(np.abs(self.axes.T @ np.asarray(direction, dtype=float)) * self.half))
+
     def corners(self) -> np.ndarray:
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
         return self.center + (signs * self.half) @ self.axes.T
@@ -249,5 +253,4 @@ class World:
 
 def reach_along(world: World, name: str, direction: np.ndarray) -> float:
     """How far the object's box reaches from its centre along a horizontal direction."""
-    box = world.box(name)
-    return float(sum(abs(h * np.dot(box.axes[:, i], direction)) for i, h in enumerate(box.half)))
+    return world.box(name).reach(direction)

@@ -33,9 +33,9 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.base import ActionSpec
-from faea.server.files import write_json
+from faea.server.files import write_json, write_text
 from faea.server.session.calllog import CallLog
-from faea.server.session.episode import episode_record, try_record
+from faea.server.session.episode import episode_record, episode_text, try_record
 from faea.server.session.tries import Try
 
 EARLY_CALLS_KEPT = 100
@@ -126,9 +126,11 @@ class SessionFolder:
             spec=context.spec,
             try_state=current.record(),
             conditions=context.of_try(current.index),
+            encoded=current.encoded,
         )
         relative = f"episodes/try-{current.index}.json"
-        self.write(relative, episode, indent=None)
+        self.create()
+        write_text(self.path / relative, episode_text(episode, current.encoded))
         keys = ("try", "task", "seed", "outcome", "steps", "success_step", "actions_digest")
         self._tries[current.index] = {key: episode[key] for key in keys} | {"episode": relative}
         if succeeded:

@@ -8,6 +8,7 @@ from typing import Any
 
 from faea.adapters.driver import Segment, SegmentResult
 from faea.contract.errors import FaeaError
+from faea.server.session.episode import EncodedActions
 from faea.server.session.stepping import action_record
 
 OPERATOR_ENDED = "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
@@ -36,6 +37,7 @@ class Try:
     final_state: dict[str, Any] = field(default_factory=dict)
     final_success: bool = False
     ended_by: str | None = None  # what ended it ("reset", "the session's end", ...); None while it runs
+    encoded: EncodedActions = field(default_factory=EncodedActions)  # `actions` as its episode file holds them
 
     def movable(self) -> Try:
         """This try, for a call that moves the robot (a step, a skill); refused once the operator ended it."""
@@ -62,6 +64,7 @@ class Try:
             if result.success_at is not None and self.success_step is None:
                 self.success_step = self.steps + result.success_at
             self.steps += result.steps
+        self.encoded.extend(self.actions)
         return self.success_step is not None and self.success_step > before
 
     def reached(self, digest: str, state: dict[str, Any], success: bool) -> None:

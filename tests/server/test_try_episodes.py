@@ -196,3 +196,31 @@ async def test_a_failed_try_replays_to_the_same_final_state(benchmark: str, tmp_
         assert any("hand_pos differs by" in d for d in report["state_differences"]), report["state_differences"]
     finally:
         await pool.close()
+
+
+def test_a_tries_actions_encoded_as_they_come_are_the_same_bytes_and_digest_as_encoded_whole(tmp_path: Path):
+    # The episode is rewritten after every call from actions encoded once each (`EncodedActions`); the
+    # file and its digest must be exactly those of encoding the whole list again.
+    import numpy as np
+
+    from faea.server.files import write_json, write_text
+    from faea.server.session.episode import EncodedActions, episode_text
+
+    actions: list[dict] = []
+    encoded = EncodedActions()
+    calls = [
+        [{"target": [0.1, np.float64(0.2), 0.3], "gripper": -1.0, "steps": 12}],
+        [{"target": [0.0, 0.0, 0.1], "gripper": 1.0, "orientation": [180.0, 0.0, 90.0], "steps": 3, "cancelled": True}],
+        [
+            {"target": [1e-9, -0.0, 2.5], "gripper": 0.5, "steps": 1},
+            {"target": [0.3, 0.2, 0.1], "gripper": 1, "steps": 7},
+        ],
+    ]
+    for call in calls:
+        actions.extend(call)
+        encoded.extend(actions)
+        episode = {"format": TRY_FORMAT, "try": 1, "note": '"actions": "x"', "actions": actions, "after": [1, 2]}
+        write_json(tmp_path / "whole.json", episode, indent=None)
+        write_text(tmp_path / "encoded.json", episode_text(episode, encoded))
+        assert (tmp_path / "encoded.json").read_bytes() == (tmp_path / "whole.json").read_bytes()
+        assert encoded.digest == actions_digest(json.loads((tmp_path / "whole.json").read_text())["actions"])

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 
 from faea.contract.skills import FailureReason
 from faea.skills.carrying import Carry
@@ -63,6 +64,34 @@ def test_what_a_joint_holds_comes_toward_the_robot_gripped_and_away_pushed():
         {"drawer_handle": FIXED}, {**handle, "goal_pos": [0.0, 0.85, 0.09]}, [("At", "drawer_handle", "goal")]
     )
     assert isinstance(built(pushed, "push", object="drawer_handle", target="goal"), Push)
+
+
+def test_a_handle_low_on_an_upright_slide_is_gripped_by_its_point_and_lifted_along_the_slide():
+    # A handle sticking out of its housing near the table (nothing under it to lift it by) on a vertical
+    # slide, its goal up and 5 cm to the side of the slide's line. Once a push has failed to move it there,
+    # it is gripped at the point the state reports (its end, not its box's middle by the housing), then
+    # lifted on from there, up the line only.
+    handle = {"size": [0.04, 0.01, 0.01], "center": [-0.035, 0.0, 0.0], "graspable": False}
+    joint = {"of": "handle", "type": "slide", "unit": "m", "range": [-0.1, 0.0], "axis": [0.0, 0.0, 1.0],
+             "handle_pos": [-0.18, 0.73, 0.05]}  # fmt: skip
+    state = {"handle_pos": [-0.18, 0.73, 0.05], "goal_pos": [-0.13, 0.73, 0.17], "handle_joint_qpos": -0.1}
+    w = world(
+        {**TABLE, "max_episode_steps": 500},
+        {"objects": {"handle": handle}, "regions": {"goal": {"radius": 0.08}}, "joints": {"handle_joint": joint}},
+        {**HAND, **state},
+        goal=[("At", "handle", "goal")],
+    )
+    assert isinstance(built(w, "push", object="handle", target="goal"), Push), "pushed first, as any fixed part"
+    pushed = Lessons()
+    pushed.grip_instead.add("handle")  # ... and that push did not bring it there
+    pull = build(w, "push", {"object": "handle", "target": "goal"}, pushed)
+    assert isinstance(pull, Pull)
+    chain = pull.next_move(w)
+    assert chain is not None
+    closed_at, first_drag = np.array(chain[-2].target), np.array(chain[-1].target)
+    assert closed_at == pytest.approx([-0.18, 0.73, 0.05]), "closed on the handle's end"
+    assert first_drag[:2] == pytest.approx(closed_at[:2]) and first_drag[2] > closed_at[2], "up from there"
+    assert pull.where(w) == pytest.approx([-0.18, 0.73, 0.17]), "to the slide's point nearest the goal"
 
 
 def test_a_push_made_with_something_in_the_hand_pushes_with_it():
