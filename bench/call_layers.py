@@ -76,7 +76,7 @@ class Layers:
         assert self.worker is not None
         self.hands["worker"] = (await self.worker.call(protocol.Reset(0), timeout=60)).state["hand_pos"]
         for layer, session in self.sessions.items():
-            self.hands[layer] = (await session.reset(None, None))["state"]["hand_pos"]
+            self.hands[layer] = (await session.reset(None, None)).state["hand_pos"]
 
     def run_direct(self, i: int) -> float:
         if self.direct_steps + STEPS > RESET_EVERY * STEPS:  # it runs a segment beside every layer's
@@ -104,7 +104,7 @@ class Layers:
             result = await session.step([Segment(target=target, gripper=-1.0, max_steps=STEPS)])
             if layer == "logged":
                 session.record_call("step", {"target": target}, "{}", time.perf_counter() - started, None)
-            state = result["state"]
+            state = result.state
         elapsed = time.perf_counter() - started
         self.hands[layer] = state["hand_pos"]
         return elapsed

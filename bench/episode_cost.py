@@ -46,10 +46,11 @@ from faea.server.child import simulation
 from faea.server.child.state_digest import state_digest
 from faea.server.files import write_json, write_text
 from faea.server.mcp.server import build_server
-from faea.server.session.episode import EncodedActions, episode_text, try_record
+from faea.server.session.episode import try_record
 from faea.server.session.folder import SessionFolder, success_episode
 from faea.server.session.registry import LOCAL_SESSION, SessionRegistry
 from faea.server.session.session import ServerConfig
+from faea.server.session.try_file import EncodedActions, episode_text
 
 TASKS = {"metaworld": "pick-place-v3", "libero": "libero_object/0", "robosuite": "Lift", "maniskill": "PickCube-v1"}
 
@@ -189,7 +190,7 @@ def rewrite_side(lengths: list[int], repeats: int = 40) -> dict[str, Any]:
                         write_json(path, try_record(benchmark="b", task="t", spec=spec, try_state=state), indent=None)
                     else:
                         encoded.extend(actions)  # this call's action, the only one encoded now
-                        episode = try_record(benchmark="b", task="t", spec=spec, try_state=state, encoded=encoded)
+                        episode = try_record(benchmark="b", task="t", spec=spec, try_state=state, digest=encoded.digest)
                         write_text(path, episode_text(episode, encoded))
                     seconds[variant].append(time.perf_counter() - began)
             medians = {k: statistics.median(v) * 1000 for k, v in seconds.items()}

@@ -15,7 +15,8 @@ its instruction's words:
   workspace), it is pushed with a tool the hand can take; a ball is struck so that it rolls to a
   target beyond the reach;
 - the fixture: its joints and their ranges (`articulation`), a latch that turns first (`doors`); a part
-  on a horizontal hinge (a lever) turned round its axis to a goal point (`swinging`).
+  a joint holds moved the way the joint lets it (`jointed`): round a horizontal hinge (a lock's latch),
+  up an upright slide (a handle low in its housing, once a push did not move it).
 
 A call that cannot be played says why at once (`Failure`: an unknown name, an object not in the
 hand, a region inside a closed drawer), with no step run.
@@ -40,12 +41,12 @@ from faea.skills.failure import Failure
 from faea.skills.grasping import held, palm_clear
 from faea.skills.handling import PUSH_CLEAR, Grab, Hold
 from faea.skills.insertion import HANDLE_PAD, ToolPush, insertion, insertion_grasp, is_post, ring_fit
+from faea.skills.jointed import VERTICAL, Swing, held_up, horizontal_hinge, lifted_along_slide
 from faea.skills.lessons import Lessons
 from faea.skills.motions import StandUp, Strike
 from faea.skills.pick_place import Pick, Place
 from faea.skills.pushing import Drive, Pull, Push
 from faea.skills.reaching import Reach
-from faea.skills.swinging import Swing, horizontal_hinge
 from faea.skills.targets import (
     AlignYaw,
     Point,
@@ -69,7 +70,6 @@ TOWARD = {"open": "open", "close": "closed", "turn_on": "on", "turn_off": "off"}
 BALL = 1.15  # an object no longer this many times than its shortest side, every way, is a ball (it rolls)
 TOOL = 2.5  # an object this many times longer than wide can push what the hand does not reach
 PULLED = 0.7  # a goal this much toward the robot from an object fixed to a joint: it is gripped and pulled
-VERTICAL = 0.7  # a goal this steeply above or below an object held up by a joint: pressed or lifted to it
 
 
 class Skill(Protocol):
@@ -287,9 +287,9 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     hinge = None if world.graspable(name) else horizontal_hinge(world, name)
     if hinge is not None:  # a lever, a lock's latch: round its axis, not along the chord
         return Swing(name, hinge, goal, tolerance=within)
-    if _held_up(world, name) and abs(float(unit(goal(world) - world.pos(name))[2])) > VERTICAL:
+    if held_up(world, name) and abs(float(unit(goal(world) - world.pos(name))[2])) > VERTICAL:
         return Drive(name, goal, tolerance=within)  # a button, a handle: up or down
-    lift = _lifted_along_slide(world, name, goal) if name in lessons.grip_instead else None
+    lift = lifted_along_slide(world, name, goal) if name in lessons.grip_instead else None
     if lift is not None:  # pushed, a handle low in its housing did not rise: gripped by its point and lifted
         return Pull(name, lift, tolerance=within, grip_at_point=True)
     radius = _threshold(world, "horizontal_m") or _threshold(world, "distance_m")
@@ -311,26 +311,6 @@ def _box_at(name: str, origin_goal: Point) -> Point:
     """Where the object's box centre is once its position (the state's, what a goal point tests) is at
     `origin_goal`: a push measures the box, and a point on a fixture (a button's face) is off its centre."""
     return lambda w: origin_goal(w) + (w.box(name).center - w.pos(name))
-
-
-def _lifted_along_slide(world: World, name: str, goal: Point) -> Point | None:
-    """For a part a vertical slide holds low (nothing under it to lift it by) whose goal is above it: the
-    point of the slide's line nearest the goal (the part goes nowhere else); else None."""
-    if world.graspable(name) or _held_up(world, name):
-        return None
-    for entry in world.joints().values():
-        if entry.of != name or entry.type != "slide" or entry.axis is None:
-            continue
-        axis = unit(np.asarray(entry.axis, dtype=float))
-        if abs(float(axis[2])) > VERTICAL and float(goal(world)[2]) > float(world.pos(name)[2]):
-            start = world.at_reset().pos(name)
-            return lambda w: start + float(np.dot(goal(w) - start, axis)) * axis
-    return None
-
-
-def _held_up(world: World, name: str) -> bool:
-    """Whether a not graspable object is held up by a joint: its bottom well above the lowest the hand goes."""
-    return not world.graspable(name) and world.box(name).bottom > world.support_height() + 0.02
 
 
 def _tool_push(world: World, name: str, goal: Point, lessons: Lessons) -> Skill | Failure:

@@ -44,7 +44,6 @@ from gymnasium import spaces
 from pydantic import ValidationError
 
 from faea.contract.errors import FaeaError
-from faea.server.files import jsonable
 from faea.server.session.config import ServerConfig
 from faea.server.session.session import Segment, SimSession
 from faea.server.worker.pool import COLD, WorkerSource
@@ -145,7 +144,8 @@ class FaeaSimEnv(gymnasium.Env):
             except FaeaError as exc:
                 self._session.record_call(tool, arguments, None, time.perf_counter() - started, str(exc))
                 raise
-            logged = json.dumps(jsonable(result[0] if isinstance(result, tuple) else result), separators=(",", ":"))
+            told = result[0] if isinstance(result, tuple) else result
+            logged = json.dumps(told.model_dump(mode="json", exclude_unset=True, by_alias=True), separators=(",", ":"))
             self._session.record_call(tool, arguments, logged, time.perf_counter() - started, None)
             return result
 
@@ -182,8 +182,8 @@ class FaeaSimEnv(gymnasium.Env):
         super().reset(seed=seed)
         scene = self._scene_seed(seed)
         opening = self._run("reset", {"seed": scene}, self._session.reset, scene, None)
-        self._last_state = opening["state"]
-        info = {"instruction": opening["instruction"], "try": opening["try"], "seed": opening["seed"], "success": False}
+        self._last_state = opening.state
+        info = {"instruction": opening.instruction, "try": opening.try_, "seed": opening.seed, "success": False}
         return self._observation(self._last_state, 0), info
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
@@ -201,13 +201,13 @@ class FaeaSimEnv(gymnasium.Env):
             raise ValueError(f"not a valid action {action.tolist()}: {exc.errors()[0]['msg']}") from None
         arguments = {"target": request.target, "gripper": request.gripper, "orientation": orientation}
         result = self._run("step", arguments, self._session.step, [request])
-        self._last_state = result["state"]
-        success = bool(result["success"])
-        info = {"success": success, "t": result["t"], "steps_left": result["steps_left"]}
-        if "clipped_target" in result:
-            info["clipped_target"] = result["clipped_target"]
-        truncated = result["steps_left"] <= 0 and not success
-        return self._observation(self._last_state, result["t"]), float(success), success, truncated, info
+        self._last_state = result.state
+        success = bool(result.success)
+        info = {"success": success, "t": result.t, "steps_left": result.steps_left}
+        if result.clipped_target is not None:
+            info["clipped_target"] = list(result.clipped_target)
+        truncated = result.steps_left <= 0 and not success
+        return self._observation(self._last_state, result.t), float(success), success, truncated, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -30,11 +30,16 @@ def _integral(value: Any) -> Any:
 def typed(
     model: type[BaseModel], payload: dict[str, Any], images: Sequence[Any] = (), links: Sequence[dict] = ()
 ) -> CallToolResult:
-    """A tool's result: `payload` checked against its contract `model`, as structured content (for hosts
-    that read it) and as the same compact JSON in a text block (for hosts that read text), then any
-    images and resource links. The model reads one or the other, never both."""
+    """`as_result` of `payload` checked against its contract `model`."""
+    return as_result(model.model_validate(payload), images, links)
+
+
+def as_result(result: BaseModel, images: Sequence[Any] = (), links: Sequence[dict] = ()) -> CallToolResult:
+    """A tool's result: the contract's model as structured content (for hosts that read it) and as the
+    same compact JSON in a text block (for hosts that read text), then any images and resource links.
+    The model reads one or the other, never both."""
     # Exactly the fields the session gave (a null where it says "none yet"), none added as defaults.
-    data = model.model_validate(payload).model_dump(mode="json", exclude_unset=True, by_alias=True)
+    data = result.model_dump(mode="json", exclude_unset=True, by_alias=True)
     content: list[Any] = [TextContent(type="text", text=_compact(data))]
     content += [Image(data=image.data, format="png").to_image_content() for image in images]
     content += [ResourceLink(**link) for link in links]

@@ -11,13 +11,13 @@ resource ``faea://skills/table``.
 from __future__ import annotations
 
 from collections.abc import Awaitable, Callable
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 from mcp.server.mcpserver import Context
 from mcp_types import CallToolResult
 from pydantic import Field
 
-from faea.contract import Observation, ResetResult, StepResult, SuccessResult
+from faea.contract import Observation, StepResult, SuccessResult
 from faea.contract.segment import Segment
 from faea.contract.skills import Relation, SkillResult, table_markdown
 from faea.server.mcp.results import typed
@@ -28,6 +28,7 @@ from faea.skills.lessons import Lessons
 from faea.skills.runner import call_skill
 
 NOTICES = ("cancelled_calls", "operator_notes")  # what a result tells once: gathered for the skill's result
+Told = TypeVar("Told", Observation, StepResult, SuccessResult)
 TABLE_URI = "faea://skills/table"
 
 Name = Annotated[str, Field(min_length=1, max_length=200)]
@@ -51,30 +52,33 @@ class SessionTools:
         self.notices: dict[str, list[Any]] = {}
         self.steps = 0  # control steps the skill's step calls ran so far
 
-    def _told(self, result: dict[str, Any]) -> dict[str, Any]:
-        for key in NOTICES:
-            if key in result:
-                self.notices.setdefault(key, []).extend(result.pop(key))
-        return result
+    def _told(self, result: Told) -> Told:
+        """`result` without what it tells once, which is kept for the skill's own result."""
+        told = [key for key in NOTICES if key in result.model_fields_set]
+        if not told:
+            return result
+        for key in told:
+            self.notices.setdefault(key, []).extend(getattr(result, key))
+        return type(result).model_validate(result.model_dump(exclude_unset=True, exclude=set(told)))
 
     async def reset(self, seed: int | None = None) -> Any:
         raise SessionError("a skill does not reset the try: call reset yourself")
 
     async def get_obs(self) -> Observation:
         observation, _ = await self.session.get_obs(None, 16, 16)
-        return Observation.model_validate(self._told(observation))
+        return self._told(observation)
 
     async def step(self, segments: list[Segment]) -> StepResult:
         if self.session.call.interrupted:  # cancelled between two of the skill's steps: run no more
             raise SessionError("the skill was cancelled by its client")
         result = self._told(await self.session.step(list(segments)))
-        self.steps += result["steps"]
+        self.steps += result.steps
         # What the skill call did so far, for its notice if its client cancels it (not one step's share).
-        self.session.call.summary = {"steps_run": self.steps, "t": result["t"]}
-        return StepResult.model_validate(result)
+        self.session.call.summary = {"steps_run": self.steps, "t": result.t}
+        return result
 
     async def check_success(self) -> SuccessResult:
-        return SuccessResult.model_validate(self._told(await self.session.check_success()))
+        return self._told(await self.session.check_success())
 
 
 async def play(session: SimSession, skill: str, arguments: dict[str, Any]) -> dict[str, Any]:
@@ -83,8 +87,8 @@ async def play(session: SimSession, skill: str, arguments: dict[str, Any]) -> di
     if session.skill_memory is None:
         session.skill_memory = Lessons()  # what the tier's calls taught, across this session's tries
     tools = SessionTools(session)
-    opening = ResetResult.model_validate(current.opening)
-    result = await call_skill(tools, opening, skill, dict(arguments), session.skill_memory)
+    assert current.opening is not None  # every try starts at a reset
+    result = await call_skill(tools, current.opening, skill, dict(arguments), session.skill_memory)
     return {**result.dumped(), **tools.notices}
 
 

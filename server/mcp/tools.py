@@ -19,7 +19,7 @@ from pydantic import BaseModel, Field
 from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
 from faea.contract.segment import AngleTolerance, Gripper, MaxSteps, Orientation, Segment, Target, Tolerance
 from faea.server.mcp.host_features import video_link
-from faea.server.mcp.results import typed
+from faea.server.mcp.results import as_result
 from faea.server.mcp.tool_calls import run_call
 from faea.server.session.session import SimSession
 
@@ -63,7 +63,7 @@ async def reset(
     repeat these. Objects still moving after the reset settled are listed in the state as `moving`.
     """
     arguments = {"seed": seed, "task": task}
-    return await run_call(ctx, "reset", arguments, lambda s: _typed(ResetResult, s.reset(seed, task)))
+    return await run_call(ctx, "reset", arguments, lambda s: _typed(s.reset(seed, task)))
 
 
 async def get_obs(
@@ -102,7 +102,7 @@ async def get_obs(
 
     async def body(session: SimSession) -> CallToolResult:
         observation, images = await session.get_obs(camera, width, height, depth, pixels)
-        return typed(Observation, observation, images)
+        return as_result(observation, images)
 
     arguments = {"camera": camera, "width": width, "height": height, "depth": depth, "pixels": pixels}
     return await run_call(ctx, "get_obs", arguments, body)
@@ -159,7 +159,7 @@ async def step(
         with contextlib.suppress(Exception):
             await ctx.report_progress(steps, total, f"{steps} of at most {total} control steps")
 
-    return await run_call(ctx, "step", arguments, lambda s: _typed(StepResult, s.step(requests, progress)))
+    return await run_call(ctx, "step", arguments, lambda s: _typed(s.step(requests, progress)))
 
 
 async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult]:
@@ -168,7 +168,7 @@ async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult
     This is the benchmark's own success signal (not a heuristic). `succeeded_at_step` is the first
     control step of this try at which success held, if any; a successful try is saved as an episode.
     """
-    return await run_call(ctx, "check_success", {}, lambda s: _typed(SuccessResult, s.check_success()))
+    return await run_call(ctx, "check_success", {}, lambda s: _typed(s.check_success()))
 
 
 async def record(
@@ -189,16 +189,16 @@ async def record(
 
     async def body(session: SimSession) -> CallToolResult:
         result = await session.record(action, camera, width, height)
-        if action == "stop" and result.get("path"):
-            link = video_link(result["path"])
-            return typed(RecordResult, {**result, "uri": link["uri"]}, links=[link])
-        return typed(RecordResult, result)
+        if action == "stop" and result.path:
+            link = video_link(result.path)
+            return as_result(result.model_copy(update={"uri": link["uri"]}), links=[link])
+        return as_result(result)
 
     return await run_call(ctx, "record", arguments, body)
 
 
-async def _typed(model: type[BaseModel], result: Awaitable[dict[str, Any]]) -> CallToolResult:
-    return typed(model, await result)
+async def _typed(result: Awaitable[BaseModel]) -> CallToolResult:
+    return as_result(await result)
 
 
 PRIMITIVES = (

@@ -32,7 +32,7 @@ from typing import Any
 from faea.adapters.base import ActionSpec
 from faea.adapters.driver import SETTLE_CAP
 from faea.contract.errors import FaeaError
-from faea.server.files import UnreadableFileError, capped, jsonable, now, read_json
+from faea.server.files import UnreadableFileError, capped, now, read_json
 
 EPISODE_FORMAT = "faea.episode/2"
 TRY_FORMAT = "faea.episode/3"
@@ -54,47 +54,6 @@ class EpisodeFormatError(FaeaError):
 def actions_digest(actions: list[dict[str, Any]]) -> str:
     canonical = json.dumps(actions, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
-
-
-class EncodedActions:
-    """A running try's actions as its episode file holds them, and their digest, each action encoded once.
-
-    Actions are only ever appended to a try, and its episode is rewritten after every call: encoding
-    the whole list each time made a call cost more the longer its try ran (5 ms a call at 500 actions).
-    `text` is ``json.dumps(actions)`` and `digest` `actions_digest(actions)`, exactly (tested).
-    """
-
-    def __init__(self) -> None:
-        self._parts: list[str] = []
-        self._canonical = hashlib.sha256(b"[")
-
-    def extend(self, actions: list[dict[str, Any]]) -> None:
-        """Take in the actions past those already encoded (`actions` is the whole list so far)."""
-        for action in actions[len(self._parts) :]:
-            plain = jsonable(action)
-            self._canonical.update(
-                (b"," if self._parts else b"") + json.dumps(plain, sort_keys=True, separators=(",", ":")).encode()
-            )
-            self._parts.append(json.dumps(plain))
-
-    @property
-    def text(self) -> str:
-        return "[" + ", ".join(self._parts) + "]"
-
-    @property
-    def digest(self) -> str:
-        canonical = self._canonical.copy()
-        canonical.update(b"]")
-        return canonical.hexdigest()
-
-
-_ACTIONS_SLOT = "\x00actions\x00"  # where `episode_text` puts the encoded actions
-
-
-def episode_text(episode: dict[str, Any], encoded: EncodedActions) -> str:
-    """`episode` as `faea.server.files.write_json` writes it (no indent), its actions from `encoded`."""
-    text = json.dumps(jsonable({**episode, "actions": _ACTIONS_SLOT}))
-    return text.replace(f'"actions": {json.dumps(_ACTIONS_SLOT)}', f'"actions": {encoded.text}', 1) + "\n"
 
 
 def episode_record(
@@ -145,10 +104,10 @@ def try_record(
     spec: ActionSpec,
     try_state: dict[str, Any],
     conditions: dict[str, Any] | None = None,
-    encoded: EncodedActions | None = None,
+    digest: str | None = None,
 ) -> dict[str, Any]:
     """The episode of any try (`TRY_FORMAT`): `try_state` is `faea.server.session.tries.Try.record`'s account
-    (`encoded`: its actions already encoded, for their digest)."""
+    (`digest`: its actions' `actions_digest`, where the caller keeps it up to date)."""
     actions = try_state["actions"]
     return {
         "format": TRY_FORMAT,
@@ -166,7 +125,7 @@ def try_record(
         "settle_steps": try_state["settle_steps"],
         **(conditions or {}),
         "actions": actions,
-        "actions_digest": encoded.digest if encoded is not None else actions_digest(actions),
+        "actions_digest": digest if digest is not None else actions_digest(actions),
         "final_state_digest": try_state["state_digest"],
         "state_digest_of": try_state["state_digest_of"],
         "final_state": try_state["final_state"],

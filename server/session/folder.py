@@ -35,8 +35,9 @@ from typing import Any
 from faea.adapters.base import ActionSpec
 from faea.server.files import write_json, write_text
 from faea.server.session.calllog import CallLog
-from faea.server.session.episode import episode_record, episode_text, try_record
+from faea.server.session.episode import episode_record, try_record
 from faea.server.session.tries import Try
+from faea.server.session.try_file import episode_text
 
 EARLY_CALLS_KEPT = 100
 
@@ -126,7 +127,7 @@ class SessionFolder:
             spec=context.spec,
             try_state=current.record(),
             conditions=context.of_try(current.index),
-            encoded=current.encoded,
+            digest=current.encoded.digest,
         )
         relative = f"episodes/try-{current.index}.json"
         self.create()

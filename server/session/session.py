@@ -15,6 +15,7 @@ from typing import Any
 
 import anyio
 
+from faea.contract import Observation, RecordResult, ResetResult, StepResult, SuccessResult
 from faea.contract.segment import Segment
 from faea.server import protocol
 from faea.server.files import capped
@@ -126,7 +127,7 @@ class SimSession:
 
     # --- tools ---------------------------------------------------------------------------------
 
-    async def reset(self, seed: int | None, task: str | None) -> dict[str, Any]:
+    async def reset(self, seed: int | None, task: str | None) -> ResetResult:
         if self.config.tries_left(self.tries) == 0:
             raise SessionError(
                 f"the try limit of this run ({self.config.max_tries} tries) is reached; no more resets. "
@@ -162,8 +163,8 @@ class SimSession:
         state, tries_left = self._seen(reply.state, None), self.config.tries_left(self.tries)
         opening = reset_result(self.info, self.task_id, self.tries, seed, tries_left, reply, state, self.config)
         self.call.summary = {"try": self.tries}
-        self._try.opening = opening
-        return self.call.told(opening)
+        self._try.opening = ResetResult.model_validate(self.call.told(opening))
+        return self._try.opening
 
     def _seen(self, state: dict[str, Any], delayed: dict[str, Any] | None) -> dict[str, Any]:
         """A state as the tools return it: through the perturbation, when one is set."""
@@ -208,7 +209,7 @@ class SimSession:
         depth: bool | None = None,
         pixels: list[list[int]] | None = None,
         raw: bool = False,
-    ) -> tuple[dict[str, Any], list[Any]]:
+    ) -> tuple[Observation, list[Any]]:
         """The state and, with `camera`, its images (depth and camera model too where asked); `raw`: arrays."""
         current = self.current_try()
         if camera is not None:
@@ -218,12 +219,12 @@ class SimSession:
         reply: protocol.StateReply = await self._call(protocol.Observe())
         observation = self.call.told({"t": current.steps, **self._seen(reply.state, reply.delayed)})
         if camera is None:
-            return observation, []
+            return Observation.model_validate(observation), []
         view = CameraView(camera, width, height, depth, tuple((u, v) for u, v in pixels or []), raw)
         fields, images = await view.take(self._call, self.info, self.config)
-        return observation | fields, images
+        return Observation.model_validate(observation | fields), images
 
-    async def step(self, requests: list[Segment], on_progress: Any = None) -> dict[str, Any]:
+    async def step(self, requests: list[Segment], on_progress: Any = None) -> StepResult:
         """Run the segments; `on_progress(steps, total)` (async) hears how far a long step got."""
         current = self.current_try().movable()
         spec = self.info.action_spec
@@ -254,24 +255,23 @@ class SimSession:
         if "stopped_by" in result:
             self.call.summary["stopped_by"] = result["stopped_by"]
         self.call.summary |= {"steps_run": current.steps - steps_before, "t": current.steps}
-        return self.call.told(result)
+        return StepResult.model_validate(self.call.told(result))
 
-    async def check_success(self) -> dict[str, Any]:
+    async def check_success(self) -> SuccessResult:
         current = self.current_try()
         success = await self._call(protocol.CheckSuccess())
         result = {"success": success, "try": current.index, "t": current.steps}
-        return self.call.told({**result, "succeeded_at_step": current.success_step})
+        return SuccessResult.model_validate(self.call.told({**result, "succeeded_at_step": current.success_step}))
 
-    async def record(self, action: str, camera: str | None, width: int, height: int) -> dict[str, Any]:
+    async def record(self, action: str, camera: str | None, width: int, height: int) -> RecordResult:
         if action == "stop":
-            return self.call.told(await self.videos.stop(self._call))
+            return RecordResult.model_validate(self.call.told(await self.videos.stop(self._call)))
         current = self.current_try()
         camera = camera or self.info.cameras[0]
         self._check_camera(camera)
         hz = self.info.action_spec.control_hz
-        return self.call.told(
-            await self.videos.start(self._call, current.index, current.steps, camera, width, height, hz)
-        )
+        started = await self.videos.start(self._call, current.index, current.steps, camera, width, height, hz)
+        return RecordResult.model_validate(self.call.told(started))
 
     # --- results on disk (`faea.server.session.ledger`) -----------------------------------------
 

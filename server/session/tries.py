@@ -8,8 +8,9 @@ from typing import Any
 
 from faea.adapters.driver import Segment, SegmentResult
 from faea.contract.errors import FaeaError
-from faea.server.session.episode import EncodedActions
+from faea.contract.results import ResetResult
 from faea.server.session.stepping import action_record
+from faea.server.session.try_file import EncodedActions
 
 OPERATOR_ENDED = "the operator ended this try; call reset to start a new one (get_obs and check_success still work)"
 
@@ -27,7 +28,7 @@ class Try:
     actions: list[dict[str, Any]] = field(default_factory=list)
     success_step: int | None = None
     spoiled: str | None = None  # why the try cannot continue
-    opening: dict[str, Any] = field(default_factory=dict)  # reset's result (the skill tier plans from it)
+    opening: ResetResult | None = None  # reset's result (the skill tier plans from it)
     ended_by_operator: bool = False  # "end this try" on the live view: no step or skill may run in it
     # After the try's last call that returned: the digest of the simulator's whole state
     # (`faea.server.child.state_digest`), what it hashed, the state as the simulator gave it (unperturbed),

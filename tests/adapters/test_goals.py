@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from faea.adapters import maniskill_goals, metaworld_goals, robosuite_goals
 from faea.adapters.maniskill_setup import TASKS as MANISKILL_TASKS
-from faea.adapters.metaworld import INSTRUCTIONS
+from faea.adapters.metaworld_tasks import INSTRUCTIONS
 from faea.adapters.robosuite_suite import TASKS as ROBOSUITE_TASKS
 from faea.contract.goals import Predicate, PredicateName
 from faea.contract.results import Goal

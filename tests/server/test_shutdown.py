@@ -15,6 +15,7 @@ import pytest
 from mcp.client import Client
 from mcp.client.stdio import StdioServerParameters
 
+from faea.contract import ResetResult
 from faea.server.session.registry import SessionRegistry
 from faea.server.session.session import ServerConfig
 from tests.conftest import call_ok, session_dir
@@ -76,7 +77,7 @@ async def test_idle_sessions_are_closed_and_free_their_slots(tmp_path: Path):
         assert sorted(await registry.reap()) == ["a", "b", "c"]
         assert len(registry) == 0 and registry.slots_in_use == 0
         assert "idle for more than 3 s" in str(await _error(registry.get("a"))), "its client is told why"
-        assert (await _reset(await registry.get("d")))["try"] == 1, "room again once idle ones are gone"
+        assert (await _reset(await registry.get("d"))).try_ == 1, "room again once idle ones are gone"
 
 
 async def test_a_reap_returns_once_its_sessions_are_closed_though_another_reap_runs_beside_it(tmp_path: Path):
@@ -100,7 +101,7 @@ async def test_a_reap_returns_once_its_sessions_are_closed_though_another_reap_r
     assert first == (["a", "b"], 0), f"one reap ends both and returns with every slot free: {returned}"
 
 
-async def _reset(session) -> dict:
+async def _reset(session) -> ResetResult:
     """A reset as a tool call makes it: under the session's lock (the reaper spares a busy session)."""
     async with session.lock:
         return await session.reset(None, None)

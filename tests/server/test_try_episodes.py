@@ -204,7 +204,7 @@ def test_a_tries_actions_encoded_as_they_come_are_the_same_bytes_and_digest_as_e
     import numpy as np
 
     from faea.server.files import write_json, write_text
-    from faea.server.session.episode import EncodedActions, episode_text
+    from faea.server.session.try_file import EncodedActions, episode_text
 
     actions: list[dict] = []
     encoded = EncodedActions()

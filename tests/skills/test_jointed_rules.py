@@ -1,5 +1,5 @@
 """A part on a horizontal hinge (a lock's latch on a door's face, a lever) turned round its axis to a goal
-point (`faea.skills.swinging`), on hand-built worlds: the fingers follow the circle, not the chord, set
+point (`faea.skills.jointed`), on hand-built worlds: the fingers follow the circle, not the chord, set
 against the side the part leaves from, and clear of the face the part is mounted on."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from faea.contract.skills import FailureReason
+from faea.skills.jointed import SWING_LEAD, SWING_PIECE, SWING_WAYPOINT, Swing
 from faea.skills.lessons import Lessons
 from faea.skills.library import build
-from faea.skills.swinging import SWING_LEAD, SWING_PIECE, SWING_WAYPOINT, Swing
 from faea.skills.world import World
 from tests.skills.worlds import world
 

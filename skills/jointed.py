@@ -1,11 +1,15 @@
-"""Turning a part on a horizontal hinge (a lever, a lock's latch) until its point is at a goal point.
+"""Parts a joint holds, moved to a goal point the way their joint lets them (reset lists the joint).
 
-Such a part goes up or down on a circle about the hinge's axis (reset lists its joint: the axis and
-a point of it), so a push along the straight line to the goal meets it at a slant and, once the part
+A part on a horizontal hinge (a lever, a lock's latch) turns until its point is at the goal. Such a
+part goes up or down on a circle about the hinge's axis (reset lists its joint: the axis and a point
+of it), so a push along the straight line to the goal meets it at a slant and, once the part
 has turned past the chord, pushes it into its own axis. Instead the closed fingers are set against the
 part on the side its way round leaves from, at the point's distance from the axis, and carried round
 the axis: `SWING_PIECE` of the turn per call, in waypoints on the circle, each piece re-aimed from
 where the point got to.
+
+A part on an upright slide, held low (nothing under it to lift it by), goes only up and down its
+line: it is gripped and lifted to the point of the line nearest its goal (`lifted_along_slide`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ SWING_PIECE = math.radians(30.0)  # a call turns the part at most this far
 SWING_WAYPOINT = math.radians(6.0)  # ... with the fingers on waypoints this far apart round the circle
 SWING_LEAD = math.radians(15.0)  # the fingers go this much further round than the point must (it lags them)
 FACING = 0.7  # an axis this much along the way to the robot is that of a part on a face looking at it
+VERTICAL = 0.7  # this much along z is steep: a goal so far above or below a part (pressed or lifted), an upright slide
 HORIZONTAL = 0.5  # a hinge whose axis is tilted less than this from the table (its z component) is horizontal
 
 
@@ -36,6 +41,26 @@ def horizontal_hinge(world: World, name: str) -> str | None:
         hinged = entry.of == name and entry.type == "hinge" and entry.anchor is not None
         if hinged and entry.axis is not None and abs(float(entry.axis[2])) < HORIZONTAL:
             return joint
+    return None
+
+
+def held_up(world: World, name: str) -> bool:
+    """Whether a not graspable object is held up by a joint: its bottom well above the lowest the hand goes."""
+    return not world.graspable(name) and world.box(name).bottom > world.support_height() + 0.02
+
+
+def lifted_along_slide(world: World, name: str, goal: Point) -> Point | None:
+    """For a part a vertical slide holds low (nothing under it to lift it by) whose goal is above it: the
+    point of the slide's line nearest the goal (the part goes nowhere else); else None."""
+    if world.graspable(name) or held_up(world, name):
+        return None
+    for entry in world.joints().values():
+        if entry.of != name or entry.type != "slide" or entry.axis is None:
+            continue
+        axis = unit(np.asarray(entry.axis, dtype=float))
+        if abs(float(axis[2])) > VERTICAL and float(goal(world)[2]) > float(world.pos(name)[2]):
+            start = world.at_reset().pos(name)
+            return lambda w: start + float(np.dot(goal(w) - start, axis)) * axis
     return None
 
 
