@@ -72,6 +72,7 @@ VELOCITY_DAMPING = 50.0
 # the action space states no closed-empty reading.
 SAWYER_CLOSING_STEPS = 15
 
+
 def import_metaworld() -> Any:
     # MuJoCo picks its GL backend at import: EGL renders offscreen on Mesa's CPU driver, with no
     # display. A user's explicit MUJOCO_GL wins.
