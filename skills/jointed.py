@@ -23,8 +23,7 @@ import numpy as np
 from faea.contract.rotations import axis_angle_matrix
 from faea.skills import Chain, move
 from faea.skills.constants import CLOSED
-from faea.skills.failure import Failure
-from faea.skills.pushing import FIST, Point, set_against, to_go
+from faea.skills.pushing import FIST, Piecewise, Point, set_against, to_go
 from faea.skills.world import World, unit
 
 SWING_PIECE = math.radians(30.0)  # a call turns the part at most this far
@@ -87,17 +86,12 @@ def _off_the_mount(world: World, name: str, axis: np.ndarray) -> np.ndarray:
     return axis * np.sign(facing) * world.at_reset().box(name).reach(axis)
 
 
-@dataclass
-class Swing:
+@dataclass(kw_only=True)
+class Swing(Piecewise):
     """Turn `name`'s part about its hinge `joint` until its point is within `tolerance` of `where(world)`."""
 
-    name: str
     joint: str
-    where: Point
-    tolerance: float = 0.01
     pieces: int = 8
-    failed: Failure | None = None
-    done: int = 0
 
     def next_move(self, world: World) -> Chain | None:
         if to_go(self, world) is None:

@@ -286,7 +286,7 @@ def _push(world: World, arguments: dict, lessons: Lessons) -> Skill | Failure:
     within = min(radius or 0.02, 0.02) / 2  # a point a joint holds: half the goal's radius, at most 1 cm
     hinge = None if world.graspable(name) else horizontal_hinge(world, name)
     if hinge is not None:  # a lever, a lock's latch: round its axis, not along the chord
-        return Swing(name, hinge, goal, tolerance=within)
+        return Swing(name, goal, joint=hinge, tolerance=within)
     if held_up(world, name) and abs(float(unit(goal(world) - world.pos(name))[2])) > VERTICAL:
         return Drive(name, goal, tolerance=within)  # a button, a handle: up or down
     lift = lifted_along_slide(world, name, goal) if name in lessons.grip_instead else None

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 
@@ -184,15 +183,17 @@ class Push:
         lessons.notes.append(f"push: aim {lessons.aim_deg:+.1f}°, reach {lessons.reach:+.3f} m")
 
 
-class Piecewise(Protocol):
-    """A skill that moves an object to a goal point in pieces (`Drive`, `Pull`)."""
+@dataclass
+class Piecewise:
+    """A skill that moves `name` to a goal point, `where(world)`, in at most `pieces` calls, ending within
+    `tolerance` (`Drive`, `Pull`, `faea.skills.jointed.Swing`); `to_go` counts the pieces."""
 
     name: str
     where: Point
-    tolerance: float
-    pieces: int
-    done: int
-    failed: Failure | None
+    tolerance: float = 0.01
+    pieces: int = 12
+    failed: Failure | None = None
+    done: int = 0
 
 
 def to_go(skill: Piecewise, world: World) -> tuple[np.ndarray, float] | None:
@@ -216,18 +217,11 @@ FRONT = 0.06  # a drive from below comes in from this far in front of the object
 
 
 @dataclass
-class Drive:
+class Drive(Piecewise):
     """Press an object held up by a joint (a button, a handle, a lever) up or down to a goal point: the
     closed fingers set against it on the line to the goal (above it to press it down; below it, come
     at from the robot's side, to lift it), pushed on in pieces, each re-aimed from where it got to
     (a lever's path bends)."""
-
-    name: str
-    where: Point
-    tolerance: float = 0.01
-    pieces: int = 12
-    failed: Failure | None = None
-    done: int = 0
 
     def next_move(self, world: World) -> Chain | None:
         left = to_go(self, world)
@@ -269,17 +263,12 @@ PULL_PIECE = 0.04  # a pull drags the gripped object this far along the line to 
 
 
 @dataclass
-class Pull:
+class Pull(Piecewise):
     """Pull an object fixed to a joint (a handle, a plate in its slot) toward the robot, to a goal point:
     what is pulled is gripped, not pushed from beyond it (where the fixture stands): the open fingers come
     down around it, close, and drag it on in pieces, each re-aimed from where it got to; then let go."""
 
-    name: str
-    where: Point
-    tolerance: float = 0.01
     pieces: int = 10
-    failed: Failure | None = None
-    done: int = 0
     gripped: bool = False
     grip_at_point: bool = False  # by the point reported for it (a handle's end), not its box's centre
 
