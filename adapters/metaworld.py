@@ -152,6 +152,7 @@ class MetaWorldAdapter(MujocoCameras):
         self._previous = self._obs
         self._success = False
         self._control_hz = self.action_spec.control_hz
+        self._joints: dict[str, tuple[str, int]] | None = None
         self.reset(0)
 
     def reset(self, seed: int) -> None:
@@ -166,7 +167,8 @@ class MetaWorldAdapter(MujocoCameras):
         self._previous = self._obs  # at rest: no motion yet
         self._last_hand = self._obs[:3].copy()
         self._success = False
-        self._joints = self._fixed_joints()
+        if self._joints is None:  # which joint holds which part is the task's model's: found once
+            self._joints = self._fixed_joints()
 
     def apply(self, action: Action) -> StepInfo:
         hand = self._obs[:3]
@@ -273,7 +275,7 @@ class MetaWorldAdapter(MujocoCameras):
                 state["object2_rpy"] = self._rpy(obs[14:18])
         state["goal_pos"] = rounded(self._env._target_pos)
         qpos, addresses = self._env.data.qpos, self._env.model.jnt_qposadr
-        for name, (_, joint) in self._joints.items():
+        for name, (_, joint) in (self._joints or {}).items():
             state[f"{name}_qpos"] = rounded(qpos[addresses[joint]])
         return state
 

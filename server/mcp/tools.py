@@ -63,7 +63,7 @@ async def reset(
     repeat these. Objects still moving after the reset settled are listed in the state as `moving`.
     """
     arguments = {"seed": seed, "task": task}
-    return await run_call(ctx, "reset", arguments, lambda s: _typed(s.reset(seed, task)))
+    return await run_call(ctx, "reset", arguments, lambda s: _result(s.reset(seed, task)))
 
 
 async def get_obs(
@@ -159,7 +159,7 @@ async def step(
         with contextlib.suppress(Exception):
             await ctx.report_progress(steps, total, f"{steps} of at most {total} control steps")
 
-    return await run_call(ctx, "step", arguments, lambda s: _typed(s.step(requests, progress)))
+    return await run_call(ctx, "step", arguments, lambda s: _result(s.step(requests, progress)))
 
 
 async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult]:
@@ -168,7 +168,7 @@ async def check_success(ctx: Context) -> Annotated[CallToolResult, SuccessResult
     This is the benchmark's own success signal (not a heuristic). `succeeded_at_step` is the first
     control step of this try at which success held, if any; a successful try is saved as an episode.
     """
-    return await run_call(ctx, "check_success", {}, lambda s: _typed(s.check_success()))
+    return await run_call(ctx, "check_success", {}, lambda s: _result(s.check_success()))
 
 
 async def record(
@@ -197,7 +197,7 @@ async def record(
     return await run_call(ctx, "record", arguments, body)
 
 
-async def _typed(result: Awaitable[BaseModel]) -> CallToolResult:
+async def _result(result: Awaitable[BaseModel]) -> CallToolResult:
     return as_result(await result)
 
 
