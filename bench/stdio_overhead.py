@@ -1,6 +1,8 @@
 """What the MCP stdio path costs over calling the adapter directly, measured in one run.
 
-* `step` with max_steps=20 over MCP stdio vs 20 direct adapter steps (goal: <= 1.10x)
+* `step` with max_steps=20 over MCP stdio vs 20 direct adapter steps (goal: <= 1.10x), and the server's
+  own share of it (the call log's duration; goal <= 1.03x), also as the median added to each call over
+  the direct segment run beside it
 * the protocol floor: a `tools/list` round trip on the same session (no simulator involved)
 * `get_obs` round-trip median over stdio (goal: <= 3 ms) and its size in characters/4 (goal: <= 120)
 """
@@ -76,6 +78,9 @@ async def main(task: str, repeats: int) -> dict:
     mcp = await measure(task, repeats)
     direct = mcp["direct"]
     ratio = median_ms(mcp["segments"]) / median_ms(direct)
+    # Each MCP step beside the direct segment run just before it: the load drifts less within a pair
+    # than between medians taken over the whole run.
+    added = [server - own for server, own in zip(mcp["server_steps"], direct, strict=True)]
     summary = {
         "task": task,
         "repeats": repeats,
@@ -84,6 +89,8 @@ async def main(task: str, repeats: int) -> dict:
         "step20_ratio": round(ratio, 3),
         "server_side_step20_median_ms": median_ms(mcp["server_steps"]),
         "server_side_ratio": round(median_ms(mcp["server_steps"]) / median_ms(direct), 3),
+        "server_side_added_median_ms": median_ms(added),
+        "server_side_paired_ratio": round(1 + median_ms(added) / median_ms(direct), 3),
         "get_obs_median_ms": median_ms(mcp["obs_samples"]),
         "mcp_list_tools_median_ms": median_ms(mcp["ping_samples"]),
         "get_obs_chars": len(mcp["obs_text"]),
@@ -94,7 +101,8 @@ async def main(task: str, repeats: int) -> dict:
         f"step(max_steps={SEGMENT}) over MCP stdio: {summary['mcp_step20_median_ms']} ms median vs "
         f"{summary['direct_20_steps_median_ms']} ms for {SEGMENT} direct adapter steps -> ratio {summary['step20_ratio']} "
         f"(goal <= 1.10)\n  of which inside the server (tool call, worker IPC, 20 steps): {summary['server_side_step20_median_ms']} ms "
-        f"-> ratio {summary['server_side_ratio']}; the rest is the MCP SDK's stdio transport\nget_obs round trip: {summary['get_obs_median_ms']} ms median (goal <= 3 ms); "
+        f"-> ratio {summary['server_side_ratio']}; paired with the direct segment beside it, "
+        f"{summary['server_side_added_median_ms']} ms added -> ratio {summary['server_side_paired_ratio']} (goal <= 1.03); the rest is the MCP SDK's stdio transport\nget_obs round trip: {summary['get_obs_median_ms']} ms median (goal <= 3 ms); "
         f"{summary['get_obs_chars']} chars = {summary['get_obs_tokens_est']} tokens (goal <= 120)\n"
         f"floor: tools/list (SDK only, no simulator) on the same stdio session takes {summary['mcp_list_tools_median_ms']} ms"
     )

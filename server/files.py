@@ -13,10 +13,15 @@ to ``/dev/zero`` or a FIFO is refused at once, never read or waited on), at most
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import hashlib
+import itertools
 import json
 import os
+import queue
 import stat
+import threading
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -40,15 +45,92 @@ def write_json(path: Path, payload: Any, indent: int | None = 2) -> None:
     write_text(path, json.dumps(jsonable(payload), indent=indent) + "\n")
 
 
-def write_text(path: Path, text: str) -> None:
+def json_fields(payload: dict[str, Any]) -> str:
+    """A JSON object with one top-level field a line, each value on its line compact: as readable
+    as an indented file for a file of flat fields (a meta.json), and encoded by the C encoder (an
+    indent takes `json`'s pure-Python one, ten times slower)."""
+    fields = [f"  {json.dumps(str(key))}: {json.dumps(value)}" for key, value in jsonable(payload).items()]
+    return "{\n" + ",\n".join(fields) + "\n}\n" if fields else "{}\n"
+
+
+def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> None:
     """Write a text file atomically (a temporary file beside it, then renamed over it), keeping the mode
-    of the file it replaces: a reader, or a crash halfway, never sees half of it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    if path.exists():
-        os.chmod(tmp, path.stat().st_mode & 0o7777)
+    of the file it replaces: a reader, or a crash halfway, never sees half of it.
+
+    `free_replaced_later`, for a file rewritten after every call: the replaced version is kept under a
+    hidden name beside it (a hard link) until a background thread removes it, so its blocks are freed
+    off the caller's path (ext4 frees them inside the rename: 0.1 to 0.3 ms); `settle_replaced` waits
+    for that. Where hard links are refused, the file is replaced as usual.
+    """
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{next(_serial)}.tmp")
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+    except FileNotFoundError:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+    try:
+        with open(fd, "w", encoding="utf-8", closefd=False) as out:
+            out.write(text)
+        with contextlib.suppress(FileNotFoundError):
+            os.fchmod(fd, os.stat(path).st_mode & 0o7777)
+    except BaseException:
+        os.close(fd)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    os.close(fd)
+    kept = _keep_replaced(path, tmp) if free_replaced_later else None
     os.replace(tmp, path)
+    if kept is not None:
+        _replaced.put(kept)
+
+
+def _keep_replaced(path: Path, tmp: Path) -> Path | None:
+    """A second name for the version at `path` that is about to be replaced (None: none, or refused)."""
+    kept = tmp.with_suffix(".old")
+    try:
+        os.link(path, kept)
+    except OSError:  # no file yet; or a file system without hard links
+        return None
+    return kept
+
+
+class _Replaced:
+    """Replaced versions kept by `write_text`, removed in order by one daemon thread."""
+
+    def __init__(self) -> None:
+        self._queue: queue.Queue[Path] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    def put(self, kept: Path) -> None:
+        with self._lock:
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._remove, name="faea-replaced-files", daemon=True)
+                self._thread.start()
+                atexit.register(self.settle)
+        self._queue.put(kept)
+
+    def _remove(self) -> None:
+        while True:
+            kept = self._queue.get()
+            with contextlib.suppress(OSError):
+                os.unlink(kept)
+            self._queue.task_done()
+
+    def settle(self) -> None:
+        """Wait until every kept version is removed."""
+        if self._thread is not None:
+            self._queue.join()
+
+
+_replaced = _Replaced()
+_serial = itertools.count()
+
+
+def settle_replaced() -> None:
+    """Wait until the versions `write_text(..., free_replaced_later=True)` replaced are removed."""
+    _replaced.settle()
 
 
 def jsonable(value: Any) -> Any:

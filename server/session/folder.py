@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.base import ActionSpec
-from faea.server.files import write_json, write_text
+from faea.server.files import json_fields, settle_replaced, write_json, write_text
 from faea.server.session.calllog import CallLog
 from faea.server.session.episode import episode_record, try_record
 from faea.server.session.tries import Try
@@ -131,7 +131,7 @@ class SessionFolder:
         )
         relative = f"episodes/try-{current.index}.json"
         self.create()
-        write_text(self.path / relative, episode_text(episode, current.encoded))
+        write_text(self.path / relative, episode_text(episode, current.encoded), free_replaced_later=True)
         keys = ("try", "task", "seed", "outcome", "steps", "success_step", "actions_digest")
         self._tries[current.index] = {key: episode[key] for key in keys} | {"episode": relative}
         if succeeded:
@@ -164,7 +164,7 @@ class SessionFolder:
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         if self.exists:
-            write_json(self.path / "meta.json", meta)
+            write_text(self.path / "meta.json", json_fields(meta), free_replaced_later=True)
 
     def write(self, relative: str, payload: Any, indent: int | None = 2) -> None:
         """A JSON file in the folder, written atomically (the folder is made if need be)."""
@@ -173,6 +173,7 @@ class SessionFolder:
 
     def close(self) -> None:
         self.calls.close()
+        settle_replaced()  # no replaced version is left beside the files once the session has ended
         if self._early_log is not None:  # the folder was never made
             with contextlib.suppress(OSError):
                 self._early_log.unlink()

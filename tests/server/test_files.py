@@ -8,7 +8,7 @@ import os
 import stat
 from pathlib import Path
 
-from faea.server.files import write_json, write_text
+from faea.server.files import json_fields, settle_replaced, write_json, write_text
 
 
 def test_a_replaced_file_keeps_its_mode_and_leaves_no_temporary_file(tmp_path: Path):
@@ -26,3 +26,44 @@ def test_json_is_written_whole_into_a_new_folder(tmp_path: Path):
     path = tmp_path / "a" / "b" / "meta.json"
     write_json(path, {"t": 3, "path": Path("x")})
     assert json.loads(path.read_text()) == {"t": 3, "path": "x"}
+
+
+def test_a_version_replaced_later_stays_whole_for_its_reader_and_is_removed_once_settled(tmp_path: Path):
+    meta = tmp_path / "session" / "meta.json"
+    write_text(meta, "first\n")
+    os.chmod(meta, 0o640)
+    with open(meta) as reader:  # a reader that opened the file before it was replaced
+        for text in ("second\n", "third\n"):
+            write_text(meta, text, free_replaced_later=True)
+        assert reader.read() == "first\n"
+    assert meta.read_text() == "third\n"
+    assert stat.S_IMODE(meta.stat().st_mode) == 0o640
+    settle_replaced()
+    assert sorted(p.name for p in meta.parent.iterdir()) == ["meta.json"]
+
+
+def test_where_hard_links_are_refused_the_file_is_replaced_as_usual(tmp_path: Path, monkeypatch):
+    # A file system without hard links (FAT, some network mounts) cannot be mounted here: os.link is
+    # made to refuse as one does.
+    def refused(source: object, target: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    meta = tmp_path / "meta.json"
+    write_text(meta, "first\n")
+    monkeypatch.setattr(os, "link", refused)
+    write_text(meta, "second\n", free_replaced_later=True)
+    assert meta.read_text() == "second\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json"]
+
+
+def test_a_meta_json_has_one_field_a_line_and_reads_back_as_written():
+    meta = {"benchmark": "metaworld", "tries": [{"try": 1, "seed": 0}], "safety": {"hits": {}}, "note": "é"}
+    text = json_fields(meta)
+    assert json.loads(text) == meta
+    assert text.splitlines()[1:-1] == [
+        '  "benchmark": "metaworld",',
+        '  "tries": [{"try": 1, "seed": 0}],',
+        '  "safety": {"hits": {}},',
+        '  "note": "\\u00e9"',
+    ]
+    assert json_fields({}) == "{}\n"
