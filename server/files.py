@@ -2,8 +2,8 @@
 capped echoes, and bounded reads.
 
 One copy for the whole project: the server's sessions and the launcher's task folders both use
-these, so every meta.json is written the same way (atomically: a reader or a crash never sees
-half a file) and every log line the same way (flushed per line: a crash loses nothing written).
+these, so every file is replaced the same way (atomically: a reader or a crash never sees half a
+file) and every log line written the same way (flushed per line: a crash loses nothing written).
 
 Every file faea reads that someone else may have made (an episode, a run's meta.json or tool-call
 log, for replay, export, audit and report) goes through `read_bounded`: regular files only (a link
@@ -80,7 +80,14 @@ def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> N
         raise
     os.close(fd)
     kept = _keep_replaced(path, tmp) if free_replaced_later else None
-    os.replace(tmp, path)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        for leftover in (tmp, kept):
+            if leftover is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(leftover)
+        raise
     if kept is not None:
         _replaced.put(kept)
 
@@ -99,6 +106,11 @@ class _Replaced:
     """Replaced versions kept by `write_text`, removed in order by one daemon thread."""
 
     def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """Start afresh: what a forked child does, which has none of our threads (nor a lock one held),
+        and removes the versions it replaces itself."""
         self._queue: queue.Queue[Path] = queue.Queue()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -126,6 +138,7 @@ class _Replaced:
 
 _replaced = _Replaced()
 _serial = itertools.count()
+os.register_at_fork(after_in_child=_replaced.reset)
 
 
 def settle_replaced() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import stat
 from pathlib import Path
 
@@ -67,3 +68,24 @@ def test_a_meta_json_has_one_field_a_line_and_reads_back_as_written():
         '  "note": "\\u00e9"',
     ]
     assert json_fields({}) == "{}\n"
+
+
+def test_a_forked_child_removes_the_versions_it_replaced(tmp_path: Path):
+    meta = tmp_path / "meta.json"
+    write_text(meta, "0\n", free_replaced_later=True)
+    write_text(meta, "1\n", free_replaced_later=True)  # the parent's thread runs now
+    pid = os.fork()
+    if pid == 0:  # the child: no thread of the parent's came with it
+        code = 1
+        signal.alarm(20)  # a child left waiting on the parent's thread is killed, and the test fails
+        try:
+            write_text(meta, "2\n", free_replaced_later=True)
+            settle_replaced()
+            code = 0
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    settle_replaced()
+    assert meta.read_text() == "2\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json"]
