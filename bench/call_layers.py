@@ -4,13 +4,17 @@ One MetaWorld task, a 20-step segment per call. Each layer runs on its own simul
 take turns with 20 direct adapter steps in this process (the baseline), so all see the same load:
 
 * ``child``: the child's own handling of a `Step` (`Simulation.handle`), in this process;
+* ``waited``: the same, after this process slept as long as the direct steps took, as a simulator
+  process waits for each call: what the wait costs the next call's computing;
 * ``worker``: the same request to a real simulator process (`Worker.call`): adds the process boundary;
 * ``session``: `SimSession.step`: adds the session (checks, the try's bookkeeping, its episode file);
 * ``logged``: `session.step` and `record_call` (the call log line and meta.json): the server's whole
   share of a call, what `bench/stdio_overhead.py` reads from the call log, and more;
 
 and, from one more session's timings, the two file writes every call makes (the try's episode and
-meta.json). The MCP stdio transport on top is `bench/stdio_overhead.py`'s to measure.
+meta.json); and the process boundary's floor with no faea code in it: one byte to a process that has
+been idle as long as a call's wait, a busy wait there as long as the direct steps, and the byte back.
+The MCP stdio transport on top is `bench/stdio_overhead.py`'s to measure.
 
     python bench/call_layers.py [--task pick-place-v3] [--repeats 200]
 """
@@ -19,7 +23,9 @@ from __future__ import annotations
 
 import argparse
 import secrets
+import socket
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -41,7 +47,7 @@ from faea.server.worker.handle import Worker
 
 STEPS = 20
 RESET_EVERY = 10  # calls: 10 x 20 steps stay inside MetaWorld's 500-step episode
-LAYERS = ("child", "worker", "session", "logged")
+LAYERS = ("child", "waited", "worker", "session", "logged")
 
 
 def _target(i: int, hand: Any) -> list[float]:
@@ -60,6 +66,8 @@ class Layers:
         self.task, self.out = task, out
         self.direct = get_benchmark("metaworld").make(task)
         self.child = Simulation.start(protocol.Start("metaworld", task, None))
+        self.waited = Simulation.start(protocol.Start("metaworld", task, None))
+        self.idle_s = 0.0  # how long the last direct segment took: the wait before a `waited` call
         self.worker: Worker | None = None
         self.sessions: dict[str, SimSession] = {}
         self.hands: dict[str, Any] = {}
@@ -73,6 +81,7 @@ class Layers:
 
     async def reset(self) -> None:
         self.hands["child"] = self.child.handle(protocol.Reset(0)).state["hand_pos"]
+        self.hands["waited"] = self.waited.handle(protocol.Reset(0)).state["hand_pos"]
         assert self.worker is not None
         self.hands["worker"] = (await self.worker.call(protocol.Reset(0), timeout=60)).state["hand_pos"]
         for layer, session in self.sessions.items():
@@ -88,14 +97,17 @@ class Layers:
         for _ in range(STEPS):
             self.direct.apply(Action(tuple(target), -1.0))
         self.direct.state()  # every layer returns the state too
-        return time.perf_counter() - started
+        self.idle_s = time.perf_counter() - started
+        return self.idle_s
 
     async def run(self, layer: str, i: int) -> float:
         target = _target(i, self.hands[layer])
+        if layer == "waited":
+            time.sleep(self.idle_s)
         started = time.perf_counter()
-        if layer == "child":
-            reply = self.child.handle(_step_request(target))
-            state = reply.state
+        if layer in ("child", "waited"):
+            simulation = self.child if layer == "child" else self.waited
+            state = simulation.handle(_step_request(target)).state
         elif layer == "worker":
             assert self.worker is not None
             state = (await self.worker.call(_step_request(target), timeout=60)).state
@@ -115,12 +127,46 @@ class Layers:
         if self.worker is not None:
             await self.worker.close()
         self.child.close()
+        self.waited.close()
         self.direct.close()
 
 
+# The echoing process of `_boundary_floor`: each byte it gets comes back after `work_s` of busy work.
+ECHO = """
+import socket, sys, time
+sock, work_s = socket.socket(fileno=int(sys.argv[1])), float(sys.argv[2])
+while sock.recv(1):
+    began = time.perf_counter()
+    while time.perf_counter() - began < work_s:
+        pass
+    sock.sendall(b"x")
+"""
+
+
+def _boundary_floor(repeats: int, work_s: float) -> float:
+    """The ms a round trip to another process takes over its `work_s` of work, each after `work_s` idle
+    (as an agent's call finds its simulator): the two wake-ups of idle processes, and nothing of faea's."""
+    ours, theirs = socket.socketpair()
+    echo = subprocess.Popen([sys.executable, "-c", ECHO, str(theirs.fileno()), str(work_s)], pass_fds=[theirs.fileno()])
+    theirs.close()
+    added = []
+    try:
+        for _ in range(repeats):
+            time.sleep(work_s)
+            started = time.perf_counter()
+            ours.sendall(b"x")
+            ours.recv(1)
+            added.append(time.perf_counter() - started - work_s)
+    finally:
+        ours.close()
+        echo.wait(10)
+    return median_ms(added)
+
+
 def _writes(out: Path, calls: int) -> dict[str, float]:
-    """The two atomic writes of a call, timed on the files one of the sessions wrote (same disk)."""
-    from faea.server.files import write_text
+    """The two atomic writes of a call, timed on the files one of the sessions wrote (same disk), as the
+    session writes them (the replaced version freed off the call's path)."""
+    from faea.server.files import settle_replaced, write_text
 
     samples: dict[str, list[float]] = {"try_episode": [], "meta": []}
     episode = next((out / "logged").glob("episodes/try-*.json"))
@@ -129,8 +175,9 @@ def _writes(out: Path, calls: int) -> dict[str, float]:
         text = path.read_text()
         for _ in range(calls):
             started = time.perf_counter()
-            write_text(path, text)
+            write_text(path, text, free_replaced_later=True)
             samples[name].append(time.perf_counter() - started)
+    settle_replaced()
     return {name: median_ms(values) for name, values in samples.items()}
 
 
@@ -152,6 +199,7 @@ async def measure(task: str, repeats: int) -> dict[str, Any]:
         finally:
             await layers.close()
     base = statistics.median(direct)
+    floor = _boundary_floor(repeats, base)
     return {
         "task": task,
         "repeats": repeats,
@@ -159,6 +207,8 @@ async def measure(task: str, repeats: int) -> dict[str, Any]:
         **{f"{layer}_median_ms": median_ms(times[layer]) for layer in LAYERS},
         **{f"{layer}_ratio": round(statistics.median(times[layer]) / base, 3) for layer in LAYERS},
         "write_median_ms": writes,
+        "boundary_floor_ms": floor,
+        "boundary_floor_ratio": round(1 + floor / (base * 1000), 3),
     }
 
 
@@ -174,6 +224,10 @@ def report(summary: dict[str, Any]) -> str:
         previous = ms
     writes = summary["write_median_ms"]
     lines.append(f"  of which file writes: try episode {writes['try_episode']} ms, meta.json {writes['meta']} ms")
+    lines.append(
+        f"the process boundary's floor (a byte to an idle process, {base} ms of busy work there, and back): "
+        f"+{summary['boundary_floor_ms']} ms, ratio {summary['boundary_floor_ratio']:.3f}"
+    )
     return "\n".join(lines)
 
 
