@@ -60,14 +60,10 @@ def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> N
     `free_replaced_later`, for a file rewritten after every call: the replaced version is kept under a
     hidden name beside it (a hard link) until a background thread removes it, so its blocks are freed
     off the caller's path (ext4 frees them inside the rename: 0.1 to 0.3 ms); `settle_replaced` waits
-    for that. Where hard links are refused, the file is replaced as usual.
+    for that. Where hard links are refused, or `MAX_KEPT` versions already wait, the file is replaced as
+    usual.
     """
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{next(_serial)}.tmp")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-    except FileNotFoundError:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+    tmp, fd = _new_temporary(path)
     try:
         with open(fd, "w", encoding="utf-8", closefd=False) as out:
             out.write(text)
@@ -79,7 +75,7 @@ def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> N
             os.unlink(tmp)
         raise
     os.close(fd)
-    kept = _keep_replaced(path, tmp) if free_replaced_later else None
+    kept = _keep_replaced(path, tmp) if free_replaced_later and _replaced.backlog < MAX_KEPT else None
     try:
         os.replace(tmp, path)
     except BaseException:
@@ -90,6 +86,21 @@ def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> N
         raise
     if kept is not None:
         _replaced.put(kept)
+
+
+def _new_temporary(path: Path) -> tuple[Path, int]:
+    """A temporary file of our own beside `path`, created here (never one that was there: a name left by
+    a process killed mid-write, or put there by someone else, is passed over), and its descriptor."""
+    for _ in range(100):
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{next(_serial)}.tmp")
+        try:
+            return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+        except FileExistsError:
+            continue
+        except FileNotFoundError:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+    raise FileExistsError(f"{path.parent}: 100 temporary names for {path.name} in a row are taken")
 
 
 def _keep_replaced(path: Path, tmp: Path) -> Path | None:
@@ -115,6 +126,11 @@ class _Replaced:
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
 
+    @property
+    def backlog(self) -> int:
+        """Kept versions not yet removed."""
+        return self._queue.unfinished_tasks
+
     def put(self, kept: Path) -> None:
         with self._lock:
             if self._thread is None:
@@ -136,6 +152,9 @@ class _Replaced:
             self._queue.join()
 
 
+# At most this many replaced versions wait for the remover; past it (a disk slower than the calls) a
+# file is replaced as usual, so neither the queue nor the versions kept on disk grow without bound.
+MAX_KEPT = 64
 _replaced = _Replaced()
 _serial = itertools.count()
 os.register_at_fork(after_in_child=_replaced.reset)

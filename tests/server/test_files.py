@@ -3,12 +3,14 @@ a file replaced keeps its mode (a user's 0600 settings stay private)."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
 import stat
 from pathlib import Path
 
+from faea.server import files
 from faea.server.files import json_fields, settle_replaced, write_json, write_text
 
 
@@ -89,3 +91,34 @@ def test_a_forked_child_removes_the_versions_it_replaced(tmp_path: Path):
     settle_replaced()
     assert meta.read_text() == "2\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json"]
+
+
+def test_with_the_remover_behind_by_its_cap_a_file_is_replaced_at_once(tmp_path: Path, monkeypatch):
+    linked: list[str] = []
+    real_link = os.link
+
+    def link(source: str, target: str) -> None:  # the real link, noted when it is made
+        real_link(source, target)
+        linked.append(os.path.basename(target))
+
+    monkeypatch.setattr(os, "link", link)
+    meta = tmp_path / "meta.json"
+    write_text(meta, "first\n", free_replaced_later=True)
+    write_text(meta, "second\n", free_replaced_later=True)
+    assert len(linked) == 1, "under the cap, the replaced version is kept"
+    monkeypatch.setattr(files, "MAX_KEPT", 0)  # the cap reached, as on a disk slower than the calls
+    write_text(meta, "third\n", free_replaced_later=True)
+    assert len(linked) == 1, "past the cap, nothing more is kept"
+    settle_replaced()
+    assert meta.read_text() == "third\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json"]
+
+
+def test_a_temporary_name_someone_left_is_passed_over_and_not_written_through(tmp_path: Path, monkeypatch):
+    meta, elsewhere = tmp_path / "meta.json", tmp_path / "elsewhere.txt"
+    elsewhere.write_text("theirs\n")
+    monkeypatch.setattr(files, "_serial", itertools.count(7))
+    (tmp_path / f".meta.json.{os.getpid()}.7.tmp").symlink_to(elsewhere)  # a name left in the way
+    write_text(meta, "ours\n")
+    assert meta.read_text() == "ours\n"
+    assert elsewhere.read_text() == "theirs\n"
