@@ -166,7 +166,7 @@ def _boundary_floor(repeats: int, work_s: float) -> float:
 def _writes(out: Path, calls: int) -> dict[str, float]:
     """The two atomic writes of a call, timed on the files one of the sessions wrote (same disk), as the
     session writes them (the replaced version freed off the call's path)."""
-    from faea.server.files import settle_replaced, write_text
+    from faea.server.atomic import settle_replaced, write_text
 
     samples: dict[str, list[float]] = {"try_episode": [], "meta": []}
     episode = next((out / "logged").glob("episodes/try-*.json"))

@@ -42,9 +42,10 @@ from common import save
 from faea.adapters.base import ActionSpec
 from faea.adapters.driver import Segment
 from faea.server import protocol
+from faea.server.atomic import write_text
 from faea.server.child import simulation
 from faea.server.child.state_digest import state_digest
-from faea.server.files import write_json, write_text
+from faea.server.files import write_json
 from faea.server.mcp.server import build_server
 from faea.server.session.episode import try_record
 from faea.server.session.folder import SessionFolder, success_episode

@@ -2,8 +2,9 @@
 capped echoes, and bounded reads.
 
 One copy for the whole project: the server's sessions and the launcher's task folders both use
-these, so every file is replaced the same way (atomically: a reader or a crash never sees half a
-file) and every log line written the same way (flushed per line: a crash loses nothing written).
+these, so every file is replaced the same way (atomically, by `faea.server.atomic`: a reader or a
+crash never sees half a file) and every log line written the same way (flushed per line: a crash
+loses nothing written).
 
 Every file faea reads that someone else may have made (an episode, a run's meta.json or tool-call
 log, for replay, export, audit and report) goes through `read_bounded`: regular files only (a link
@@ -13,15 +14,10 @@ to ``/dev/zero`` or a FIFO is refused at once, never read or waited on), at most
 
 from __future__ import annotations
 
-import atexit
-import contextlib
 import hashlib
-import itertools
 import json
 import os
-import queue
 import stat
-import threading
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -29,6 +25,7 @@ from typing import Any
 from pydantic_core import to_jsonable_python
 
 from faea.contract.errors import FaeaError
+from faea.server.atomic import write_text
 
 # Values echoed back in errors and logs are cut to this many characters: a client that sends a
 # 64 MB camera name gets a short error, and the log does not grow by 64 MB.
@@ -51,118 +48,6 @@ def json_fields(payload: dict[str, Any]) -> str:
     indent takes `json`'s pure-Python one, ten times slower)."""
     fields = [f"  {json.dumps(str(key))}: {json.dumps(value)}" for key, value in jsonable(payload).items()]
     return "{\n" + ",\n".join(fields) + "\n}\n" if fields else "{}\n"
-
-
-def write_text(path: Path, text: str, *, free_replaced_later: bool = False) -> None:
-    """Write a text file atomically (a temporary file beside it, then renamed over it), keeping the mode
-    of the file it replaces: a reader, or a crash halfway, never sees half of it.
-
-    `free_replaced_later`, for a file rewritten after every call: the replaced version is kept under a
-    hidden name beside it (a hard link) until a background thread removes it, so its blocks are freed
-    off the caller's path (ext4 frees them inside the rename: 0.1 to 0.3 ms); `settle_replaced` waits
-    for that. Where hard links are refused, or `MAX_KEPT` versions already wait, the file is replaced as
-    usual.
-    """
-    tmp, fd = _new_temporary(path)
-    try:
-        with open(fd, "w", encoding="utf-8", closefd=False) as out:
-            out.write(text)
-        with contextlib.suppress(FileNotFoundError):
-            os.fchmod(fd, os.stat(path).st_mode & 0o7777)
-    except BaseException:
-        os.close(fd)
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    os.close(fd)
-    kept = _keep_replaced(path, tmp) if free_replaced_later and _replaced.backlog < MAX_KEPT else None
-    try:
-        os.replace(tmp, path)
-    except BaseException:
-        for leftover in (tmp, kept):
-            if leftover is not None:
-                with contextlib.suppress(OSError):
-                    os.unlink(leftover)
-        raise
-    if kept is not None:
-        _replaced.put(kept)
-
-
-def _new_temporary(path: Path) -> tuple[Path, int]:
-    """A temporary file of our own beside `path`, created here (never one that was there: a name left by
-    a process killed mid-write, or put there by someone else, is passed over), and its descriptor."""
-    for _ in range(100):
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{next(_serial)}.tmp")
-        try:
-            return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-        except FileExistsError:
-            continue
-        except FileNotFoundError:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-    raise FileExistsError(f"{path.parent}: 100 temporary names for {path.name} in a row are taken")
-
-
-def _keep_replaced(path: Path, tmp: Path) -> Path | None:
-    """A second name for the version at `path` that is about to be replaced (None: none, or refused)."""
-    kept = tmp.with_suffix(".old")
-    try:
-        os.link(path, kept)
-    except OSError:  # no file yet; or a file system without hard links
-        return None
-    return kept
-
-
-class _Replaced:
-    """Replaced versions kept by `write_text`, removed in order by one daemon thread."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        """Start afresh: what a forked child does, which has none of our threads (nor a lock one held),
-        and removes the versions it replaces itself."""
-        self._queue: queue.Queue[Path] = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
-
-    @property
-    def backlog(self) -> int:
-        """Kept versions not yet removed."""
-        return self._queue.unfinished_tasks
-
-    def put(self, kept: Path) -> None:
-        with self._lock:
-            if self._thread is None:
-                self._thread = threading.Thread(target=self._remove, name="faea-replaced-files", daemon=True)
-                self._thread.start()
-                atexit.register(self.settle)
-        self._queue.put(kept)
-
-    def _remove(self) -> None:
-        while True:
-            kept = self._queue.get()
-            with contextlib.suppress(OSError):
-                os.unlink(kept)
-            self._queue.task_done()
-
-    def settle(self) -> None:
-        """Wait until every kept version is removed."""
-        if self._thread is not None:
-            self._queue.join()
-
-
-# At most this many replaced versions wait for the remover; past it (a disk slower than the calls) a
-# file is replaced as usual, so neither the queue nor the versions kept on disk grow without bound.
-MAX_KEPT = 64
-_replaced = _Replaced()
-_serial = itertools.count()
-os.register_at_fork(after_in_child=_replaced.reset)
-
-
-def settle_replaced() -> None:
-    """Wait until the versions `write_text(..., free_replaced_later=True)` replaced are removed."""
-    _replaced.settle()
 
 
 def jsonable(value: Any) -> Any:

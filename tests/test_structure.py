@@ -129,13 +129,14 @@ def test_no_module_imports_what_its_package_may_not_even_inside_a_function():
 # (docs/architecture.md). The process boundary is the rule: the child side (what runs in the
 # simulator's process) imports neither the MCP SDK nor the session; the MCP face reaches the simulator
 # only through the session (never the worker or the child); the session knows no face.
-SHARED = {"protocol", "replies", "observation", "images", "files"}  # both sides of the pipe read these
+SHARED = {"protocol", "replies", "observation", "images", "files", "atomic"}  # both sides of the pipe read these
 SERVER_MAY_IMPORT = {
     "protocol": SHARED,
     "replies": SHARED,
     "observation": SHARED,
     "images": SHARED,
     "files": SHARED,
+    "atomic": {"atomic"},
     "child": {"child"} | SHARED,
     "worker": {"worker"} | SHARED,
     "session": {"session", "worker"} | SHARED,

@@ -33,7 +33,8 @@ from pathlib import Path
 from typing import Any
 
 from faea.adapters.base import ActionSpec
-from faea.server.files import json_fields, settle_replaced, write_json, write_text
+from faea.server.atomic import settle_replaced, write_text
+from faea.server.files import json_fields, write_json
 from faea.server.session.calllog import CallLog
 from faea.server.session.episode import episode_record, try_record
 from faea.server.session.tries import Try

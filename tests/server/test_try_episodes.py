@@ -203,7 +203,8 @@ def test_a_tries_actions_encoded_as_they_come_are_the_same_bytes_and_digest_as_e
     # file and its digest must be exactly those of encoding the whole list again.
     import numpy as np
 
-    from faea.server.files import write_json, write_text
+    from faea.server.atomic import write_text
+    from faea.server.files import write_json
     from faea.server.session.try_file import EncodedActions, episode_text
 
     actions: list[dict] = []
